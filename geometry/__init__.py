@@ -1,0 +1,1 @@
+"""Parametric geometry builders (triangle meshes) for the thesis scenes; installed as ``tdem.geometry``."""

@@ -1,0 +1,1 @@
+"""Headless renderer of spheres and meshes; installed as ``tdem.render``."""
