@@ -87,7 +87,9 @@ def semicircle_element(segments: int = SEMICIRCLE_MIN_SEGMENTS) -> DisruptorElem
     return DisruptorElement("semicircle", (points,))
 
 
-def disruptor_element(name: str, ramp: Ramp = THESIS_RAMP, semicircle_segments: int = SEMICIRCLE_MIN_SEGMENTS) -> DisruptorElement:
+def disruptor_element(
+    name: str, ramp: Ramp = THESIS_RAMP, semicircle_segments: int = SEMICIRCLE_MIN_SEGMENTS
+) -> DisruptorElement:
     """The element called ``name``: ``slanted``, ``semicircle`` or ``edge``."""
     if name == "slanted":
         return slanted_element(ramp)

@@ -96,7 +96,9 @@ _ENTRIES = [
     SceneBuilder("closed_box", _closed_box, "closed axis-aligned box, outward normals: closed_box"),
     SceneBuilder("plate", _plate, "flat convex quadrilateral from 4 corners: plate"),
     SceneBuilder("cylinder", _cylinder, "vertical cylinder, capped or open: cylinder"),
-    SceneBuilder("polyline_plate", _polyline_plate, "vertical two-sided plate along an (x, y) polyline: polyline_plate"),
+    SceneBuilder(
+        "polyline_plate", _polyline_plate, "vertical two-sided plate along an (x, y) polyline: polyline_plate"
+    ),
 ]
 
 #: Every builder by name.

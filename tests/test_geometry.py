@@ -36,7 +36,9 @@ def all_models():
 
 # --- disruptor complexity -------------------------------------------------------------------
 
-@pytest.mark.parametrize("model, complexity_mm", [("A", 0.0), ("B", 50.0), ("C", 47.1), ("D", 97.1), ("E", 97.1), ("F", 147.1)])
+@pytest.mark.parametrize(
+    "model, complexity_mm", [("A", 0.0), ("B", 50.0), ("C", 47.1), ("D", 97.1), ("E", 97.1), ("F", 147.1)]
+)
 def test_disruptor_complexity_matches_the_thesis_table(model, complexity_mm):
     assert THESIS_COMPLEXITY_MM[model] == complexity_mm
     assert disruptor_complexity_mm(model) == pytest.approx(complexity_mm, abs=0.05)
@@ -194,7 +196,9 @@ def test_container_is_300_by_200_mm_with_upstream_wall_300_others_400_mm():
     assert v[np.isclose(v[:, 0], 0.0), 2].max() == pytest.approx(400 * MM)  # side walls' corner
     upstream = mesh.triangles_center[:, 0] < 1e-12
     assert mesh.triangles[upstream][:, :, 2].max() == pytest.approx(300 * MM)
-    for wall_faces in (mesh.triangles_center[:, 0] > 300 * MM - 1e-12, np.abs(mesh.triangles_center[:, 1]) > 100 * MM - 1e-12):
+    far_wall = mesh.triangles_center[:, 0] > 300 * MM - 1e-12
+    side_walls = np.abs(mesh.triangles_center[:, 1]) > 100 * MM - 1e-12
+    for wall_faces in (far_wall, side_walls):
         assert mesh.triangles[wall_faces][:, :, 2].max() == pytest.approx(400 * MM)
 
 

@@ -153,7 +153,8 @@ def test_open_cylinder_container_has_inward_normals_and_n_segments():
 
 def test_registry_names_include_the_thesis_scenes_and_the_primitives():
     names = set(builder_names())
-    assert {f"model_{m}" for m in "ABCDEF"} | {"zhang2001", "box", "closed_box", "plate", "cylinder", "polyline_plate"} <= names
+    primitives = {"zhang2001", "box", "closed_box", "plate", "cylinder", "polyline_plate"}
+    assert {f"model_{m}" for m in "ABCDEF"} | primitives <= names
     assert set(BUILDERS) == names
 
 
