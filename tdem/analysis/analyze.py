@@ -1,0 +1,131 @@
+"""``analyze_run``: every quantity of a run's final packing, written as analysis.json, report.md and
+plots/*.png in the run folder (layout: shared/spec/interfaces.md)."""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from . import contacts as cn
+from .density import packing_density, vertical_profiles
+from .rdf import RDF_RANGE_DIAMETERS, THESIS_BIN_WIDTH_DIAMETERS, type_rdfs
+from .regions import (THESIS_CONTAINER_FLOOR_Z_M, THESIS_CONTAINER_MAX_XY_M, THESIS_CONTAINER_MIN_XY_M,
+                      ZHANG_CYLINDER_RADIUS_M, ZHANG_FLOOR_Z_M, BoxRegion, CylinderRegion, Region,
+                      bed_surface_height, default_control_region, particle_extent_box)
+from .runfile import Run, read_run
+from .segregation import lacey_index, mean_vertical_position
+from .voronoi import local_packing_density
+
+# Tessellation containers (shared/spec/models.md): container walls reach z = 0.4 m in both scenes.
+THESIS_CONTAINER_TOP_Z_M = 0.400
+ZHANG_CONTAINER_TOP_Z_M = 0.400
+PROFILE_SLAB_DIAMETERS = 1.0  # vertical profile slab thickness, in largest diameters
+
+
+def default_tessellation_domain(case_name: str, run: Run) -> Region:
+    """Container of the radical tessellation: the container interior of the thesis scenes, else the
+    box spanned by the particles."""
+    name = case_name.lower()
+    if name.startswith("model_"):
+        return BoxRegion((*THESIS_CONTAINER_MIN_XY_M, THESIS_CONTAINER_FLOOR_Z_M),
+                         (*THESIS_CONTAINER_MAX_XY_M, THESIS_CONTAINER_TOP_Z_M))
+    if name.startswith("zhang"):
+        return CylinderRegion((0.0, 0.0), ZHANG_CYLINDER_RADIUS_M, ZHANG_FLOOR_Z_M, ZHANG_CONTAINER_TOP_Z_M)
+    return particle_extent_box(run.packing)
+
+
+def _finite(value):
+    """JSON has no NaN or infinity: write them as null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    if isinstance(value, np.generic):
+        return _finite(value.item())
+    return value
+
+
+def compute_analysis(run: Run, contact_tolerance: float = 0.0, include_wall_contacts: bool = False,
+                     control_region: Region | None = None, tessellation_domain: Region | None = None,
+                     voronoi_boundary: str = "exclude", rdf_edge_correction: str = "shell",
+                     rdf_bin_width_diameters: float = THESIS_BIN_WIDTH_DIAMETERS,
+                     rdf_range_diameters: float = RDF_RANGE_DIAMETERS, voronoi: bool = True) -> dict:
+    """All quantities of ``run``'s packing as a JSON-ready dict (the analysis.json content)."""
+    packing = run.packing
+    names = packing.present_types()
+    result: dict = {"case_name": run.case_name, "time_s": run.time_s,
+                    "n_particles": {"all": packing.n, **{n: int(packing.mask_of(n).sum()) for n in names}},
+                    "type_diameter_m": {n: float(2 * packing.radius[packing.mask_of(n)].mean()) for n in names}}
+    pairs = cn.contact_pairs(packing.position, packing.radius, contact_tolerance)
+    walls = cn.wall_contacts(packing.position, packing.radius, run.plane_walls, run.mesh_walls, contact_tolerance)
+    result["coordination"] = cn.coordination_numbers(packing, pairs, walls.per_particle, include_wall_contacts,
+                                                     contact_tolerance)
+    result["coordination"]["n_contacts"] = int(len(pairs))
+    result["coordination_histogram"] = cn.coordination_histograms(packing, pairs)
+    result["wall_contacts"] = {
+        "total": int(walls.per_particle.sum()), "per_wall": walls.per_wall,
+        "mean_per_particle": {"all": float(walls.per_particle.mean()) if packing.n else 0.0,
+                              **{n: float(walls.per_particle[packing.mask_of(n)].mean()) for n in names}},
+        "included_in_coordination": bool(include_wall_contacts)}
+    if run.case_name.lower().startswith("zhang") and contact_tolerance != cn.ZHANG2001_CONTACT_TOLERANCE:
+        zhang_pairs = cn.contact_pairs(packing.position, packing.radius, cn.ZHANG2001_CONTACT_TOLERANCE)
+        result["coordination_zhang_tolerance"] = cn.coordination_numbers(
+            packing, zhang_pairs, tolerance=cn.ZHANG2001_CONTACT_TOLERANCE)
+
+    if control_region is None:
+        control_region, why = default_control_region(run.case_name, packing)
+    else:
+        why = "given by the caller"
+    result["bed_surface_m"] = bed_surface_height(packing)
+    result["packing_density"] = {"global": packing_density(packing, control_region),
+                                 "control_volume_m3": control_region.volume,
+                                 "control_region": control_region.describe(), "control_region_choice": why}
+    if voronoi:
+        domain = tessellation_domain or default_tessellation_domain(run.case_name, run)
+        result["local_packing_density"] = local_packing_density(packing, domain, voronoi_boundary)["summary"]
+    result["mean_vertical_position_m"] = mean_vertical_position(packing)
+    slab = PROFILE_SLAB_DIAMETERS * 2.0 * float(packing.radius.max())
+    profile_region = control_region.with_z(min(control_region.z_range[0], float((packing.position[:, 2] - packing.radius).min())),
+                                           result["bed_surface_m"])
+    result["segregation"] = {"lacey": lacey_index(packing, profile_region),
+                             "vertical_profile": vertical_profiles(packing, profile_region, slab)}
+    rdfs = type_rdfs(packing, control_region, rdf_bin_width_diameters, rdf_range_diameters, rdf_edge_correction)
+    result["rdf"] = {k: v for k, v in rdfs.items() if k in names}
+    result["rdf_pairs"] = {k: v for k, v in rdfs.items() if k not in names}
+    result["rdf_settings"] = {"bin_width_diameters": rdf_bin_width_diameters, "range_diameters": rdf_range_diameters,
+                              "edge_correction": rdf_edge_correction, "region": control_region.describe()}
+    return _finite(result)
+
+
+def analyze_run(run_dir: str | Path, contact_tolerance: float = 0.0, *, include_wall_contacts: bool = False,
+                control_region: Region | None = None, tessellation_domain: Region | None = None,
+                voronoi_boundary: str = "exclude", rdf_edge_correction: str = "shell",
+                rdf_bin_width_diameters: float = THESIS_BIN_WIDTH_DIAMETERS,
+                rdf_range_diameters: float = RDF_RANGE_DIAMETERS,
+                thesis_tables: str | Path | None = None, write: bool = True, plots: bool = True) -> dict:
+    """Analyse ``RUN_DIR/run.h5``'s ``/final`` state; write ``analysis.json``, ``report.md`` and
+    ``plots/*.png`` into RUN_DIR (unless ``write=False``) and return the analysis dict.
+
+    contact_tolerance: contact when centre distance ≤ (r_i + r_j)(1 + tolerance); 0 = thesis/LIGGGHTS.
+    include_wall_contacts: add wall contacts to each particle's CN (default: reported apart).
+    control_region: BoxRegion/CylinderRegion for the global packing density and the RDF
+        (default per case: see :func:`.regions.default_control_region`).
+    tessellation_domain: container of the radical tessellation (default: the scene's container).
+    voronoi_boundary: "exclude" cells touching the container or open top (default) or "clip" them.
+    rdf_edge_correction: "shell" (exact shell-volume fraction, default), "guard", "none" (thesis eq. 19).
+    thesis_tables: path of thesis_tables.json (default: the copy inside the package).
+    """
+    run_dir = Path(run_dir)
+    run = read_run(run_dir)
+    analysis = compute_analysis(run, contact_tolerance, include_wall_contacts, control_region, tessellation_domain,
+                                voronoi_boundary, rdf_edge_correction, rdf_bin_width_diameters, rdf_range_diameters)
+    if write:
+        with open(run_dir / "analysis.json", "w", encoding="utf-8") as f:
+            json.dump(analysis, f, indent=1, allow_nan=False)
+        from .report import write_report
+        write_report(run_dir, analysis, thesis_tables=thesis_tables, plots=plots)
+    return analysis

@@ -1,0 +1,196 @@
+"""Contacts and coordination numbers (thesis 3.1.4, eq. 20–21; partial CN, 3.1.8).
+
+Two spheres i, j are in contact when their centre distance ≤ (r_i + r_j)(1 + tolerance).
+tolerance = 0 is the thesis' (and LIGGGHTS') criterion, eq. 21; Zhang et al. (2001) used a contact
+distance of 1.01 d, i.e. tolerance = 0.01. A sphere touches a wall when its centre lies within
+r (1 + tolerance) of the wall surface. Wall contacts are counted separately and are *not* part of
+the coordination number unless asked for.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .runfile import MeshWall, Packing, PlaneWall
+
+THESIS_CONTACT_TOLERANCE = 0.0  # eq. 21: contact at d = r1 + r2 (LIGGGHTS cannot change it)
+ZHANG2001_CONTACT_TOLERANCE = 0.01  # Zhang et al. (2001): contact distance 1.01 d
+
+
+def contact_pairs(position: np.ndarray, radius: np.ndarray, tolerance: float = 0.0) -> np.ndarray:
+    """All sphere pairs (i < j) with |x_i − x_j| ≤ (r_i + r_j)(1 + tolerance), as a (P, 2) array.
+
+    Uses a k-d tree with the largest possible contact distance, then the exact per-pair criterion.
+    """
+    n = len(radius)
+    if n < 2:
+        return np.zeros((0, 2), dtype=np.int64)
+    tree = cKDTree(position)
+    # Per-particle search radius: the widest a contact with i can be, (r_i + r_max)(1 + tol).
+    search = 2.0 * float(radius.max()) * (1.0 + tolerance)
+    pairs = tree.query_pairs(search, output_type="ndarray")
+    if pairs.size == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    gap = np.linalg.norm(position[pairs[:, 0]] - position[pairs[:, 1]], axis=1)
+    touching = gap <= (radius[pairs[:, 0]] + radius[pairs[:, 1]]) * (1.0 + tolerance)
+    return pairs[touching].astype(np.int64)
+
+
+def contact_pairs_brute_force(position, radius, tolerance: float = 0.0) -> np.ndarray:
+    """O(N²) reference for :func:`contact_pairs` (tests only)."""
+    gap = np.linalg.norm(position[:, None, :] - position[None, :, :], axis=-1)
+    touching = gap <= (radius[:, None] + radius[None, :]) * (1.0 + tolerance)
+    i, j = np.nonzero(np.triu(touching, k=1))
+    return np.stack([i, j], axis=1)
+
+
+def _point_triangle_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray):
+    """Distance (m) and closest point from points p (K,3) to triangles (a, b, c) (K,3 each).
+
+    Ericson, Real-Time Collision Detection (2005), 5.1.5, vectorised.
+    """
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
+    bp = p - b
+    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
+    cp = p - c
+    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        denom = va + vb + vc
+        v_in, w_in = vb / denom, vc / denom
+        closest = a + ab * v_in[:, None] + ac * w_in[:, None]
+        # edges
+        t_ab = d1 / (d1 - d3)
+        t_ac = d2 / (d2 - d6)
+        t_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+    region = [
+        (d1 <= 0) & (d2 <= 0), a,
+        (d3 >= 0) & (d4 <= d3), b,
+        (d6 >= 0) & (d5 <= d6), c,
+        (vc <= 0) & (d1 >= 0) & (d3 <= 0), a + ab * t_ab[:, None],
+        (vb <= 0) & (d2 >= 0) & (d6 <= 0), a + ac * t_ac[:, None],
+        (va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0), b + (c - b) * t_bc[:, None],
+    ]
+    done = np.zeros(len(p), dtype=bool)
+    for mask, point in zip(region[0::2], region[1::2]):
+        use = mask & ~done
+        closest[use] = point[use]
+        done |= use
+    return np.linalg.norm(p - closest, axis=1), closest
+
+
+@dataclass(frozen=True)
+class WallContacts:
+    """Per-particle number of wall contacts (one per touched plane or distinct touch point)."""
+
+    per_particle: np.ndarray  # (N,) int
+    per_wall: dict  # wall name -> number of particle contacts with it
+
+
+def wall_contacts(position: np.ndarray, radius: np.ndarray, plane_walls=(), mesh_walls=(),
+                  tolerance: float = 0.0) -> WallContacts:
+    """Sphere–wall contacts: centre within r (1 + tolerance) of a plane or of a mesh triangle.
+
+    Several triangles touched at one point (an edge or vertex shared by triangles) or lying in one
+    plane (a flat face split into triangles) make one contact; a sphere in a corner touches two or
+    three faces and gets two or three contacts.
+    """
+    n = len(radius)
+    per_particle = np.zeros(n, dtype=np.int64)
+    per_wall: dict[str, int] = {}
+    reach = radius * (1.0 + tolerance)
+    for wall in plane_walls:
+        distance = np.abs((position - wall.point) @ wall.normal)
+        touching = distance <= reach
+        per_particle += touching
+        per_wall[wall.name] = int(touching.sum())
+    if n == 0:
+        return WallContacts(per_particle, per_wall)
+    tree = cKDTree(position)
+    r_reach_max = float(reach.max())
+    for wall in mesh_walls:
+        tri = wall.vertices[wall.faces]  # (F, 3, 3)
+        centroid = tri.mean(axis=1)
+        extent = np.linalg.norm(tri - centroid[:, None, :], axis=2).max(axis=1)
+        normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+        hits_p, hits_f = [], []
+        for f, near in enumerate(tree.query_ball_point(centroid, extent + r_reach_max)):
+            if near:
+                hits_p.append(np.asarray(near))
+                hits_f.append(np.full(len(near), f))
+        count = 0
+        if hits_p:
+            p_idx, f_idx = np.concatenate(hits_p), np.concatenate(hits_f)
+            dist, closest = _point_triangle_distance(position[p_idx], *np.moveaxis(tri[f_idx], 1, 0))
+            touch = dist <= reach[p_idx]
+            p_idx, f_idx, closest = p_idx[touch], f_idx[touch], closest[touch]
+            for particle in np.unique(p_idx):
+                sel = np.nonzero(p_idx == particle)[0]
+                distinct = _distinct_touches(closest[sel], normal[f_idx[sel]],
+                                             tri[f_idx[sel], 0], 1e-3 * radius[particle])
+                per_particle[particle] += distinct
+                count += distinct
+        per_wall[wall.name] = count
+    return WallContacts(per_particle, per_wall)
+
+
+def _distinct_touches(closest, normal, on_plane, length_tol) -> int:
+    """Group touched triangles of one particle: same closest point or same plane = one contact."""
+    groups: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    for c, nrm, q in zip(closest, normal, on_plane):
+        for gc, gn, gq in groups:
+            same_point = np.linalg.norm(c - gc) <= length_tol
+            same_plane = abs(abs(nrm @ gn) - 1.0) < 1e-6 and abs((q - gq) @ gn) <= length_tol
+            if same_point or same_plane:
+                break
+        else:
+            groups.append((c, nrm, q))
+    return len(groups)
+
+
+def contacts_per_particle(n: int, pairs: np.ndarray) -> np.ndarray:
+    """Number of sphere contacts of each particle (its coordination number Z_i)."""
+    return np.bincount(pairs.reshape(-1), minlength=n) if n else np.zeros(0, dtype=np.int64)
+
+
+def coordination_numbers(packing: Packing, pairs: np.ndarray, wall_per_particle=None,
+                         include_walls: bool = False, tolerance: float = 0.0) -> dict:
+    """Mean CN of all particles, of each type, and partial CN "<A>-<B>" for every ordered pair.
+
+    Partial CN "A-B" = (number of A–B contacts) / (number of A particles): the mean number of
+    B-neighbours of an A-particle. Hence Σ_B CN(A-B) = CN(A), and N_A CN(A-B) = N_B CN(B-A).
+    With ``include_walls`` wall contacts are added to each particle's count (not to the partials).
+    """
+    n = packing.n
+    z = contacts_per_particle(n, pairs).astype(float)
+    if include_walls and wall_per_particle is not None:
+        z = z + wall_per_particle
+    names = packing.present_types()
+    result: dict = {"all": float(z.mean()) if n else 0.0}
+    for name in names:
+        result[name] = float(z[packing.mask_of(name)].mean())
+    t = packing.type_id
+    for a in names:
+        ia = packing.type_names.index(a)
+        n_a = int((t == ia).sum())
+        for b in names:
+            ib = packing.type_names.index(b)
+            ends_a = np.concatenate([pairs[:, 0][t[pairs[:, 1]] == ib], pairs[:, 1][t[pairs[:, 0]] == ib]])
+            result[f"{a}-{b}"] = float((t[ends_a] == ia).sum() / n_a)
+    result["contact_tolerance"] = float(tolerance)
+    result["includes_wall_contacts"] = bool(include_walls)
+    return result
+
+
+def coordination_histograms(packing: Packing, pairs: np.ndarray) -> dict:
+    """Distribution of Z_i per type and for all: {"all": {"z": [0..max], "count": [...]}, ...}."""
+    z = contacts_per_particle(packing.n, pairs)
+    out = {}
+    for name, mask in [("all", np.ones(packing.n, bool))] + [(t, packing.mask_of(t)) for t in packing.present_types()]:
+        counts = np.bincount(z[mask], minlength=1)
+        out[name] = {"z": list(range(len(counts))), "count": counts.tolist()}
+    return out

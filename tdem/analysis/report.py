@@ -1,0 +1,83 @@
+"""report.md: a human-readable summary of analysis.json with the plots and, for the thesis scenes,
+the thesis' values side by side."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from .plots import write_plots
+from .thesis import load_thesis_tables, thesis_rows
+
+
+def fmt(value, digits: int = 4) -> str:
+    if value is None:
+        return "—"
+    if isinstance(value, bool):
+        return str(value)
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return f"{value:.{digits}g}"
+    return str(value)
+
+
+def markdown_table(header: list[str], rows: list[list]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(fmt(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def render_report(analysis: dict, plot_names: list[str], thesis_tables: dict | None) -> str:
+    names = [k for k in analysis["n_particles"] if k != "all"]
+    coord = analysis["coordination"]
+    out = [f"# Analysis of `{analysis['case_name']}`", ""]
+    if analysis.get("time_s") is not None:
+        out += [f"Final state at t = {analysis['time_s']:.4g} s.", ""]
+    out += ["## Particles", markdown_table(["type", "count", "diameter (m)", "mean z (m)"],
+            [[n, analysis["n_particles"][n], analysis["type_diameter_m"].get(n),
+              analysis["mean_vertical_position_m"].get(n)] for n in names]
+            + [["all", analysis["n_particles"]["all"], None, analysis["mean_vertical_position_m"]["all"]]]), ""]
+    walls = "included" if coord.get("includes_wall_contacts") else "excluded (reported below)"
+    out += ["## Coordination number",
+            f"Contact when centre distance ≤ (r_i + r_j)(1 + {coord['contact_tolerance']:g}); wall contacts {walls}.",
+            "", markdown_table(["", "mean CN"], [[k, coord[k]] for k in ["all", *names]]), "",
+            "Partial CN `A-B` = mean number of B-contacts per A-particle:", "",
+            markdown_table(["A \\ B", *names], [[a, *[coord.get(f"{a}-{b}") for b in names]] for a in names]), "",
+            f"Wall contacts: {analysis['wall_contacts']['total']} in all "
+            f"({', '.join(f'{k}: {v}' for k, v in analysis['wall_contacts']['per_wall'].items()) or 'no walls'}).", ""]
+    pd = analysis["packing_density"]
+    out += ["## Packing density",
+            f"Global packing density **{fmt(pd['global'])}** in the control region: {pd['control_region']} "
+            f"({pd['control_region_choice']}); volume {fmt(pd['control_volume_m3'])} m³. "
+            f"Bed surface at {fmt(analysis['bed_surface_m'])} m.", ""]
+    lpd = analysis.get("local_packing_density")
+    if lpd:
+        out += ["Local packing density (radical tessellation, boundary cells "
+                f"{'excluded' if lpd['boundary'] == 'exclude' else 'clipped'}; {lpd['n_cells_used']} cells used, "
+                f"{lpd['n_cells_excluded']} left out):", "",
+                markdown_table(["", "mean local φ"], [[k, lpd.get(k)] for k in ["all", *names]]
+                               + [["mean cell volume (m³)", lpd["mean_cell_volume_m3"]]]), ""]
+    lacey = analysis["segregation"]["lacey"]
+    out += ["## Segregation",
+            f"Lacey mixing index of `{lacey['type']}` particles: {fmt(lacey['index'])} "
+            f"(0 = segregated, 1 = random; {lacey['n_cells']} cells of {fmt(lacey['cell_m'])} m).", ""]
+    out += ["## Radial distribution function",
+            markdown_table(["", "first peak (m)", "split second peak", "√3 d peak (m)", "2 d peak (m)"],
+                           [[k, v["peaks"]["first_peak_m"], v["peaks"]["split_second_peak"],
+                             v["peaks"]["sqrt3_peak_m"], v["peaks"]["two_d_peak_m"]]
+                            for k, v in {**analysis["rdf"], **analysis.get("rdf_pairs", {})}.items()]), ""]
+    if thesis_tables is not None:
+        rows = thesis_rows(analysis["case_name"], analysis, thesis_tables)
+        if rows:
+            out += ["## Beside the thesis", markdown_table(["quantity", "this run", "thesis", "note"],
+                                                           [list(r) for r in rows]), ""]
+    out += ["## Plots", *[f"![{p}](plots/{p})" for p in plot_names], ""]
+    return "\n".join(out)
+
+
+def write_report(run_dir: Path, analysis: dict, thesis_tables=None, plots: bool = True) -> Path:
+    run_dir = Path(run_dir)
+    plot_names = [p.name for p in write_plots(analysis, run_dir)] if plots else []
+    tables = load_thesis_tables(thesis_tables)
+    path = run_dir / "report.md"
+    path.write_text(render_report(analysis, plot_names, tables), encoding="utf-8")
+    return path

@@ -1,0 +1,131 @@
+"""Read a run folder's ``run.h5`` (layout: shared/spec/interfaces.md) into plain NumPy objects.
+
+Everything is in SI units: positions and radii in m, densities in kg/m³.
+"""
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+
+@dataclass(frozen=True)
+class Packing:
+    """The state of a packing: sphere centres (N, 3) in m, radii (N,) in m, type ids (N,)."""
+
+    position: np.ndarray
+    radius: np.ndarray
+    type_id: np.ndarray
+    type_names: tuple[str, ...]
+    type_diameter: np.ndarray  # (T,) nominal diameter of each type, m
+
+    @property
+    def n(self) -> int:
+        return int(self.radius.shape[0])
+
+    def mask_of(self, type_name: str) -> np.ndarray:
+        return self.type_id == self.type_names.index(type_name)
+
+    def present_types(self) -> tuple[str, ...]:
+        """Type names that have at least one particle, in type-id order."""
+        ids = set(np.unique(self.type_id).tolist())
+        return tuple(name for i, name in enumerate(self.type_names) if i in ids)
+
+    def subset(self, mask: np.ndarray) -> "Packing":
+        return Packing(self.position[mask], self.radius[mask], self.type_id[mask],
+                       self.type_names, self.type_diameter)
+
+
+@dataclass(frozen=True)
+class PlaneWall:
+    """An infinite plane wall through ``point`` (m) with unit ``normal``."""
+
+    name: str
+    point: np.ndarray
+    normal: np.ndarray
+
+
+@dataclass(frozen=True)
+class MeshWall:
+    """A triangle-mesh wall: vertices (V, 3) in m, faces (F, 3) vertex indices."""
+
+    name: str
+    vertices: np.ndarray
+    faces: np.ndarray
+
+
+@dataclass(frozen=True)
+class Run:
+    """What analysis needs from a run folder: the final packing, the case and its walls."""
+
+    run_dir: Path
+    case_name: str
+    case: dict
+    packing: Packing
+    plane_walls: tuple[PlaneWall, ...] = ()
+    mesh_walls: tuple[MeshWall, ...] = ()
+    time_s: float | None = None
+    type_density: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+def _as_str(value) -> str:
+    return value.decode() if isinstance(value, bytes) else str(value)
+
+
+def read_packing(group: h5py.Group, type_names, type_diameter) -> Packing:
+    """Read one snapshot-like group (``/final`` or ``/snapshots/NNNNNN``)."""
+    return Packing(
+        position=np.asarray(group["position"][...], dtype=float).reshape(-1, 3),
+        radius=np.asarray(group["radius"][...], dtype=float).reshape(-1),
+        type_id=np.asarray(group["type"][...], dtype=np.int64).reshape(-1),
+        type_names=tuple(type_names),
+        type_diameter=np.asarray(type_diameter, dtype=float),
+    )
+
+
+def plane_walls_from_case(case: dict) -> tuple[PlaneWall, ...]:
+    """The ``[[wall]] plane = {point, normal}`` entries of a case, normals made unit."""
+    walls = []
+    for i, wall in enumerate(case.get("wall", []) or []):
+        plane = wall.get("plane")
+        if not plane:
+            continue
+        normal = np.asarray(plane["normal"], dtype=float)
+        walls.append(PlaneWall(name=str(wall.get("name", f"plane{i}")),
+                               point=np.asarray(plane["point"], dtype=float),
+                               normal=normal / np.linalg.norm(normal)))
+    return tuple(walls)
+
+
+def read_run(run_dir: str | Path, snapshot: str = "final") -> Run:
+    """Read ``RUN_DIR/run.h5``: the ``/final`` group (or ``/snapshots/<snapshot>``), types, walls, case."""
+    run_dir = Path(run_dir)
+    path = run_dir / "run.h5" if run_dir.is_dir() else run_dir
+    with h5py.File(path, "r") as f:
+        type_names = [_as_str(n) for n in f["types/name"][...]]
+        type_diameter = np.asarray(f["types/diameter"][...], dtype=float)
+        type_density = (np.asarray(f["types/density"][...], dtype=float)
+                        if "density" in f["types"] else np.zeros(len(type_names)))
+        group = f["final"] if snapshot == "final" else f["snapshots"][snapshot]
+        packing = read_packing(group, type_names, type_diameter)
+        time_s = float(group.attrs["time"]) if "time" in group.attrs else None
+        case_text = _as_str(f["case"].attrs.get("toml", "")) if "case" in f else ""
+        case = tomllib.loads(case_text) if case_text.strip() else {}
+        case_name = _as_str(f.attrs.get("case_name", case.get("name", path.parent.name)))
+        meshes = []
+        if "walls" in f:
+            for name, g in f["walls"].items():
+                meshes.append(MeshWall(name=name,
+                                       vertices=np.asarray(g["vertices"][...], dtype=float),
+                                       faces=np.asarray(g["faces"][...], dtype=np.int64)))
+    return Run(run_dir=path.parent, case_name=case_name, case=case, packing=packing,
+               plane_walls=plane_walls_from_case(case), mesh_walls=tuple(meshes),
+               time_s=time_s, type_density=type_density)
