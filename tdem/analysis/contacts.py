@@ -17,6 +17,9 @@ from .runfile import MeshWall, Packing, PlaneWall
 
 THESIS_CONTACT_TOLERANCE = 0.0  # eq. 21: contact at d = r1 + r2 (LIGGGHTS cannot change it)
 ZHANG2001_CONTACT_TOLERANCE = 0.01  # Zhang et al. (2001): contact distance 1.01 d
+# Spheres that touch exactly (lattices) must not be lost to round-off in |x_i − x_j|: the contact
+# distance is widened by this relative amount (1e-11 m on a 10 mm sphere, far below DEM overlaps).
+ROUND_OFF_SLACK = 1e-9
 
 
 def contact_pairs(position: np.ndarray, radius: np.ndarray, tolerance: float = 0.0) -> np.ndarray:
@@ -29,19 +32,19 @@ def contact_pairs(position: np.ndarray, radius: np.ndarray, tolerance: float = 0
         return np.zeros((0, 2), dtype=np.int64)
     tree = cKDTree(position)
     # Per-particle search radius: the widest a contact with i can be, (r_i + r_max)(1 + tol).
-    search = 2.0 * float(radius.max()) * (1.0 + tolerance)
+    search = 2.0 * float(radius.max()) * (1.0 + tolerance + 2 * ROUND_OFF_SLACK)
     pairs = tree.query_pairs(search, output_type="ndarray")
     if pairs.size == 0:
         return np.zeros((0, 2), dtype=np.int64)
     gap = np.linalg.norm(position[pairs[:, 0]] - position[pairs[:, 1]], axis=1)
-    touching = gap <= (radius[pairs[:, 0]] + radius[pairs[:, 1]]) * (1.0 + tolerance)
+    touching = gap <= (radius[pairs[:, 0]] + radius[pairs[:, 1]]) * (1.0 + tolerance + ROUND_OFF_SLACK)
     return pairs[touching].astype(np.int64)
 
 
 def contact_pairs_brute_force(position, radius, tolerance: float = 0.0) -> np.ndarray:
     """O(N²) reference for :func:`contact_pairs` (tests only)."""
     gap = np.linalg.norm(position[:, None, :] - position[None, :, :], axis=-1)
-    touching = gap <= (radius[:, None] + radius[None, :]) * (1.0 + tolerance)
+    touching = gap <= (radius[:, None] + radius[None, :]) * (1.0 + tolerance + ROUND_OFF_SLACK)
     i, j = np.nonzero(np.triu(touching, k=1))
     return np.stack([i, j], axis=1)
 
@@ -101,7 +104,7 @@ def wall_contacts(position: np.ndarray, radius: np.ndarray, plane_walls=(), mesh
     n = len(radius)
     per_particle = np.zeros(n, dtype=np.int64)
     per_wall: dict[str, int] = {}
-    reach = radius * (1.0 + tolerance)
+    reach = radius * (1.0 + tolerance + ROUND_OFF_SLACK)
     for wall in plane_walls:
         distance = np.abs((position - wall.point) @ wall.normal)
         touching = distance <= reach
@@ -158,8 +161,11 @@ def contacts_per_particle(n: int, pairs: np.ndarray) -> np.ndarray:
 
 
 def coordination_numbers(packing: Packing, pairs: np.ndarray, wall_per_particle=None,
-                         include_walls: bool = False, tolerance: float = 0.0) -> dict:
+                         include_walls: bool = False, tolerance: float = 0.0, reference=None) -> dict:
     """Mean CN of all particles, of each type, and partial CN "<A>-<B>" for every ordered pair.
+
+    ``reference`` (boolean mask, default all): average only over these particles (e.g. those away from
+    the walls); their contacts with every particle count.
 
     Partial CN "A-B" = (number of A–B contacts) / (number of A particles): the mean number of
     B-neighbours of an A-particle. Hence Σ_B CN(A-B) = CN(A), and N_A CN(A-B) = N_B CN(B-A).
@@ -170,17 +176,21 @@ def coordination_numbers(packing: Packing, pairs: np.ndarray, wall_per_particle=
     if include_walls and wall_per_particle is not None:
         z = z + wall_per_particle
     names = packing.present_types()
-    result: dict = {"all": float(z.mean()) if n else 0.0}
+    ref = np.ones(n, dtype=bool) if reference is None else np.asarray(reference, dtype=bool)
+    result: dict = {"all": float(z[ref].mean()) if ref.any() else 0.0}
     for name in names:
-        result[name] = float(z[packing.mask_of(name)].mean())
+        sel = ref & packing.mask_of(name)
+        result[name] = float(z[sel].mean()) if sel.any() else None
     t = packing.type_id
     for a in names:
         ia = packing.type_names.index(a)
-        n_a = int((t == ia).sum())
+        is_ref_a = ref & (t == ia)
+        n_a = int(is_ref_a.sum())
         for b in names:
             ib = packing.type_names.index(b)
+            # the A-end of every contact whose other end is a B-particle
             ends_a = np.concatenate([pairs[:, 0][t[pairs[:, 1]] == ib], pairs[:, 1][t[pairs[:, 0]] == ib]])
-            result[f"{a}-{b}"] = float((t[ends_a] == ia).sum() / n_a)
+            result[f"{a}-{b}"] = float(is_ref_a[ends_a].sum() / n_a) if n_a else None
     result["contact_tolerance"] = float(tolerance)
     result["includes_wall_contacts"] = bool(include_walls)
     return result

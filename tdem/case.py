@@ -1,0 +1,592 @@
+"""Case files: TOML → one validated, frozen :class:`CaseSpec` (SI units throughout).
+
+Every refusal is a :class:`CaseError` naming the file, the key and the reason, raised before any
+Taichi field is allocated. The schema is declared once, per table, as :class:`Key` entries; the
+same declaration fills defaults, checks types and ranges, and writes the resolved case back out
+(``case.toml`` of a run folder has every default filled in).
+"""
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+import tomli_w
+
+__all__ = ["CaseError", "CaseSpec", "load_case", "parse_case", "resolved_toml"]
+
+
+class CaseError(ValueError):
+    """An invalid case: ``str(error)`` is ``"<file>: <key>: <reason>"``."""
+
+    def __init__(self, file: str, key: str, reason: str):
+        self.file, self.key, self.reason = file, key, reason
+        super().__init__(f"{file}: {key}: {reason}")
+
+
+# --------------------------------------------------------------------------------------------
+# Schema: one Key per allowed entry of a table
+# --------------------------------------------------------------------------------------------
+_REQUIRED = object()
+
+
+@dataclass(frozen=True)
+class Key:
+    """One entry of a table: its type, default (``_REQUIRED`` if it must be given) and check.
+
+    ``kind`` is one of ``float``, ``int``, ``bool``, ``str``, ``vec3``, ``vec3_list``,
+    ``str_pair``, ``table`` or a tuple of allowed strings; ``check`` returns an error reason or
+    ``None``.
+    """
+
+    kind: Any
+    default: Any = _REQUIRED
+    check: Callable[[Any], str | None] | None = None
+    also_str: tuple[str, ...] = ()  # string values accepted beside a number, e.g. "auto"
+
+
+def _positive(value):
+    return None if value > 0 else f"must be > 0, got {value!r}"
+
+
+def _non_negative(value):
+    return None if value >= 0 else f"must be >= 0, got {value!r}"
+
+
+def _in_interval(low, high, low_open, high_open):
+    def check(value):
+        above = value > low if low_open else value >= low
+        below = value < high if high_open else value <= high
+        if above and below:
+            return None
+        left = "(" if low_open else "["
+        right = ")" if high_open else "]"
+        return f"must be in {left}{low}, {high}{right}, got {value!r}"
+    return check
+
+
+def _nonzero_vector(value):
+    return None if any(component != 0.0 for component in value) else "must not be the zero vector"
+
+
+SIMULATION_KEYS = {
+    "name": Key("str", None),
+    "duration": Key("float", _REQUIRED, _positive),
+    "time_step": Key("float", "auto", _positive, also_str=("auto",)),
+    "rayleigh_fraction": Key("float", 0.2, _in_interval(0.0, 1.0, True, False)),
+    "stiffness_scale": Key("float", 1.0, _positive),
+    "gravity": Key("vec3", [0.0, 0.0, -9.81]),
+    "seed": Key("int", 1),
+    "domain_min": Key("vec3"),
+    "domain_max": Key("vec3"),
+    "stop_when_settled": Key("bool", False),
+    "neighbor_skin": Key("float", "auto", _positive, also_str=("auto",)),
+    "max_impact_speed": Key("float", "auto", _positive, also_str=("auto",)),
+}
+OUTPUT_KEYS = {
+    "snapshot_interval": Key("float", 0.0, _non_negative),
+    "frame_interval": Key("float", 0.0, _non_negative),
+    "log_interval": Key("float", "auto", _positive, also_str=("auto",)),
+}
+CONTACT_KEYS = {
+    "model": Key(("hertz_mindlin",), "hertz_mindlin"),
+    "tangential": Key(("history", "none"), "history"),
+    "rolling": Key(("none",), "none"),
+    "limit_force": Key("bool", False),
+    "tangential_damping": Key("bool", True),
+    "history_rotation": Key(("rescale", "project"), "rescale"),
+}
+MATERIAL_KEYS = {
+    "name": Key("str"),
+    "youngs_modulus": Key("float", _REQUIRED, _positive),
+    "poisson_ratio": Key("float", _REQUIRED, _in_interval(0.0, 0.5, False, True)),
+    "density": Key("float", _REQUIRED, _positive),
+}
+INTERACTION_KEYS = {
+    "materials": Key("str_pair"),
+    "restitution": Key("float", _REQUIRED, _in_interval(0.0, 1.0, True, False)),
+    "friction": Key("float", _REQUIRED, _non_negative),
+    "rolling_friction": Key("float", 0.0, _non_negative),
+}
+PARTICLE_TYPE_KEYS = {
+    "name": Key("str"),
+    "diameter": Key("float", _REQUIRED, _positive),
+    "material": Key("str"),
+}
+WALL_KEYS = {
+    "name": Key("str"),
+    "material": Key("str"),
+    "plane": Key("table", None),
+    "mesh": Key("str", None),
+    "builder": Key("str", None),
+}
+PLANE_KEYS = {"point": Key("vec3"), "normal": Key("vec3", _REQUIRED, _nonzero_vector)}
+INSERTION_KEYS = {
+    "particle_type": Key("str"),
+    "region": Key("table"),
+    "rate": Key("float", _REQUIRED, _positive),
+    "count": Key("int", _REQUIRED, _positive),
+    "velocity": Key("vec3", [0.0, 0.0, 0.0]),
+    "start": Key("float", 0.0, _non_negative),
+}
+PARTICLES_KEYS = {
+    "particle_type": Key("str"),
+    "positions": Key("vec3_list"),
+    "velocities": Key("vec3_list", None),
+    "angular_velocities": Key("vec3_list", None),
+}
+TOP_LEVEL_TABLES = {"simulation": SIMULATION_KEYS, "output": OUTPUT_KEYS, "contact": CONTACT_KEYS}
+TOP_LEVEL_ARRAYS = {
+    "material": MATERIAL_KEYS,
+    "interaction": INTERACTION_KEYS,
+    "particle_type": PARTICLE_TYPE_KEYS,
+    "wall": WALL_KEYS,
+    "insertion": INSERTION_KEYS,
+    "particles": PARTICLES_KEYS,
+}
+
+
+def _is_number(value):
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _coerce(file: str, key: str, spec: Key, value: Any) -> Any:
+    """Check ``value`` against ``spec`` and return it in canonical Python form."""
+    kind = spec.kind
+
+    def fail(reason):
+        raise CaseError(file, key, reason)
+
+    if isinstance(value, str) and value in spec.also_str:
+        return value
+    if isinstance(kind, tuple):
+        if not isinstance(value, str) or value not in kind:
+            fail(f"must be one of {', '.join(repr(k) for k in kind)}, got {value!r}")
+        return value
+    if kind == "float":
+        if not _is_number(value):
+            extra = f" or {' or '.join(repr(s) for s in spec.also_str)}" if spec.also_str else ""
+            fail(f"must be a number{extra}, got {type(value).__name__} {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            fail(f"must be finite, got {value!r}")
+    elif kind == "int":
+        if not isinstance(value, int) or isinstance(value, bool):
+            fail(f"must be an integer, got {type(value).__name__} {value!r}")
+    elif kind == "bool":
+        if not isinstance(value, bool):
+            fail(f"must be true or false, got {type(value).__name__} {value!r}")
+    elif kind == "str":
+        if not isinstance(value, str) or not value:
+            fail(f"must be a non-empty string, got {type(value).__name__} {value!r}")
+    elif kind == "vec3":
+        value = _vector(file, key, value)
+    elif kind == "vec3_list":
+        if not isinstance(value, list) or not value:
+            fail("must be a non-empty list of [x, y, z] vectors")
+        value = [_vector(file, f"{key}[{index}]", item) for index, item in enumerate(value)]
+    elif kind == "str_pair":
+        if (not isinstance(value, list) or len(value) != 2
+                or not all(isinstance(item, str) and item for item in value)):
+            fail(f"must be a list of two material names, got {value!r}")
+        value = list(value)
+    elif kind == "table":
+        if not isinstance(value, dict):
+            fail(f"must be a table {{...}}, got {type(value).__name__} {value!r}")
+        return value
+    if spec.check is not None:
+        reason = spec.check(value)
+        if reason:
+            fail(reason)
+    return value
+
+
+def _vector(file, key, value):
+    if (not isinstance(value, list) or len(value) != 3
+            or not all(_is_number(component) for component in value)):
+        raise CaseError(file, key, f"must be a vector of three numbers [x, y, z], got {value!r}")
+    vector = [float(component) for component in value]
+    if not all(math.isfinite(component) for component in vector):
+        raise CaseError(file, key, f"must be finite, got {value!r}")
+    return vector
+
+
+def _table(file: str, where: str, raw: Any, schema: dict[str, Key]) -> dict[str, Any]:
+    """Validate one table: unknown keys, missing keys, types, ranges; fill defaults."""
+    if not isinstance(raw, dict):
+        raise CaseError(file, where, f"must be a table, got {type(raw).__name__}")
+    for key in raw:
+        if key not in schema:
+            known = ", ".join(schema)
+            raise CaseError(file, f"{where}.{key}", f"unknown key (allowed: {known})")
+    resolved = {}
+    for key, spec in schema.items():
+        if key in raw:
+            resolved[key] = _coerce(file, f"{where}.{key}", spec, raw[key])
+        elif spec.default is _REQUIRED:
+            raise CaseError(file, f"{where}.{key}", "missing required key")
+        else:
+            resolved[key] = spec.default
+    return resolved
+
+
+# --------------------------------------------------------------------------------------------
+# The validated case
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Material:
+    name: str
+    youngs_modulus: float  # Pa
+    poisson_ratio: float  # 1
+    density: float  # kg/m³
+
+
+@dataclass(frozen=True)
+class Interaction:
+    materials: tuple[str, str]
+    restitution: float  # 1, coefficient of normal restitution
+    friction: float  # 1, Coulomb sliding friction coefficient
+    rolling_friction: float  # 1
+
+
+@dataclass(frozen=True)
+class ParticleType:
+    name: str
+    diameter: float  # m
+    material: str
+
+
+@dataclass(frozen=True)
+class PlaneWall:
+    name: str
+    material: str
+    point: tuple[float, float, float]  # m, a point on the plane
+    normal: tuple[float, float, float]  # unit normal, pointing into the particles' side
+
+
+@dataclass(frozen=True)
+class Insertion:
+    particle_type: str
+    region: dict
+    rate: float  # particles/s
+    count: int
+    velocity: tuple[float, float, float]  # m/s
+    start: float  # s
+
+
+@dataclass(frozen=True)
+class ExplicitParticles:
+    particle_type: str
+    positions: tuple  # ((x, y, z), ...) m
+    velocities: tuple  # m/s
+    angular_velocities: tuple  # rad/s
+
+
+@dataclass(frozen=True)
+class CaseSpec:
+    """A whole scene, validated. Built only by :func:`parse_case` / :func:`load_case`."""
+
+    name: str
+    source: str  # the file it was read from (for messages)
+    simulation: dict
+    output: dict
+    contact: dict
+    materials: tuple[Material, ...]
+    interactions: tuple[Interaction, ...]
+    particle_types: tuple[ParticleType, ...]
+    plane_walls: tuple[PlaneWall, ...]
+    insertions: tuple[Insertion, ...]
+    particles: tuple[ExplicitParticles, ...]
+    resolved: dict = field(repr=False)  # the case as a TOML-ready dict, defaults filled
+
+    def material(self, name: str) -> Material:
+        return next(material for material in self.materials if material.name == name)
+
+    def interaction(self, material_a: str, material_b: str) -> Interaction:
+        wanted = {material_a, material_b}
+        return next(item for item in self.interactions if set(item.materials) == wanted)
+
+    @property
+    def n_explicit_particles(self) -> int:
+        return sum(len(block.positions) for block in self.particles)
+
+
+def _array(file, raw, name, schema):
+    entries = raw.get(name, [])
+    if not isinstance(entries, list):
+        raise CaseError(file, f"[[{name}]]", "must be an array of tables ([[{name}]] ...)")
+    resolved = []
+    for index, entry in enumerate(entries):
+        label = entry.get("name") if isinstance(entry, dict) else None
+        where = f"[[{name}]] #{index + 1}" + (f" ({label!r})" if isinstance(label, str) else "")
+        resolved.append((where, _table(file, where, entry, schema)))
+    return resolved
+
+
+def _unique_names(file, entries, what):
+    seen = set()
+    for where, entry in entries:
+        if entry["name"] in seen:
+            raise CaseError(file, f"{where}.name", f"duplicate {what} name {entry['name']!r}")
+        seen.add(entry["name"])
+    return seen
+
+
+def parse_case(raw: dict, source: str = "<case>", overrides: dict[str, Any] | None = None) -> CaseSpec:
+    """Validate a case given as a dict (as TOML parses it). ``overrides`` maps dotted keys
+    (``simulation.duration``, ``material.grain.youngs_modulus`` or ``material[0].density``)
+    to values, applied before validation."""
+    file = source
+    raw = _deep_copy(raw)
+    for dotted, value in (overrides or {}).items():
+        _apply_override(file, raw, dotted, value)
+    for key in raw:
+        if key not in TOP_LEVEL_TABLES and key not in TOP_LEVEL_ARRAYS:
+            allowed = ", ".join([f"[{k}]" for k in TOP_LEVEL_TABLES] + [f"[[{k}]]" for k in TOP_LEVEL_ARRAYS])
+            raise CaseError(file, key, f"unknown table (allowed: {allowed})")
+    if "simulation" not in raw:
+        raise CaseError(file, "[simulation]", "missing required table")
+    simulation = _table(file, "[simulation]", raw["simulation"], SIMULATION_KEYS)
+    output = _table(file, "[output]", raw.get("output", {}), OUTPUT_KEYS)
+    contact = _table(file, "[contact]", raw.get("contact", {}), CONTACT_KEYS)
+    for axis in range(3):
+        if simulation["domain_max"][axis] <= simulation["domain_min"][axis]:
+            raise CaseError(file, "[simulation].domain_max",
+                            f"must exceed domain_min on every axis (axis {'xyz'[axis]}: "
+                            f"{simulation['domain_max'][axis]} <= {simulation['domain_min'][axis]})")
+
+    materials = _array(file, raw, "material", MATERIAL_KEYS)
+    if not materials:
+        raise CaseError(file, "[[material]]", "at least one material is required")
+    material_names = _unique_names(file, materials, "material")
+
+    types = _array(file, raw, "particle_type", PARTICLE_TYPE_KEYS)
+    if not types:
+        raise CaseError(file, "[[particle_type]]", "at least one particle type is required")
+    type_names = _unique_names(file, types, "particle type")
+
+    def known(where, key, name, names, what):
+        if name not in names:
+            raise CaseError(file, f"{where}.{key}",
+                            f"no {what} named {name!r} (defined: {', '.join(sorted(names))})")
+
+    for where, entry in types:
+        known(where, "material", entry["material"], material_names, "[[material]]")
+
+    walls = _array(file, raw, "wall", WALL_KEYS)
+    _unique_names(file, walls, "wall")
+    plane_walls = []
+    for where, entry in walls:
+        known(where, "material", entry["material"], material_names, "[[material]]")
+        given = [kind for kind in ("plane", "mesh", "builder") if entry[kind] is not None]
+        if len(given) != 1:
+            raise CaseError(file, where, "give exactly one of plane, mesh or builder, "
+                            f"got {', '.join(given) if given else 'none'}")
+        if given[0] != "plane":
+            raise CaseError(file, f"{where}.{given[0]}",
+                            "triangle-mesh walls are not supported by this version of tdem yet; "
+                            "use plane walls")
+        plane = _table(file, f"{where}.plane", entry["plane"], PLANE_KEYS)
+        length = math.sqrt(sum(component * component for component in plane["normal"]))
+        normal = tuple(component / length for component in plane["normal"])
+        plane_walls.append(PlaneWall(entry["name"], entry["material"], tuple(plane["point"]), normal))
+        entry["plane"] = plane
+        for kind in ("mesh", "builder"):
+            entry.pop(kind)
+
+    interactions = _array(file, raw, "interaction", INTERACTION_KEYS)
+    seen_pairs = {}
+    for where, entry in interactions:
+        for name in entry["materials"]:
+            known(where, "materials", name, material_names, "[[material]]")
+        pair = frozenset(entry["materials"])
+        if pair in seen_pairs:
+            raise CaseError(file, f"{where}.materials",
+                            f"pair {entry['materials']} is already given in {seen_pairs[pair]}")
+        seen_pairs[pair] = where
+    needed_pairs = set()
+    type_materials = sorted({entry["material"] for _, entry in types})
+    for index, material_a in enumerate(type_materials):
+        for material_b in type_materials[index:]:
+            needed_pairs.add(frozenset((material_a, material_b)))
+    for _, wall in walls:
+        for material in type_materials:
+            needed_pairs.add(frozenset((material, wall["material"])))
+    for pair in sorted(needed_pairs, key=sorted):
+        if pair not in seen_pairs:
+            names = sorted(pair) * (2 if len(pair) == 1 else 1)
+            raise CaseError(file, "[[interaction]]",
+                            f"missing interaction for materials [{names[0]!r}, {names[1]!r}] "
+                            "(every pair of particle materials, and particle-wall pairs, needs "
+                            "restitution and friction)")
+
+    insertions = _array(file, raw, "insertion", INSERTION_KEYS)
+    for where, entry in insertions:
+        known(where, "particle_type", entry["particle_type"], type_names, "[[particle_type]]")
+
+    particle_blocks = _array(file, raw, "particles", PARTICLES_KEYS)
+    for where, entry in particle_blocks:
+        known(where, "particle_type", entry["particle_type"], type_names, "[[particle_type]]")
+        count = len(entry["positions"])
+        for key in ("velocities", "angular_velocities"):
+            if entry[key] is None:
+                entry[key] = [[0.0, 0.0, 0.0] for _ in range(count)]
+            elif len(entry[key]) != count:
+                raise CaseError(file, f"{where}.{key}",
+                                f"has {len(entry[key])} vectors but positions has {count}")
+
+    diameters = {entry["name"]: entry["diameter"] for _, entry in types}
+    _check_explicit_particles(file, particle_blocks, diameters, simulation)
+
+    name = simulation["name"] or Path(source).stem
+    simulation["name"] = name
+    resolved = {
+        "simulation": simulation,
+        "output": output,
+        "contact": contact,
+        "material": [entry for _, entry in materials],
+        "interaction": [entry for _, entry in interactions],
+        "particle_type": [entry for _, entry in types],
+        "wall": [entry for _, entry in walls],
+        "insertion": [entry for _, entry in insertions],
+        "particles": [entry for _, entry in particle_blocks],
+    }
+    if insertions:
+        where = insertions[0][0]
+        raise CaseError(file, where, "rate-based insertion is not supported by this version of "
+                        "tdem yet; give the particles explicitly with [[particles]]")
+    return CaseSpec(
+        name=name,
+        source=source,
+        simulation=simulation,
+        output=output,
+        contact=contact,
+        materials=tuple(Material(**entry) for _, entry in materials),
+        interactions=tuple(Interaction(tuple(e["materials"]), e["restitution"], e["friction"],
+                                       e["rolling_friction"]) for _, e in interactions),
+        particle_types=tuple(ParticleType(**entry) for _, entry in types),
+        plane_walls=tuple(plane_walls),
+        insertions=tuple(Insertion(e["particle_type"], e["region"], e["rate"], e["count"],
+                                   tuple(e["velocity"]), e["start"]) for _, e in insertions),
+        particles=tuple(ExplicitParticles(e["particle_type"], tuple(map(tuple, e["positions"])),
+                                          tuple(map(tuple, e["velocities"])),
+                                          tuple(map(tuple, e["angular_velocities"])))
+                        for _, e in particle_blocks),
+        resolved=resolved,
+    )
+
+
+def _check_explicit_particles(file, blocks, diameters, simulation):
+    """Explicit particles must lie inside the domain and must not overlap each other."""
+    import numpy as np
+    from scipy.spatial import cKDTree
+
+    positions, radii, labels = [], [], []
+    for where, entry in blocks:
+        radius = 0.5 * diameters[entry["particle_type"]]
+        for index, position in enumerate(entry["positions"]):
+            positions.append(position)
+            radii.append(radius)
+            labels.append(f"{where}.positions[{index}]")
+    if not positions:
+        return
+    positions = np.asarray(positions)
+    radii = np.asarray(radii)
+    low, high = np.asarray(simulation["domain_min"]), np.asarray(simulation["domain_max"])
+    outside = np.nonzero(np.any((positions < low) | (positions > high), axis=1))[0]
+    if outside.size:
+        index = outside[0]
+        raise CaseError(file, labels[index],
+                        f"particle at {positions[index].tolist()} lies outside the domain "
+                        f"[{low.tolist()}, {high.tolist()}]")
+    tree = cKDTree(positions)
+    for i, j in sorted(tree.query_pairs(2.0 * radii.max())):
+        gap = np.linalg.norm(positions[i] - positions[j]) - (radii[i] + radii[j])
+        if gap < -1e-12 * (radii[i] + radii[j]):
+            raise CaseError(file, labels[j], f"overlaps {labels[i]} by {-gap:.6g} m "
+                            "(explicit particles must not overlap)")
+
+
+def _deep_copy(value):
+    if isinstance(value, dict):
+        return {key: _deep_copy(item) for key, item in value.items()}
+    if isinstance(value, list):
+        return [_deep_copy(item) for item in value]
+    return value
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """``"simulation.duration=0.5"`` → ``("simulation.duration", 0.5)``; the value is read as a
+    TOML value (numbers, booleans, arrays, quoted strings), else taken as a bare string."""
+    if "=" not in text:
+        raise ValueError(f"--set expects key=value, got {text!r}")
+    key, value_text = (part.strip() for part in text.split("=", 1))
+    try:
+        value = tomllib.loads(f"value = {value_text}")["value"]
+    except tomllib.TOMLDecodeError:
+        value = value_text
+    return key, value
+
+
+def _apply_override(file, raw, dotted, value):
+    parts = dotted.split(".")
+    head, rest = parts[0], parts[1:]
+    index = None
+    if "[" in head and head.endswith("]"):
+        head, index_text = head[:-1].split("[", 1)
+        index = int(index_text)
+    where = f"--set {dotted}"
+    if head in TOP_LEVEL_TABLES:
+        if len(rest) != 1:
+            raise CaseError(file, where, f"expected {head}.<key>")
+        raw.setdefault(head, {})[rest[0]] = value
+        return
+    if head in TOP_LEVEL_ARRAYS:
+        entries = raw.get(head, [])
+        if index is None:
+            if len(rest) != 2:
+                raise CaseError(file, where, f"expected {head}.<name>.<key> or {head}[<index>].<key>")
+            matches = [entry for entry in entries if entry.get("name") == rest[0]]
+            if not matches:
+                raise CaseError(file, where, f"no [[{head}]] named {rest[0]!r}")
+            matches[0][rest[1]] = value
+            return
+        if len(rest) != 1 or not 0 <= index < len(entries):
+            raise CaseError(file, where, f"expected {head}[<index>].<key> with 0 <= index < {len(entries)}")
+        entries[index][rest[0]] = value
+        return
+    raise CaseError(file, where, f"unknown table {head!r}")
+
+
+def load_case(path: str | Path, overrides: dict[str, Any] | None = None) -> CaseSpec:
+    """Read and validate a case file (TOML). Raises :class:`CaseError` on any invalid input."""
+    path = Path(path)
+    file = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as error:
+        raise CaseError(file, "(file)", f"cannot read the case file: {error.strerror}") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise CaseError(file, "(syntax)", f"not valid TOML: {error}") from None
+    return parse_case(raw, source=file, overrides=overrides)
+
+
+def resolved_toml(case: CaseSpec) -> str:
+    """The resolved case (every default filled in, overrides applied) as TOML text."""
+    def without_none(value):
+        if isinstance(value, dict):
+            return {key: without_none(item) for key, item in value.items() if item is not None}
+        if isinstance(value, list):
+            return [without_none(item) for item in value]
+        return value
+    tables = {key: value for key, value in without_none(case.resolved).items() if value != []}
+    return tomli_w.dumps(tables)

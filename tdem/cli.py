@@ -1,0 +1,135 @@
+"""The ``tdem`` command line. It parses arguments and calls the same Python API a notebook
+uses; every failure ends with a one-line reason and a non-zero exit status."""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from . import __version__
+from .case import CaseError, load_case, parse_override
+
+# Where `--model NAME` looks for cases/model_NAME.toml: the working directory's cases/ first,
+# then the copy installed with the package.
+PACKAGE_CASES = Path(__file__).resolve().parent / "cases"
+
+
+def _case_path_for_model(model: str) -> Path:
+    stem = model if model.startswith(("model_", "zhang")) else f"model_{model}"
+    candidates = [Path.cwd() / "cases" / f"{stem}.toml", PACKAGE_CASES / f"{stem}.toml"]
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate
+    available = sorted({path.stem for folder in (Path.cwd() / "cases", PACKAGE_CASES)
+                        if folder.is_dir() for path in folder.glob("*.toml")})
+    raise CaseError(stem + ".toml", "--model",
+                    f"no case file for model {model!r} (looked in {', '.join(map(str, candidates))}); "
+                    f"available: {', '.join(available) or 'none'}; or give --case PATH")
+
+
+def _load(args) -> object:
+    overrides = dict(parse_override(text) for text in (getattr(args, "set", None) or []))
+    path = Path(args.case) if getattr(args, "case", None) else _case_path_for_model(args.model)
+    return load_case(path, overrides=overrides)
+
+
+def _command_check(args) -> int:
+    from .model import build_model
+
+    case = _load(args)
+    model = build_model(case)
+    step = model.step
+    print(f"case: {case.name} ({case.source})")
+    counts = {name: 0 for name in model.type_names}
+    for type_index in model.initial_type:
+        counts[model.type_names[type_index]] += 1
+    for insertion in case.insertions:
+        counts[insertion.particle_type] += insertion.count
+    print("particles: " + ", ".join(f"{name} {count}" for name, count in counts.items())
+          + f" (total {sum(counts.values())})")
+    for name, rayleigh in step.rayleigh_times.items():
+        print(f"Rayleigh time T_R[{name}]: {rayleigh:.4g} s")
+    print(f"Hertz contact time at {step.max_impact_speed:.3g} m/s: {step.hertz_time_min:.4g} s ({step.hertz_pair})")
+    mode = f"auto, {case.simulation['rayleigh_fraction']} T_R" if step.automatic else "given"
+    print(f"time step: {step.time_step:.4g} s ({mode}); dt/T_R = {step.rayleigh_fraction:.3f}; "
+          f"{step.steps_per_contact:.1f} steps per Hertz contact")
+    n_steps = math.ceil(case.simulation["duration"] / step.time_step)
+    print(f"steps for duration {case.simulation['duration']} s: {n_steps} "
+          f"({n_steps * max(sum(counts.values()), 1):.3g} particle-steps)")
+    if case.simulation["stiffness_scale"] != 1.0:
+        print(f"stiffness_scale: Young's moduli multiplied by {case.simulation['stiffness_scale']}")
+    print(f"plane walls: {len(case.plane_walls)}; neighbour skin {model.skin:.4g} m")
+    for warning in step.warnings():
+        print(f"warning: {warning}")
+    return 0
+
+
+def _command_simulate(args) -> int:
+    from .runtime import init_taichi
+    from .simulation import Simulation
+
+    if args.resume:
+        raise CaseError(args.resume, "--resume", "resuming a run is not supported by this version of tdem yet")
+    case = _load(args)
+    init_taichi(arch=args.arch, threads=args.threads)
+    simulation = Simulation(case)
+    for warning in simulation.model.step.warnings():
+        print(f"warning: {warning}", file=sys.stderr)
+    run_dir = simulation.run(args.out, progress=not args.quiet)
+    print(run_dir)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="tdem", description="Discrete element simulation of granular packing "
+        "(Hertz-Mindlin spheres on Taichi kernels).")
+    parser.add_argument("--version", action="version", version=f"tdem {__version__}")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    def case_arguments(sub, allow_model=True):
+        source = sub.add_mutually_exclusive_group(required=True)
+        source.add_argument("--case", metavar="PATH", help="case file (TOML)")
+        if allow_model:
+            source.add_argument("--model", metavar="NAME", help="a thesis scene: A..F or zhang2001")
+        sub.add_argument("--set", action="append", metavar="KEY=VALUE",
+                         help="override one case key, e.g. simulation.duration=0.5 (repeatable)")
+
+    simulate = commands.add_parser("simulate", help="run a case and write a run folder")
+    case_arguments(simulate)
+    simulate.add_argument("--out", metavar="DIR", help="run folder (default runs/<case>-<time>)")
+    simulate.add_argument("--threads", type=int, default=None, help="CPU threads (default: all cores)")
+    simulate.add_argument("--arch", choices=("cpu", "gpu"), default="cpu", help="Taichi backend")
+    simulate.add_argument("--resume", metavar="RUN_DIR", help="continue a run from its last snapshot")
+    simulate.add_argument("--quiet", action="store_true", help="no progress lines")
+    simulate.set_defaults(handler=_command_simulate)
+
+    check = commands.add_parser("check", help="validate a case and print its time step and cost")
+    check.add_argument("case", metavar="PATH")
+    check.add_argument("--set", action="append", metavar="KEY=VALUE")
+    check.set_defaults(handler=_command_check)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 0
+    try:
+        return args.handler(args)
+    except CaseError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    except (ValueError, OSError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    except RuntimeError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

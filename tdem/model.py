@@ -1,0 +1,267 @@
+"""The static model of a scene: user parameters converted once into what the kernels use.
+
+CaseSpec (E, ν, e, μ per material, SI) → :class:`Model` with dense pair tables
+(effective Young's and shear moduli Y*, G*, damping ratio β, friction μ) per pair of particle
+types and per (wall, particle type), the time step from the Rayleigh and Hertz times, and the
+initial particles. Formulas are those of LIGGGHTS ``pair_style gran model hertz tangential
+history`` (see ``shared/spec/contact-model.md``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .case import CaseSpec
+
+# Rayleigh-wave speed approximation c_R ≈ (0.1631 ν + 0.8766) c_S (Ning & Ghadiri 1994 /
+# Thornton 1991; as in LIGGGHTS fix check/timestep/gran and EDEM's Rayleigh time).
+RAYLEIGH_SLOPE = 0.1631
+RAYLEIGH_INTERCEPT = 0.8766
+# Hertz elastic contact duration t_c = HERTZ_TIME_FACTOR (m*² / (R* Y*² v))^(1/5)
+# (Johnson, Contact Mechanics 1985, §11.4: 2.868 = 2 · 1.4716 · (15/16)^(2/5)).
+HERTZ_TIME_FACTOR = 2.87
+# Steps that a contact must last at least for the step to count as safe.
+MIN_STEPS_PER_CONTACT = 10
+# Largest step as a fraction of the Rayleigh time that counts as safe (LIGGGHTS' documentation
+# recommends 0.2–0.3 of the Rayleigh time for dense systems).
+MAX_SAFE_RAYLEIGH_FRACTION = 0.3
+# Default neighbour skin as a fraction of the smallest particle diameter.
+DEFAULT_SKIN_FRACTION = 0.25
+
+
+def effective_youngs_modulus(youngs_a, poisson_a, youngs_b, poisson_b):
+    """Y* = 1 / ((1 − νa²)/Ya + (1 − νb²)/Yb), Pa."""
+    return 1.0 / ((1.0 - poisson_a ** 2) / youngs_a + (1.0 - poisson_b ** 2) / youngs_b)
+
+
+def effective_shear_modulus(youngs_a, poisson_a, youngs_b, poisson_b):
+    """G* = 1 / (2(2 − νa)(1 + νa)/Ya + 2(2 − νb)(1 + νb)/Yb), Pa (LIGGGHTS' definition)."""
+    return 1.0 / (2.0 * (2.0 - poisson_a) * (1.0 + poisson_a) / youngs_a
+                  + 2.0 * (2.0 - poisson_b) * (1.0 + poisson_b) / youngs_b)
+
+
+def damping_ratio(restitution):
+    """β = ln e / sqrt(ln² e + π²) (≤ 0; 0 for e = 1)."""
+    log_e = math.log(restitution)
+    return log_e / math.sqrt(log_e ** 2 + math.pi ** 2)
+
+
+def rayleigh_time(radius, density, youngs_modulus, poisson_ratio):
+    """T_R = π R sqrt(ρ/G) / (0.1631 ν + 0.8766), s, with G = Y / (2(1 + ν))."""
+    shear_modulus = youngs_modulus / (2.0 * (1.0 + poisson_ratio))
+    return (math.pi * radius * math.sqrt(density / shear_modulus)
+            / (RAYLEIGH_SLOPE * poisson_ratio + RAYLEIGH_INTERCEPT))
+
+
+def hertz_contact_time(effective_mass, effective_radius, effective_youngs, impact_speed):
+    """Elastic Hertz contact duration t_c = 2.87 (m*² / (R* Y*² v))^(1/5), s."""
+    return HERTZ_TIME_FACTOR * (effective_mass ** 2
+                                / (effective_radius * effective_youngs ** 2 * impact_speed)) ** 0.2
+
+
+def hertz_max_overlap(effective_mass, effective_radius, effective_youngs, impact_speed):
+    """Maximum overlap of an elastic head-on Hertz impact δ = (15 m* v² / (16 Y* √R*))^(2/5), m."""
+    return (15.0 * effective_mass * impact_speed ** 2
+            / (16.0 * effective_youngs * math.sqrt(effective_radius))) ** 0.4
+
+
+@dataclass(frozen=True)
+class PairTable:
+    """Contact parameters per pair; arrays indexed [a, b] (symmetric for particle pairs)."""
+
+    effective_youngs: np.ndarray  # Y*, Pa
+    effective_shear: np.ndarray  # G*, Pa
+    damping_ratio: np.ndarray  # β (≤ 0)
+    friction: np.ndarray  # μ
+    rolling_friction: np.ndarray  # μ_r
+    restitution: np.ndarray  # e, kept for reports
+
+
+@dataclass(frozen=True)
+class TimeStep:
+    """The chosen step and the physical times it is measured against (all s)."""
+
+    time_step: float
+    rayleigh_times: dict  # type name → T_R
+    rayleigh_time_min: float
+    hertz_time_min: float  # shortest Hertz contact at max_impact_speed, over all pairs
+    hertz_pair: str  # which pair gives it
+    max_impact_speed: float  # m/s
+    automatic: bool
+
+    @property
+    def rayleigh_fraction(self) -> float:
+        return self.time_step / self.rayleigh_time_min
+
+    @property
+    def steps_per_contact(self) -> float:
+        return self.hertz_time_min / self.time_step
+
+    def warnings(self) -> list[str]:
+        found = []
+        if self.rayleigh_fraction > MAX_SAFE_RAYLEIGH_FRACTION:
+            found.append(f"unsafe time step: dt = {self.rayleigh_fraction:.3g} T_R exceeds "
+                         f"{MAX_SAFE_RAYLEIGH_FRACTION} T_R; lower simulation.rayleigh_fraction "
+                         "or simulation.time_step")
+        if self.steps_per_contact < MIN_STEPS_PER_CONTACT:
+            found.append(f"unsafe time step: a Hertz contact at {self.max_impact_speed:.3g} m/s "
+                         f"({self.hertz_pair}) lasts only {self.steps_per_contact:.1f} steps "
+                         f"(< {MIN_STEPS_PER_CONTACT}); lower the time step")
+        return found
+
+
+@dataclass(frozen=True)
+class Model:
+    """Everything static about a scene. Arrays are NumPy; the solver copies them to fields."""
+
+    case: CaseSpec
+    type_names: tuple[str, ...]
+    type_radius: np.ndarray  # m, per type
+    type_density: np.ndarray  # kg/m³
+    type_pairs: PairTable  # [type, type]
+    wall_pairs: PairTable  # [plane wall, type]
+    wall_points: np.ndarray  # (W, 3) m
+    wall_normals: np.ndarray  # (W, 3)
+    wall_names: tuple[str, ...]
+    gravity: np.ndarray  # m/s²
+    domain_min: np.ndarray  # m
+    domain_max: np.ndarray  # m
+    skin: float  # m, neighbour-list skin
+    step: TimeStep
+    initial_type: np.ndarray  # (N,) type index of the explicit particles
+    initial_position: np.ndarray  # (N, 3) m
+    initial_velocity: np.ndarray  # (N, 3) m/s
+    initial_angular_velocity: np.ndarray  # (N, 3) rad/s
+
+    @property
+    def n_types(self) -> int:
+        return len(self.type_names)
+
+    @property
+    def n_plane_walls(self) -> int:
+        return len(self.wall_names)
+
+    @property
+    def type_mass(self) -> np.ndarray:
+        """kg, per type."""
+        return 4.0 / 3.0 * math.pi * self.type_radius ** 3 * self.type_density
+
+    @property
+    def rolling_friction_used(self) -> bool:
+        return bool(np.any(self.type_pairs.rolling_friction > 0) or np.any(self.wall_pairs.rolling_friction > 0))
+
+
+def _pair_table(case: CaseSpec, materials_a, materials_b, scale):
+    shape = (len(materials_a), len(materials_b))
+    table = {name: np.zeros(shape) for name in PairTable.__dataclass_fields__}
+    for a, name_a in enumerate(materials_a):
+        for b, name_b in enumerate(materials_b):
+            material_a, material_b = case.material(name_a), case.material(name_b)
+            interaction = case.interaction(name_a, name_b)
+            table["effective_youngs"][a, b] = effective_youngs_modulus(
+                material_a.youngs_modulus * scale, material_a.poisson_ratio,
+                material_b.youngs_modulus * scale, material_b.poisson_ratio)
+            table["effective_shear"][a, b] = effective_shear_modulus(
+                material_a.youngs_modulus * scale, material_a.poisson_ratio,
+                material_b.youngs_modulus * scale, material_b.poisson_ratio)
+            table["damping_ratio"][a, b] = damping_ratio(interaction.restitution)
+            table["friction"][a, b] = interaction.friction
+            table["rolling_friction"][a, b] = interaction.rolling_friction
+            table["restitution"][a, b] = interaction.restitution
+    return PairTable(**table)
+
+
+def expected_impact_speed(case: CaseSpec) -> float:
+    """Largest impact speed to expect, m/s: the fastest initial or inserted particle plus free
+    fall across the domain's height along gravity (an upper bound for a pour)."""
+    simulation = case.simulation
+    if simulation["max_impact_speed"] != "auto":
+        return simulation["max_impact_speed"]
+    speeds = [0.0]
+    for block in case.particles:
+        speeds.extend(float(np.linalg.norm(velocity)) for velocity in block.velocities)
+    speeds.extend(float(np.linalg.norm(insertion.velocity)) for insertion in case.insertions)
+    gravity = np.asarray(simulation["gravity"])
+    g = float(np.linalg.norm(gravity))
+    if g > 0:
+        extent = np.asarray(simulation["domain_max"]) - np.asarray(simulation["domain_min"])
+        fall_height = float(abs(extent @ gravity) / g)
+        return math.sqrt(max(speeds) ** 2 + 2.0 * g * fall_height)
+    return max(max(speeds), 1e-3)
+
+
+def build_model(case: CaseSpec) -> Model:
+    """Convert a validated case into the static model (pair tables, time step, particles)."""
+    scale = case.simulation["stiffness_scale"]
+    type_names = tuple(kind.name for kind in case.particle_types)
+    type_materials = [kind.material for kind in case.particle_types]
+    wall_materials = [wall.material for wall in case.plane_walls]
+    type_radius = np.array([0.5 * kind.diameter for kind in case.particle_types])
+    type_density = np.array([case.material(name).density for name in type_materials])
+    type_pairs = _pair_table(case, type_materials, type_materials, scale)
+    wall_pairs = _pair_table(case, wall_materials, type_materials, scale)
+    type_mass = 4.0 / 3.0 * math.pi * type_radius ** 3 * type_density
+
+    rayleigh = {}
+    for index, kind in enumerate(case.particle_types):
+        material = case.material(kind.material)
+        rayleigh[kind.name] = rayleigh_time(type_radius[index], material.density,
+                                            material.youngs_modulus * scale, material.poisson_ratio)
+    rayleigh_min = min(rayleigh.values())
+    speed = expected_impact_speed(case)
+    hertz_candidates = []
+    for a in range(len(type_names)):
+        for b in range(a, len(type_names)):
+            mass = type_mass[a] * type_mass[b] / (type_mass[a] + type_mass[b])
+            radius = type_radius[a] * type_radius[b] / (type_radius[a] + type_radius[b])
+            hertz_candidates.append((hertz_contact_time(mass, radius, type_pairs.effective_youngs[a, b], speed),
+                                     f"{type_names[a]}-{type_names[b]}"))
+        for w, wall in enumerate(case.plane_walls):
+            hertz_candidates.append((hertz_contact_time(type_mass[a], type_radius[a],
+                                                        wall_pairs.effective_youngs[w, a], speed),
+                                     f"{type_names[a]}-wall {wall.name}"))
+    hertz_min, hertz_pair = min(hertz_candidates)
+    if case.simulation["time_step"] == "auto":
+        time_step = case.simulation["rayleigh_fraction"] * rayleigh_min
+    else:
+        time_step = case.simulation["time_step"]
+    step = TimeStep(time_step, rayleigh, rayleigh_min, hertz_min, hertz_pair, speed,
+                    case.simulation["time_step"] == "auto")
+
+    skin = case.simulation["neighbor_skin"]
+    if skin == "auto":
+        skin = DEFAULT_SKIN_FRACTION * 2.0 * type_radius.min()
+
+    types, positions, velocities, spins = [], [], [], []
+    for block in case.particles:
+        type_index = type_names.index(block.particle_type)
+        types.extend([type_index] * len(block.positions))
+        positions.extend(block.positions)
+        velocities.extend(block.velocities)
+        spins.extend(block.angular_velocities)
+
+    def as_vectors(values):
+        return np.asarray(values, dtype=np.float64).reshape(-1, 3)
+
+    return Model(
+        case=case,
+        type_names=type_names,
+        type_radius=type_radius,
+        type_density=type_density,
+        type_pairs=type_pairs,
+        wall_pairs=wall_pairs,
+        wall_points=as_vectors([wall.point for wall in case.plane_walls]),
+        wall_normals=as_vectors([wall.normal for wall in case.plane_walls]),
+        wall_names=tuple(wall.name for wall in case.plane_walls),
+        gravity=np.asarray(case.simulation["gravity"], dtype=np.float64),
+        domain_min=np.asarray(case.simulation["domain_min"], dtype=np.float64),
+        domain_max=np.asarray(case.simulation["domain_max"], dtype=np.float64),
+        skin=float(skin),
+        step=step,
+        initial_type=np.asarray(types, dtype=np.int32),
+        initial_position=as_vectors(positions),
+        initial_velocity=as_vectors(velocities),
+        initial_angular_velocity=as_vectors(spins),
+    )

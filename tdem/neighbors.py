@@ -1,0 +1,228 @@
+"""Broad phase: a uniform cell grid and a Verlet neighbour list with a skin.
+
+The list is *full* (each pair appears in both particles' rows) and stored compressed
+(``start[i]``, ``count[i]``, ``index[start[i] + k]``), so that the force pass can gather each
+particle's force without atomics, deterministically for any thread count. Each row slot carries
+the pair's tangential history, which is handed over from the old list to the new one at every
+rebuild (matched by particle, through the reordering permutation), so friction is continuous
+across rebuilds.
+
+A rebuild also removes the particles that left the domain and sorts the rest into cell order
+(the particles of one cell are contiguous in memory).
+"""
+
+import numpy as np
+import taichi as ti
+
+f64 = ti.f64
+# Upper bound on the number of grid cells; beyond it the cells are made larger (memory bound).
+MAX_GRID_CELLS = 1 << 24
+# Initial room in the pair list, per particle; the list grows by GROWTH_FACTOR when needed.
+INITIAL_PAIRS_PER_PARTICLE = 16
+GROWTH_FACTOR = 1.5
+
+
+@ti.data_oriented
+class NeighborList:
+    """Cell grid over the domain, cell size 2 r_max + skin; pairs within r_i + r_j + skin."""
+
+    def __init__(self, capacity: int, domain_min, domain_max, max_radius: float, skin: float):
+        self.capacity = capacity
+        self.skin = float(skin)
+        extent = np.asarray(domain_max, float) - np.asarray(domain_min, float)
+        cell_size = 2.0 * max_radius + self.skin
+        dims = np.maximum(np.ceil(extent / cell_size).astype(int), 1)
+        while int(np.prod(dims)) > MAX_GRID_CELLS:
+            cell_size *= 1.25
+            dims = np.maximum(np.ceil(extent / cell_size).astype(int), 1)
+        self.cell_size = float(cell_size)
+        self.dims = tuple(int(d) for d in dims)
+        self.n_cells = int(np.prod(dims))
+        self.origin = tuple(float(v) for v in domain_min)
+        self.domain_max = tuple(float(v) for v in domain_max)
+
+        self.cell_of = ti.field(ti.i32, shape=capacity)
+        self.cell_count = ti.field(ti.i32, shape=self.n_cells + 1)  # last bucket: out of domain
+        self.cell_start = ti.field(ti.i32, shape=self.n_cells + 2)
+        self.cell_fill = ti.field(ti.i32, shape=self.n_cells + 1)
+        self.order = ti.field(ti.i32, shape=capacity)  # new slot → old slot
+        self.start = ti.field(ti.i32, shape=capacity + 1)
+        self.count = ti.field(ti.i32, shape=capacity)
+        self.old_start = ti.field(ti.i32, shape=capacity + 1)
+        self.old_count = ti.field(ti.i32, shape=capacity)
+        self.pair_capacity = max(INITIAL_PAIRS_PER_PARTICLE * capacity, 64)
+        self.index, self.history = self._pair_buffers(self.pair_capacity)
+        self.old_index, self.old_history = self._pair_buffers(self.pair_capacity)
+        self.total_pairs = 0  # row entries in use (each pair twice)
+        self.rebuilds = 0
+        self.grown = 0  # how often the pair buffers grew
+
+    @staticmethod
+    def _pair_buffers(size):
+        return ti.field(ti.i32, shape=size), ti.Vector.field(3, f64, shape=size)
+
+    # ------------------------------------------------------------------ grid helpers
+    @ti.func
+    def cell_coordinates(self, position):
+        origin = ti.Vector([self.origin[0], self.origin[1], self.origin[2]], dt=f64)
+        relative = (position - origin) / self.cell_size
+        return ti.Vector([ti.min(ti.max(ti.cast(ti.floor(relative[axis]), ti.i32), 0), self.dims[axis] - 1)
+                          for axis in ti.static(range(3))])
+
+    @ti.func
+    def linear_cell(self, coordinates):
+        return (coordinates[2] * self.dims[1] + coordinates[1]) * self.dims[0] + coordinates[0]
+
+    @ti.func
+    def in_grid(self, cell):
+        inside = True
+        for axis in ti.static(range(3)):
+            if cell[axis] < 0 or cell[axis] >= self.dims[axis]:
+                inside = False
+        return inside
+
+    @ti.func
+    def inside_domain(self, position):
+        inside = True
+        for axis in ti.static(range(3)):
+            if position[axis] < self.origin[axis] or position[axis] > self.domain_max[axis]:
+                inside = False
+        return inside
+
+    # ------------------------------------------------------------------ kernels
+    @ti.kernel
+    def _bin(self, position: ti.template(), n: ti.i32):
+        for c in self.cell_count:
+            self.cell_count[c] = 0
+        for i in range(n):
+            cell = self.n_cells
+            if self.inside_domain(position[i]):
+                cell = self.linear_cell(self.cell_coordinates(position[i]))
+            self.cell_of[i] = cell
+            ti.atomic_add(self.cell_count[cell], 1)
+
+    @ti.kernel
+    def _place(self, n: ti.i32) -> ti.i32:
+        """Counting sort by cell, serial so that the order is the same for any thread count."""
+        running = 0
+        ti.loop_config(serialize=True)
+        for c in range(self.n_cells + 1):
+            self.cell_start[c] = running
+            running += self.cell_count[c]
+            self.cell_fill[c] = 0
+        self.cell_start[self.n_cells + 1] = running
+        ti.loop_config(serialize=True)
+        for i in range(n):
+            cell = self.cell_of[i]
+            self.order[self.cell_start[cell] + self.cell_fill[cell]] = i
+            self.cell_fill[cell] += 1
+        return self.cell_start[self.n_cells]
+
+    @ti.kernel
+    def _count_pairs(self, position: ti.template(), radius: ti.template(), n: ti.i32) -> ti.i32:
+        for s in range(n):
+            home = self.cell_coordinates(position[s])
+            found = 0
+            for offset in ti.static(ti.grouped(ti.ndrange((-1, 2), (-1, 2), (-1, 2)))):
+                cell = home + offset
+                if self.in_grid(cell):
+                    c = self.linear_cell(cell)
+                    for t in range(self.cell_start[c], self.cell_start[c + 1]):
+                        cutoff = radius[s] + radius[t] + self.skin
+                        if t != s and (position[t] - position[s]).norm_sqr() < cutoff * cutoff:
+                            found += 1
+            self.count[s] = found
+        running = 0
+        ti.loop_config(serialize=True)
+        for s in range(n):
+            self.start[s] = running
+            running += self.count[s]
+        self.start[n] = running
+        return running
+
+    @ti.kernel
+    def _fill_pairs(self, position: ti.template(), radius: ti.template(), n: ti.i32,
+                    index: ti.template(), history: ti.template(),
+                    old_index: ti.template(), old_history: ti.template()):
+        for s in range(n):
+            home = self.cell_coordinates(position[s])
+            slot = self.start[s]
+            old_s = self.order[s]
+            old_first = self.old_start[old_s]
+            old_last = old_first + self.old_count[old_s]
+            for offset in ti.static(ti.grouped(ti.ndrange((-1, 2), (-1, 2), (-1, 2)))):
+                cell = home + offset
+                if self.in_grid(cell):
+                    c = self.linear_cell(cell)
+                    for t in range(self.cell_start[c], self.cell_start[c + 1]):
+                        cutoff = radius[s] + radius[t] + self.skin
+                        if t != s and (position[t] - position[s]).norm_sqr() < cutoff * cutoff:
+                            index[slot] = t
+                            carried = ti.Vector([0.0, 0.0, 0.0], dt=f64)
+                            old_t = self.order[t]
+                            for m in range(old_first, old_last):
+                                if old_index[m] == old_t:
+                                    carried = old_history[m]
+                                    break
+                            history[slot] = carried
+                            slot += 1
+
+    @ti.kernel
+    def _save_old(self, n: ti.i32, total: ti.i32, index: ti.template(), history: ti.template(),
+                  old_index: ti.template(), old_history: ti.template()):
+        for s in range(n):
+            self.old_start[s] = self.start[s]
+            self.old_count[s] = self.count[s]
+        for k in range(total):
+            old_index[k] = index[k]
+            old_history[k] = history[k]
+
+    @ti.kernel
+    def _clear_old(self, n: ti.i32):
+        for s in range(n):
+            self.old_start[s] = 0
+            self.old_count[s] = 0
+
+    # ------------------------------------------------------------------ host side
+    def rebuild(self, state, first: bool = False) -> np.ndarray:
+        """Remove particles outside the domain, sort the rest into cell order, rebuild the
+        list and carry the tangential histories over. Returns the old slots of the removed
+        particles' data as a dict of NumPy arrays (id, position, velocity), possibly empty."""
+        n = state.count
+        if first:
+            self._clear_old(n)
+        else:
+            if self.old_index.shape[0] < self.total_pairs:
+                self.old_index, self.old_history = self._pair_buffers(self.index.shape[0])
+            self._save_old(n, self.total_pairs, self.index, self.history, self.old_index, self.old_history)
+        self._bin(state.position, n)
+        n_inside = self._place(n)
+        removed = None
+        if n_inside < n:
+            leaving = self.order.to_numpy()[n_inside:n]
+            removed = {
+                "id": state.particle_id.to_numpy()[leaving],
+                "position": state.position.to_numpy()[leaving],
+                "velocity": state.velocity.to_numpy()[leaving],
+            }
+        state.permute(self.order, n)
+        state.count = n_inside
+        total = self._count_pairs(state.position, state.radius, n_inside)
+        if total > self.index.shape[0]:
+            size = int(max(total * GROWTH_FACTOR, self.index.shape[0] * GROWTH_FACTOR))
+            self.index, self.history = self._pair_buffers(size)
+            self.pair_capacity = size
+            self.grown += 1
+        self._fill_pairs(state.position, state.radius, n_inside, self.index, self.history,
+                         self.old_index, self.old_history)
+        self.total_pairs = total
+        self.rebuilds += 1
+        state.position_at_rebuild.copy_from(state.position)
+        return removed
+
+    def pairs_numpy(self, n: int):
+        """(row owner, neighbour, tangential history) arrays of the current list, for tests."""
+        start = self.start.to_numpy()[: n + 1]
+        owner = np.repeat(np.arange(n), np.diff(start))
+        return owner, self.index.to_numpy()[: start[-1]], self.history.to_numpy()[: start[-1]]
+

@@ -1,0 +1,84 @@
+"""Run folder writers: ``run.h5`` (snapshots, types, walls, the resolved case) and
+``log.jsonl``, in the layout of ``shared/spec/interfaces.md``.
+
+Each snapshot is written into a group, flushed, and only then marked complete (attribute
+``complete = True``), so a run killed mid-write leaves a readable file whose complete
+snapshots can be trusted.
+"""
+from __future__ import annotations
+
+import datetime as _datetime
+import json
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from . import __version__
+
+SNAPSHOT_FIELDS = ("id", "type", "radius", "position", "velocity", "angular_velocity")
+
+
+class RunWriter:
+    """Owns ``run.h5`` and ``log.jsonl`` of one run folder."""
+
+    def __init__(self, run_dir: Path, case_name: str, case_toml: str, type_names, type_diameter,
+                 type_density, walls: dict | None = None):
+        self.run_dir = Path(run_dir)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        (self.run_dir / "case.toml").write_text(case_toml, encoding="utf-8")
+        self.h5 = h5py.File(self.run_dir / "run.h5", "w")
+        self.h5.attrs["tdem_version"] = __version__
+        self.h5.attrs["case_name"] = case_name
+        self.h5.attrs["created"] = _datetime.datetime.now().astimezone().isoformat(timespec="seconds")
+        self.h5.create_group("case").attrs["toml"] = case_toml
+        types = self.h5.create_group("types")
+        types.create_dataset("name", data=np.array(list(type_names), dtype=h5py.string_dtype()))
+        types.create_dataset("diameter", data=np.asarray(type_diameter, dtype=np.float64))
+        types.create_dataset("density", data=np.asarray(type_density, dtype=np.float64))
+        wall_group = self.h5.create_group("walls")
+        for name, (vertices, faces) in (walls or {}).items():
+            group = wall_group.create_group(name)
+            group.create_dataset("vertices", data=np.asarray(vertices, dtype=np.float64))
+            group.create_dataset("faces", data=np.asarray(faces, dtype=np.int32))
+        self.h5.create_group("snapshots")
+        self.h5.flush()
+        self.n_snapshots = 0
+        self.log = open(self.run_dir / "log.jsonl", "w", encoding="utf-8")
+
+    def _write_group(self, group, time, step, data):
+        group.attrs["time"] = float(time)
+        group.attrs["step"] = int(step)
+        group.attrs["complete"] = False
+        for name in SNAPSHOT_FIELDS:
+            group.create_dataset(name, data=data[name])
+        for name, values in data.get("extra", {}).items():
+            group.create_dataset(name, data=values)
+        self.h5.flush()
+        group.attrs["complete"] = True
+        self.h5.flush()
+
+    def snapshot(self, time: float, step: int, data: dict):
+        """Append ``/snapshots/<6-digit index>``."""
+        group = self.h5["snapshots"].create_group(f"{self.n_snapshots:06d}")
+        self._write_group(group, time, step, data)
+        self.n_snapshots += 1
+
+    def final(self, time: float, step: int, data: dict, attributes: dict | None = None):
+        """Write ``/final`` (replacing an earlier one)."""
+        if "final" in self.h5:
+            del self.h5["final"]
+        group = self.h5.create_group("final")
+        for key, value in (attributes or {}).items():
+            group.attrs[key] = value
+        self._write_group(group, time, step, data)
+
+    def log_line(self, record: dict):
+        self.log.write(json.dumps(record) + "\n")
+        self.log.flush()
+
+    def close(self):
+        if self.h5.id.valid:
+            self.h5.close()
+        if not self.log.closed:
+            self.log.close()

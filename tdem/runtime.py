@@ -1,0 +1,35 @@
+"""Taichi start-up, once per process: chosen by the CLI (``--arch``, ``--threads``) or by a
+test fixture; :func:`ensure_taichi` starts the CPU backend with defaults when nobody did."""
+from __future__ import annotations
+
+import os
+
+_started: dict | None = None
+
+
+def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> dict:
+    """Start Taichi with 64-bit floats on ``arch`` ("cpu" or "gpu"). Calling it again with the
+    same settings does nothing; with other settings it raises (Taichi cannot restart safely
+    while fields exist)."""
+    global _started
+    wanted = {"arch": arch, "threads": threads, "debug": debug}
+    if _started is not None:
+        if _started != wanted:
+            raise RuntimeError(f"Taichi is already running with {_started}; cannot switch to {wanted}")
+        return _started
+    os.environ.setdefault("TI_LOG_LEVEL", "warn")
+    import taichi as ti
+
+    backend = {"cpu": ti.cpu, "gpu": ti.gpu}[arch]
+    options = dict(arch=backend, default_fp=ti.f64, default_ip=ti.i32, debug=debug,
+                   offline_cache=True, log_level=ti.WARN)
+    if threads:
+        options["cpu_max_num_threads"] = int(threads)
+    ti.init(**options)
+    _started = wanted
+    return _started
+
+
+def ensure_taichi() -> dict:
+    """Start Taichi on the CPU unless it was started already."""
+    return _started if _started is not None else init_taichi()

@@ -1,0 +1,342 @@
+"""A run: the scene's state plus an ordered list of operations, each on its own interval.
+
+Every step: integrate (kick + drift) → neighbour rebuild when a particle moved more than half
+the skin (this also removes particles that left the domain and re-sorts the rest by cell) →
+contact forces. Between chunks of steps: log line, progress, snapshot, settling check. No Python
+runs per particle; per step the host launches two kernels and reads one flag.
+"""
+from __future__ import annotations
+
+import datetime
+import math
+import signal
+import sys
+import threading
+import time as _time
+from pathlib import Path
+
+import numpy as np
+
+from .case import CaseError, CaseSpec, resolved_toml
+from .model import Model, build_model
+from .runtime import ensure_taichi
+
+# Settling criterion (stop_when_settled): the bed counts as settled when at least
+# SETTLED_FRACTION of the particles move slower than SETTLED_SPEED. A fraction, not "all", so
+# that a few rattlers cannot keep a run going (models.md).
+SETTLED_SPEED = 0.01  # m/s
+SETTLED_FRACTION = 0.995
+# Log lines per run when output.log_interval = "auto".
+DEFAULT_LOG_LINES = 100
+# Longest chunk of steps between two checks of Ctrl-C / SIGTERM and of the progress line.
+MAX_STEPS_PER_CHUNK = 2000
+# Below this many particles a run uses one thread and many steps per kernel launch: a parallel
+# kernel launch costs ~80 µs on the 2-core reference machine, more than the work it splits.
+SERIAL_BELOW_PARTICLES = 1000
+
+
+class Simulation:
+    """One scene, built from a validated case, ready to step.
+
+    >>> sim = Simulation(load_case("cases/examples/box_drop.toml"))
+    >>> sim.advance(100)          # 100 time steps
+    >>> sim.particles()["position"]
+    """
+
+    def __init__(self, case: CaseSpec):
+        ensure_taichi()
+        from .contact import ContactSlots
+        from .forces import ContactForces, PlaneWalls
+        from .integrate import VelocityVerlet
+        from .neighbors import NeighborList
+        from .state import ParticleState
+
+        self.case = case
+        self.model: Model = build_model(case)
+        model = self.model
+        if model.rolling_friction_used:
+            raise CaseError(case.source, "[[interaction]].rolling_friction",
+                            "rolling friction > 0 is not supported by this version of tdem; set it to 0")
+        self.slots = ContactSlots(
+            tangential=case.contact["tangential"], rolling=case.contact["rolling"],
+            limit_force=case.contact["limit_force"],
+            tangential_damping=case.contact["tangential_damping"],
+            history_rotation=case.contact["history_rotation"])
+        self.time_step = model.step.time_step
+        n_initial = len(model.initial_position)
+        capacity = max(n_initial, 1)
+        self.state = ParticleState(capacity, model.n_plane_walls)
+        if n_initial:
+            radius = model.type_radius[model.initial_type]
+            mass = model.type_mass[model.initial_type]
+            self.state.add(model.initial_type, model.initial_position, model.initial_velocity,
+                           model.initial_angular_velocity, radius, mass)
+        self.neighbors = NeighborList(capacity, model.domain_min, model.domain_max,
+                                      float(model.type_radius.max()), model.skin)
+        self.walls = PlaneWalls(model.wall_points, model.wall_normals)
+        self.forces = ContactForces(self.slots, model.type_pairs, model.wall_pairs, self.walls,
+                                    self.time_step)
+        self.integrator = VelocityVerlet(self.time_step, model.gravity, model.skin)
+        self.step_count = 0
+        self.removed: list[dict] = []  # one record per particle that left the domain
+        self._rebuild(first=True)
+        self._compute_forces()
+
+    # ------------------------------------------------------------------ stepping
+    @property
+    def time(self) -> float:
+        """Simulated time, s."""
+        return self.step_count * self.time_step
+
+    @property
+    def n_particles(self) -> int:
+        return self.state.count
+
+    def _rebuild(self, first: bool = False):
+        removed = self.neighbors.rebuild(self.state, first=first)
+        if removed is not None:
+            for index in range(len(removed["id"])):
+                self.removed.append({
+                    "id": int(removed["id"][index]), "time": self.time,
+                    "position": removed["position"][index].tolist(),
+                    "velocity": removed["velocity"][index].tolist()})
+
+    @property
+    def serial(self) -> bool:
+        """Small scenes run on one thread, many steps per kernel launch."""
+        return self.state.count < SERIAL_BELOW_PARTICLES
+
+    def _compute_forces(self):
+        self.forces.compute(self.state, self.neighbors, self.neighbors.index,
+                            self.neighbors.history, self.state.count, self.serial)
+
+    def advance(self, n_steps: int):
+        """Advance ``n_steps`` time steps; afterwards velocities are at the full step."""
+        if n_steps <= 0:
+            return
+        state, neighbors = self.state, self.neighbors
+        fraction = 0.5
+        remaining = n_steps
+        while remaining > 0:
+            if self.serial:
+                result = self.integrator.serial_steps(self.forces, state, neighbors, neighbors.index,
+                                                      neighbors.history, state.count, remaining, fraction)
+                done, rebuild = abs(result), result < 0
+            else:
+                done, rebuild = 1, bool(self.integrator.kick_drift(state, state.count, fraction))
+            remaining -= done
+            self.step_count += done
+            fraction = 1.0
+            if rebuild:
+                self._rebuild()
+                self._compute_forces()
+            elif not self.serial:
+                self._compute_forces()
+        self.integrator.kick(state, state.count, 0.5, self.serial)
+
+    # ------------------------------------------------------------------ measurements
+    def particles(self, fields=None) -> dict[str, np.ndarray]:
+        """Copies of the particle fields (SI), in memory order (use ``particle_id`` to match)."""
+        return self.state.to_numpy(fields)
+
+    def kinetic_energy(self) -> float:
+        """Translational + rotational kinetic energy, J."""
+        return float(self.state.kinetic_energy(self.state.count))
+
+    def max_overlap_ratio(self) -> float:
+        """Largest contact overlap / particle diameter at the last force evaluation."""
+        if self.state.count == 0:
+            return 0.0
+        return float(self.state.overlap_ratio.to_numpy()[: self.state.count].max())
+
+    def contacts_per_particle(self) -> float:
+        """Mean number of touching neighbours (particle–particle) per particle."""
+        owner, neighbour, _ = self.neighbors.pairs_numpy(self.state.count)
+        if not len(owner):
+            return 0.0
+        position = self.state.position.to_numpy()
+        radius = self.state.radius.to_numpy()
+        distance = np.linalg.norm(position[owner] - position[neighbour], axis=1)
+        return float(np.count_nonzero(distance < radius[owner] + radius[neighbour]) / max(self.state.count, 1))
+
+    def settled_fraction(self) -> float:
+        """Fraction of particles slower than :data:`SETTLED_SPEED`."""
+        if self.state.count == 0:
+            return 1.0
+        speed = np.linalg.norm(self.state.velocity.to_numpy()[: self.state.count], axis=1)
+        return float(np.mean(speed < SETTLED_SPEED))
+
+    def snapshot_data(self) -> dict:
+        """The state in the run.h5 snapshot layout, sorted by particle id, with the contact
+        histories (for resuming) as extra datasets."""
+        data = self.state.to_numpy()
+        order = np.argsort(data["particle_id"], kind="stable")
+        owner, neighbour, history = self.neighbors.pairs_numpy(self.state.count)
+        ids = data["particle_id"]
+        keep = ids[owner] < ids[neighbour]  # each pair once
+        in_contact = np.any(history[keep] != 0.0, axis=1)
+        pair_ids = np.stack([ids[owner][keep], ids[neighbour][keep]], axis=1)[in_contact]
+        wall_history = self.state.wall_history.to_numpy()[: self.state.count, : self.model.n_plane_walls]
+        return {
+            "id": ids[order].astype(np.int64),
+            "type": data["particle_type"][order].astype(np.int32),
+            "radius": data["radius"][order],
+            "position": data["position"][order],
+            "velocity": data["velocity"][order],
+            "angular_velocity": data["angular_velocity"][order],
+            "extra": {
+                "contact_pair_id": pair_ids.astype(np.int64).reshape(-1, 2),
+                "contact_tangential_displacement": history[keep][in_contact].reshape(-1, 3),
+                "wall_tangential_displacement": wall_history[order],
+            },
+        }
+
+    # ------------------------------------------------------------------ a whole run
+    def run(self, out_dir: str | Path | None = None, progress: bool = True) -> Path:
+        """Run to ``simulation.duration`` (or until settled), writing the run folder."""
+        return _Run(self, out_dir, progress).execute()
+
+
+class _Run:
+    """The outer loop of :meth:`Simulation.run`: schedule, writers, signals, guard."""
+
+    def __init__(self, sim: Simulation, out_dir, progress: bool):
+        from .output import RunWriter
+
+        self.sim = sim
+        case = sim.case
+        if out_dir is None:
+            stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+            out_dir = Path("runs") / f"{case.name}-{stamp}"
+        self.out_dir = Path(out_dir)
+        model = sim.model
+        self.writer = RunWriter(self.out_dir, case.name, resolved_toml(case), model.type_names,
+                                2.0 * model.type_radius, model.type_density)
+        dt = sim.time_step
+        self.total_steps = max(1, int(math.ceil(case.simulation["duration"] / dt - 1e-9)))
+        snapshot_interval = case.output["snapshot_interval"]
+        self.snapshot_every = max(1, int(round(snapshot_interval / dt))) if snapshot_interval > 0 else 0
+        log_interval = case.output["log_interval"]
+        if log_interval == "auto":
+            self.log_every = max(1, self.total_steps // DEFAULT_LOG_LINES)
+        else:
+            self.log_every = max(1, int(round(log_interval / dt)))
+        self.progress = progress
+        self.stop_reason = None
+        self.last_good = None
+
+    def _request_stop(self, signum, frame):
+        self.stop_reason = f"interrupted by {signal.Signals(signum).name}"
+
+    def _log(self, wall_start):
+        sim = self.sim
+        energy = sim.kinetic_energy()
+        record = {
+            "time": sim.time, "step": sim.step_count, "particles": sim.n_particles,
+            "kinetic_energy": energy, "max_overlap_ratio": sim.max_overlap_ratio(),
+            "removed": len(sim.removed), "wall_seconds": _time.perf_counter() - wall_start,
+            "rebuilds": sim.neighbors.rebuilds,
+        }
+        self.writer.log_line(record)
+        return record
+
+    def _print_progress(self, record):
+        if not self.progress:
+            return
+        done = record["step"] / self.total_steps
+        wall = record["wall_seconds"]
+        left = wall * (1.0 - done) / done if done > 0 else float("nan")
+        duration = self.sim.case.simulation["duration"]
+        line = (f"t = {record['time']:.4g} / {duration:.4g} s  step {record['step']}  "
+                f"particles {record['particles']}  KE {record['kinetic_energy']:.3e} J  "
+                f"max overlap {100 * record['max_overlap_ratio']:.3f} % d  "
+                f"wall {wall:.1f} s  left ~{_format_seconds(left)}")
+        print(line, file=sys.stderr, flush=True)
+
+    def execute(self) -> Path:
+        sim, writer = self.sim, self.writer
+        handlers = {}
+        if threading.current_thread() is threading.main_thread():
+            for signum in (signal.SIGINT, signal.SIGTERM):
+                handlers[signum] = signal.signal(signum, self._request_stop)
+        wall_start = _time.perf_counter()
+        status = "completed"
+        try:
+            if self.snapshot_every:
+                writer.snapshot(sim.time, sim.step_count, sim.snapshot_data())
+            record = self._log(wall_start)
+            self.last_good = (sim.time, sim.step_count, sim.snapshot_data())
+            self._print_progress(record)
+            while sim.step_count < self.total_steps and self.stop_reason is None:
+                targets = [self.total_steps, sim.step_count + MAX_STEPS_PER_CHUNK,
+                           (sim.step_count // self.log_every + 1) * self.log_every]
+                if self.snapshot_every:
+                    targets.append((sim.step_count // self.snapshot_every + 1) * self.snapshot_every)
+                sim.advance(min(targets) - sim.step_count)
+                at_log = sim.step_count % self.log_every == 0 or sim.step_count == self.total_steps
+                if at_log:
+                    record = self._log(wall_start)
+                    if not math.isfinite(record["kinetic_energy"]):
+                        status = "unstable"
+                        self.stop_reason = ("numerical instability: kinetic energy is not finite at "
+                                            f"t = {sim.time:.6g} s; the last good state is saved. "
+                                            "Lower simulation.rayleigh_fraction or time_step.")
+                        break
+                    self.last_good = (sim.time, sim.step_count, sim.snapshot_data())
+                    self._print_progress(record)
+                    if (sim.case.simulation["stop_when_settled"]
+                            and sim.settled_fraction() >= SETTLED_FRACTION):
+                        status = "settled"
+                        break
+                if self.snapshot_every and sim.step_count % self.snapshot_every == 0:
+                    writer.snapshot(sim.time, sim.step_count, sim.snapshot_data())
+            if self.stop_reason and status == "completed":
+                status = "interrupted"
+        finally:
+            if status == "unstable" or self.last_good is None or status == "interrupted":
+                final_time, final_step, final_data = self.last_good if status == "unstable" else (
+                    sim.time, sim.step_count, sim.snapshot_data())
+            else:
+                final_time, final_step, final_data = sim.time, sim.step_count, sim.snapshot_data()
+            writer.final(final_time, final_step, final_data, {
+                "status": status, "removed": len(sim.removed),
+                "neighbor_rebuilds": sim.neighbors.rebuilds})
+            if sim.removed:
+                writer.log_line({"removed_particles": sim.removed})
+            writer.close()
+            for signum, handler in handlers.items():
+                signal.signal(signum, handler)
+        if self.progress:
+            print(f"{status}: {sim.step_count} steps, t = {sim.time:.4g} s, {sim.n_particles} particles, "
+                  f"{len(sim.removed)} removed, {sim.neighbors.rebuilds} neighbour rebuilds, "
+                  f"wall {_time.perf_counter() - wall_start:.1f} s -> {self.out_dir}", file=sys.stderr)
+        if status == "unstable":
+            raise RuntimeError(self.stop_reason)
+        return self.out_dir
+
+
+def _format_seconds(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "?"
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+def simulate(case: CaseSpec, out_dir=None, progress: bool = True) -> Path:
+    """Build and run a case; returns the run folder."""
+    return Simulation(case).run(out_dir, progress=progress)
+
+
+def read_snapshot(run_dir: str | Path, which: str = "final") -> dict:
+    """Read ``/final`` or ``/snapshots/<index>`` of a run folder into NumPy arrays (SI), with
+    ``time`` and ``step``."""
+    import h5py
+
+    with h5py.File(Path(run_dir) / "run.h5", "r") as h5:
+        group = h5[which] if which == "final" else h5["snapshots"][f"{int(which):06d}"]
+        data = {name: group[name][()] for name in group}
+        data.update({key: group.attrs[key] for key in group.attrs})
+    return data
