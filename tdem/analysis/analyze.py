@@ -18,22 +18,26 @@ from .runfile import Run, read_run
 from .segregation import lacey_index, mean_vertical_position
 from .voronoi import local_packing_density
 
-# Tessellation containers (shared/spec/models.md): container walls reach z = 0.4 m in both scenes.
-THESIS_CONTAINER_TOP_Z_M = 0.400
-ZHANG_CONTAINER_TOP_Z_M = 0.400
 PROFILE_SLAB_DIAMETERS = 1.0  # vertical profile slab thickness, in largest diameters
 
 
 def default_tessellation_domain(case_name: str, run: Run) -> Region:
-    """Container of the radical tessellation: the container interior of the thesis scenes, else the
-    box spanned by the particles."""
+    """Container of the radical tessellation: the container interior of the thesis scenes (else the
+    box spanned by the particles), from the floor up to the bed surface.
+
+    The lid at the bed surface matters: a top-surface cell can be closed by a neighbour lying a little
+    higher and stay inside the container walls, yet be many times a bulk cell (the thesis removed
+    such cells with a 0.001 m³ cut, 4.4.2); with the lid every cell reaching above the surface is a
+    boundary cell."""
     name = case_name.lower()
+    surface = bed_surface_height(run.packing)
     if name.startswith("model_"):
         return BoxRegion((*THESIS_CONTAINER_MIN_XY_M, THESIS_CONTAINER_FLOOR_Z_M),
-                         (*THESIS_CONTAINER_MAX_XY_M, THESIS_CONTAINER_TOP_Z_M))
+                         (*THESIS_CONTAINER_MAX_XY_M, surface))
     if name.startswith("zhang"):
-        return CylinderRegion((0.0, 0.0), ZHANG_CYLINDER_RADIUS_M, ZHANG_FLOOR_Z_M, ZHANG_CONTAINER_TOP_Z_M)
-    return particle_extent_box(run.packing)
+        return CylinderRegion((0.0, 0.0), ZHANG_CYLINDER_RADIUS_M, ZHANG_FLOOR_Z_M, surface)
+    extent = particle_extent_box(run.packing)
+    return extent.with_z(extent.lo[2], surface)
 
 
 def _finite(value):

@@ -84,7 +84,8 @@ def radial_distribution(ref_positions: np.ndarray, nbr_positions: np.ndarray, re
 
 
 def rdf_peaks(r_m, g, diameter_m: float) -> dict:
-    """Positions (m) of the first peak (max in [0.5, 1.5] d) and of the two parts of a split second
+    """Positions (m) of the first peak (the first local maximum with g > 1 from 0.5 d up to 1.5 d:
+    the contact peak) and of the two parts of a split second
     peak: local maxima near √3 d (in [1.55, 1.88] d) and near 2 d (in [1.88, 2.2] d), present only
     when each is a maximum inside its window and the minimum between them is below both."""
     r, g = np.asarray(r_m, float), np.nan_to_num(np.asarray(g, float))
@@ -98,7 +99,11 @@ def rdf_peaks(r_m, g, diameter_m: float) -> dict:
         interior = idx[0] < k < idx[-1] and g[k] > 0
         return int(k) if interior else None
 
-    first = window_max(0.5, 1.5)
+    first = None
+    for k in np.nonzero((x >= 0.5) & (x <= 1.5))[0]:
+        if g[k] > 1 and g[k] >= g[k - 1] and (k + 1 == len(g) or g[k] > g[k + 1]):
+            first = int(k)
+            break
     near_sqrt3, near_2 = window_max(1.55, 1.88), window_max(1.88, 2.2)
     split = near_sqrt3 is not None and near_2 is not None and near_2 > near_sqrt3 + 1
     if split:

@@ -1,0 +1,100 @@
+"""analyze_run and compare_runs on a synthetic run folder: a simple cubic bed filling the Model A
+container, whose every quantity is known."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from tdem.analysis import analyze_run, compare_runs
+from tdem.analysis._testing import box_mesh, simple_cubic, write_run
+
+D_LARGE, D_SMALL = 0.02, 0.005  # m
+LAYERS = 8
+CASE_TOML = """
+name = "model_A"
+[[wall]]
+name = "floor"
+plane = { point = [0.0, 0.0, 0.0], normal = [0.0, 0.0, 1.0] }
+material = "wall"
+"""
+
+
+@pytest.fixture(scope="module")
+def sc_bed(tmp_path_factory):
+    """Large spheres on a simple cubic lattice filling x∈[0, 0.3], y∈[−0.1, 0.1] (15 × 10 columns),
+    8 layers; a few small spheres in the top layer's corner only, so the bulk is monosized."""
+    run_dir = tmp_path_factory.mktemp("model_A-run")
+    large = simple_cubic(D_LARGE, (15, 10, LAYERS), origin=(D_LARGE / 2, -0.1 + D_LARGE / 2, D_LARGE / 2))
+    small = np.array([[0.295, 0.095, LAYERS * D_LARGE + 0.0025], [0.295, 0.085, LAYERS * D_LARGE + 0.0025]])
+    pos = np.concatenate([large, small])
+    types = np.r_[np.zeros(len(large), int), np.ones(len(small), int)]
+    radius = np.where(types == 0, D_LARGE / 2, D_SMALL / 2)
+    walls = {"container": box_mesh((0.0, -0.1, 0.0), (0.3, 0.1, 0.4))}
+    write_run(run_dir, pos, radius, types, ["large", "small"], [D_LARGE, D_SMALL], case_name="model_A",
+              case_toml=CASE_TOML, walls=walls, time_s=6.0)
+    analysis = analyze_run(run_dir)
+    return run_dir, analysis, len(large)
+
+
+def test_analysis_json_has_the_interface_layout(sc_bed):
+    run_dir, _, n_large = sc_bed
+    data = json.loads((run_dir / "analysis.json").read_text())
+    assert data["n_particles"] == {"all": n_large + 2, "large": n_large, "small": 2}
+    for key in ["all", "large", "small", "large-large", "large-small", "small-large", "small-small", "contact_tolerance"]:
+        assert key in data["coordination"]
+    assert {"global", "control_volume_m3", "control_region"} <= set(data["packing_density"])
+    assert {"all", "large", "small", "mean_cell_volume_m3"} <= set(data["local_packing_density"])
+    assert {"all", "large", "small"} <= set(data["mean_vertical_position_m"])
+    assert set(data["rdf"]) == {"large", "small"}
+    assert len(data["rdf"]["large"]["r_m"]) == len(data["rdf"]["large"]["g"]) == 250
+
+
+def test_simple_cubic_bed_quantities(sc_bed):
+    _, a, n_large = sc_bed
+    # control region: floor to bed surface (8 layers) less 2 d: whole lattice cells, φ = π/6
+    assert a["bed_surface_m"] == pytest.approx(LAYERS * D_LARGE)
+    assert a["packing_density"]["global"] == pytest.approx(np.pi / 6, rel=1e-9)
+    assert a["packing_density"]["control_volume_m3"] == pytest.approx(0.3 * 0.2 * (LAYERS - 2) * D_LARGE)
+    # every large sphere: 6 minus the missing neighbours at the lattice faces (walls not counted)
+    faces = 2 * (10 * LAYERS + 15 * LAYERS + 15 * 10)
+    assert a["coordination"]["large-large"] == pytest.approx((6 * n_large - faces) / n_large)
+    # wall contacts: the floor (plane and container mesh floor both), the 4 side walls
+    touching_container = 15 * 10 + 2 * (10 * LAYERS + 15 * LAYERS)
+    assert a["wall_contacts"]["per_wall"]["floor"] == 15 * 10
+    assert a["wall_contacts"]["per_wall"]["container"] == touching_container
+    # interior radical cells of a simple cubic lattice are cubes of edge d
+    assert a["local_packing_density"]["large"] == pytest.approx(np.pi / 6, rel=1e-9)
+    assert a["local_packing_density"]["mean_cell_volume_m3"] == pytest.approx(D_LARGE**3)
+    assert a["mean_vertical_position_m"]["large"] == pytest.approx(LAYERS * D_LARGE / 2)
+    peaks = a["rdf"]["large"]["peaks"]
+    assert peaks["first_peak_m"] == pytest.approx(D_LARGE, abs=0.02 * D_LARGE)
+    # simple cubic shells at d, √2 d, √3 d, 2 d, nothing between
+    assert peaks["sqrt3_peak_m"] == pytest.approx(np.sqrt(3) * D_LARGE, abs=0.02 * D_LARGE)
+    assert peaks["two_d_peak_m"] == pytest.approx(2 * D_LARGE, abs=0.02 * D_LARGE)
+    r, g = np.array(a["rdf"]["large"]["r_m"]) / D_LARGE, np.array(a["rdf"]["large"]["g"], dtype=float)
+    assert g[np.abs(r - np.sqrt(2)) < 0.02].max() > 1
+    assert np.all(g[(r > 1.05) & (r < 1.38)] == 0)
+
+
+def test_report_and_plots_are_written_with_the_thesis_values(sc_bed):
+    run_dir, _, _ = sc_bed
+    report = (run_dir / "report.md").read_text()
+    assert "Beside the thesis" in report and "3.701" in report  # Model A's CN of all particles
+    for name in ["rdf_large.png", "rdf_small.png", "cn_histogram.png", "vertical_profiles.png"]:
+        assert (run_dir / "plots" / name).stat().st_size > 1000
+        assert f"plots/{name}" in report
+
+
+def test_compare_runs_puts_thesis_values_beside_each_model(sc_bed):
+    run_dir, a, _ = sc_bed
+    table = compare_runs([run_dir, run_dir])
+    rows = [line for line in table.splitlines() if line.startswith("| ") and "model_A" in line]
+    assert len(rows) == 2
+    assert "(0.6232)" in rows[0] and f"{a['packing_density']['global']:.4g}" in rows[0]
+
+
+def test_analysis_does_not_import_taichi():
+    code = "import sys, tdem.analysis; assert 'taichi' not in sys.modules, 'taichi imported'"
+    subprocess.run([sys.executable, "-c", code], check=True)
