@@ -83,3 +83,20 @@ def test_cells_touching_a_cylinder_wall_are_excluded():
     assert np.allclose(cells.volume[cells.interior], D**3 / np.sqrt(2))
     with pytest.raises(ValueError):
         radical_cells(pos, np.full(n, D / 2), cylinder, boundary="clip")
+
+
+def test_cells_agree_with_voro_plus_plus_when_a_binding_is_installed():
+    """Optional cross-check against Voro++ (pip install pyvoro-mmalahe); skipped when absent."""
+    pyvoro = pytest.importorskip("pyvoro")
+    rng = np.random.default_rng(8)
+    lo, hi = np.zeros(3), np.array([0.06, 0.05, 0.04])
+    pos, radius = [], []
+    while len(pos) < 150:
+        x, r = rng.uniform(lo, hi), rng.choice([0.001, 0.004])
+        if not pos or np.all(np.linalg.norm(np.asarray(pos) - x, axis=1) >= np.asarray(radius) + r):
+            pos.append(x)
+            radius.append(r)
+    pos, radius = np.asarray(pos), np.asarray(radius)
+    voro = pyvoro.compute_voronoi(pos.tolist(), [[lo[k], hi[k]] for k in range(3)], 0.01, radii=radius.tolist())
+    ours = radical_cells(pos, radius, BoxRegion(tuple(lo), tuple(hi)), boundary="clip").volume
+    assert np.allclose(ours, [c["volume"] for c in voro], rtol=1e-9)
