@@ -2,8 +2,6 @@
 test fixture; :func:`ensure_taichi` starts the CPU backend with defaults when nobody did."""
 from __future__ import annotations
 
-import os
-
 _started: dict | None = None
 
 
@@ -17,7 +15,6 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = Fal
         if _started != wanted:
             raise RuntimeError(f"Taichi is already running with {_started}; cannot switch to {wanted}")
         return _started
-    os.environ.setdefault("TI_LOG_LEVEL", "warn")
     import taichi as ti
 
     backend = {"cpu": ti.cpu, "gpu": ti.gpu}[arch]

@@ -92,6 +92,11 @@ class Simulation:
     def n_particles(self) -> int:
         return self.state.count
 
+    def rebuild_neighbors(self):
+        """Rebuild the neighbour list now (it also rebuilds by itself when needed)."""
+        self._rebuild()
+        self._compute_forces()
+
     def _rebuild(self, first: bool = False):
         removed = self.neighbors.rebuild(self.state, first=first)
         if removed is not None:

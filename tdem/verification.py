@@ -1,0 +1,247 @@
+"""Verification scenes with known answers (Chung & Ooi 2011, *Benchmark tests for verifying
+DEM codes at particle impact level*), shared by the tests, the benchmarks and ``tdem study``.
+
+Each scene is an ordinary case (a dict as TOML parses it), so it runs through the same
+validation and solver as a user's case. Measurements step the solver and read its fields.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .case import CaseSpec, parse_case
+from .model import rayleigh_time
+
+# Impacts start this many steps before the first touch.
+APPROACH_STEPS = 3
+
+
+@dataclass(frozen=True)
+class Material:
+    youngs_modulus: float = 7.0e10  # Pa
+    poisson_ratio: float = 0.3
+    density: float = 2700.0  # kg/m³
+
+
+def _base(duration, rayleigh_fraction, gravity, domain, materials, pairs, types, walls, particles):
+    return {
+        "simulation": {"name": "verification", "duration": duration,
+                       "rayleigh_fraction": rayleigh_fraction, "gravity": list(gravity),
+                       "domain_min": list(domain[0]), "domain_max": list(domain[1])},
+        "material": materials,
+        "interaction": pairs,
+        "particle_type": types,
+        "wall": walls,
+        "particles": particles,
+    }
+
+
+def _material(name, material: Material):
+    return {"name": name, "youngs_modulus": material.youngs_modulus,
+            "poisson_ratio": material.poisson_ratio, "density": material.density}
+
+
+def impact_case(target: str = "sphere", diameter: float = 0.01, speed: float = 1.0,
+                restitution: float = 1.0, friction: float = 0.0, angle_deg: float = 0.0,
+                rayleigh_fraction: float = 0.02, particle: Material = Material(),
+                wall: Material = Material(), other_diameter: float | None = None,
+                contact: dict | None = None) -> CaseSpec:
+    """A head-on or oblique impact at ``speed`` (m/s), no gravity.
+
+    ``target = "sphere"``: two spheres (diameters ``diameter`` and ``other_diameter``) approach
+    along x, each at speed/2 (relative speed ``speed``), just apart.
+    ``target = "wall"``: one sphere hits the plane z = 0; ``angle_deg`` is the angle of the
+    incoming velocity from the wall normal (the tangential part along +x).
+    ``contact`` holds ``[contact]`` keys (e.g. ``{"limit_force": True}``).
+    """
+    other_diameter = other_diameter or diameter
+    radius, other_radius = 0.5 * diameter, 0.5 * other_diameter
+    time_step = rayleigh_fraction * rayleigh_time(min(radius, other_radius), particle.density,
+                                                  particle.youngs_modulus, particle.poisson_ratio)
+    gap = APPROACH_STEPS * speed * time_step  # start just apart, m
+    extent = 4.0 * max(diameter, other_diameter)
+    domain = ([-extent, -extent, -extent], [extent, extent, extent])
+    materials = [_material("grain", particle)]
+    types = [{"name": "a", "diameter": diameter, "material": "grain"}]
+    pairs = [{"materials": ["grain", "grain"], "restitution": restitution, "friction": friction}]
+    walls = []
+    if target == "sphere":
+        if other_diameter != diameter:
+            types.append({"name": "b", "diameter": other_diameter, "material": "grain"})
+        particles = [
+            {"particle_type": "a", "positions": [[-radius - 0.5 * gap, 0.0, 0.0]],
+             "velocities": [[0.5 * speed, 0.0, 0.0]]},
+            {"particle_type": types[-1]["name"], "positions": [[other_radius + 0.5 * gap, 0.0, 0.0]],
+             "velocities": [[-0.5 * speed, 0.0, 0.0]]},
+        ]
+    elif target == "wall":
+        materials.append(_material("wall", wall))
+        pairs.append({"materials": ["grain", "wall"], "restitution": restitution, "friction": friction})
+        walls = [{"name": "floor", "material": "wall",
+                  "plane": {"point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]}}]
+        angle = math.radians(angle_deg)
+        velocity = [speed * math.sin(angle), 0.0, -speed * math.cos(angle)]
+        particles = [{"particle_type": "a", "positions": [[0.0, 0.0, radius + gap]],
+                      "velocities": [velocity]}]
+        domain = ([-extent, -extent, -extent], [extent, extent, extent])
+    else:
+        raise ValueError(f"target must be 'sphere' or 'wall', got {target!r}")
+    raw = _base(1.0, rayleigh_fraction, (0.0, 0.0, 0.0), domain, materials, pairs, types, walls, particles)
+    raw["contact"] = dict(contact or {})
+    return parse_case(raw, source=f"<impact on {target}>")
+
+
+def incline_case(angle_deg: float, friction: float, diameter: float = 0.01,
+                 restitution: float = 0.3, rayleigh_fraction: float = 0.2,
+                 particle: Material = Material()) -> CaseSpec:
+    """A sphere resting on the plane z = 0 with gravity tilted by ``angle_deg``: the same as an
+    incline of that angle, descending toward +x."""
+    angle = math.radians(angle_deg)
+    g = 9.81
+    radius = 0.5 * diameter
+    raw = _base(1.0, rayleigh_fraction, (g * math.sin(angle), 0.0, -g * math.cos(angle)),
+                ([-0.1, -0.1, -0.1], [10.0, 0.1, 0.1]),
+                [_material("grain", particle), _material("wall", particle)],
+                [{"materials": ["grain", "grain"], "restitution": restitution, "friction": friction},
+                 {"materials": ["grain", "wall"], "restitution": restitution, "friction": friction}],
+                [{"name": "a", "diameter": diameter, "material": "grain"}],
+                [{"name": "floor", "material": "wall",
+                  "plane": {"point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]}}],
+                [{"particle_type": "a", "positions": [[0.0, 0.0, radius]]}])
+    return parse_case(raw, source="<incline>")
+
+
+@dataclass
+class ImpactResult:
+    contact_duration: float  # s, overlap > 0, ends interpolated between steps
+    max_overlap: float  # m
+    max_force: float  # N, largest |F| on the first particle
+    velocity_before: np.ndarray  # (n, 3) m/s
+    velocity_after: np.ndarray
+    angular_velocity_after: np.ndarray  # (n, 3) rad/s
+    kinetic_energy_before: float  # J
+    kinetic_energy_after: float
+    steps_in_contact: int
+
+
+def _overlap(positions, radii):
+    """Overlap of the scene's contact, m: sphere–sphere if two particles, else sphere–floor."""
+    if len(positions) == 2:
+        return radii[0] + radii[1] - float(np.linalg.norm(positions[0] - positions[1]))
+    return radii[0] - float(positions[0][2])
+
+
+def measure_impact(sim, max_steps: int = 1_000_000) -> ImpactResult:
+    """Step an :func:`impact_case` scene through one contact and measure it."""
+    def read():
+        data = sim.particles(["position", "velocity", "angular_velocity", "force", "particle_id"])
+        order = np.argsort(data["particle_id"])
+        return {key: value[order] for key, value in data.items()}
+
+    by_id = sim.state.to_numpy(["radius", "particle_id"])
+    radii = by_id["radius"][np.argsort(by_id["particle_id"])]
+    start = read()
+    energy_before = sim.kinetic_energy()
+    previous = _overlap(start["position"], radii)
+    started = ended = None
+    max_overlap = max_force = 0.0
+    steps_in_contact = 0
+    dt = sim.time_step
+    for _ in range(max_steps):
+        sim.advance(1)
+        now = read()
+        overlap = _overlap(now["position"], radii)
+        if overlap > 0.0:
+            steps_in_contact += 1
+            max_overlap = max(max_overlap, overlap)
+            max_force = max(max_force, float(np.linalg.norm(now["force"][0])))
+            if started is None:
+                started = sim.time - dt * overlap / (overlap - previous)
+        elif started is not None:
+            ended = sim.time - dt * overlap / (overlap - previous)
+            break
+        previous = overlap
+    if ended is None:
+        raise RuntimeError("the contact did not end within max_steps")
+    sim.advance(2)
+    after = read()
+    return ImpactResult(ended - started, max_overlap, max_force, start["velocity"], after["velocity"],
+                        after["angular_velocity"], energy_before, sim.kinetic_energy(), steps_in_contact)
+
+
+def hertz_impact_theory(sim) -> dict:
+    """Elastic Hertz head-on impact of the scene's particles at their initial relative normal
+    speed: contact duration (s), maximum overlap (m), maximum force (N)."""
+    from .model import hertz_contact_time, hertz_max_overlap
+
+    model = sim.model
+    radii = model.type_radius[model.initial_type]
+    masses = model.type_mass[model.initial_type]
+    if len(radii) == 2:
+        radius = radii[0] * radii[1] / (radii[0] + radii[1])
+        mass = masses[0] * masses[1] / (masses[0] + masses[1])
+        speed = float(np.linalg.norm(model.initial_velocity[0] - model.initial_velocity[1]))
+        youngs = model.type_pairs.effective_youngs[model.initial_type[0], model.initial_type[1]]
+    else:
+        radius, mass = radii[0], masses[0]
+        speed = float(abs(model.initial_velocity[0][2]))
+        youngs = model.wall_pairs.effective_youngs[0, model.initial_type[0]]
+    overlap = hertz_max_overlap(mass, radius, youngs, speed)
+    return {"contact_duration": hertz_contact_time(mass, radius, youngs, speed),
+            "max_overlap": overlap,
+            "max_force": 4.0 / 3.0 * youngs * math.sqrt(radius) * overlap ** 1.5,
+            "effective_youngs": youngs, "effective_radius": radius, "effective_mass": mass,
+            "speed": speed}
+
+
+
+def lattice_positions(kind: str, columns: int, layers: int, diameter: float) -> np.ndarray:
+    """Touching spheres on a lattice standing on z = 0 in the box [−d/2, (columns − ½) d]²:
+    ``cubic`` (simple cubic, coordination 6) or ``fcc`` (square layers stacked in the hollows,
+    ABAB with spacing d/√2: face-centred cubic, coordination 12, stable under gravity)."""
+    radius = 0.5 * diameter
+    points = []
+    if kind == "cubic":
+        for k in range(layers):
+            for j in range(columns):
+                for i in range(columns):
+                    points.append((i * diameter, j * diameter, radius + k * diameter))
+    elif kind == "fcc":
+        spacing = diameter / math.sqrt(2.0)
+        for k in range(layers):
+            shift = 0.5 * diameter if k % 2 else 0.0
+            count = columns - 1 if k % 2 else columns
+            for j in range(count):
+                for i in range(count):
+                    points.append((shift + i * diameter, shift + j * diameter, radius + k * spacing))
+    else:
+        raise ValueError(f"kind must be 'cubic' or 'fcc', got {kind!r}")
+    return np.asarray(points)
+
+
+def lattice_bed_case(kind: str = "fcc", columns: int = 7, layers: int = 12, diameter: float = 0.01,
+                     particle: Material = Material(), wall: Material = Material(),
+                     restitution: float = 0.3, friction: float = 0.5,
+                     rayleigh_fraction: float = 0.2, duration: float = 1.0) -> CaseSpec:
+    """A bed of touching spheres (see :func:`lattice_positions`) in a box of five plane walls
+    that touch the outer spheres, under gravity."""
+    radius = 0.5 * diameter
+    positions = lattice_positions(kind, columns, layers, diameter)
+    low, high = -radius, (columns - 0.5) * diameter
+    top = float(positions[:, 2].max()) + diameter
+    planes = [("floor", (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)),
+              ("x_min", (low, 0.0, 0.0), (1.0, 0.0, 0.0)), ("x_max", (high, 0.0, 0.0), (-1.0, 0.0, 0.0)),
+              ("y_min", (0.0, low, 0.0), (0.0, 1.0, 0.0)), ("y_max", (0.0, high, 0.0), (0.0, -1.0, 0.0))]
+    raw = _base(duration, rayleigh_fraction, (0.0, 0.0, -9.81),
+                ([low - diameter, low - diameter, -diameter], [high + diameter, high + diameter, top + diameter]),
+                [_material("grain", particle), _material("wall", wall)],
+                [{"materials": ["grain", "grain"], "restitution": restitution, "friction": friction},
+                 {"materials": ["grain", "wall"], "restitution": restitution, "friction": friction}],
+                [{"name": "grain", "diameter": diameter, "material": "grain"}],
+                [{"name": name, "material": "wall", "plane": {"point": list(point), "normal": list(normal)}}
+                 for name, point, normal in planes],
+                [{"particle_type": "grain", "positions": positions.tolist()}])
+    raw["simulation"]["name"] = f"{kind}_bed"
+    return parse_case(raw, source=f"<{kind} bed>")
