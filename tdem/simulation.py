@@ -93,9 +93,10 @@ class Simulation:
         return self.state.count
 
     def rebuild_neighbors(self):
-        """Rebuild the neighbour list now (it also rebuilds by itself when needed)."""
+        """Rebuild the neighbour list now (it also rebuilds by itself when needed). Forces are
+        not recomputed: the force pass integrates the tangential histories, so it runs exactly
+        once per step; the rebuild carries forces and histories over to the new order."""
         self._rebuild()
-        self._compute_forces()
 
     def _rebuild(self, first: bool = False):
         removed = self.neighbors.rebuild(self.state, first=first)
