@@ -126,7 +126,8 @@ def test_pair_histories_survive_neighbour_rebuilds_exactly():
 
 def test_a_stiff_bed_at_the_automatic_step_stays_at_rest():
     """The thesis' materials (E = 700 GPa spheres, 7000 GPa walls) in a 510-sphere fcc bed at
-    dt = 0.2 T_R for 1.1·10⁵ steps: kinetic energy decays and never rises above what it was."""
+    dt = 0.2 T_R: after the bed has taken up its elastic sag (5000 steps), kinetic energy decays
+    and never rises above what it was, for 10⁵ steps."""
     sim = Simulation(lattice_bed_case("fcc", columns=7, layers=12,
                                       particle=Material(7e11, 0.3, 2700.0),
                                       wall=Material(7e12, 0.3, 7800.0),
@@ -134,12 +135,13 @@ def test_a_stiff_bed_at_the_automatic_step_stays_at_rest():
     assert sim.n_particles >= 500
     assert sim.model.step.rayleigh_fraction == pytest.approx(0.2)
     start = sim.particles(["position", "particle_id"])
-    energies = []
-    for _ in range(110):
+    sim.advance(5000)
+    energies = [sim.kinetic_energy()]
+    for _ in range(100):
         sim.advance(1000)
         energies.append(sim.kinetic_energy())
     energies = np.asarray(energies)
-    floor = 1e-12 * energies.max()  # round-off level
+    floor = 1e-15 * energies[0]  # round-off level
     running_max = np.maximum.accumulate(energies)
     assert np.all((energies[1:] <= running_max[:-1]) | (energies[1:] < floor))
     assert energies[-10:].max() < floor
