@@ -1,0 +1,129 @@
+"""Case files: every invalid input is refused before anything runs, naming the key."""
+import copy
+import subprocess
+import sys
+
+import pytest
+
+from tdem.case import CaseError, load_case, parse_case, parse_override, resolved_toml, tomllib
+
+VALID = {
+    "simulation": {"duration": 0.1, "domain_min": [-0.1, -0.1, -0.1], "domain_max": [0.1, 0.1, 0.1]},
+    "material": [{"name": "grain", "youngs_modulus": 7e10, "poisson_ratio": 0.3, "density": 2700.0},
+                 {"name": "steel", "youngs_modulus": 2e11, "poisson_ratio": 0.3, "density": 7800.0}],
+    "interaction": [{"materials": ["grain", "grain"], "restitution": 0.3, "friction": 0.5},
+                    {"materials": ["steel", "grain"], "restitution": 0.5, "friction": 0.3}],
+    "particle_type": [{"name": "bead", "diameter": 0.01, "material": "grain"}],
+    "wall": [{"name": "floor", "material": "steel",
+              "plane": {"point": [0, 0, 0], "normal": [0, 0, 2]}}],
+    "particles": [{"particle_type": "bead", "positions": [[0, 0, 0.01], [0.02, 0, 0.01]]}],
+}
+
+
+def mutated(change):
+    raw = copy.deepcopy(VALID)
+    change(raw)
+    return raw
+
+
+def refusal(raw):
+    with pytest.raises(CaseError) as caught:
+        parse_case(raw, source="bad.toml")
+    return caught.value
+
+
+def test_a_valid_case_resolves_with_defaults_filled_in():
+    case = parse_case(VALID, source="good.toml")
+    assert case.simulation["time_step"] == "auto"
+    assert case.simulation["rayleigh_fraction"] == 0.2
+    assert case.plane_walls[0].normal == (0.0, 0.0, 1.0)  # normalised
+    assert case.n_explicit_particles == 2
+    again = parse_case(tomllib.loads(resolved_toml(case)), source="resolved.toml")
+    assert again.resolved == case.resolved
+
+
+@pytest.mark.parametrize("change, key, reason", [
+    (lambda raw: raw["simulation"].update(durations=1.0), "[simulation].durations", "unknown key"),
+    (lambda raw: raw.update(simulations={}), "simulations", "unknown table"),
+    (lambda raw: raw["material"][0].update(possion_ratio=0.3), "possion_ratio", "unknown key"),
+    (lambda raw: raw["simulation"].pop("duration"), "[simulation].duration", "missing required key"),
+    (lambda raw: raw["material"][1].pop("density"), "[[material]] #2 ('steel').density", "missing"),
+    (lambda raw: raw["simulation"].update(duration="long"), "[simulation].duration", "must be a number"),
+    (lambda raw: raw["simulation"].update(gravity=[0, -9.81]), "[simulation].gravity", "three numbers"),
+    (lambda raw: raw["simulation"].update(stop_when_settled=1), "stop_when_settled", "true or false"),
+    (lambda raw: raw["particle_type"][0].update(diameter=-0.01), "diameter", "must be > 0"),
+    (lambda raw: raw["material"][0].update(youngs_modulus=0.0), "youngs_modulus", "must be > 0"),
+    (lambda raw: raw["interaction"][0].update(restitution=0.0), "restitution", "(0.0, 1.0]"),
+    (lambda raw: raw["interaction"][0].update(restitution=1.2), "restitution", "(0.0, 1.0]"),
+    (lambda raw: raw["material"][0].update(poisson_ratio=0.5), "poisson_ratio", "[0.0, 0.5)"),
+    (lambda raw: raw["material"][0].update(poisson_ratio=-0.1), "poisson_ratio", "[0.0, 0.5)"),
+    (lambda raw: raw["interaction"][0].update(friction=-0.1), "friction", "must be >= 0"),
+    (lambda raw: raw["particle_type"][0].update(material="glass"), "material", "no [[material]] named 'glass'"),
+    (lambda raw: raw["wall"][0].update(material="glass"), "material", "no [[material]] named 'glass'"),
+    (lambda raw: raw["interaction"][1].update(materials=["steel", "glas"]), "materials", "'glas'"),
+    (lambda raw: raw["interaction"].pop(1), "[[interaction]]", "missing interaction for materials ['grain', 'steel']"),
+    (lambda raw: raw["particles"][0].update(particle_type="rock"), "particle_type", "no [[particle_type]] named 'rock'"),
+    (lambda raw: raw["particles"][0]["positions"].append([0.005, 0, 0.01]), "positions[2]", "overlaps"),
+    (lambda raw: raw["particles"][0]["positions"].append([0.5, 0, 0]), "positions[2]", "outside the domain"),
+    (lambda raw: raw["particles"][0].update(velocities=[[0, 0, 0]]), "velocities", "has 1 vectors"),
+    (lambda raw: raw["simulation"].update(domain_max=[0.1, -0.2, 0.1]), "domain_max", "must exceed domain_min"),
+    (lambda raw: raw["wall"][0]["plane"].update(normal=[0, 0, 0]), "normal", "zero vector"),
+    (lambda raw: raw["wall"][0].pop("plane"), "[[wall]] #1 ('floor')", "exactly one of plane"),
+    (lambda raw: raw["material"].append(dict(raw["material"][0])), "name", "duplicate material name"),
+    (lambda raw: raw["contact"].update(model="hook") if "contact" in raw else raw.update(contact={"model": "hook"}),
+     "[contact].model", "must be one of 'hertz_mindlin'"),
+    (lambda raw: raw["simulation"].update(time_step="fast"), "[simulation].time_step", "or 'auto'"),
+    (lambda raw: raw["simulation"].update(duration=float("nan")), "duration", "must be finite"),
+])
+def test_invalid_case_is_refused_naming_the_key(change, key, reason):
+    error = refusal(mutated(change))
+    message = str(error)
+    assert message.startswith("bad.toml: ")
+    assert key in message, message
+    assert reason in message, message
+
+
+def test_overrides_are_validated_like_the_file():
+    case = parse_case(VALID, overrides={"simulation.duration": 0.5, "material.grain.density": 2500.0,
+                                        "interaction[0].friction": 0.1})
+    assert case.simulation["duration"] == 0.5
+    assert case.material("grain").density == 2500.0
+    assert case.interaction("grain", "grain").friction == 0.1
+    with pytest.raises(CaseError, match="poisson_ratio"):
+        parse_case(VALID, overrides={"material.grain.poisson_ratio": 0.7})
+    with pytest.raises(CaseError, match="no \\[\\[material\\]\\] named 'sand'"):
+        parse_case(VALID, overrides={"material.sand.density": 1.0})
+    assert parse_override("simulation.duration=0.25") == ("simulation.duration", 0.25)
+    assert parse_override("simulation.time_step=auto") == ("simulation.time_step", "auto")
+
+
+def test_unreadable_and_malformed_files_are_refused(tmp_path):
+    with pytest.raises(CaseError, match="cannot read"):
+        load_case(tmp_path / "missing.toml")
+    broken = tmp_path / "broken.toml"
+    broken.write_text("[simulation\nduration = 1\n")
+    with pytest.raises(CaseError, match="not valid TOML"):
+        load_case(broken)
+
+
+def test_tdem_check_prints_the_time_step_and_fails_cleanly_on_a_bad_case(tmp_path):
+    good = subprocess.run([sys.executable, "-m", "tdem.cli", "check", "cases/examples/box_drop.toml"],
+                          capture_output=True, text=True)
+    assert good.returncode == 0, good.stderr
+    for expected in ("Rayleigh time", "Hertz contact time", "time step", "dt/T_R = 0.200", "particles: bead 150"):
+        assert expected in good.stdout
+    bad = tmp_path / "bad.toml"
+    bad.write_text(open("cases/examples/box_drop.toml").read().replace("poisson_ratio = 0.25", "poisson_ratio = 0.6"))
+    result = subprocess.run([sys.executable, "-m", "tdem.cli", "check", str(bad)], capture_output=True, text=True)
+    assert result.returncode == 1
+    assert "poisson_ratio" in result.stderr and "Traceback" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_an_unsafe_time_step_is_warned_about():
+    case = parse_case(VALID, overrides={"simulation.rayleigh_fraction": 0.5})
+    from tdem.model import build_model
+
+    warnings = build_model(case).step.warnings()
+    assert any("exceeds 0.3 T_R" in warning for warning in warnings)
+    assert not build_model(parse_case(VALID)).step.warnings()

@@ -1,0 +1,139 @@
+"""Broad phase: the Verlet list holds exactly the pairs a brute-force search finds, grows
+instead of dropping pairs, keeps particles in cell order, and the parallel and single-thread
+paths give the same trajectory."""
+import numpy as np
+import pytest
+
+import tdem.simulation as simulation_module
+from tdem.case import parse_case
+from tdem.simulation import Simulation
+from tdem.verification import lattice_bed_case
+
+
+def random_binary_gas(n_small=600, n_large=12, small=0.005, large=0.02, box=0.12, seed=3, skin=None):
+    """Non-overlapping spheres of two sizes (ratio 4) at random in a box, random velocities."""
+    rng = np.random.default_rng(seed)
+    positions, diameters = [], []
+    for count, diameter in ((n_large, large), (n_small, small)):
+        placed = 0
+        while placed < count:
+            candidate = rng.uniform(-box / 2 + diameter, box / 2 - diameter, 3)
+            if all(np.linalg.norm(candidate - p) > 0.5 * (diameter + d) for p, d in zip(positions, diameters)):
+                positions.append(candidate)
+                diameters.append(diameter)
+                placed += 1
+    positions = np.asarray(positions)
+    is_large = np.asarray(diameters) == large
+    raw = {
+        "simulation": {"duration": 1.0, "gravity": [0, 0, 0], "domain_min": [-box, -box, -box],
+                       "domain_max": [box, box, box]},
+        "material": [{"name": "grain", "youngs_modulus": 1e8, "poisson_ratio": 0.3, "density": 2700.0}],
+        "interaction": [{"materials": ["grain", "grain"], "restitution": 0.5, "friction": 0.5}],
+        "particle_type": [{"name": "large", "diameter": large, "material": "grain"},
+                          {"name": "small", "diameter": small, "material": "grain"}],
+        "particles": [
+            {"particle_type": "large", "positions": positions[is_large].tolist(),
+             "velocities": rng.normal(0, 0.5, (int(is_large.sum()), 3)).tolist()},
+            {"particle_type": "small", "positions": positions[~is_large].tolist(),
+             "velocities": rng.normal(0, 0.5, (int((~is_large).sum()), 3)).tolist()},
+        ],
+    }
+    if skin is not None:
+        raw["simulation"]["neighbor_skin"] = skin
+    return parse_case(raw)
+
+
+def brute_force_pairs(position, radius, skin):
+    separation = np.linalg.norm(position[:, None, :] - position[None, :, :], axis=2)
+    cutoff = radius[:, None] + radius[None, :] + skin
+    i, j = np.nonzero((separation < cutoff) & ~np.eye(len(position), dtype=bool))
+    return set(zip(i.tolist(), j.tolist()))
+
+
+def listed_pairs(sim):
+    owner, neighbour, _ = sim.neighbors.pairs_numpy(sim.n_particles)
+    return set(zip(owner.tolist(), neighbour.tolist()))
+
+
+def test_the_neighbour_list_equals_brute_force_for_a_binary_mixture():
+    sim = Simulation(random_binary_gas())
+    for _ in range(4):
+        data = sim.particles(["position", "radius"])
+        assert listed_pairs(sim) == brute_force_pairs(data["position"], data["radius"], sim.neighbors.skin)
+        sim.advance(300)
+        sim.rebuild_neighbors()
+
+
+def test_the_pair_list_grows_instead_of_dropping_pairs():
+    sim = Simulation(random_binary_gas(skin=0.02))  # a wide skin: ~40 neighbours per particle
+    assert sim.neighbors.grown >= 1
+    data = sim.particles(["position", "radius"])
+    assert listed_pairs(sim) == brute_force_pairs(data["position"], data["radius"], sim.neighbors.skin)
+    assert sim.neighbors.total_pairs > 16 * sim.n_particles
+
+
+def test_particles_are_kept_in_cell_order():
+    sim = Simulation(random_binary_gas())
+    sim.advance(500)
+    sim.rebuild_neighbors()
+    position = sim.particles(["position"])["position"]
+    neighbors = sim.neighbors
+    cells = np.floor((position - np.asarray(neighbors.origin)) / neighbors.cell_size).astype(int)
+    cells = np.clip(cells, 0, np.asarray(neighbors.dims) - 1)
+    linear = (cells[:, 2] * neighbors.dims[1] + cells[:, 1]) * neighbors.dims[0] + cells[:, 0]
+    assert np.all(np.diff(linear) >= 0)
+
+
+def test_parallel_kernels_and_the_single_thread_path_agree(monkeypatch):
+    """Each particle gathers its own forces, so the parallel kernels and the one-thread
+    multi-step kernel compute identical trajectories (no atomics, no race on the sums)."""
+    case = lattice_bed_case("fcc", columns=5, layers=6, duration=0.01)
+    serial = Simulation(case)
+    assert serial.serial
+    serial.advance(3000)
+    monkeypatch.setattr(simulation_module, "SERIAL_BELOW_PARTICLES", 0)
+    parallel = Simulation(case)
+    assert not parallel.serial
+    parallel.advance(3000)
+    order_s = np.argsort(serial.particles(["particle_id"])["particle_id"])
+    order_p = np.argsort(parallel.particles(["particle_id"])["particle_id"])
+    for name in ("position", "velocity", "angular_velocity"):
+        assert np.array_equal(serial.particles([name])[name][order_s], parallel.particles([name])[name][order_p])
+
+
+def test_a_large_sphere_touching_dozens_of_small_ones_feels_every_contact():
+    """A 20 mm sphere in a shell of 5 mm spheres all moving inward: the contacts found by the
+    solver are exactly those a brute-force overlap test finds, none dropped."""
+    large_radius, small_radius = 0.01, 0.0025
+    directions = []
+    golden = np.pi * (3.0 - np.sqrt(5.0))
+    count = 40
+    for k in range(count):  # Fibonacci sphere: evenly spread directions
+        z = 1 - 2 * (k + 0.5) / count
+        r = np.sqrt(1 - z * z)
+        directions.append([r * np.cos(golden * k), r * np.sin(golden * k), z])
+    directions = np.asarray(directions)
+    shell = directions * (large_radius + small_radius + 1e-5)
+    raw = {
+        "simulation": {"duration": 1.0, "gravity": [0, 0, 0], "domain_min": [-0.05] * 3, "domain_max": [0.05] * 3},
+        "material": [{"name": "grain", "youngs_modulus": 1e9, "poisson_ratio": 0.3, "density": 2700.0}],
+        "interaction": [{"materials": ["grain", "grain"], "restitution": 0.5, "friction": 0.5}],
+        "particle_type": [{"name": "large", "diameter": 2 * large_radius, "material": "grain"},
+                          {"name": "small", "diameter": 2 * small_radius, "material": "grain"}],
+        "particles": [{"particle_type": "large", "positions": [[0, 0, 0]]},
+                      {"particle_type": "small", "positions": shell.tolist(),
+                       "velocities": (-0.2 * directions).tolist()}],
+    }
+    sim = Simulation(parse_case(raw))
+    sim.advance(int(1.1e-4 / sim.time_step))  # approach, then half the Hertz contact time
+    data = sim.particles(["position", "radius", "particle_id", "force"])
+    large = np.nonzero(data["particle_id"] == 0)[0][0]
+    distance = np.linalg.norm(data["position"] - data["position"][large], axis=1)
+    touching = (distance < data["radius"] + large_radius) & (np.arange(len(distance)) != large)
+    assert touching.sum() == count
+    # every small sphere is pushed outward by the large one, none ignored
+    outward = np.einsum("ij,ij->i", data["force"], data["position"] - data["position"][large])
+    assert np.all(outward[touching] > 0)
+    # action = reaction: the large sphere feels exactly the sum of what it exerts
+    total = data["force"][large] + data["force"][touching].sum(axis=0)
+    assert np.linalg.norm(total) < 1e-12 * np.abs(data["force"][touching]).sum()
