@@ -77,7 +77,43 @@ def _command_simulate(args) -> int:
     for warning in simulation.model.step.warnings():
         print(f"warning: {warning}", file=sys.stderr)
     run_dir = simulation.run(args.out, progress=not args.quiet)
+    if not args.no_analysis:
+        _analyze_after_run(run_dir, quiet=args.quiet)
     print(run_dir)
+    return 0
+
+
+def _analyze_after_run(run_dir, quiet: bool):
+    """analysis.json, report.md and plots of the final state; a failure here keeps the run."""
+    from .analysis import analyze_run
+
+    try:
+        analyze_run(run_dir)
+    except Exception as error:  # the run folder is complete already; say what to do next
+        print(f"warning: analysis of {run_dir} failed ({type(error).__name__}: {error}); "
+              f"the run is intact, retry with: tdem analyze {run_dir}", file=sys.stderr)
+    else:
+        if not quiet:
+            print(f"analysis: {Path(run_dir) / 'report.md'}", file=sys.stderr)
+
+
+def _command_analyze(args) -> int:
+    from .analysis import analyze_run
+
+    result = analyze_run(args.run_dir, contact_tolerance=args.contact_tolerance)
+    coordination = result["coordination"]
+    density = result["packing_density"]
+    print(f"{args.run_dir}: {result['n_particles']['all']} particles, mean CN {coordination['all']:.3f} "
+          f"(contact tolerance {coordination['contact_tolerance']}), "
+          f"packing density {density['global']:.4f}")
+    print(f"wrote {Path(args.run_dir) / 'analysis.json'}, report.md, plots/")
+    return 0
+
+
+def _command_compare(args) -> int:
+    from .analysis import compare_runs
+
+    print(compare_runs(args.run_dirs, recompute=args.recompute))
     return 0
 
 
@@ -103,7 +139,21 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--arch", choices=("cpu", "gpu"), default="cpu", help="Taichi backend")
     simulate.add_argument("--resume", metavar="RUN_DIR", help="continue a run from its last snapshot")
     simulate.add_argument("--quiet", action="store_true", help="no progress lines")
+    simulate.add_argument("--no-analysis", action="store_true",
+                          help="skip analysis.json / report.md at the end (run `tdem analyze` later)")
     simulate.set_defaults(handler=_command_simulate)
+
+    analyze = commands.add_parser("analyze", help="coordination, RDF, packing density, Voronoi, "
+                                  "segregation of a run's final state")
+    analyze.add_argument("run_dir", metavar="RUN_DIR")
+    analyze.add_argument("--contact-tolerance", type=float, default=0.0,
+                         help="contact when distance <= (r_i + r_j)(1 + tol); Zhang 2001 used 0.01")
+    analyze.set_defaults(handler=_command_analyze)
+
+    compare = commands.add_parser("compare", help="one table across runs, beside the thesis' tables")
+    compare.add_argument("run_dirs", metavar="RUN_DIR", nargs="+")
+    compare.add_argument("--recompute", action="store_true", help="re-analyse every run first")
+    compare.set_defaults(handler=_command_compare)
 
     check = commands.add_parser("check", help="validate a case and print its time step and cost")
     check.add_argument("case", metavar="PATH")

@@ -1,0 +1,95 @@
+"""`tdem simulate --case` writes the run folder of interfaces.md, and Ctrl-C keeps the data."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import h5py
+import numpy as np
+import pytest
+
+from tdem.case import load_case
+
+CASE = "cases/examples/box_drop.toml"
+LOG_KEYS = {"time", "step", "particles", "kinetic_energy", "max_overlap_ratio", "removed", "wall_seconds"}
+
+
+def simulate(*arguments):
+    return subprocess.run([sys.executable, "-m", "tdem.cli", "simulate", *arguments],
+                          capture_output=True, text=True, timeout=600)
+
+
+def test_simulate_writes_a_complete_run_folder(tmp_path):
+    out = tmp_path / "run"
+    result = simulate("--case", CASE, "--out", str(out), "--set", "simulation.duration=0.02",
+                      "--set", "output.snapshot_interval=0.01", "--threads", "1")
+    assert result.returncode == 0, result.stderr
+    assert "left ~" in result.stderr  # progress with time left
+    resolved = load_case(out / "case.toml")
+    assert resolved.simulation["duration"] == 0.02
+    assert resolved.simulation["rayleigh_fraction"] == 0.2  # defaults are written out
+
+    with h5py.File(out / "run.h5", "r") as h5:
+        assert h5.attrs["case_name"] == "box_drop"
+        assert h5.attrs["tdem_version"]
+        assert "T" in h5.attrs["created"]
+        assert "duration = 0.02" in h5["case"].attrs["toml"]
+        assert list(h5["types/name"].asstr()[()]) == ["bead"]
+        assert h5["types/diameter"][0] == 0.01 and h5["types/density"][0] == 2500.0
+        snapshots = sorted(h5["snapshots"])
+        assert snapshots == ["000000", "000001", "000002"]
+        times = [h5["snapshots"][name].attrs["time"] for name in snapshots]
+        assert np.allclose(times, [0.0, 0.01, 0.02], atol=2e-6)
+        for group in [h5["snapshots"][name] for name in snapshots] + [h5["final"]]:
+            assert group.attrs["complete"]
+            n = group["id"].shape[0]
+            assert n == 150
+            assert group["id"].dtype == np.int64 and group["type"].dtype == np.int32
+            assert group["radius"].dtype == np.float64
+            for name in ("position", "velocity", "angular_velocity"):
+                assert group[name].shape == (n, 3) and group[name].dtype == np.float64
+            assert np.all(np.diff(group["id"][()]) > 0)
+        final = h5["final"]
+        assert final.attrs["status"] == "completed"
+        assert final.attrs["step"] == h5["snapshots/000002"].attrs["step"]
+        assert np.array_equal(final["position"][()], h5["snapshots/000002/position"][()])
+        # the spheres have fallen and stay inside the box of walls
+        assert final["position"][:, 2].min() > 0.0
+        assert np.abs(final["position"][:, :2]).max() < 0.04
+
+    lines = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+    assert len(lines) >= 3
+    for line in lines:
+        assert LOG_KEYS <= set(line)
+    assert lines[-1]["step"] == final_step(out)
+    assert all(b["time"] > a["time"] for a, b in zip(lines, lines[1:]))
+
+
+def final_step(out):
+    with h5py.File(out / "run.h5", "r") as h5:
+        return int(h5["final"].attrs["step"])
+
+
+@pytest.mark.skipif(os.name != "posix", reason="signals")
+def test_ctrl_c_ends_the_run_with_its_final_state_written(tmp_path):
+    out = tmp_path / "run"
+    process = subprocess.Popen([sys.executable, "-m", "tdem.cli", "simulate", "--case", CASE, "--out", str(out),
+                                "--set", "simulation.duration=5.0", "--set", "simulation.stop_when_settled=false",
+                                "--set", "output.log_interval=0.001"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    log = out / "log.jsonl"
+    deadline = time.time() + 300
+    while time.time() < deadline and (not log.exists() or len(log.read_text().splitlines()) < 3):
+        time.sleep(0.2)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 0, stderr
+    assert "interrupted" in stderr
+    with h5py.File(out / "run.h5", "r") as h5:
+        final = h5["final"]
+        assert final.attrs["status"] == "interrupted"
+        assert final.attrs["complete"]
+        assert 0.0 < final.attrs["time"] < 5.0
+        assert final["position"].shape == (150, 3)
