@@ -18,8 +18,11 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = Fal
     import taichi as ti
 
     backend = {"cpu": ti.cpu, "gpu": ti.gpu}[arch]
+    # advanced_optimization off: the single-thread multi-step kernel then compiles in ~1.5 s
+    # instead of ~14 s, and the stepping speed is unchanged within noise (measured on the
+    # 10k-sphere bed: 289-294 vs 299-301 ns per particle-step, 2 threads).
     options = dict(arch=backend, default_fp=ti.f64, default_ip=ti.i32, debug=debug,
-                   offline_cache=True, log_level=ti.WARN)
+                   offline_cache=True, advanced_optimization=False, log_level=ti.WARN)
     if threads:
         options["cpu_max_num_threads"] = int(threads)
     ti.init(**options)

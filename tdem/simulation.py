@@ -266,47 +266,18 @@ class _Run:
             for signum in (signal.SIGINT, signal.SIGTERM):
                 handlers[signum] = signal.signal(signum, self._request_stop)
         wall_start = _time.perf_counter()
-        status = "completed"
+        status = "failed"  # unless the loop below ends normally
         try:
             if self.snapshot_every:
                 writer.snapshot(sim.time, sim.step_count, sim.snapshot_data())
-            record = self._log(wall_start)
             self.last_good = (sim.time, sim.step_count, sim.snapshot_data())
-            self._print_progress(record)
-            while sim.step_count < self.total_steps and self.stop_reason is None:
-                targets = [self.total_steps, sim.step_count + MAX_STEPS_PER_CHUNK,
-                           (sim.step_count // self.log_every + 1) * self.log_every]
-                if self.snapshot_every:
-                    targets.append((sim.step_count // self.snapshot_every + 1) * self.snapshot_every)
-                sim.advance(min(targets) - sim.step_count)
-                at_log = sim.step_count % self.log_every == 0 or sim.step_count == self.total_steps
-                if at_log:
-                    record = self._log(wall_start)
-                    if not math.isfinite(record["kinetic_energy"]):
-                        status = "unstable"
-                        self.stop_reason = ("numerical instability: kinetic energy is not finite at "
-                                            f"t = {sim.time:.6g} s; the last good state is saved. "
-                                            "Lower simulation.rayleigh_fraction or time_step.")
-                        break
-                    self.last_good = (sim.time, sim.step_count, sim.snapshot_data())
-                    self._print_progress(record)
-                    if (sim.case.simulation["stop_when_settled"]
-                            and sim.settled_fraction() >= SETTLED_FRACTION):
-                        status = "settled"
-                        break
-                if self.snapshot_every and sim.step_count % self.snapshot_every == 0:
-                    writer.snapshot(sim.time, sim.step_count, sim.snapshot_data())
-            if self.stop_reason and status == "completed":
-                status = "interrupted"
+            self._print_progress(self._log(wall_start))
+            status = self._loop(wall_start)
         finally:
-            if status == "unstable" or self.last_good is None or status == "interrupted":
-                final_time, final_step, final_data = self.last_good if status == "unstable" else (
-                    sim.time, sim.step_count, sim.snapshot_data())
-            else:
-                final_time, final_step, final_data = sim.time, sim.step_count, sim.snapshot_data()
-            writer.final(final_time, final_step, final_data, {
-                "status": status, "removed": len(sim.removed),
-                "neighbor_rebuilds": sim.neighbors.rebuilds})
+            # an unstable run keeps its last good state; any other end keeps the current one
+            final = self.last_good if status == "unstable" else (sim.time, sim.step_count, sim.snapshot_data())
+            writer.final(*final, {"status": status, "removed": len(sim.removed),
+                                  "neighbor_rebuilds": sim.neighbors.rebuilds})
             if sim.removed:
                 writer.log_line({"removed_particles": sim.removed})
             writer.close()
@@ -319,6 +290,33 @@ class _Run:
         if status == "unstable":
             raise RuntimeError(self.stop_reason)
         return self.out_dir
+
+    def _loop(self, wall_start) -> str:
+        """Step to the end; returns the status: completed, settled, interrupted or unstable."""
+        sim, writer = self.sim, self.writer
+        while sim.step_count < self.total_steps:
+            if self.stop_reason is not None:
+                return "interrupted"
+            targets = [self.total_steps, sim.step_count + MAX_STEPS_PER_CHUNK,
+                       (sim.step_count // self.log_every + 1) * self.log_every]
+            if self.snapshot_every:
+                targets.append((sim.step_count // self.snapshot_every + 1) * self.snapshot_every)
+            sim.advance(min(targets) - sim.step_count)
+            if sim.step_count % self.log_every == 0 or sim.step_count == self.total_steps:
+                record = self._log(wall_start)
+                if not math.isfinite(record["kinetic_energy"]):
+                    self.stop_reason = ("numerical instability: kinetic energy is not finite at "
+                                        f"t = {sim.time:.6g} s; the last good state is saved in /final. "
+                                        "Lower simulation.rayleigh_fraction or time_step.")
+                    return "unstable"
+                self.last_good = (sim.time, sim.step_count, sim.snapshot_data())
+                self._print_progress(record)
+                if (sim.case.simulation["stop_when_settled"]
+                        and sim.settled_fraction() >= SETTLED_FRACTION):
+                    return "settled"
+            if self.snapshot_every and sim.step_count % self.snapshot_every == 0:
+                writer.snapshot(sim.time, sim.step_count, sim.snapshot_data())
+        return "completed"
 
 
 def _format_seconds(seconds: float) -> str:
