@@ -9,6 +9,15 @@ A notebook uses the same API as the ``tdem`` command::
 """
 __version__ = "0.1.0"
 
+from pathlib import Path as _Path
+
+# An installed tdem has geometry/ and render/ inside it (tdem.geometry, tdem.render: see
+# pyproject's package-dir). In a source checkout they sit beside tdem/; let the checkout's
+# ``import tdem.geometry`` find them too (e.g. under ``python -m pytest`` from the repo root).
+_checkout = _Path(__file__).resolve().parent.parent
+if (_checkout / "pyproject.toml").is_file() and (_checkout / "geometry" / "__init__.py").is_file():
+    __path__.append(str(_checkout))  # noqa: F821 (a package's __path__)
+
 from .case import CaseError, load_case, parse_case  # noqa: E402
 
 __all__ = ["__version__", "CaseError", "load_case", "parse_case", "Simulation", "simulate", "read_snapshot"]
