@@ -18,6 +18,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
+import numpy as np
 import tomli_w
 
 __all__ = ["CaseError", "CaseSpec", "load_case", "parse_case", "resolved_toml"]
@@ -124,8 +125,14 @@ WALL_KEYS = {
     "name": Key("str"),
     "material": Key("str"),
     "plane": Key("table", None),
-    "mesh": Key("str", None),
-    "builder": Key("str", None),
+    "mesh": Key("str", None),  # STL/OBJ/PLY path, relative to the case file
+    "builder": Key("str", None),  # a geometry builder of tdem.geometry (e.g. "model_F")
+    "builder_params": Key("table", None),
+    "scale": Key("float", 1.0, _positive),  # mesh and builder walls: scale, rotate, translate
+    "rotate": Key("vec3", [0.0, 0.0, 0.0]),  # degrees about x, then y, then z
+    "translate": Key("vec3", [0.0, 0.0, 0.0]),  # m
+    "weld_tolerance": Key("float", 1e-9, _positive),  # m
+    "curvature": Key("float", 5.0, _in_interval(0.0, 90.0, False, True)),  # degrees
 }
 PLANE_KEYS = {"point": Key("vec3"), "normal": Key("vec3", _REQUIRED, _nonzero_vector)}
 INSERTION_KEYS = {
@@ -302,6 +309,7 @@ class CaseSpec:
     interactions: tuple[Interaction, ...]
     particle_types: tuple[ParticleType, ...]
     plane_walls: tuple[PlaneWall, ...]
+    mesh_walls: tuple  # tdem.mesh.WallMesh, welded and checked
     insertions: tuple[Insertion, ...]
     particles: tuple[ExplicitParticles, ...]
     resolved: dict = field(repr=False)  # the case as a TOML-ready dict, defaults filled
@@ -382,24 +390,31 @@ def parse_case(raw: dict, source: str = "<case>", overrides: dict[str, Any] | No
 
     walls = _array(file, raw, "wall", WALL_KEYS)
     _unique_names(file, walls, "wall")
-    plane_walls = []
+    plane_walls, mesh_walls = [], []
     for where, entry in walls:
         known(where, "material", entry["material"], material_names, "[[material]]")
         given = [kind for kind in ("plane", "mesh", "builder") if entry[kind] is not None]
         if len(given) != 1:
             raise CaseError(file, where, "give exactly one of plane, mesh or builder, "
                             f"got {', '.join(given) if given else 'none'}")
-        if given[0] != "plane":
-            raise CaseError(file, f"{where}.{given[0]}",
-                            "triangle-mesh walls are not supported by this version of tdem yet; "
-                            "use plane walls")
-        plane = _table(file, f"{where}.plane", entry["plane"], PLANE_KEYS)
-        length = math.sqrt(sum(component * component for component in plane["normal"]))
-        normal = tuple(component / length for component in plane["normal"])
-        plane_walls.append(PlaneWall(entry["name"], entry["material"], tuple(plane["point"]), normal))
-        entry["plane"] = plane
-        for kind in ("mesh", "builder"):
-            entry.pop(kind)
+        if given[0] == "plane":
+            plane = _table(file, f"{where}.plane", entry["plane"], PLANE_KEYS)
+            length = math.sqrt(sum(component * component for component in plane["normal"]))
+            normal = tuple(component / length for component in plane["normal"])
+            plane_walls.append(PlaneWall(entry["name"], entry["material"], tuple(plane["point"]), normal))
+            entry["plane"] = plane
+            for key in ("mesh", "builder", "builder_params", "scale", "rotate", "translate",
+                        "weld_tolerance", "curvature"):
+                entry.pop(key)
+        else:
+            mesh_walls.extend(_mesh_walls(file, where, entry, given[0]))
+            entry.pop("plane")
+            if given[0] == "mesh":
+                entry.pop("builder")
+                entry.pop("builder_params")
+            else:
+                entry.pop("mesh")
+                entry["builder_params"] = entry["builder_params"] or {}
 
     interactions = _array(file, raw, "interaction", INTERACTION_KEYS)
     seen_pairs = {}
@@ -458,10 +473,6 @@ def parse_case(raw: dict, source: str = "<case>", overrides: dict[str, Any] | No
         "insertion": [entry for _, entry in insertions],
         "particles": [entry for _, entry in particle_blocks],
     }
-    if insertions:
-        where = insertions[0][0]
-        raise CaseError(file, where, "rate-based insertion is not supported by this version of "
-                        "tdem yet; give the particles explicitly with [[particles]]")
     return CaseSpec(
         name=name,
         source=source,
@@ -473,6 +484,7 @@ def parse_case(raw: dict, source: str = "<case>", overrides: dict[str, Any] | No
                                        e["rolling_friction"]) for _, e in interactions),
         particle_types=tuple(ParticleType(**entry) for _, entry in types),
         plane_walls=tuple(plane_walls),
+        mesh_walls=tuple(mesh_walls),
         insertions=tuple(Insertion(e["particle_type"], e["region"], e["rate"], e["count"],
                                    tuple(e["velocity"]), e["start"]) for _, e in insertions),
         particles=tuple(ExplicitParticles(e["particle_type"], tuple(map(tuple, e["positions"])),
@@ -481,6 +493,41 @@ def parse_case(raw: dict, source: str = "<case>", overrides: dict[str, Any] | No
                         for _, e in particle_blocks),
         resolved=resolved,
     )
+
+
+def _mesh_walls(file, where, entry, kind):
+    """The WallMesh(es) of a ``mesh`` or ``builder`` wall; a builder's meshes are named
+    ``<wall name>.<mesh name>`` (e.g. ``thesis.container``)."""
+    from .mesh import MeshError, read_mesh_file, transformed, wall_mesh
+
+    if kind == "mesh":
+        path = (Path(file).parent / entry["mesh"]) if file and not file.startswith("<") else Path(entry["mesh"])
+        if not path.is_file():
+            raise CaseError(file, f"{where}.mesh", f"mesh file {str(path)!r} does not exist")
+        try:
+            sources = {entry["name"]: read_mesh_file(path)}
+        except MeshError as error:
+            raise CaseError(file, f"{where}.mesh", str(error)) from None
+    else:
+        from .geometry.registry import build_scene_meshes
+
+        params = entry["builder_params"] or {}
+        try:
+            built = build_scene_meshes(entry["builder"], **params)
+        except ValueError as error:
+            raise CaseError(file, f"{where}.builder", str(error)) from None
+        sources = {f"{entry['name']}.{name}": (np.asarray(mesh.vertices), np.asarray(mesh.faces))
+                   for name, mesh in built.items()}
+    meshes = []
+    for name, (vertices, faces) in sources.items():
+        vertices = transformed(vertices, entry["scale"], entry["rotate"], entry["translate"])
+        try:
+            mesh = wall_mesh(name, entry["material"], vertices, faces, entry["weld_tolerance"],
+                             entry["curvature"])
+        except MeshError as error:
+            raise CaseError(file, f"{where}.{kind}", str(error)) from None
+        meshes.append(mesh)
+    return meshes
 
 
 def _check_explicit_particles(file, blocks, diameters, simulation):

@@ -33,6 +33,114 @@ class PlaneWalls:
         return (position - self.point[wall]).dot(self.normal[wall])
 
 
+# Feature of a triangle that holds the closest point to a sphere centre.
+FACE, EDGE_AB, EDGE_BC, EDGE_CA, VERTEX_A, VERTEX_B, VERTEX_C = range(7)
+# Two contact points closer than this fraction of the radius are the same contact.
+SAME_POINT_FRACTION = 1e-9
+# Mesh contacts one particle can hold at once (a sphere in a concave corner of a box has 3).
+MESH_CONTACT_SLOTS = 6
+
+
+@ti.func
+def closest_point_on_triangle(point, a, b, c):
+    """Closest point of triangle abc to ``point`` and the feature holding it (Ericson, *Real-Time
+    Collision Detection*, 2005, §5.1.5)."""
+    ab, ac, ap = b - a, c - a, point - a
+    d1, d2 = ab.dot(ap), ac.dot(ap)
+    bp = point - b
+    d3, d4 = ab.dot(bp), ac.dot(bp)
+    cp = point - c
+    d5, d6 = ab.dot(cp), ac.dot(cp)
+    vc = d1 * d4 - d3 * d2
+    vb = d5 * d2 - d1 * d6
+    va = d3 * d6 - d5 * d4
+    closest = a
+    feature = VERTEX_A
+    if d1 <= 0.0 and d2 <= 0.0:
+        closest, feature = a, VERTEX_A
+    elif d3 >= 0.0 and d4 <= d3:
+        closest, feature = b, VERTEX_B
+    elif vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        closest, feature = a + d1 / (d1 - d3) * ab, EDGE_AB
+    elif d6 >= 0.0 and d5 <= d6:
+        closest, feature = c, VERTEX_C
+    elif vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        closest, feature = a + d2 / (d2 - d6) * ac, EDGE_CA
+    elif va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+        closest, feature = b + (d4 - d3) / ((d4 - d3) + (d5 - d6)) * (c - b), EDGE_BC
+    else:
+        scale = 1.0 / (va + vb + vc)
+        closest, feature = a + ab * (vb * scale) + ac * (vc * scale), FACE
+    return closest, feature
+
+
+@ti.data_oriented
+class TriangleWalls:
+    """All mesh-wall triangles of a scene: corners, unit normals, vertex ids (for adjacency),
+    ownership of edges and vertices (bit k: edge k = AB, BC, CA; bit 3 + k: vertex k), the
+    wall each belongs to (index into the wall pair table) and its coplanarity tolerance."""
+
+    def __init__(self, meshes, first_wall_index: int):
+        self.n = sum(mesh.n_faces for mesh in meshes)
+        slots = max(self.n, 1)
+        self.corner_a = ti.Vector.field(3, f64, shape=slots)
+        self.corner_b = ti.Vector.field(3, f64, shape=slots)
+        self.corner_c = ti.Vector.field(3, f64, shape=slots)
+        self.normal = ti.Vector.field(3, f64, shape=slots)
+        self.vertex_id = ti.Vector.field(3, ti.i32, shape=slots)
+        self.owned = ti.field(ti.i32, shape=slots)
+        self.wall = ti.field(ti.i32, shape=slots)
+        self.cos_curvature = ti.field(f64, shape=slots)
+        if not self.n:
+            return
+        corners, normals, vertex_ids, owned, wall, cos_curvature = [], [], [], [], [], []
+        vertex_offset = 0
+        for index, mesh in enumerate(meshes):
+            corners.append(mesh.vertices[mesh.faces])
+            normals.append(mesh.normals)
+            vertex_ids.append(mesh.faces + vertex_offset)
+            bits = (mesh.owns_edge.astype(np.int32) << np.arange(3)).sum(axis=1)
+            bits += (mesh.owns_vertex.astype(np.int32) << (3 + np.arange(3))).sum(axis=1)
+            owned.append(bits)
+            wall.append(np.full(mesh.n_faces, first_wall_index + index))
+            cos_curvature.append(np.full(mesh.n_faces, np.cos(np.radians(mesh.curvature_deg))))
+            vertex_offset += len(mesh.vertices)
+        corners = np.concatenate(corners)
+        self.corners = corners  # (T, 3, 3) for binning on the host
+        self.corner_a.from_numpy(corners[:, 0].copy())
+        self.corner_b.from_numpy(corners[:, 1].copy())
+        self.corner_c.from_numpy(corners[:, 2].copy())
+        self.normal.from_numpy(np.concatenate(normals))
+        self.vertex_id.from_numpy(np.concatenate(vertex_ids).astype(np.int32))
+        self.owned.from_numpy(np.concatenate(owned).astype(np.int32))
+        self.wall.from_numpy(np.concatenate(wall).astype(np.int32))
+        self.cos_curvature.from_numpy(np.concatenate(cos_curvature))
+
+    @ti.func
+    def closest(self, t, position):
+        return closest_point_on_triangle(position, self.corner_a[t], self.corner_b[t], self.corner_c[t])
+
+    @ti.func
+    def owns(self, t, feature):
+        """Whether triangle t owns the feature (faces are always its own)."""
+        result = True
+        if feature != FACE:
+            result = (self.owned[t] >> (feature - 1)) & 1 == 1
+        return result
+
+    @ti.func
+    def coplanar_neighbours(self, t, u):
+        """Triangles that share a vertex and whose planes differ by less than the curvature
+        tolerance (either orientation: walls are two-sided)."""
+        shared = False
+        for k in ti.static(range(3)):
+            for m in ti.static(range(3)):
+                if self.vertex_id[t][k] == self.vertex_id[u][m]:
+                    shared = True
+        return shared and ti.abs(self.normal[t].dot(self.normal[u])) >= ti.min(
+            self.cos_curvature[t], self.cos_curvature[u])
+
+
 @ti.data_oriented
 class ParameterTable:
     """A dense [a, b] table of the contact parameters of a :class:`tdem.model.PairTable`."""
@@ -54,25 +162,51 @@ class ContactForces:
     """Computes ``state.force`` and ``state.torque`` from contacts (gravity is added by the
     integrator). ``slots`` fixes the compiled physics."""
 
-    def __init__(self, slots: ContactSlots, type_pairs, wall_pairs, walls: PlaneWalls, time_step: float):
+    def __init__(self, slots: ContactSlots, type_pairs, wall_pairs, walls: PlaneWalls,
+                 triangles: TriangleWalls, time_step: float):
         self.slots = slots
         self.law = make_contact_law(slots)
         self.type_table = ParameterTable(type_pairs)
         self.wall_table = ParameterTable(wall_pairs)
         self.walls = walls
+        self.triangles = triangles
         self.time_step = float(time_step)
+        # mesh contacts that found no free slot (must stay 0; checked by the host)
+        self.mesh_overflow = ti.field(ti.i32, shape=())
+
+    @ti.func
+    def wall_contact(self, state: ti.template(), p, normal, overlap, wall, history):
+        """Force, torque and new history of particle p touching wall ``wall`` (plane or
+        triangle) with ``overlap`` (m) along ``normal`` (unit, from the wall to the centre)."""
+        lever = state.radius[p] - 0.5 * overlap
+        velocity = state.velocity[p]
+        normal_speed = velocity.dot(normal)
+        tangential_velocity = (velocity - normal_speed * normal
+                               + normal.cross(lever * state.angular_velocity[p]))
+        own_type = state.particle_type[p]
+        force, tangential_force, new_history = self.law(
+            overlap, normal, normal_speed, tangential_velocity,
+            state.radius[p], 1.0 / state.inverse_mass[p],
+            self.wall_table.effective_youngs[wall, own_type],
+            self.wall_table.effective_shear[wall, own_type],
+            self.wall_table.damping_ratio[wall, own_type],
+            self.wall_table.friction[wall, own_type],
+            history, self.time_step)
+        return force, -lever * normal.cross(tangential_force), new_history
 
     @ti.kernel
     def compute(self, state: ti.template(), neighbors: ti.template(), index: ti.template(),
-                history: ti.template(), n: ti.i32, serial: ti.template()):
-        """Forces and torques on particles [0, n); ``serial`` (compile time) runs one thread."""
+                history: ti.template(), triangle_index: ti.template(), n: ti.i32, serial: ti.template()):
+        """Forces and torques on particles [0, n); ``serial`` (compile time) runs one thread.
+        The growable buffers of ``neighbors`` come as their own arguments, so that a grown
+        buffer recompiles the kernel."""
         ti.loop_config(serialize=serial)
         for p in range(n):
-            self.particle(state, neighbors, index, history, p)
+            self.particle(state, neighbors, index, history, triangle_index, p)
 
     @ti.func
     def particle(self, state: ti.template(), neighbors: ti.template(), index: ti.template(),
-                 history: ti.template(), p):
+                 history: ti.template(), triangle_index: ti.template(), p):
         """Gather the contact force and torque of particle ``p``; update its histories."""
         force = ti.Vector([0.0, 0.0, 0.0], dt=f64)
         torque = ti.Vector([0.0, 0.0, 0.0], dt=f64)
@@ -121,29 +255,108 @@ class ContactForces:
                 worst_overlap = ti.max(worst_overlap, overlap)
             history[slot] = new_history
         for wall in ti.static(range(self.walls.n)):
-            distance = self.walls.signed_distance(wall, state.position[p])
-            overlap = own_radius - distance
+            overlap = own_radius - self.walls.signed_distance(wall, state.position[p])
             new_history = ti.Vector([0.0, 0.0, 0.0], dt=f64)
             if overlap > 0.0:
-                normal = self.walls.normal[wall]
-                lever = own_radius - 0.5 * overlap
-                velocity = state.velocity[p]
-                normal_speed = velocity.dot(normal)
-                tangential_velocity = (velocity - normal_speed * normal
-                                       + normal.cross(lever * state.angular_velocity[p]))
-                own_type = state.particle_type[p]
-                force_on_p, tangential_force, new_history = self.law(
-                    overlap, normal, normal_speed, tangential_velocity,
-                    own_radius, 1.0 / state.inverse_mass[p],
-                    self.wall_table.effective_youngs[wall, own_type],
-                    self.wall_table.effective_shear[wall, own_type],
-                    self.wall_table.damping_ratio[wall, own_type],
-                    self.wall_table.friction[wall, own_type],
-                    state.wall_history[p, wall], self.time_step)
-                force += force_on_p
-                torque -= lever * normal.cross(tangential_force)
+                wall_force, wall_torque, new_history = self.wall_contact(
+                    state, p, self.walls.normal[wall], overlap, wall, state.wall_history[p, wall])
+                force += wall_force
+                torque += wall_torque
                 worst_overlap = ti.max(worst_overlap, overlap)
             state.wall_history[p, wall] = new_history
+        if ti.static(self.triangles.n > 0):
+            mesh_force, mesh_torque, mesh_overlap = self.mesh_contacts(state, neighbors, triangle_index, p)
+            force += mesh_force
+            torque += mesh_torque
+            worst_overlap = ti.max(worst_overlap, mesh_overlap)
         state.force[p] = force
         state.torque[p] = torque
         state.overlap_ratio[p] = worst_overlap / (2.0 * own_radius)
+
+    @ti.func
+    def mesh_contacts(self, state: ti.template(), neighbors: ti.template(), triangle_index: ti.template(), p):
+        """Contacts of particle p with its candidate triangles: one per geometric contact.
+
+        A triangle whose closest point lies on an edge or vertex it does not own is skipped
+        (the owner reports it); contacts of coplanar neighbours, or at the same point, merge
+        into the deepest one. The history of a contact is looked up by triangle, and handed
+        over from a coplanar neighbour when the sphere has rolled across their seam."""
+        slots = ti.static(MESH_CONTACT_SLOTS)
+        triangles = self.triangles
+        position = state.position[p]
+        radius = state.radius[p]
+        found_triangle = ti.Vector([-1] * slots, dt=ti.i32)
+        found_overlap = ti.Vector([0.0] * slots, dt=f64)
+        found_point = ti.Matrix([[0.0, 0.0, 0.0] for _ in range(slots)], dt=f64)
+        n_found = 0
+        same_point = SAME_POINT_FRACTION * radius
+        first = neighbors.triangle_start[p]
+        for entry in range(first, first + neighbors.triangle_count[p]):
+            t = triangle_index[entry]
+            point, feature = triangles.closest(t, position)
+            distance_squared = (position - point).norm_sqr()
+            if distance_squared < radius * radius and triangles.owns(t, feature):
+                overlap = radius - ti.sqrt(distance_squared)
+                duplicate = -1
+                for k in ti.static(range(slots)):
+                    if k < n_found:
+                        existing = ti.Vector([found_point[k, 0], found_point[k, 1], found_point[k, 2]])
+                        if ((existing - point).norm() <= same_point
+                                or triangles.coplanar_neighbours(t, found_triangle[k])):
+                            duplicate = k
+                if duplicate < 0 and n_found >= slots:
+                    ti.atomic_add(self.mesh_overflow[None], 1)
+                target = duplicate
+                if duplicate < 0:
+                    target = n_found
+                    n_found += 1
+                for k in ti.static(range(slots)):
+                    if k == target and (duplicate < 0 or overlap > found_overlap[k]):
+                        found_triangle[k] = t
+                        found_overlap[k] = overlap
+                        for axis in ti.static(range(3)):
+                            found_point[k, axis] = point[axis]
+        force = ti.Vector([0.0, 0.0, 0.0], dt=f64)
+        torque = ti.Vector([0.0, 0.0, 0.0], dt=f64)
+        worst_overlap = 0.0
+        new_triangle = ti.Vector([-1] * slots, dt=ti.i32)
+        new_history = ti.Matrix([[0.0, 0.0, 0.0] for _ in range(slots)], dt=f64)
+        for k in ti.static(range(slots)):
+            if k < n_found:
+                t = found_triangle[k]
+                point = ti.Vector([found_point[k, 0], found_point[k, 1], found_point[k, 2]])
+                offset = position - point
+                distance = offset.norm()
+                normal = triangles.normal[t]
+                if distance > same_point:
+                    normal = offset / distance
+                elif normal.dot(offset) < 0.0:
+                    normal = -normal
+                previous = ti.Vector([0.0, 0.0, 0.0], dt=f64)
+                matched = False
+                for m in ti.static(range(slots)):
+                    if state.mesh_triangle[p, m] == t:
+                        previous = state.mesh_history[p, m]
+                        matched = True
+                for m in ti.static(range(slots)):
+                    old = state.mesh_triangle[p, m]
+                    if not matched and old >= 0:
+                        still_touched = False
+                        for j in ti.static(range(slots)):
+                            if j < n_found and found_triangle[j] == old:
+                                still_touched = True
+                        if not still_touched and triangles.coplanar_neighbours(t, old):
+                            previous = state.mesh_history[p, m]
+                            matched = True
+                contact_force, contact_torque, history = self.wall_contact(
+                    state, p, normal, found_overlap[k], triangles.wall[t], previous)
+                force += contact_force
+                torque += contact_torque
+                worst_overlap = ti.max(worst_overlap, found_overlap[k])
+                new_triangle[k] = t
+                for axis in ti.static(range(3)):
+                    new_history[k, axis] = history[axis]
+        for k in ti.static(range(slots)):
+            state.mesh_triangle[p, k] = new_triangle[k]
+            state.mesh_history[p, k] = ti.Vector([new_history[k, 0], new_history[k, 1], new_history[k, 2]])
+        return force, torque, worst_overlap

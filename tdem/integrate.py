@@ -61,7 +61,8 @@ class VelocityVerlet:
 
     @ti.kernel
     def serial_steps(self, forces: ti.template(), state: ti.template(), neighbors: ti.template(),
-                     index: ti.template(), history: ti.template(), n: ti.i32, n_steps: ti.i32,
+                     index: ti.template(), history: ti.template(), triangle_index: ti.template(),
+                     n: ti.i32, n_steps: ti.i32,
                      first_fraction: f64) -> ti.i32:
         """Up to ``n_steps`` whole steps (kick + drift, then forces) on one thread. Stops after
         the drift of a step in which a particle moved more than half the skin, *before* that
@@ -80,7 +81,7 @@ class VelocityVerlet:
                 rebuild = 1
                 break
             for p in range(n):
-                forces.particle(state, neighbors, index, history, p)
+                forces.particle(state, neighbors, index, history, triangle_index, p)
         if rebuild:
             done = -done
         return done

@@ -121,7 +121,7 @@ class Model:
     type_radius: np.ndarray  # m, per type
     type_density: np.ndarray  # kg/m³
     type_pairs: PairTable  # [type, type]
-    wall_pairs: PairTable  # [plane wall, type]
+    wall_pairs: PairTable  # [wall, type]: plane walls, then mesh walls
     wall_points: np.ndarray  # (W, 3) m
     wall_normals: np.ndarray  # (W, 3)
     wall_names: tuple[str, ...]
@@ -197,7 +197,9 @@ def build_model(case: CaseSpec) -> Model:
     scale = case.simulation["stiffness_scale"]
     type_names = tuple(kind.name for kind in case.particle_types)
     type_materials = [kind.material for kind in case.particle_types]
-    wall_materials = [wall.material for wall in case.plane_walls]
+    # walls in one table: plane walls first, then mesh walls
+    wall_materials = ([wall.material for wall in case.plane_walls]
+                      + [mesh.material for mesh in case.mesh_walls])
     type_radius = np.array([0.5 * kind.diameter for kind in case.particle_types])
     type_density = np.array([case.material(name).density for name in type_materials])
     type_pairs = _pair_table(case, type_materials, type_materials, scale)
@@ -218,10 +220,11 @@ def build_model(case: CaseSpec) -> Model:
             radius = type_radius[a] * type_radius[b] / (type_radius[a] + type_radius[b])
             hertz_candidates.append((hertz_contact_time(mass, radius, type_pairs.effective_youngs[a, b], speed),
                                      f"{type_names[a]}-{type_names[b]}"))
-        for w, wall in enumerate(case.plane_walls):
+        wall_names = [wall.name for wall in case.plane_walls] + [mesh.name for mesh in case.mesh_walls]
+        for w, wall_name in enumerate(wall_names):
             hertz_candidates.append((hertz_contact_time(type_mass[a], type_radius[a],
                                                         wall_pairs.effective_youngs[w, a], speed),
-                                     f"{type_names[a]}-wall {wall.name}"))
+                                     f"{type_names[a]}-wall {wall_name}"))
     hertz_min, hertz_pair = min(hertz_candidates)
     if case.simulation["time_step"] == "auto":
         time_step = case.simulation["rayleigh_fraction"] * rayleigh_min

@@ -11,6 +11,8 @@ A rebuild also removes the particles that left the domain and sorts the rest int
 (the particles of one cell are contiguous in memory).
 """
 
+import math
+
 import numpy as np
 import taichi as ti
 
@@ -54,12 +56,49 @@ class NeighborList:
         self.index, self.history = self._pair_buffers(self.pair_capacity)
         self.old_index, self.old_history = self._pair_buffers(self.pair_capacity)
         self.total_pairs = 0  # row entries in use (each pair twice)
+        # triangle candidates per particle (CSR), from triangles binned into the cells
+        self.n_triangles = 0
+        self.triangle_start = ti.field(ti.i32, shape=capacity + 1)
+        self.triangle_count = ti.field(ti.i32, shape=capacity)
+        self.triangle_index = ti.field(ti.i32, shape=max(4 * capacity, 64))
+        self.cell_triangle_start = None
+        self.cell_triangle_index = None
+        self.total_triangle_entries = 0
         self.rebuilds = 0
         self.grown = 0  # how often the pair buffers grew
 
     @staticmethod
     def _pair_buffers(size):
         return ti.field(ti.i32, shape=size), ti.Vector.field(3, f64, shape=size)
+
+    def bin_triangles(self, corners: np.ndarray, max_radius: float):
+        """Bin triangles (T, 3, 3) into every cell whose particles may come within
+        r_max + skin of them: cells overlapping the expanded bounding box and near the plane."""
+        self.n_triangles = len(corners)
+        margin = max_radius + self.skin
+        origin = np.asarray(self.origin)
+        dims = np.asarray(self.dims)
+        half_diagonal = 0.5 * math.sqrt(3.0) * self.cell_size
+        cell_lists = [[] for _ in range(self.n_cells)]
+        for t, triangle in enumerate(corners):
+            low = np.floor((triangle.min(axis=0) - margin - origin) / self.cell_size).astype(int)
+            high = np.floor((triangle.max(axis=0) + margin - origin) / self.cell_size).astype(int)
+            low, high = np.clip(low, 0, dims - 1), np.clip(high, 0, dims - 1)
+            normal = np.cross(triangle[1] - triangle[0], triangle[2] - triangle[0])
+            normal /= np.linalg.norm(normal)
+            ix, iy, iz = np.meshgrid(*(np.arange(low[a], high[a] + 1) for a in range(3)), indexing="ij")
+            cells = np.stack([ix.ravel(), iy.ravel(), iz.ravel()], axis=1)
+            centres = origin + (cells + 0.5) * self.cell_size
+            near = np.abs((centres - triangle[0]) @ normal) <= half_diagonal + margin
+            for cx, cy, cz in cells[near]:
+                cell_lists[(cz * self.dims[1] + cy) * self.dims[0] + cx].append(t)
+        counts = np.array([len(cell) for cell in cell_lists], dtype=np.int32)
+        start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
+        index = np.array([t for cell in cell_lists for t in cell] or [0], dtype=np.int32)
+        self.cell_triangle_start = ti.field(ti.i32, shape=self.n_cells + 1)
+        self.cell_triangle_index = ti.field(ti.i32, shape=len(index))
+        self.cell_triangle_start.from_numpy(start)
+        self.cell_triangle_index.from_numpy(index)
 
     # ------------------------------------------------------------------ grid helpers
     @ti.func
@@ -168,6 +207,41 @@ class NeighborList:
                             slot += 1
 
     @ti.kernel
+    def _count_triangles(self, position: ti.template(), radius: ti.template(), n: ti.i32,
+                         triangles: ti.template()) -> ti.i32:
+        for s in range(n):
+            c = self.linear_cell(self.cell_coordinates(position[s]))
+            found = 0
+            for entry in range(self.cell_triangle_start[c], self.cell_triangle_start[c + 1]):
+                t = self.cell_triangle_index[entry]
+                point, _ = triangles.closest(t, position[s])
+                cutoff = radius[s] + self.skin
+                if (position[s] - point).norm_sqr() < cutoff * cutoff:
+                    found += 1
+            self.triangle_count[s] = found
+        running = 0
+        ti.loop_config(serialize=True)
+        for s in range(n):
+            self.triangle_start[s] = running
+            running += self.triangle_count[s]
+        self.triangle_start[n] = running
+        return running
+
+    @ti.kernel
+    def _fill_triangles(self, position: ti.template(), radius: ti.template(), n: ti.i32,
+                        triangles: ti.template(), index: ti.template()):
+        for s in range(n):
+            c = self.linear_cell(self.cell_coordinates(position[s]))
+            slot = self.triangle_start[s]
+            for entry in range(self.cell_triangle_start[c], self.cell_triangle_start[c + 1]):
+                t = self.cell_triangle_index[entry]
+                point, _ = triangles.closest(t, position[s])
+                cutoff = radius[s] + self.skin
+                if (position[s] - point).norm_sqr() < cutoff * cutoff:
+                    index[slot] = t
+                    slot += 1
+
+    @ti.kernel
     def _save_old(self, n: ti.i32, total: ti.i32, index: ti.template(), history: ti.template(),
                   old_index: ti.template(), old_history: ti.template()):
         for s in range(n):
@@ -184,7 +258,7 @@ class NeighborList:
             self.old_count[s] = 0
 
     # ------------------------------------------------------------------ host side
-    def rebuild(self, state, first: bool = False) -> np.ndarray:
+    def rebuild(self, state, first: bool = False, triangles=None) -> np.ndarray:
         """Remove particles outside the domain, sort the rest into cell order, rebuild the
         list and carry the tangential histories over. Returns the old slots of the removed
         particles' data as a dict of NumPy arrays (id, position, velocity), possibly empty."""
@@ -216,6 +290,13 @@ class NeighborList:
         self._fill_pairs(state.position, state.radius, n_inside, self.index, self.history,
                          self.old_index, self.old_history)
         self.total_pairs = total
+        if triangles is not None and self.n_triangles:
+            entries = self._count_triangles(state.position, state.radius, n_inside, triangles)
+            if entries > self.triangle_index.shape[0]:
+                self.triangle_index = ti.field(ti.i32, shape=int(entries * GROWTH_FACTOR))
+                self.grown += 1
+            self._fill_triangles(state.position, state.radius, n_inside, triangles, self.triangle_index)
+            self.total_triangle_entries = entries
         self.rebuilds += 1
         state.position_at_rebuild.copy_from(state.position)
         return removed

@@ -46,7 +46,7 @@ class Simulation:
     def __init__(self, case: CaseSpec):
         ensure_taichi()
         from .contact import ContactSlots
-        from .forces import ContactForces, PlaneWalls
+        from .forces import MESH_CONTACT_SLOTS, ContactForces, PlaneWalls, TriangleWalls
         from .integrate import VelocityVerlet
         from .neighbors import NeighborList
         from .state import ParticleState
@@ -54,6 +54,10 @@ class Simulation:
         self.case = case
         self.model: Model = build_model(case)
         model = self.model
+        if case.insertions:
+            raise CaseError(case.source, "[[insertion]]",
+                            "rate-based insertion is not supported by this version of tdem yet; "
+                            "`tdem check` validates the case, and [[particles]] gives particles explicitly")
         if model.rolling_friction_used:
             raise CaseError(case.source, "[[interaction]].rolling_friction",
                             "rolling friction > 0 is not supported by this version of tdem; set it to 0")
@@ -65,7 +69,8 @@ class Simulation:
         self.time_step = model.step.time_step
         n_initial = len(model.initial_position)
         capacity = max(n_initial, 1)
-        self.state = ParticleState(capacity, model.n_plane_walls)
+        self.state = ParticleState(capacity, model.n_plane_walls,
+                                   MESH_CONTACT_SLOTS if case.mesh_walls else 0)
         if n_initial:
             radius = model.type_radius[model.initial_type]
             mass = model.type_mass[model.initial_type]
@@ -74,8 +79,11 @@ class Simulation:
         self.neighbors = NeighborList(capacity, model.domain_min, model.domain_max,
                                       float(model.type_radius.max()), model.skin)
         self.walls = PlaneWalls(model.wall_points, model.wall_normals)
+        self.triangles = TriangleWalls(case.mesh_walls, first_wall_index=model.n_plane_walls)
+        if self.triangles.n:
+            self.neighbors.bin_triangles(self.triangles.corners, float(model.type_radius.max()))
         self.forces = ContactForces(self.slots, model.type_pairs, model.wall_pairs, self.walls,
-                                    self.time_step)
+                                    self.triangles, self.time_step)
         self.integrator = VelocityVerlet(self.time_step, model.gravity, model.skin)
         self.step_count = 0
         self.removed: list[dict] = []  # one record per particle that left the domain
@@ -99,7 +107,7 @@ class Simulation:
         self._rebuild()
 
     def _rebuild(self, first: bool = False):
-        removed = self.neighbors.rebuild(self.state, first=first)
+        removed = self.neighbors.rebuild(self.state, first=first, triangles=self.triangles)
         if removed is not None:
             for index in range(len(removed["id"])):
                 self.removed.append({
@@ -113,8 +121,9 @@ class Simulation:
         return self.state.count < SERIAL_BELOW_PARTICLES
 
     def _compute_forces(self):
-        self.forces.compute(self.state, self.neighbors, self.neighbors.index,
-                            self.neighbors.history, self.state.count, self.serial)
+        neighbors = self.neighbors
+        self.forces.compute(self.state, neighbors, neighbors.index, neighbors.history,
+                            neighbors.triangle_index, self.state.count, self.serial)
 
     def advance(self, n_steps: int):
         """Advance ``n_steps`` time steps; afterwards velocities are at the full step."""
@@ -126,7 +135,8 @@ class Simulation:
         while remaining > 0:
             if self.serial:
                 result = self.integrator.serial_steps(self.forces, state, neighbors, neighbors.index,
-                                                      neighbors.history, state.count, remaining, fraction)
+                                                      neighbors.history, neighbors.triangle_index,
+                                                      state.count, remaining, fraction)
                 done, rebuild = abs(result), result < 0
             else:
                 done, rebuild = 1, bool(self.integrator.kick_drift(state, state.count, fraction))
@@ -217,7 +227,8 @@ class _Run:
         self.out_dir = Path(out_dir)
         model = sim.model
         self.writer = RunWriter(self.out_dir, case.name, resolved_toml(case), model.type_names,
-                                2.0 * model.type_radius, model.type_density)
+                                2.0 * model.type_radius, model.type_density,
+                                {mesh.name: (mesh.vertices, mesh.faces) for mesh in case.mesh_walls})
         dt = sim.time_step
         self.total_steps = max(1, int(math.ceil(case.simulation["duration"] / dt - 1e-9)))
         snapshot_interval = case.output["snapshot_interval"]

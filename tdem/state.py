@@ -26,9 +26,10 @@ class ParticleState:
                      "position_at_rebuild")
     SCALAR_FIELDS = ("radius", "inverse_mass", "inverse_inertia", "particle_type", "particle_id")
 
-    def __init__(self, capacity: int, n_plane_walls: int):
+    def __init__(self, capacity: int, n_plane_walls: int, mesh_contact_slots: int = 0):
         self.capacity = capacity
         self.n_plane_walls = n_plane_walls
+        self.mesh_contact_slots = mesh_contact_slots
         vector = lambda: ti.Vector.field(3, f64, shape=capacity)  # noqa: E731
         self.position = vector()
         self.velocity = vector()
@@ -45,6 +46,13 @@ class ParticleState:
         self.overlap_ratio = ti.field(f64, shape=capacity)
         wall_slots = max(n_plane_walls, 1)
         self.wall_history = ti.Vector.field(3, f64, shape=(capacity, wall_slots))
+        # triangle-mesh contacts of each particle: the triangle (−1: free slot) and the history
+        mesh_slots = max(mesh_contact_slots, 1)
+        self.mesh_triangle = ti.field(ti.i32, shape=(capacity, mesh_slots))
+        self.mesh_history = ti.Vector.field(3, f64, shape=(capacity, mesh_slots))
+        self.mesh_triangle.fill(-1)
+        self._mesh_triangle_scratch = ti.field(ti.i32, shape=(capacity, mesh_slots))
+        self._mesh_history_scratch = ti.Vector.field(3, f64, shape=(capacity, mesh_slots))
         # scratch copies for permutations
         self._vector_scratch = ti.Vector.field(3, f64, shape=capacity)
         self._scalar_scratch = ti.field(f64, shape=capacity)
@@ -74,9 +82,10 @@ class ParticleState:
             full = target.to_numpy()
             full[start:stop] = values
             target.from_numpy(full)
-        history = self.wall_history.to_numpy()
-        history[start:stop] = 0.0
-        self.wall_history.from_numpy(history)
+        for target, empty in ((self.wall_history, 0.0), (self.mesh_history, 0.0), (self.mesh_triangle, -1)):
+            values = target.to_numpy()
+            values[start:stop] = empty
+            target.from_numpy(values)
         self.count = stop
         self.next_id += n_new
         return ids
@@ -125,6 +134,15 @@ class ParticleState:
         for slot, wall in ti.ndrange(n, self.wall_history.shape[1]):
             self.wall_history[slot, wall] = self._wall_scratch[slot, wall]
 
+    @ti.kernel
+    def _gather_mesh_contacts(self, order: ti.template(), n: ti.i32):
+        for slot, k in ti.ndrange(n, self.mesh_triangle.shape[1]):
+            self._mesh_triangle_scratch[slot, k] = self.mesh_triangle[order[slot], k]
+            self._mesh_history_scratch[slot, k] = self.mesh_history[order[slot], k]
+        for slot, k in ti.ndrange(n, self.mesh_triangle.shape[1]):
+            self.mesh_triangle[slot, k] = self._mesh_triangle_scratch[slot, k]
+            self.mesh_history[slot, k] = self._mesh_history_scratch[slot, k]
+
     def permute(self, order, n: int):
         """Reorder particles so that new slot s holds old particle ``order[s]``; keep n."""
         for name in self.VECTOR_FIELDS:
@@ -134,6 +152,8 @@ class ParticleState:
         for name in ("particle_type", "particle_id"):
             self._gather_integer(getattr(self, name), order, n)
         self._gather_wall_history(order, n)
+        if self.mesh_contact_slots:
+            self._gather_mesh_contacts(order, n)
         self.count = n
 
     @ti.kernel
