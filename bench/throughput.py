@@ -7,7 +7,7 @@ in its layer at zero overlap. After a warm-up (compilation, elastic sag), STEPS 
 are timed. Each (size, threads) runs in its own process, since Taichi starts once per process.
 
     python bench/throughput.py                 # 10k and 50k, 1 and 2 threads
-    python bench/throughput.py --sizes 10000 --threads 2 --repeats 3
+    python bench/throughput.py --sizes 10000 --threads 2 --repeats 3 --walls plane mesh
 """
 import argparse
 import json
@@ -21,7 +21,7 @@ WARMUP_STEPS = 300
 BEDS = {10000: (23, 20), 50000: (40, 32)}
 
 
-def measure(size: int, threads: int, steps: int) -> dict:
+def measure(size: int, threads: int, steps: int, walls: str) -> dict:
     from tdem.runtime import init_taichi
 
     init_taichi(threads=threads)
@@ -31,7 +31,7 @@ def measure(size: int, threads: int, steps: int) -> dict:
     columns, layers = BEDS[size]
     case = lattice_bed_case("fcc", columns=columns, layers=layers, diameter=0.01,
                             particle=Material(6e10, 0.25, 2500.0), wall=Material(6e10, 0.25, 2500.0),
-                            restitution=0.3, friction=0.5, rayleigh_fraction=0.2)
+                            restitution=0.3, friction=0.5, rayleigh_fraction=0.2, walls=walls)
     start = time.perf_counter()
     sim = Simulation(case)
     sim.advance(WARMUP_STEPS)
@@ -41,7 +41,7 @@ def measure(size: int, threads: int, steps: int) -> dict:
     sim.advance(steps)
     elapsed = time.perf_counter() - start
     n = sim.n_particles
-    return {"particles": n, "threads": threads, "steps": steps, "seconds": elapsed,
+    return {"particles": n, "threads": threads, "walls": walls, "steps": steps, "seconds": elapsed,
             "ns_per_particle_step": 1e9 * elapsed / (n * steps),
             "contacts_per_particle": sim.contacts_per_particle() / 2.0,  # each pair once
             "neighbours_per_particle": sim.neighbors.total_pairs / (2.0 * n),
@@ -55,25 +55,28 @@ def main():
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--steps", type=int, default=STEPS)
     parser.add_argument("--repeats", type=int, default=1, help="processes per configuration (median)")
-    parser.add_argument("--child", nargs=3, type=int, help=argparse.SUPPRESS)
+    parser.add_argument("--walls", nargs="+", default=["plane"], choices=["plane", "mesh"],
+                        help="the box as plane walls or as a triangle mesh")
+    parser.add_argument("--child", nargs=4, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
-        print(json.dumps(measure(*args.child)))
+        size, threads, steps, walls = args.child
+        print(json.dumps(measure(int(size), int(threads), int(steps), walls)))
         return
-    print(f"{'particles':>9} {'threads':>7} {'ns/particle-step':>17} {'contacts/p':>10} "
+    print(f"{'walls':>5} {'particles':>9} {'threads':>7} {'ns/particle-step':>17} {'contacts/p':>10} "
           f"{'neighbours/p':>12} {'rebuilds':>8} {'setup s':>8}")
-    for size in args.sizes:
-        for threads in args.threads:
-            runs = []
-            for _ in range(args.repeats):
-                output = subprocess.run([sys.executable, __file__, "--child", str(size), str(threads), str(args.steps)],
-                                        capture_output=True, text=True, check=True).stdout
-                runs.append(json.loads(output.strip().splitlines()[-1]))
-            runs.sort(key=lambda run: run["ns_per_particle_step"])
-            median = runs[len(runs) // 2]
-            print(f"{median['particles']:>9} {threads:>7} {median['ns_per_particle_step']:>17.1f} "
-                  f"{median['contacts_per_particle']:>10.2f} {median['neighbours_per_particle']:>12.2f} "
-                  f"{median['rebuilds']:>8} {median['setup_seconds']:>8.1f}", flush=True)
+    for walls, size, threads in [(w, n, t) for n in args.sizes for t in args.threads for w in args.walls]:
+        runs = []
+        for _ in range(args.repeats):
+            output = subprocess.run([sys.executable, __file__, "--child", str(size), str(threads),
+                                     str(args.steps), walls],
+                                    capture_output=True, text=True, check=True).stdout
+            runs.append(json.loads(output.strip().splitlines()[-1]))
+        runs.sort(key=lambda run: run["ns_per_particle_step"])
+        median = runs[len(runs) // 2]
+        print(f"{walls:>5} {median['particles']:>9} {threads:>7} {median['ns_per_particle_step']:>17.1f} "
+              f"{median['contacts_per_particle']:>10.2f} {median['neighbours_per_particle']:>12.2f} "
+              f"{median['rebuilds']:>8} {median['setup_seconds']:>8.1f}", flush=True)
 
 
 if __name__ == "__main__":

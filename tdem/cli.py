@@ -60,6 +60,17 @@ def _command_check(args) -> int:
     if case.simulation["stiffness_scale"] != 1.0:
         print(f"stiffness_scale: Young's moduli multiplied by {case.simulation['stiffness_scale']}")
     print(f"plane walls: {len(case.plane_walls)}; neighbour skin {model.skin:.4g} m")
+    if case.mesh_walls:
+        print("mesh walls: " + ", ".join(f"{mesh.name} ({mesh.n_faces} triangles, {mesh.open_edges} open edges)"
+                                         for mesh in case.mesh_walls))
+    for wall in case.resolved["wall"]:
+        builder = wall.get("builder", "")
+        if builder.startswith("model_"):
+            from .geometry.models import disruptor_complexity_mm
+
+            params = wall.get("builder_params") or {}
+            complexity = disruptor_complexity_mm(builder[len("model_"):], **params)
+            print(f"disruptor complexity: {complexity:.1f} mm")
     for warning in step.warnings():
         print(f"warning: {warning}")
     return 0

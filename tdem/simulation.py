@@ -149,6 +149,12 @@ class Simulation:
             elif not self.serial:
                 self._compute_forces()
         self.integrator.kick(state, state.count, 0.5, self.serial)
+        if self.triangles.n and self.forces.mesh_overflow[None]:
+            raise RuntimeError(
+                f"a particle touched more than {len(state.mesh_triangle.to_numpy()[0])} mesh "
+                "triangles at once (after merging coplanar neighbours) at "
+                f"t = {self.time:.6g} s; contacts would be lost, so the run stops. Coarsen the "
+                "mesh or raise tdem.forces.MESH_CONTACT_SLOTS")
 
     # ------------------------------------------------------------------ measurements
     def particles(self, fields=None) -> dict[str, np.ndarray]:

@@ -224,9 +224,11 @@ def lattice_positions(kind: str, columns: int, layers: int, diameter: float) -> 
 def lattice_bed_case(kind: str = "fcc", columns: int = 7, layers: int = 12, diameter: float = 0.01,
                      particle: Material = Material(), wall: Material = Material(),
                      restitution: float = 0.3, friction: float = 0.5,
-                     rayleigh_fraction: float = 0.2, duration: float = 1.0) -> CaseSpec:
-    """A bed of touching spheres (see :func:`lattice_positions`) in a box of five plane walls
-    that touch the outer spheres, under gravity."""
+                     rayleigh_fraction: float = 0.2, duration: float = 1.0,
+                     walls: str = "plane") -> CaseSpec:
+    """A bed of touching spheres (see :func:`lattice_positions`) in a box of five walls that
+    touch the outer spheres, under gravity: plane walls, or (``walls = "mesh"``) the same box
+    as an open-top triangle mesh."""
     radius = 0.5 * diameter
     positions = lattice_positions(kind, columns, layers, diameter)
     low, high = -radius, (columns - 0.5) * diameter
@@ -241,7 +243,10 @@ def lattice_bed_case(kind: str = "fcc", columns: int = 7, layers: int = 12, diam
                  {"materials": ["grain", "wall"], "restitution": restitution, "friction": friction}],
                 [{"name": "grain", "diameter": diameter, "material": "grain"}],
                 [{"name": name, "material": "wall", "plane": {"point": list(point), "normal": list(normal)}}
-                 for name, point, normal in planes],
+                 for name, point, normal in planes] if walls == "plane" else
+                [{"name": "box", "material": "wall", "builder": "box",
+                  "builder_params": {"x_min": low, "x_max": high, "y_min": low, "y_max": high,
+                                     "wall_heights": top + diameter}}],
                 [{"particle_type": "grain", "positions": positions.tolist()}])
     raw["simulation"]["name"] = f"{kind}_bed"
     return parse_case(raw, source=f"<{kind} bed>")

@@ -1,0 +1,60 @@
+"""The shipped cases: every file validates, the thesis models report their disruptor
+complexity, and the thesis geometry carries particles down the ramp into the container."""
+import copy
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tdem.case import load_case, parse_case, tomllib
+from tdem.simulation import Simulation
+
+CASES = sorted(Path("cases").rglob("*.toml"))
+THESIS_COMPLEXITY_MM = {"A": 0.0, "B": 50.0, "C": 47.1, "D": 97.1, "E": 97.1, "F": 147.1}
+TDEM = [sys.executable, "-c", "import sys; from tdem.cli import main; sys.exit(main())"]
+
+
+@pytest.mark.parametrize("path", CASES, ids=[path.stem for path in CASES])
+def test_every_shipped_case_validates(path):
+    case = load_case(path)
+    assert case.name == path.stem
+
+
+@pytest.mark.parametrize("model", sorted(THESIS_COMPLEXITY_MM))
+def test_tdem_check_reports_each_models_disruptor_complexity(model):
+    result = subprocess.run(TDEM + ["check", f"cases/model_{model}.toml"], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert f"disruptor complexity: {THESIS_COMPLEXITY_MM[model]:.1f} mm" in result.stdout
+    assert "particles: large 1400, small 4200 (total 5600)" in result.stdout
+
+
+def test_a_thesis_scene_refuses_to_run_until_insertion_exists():
+    result = subprocess.run(TDEM + ["simulate", "--model", "F"], capture_output=True, text=True)
+    assert result.returncode == 1
+    assert "[[insertion]]" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_spheres_roll_down_the_model_F_ramp_and_stay_above_its_floor():
+    """Model F's meshes with a few explicit spheres (soft, for a quick run) dropped on the upper
+    ramp: they run downstream along the 30° floor and none falls through it or leaves."""
+    raw = tomllib.loads(Path("cases/model_F.toml").read_text())
+    raw = copy.deepcopy(raw)
+    raw.pop("insertion")
+    raw["simulation"].update(duration=0.1, stop_when_settled=False)
+    raw["material"][0]["youngs_modulus"] = 1e8
+    raw["material"][1]["youngs_modulus"] = 1e9
+    # floor height at x: z = 0.54 − (x − x_top) tan 30°, x_top = −0.31641 m
+    xs = np.array([-0.28, -0.26, -0.24])
+    floor = 0.54 - (xs + 0.31641) * np.tan(np.radians(30.0))
+    positions = [[x, y, z + 0.02] for x, z in zip(xs, floor) for y in (-0.04, 0.04)]
+    raw["particles"] = [{"particle_type": "large", "positions": positions}]
+    sim = Simulation(parse_case(raw, source="cases/model_F.toml"))
+    sim.advance(int(0.1 / sim.time_step))
+    data = sim.particles(["position", "velocity"])
+    x, z = data["position"][:, 0], data["position"][:, 2]
+    floor_now = 0.54 - (x + 0.31641) * np.tan(np.radians(30.0))
+    assert sim.n_particles == 6 and not sim.removed
+    assert np.all(z - floor_now > 0.0099 / np.cos(np.radians(30.0)) - 1e-3)  # resting on, not in, the floor
+    assert np.all(data["velocity"][:, 0] > 0.1)  # running downstream
