@@ -158,10 +158,18 @@ class NeighborList:
         return self.cell_start[self.n_cells]
 
     @ti.kernel
-    def _count_pairs(self, position: ti.template(), radius: ti.template(), n: ti.i32) -> ti.i32:
+    def _walk_pairs(self, position: ti.template(), radius: ti.template(), n: ti.i32,
+                    index: ti.template(), history: ti.template(),
+                    old_index: ti.template(), old_history: ti.template(), write: ti.template()):
+        """Visit every pair within r_i + r_j + skin: count them per particle, or (``write``)
+        store them from ``start[s]`` on, each with its history carried over from the old list
+        (found through the reordering ``order``)."""
         for s in range(n):
             home = self.cell_coordinates(position[s])
             found = 0
+            slot = self.start[s]
+            old_first = self.old_start[self.order[s]]
+            old_last = old_first + self.old_count[self.order[s]]
             for offset in ti.static(ti.grouped(ti.ndrange((-1, 2), (-1, 2), (-1, 2)))):
                 cell = home + offset
                 if self.in_grid(cell):
@@ -170,45 +178,23 @@ class NeighborList:
                         cutoff = radius[s] + radius[t] + self.skin
                         if t != s and (position[t] - position[s]).norm_sqr() < cutoff * cutoff:
                             found += 1
-            self.count[s] = found
-        running = 0
-        ti.loop_config(serialize=True)
-        for s in range(n):
-            self.start[s] = running
-            running += self.count[s]
-        self.start[n] = running
-        return running
+                            if ti.static(write):
+                                index[slot] = t
+                                carried = ti.Vector([0.0, 0.0, 0.0], dt=f64)
+                                for m in range(old_first, old_last):
+                                    if old_index[m] == self.order[t]:
+                                        carried = old_history[m]
+                                        break
+                                history[slot] = carried
+                                slot += 1
+            if ti.static(not write):
+                self.count[s] = found
 
     @ti.kernel
-    def _fill_pairs(self, position: ti.template(), radius: ti.template(), n: ti.i32,
-                    index: ti.template(), history: ti.template(),
-                    old_index: ti.template(), old_history: ti.template()):
-        for s in range(n):
-            home = self.cell_coordinates(position[s])
-            slot = self.start[s]
-            old_s = self.order[s]
-            old_first = self.old_start[old_s]
-            old_last = old_first + self.old_count[old_s]
-            for offset in ti.static(ti.grouped(ti.ndrange((-1, 2), (-1, 2), (-1, 2)))):
-                cell = home + offset
-                if self.in_grid(cell):
-                    c = self.linear_cell(cell)
-                    for t in range(self.cell_start[c], self.cell_start[c + 1]):
-                        cutoff = radius[s] + radius[t] + self.skin
-                        if t != s and (position[t] - position[s]).norm_sqr() < cutoff * cutoff:
-                            index[slot] = t
-                            carried = ti.Vector([0.0, 0.0, 0.0], dt=f64)
-                            old_t = self.order[t]
-                            for m in range(old_first, old_last):
-                                if old_index[m] == old_t:
-                                    carried = old_history[m]
-                                    break
-                            history[slot] = carried
-                            slot += 1
-
-    @ti.kernel
-    def _count_triangles(self, position: ti.template(), radius: ti.template(), n: ti.i32,
-                         triangles: ti.template()) -> ti.i32:
+    def _walk_triangles(self, position: ti.template(), radius: ti.template(), n: ti.i32,
+                        triangles: ti.template(), index: ti.template(), write: ti.template()):
+        """Visit the triangles within r + skin of each particle (among those binned into its
+        cell): count them, or (``write``) store them from ``triangle_start[s]`` on."""
         for s in range(n):
             c = self.linear_cell(self.cell_coordinates(position[s]))
             found = 0
@@ -217,29 +203,22 @@ class NeighborList:
                 point, _ = triangles.closest(t, position[s])
                 cutoff = radius[s] + self.skin
                 if (position[s] - point).norm_sqr() < cutoff * cutoff:
+                    if ti.static(write):
+                        index[self.triangle_start[s] + found] = t
                     found += 1
-            self.triangle_count[s] = found
+            if ti.static(not write):
+                self.triangle_count[s] = found
+
+    @ti.kernel
+    def _prefix_sum(self, count: ti.template(), start: ti.template(), n: ti.i32) -> ti.i32:
+        """start[s] = count[0] + … + count[s − 1], serially (deterministic); returns the total."""
         running = 0
         ti.loop_config(serialize=True)
         for s in range(n):
-            self.triangle_start[s] = running
-            running += self.triangle_count[s]
-        self.triangle_start[n] = running
+            start[s] = running
+            running += count[s]
+        start[n] = running
         return running
-
-    @ti.kernel
-    def _fill_triangles(self, position: ti.template(), radius: ti.template(), n: ti.i32,
-                        triangles: ti.template(), index: ti.template()):
-        for s in range(n):
-            c = self.linear_cell(self.cell_coordinates(position[s]))
-            slot = self.triangle_start[s]
-            for entry in range(self.cell_triangle_start[c], self.cell_triangle_start[c + 1]):
-                t = self.cell_triangle_index[entry]
-                point, _ = triangles.closest(t, position[s])
-                cutoff = radius[s] + self.skin
-                if (position[s] - point).norm_sqr() < cutoff * cutoff:
-                    index[slot] = t
-                    slot += 1
 
     @ti.kernel
     def _save_old(self, n: ti.i32, total: ti.i32, index: ti.template(), history: ti.template(),
@@ -281,21 +260,23 @@ class NeighborList:
             }
         state.permute(self.order, n)
         state.count = n_inside
-        total = self._count_pairs(state.position, state.radius, n_inside)
+        walk = (state.position, state.radius, n_inside)
+        self._walk_pairs(*walk, self.index, self.history, self.old_index, self.old_history, False)
+        total = self._prefix_sum(self.count, self.start, n_inside)
         if total > self.index.shape[0]:
             size = int(max(total * GROWTH_FACTOR, self.index.shape[0] * GROWTH_FACTOR))
             self.index, self.history = self._pair_buffers(size)
             self.pair_capacity = size
             self.grown += 1
-        self._fill_pairs(state.position, state.radius, n_inside, self.index, self.history,
-                         self.old_index, self.old_history)
+        self._walk_pairs(*walk, self.index, self.history, self.old_index, self.old_history, True)
         self.total_pairs = total
         if triangles is not None and self.n_triangles:
-            entries = self._count_triangles(state.position, state.radius, n_inside, triangles)
+            self._walk_triangles(*walk, triangles, self.triangle_index, False)
+            entries = self._prefix_sum(self.triangle_count, self.triangle_start, n_inside)
             if entries > self.triangle_index.shape[0]:
                 self.triangle_index = ti.field(ti.i32, shape=int(entries * GROWTH_FACTOR))
                 self.grown += 1
-            self._fill_triangles(state.position, state.radius, n_inside, triangles, self.triangle_index)
+            self._walk_triangles(*walk, triangles, self.triangle_index, True)
             self.total_triangle_entries = entries
         self.rebuilds += 1
         state.position_at_rebuild.copy_from(state.position)
