@@ -89,6 +89,9 @@ class Simulation:
         self.removed: list[dict] = []  # one record per particle that left the domain
         self._rebuild(first=True)
         self._compute_forces()
+        # the set-up force pass must not advance the springs (LIGGGHTS' setup: shearupdate = 0)
+        for history in (self.neighbors.history, self.state.wall_history, self.state.mesh_history):
+            history.fill(0.0)
 
     # ------------------------------------------------------------------ stepping
     @property

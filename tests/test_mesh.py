@@ -1,7 +1,6 @@
 """Triangle-mesh walls behave like the planes they stand for: one contact per geometric
 contact at shared edges and vertices, seamless rolling, the same rebounds as a box of planes,
 correct normals at convex edges and corners, and no tunnelling through thin plates."""
-import math
 
 import numpy as np
 import pytest

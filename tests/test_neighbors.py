@@ -2,7 +2,6 @@
 instead of dropping pairs, keeps particles in cell order, and the parallel and single-thread
 paths give the same trajectory."""
 import numpy as np
-import pytest
 
 import tdem.simulation as simulation_module
 from tdem.case import parse_case

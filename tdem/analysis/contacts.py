@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .runfile import MeshWall, Packing, PlaneWall
+from .runfile import Packing
 
 THESIS_CONTACT_TOLERANCE = 0.0  # eq. 21: contact at d = r1 + r2 (LIGGGHTS cannot change it)
 ZHANG2001_CONTACT_TOLERANCE = 0.01  # Zhang et al. (2001): contact distance 1.01 d

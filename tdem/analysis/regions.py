@@ -56,7 +56,6 @@ class BoxRegion:
         return BoxRegion((self.lo[0], self.lo[1], z0), (self.hi[0], self.hi[1], z1))
 
     def describe(self) -> str:
-        f = ", ".join
         return (f"box x∈[{self.lo[0]:.4g}, {self.hi[0]:.4g}] m, y∈[{self.lo[1]:.4g}, {self.hi[1]:.4g}] m, "
                 f"z∈[{self.lo[2]:.4g}, {self.hi[2]:.4g}] m")
 
