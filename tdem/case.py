@@ -143,6 +143,9 @@ INSERTION_KEYS = {
     "velocity": Key("vec3", [0.0, 0.0, 0.0]),
     "start": Key("float", 0.0, _non_negative),
 }
+BOX_REGION_KEYS = {"box_min": Key("vec3"), "box_max": Key("vec3")}
+CYLINDER_REGION_KEYS = {"axis_point": Key("vec3"), "radius": Key("float", _REQUIRED, _positive),
+                        "height": Key("float", _REQUIRED, _positive)}
 PARTICLES_KEYS = {
     "particle_type": Key("str"),
     "positions": Key("vec3_list"),
@@ -445,6 +448,7 @@ def parse_case(raw: dict, source: str = "<case>", overrides: dict[str, Any] | No
     insertions = _array(file, raw, "insertion", INSERTION_KEYS)
     for where, entry in insertions:
         known(where, "particle_type", entry["particle_type"], type_names, "[[particle_type]]")
+        entry["region"] = _region(file, f"{where}.region", entry["region"], simulation)
 
     particle_blocks = _array(file, raw, "particles", PARTICLES_KEYS)
     for where, entry in particle_blocks:
@@ -493,6 +497,28 @@ def parse_case(raw: dict, source: str = "<case>", overrides: dict[str, Any] | No
                         for _, e in particle_blocks),
         resolved=resolved,
     )
+
+
+def _region(file, where, raw, simulation):
+    """An insertion region: an axis-aligned box {box_min, box_max} or a vertical cylinder
+    (disc-shaped slab) {axis_point (centre of its bottom), radius, height}; inside the domain."""
+    if "box_min" in raw or "box_max" in raw:
+        region = _table(file, where, raw, BOX_REGION_KEYS)
+        low, high = region["box_min"], region["box_max"]
+    elif "axis_point" in raw or "radius" in raw:
+        region = _table(file, where, raw, CYLINDER_REGION_KEYS)
+        centre, radius = region["axis_point"], region["radius"]
+        low = [centre[0] - radius, centre[1] - radius, centre[2]]
+        high = [centre[0] + radius, centre[1] + radius, centre[2] + region["height"]]
+    else:
+        raise CaseError(file, where, "give a box {box_min, box_max} or a cylinder "
+                        "{axis_point, radius, height}")
+    for axis in range(3):
+        if high[axis] <= low[axis]:
+            raise CaseError(file, where, f"is empty along {'xyz'[axis]} ({low[axis]} to {high[axis]})")
+        if low[axis] < simulation["domain_min"][axis] or high[axis] > simulation["domain_max"][axis]:
+            raise CaseError(file, where, f"reaches outside the domain along {'xyz'[axis]}")
+    return region
 
 
 def _mesh_walls(file, where, entry, kind):

@@ -47,6 +47,7 @@ class Simulation:
         ensure_taichi()
         from .contact import ContactSlots
         from .forces import MESH_CONTACT_SLOTS, ContactForces, PlaneWalls, TriangleWalls
+        from .insertion import Inserter
         from .integrate import VelocityVerlet
         from .neighbors import NeighborList
         from .state import ParticleState
@@ -54,10 +55,6 @@ class Simulation:
         self.case = case
         self.model: Model = build_model(case)
         model = self.model
-        if case.insertions:
-            raise CaseError(case.source, "[[insertion]]",
-                            "rate-based insertion is not supported by this version of tdem yet; "
-                            "`tdem check` validates the case, and [[particles]] gives particles explicitly")
         if model.rolling_friction_used:
             raise CaseError(case.source, "[[interaction]].rolling_friction",
                             "rolling friction > 0 is not supported by this version of tdem; set it to 0")
@@ -68,7 +65,7 @@ class Simulation:
             history_rotation=case.contact["history_rotation"])
         self.time_step = model.step.time_step
         n_initial = len(model.initial_position)
-        capacity = max(n_initial, 1)
+        capacity = max(n_initial + sum(insertion.count for insertion in case.insertions), 1)
         self.state = ParticleState(capacity, model.n_plane_walls,
                                    MESH_CONTACT_SLOTS if case.mesh_walls else 0)
         if n_initial:
@@ -85,6 +82,8 @@ class Simulation:
         self.forces = ContactForces(self.slots, model.type_pairs, model.wall_pairs, self.walls,
                                     self.triangles, self.time_step)
         self.integrator = VelocityVerlet(self.time_step, model.gravity, model.skin)
+        self.inserter = Inserter(model, self.triangles.corners if self.triangles.n else None) \
+            if case.insertions else None
         self.step_count = 0
         self.removed: list[dict] = []  # one record per particle that left the domain
         self._rebuild(first=True)
@@ -129,7 +128,31 @@ class Simulation:
                             neighbors.triangle_index, self.state.count, self.serial)
 
     def advance(self, n_steps: int):
-        """Advance ``n_steps`` time steps; afterwards velocities are at the full step."""
+        """Advance ``n_steps`` time steps, inserting particles as they fall due; afterwards
+        velocities are at the full step."""
+        end = self.step_count + n_steps
+        while self.step_count < end:
+            stop = end
+            due_time = self.inserter.next_time() if self.inserter is not None else math.inf
+            if math.isfinite(due_time):
+                due = math.ceil(due_time / self.time_step - 1e-9)
+                stop = min(end, max(due, self.step_count + 1))
+            self._advance_steps(stop - self.step_count)
+            if math.isfinite(due_time) and self.time >= due_time - 1e-12:
+                self._insert()
+
+    def _insert(self):
+        """Place the particles now due. They touch nothing, so no force changes: the neighbour
+        list is rebuilt (carrying forces and histories) and stepping goes on."""
+        data = self.state.to_numpy(["position", "radius"])
+        types, positions, velocities = self.inserter.place(self.time, data["position"], data["radius"])
+        if len(types):
+            model = self.model
+            self.state.add(types, positions, velocities, np.zeros_like(positions),
+                           model.type_radius[types], model.type_mass[types])
+            self._rebuild()
+
+    def _advance_steps(self, n_steps: int):
         if n_steps <= 0:
             return
         state, neighbors = self.state, self.neighbors
@@ -263,6 +286,9 @@ class _Run:
             "removed": len(sim.removed), "wall_seconds": _time.perf_counter() - wall_start,
             "rebuilds": sim.neighbors.rebuilds,
         }
+        if sim.inserter is not None:
+            record["inserted"] = sum(stream.inserted for stream in sim.inserter.streams)
+            record["insertion_deficit"] = sim.inserter.deficit
         self.writer.log_line(record)
         return record
 
@@ -297,7 +323,8 @@ class _Run:
             # an unstable run keeps its last good state; any other end keeps the current one
             final = self.last_good if status == "unstable" else (sim.time, sim.step_count, sim.snapshot_data())
             writer.final(*final, {"status": status, "removed": len(sim.removed),
-                                  "neighbor_rebuilds": sim.neighbors.rebuilds})
+                                  "neighbor_rebuilds": sim.neighbors.rebuilds,
+                                  "insertion_deficit": sim.inserter.deficit if sim.inserter else 0})
             if sim.removed:
                 writer.log_line({"removed_particles": sim.removed})
             writer.close()
@@ -332,6 +359,7 @@ class _Run:
                 self.last_good = (sim.time, sim.step_count, sim.snapshot_data())
                 self._print_progress(record)
                 if (sim.case.simulation["stop_when_settled"]
+                        and (sim.inserter is None or sim.inserter.finished)
                         and sim.settled_fraction() >= SETTLED_FRACTION):
                     return "settled"
             if self.snapshot_every and sim.step_count % self.snapshot_every == 0:

@@ -30,10 +30,28 @@ def test_tdem_check_reports_each_models_disruptor_complexity(model):
     assert "particles: large 1400, small 4200 (total 5600)" in result.stdout
 
 
-def test_a_thesis_scene_refuses_to_run_until_insertion_exists():
-    result = subprocess.run(TDEM + ["simulate", "--model", "F"], capture_output=True, text=True)
-    assert result.returncode == 1
-    assert "[[insertion]]" in result.stderr and "Traceback" not in result.stderr
+def test_model_F_starts_pouring_from_the_command_line(tmp_path):
+    """`tdem simulate --model F` for its first 0.1 s (softened 1000× so the step is 30× larger):
+    both openings deliver at their rates and the particles land on the ramp."""
+    out = tmp_path / "run"
+    result = subprocess.run(TDEM + ["simulate", "--model", "F", "--out", str(out), "--no-analysis",
+                                    "--set", "simulation.duration=0.1", "--set", "simulation.stiffness_scale=0.001",
+                                    "--set", "output.snapshot_interval=0"], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    import h5py
+
+    with h5py.File(out / "run.h5", "r") as h5:
+        final = h5["final"]
+        types = final["type"][()]
+        position = final["position"][()]
+        assert set(h5["walls"]) >= {"thesis.container", "thesis.ramp_floor", "thesis.disruptors"}
+        deficit = int(final.attrs["insertion_deficit"])
+    # 350 large/s and 1050 small/s; the 30 mm slab holds few 20 mm spheres at once, so a large
+    # one may have to wait for room: it is then owed (the deficit), not lost
+    assert abs(np.count_nonzero(types == 0) + deficit - 35) <= 1
+    assert np.count_nonzero(types == 0) >= 30
+    assert abs(np.count_nonzero(types == 1) - 105) <= 1
+    assert np.all(position[:, 0] < 0.0) and np.all(position[:, 2] > 0.3)  # still on the upper ramp
 
 
 def test_spheres_roll_down_the_model_F_ramp_and_stay_above_its_floor():

@@ -1,0 +1,202 @@
+"""Rate-based insertion: particles placed at seeded random positions inside a region, never
+overlapping existing particles, each other or walls (host side, NumPy/SciPy).
+
+A stream owes min(count, ⌊rate · (t − start)⌋) particles at time t. Each placement tries at most
+:data:`MAX_ATTEMPTS_PER_PARTICLE` random positions; what cannot be placed now (a crowded region)
+is a *deficit* that carries over to the next insertion and is reported, never dropped.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+# Random positions tried for one particle before it is deferred to the next insertion.
+MAX_ATTEMPTS_PER_PARTICLE = 50
+
+
+@dataclass
+class Stream:
+    """One [[insertion]] block and how far it has got."""
+
+    type_index: int
+    radius: float  # m
+    region: dict
+    rate: float  # particles/s
+    count: int
+    velocity: np.ndarray  # m/s
+    start: float  # s
+    rng: np.random.Generator
+    inserted: int = 0
+    deficit: int = 0  # owed but not placed at the last attempt
+    failed_attempts: int = field(default=0)
+    retry_after: float = 0.0  # s: after a deficit, the next attempt waits one period 1/rate
+
+    def owed(self, time: float) -> int:
+        """Particles this stream should have inserted by ``time`` (s)."""
+        if time < self.start:
+            return 0
+        return min(self.count, int(math.floor(self.rate * (time - self.start) + 1e-9)))
+
+    def next_time(self) -> float:
+        """When the next particle falls due (s); inf when the stream is complete."""
+        if self.inserted >= self.count:
+            return math.inf
+        return max(self.start + (self.inserted + 1) / self.rate, self.retry_after)
+
+    def candidates(self, number: int) -> np.ndarray:
+        """Random centres that keep the whole sphere inside the region where it is wide enough
+        (otherwise on the region's mid-plane along that axis)."""
+        region, radius = self.region, self.radius
+        if "box_min" in region:
+            low, high = np.asarray(region["box_min"]), np.asarray(region["box_max"])
+            low_inner, high_inner = low + radius, high - radius
+            middle = 0.5 * (low + high)
+            low_inner = np.where(low_inner <= high_inner, low_inner, middle)
+            high_inner = np.where(low_inner <= high_inner, high_inner, middle)
+            return self.rng.uniform(low_inner, high_inner, size=(number, 3))
+        centre = np.asarray(region["axis_point"])
+        reach = max(region["radius"] - radius, 0.0)
+        distance = reach * np.sqrt(self.rng.uniform(0.0, 1.0, number))
+        angle = self.rng.uniform(0.0, 2.0 * math.pi, number)
+        bottom, top = centre[2] + radius, centre[2] + region["height"] - radius
+        if top < bottom:
+            bottom = top = centre[2] + 0.5 * region["height"]
+        heights = self.rng.uniform(bottom, top, number)
+        return np.stack([centre[0] + distance * np.cos(angle), centre[1] + distance * np.sin(angle), heights], axis=1)
+
+
+def _closest_points_on_triangles(point, corners):
+    """Closest point of each triangle (T, 3, 3) to ``point`` (Ericson 2005 §5.1.5, vectorised)."""
+    a, b, c = corners[:, 0], corners[:, 1], corners[:, 2]
+    ab, ac = b - a, c - a
+    ap, bp, cp = point - a, point - b, point - c
+    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
+    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
+    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        total = va + vb + vc
+        result = a + ab * (vb / total)[:, None] + ac * (vc / total)[:, None]
+        cases = [
+            (d1 <= 0) & (d2 <= 0), (d3 >= 0) & (d4 <= d3), (vc <= 0) & (d1 >= 0) & (d3 <= 0),
+            (d6 >= 0) & (d5 <= d6), (vb <= 0) & (d2 >= 0) & (d6 <= 0),
+            (va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0)]
+        points = [a, b, a + ab * (d1 / (d1 - d3))[:, None], c, a + ac * (d2 / (d2 - d6))[:, None],
+                  b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)))[:, None]]
+    decided = np.zeros(len(a), dtype=bool)
+    for condition, candidate in zip(cases, points):
+        use = condition & ~decided
+        result[use] = candidate[use]
+        decided |= condition
+    return result
+
+
+class Inserter:
+    """All insertion streams of a scene; places particles for :class:`tdem.simulation.Simulation`."""
+
+    def __init__(self, model, triangle_corners: np.ndarray | None):
+        case = model.case
+        seed = case.simulation["seed"]
+        self.streams = []
+        for index, insertion in enumerate(case.insertions):
+            type_index = model.type_names.index(insertion.particle_type)
+            self.streams.append(Stream(type_index, float(model.type_radius[type_index]), insertion.region,
+                                       insertion.rate, insertion.count, np.asarray(insertion.velocity, float),
+                                       insertion.start, np.random.default_rng([seed, index])))
+        self.wall_points, self.wall_normals = model.wall_points, model.wall_normals
+        self.triangle_corners = triangle_corners if triangle_corners is not None else np.zeros((0, 3, 3))
+
+    @property
+    def total(self) -> int:
+        return sum(stream.count for stream in self.streams)
+
+    @property
+    def finished(self) -> bool:
+        return all(stream.inserted >= stream.count for stream in self.streams)
+
+    @property
+    def deficit(self) -> int:
+        return sum(stream.deficit for stream in self.streams)
+
+    def next_time(self) -> float:
+        return min((stream.next_time() for stream in self.streams), default=math.inf)
+
+    def _clear_of_walls(self, centre, radius, nearby_triangles):
+        if len(self.wall_points) and np.any((centre - self.wall_points) @ self.wall_normals.T < radius):
+            return False
+        if len(nearby_triangles):
+            closest = _closest_points_on_triangles(centre, nearby_triangles)
+            if np.any(np.einsum("ij,ij->i", closest - centre, closest - centre) < radius * radius):
+                return False
+        return True
+
+    def place(self, time: float, positions: np.ndarray, radii: np.ndarray):
+        """Particles due by ``time`` (s) that fit: returns (type, position, velocity) arrays."""
+        placed_types, placed_positions, placed_velocities = [], [], []
+        new_positions, new_radii = [], []
+        for stream in self.streams:
+            wanted = stream.owed(time) - stream.inserted
+            if wanted <= 0:
+                continue
+            radius = stream.radius
+            low, high = self._region_bounds(stream)
+            reach = radius + (radii.max() if len(radii) else radius)
+            near = np.all((positions >= low - reach) & (positions <= high + reach), axis=1) if len(positions) else []
+            tree = cKDTree(positions[near]) if np.any(near) else None
+            near_radii = radii[near] if np.any(near) else None
+            nearby_triangles = self._triangles_near(low - radius, high + radius)
+            placed_now = 0
+            attempts = 0
+            while placed_now < wanted and attempts < wanted * MAX_ATTEMPTS_PER_PARTICLE:
+                batch = stream.candidates(min(64, wanted * MAX_ATTEMPTS_PER_PARTICLE - attempts))
+                for centre in batch:
+                    attempts += 1
+                    if self._fits(centre, radius, tree, near_radii, new_positions, new_radii, nearby_triangles):
+                        new_positions.append(centre)
+                        new_radii.append(radius)
+                        placed_types.append(stream.type_index)
+                        placed_positions.append(centre)
+                        placed_velocities.append(stream.velocity)
+                        placed_now += 1
+                        if placed_now == wanted:
+                            break
+            stream.inserted += placed_now
+            stream.deficit = wanted - placed_now
+            if stream.deficit:
+                stream.retry_after = time + 1.0 / stream.rate
+            stream.failed_attempts += attempts - placed_now
+        as_array = lambda values, shape: np.asarray(values, dtype=np.float64).reshape(shape)  # noqa: E731
+        return (np.asarray(placed_types, dtype=np.int32), as_array(placed_positions, (-1, 3)),
+                as_array(placed_velocities, (-1, 3)))
+
+    def _fits(self, centre, radius, tree, tree_radii, new_positions, new_radii, nearby_triangles):
+        if tree is not None:
+            for index in tree.query_ball_point(centre, radius + tree_radii.max()):
+                if np.linalg.norm(tree.data[index] - centre) < radius + tree_radii[index]:
+                    return False
+        for other, other_radius in zip(new_positions, new_radii):
+            if np.linalg.norm(other - centre) < radius + other_radius:
+                return False
+        return self._clear_of_walls(centre, radius, nearby_triangles)
+
+    @staticmethod
+    def _region_bounds(stream):
+        region = stream.region
+        if "box_min" in region:
+            return np.asarray(region["box_min"]), np.asarray(region["box_max"])
+        centre, reach = np.asarray(region["axis_point"]), region["radius"]
+        return (centre - [reach, reach, 0.0], centre + [reach, reach, region["height"]])
+
+    def _triangles_near(self, low, high):
+        if not len(self.triangle_corners):
+            return self.triangle_corners
+        corners = self.triangle_corners
+        overlaps = np.all((corners.max(axis=1) >= low) & (corners.min(axis=1) <= high), axis=1)
+        return corners[overlaps]
+
+    def summary(self) -> list[dict]:
+        return [{"type": stream.type_index, "inserted": stream.inserted, "count": stream.count,
+                 "deficit": stream.deficit} for stream in self.streams]

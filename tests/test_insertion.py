@@ -1,0 +1,79 @@
+"""Rate-based insertion: the count follows rate × time, nothing overlaps, the same seed gives
+the same particles, and a crowded region reports its deficit instead of dropping it."""
+import numpy as np
+import pytest
+
+from tdem.case import parse_case
+from tdem.simulation import Simulation
+
+DIAMETER = 0.01
+
+
+def insertion_scene(region, rate=1000.0, count=60, seed=1, gravity=(0.0, 0.0, 0.0), velocity=(0.0, 0.0, 0.0),
+                    walls=None, diameters=(DIAMETER,)):
+    raw = {
+        "simulation": {"duration": 1.0, "gravity": list(gravity), "seed": seed,
+                       "domain_min": [-0.2, -0.2, -0.2], "domain_max": [0.2, 0.2, 0.2]},
+        "material": [{"name": "grain", "youngs_modulus": 1e8, "poisson_ratio": 0.3, "density": 2700.0}],
+        "interaction": [{"materials": ["grain", "grain"], "restitution": 0.5, "friction": 0.5}],
+        "particle_type": [{"name": f"t{k}", "diameter": d, "material": "grain"} for k, d in enumerate(diameters)],
+        "wall": walls or [],
+        "insertion": [{"particle_type": f"t{k}", "region": region, "rate": rate, "count": count,
+                       "velocity": list(velocity)} for k in range(len(diameters))],
+    }
+    return Simulation(parse_case(raw))
+
+
+BOX = {"box_min": [-0.05, -0.05, 0.0], "box_max": [0.05, 0.05, 0.05]}
+DISC = {"axis_point": [0.0, 0.0, 0.0], "radius": 0.05, "height": 0.03}
+
+
+@pytest.mark.parametrize("region", [BOX, DISC], ids=["box", "cylinder"])
+def test_the_inserted_count_follows_rate_times_time(region):
+    sim = insertion_scene(region, rate=1000.0, count=60)
+    for time in (0.0105, 0.0237, 0.0401, 0.07):
+        sim.advance(round((time - sim.time) / sim.time_step))
+        expected = min(60, int(1000.0 * sim.time))
+        assert abs(sim.n_particles - expected) <= 1
+    assert sim.n_particles == 60 and sim.inserter.finished and sim.inserter.deficit == 0
+
+
+def test_inserted_particles_overlap_nothing_and_stay_inside_the_region():
+    floor = {"name": "floor", "material": "grain", "plane": {"point": [0, 0, 0], "normal": [0, 0, 1]}}
+    plate = {"name": "plate", "material": "grain", "builder": "plate",
+             "builder_params": {"corners": [[-0.1, 0.0, -0.1], [0.1, 0.0, -0.1], [0.1, 0.0, 0.1], [-0.1, 0.0, 0.1]]}}
+    sim = insertion_scene(BOX, rate=5000.0, count=80, walls=[floor, plate], diameters=(0.01, 0.004))
+    sim.advance(round(0.02 / sim.time_step))
+    data = sim.particles(["position", "radius"])
+    position, radius = data["position"], data["radius"]
+    assert len(position) == 160
+    gaps = np.linalg.norm(position[:, None] - position[None], axis=2) - (radius[:, None] + radius[None])
+    np.fill_diagonal(gaps, np.inf)
+    assert gaps.min() >= 0.0
+    assert np.all(position[:, 2] >= radius)  # clear of the floor plane
+    assert np.all(np.abs(position[:, 1]) >= radius)  # clear of the plate y = 0
+    assert np.all((position >= np.array(BOX["box_min"])) & (position <= np.array(BOX["box_max"])))
+
+
+def test_the_same_seed_inserts_the_same_particles():
+    def positions(seed):
+        sim = insertion_scene(BOX, count=30, seed=seed)
+        sim.advance(round(0.035 / sim.time_step))
+        data = sim.particles(["position", "particle_id"])
+        return data["position"][np.argsort(data["particle_id"])]
+
+    first, again, other = positions(7), positions(7), positions(8)
+    assert np.array_equal(first, again)
+    assert not np.allclose(first, other)
+
+
+def test_a_crowded_region_reports_its_deficit():
+    """A 25 mm cube holds only a few 10 mm spheres at rest: what does not fit is owed, reported
+    in the log fields and carried over, never silently dropped."""
+    sim = insertion_scene({"box_min": [0.0, 0.0, 0.0], "box_max": [0.025, 0.025, 0.025]}, rate=2000.0, count=40)
+    sim.advance(round(0.03 / sim.time_step))
+    stream = sim.inserter.streams[0]
+    assert 1 <= sim.n_particles < 40
+    assert stream.deficit > 0
+    assert stream.inserted + stream.deficit == stream.owed(sim.time)
+    assert not sim.inserter.finished
