@@ -530,6 +530,7 @@ def _mesh_walls(file, where, entry, kind):
         path = (Path(file).parent / entry["mesh"]) if file and not file.startswith("<") else Path(entry["mesh"])
         if not path.is_file():
             raise CaseError(file, f"{where}.mesh", f"mesh file {str(path)!r} does not exist")
+        entry["mesh"] = str(path.resolve())  # the resolved case.toml of a run folder finds it
         try:
             sources = {entry["name"]: read_mesh_file(path)}
         except MeshError as error:

@@ -81,7 +81,15 @@ def _command_simulate(args) -> int:
     from .simulation import Simulation
 
     if args.resume:
-        raise CaseError(args.resume, "--resume", "resuming a run is not supported by this version of tdem yet")
+        from .simulation import resume
+
+        init_taichi(arch=args.arch, threads=args.threads)
+        overrides = dict(parse_override(text) for text in (args.set or []))
+        run_dir = resume(args.resume, overrides, progress=not args.quiet)
+        if not args.no_analysis:
+            _analyze_after_run(run_dir, quiet=args.quiet)
+        print(run_dir)
+        return 0
     case = _load(args)
     init_taichi(arch=args.arch, threads=args.threads)
     simulation = Simulation(case)
@@ -142,13 +150,15 @@ def build_parser() -> argparse.ArgumentParser:
             source.add_argument("--model", metavar="NAME", help="a thesis scene: A..F or zhang2001")
         sub.add_argument("--set", action="append", metavar="KEY=VALUE",
                          help="override one case key, e.g. simulation.duration=0.5 (repeatable)")
+        return source
 
     simulate = commands.add_parser("simulate", help="run a case and write a run folder")
-    case_arguments(simulate)
+    source = case_arguments(simulate)
+    source.add_argument("--resume", metavar="RUN_DIR",
+                        help="continue a run from its last complete state (--set may lengthen it)")
     simulate.add_argument("--out", metavar="DIR", help="run folder (default runs/<case>-<time>)")
     simulate.add_argument("--threads", type=int, default=None, help="CPU threads (default: all cores)")
     simulate.add_argument("--arch", choices=("cpu", "gpu"), default="cpu", help="Taichi backend")
-    simulate.add_argument("--resume", metavar="RUN_DIR", help="continue a run from its last snapshot")
     simulate.add_argument("--quiet", action="store_true", help="no progress lines")
     simulate.add_argument("--no-analysis", action="store_true",
                           help="skip analysis.json / report.md at the end (run `tdem analyze` later)")

@@ -158,12 +158,14 @@ class NeighborList:
         return self.cell_start[self.n_cells]
 
     @ti.kernel
-    def _walk_pairs(self, position: ti.template(), radius: ti.template(), n: ti.i32,
-                    index: ti.template(), history: ti.template(),
+    def _walk_pairs(self, position: ti.template(), radius: ti.template(), particle_id: ti.template(),
+                    n: ti.i32, index: ti.template(), history: ti.template(),
                     old_index: ti.template(), old_history: ti.template(), write: ti.template()):
         """Visit every pair within r_i + r_j + skin: count them per particle, or (``write``)
         store them from ``start[s]`` on, each with its history carried over from the old list
-        (found through the reordering ``order``)."""
+        (found through the reordering ``order``), and sort each row by particle id, so that a
+        particle sums its contact forces in the same order whatever the memory order and
+        whenever the list was rebuilt (a resumed run repeats the original bit for bit)."""
         for s in range(n):
             home = self.cell_coordinates(position[s])
             found = 0
@@ -187,6 +189,18 @@ class NeighborList:
                                         break
                                 history[slot] = carried
                                 slot += 1
+            if ti.static(write):
+                first = self.start[s]
+                for k in range(first + 1, slot):  # insertion sort: rows are short
+                    moving_index, moving_history = index[k], history[k]
+                    moving_id = particle_id[moving_index]
+                    m = k - 1
+                    while m >= first and particle_id[index[m]] > moving_id:
+                        index[m + 1] = index[m]
+                        history[m + 1] = history[m]
+                        m -= 1
+                    index[m + 1] = moving_index
+                    history[m + 1] = moving_history
             if ti.static(not write):
                 self.count[s] = found
 
@@ -261,14 +275,17 @@ class NeighborList:
         state.permute(self.order, n)
         state.count = n_inside
         walk = (state.position, state.radius, n_inside)
-        self._walk_pairs(*walk, self.index, self.history, self.old_index, self.old_history, False)
+        pair_walk = (state.position, state.radius, state.particle_id, n_inside, self.index,
+                     self.history, self.old_index, self.old_history)
+        self._walk_pairs(*pair_walk, False)
         total = self._prefix_sum(self.count, self.start, n_inside)
         if total > self.index.shape[0]:
             size = int(max(total * GROWTH_FACTOR, self.index.shape[0] * GROWTH_FACTOR))
             self.index, self.history = self._pair_buffers(size)
             self.pair_capacity = size
             self.grown += 1
-        self._walk_pairs(*walk, self.index, self.history, self.old_index, self.old_history, True)
+        self._walk_pairs(state.position, state.radius, state.particle_id, n_inside, self.index,
+                         self.history, self.old_index, self.old_history, True)  # grown buffers
         self.total_pairs = total
         if triangles is not None and self.n_triangles:
             self._walk_triangles(*walk, triangles, self.triangle_index, False)

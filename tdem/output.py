@@ -46,6 +46,16 @@ class RunWriter:
         self.n_snapshots = 0
         self.log = open(self.run_dir / "log.jsonl", "w", encoding="utf-8")
 
+    @classmethod
+    def append(cls, run_dir: Path) -> "RunWriter":
+        """Reopen an existing run folder to go on writing snapshots and log lines."""
+        writer = cls.__new__(cls)
+        writer.run_dir = Path(run_dir)
+        writer.h5 = h5py.File(writer.run_dir / "run.h5", "a")
+        writer.n_snapshots = len(writer.h5["snapshots"])
+        writer.log = open(writer.run_dir / "log.jsonl", "a", encoding="utf-8")
+        return writer
+
     def _write_group(self, group, time, step, data):
         group.attrs["time"] = float(time)
         group.attrs["step"] = int(step)
@@ -54,6 +64,8 @@ class RunWriter:
             group.create_dataset(name, data=data[name])
         for name, values in data.get("extra", {}).items():
             group.create_dataset(name, data=values)
+        for name, value in data.get("attrs", {}).items():
+            group.attrs[name] = value
         self.h5.flush()
         group.attrs["complete"] = True
         self.h5.flush()

@@ -8,6 +8,7 @@ runs per particle; per step the host launches two kernels and reads one flag.
 from __future__ import annotations
 
 import datetime
+import json
 import math
 import signal
 import sys
@@ -225,6 +226,22 @@ class Simulation:
         in_contact = np.any(history[keep] != 0.0, axis=1)
         pair_ids = np.stack([ids[owner][keep], ids[neighbour][keep]], axis=1)[in_contact]
         wall_history = self.state.wall_history.to_numpy()[: self.state.count, : self.model.n_plane_walls]
+        extra = {
+            "contact_pair_id": pair_ids.astype(np.int64).reshape(-1, 2),
+            "contact_tangential_displacement": history[keep][in_contact].reshape(-1, 3),
+            "wall_tangential_displacement": wall_history[order],
+            "force": data["force"][order],
+            "torque": data["torque"][order],
+        }
+        if self.triangles.n:
+            extra["mesh_triangle"] = self.state.mesh_triangle.to_numpy()[: self.state.count][order]
+            extra["mesh_tangential_displacement"] = self.state.mesh_history.to_numpy()[: self.state.count][order]
+        resume = {"next_id": int(self.state.next_id), "streams": []}
+        for stream in (self.inserter.streams if self.inserter else []):
+            resume["streams"].append({"inserted": stream.inserted, "deficit": stream.deficit,
+                                      "retry_after": stream.retry_after,
+                                      "failed_attempts": stream.failed_attempts,
+                                      "rng": stream.rng.bit_generator.state})
         return {
             "id": ids[order].astype(np.int64),
             "type": data["particle_type"][order].astype(np.int32),
@@ -232,12 +249,56 @@ class Simulation:
             "position": data["position"][order],
             "velocity": data["velocity"][order],
             "angular_velocity": data["angular_velocity"][order],
-            "extra": {
-                "contact_pair_id": pair_ids.astype(np.int64).reshape(-1, 2),
-                "contact_tangential_displacement": history[keep][in_contact].reshape(-1, 3),
-                "wall_tangential_displacement": wall_history[order],
-            },
+            "extra": extra,
+            "attrs": {"resume_state": json.dumps(resume)},
         }
+
+    def restore(self, snapshot: dict):
+        """Continue from a snapshot of :meth:`snapshot_data` (as :func:`read_snapshot` gives it):
+        particles, forces, every contact history, the insertion streams and their random
+        state, the step count. Forces are not recomputed (that would advance the springs)."""
+        model, state = self.model, self.state
+        ids = np.asarray(snapshot["id"], dtype=np.int64)
+        types = np.asarray(snapshot["type"], dtype=np.int32)
+        resume = json.loads(snapshot["resume_state"])
+        state.count = 0
+        state.add(types, snapshot["position"], snapshot["velocity"], snapshot["angular_velocity"],
+                  model.type_radius[types], model.type_mass[types])
+        state.set_numpy("particle_id", ids)
+        state.next_id = resume["next_id"]
+        self._rebuild(first=True)
+        memory_ids = state.particle_id.to_numpy()[: state.count]
+        saved_row = np.searchsorted(ids, memory_ids)  # snapshot row of each memory slot
+        for name, field_name in (("force", "force"), ("torque", "torque")):
+            state.set_numpy(field_name, np.asarray(snapshot[name])[saved_row])
+        for name, target in (("wall_tangential_displacement", state.wall_history),
+                             ("mesh_triangle", state.mesh_triangle),
+                             ("mesh_tangential_displacement", state.mesh_history)):
+            if name in snapshot and np.size(snapshot[name]):
+                values = target.to_numpy()
+                saved = np.asarray(snapshot[name])[saved_row]
+                values[: state.count, : saved.shape[1]] = saved
+                target.from_numpy(values)
+        owner, neighbour, _ = self.neighbors.pairs_numpy(state.count)
+        low = np.minimum(memory_ids[owner], memory_ids[neighbour])
+        high = np.maximum(memory_ids[owner], memory_ids[neighbour])
+        pairs = np.asarray(snapshot["contact_pair_id"], dtype=np.int64).reshape(-1, 2)
+        if len(pairs) and len(owner):
+            key_bits = np.int64(1) << 32
+            saved_keys = pairs[:, 0] * key_bits + pairs[:, 1]
+            by_key = np.argsort(saved_keys)
+            wanted = low * key_bits + high
+            found = np.clip(np.searchsorted(saved_keys[by_key], wanted), 0, len(saved_keys) - 1)
+            match = saved_keys[by_key][found] == wanted
+            history = self.neighbors.history.to_numpy()
+            saved_history = np.asarray(snapshot["contact_tangential_displacement"])[by_key][found]
+            history[: len(owner)] = np.where(match[:, None], saved_history, 0.0)
+            self.neighbors.history.from_numpy(history)
+        for stream, saved in zip(self.inserter.streams if self.inserter else [], resume["streams"]):
+            stream.inserted, stream.deficit = saved["inserted"], saved["deficit"]
+            stream.retry_after, stream.failed_attempts = saved["retry_after"], saved["failed_attempts"]
+            stream.rng.bit_generator.state = saved["rng"]
+        self.step_count = int(snapshot["step"])
 
     # ------------------------------------------------------------------ a whole run
     def run(self, out_dir: str | Path | None = None, progress: bool = True) -> Path:
@@ -248,7 +309,7 @@ class Simulation:
 class _Run:
     """The outer loop of :meth:`Simulation.run`: schedule, writers, signals, guard."""
 
-    def __init__(self, sim: Simulation, out_dir, progress: bool):
+    def __init__(self, sim: Simulation, out_dir, progress: bool, resuming: bool = False):
         from .output import RunWriter
 
         self.sim = sim
@@ -258,9 +319,13 @@ class _Run:
             out_dir = Path("runs") / f"{case.name}-{stamp}"
         self.out_dir = Path(out_dir)
         model = sim.model
-        self.writer = RunWriter(self.out_dir, case.name, resolved_toml(case), model.type_names,
-                                2.0 * model.type_radius, model.type_density,
-                                {mesh.name: (mesh.vertices, mesh.faces) for mesh in case.mesh_walls})
+        self.resuming = resuming
+        if resuming:
+            self.writer = RunWriter.append(self.out_dir)
+        else:
+            self.writer = RunWriter(self.out_dir, case.name, resolved_toml(case), model.type_names,
+                                    2.0 * model.type_radius, model.type_density,
+                                    {mesh.name: (mesh.vertices, mesh.faces) for mesh in case.mesh_walls})
         dt = sim.time_step
         self.total_steps = max(1, int(math.ceil(case.simulation["duration"] / dt - 1e-9)))
         snapshot_interval = case.output["snapshot_interval"]
@@ -314,7 +379,7 @@ class _Run:
         wall_start = _time.perf_counter()
         status = "failed"  # unless the loop below ends normally
         try:
-            if self.snapshot_every:
+            if self.snapshot_every and not self.resuming:
                 writer.snapshot(sim.time, sim.step_count, sim.snapshot_data())
             self.last_good = (sim.time, sim.step_count, sim.snapshot_data())
             self._print_progress(self._log(wall_start))
@@ -344,7 +409,9 @@ class _Run:
         while sim.step_count < self.total_steps:
             if self.stop_reason is not None:
                 return "interrupted"
-            targets = [self.total_steps, sim.step_count + MAX_STEPS_PER_CHUNK,
+            # every boundary is a multiple of its interval, so a resumed run splits the steps
+            # exactly as the original did
+            targets = [self.total_steps, (sim.step_count // MAX_STEPS_PER_CHUNK + 1) * MAX_STEPS_PER_CHUNK,
                        (sim.step_count // self.log_every + 1) * self.log_every]
             if self.snapshot_every:
                 targets.append((sim.step_count // self.snapshot_every + 1) * self.snapshot_every)
@@ -375,6 +442,36 @@ def _format_seconds(seconds: float) -> str:
     if seconds < 5400:
         return f"{seconds / 60:.1f} min"
     return f"{seconds / 3600:.1f} h"
+
+
+def resume(run_dir: str | Path, overrides: dict | None = None, progress: bool = True) -> Path:
+    """Continue a run from its last complete state (``/final`` of an interrupted run, else the
+    latest complete snapshot), with ``overrides`` (e.g. a longer ``simulation.duration``)
+    applied to its resolved ``case.toml``; snapshots and log lines are appended."""
+    from .case import load_case
+
+    run_dir = Path(run_dir)
+    case = load_case(run_dir / "case.toml", overrides=overrides)
+    sim = Simulation(case)
+    sim.restore(latest_state(run_dir))
+    return _Run(sim, run_dir, progress, resuming=True).execute()
+
+
+def latest_state(run_dir: str | Path) -> dict:
+    """The complete snapshot (or /final) with the largest step, read like :func:`read_snapshot`."""
+    import h5py
+
+    with h5py.File(Path(run_dir) / "run.h5", "r") as h5:
+        groups = [h5["snapshots"][name] for name in h5["snapshots"]]
+        if "final" in h5 and h5["final"].attrs.get("status") != "unstable":
+            groups.append(h5["final"])
+        complete = [group for group in groups if group.attrs.get("complete")]
+        if not complete:
+            raise RuntimeError(f"{run_dir} holds no complete snapshot to resume from")
+        group = max(complete, key=lambda g: int(g.attrs["step"]))
+        data = {name: group[name][()] for name in group}
+        data.update({key: group.attrs[key] for key in group.attrs})
+    return data
 
 
 def simulate(case: CaseSpec, out_dir=None, progress: bool = True) -> Path:

@@ -77,3 +77,41 @@ def test_a_crowded_region_reports_its_deficit():
     assert stream.deficit > 0
     assert stream.inserted + stream.deficit == stream.owed(sim.time)
     assert not sim.inserter.finished
+
+
+def test_a_resumed_run_repeats_the_uninterrupted_one_bit_for_bit(tmp_path):
+    """Two sizes poured into a mesh box on a plane floor: a run stopped after three snapshot
+    intervals and resumed (particles, forces, every contact history, the insertion streams and
+    their random state) ends exactly where the uninterrupted run ends."""
+    from tdem.simulation import read_snapshot, resume
+
+    raw = {
+        "simulation": {"duration": 0.1, "gravity": [0, 0, -9.81], "seed": 3,
+                       "domain_min": [-0.1, -0.1, -0.05], "domain_max": [0.1, 0.1, 0.2]},
+        "output": {"snapshot_interval": 0.02, "log_interval": 0.01},
+        "material": [{"name": "grain", "youngs_modulus": 1e8, "poisson_ratio": 0.3, "density": 2700.0}],
+        "interaction": [{"materials": ["grain", "grain"], "restitution": 0.3, "friction": 0.5}],
+        "particle_type": [{"name": "a", "diameter": 0.01, "material": "grain"},
+                          {"name": "b", "diameter": 0.006, "material": "grain"}],
+        "wall": [{"name": "floor", "material": "grain", "plane": {"point": [0, 0, 0], "normal": [0, 0, 1]}},
+                 {"name": "box", "material": "grain", "builder": "box",
+                  "builder_params": {"x_min": -0.03, "x_max": 0.03, "y_min": -0.03, "y_max": 0.03,
+                                     "wall_heights": 0.15}}],
+        "insertion": [{"particle_type": "a", "region": {"box_min": [-0.02, -0.02, 0.0], "box_max": [0.02, 0.02, 0.03]},
+                       "rate": 800.0, "count": 50},
+                      {"particle_type": "b", "region": {"box_min": [-0.02, -0.02, 0.035], "box_max": [0.02, 0.02, 0.055]},
+                       "rate": 1500.0, "count": 80}],
+    }
+    Simulation(parse_case(raw)).run(tmp_path / "whole", progress=False)
+    time_step = Simulation(parse_case(raw)).time_step
+    raw["simulation"]["duration"] = 3 * round(0.02 / time_step) * time_step  # stop at a snapshot
+    Simulation(parse_case(raw)).run(tmp_path / "parts", progress=False)
+    resume(tmp_path / "parts", {"simulation.duration": 0.1}, progress=False)
+    whole, parts = read_snapshot(tmp_path / "whole"), read_snapshot(tmp_path / "parts")
+    assert whole["step"] == parts["step"] and len(whole["id"]) > 100
+    for name in ("id", "position", "velocity", "angular_velocity"):
+        assert np.array_equal(whole[name], parts[name]), name
+    springs = (np.count_nonzero(np.any(whole["contact_tangential_displacement"] != 0, axis=1))
+               + np.count_nonzero(np.any(whole["wall_tangential_displacement"] != 0, axis=(1, 2)))
+               + np.count_nonzero(np.any(whole["mesh_tangential_displacement"] != 0, axis=(1, 2))))
+    assert springs > 10  # friction at work: histories were carried over
