@@ -196,7 +196,3 @@ class Inserter:
         corners = self.triangle_corners
         overlaps = np.all((corners.max(axis=1) >= low) & (corners.min(axis=1) <= high), axis=1)
         return corners[overlaps]
-
-    def summary(self) -> list[dict]:
-        return [{"type": stream.type_index, "inserted": stream.inserted, "count": stream.count,
-                 "deficit": stream.deficit} for stream in self.streams]

@@ -5,8 +5,6 @@ module level. Slots ``[0, n)`` hold the particles in the domain, kept in cell or
 neighbour list's rebuild (see :meth:`ParticleState.permute`).
 """
 
-import math
-
 import numpy as np
 import taichi as ti
 
@@ -102,9 +100,6 @@ class ParticleState:
         full[: self.count] = values
         target.from_numpy(full)
 
-    def mass(self) -> np.ndarray:
-        return 1.0 / self.inverse_mass.to_numpy()[: self.count]
-
     # ---------------------------------------------------------------- kernels
     @ti.kernel
     def _gather_vector(self, source: ti.template(), order: ti.template(), n: ti.i32):
@@ -166,7 +161,3 @@ class ParticleState:
             energy += 0.5 * mass * self.velocity[i].norm_sqr() + 0.5 * inertia * self.angular_velocity[i].norm_sqr()
         return energy
 
-
-def sphere_mass(radius, density):
-    """m = 4/3 π r³ ρ, kg."""
-    return 4.0 / 3.0 * math.pi * radius ** 3 * density
