@@ -350,12 +350,32 @@ def _unique_names(file, entries, what):
     return seen
 
 
-def parse_case(raw: dict, source: str = "<case>", overrides: dict[str, Any] | None = None) -> CaseSpec:
+# The quick preset (``tdem simulate --quick``): the same scene with a tenth of the particles of
+# every insertion stream, at the same rates, so the pour lasts a tenth as long; for trying a scene
+# out and for tests. Everything else (materials, geometry, time step) is the case's own.
+QUICK_PARTICLE_FRACTION = 0.1
+
+
+def _apply_quick_preset(raw: dict) -> None:
+    simulation = raw.get("simulation")
+    if isinstance(simulation, dict) and isinstance(simulation.get("name"), str):
+        simulation["name"] += "_quick"
+    for entry in raw.get("insertion", []):
+        count = entry.get("count") if isinstance(entry, dict) else None
+        if isinstance(count, int) and not isinstance(count, bool) and count > 0:
+            entry["count"] = max(1, round(count * QUICK_PARTICLE_FRACTION))
+
+
+def parse_case(raw: dict, source: str = "<case>", overrides: dict[str, Any] | None = None,
+               quick: bool = False) -> CaseSpec:
     """Validate a case given as a dict (as TOML parses it). ``overrides`` maps dotted keys
     (``simulation.duration``, ``material.grain.youngs_modulus`` or ``material[0].density``)
-    to values, applied before validation."""
+    to values, applied before validation and after the quick preset (``quick=True``: a tenth of
+    every insertion's count, see :data:`QUICK_PARTICLE_FRACTION`)."""
     file = source
     raw = _deep_copy(raw)
+    if quick:
+        _apply_quick_preset(raw)
     for dotted, value in (overrides or {}).items():
         _apply_override(file, raw, dotted, value)
     for key in raw:
@@ -639,8 +659,9 @@ def _apply_override(file, raw, dotted, value):
     raise CaseError(file, where, f"unknown table {head!r}")
 
 
-def load_case(path: str | Path, overrides: dict[str, Any] | None = None) -> CaseSpec:
-    """Read and validate a case file (TOML). Raises :class:`CaseError` on any invalid input."""
+def load_case(path: str | Path, overrides: dict[str, Any] | None = None, quick: bool = False) -> CaseSpec:
+    """Read and validate a case file (TOML); ``quick`` applies the quick preset (see
+    :func:`parse_case`). Raises :class:`CaseError` on any invalid input."""
     path = Path(path)
     file = str(path)
     try:
@@ -651,7 +672,7 @@ def load_case(path: str | Path, overrides: dict[str, Any] | None = None) -> Case
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise CaseError(file, "(syntax)", f"not valid TOML: {error}") from None
-    return parse_case(raw, source=file, overrides=overrides)
+    return parse_case(raw, source=file, overrides=overrides, quick=quick)
 
 
 def resolved_toml(case: CaseSpec) -> str:

@@ -31,12 +31,14 @@ def _case_path_for_model(model: str) -> Path:
 def _load(args) -> object:
     overrides = dict(parse_override(text) for text in (getattr(args, "set", None) or []))
     path = Path(args.case) if getattr(args, "case", None) else _case_path_for_model(args.model)
-    return load_case(path, overrides=overrides)
+    return load_case(path, overrides=overrides, quick=getattr(args, "quick", False))
 
 
 def _command_check(args) -> int:
     from .model import build_model
 
+    if (args.case is None) == (args.model is None):
+        raise ValueError("tdem check: give a case file PATH or --model NAME (one of them)")
     case = _load(args)
     model = build_model(case)
     step = model.step
@@ -82,6 +84,10 @@ def _command_simulate(args) -> int:
 
     if args.resume:
         from .simulation import resume
+
+        if args.quick:
+            raise ValueError("--quick does not combine with --resume: a run resumes with the case it "
+                             "was started with (its case.toml)")
 
         init_taichi(arch=args.arch, threads=args.threads)
         overrides = dict(parse_override(text) for text in (args.set or []))
@@ -150,6 +156,9 @@ def build_parser() -> argparse.ArgumentParser:
             source.add_argument("--model", metavar="NAME", help="a thesis scene: A..F or zhang2001")
         sub.add_argument("--set", action="append", metavar="KEY=VALUE",
                          help="override one case key, e.g. simulation.duration=0.5 (repeatable)")
+        sub.add_argument("--quick", action="store_true",
+                         help="a small version of the scene: a tenth of every insertion's particles "
+                              "(same rates), about a minute for a thesis scene")
         return source
 
     simulate = commands.add_parser("simulate", help="run a case and write a run folder")
@@ -177,8 +186,10 @@ def build_parser() -> argparse.ArgumentParser:
     compare.set_defaults(handler=_command_compare)
 
     check = commands.add_parser("check", help="validate a case and print its time step and cost")
-    check.add_argument("case", metavar="PATH")
+    check.add_argument("case", metavar="PATH", nargs="?", help="case file (TOML)")
+    check.add_argument("--model", metavar="NAME", help="a thesis scene: A..F or zhang2001")
     check.add_argument("--set", action="append", metavar="KEY=VALUE")
+    check.add_argument("--quick", action="store_true", help="check the quick preset of the case")
     check.set_defaults(handler=_command_check)
     return parser
 

@@ -1,9 +1,10 @@
 """Rate-based insertion: particles placed at seeded random positions inside a region, never
 overlapping existing particles, each other or walls (host side, NumPy/SciPy).
 
-A stream owes min(count, ⌊rate · (t − start)⌋) particles at time t. Each placement tries at most
-:data:`MAX_ATTEMPTS_PER_PARTICLE` random positions; what cannot be placed now (a crowded region)
-is a *deficit* that carries over to the next insertion and is reported, never dropped.
+A stream owes min(count, ⌊rate · (t − start)⌋) particles at time t. Each particle gets at most
+:data:`MAX_ATTEMPTS_PER_PARTICLE` random positions; when one of them finds no room, the region is
+crowded and what is still owed is a *deficit* that carries over to the next insertion and is
+reported, never dropped.
 """
 from __future__ import annotations
 
@@ -13,8 +14,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-# Random positions tried for one particle before it is deferred to the next insertion.
+# Random positions tried for one particle; if none fits, the rest of the stream's due particles
+# wait for the next insertion (the region is crowded).
 MAX_ATTEMPTS_PER_PARTICLE = 50
+# Random positions drawn and tested at once.
+CANDIDATE_BATCH = 64
 
 
 @dataclass
@@ -68,28 +72,32 @@ class Stream:
         return np.stack([centre[0] + distance * np.cos(angle), centre[1] + distance * np.sin(angle), heights], axis=1)
 
 
-def _closest_points_on_triangles(point, corners):
-    """Closest point of each triangle (T, 3, 3) to ``point`` (Ericson 2005 §5.1.5, vectorised)."""
-    a, b, c = corners[:, 0], corners[:, 1], corners[:, 2]
+def _closest_points_on_triangles(points, corners):
+    """Closest point of each triangle (T, 3, 3) to each of ``points`` (C, 3): (C, T, 3)
+    (Ericson 2005 §5.1.5, vectorised over both)."""
+    points = np.asarray(points, dtype=np.float64)[:, None, :]
+    a, b, c = corners[None, :, 0], corners[None, :, 1], corners[None, :, 2]
     ab, ac = b - a, c - a
-    ap, bp, cp = point - a, point - b, point - c
-    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
-    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
-    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
+    ap, bp, cp = points - a, points - b, points - c
+    dot = lambda x, y: np.sum(x * y, axis=-1)
+    d1, d2 = dot(ab, ap), dot(ac, ap)
+    d3, d4 = dot(ab, bp), dot(ac, bp)
+    d5, d6 = dot(ab, cp), dot(ac, cp)
     va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
     with np.errstate(divide="ignore", invalid="ignore"):
         total = va + vb + vc
-        result = a + ab * (vb / total)[:, None] + ac * (vc / total)[:, None]
+        result = a + ab * (vb / total)[..., None] + ac * (vc / total)[..., None]
         cases = [
             (d1 <= 0) & (d2 <= 0), (d3 >= 0) & (d4 <= d3), (vc <= 0) & (d1 >= 0) & (d3 <= 0),
             (d6 >= 0) & (d5 <= d6), (vb <= 0) & (d2 >= 0) & (d6 <= 0),
             (va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0)]
-        points = [a, b, a + ab * (d1 / (d1 - d3))[:, None], c, a + ac * (d2 / (d2 - d6))[:, None],
-                  b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)))[:, None]]
-    decided = np.zeros(len(a), dtype=bool)
-    for condition, candidate in zip(cases, points):
+        candidates = [a, b, a + ab * (d1 / (d1 - d3))[..., None], c, a + ac * (d2 / (d2 - d6))[..., None],
+                      b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)))[..., None]]
+    result = np.broadcast_to(result, cases[0].shape + (3,)).copy()
+    decided = np.zeros(cases[0].shape, dtype=bool)
+    for condition, candidate in zip(cases, candidates):
         use = condition & ~decided
-        result[use] = candidate[use]
+        result[use] = np.broadcast_to(candidate, result.shape)[use]
         decided |= condition
     return result
 
@@ -124,19 +132,26 @@ class Inserter:
     def next_time(self) -> float:
         return min((stream.next_time() for stream in self.streams), default=math.inf)
 
-    def _clear_of_walls(self, centre, radius, nearby_triangles):
-        if len(self.wall_points) and np.any((centre - self.wall_points) @ self.wall_normals.T < radius):
-            return False
+    def _clear(self, centres, radius, tree, tree_radii, nearby_triangles) -> np.ndarray:
+        """Which candidate centres (C, 3) keep a sphere of ``radius`` (m) off the particles
+        already in the scene and off every wall."""
+        clear = np.ones(len(centres), dtype=bool)
+        if tree is not None:
+            pairs = cKDTree(centres).sparse_distance_matrix(tree, radius + tree_radii.max(), output_type="ndarray")
+            touching = pairs["v"] < radius + tree_radii[pairs["j"]]
+            clear[pairs["i"][touching]] = False
+        if len(self.wall_points):
+            clear &= np.all((centres - self.wall_points) @ self.wall_normals.T >= radius, axis=1)
         if len(nearby_triangles):
-            closest = _closest_points_on_triangles(centre, nearby_triangles)
-            if np.any(np.einsum("ij,ij->i", closest - centre, closest - centre) < radius * radius):
-                return False
-        return True
+            offsets = _closest_points_on_triangles(centres, nearby_triangles) - centres[:, None, :]
+            clear &= np.all(np.sum(offsets * offsets, axis=-1) >= radius * radius, axis=1)
+        return clear
 
     def place(self, time: float, positions: np.ndarray, radii: np.ndarray):
-        """Particles due by ``time`` (s) that fit: returns (type, position, velocity) arrays."""
-        placed_types, placed_positions, placed_velocities = [], [], []
-        new_positions, new_radii = [], []
+        """Particles due by ``time`` (s) that fit: returns (type, position, velocity) arrays.
+        Candidates are tested in batches against the scene and the walls at once; the ones that
+        pass are then accepted in order unless they touch one accepted before them."""
+        placed_types, placed_positions, placed_velocities, placed_radii = [], [], [], []
         for stream in self.streams:
             wanted = stream.owed(time) - stream.inserted
             if wanted <= 0:
@@ -150,37 +165,35 @@ class Inserter:
             nearby_triangles = self._triangles_near(low - radius, high + radius)
             placed_now = 0
             attempts = 0
-            while placed_now < wanted and attempts < wanted * MAX_ATTEMPTS_PER_PARTICLE:
-                batch = stream.candidates(min(64, wanted * MAX_ATTEMPTS_PER_PARTICLE - attempts))
-                for centre in batch:
+            misses = 0  # candidates rejected since the last one placed
+            while placed_now < wanted and misses < MAX_ATTEMPTS_PER_PARTICLE:
+                batch = stream.candidates(min(CANDIDATE_BATCH, MAX_ATTEMPTS_PER_PARTICLE - misses))
+                clear = self._clear(batch, radius, tree, near_radii, nearby_triangles)
+                for centre, fits in zip(batch, clear):
                     attempts += 1
-                    if self._fits(centre, radius, tree, near_radii, new_positions, new_radii, nearby_triangles):
-                        new_positions.append(centre)
-                        new_radii.append(radius)
-                        placed_types.append(stream.type_index)
-                        placed_positions.append(centre)
-                        placed_velocities.append(stream.velocity)
-                        placed_now += 1
-                        if placed_now == wanted:
-                            break
+                    if fits and placed_positions:
+                        offsets = np.asarray(placed_positions) - centre
+                        fits = not np.any(np.sum(offsets * offsets, axis=1)
+                                          < (radius + np.asarray(placed_radii)) ** 2)
+                    if not fits:
+                        misses += 1
+                        continue
+                    misses = 0
+                    placed_types.append(stream.type_index)
+                    placed_positions.append(centre)
+                    placed_velocities.append(stream.velocity)
+                    placed_radii.append(radius)
+                    placed_now += 1
+                    if placed_now == wanted:
+                        break
             stream.inserted += placed_now
             stream.deficit = wanted - placed_now
             if stream.deficit:
                 stream.retry_after = time + 1.0 / stream.rate
             stream.failed_attempts += attempts - placed_now
-        as_array = lambda values, shape: np.asarray(values, dtype=np.float64).reshape(shape)  # noqa: E731
+        as_array = lambda values, shape: np.asarray(values, dtype=np.float64).reshape(shape)
         return (np.asarray(placed_types, dtype=np.int32), as_array(placed_positions, (-1, 3)),
                 as_array(placed_velocities, (-1, 3)))
-
-    def _fits(self, centre, radius, tree, tree_radii, new_positions, new_radii, nearby_triangles):
-        if tree is not None:
-            for index in tree.query_ball_point(centre, radius + tree_radii.max()):
-                if np.linalg.norm(tree.data[index] - centre) < radius + tree_radii[index]:
-                    return False
-        for other, other_radius in zip(new_positions, new_radii):
-            if np.linalg.norm(other - centre) < radius + other_radius:
-                return False
-        return self._clear_of_walls(centre, radius, nearby_triangles)
 
     @staticmethod
     def _region_bounds(stream):

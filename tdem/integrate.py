@@ -4,7 +4,7 @@ the first of the next are fused into one full kick, so a step is one integration
 force pass; forces are evaluated with the half-step velocities, as in LIGGGHTS.
 
 Two ways to run the same per-particle functions:
-- parallel kernels, one launch per pass (large scenes);
+- :meth:`VelocityVerlet.step`, one parallel launch per step (large scenes);
 - :meth:`VelocityVerlet.serial_steps`, many steps in one single-threaded kernel, for small
   scenes where a parallel launch (~80 µs here) costs more than the work.
 """
@@ -43,13 +43,19 @@ class VelocityVerlet:
         return moved
 
     @ti.kernel
-    def kick_drift(self, state: ti.template(), n: ti.i32, fraction: f64) -> ti.i32:
-        """Kick + drift of particles [0, n) in parallel. Returns 1 if the neighbour list must
-        be rebuilt."""
+    def step(self, forces: ti.template(), state: ti.template(), neighbors: ti.template(),
+             index: ti.template(), history: ti.template(), triangle_index: ti.template(),
+             n: ti.i32, fraction: f64) -> ti.i32:
+        """One whole step in one launch: kick + drift of particles [0, n) in parallel, then,
+        unless a particle moved more than half the skin, the force pass. Returns 1 when the
+        forces were *not* computed because the neighbour list must be rebuilt first."""
         self.moved_too_far[None] = 0
         for i in range(n):
             if self.kick_drift_particle(state, i, fraction):
                 self.moved_too_far[None] = 1
+        for p in range(n):
+            if self.moved_too_far[None] == 0:
+                forces.particle(state, neighbors, index, history, triangle_index, p)
         return self.moved_too_far[None]
 
     @ti.kernel

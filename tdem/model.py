@@ -27,8 +27,10 @@ MIN_STEPS_PER_CONTACT = 10
 # Largest step as a fraction of the Rayleigh time that counts as safe (LIGGGHTS' documentation
 # recommends 0.2–0.3 of the Rayleigh time for dense systems).
 MAX_SAFE_RAYLEIGH_FRACTION = 0.3
-# Default neighbour skin as a fraction of the smallest particle diameter.
-DEFAULT_SKIN_FRACTION = 0.25
+# Default neighbour skin as a fraction of the smallest particle diameter (0.25 → 0.5 cut the
+# Model F pour from 390 to 309 ns per particle-step mid-pour and 351 → 309 late: fewer rebuilds;
+# bench/profile.py).
+DEFAULT_SKIN_FRACTION = 0.5
 
 
 def effective_youngs_modulus(youngs_a, poisson_a, youngs_b, poisson_b):

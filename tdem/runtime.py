@@ -5,12 +5,13 @@ from __future__ import annotations
 _started: dict | None = None
 
 
-def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> dict:
+def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = False,
+                kernel_profiler: bool = False) -> dict:
     """Start Taichi with 64-bit floats on ``arch`` ("cpu" or "gpu"). Calling it again with the
     same settings does nothing; with other settings it raises (Taichi cannot restart safely
-    while fields exist)."""
+    while fields exist). ``kernel_profiler`` records the time of every kernel (bench/profile.py)."""
     global _started
-    wanted = {"arch": arch, "threads": threads, "debug": debug}
+    wanted = {"arch": arch, "threads": threads, "debug": debug, "kernel_profiler": kernel_profiler}
     if _started is not None:
         if _started != wanted:
             raise RuntimeError(f"Taichi is already running with {_started}; cannot switch to {wanted}")
@@ -22,7 +23,8 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = Fal
     # instead of ~14 s, and the stepping speed is unchanged within noise (measured on the
     # 10k-sphere bed: 289-294 vs 299-301 ns per particle-step, 2 threads).
     options = dict(arch=backend, default_fp=ti.f64, default_ip=ti.i32, debug=debug,
-                   offline_cache=True, advanced_optimization=False, log_level=ti.WARN)
+                   offline_cache=True, advanced_optimization=False, log_level=ti.WARN,
+                   kernel_profiler=kernel_profiler)
     if threads:
         options["cpu_max_num_threads"] = int(threads)
     ti.init(**options)

@@ -29,6 +29,8 @@ SETTLED_SPEED = 0.01  # m/s
 SETTLED_FRACTION = 0.995
 # Log lines per run when output.log_interval = "auto".
 DEFAULT_LOG_LINES = 100
+# Points at which the particle count still to come is sampled for the time-left estimate.
+PROJECTION_SAMPLES = 64
 # Longest chunk of steps between two checks of Ctrl-C / SIGTERM and of the progress line.
 MAX_STEPS_PER_CHUNK = 2000
 # Below this many particles a run uses one thread and many steps per kernel launch: a parallel
@@ -166,14 +168,15 @@ class Simulation:
                                                       state.count, remaining, fraction)
                 done, rebuild = abs(result), result < 0
             else:
-                done, rebuild = 1, bool(self.integrator.kick_drift(state, state.count, fraction))
+                done = 1
+                rebuild = bool(self.integrator.step(self.forces, state, neighbors, neighbors.index,
+                                                    neighbors.history, neighbors.triangle_index,
+                                                    state.count, fraction))
             remaining -= done
             self.step_count += done
             fraction = 1.0
             if rebuild:
                 self._rebuild()
-                self._compute_forces()
-            elif not self.serial:
                 self._compute_forces()
         self.integrator.kick(state, state.count, 0.5, self.serial)
         if self.triangles.n and self.forces.mesh_overflow[None]:
@@ -336,6 +339,8 @@ class _Run:
         else:
             self.log_every = max(1, int(round(log_interval / dt)))
         self.progress = progress
+        self.first_step = self.last_logged_step = sim.step_count
+        self.work_done = 0  # particle-steps since this process started the run
         self.stop_reason = None
         self.last_good = None
 
@@ -357,17 +362,46 @@ class _Run:
         self.writer.log_line(record)
         return record
 
+    def _projected_particles(self, time: float) -> int:
+        """Particles expected in the domain at ``time`` (s): those there now plus what the
+        insertion streams still owe by then (removals are not foreseen)."""
+        sim = self.sim
+        if sim.inserter is None:
+            return sim.n_particles
+        return sim.n_particles + sum(max(0, stream.owed(time) - stream.inserted)
+                                     for stream in sim.inserter.streams)
+
+    def _seconds_left(self, record) -> float:
+        """Wall time to ``duration``: the cost so far per particle-step times the particle-steps
+        still to come (the streams' schedule included), so a pour that is still filling up does
+        not look shorter than it is."""
+        steps_done = record["step"] - self.first_step
+        if steps_done <= 0 or record["wall_seconds"] <= 0:
+            return float("nan")
+        self.work_done += record["particles"] * (record["step"] - self.last_logged_step)
+        self.last_logged_step = record["step"]
+        if self.work_done <= 0:
+            return float("nan")
+        seconds_per_particle_step = record["wall_seconds"] / self.work_done
+        dt = self.sim.time_step
+        steps_left = self.total_steps - record["step"]
+        samples = min(steps_left, PROJECTION_SAMPLES)
+        if samples <= 0:
+            return 0.0
+        work_left = sum(max(self._projected_particles(record["time"] + (k + 0.5) * steps_left / samples * dt), 1)
+                        for k in range(samples)) * steps_left / samples
+        return seconds_per_particle_step * work_left
+
     def _print_progress(self, record):
         if not self.progress:
             return
-        done = record["step"] / self.total_steps
-        wall = record["wall_seconds"]
-        left = wall * (1.0 - done) / done if done > 0 else float("nan")
+        left = self._seconds_left(record)
+        bound = "<=" if self.sim.case.simulation["stop_when_settled"] else "~"
         duration = self.sim.case.simulation["duration"]
         line = (f"t = {record['time']:.4g} / {duration:.4g} s  step {record['step']}  "
                 f"particles {record['particles']}  KE {record['kinetic_energy']:.3e} J  "
                 f"max overlap {100 * record['max_overlap_ratio']:.3f} % d  "
-                f"wall {wall:.1f} s  left ~{_format_seconds(left)}")
+                f"wall {record['wall_seconds']:.1f} s  left {bound} {_format_seconds(left)}")
         print(line, file=sys.stderr, flush=True)
 
     def execute(self) -> Path:

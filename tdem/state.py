@@ -56,6 +56,9 @@ class ParticleState:
         self._scalar_scratch = ti.field(f64, shape=capacity)
         self._int_scratch = ti.field(ti.i64, shape=capacity)
         self._wall_scratch = ti.Vector.field(3, f64, shape=(capacity, wall_slots))
+        self._vector_fields = tuple(getattr(self, name) for name in self.VECTOR_FIELDS)
+        self._real_fields = (self.radius, self.inverse_mass, self.inverse_inertia)
+        self._integer_fields = (self.particle_type, self.particle_id)
         self.count = 0  # particles in [0, count)
         self.next_id = 0
 
@@ -65,28 +68,46 @@ class ParticleState:
         n_new = len(position)
         if self.count + n_new > self.capacity:
             raise ValueError(f"particle capacity {self.capacity} exceeded")
-        start, stop = self.count, self.count + n_new
         ids = np.arange(self.next_id, self.next_id + n_new, dtype=np.int64)
-        inertia = SPHERE_INERTIA_FACTOR * mass * radius ** 2
-        columns = {
-            "position": position, "velocity": velocity, "angular_velocity": angular_velocity,
-            "force": np.zeros((n_new, 3)), "torque": np.zeros((n_new, 3)),
-            "position_at_rebuild": position,
-            "radius": radius, "inverse_mass": 1.0 / mass, "inverse_inertia": 1.0 / inertia,
-            "particle_type": particle_type, "particle_id": ids,
-        }
-        for name, values in columns.items():
-            target = getattr(self, name)
-            full = target.to_numpy()
-            full[start:stop] = values
-            target.from_numpy(full)
-        for target, empty in ((self.wall_history, 0.0), (self.mesh_history, 0.0), (self.mesh_triangle, -1)):
-            values = target.to_numpy()
-            values[start:stop] = empty
-            target.from_numpy(values)
-        self.count = stop
+        if n_new:
+            as_rows = lambda values: np.ascontiguousarray(values, dtype=np.float64).reshape(n_new, -1)
+            mass = np.broadcast_to(np.asarray(mass, dtype=np.float64), (n_new,))
+            radius = np.broadcast_to(np.asarray(radius, dtype=np.float64), (n_new,))
+            inertia = SPHERE_INERTIA_FACTOR * mass * radius ** 2
+            self._append(self.count, n_new, as_rows(position), as_rows(velocity), as_rows(angular_velocity),
+                         np.ascontiguousarray(radius), np.ascontiguousarray(1.0 / mass),
+                         np.ascontiguousarray(1.0 / inertia),
+                         np.ascontiguousarray(particle_type, dtype=np.int32), ids)
+        self.count += n_new
         self.next_id += n_new
         return ids
+
+    @ti.kernel
+    def _append(self, start: ti.i32, n_new: ti.i32, position: ti.types.ndarray(), velocity: ti.types.ndarray(),
+                angular_velocity: ti.types.ndarray(), radius: ti.types.ndarray(),
+                inverse_mass: ti.types.ndarray(), inverse_inertia: ti.types.ndarray(),
+                particle_type: ti.types.ndarray(), particle_id: ti.types.ndarray()):
+        """Write rows [start, start + n_new) from host arrays: no force, no contact history."""
+        for k in range(n_new):
+            slot = start + k
+            for axis in ti.static(range(3)):
+                self.position[slot][axis] = position[k, axis]
+                self.position_at_rebuild[slot][axis] = position[k, axis]
+                self.velocity[slot][axis] = velocity[k, axis]
+                self.angular_velocity[slot][axis] = angular_velocity[k, axis]
+            self.force[slot] = ti.Vector([0.0, 0.0, 0.0], dt=f64)
+            self.torque[slot] = ti.Vector([0.0, 0.0, 0.0], dt=f64)
+            self.radius[slot] = radius[k]
+            self.inverse_mass[slot] = inverse_mass[k]
+            self.inverse_inertia[slot] = inverse_inertia[k]
+            self.particle_type[slot] = particle_type[k]
+            self.particle_id[slot] = particle_id[k]
+            self.overlap_ratio[slot] = 0.0
+            for wall in range(self.wall_history.shape[1]):
+                self.wall_history[slot, wall] = ti.Vector([0.0, 0.0, 0.0], dt=f64)
+            for m in range(self.mesh_triangle.shape[1]):
+                self.mesh_triangle[slot, m] = -1
+                self.mesh_history[slot, m] = ti.Vector([0.0, 0.0, 0.0], dt=f64)
 
     def to_numpy(self, names=None) -> dict[str, np.ndarray]:
         """Copies of the fields for particles [0, count)."""
@@ -102,53 +123,39 @@ class ParticleState:
 
     # ---------------------------------------------------------------- kernels
     @ti.kernel
-    def _gather_vector(self, source: ti.template(), order: ti.template(), n: ti.i32):
-        for slot in range(n):
-            self._vector_scratch[slot] = source[order[slot]]
-        for slot in range(n):
-            source[slot] = self._vector_scratch[slot]
-
-    @ti.kernel
-    def _gather_scalar(self, source: ti.template(), order: ti.template(), n: ti.i32):
-        for slot in range(n):
-            self._scalar_scratch[slot] = ti.cast(source[order[slot]], f64)
-        for slot in range(n):
-            source[slot] = ti.cast(self._scalar_scratch[slot], source.dtype)
-
-    @ti.kernel
-    def _gather_integer(self, source: ti.template(), order: ti.template(), n: ti.i32):
-        for slot in range(n):
-            self._int_scratch[slot] = ti.cast(source[order[slot]], ti.i64)
-        for slot in range(n):
-            source[slot] = ti.cast(self._int_scratch[slot], source.dtype)
-
-    @ti.kernel
-    def _gather_wall_history(self, order: ti.template(), n: ti.i32):
+    def _permute(self, order: ti.template(), n: ti.i32):
+        """Every per-particle field gathered through ``order`` in one launch (each field goes
+        through a scratch copy; the loops run one after another)."""
+        for field in ti.static(self._vector_fields):
+            for slot in range(n):
+                self._vector_scratch[slot] = field[order[slot]]
+            for slot in range(n):
+                field[slot] = self._vector_scratch[slot]
+        for field in ti.static(self._real_fields):
+            for slot in range(n):
+                self._scalar_scratch[slot] = field[order[slot]]
+            for slot in range(n):
+                field[slot] = self._scalar_scratch[slot]
+        for field in ti.static(self._integer_fields):
+            for slot in range(n):
+                self._int_scratch[slot] = ti.cast(field[order[slot]], ti.i64)
+            for slot in range(n):
+                field[slot] = ti.cast(self._int_scratch[slot], field.dtype)
         for slot, wall in ti.ndrange(n, self.wall_history.shape[1]):
             self._wall_scratch[slot, wall] = self.wall_history[order[slot], wall]
         for slot, wall in ti.ndrange(n, self.wall_history.shape[1]):
             self.wall_history[slot, wall] = self._wall_scratch[slot, wall]
-
-    @ti.kernel
-    def _gather_mesh_contacts(self, order: ti.template(), n: ti.i32):
-        for slot, k in ti.ndrange(n, self.mesh_triangle.shape[1]):
-            self._mesh_triangle_scratch[slot, k] = self.mesh_triangle[order[slot], k]
-            self._mesh_history_scratch[slot, k] = self.mesh_history[order[slot], k]
-        for slot, k in ti.ndrange(n, self.mesh_triangle.shape[1]):
-            self.mesh_triangle[slot, k] = self._mesh_triangle_scratch[slot, k]
-            self.mesh_history[slot, k] = self._mesh_history_scratch[slot, k]
+        if ti.static(self.mesh_contact_slots):
+            for slot, k in ti.ndrange(n, self.mesh_triangle.shape[1]):
+                self._mesh_triangle_scratch[slot, k] = self.mesh_triangle[order[slot], k]
+                self._mesh_history_scratch[slot, k] = self.mesh_history[order[slot], k]
+            for slot, k in ti.ndrange(n, self.mesh_triangle.shape[1]):
+                self.mesh_triangle[slot, k] = self._mesh_triangle_scratch[slot, k]
+                self.mesh_history[slot, k] = self._mesh_history_scratch[slot, k]
 
     def permute(self, order, n: int):
         """Reorder particles so that new slot s holds old particle ``order[s]``; keep n."""
-        for name in self.VECTOR_FIELDS:
-            self._gather_vector(getattr(self, name), order, n)
-        for name in ("radius", "inverse_mass", "inverse_inertia"):
-            self._gather_scalar(getattr(self, name), order, n)
-        for name in ("particle_type", "particle_id"):
-            self._gather_integer(getattr(self, name), order, n)
-        self._gather_wall_history(order, n)
-        if self.mesh_contact_slots:
-            self._gather_mesh_contacts(order, n)
+        self._permute(order, n)
         self.count = n
 
     @ti.kernel

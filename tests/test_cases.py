@@ -30,12 +30,22 @@ def test_tdem_check_reports_each_models_disruptor_complexity(model):
     assert "particles: large 1400, small 4200 (total 5600)" in result.stdout
 
 
+@pytest.mark.parametrize("path", [Path("cases/model_F.toml"), Path("cases/zhang2001.toml")], ids=lambda p: p.stem)
+def test_the_quick_preset_pours_a_tenth_of_each_stream_at_the_same_rate(path):
+    full, quick = load_case(path), load_case(path, quick=True)
+    assert quick.name == full.name + "_quick"
+    for stream, small in zip(full.insertions, quick.insertions):
+        assert small.count == round(stream.count / 10)
+        assert small.rate == stream.rate and small.region == stream.region
+    assert quick.materials == full.materials and quick.simulation["time_step"] == full.simulation["time_step"]
+
+
 def test_model_F_starts_pouring_from_the_command_line(tmp_path):
-    """`tdem simulate --model F` for its first 0.1 s (softened 1000× so the step is 30× larger):
-    both openings deliver at their rates and the particles land on the ramp."""
+    """`tdem simulate --model F` with the shipped settings, for its first 0.1 s: both openings
+    deliver at their rates and the particles land on the ramp."""
     out = tmp_path / "run"
     result = subprocess.run(TDEM + ["simulate", "--model", "F", "--out", str(out), "--no-analysis",
-                                    "--set", "simulation.duration=0.1", "--set", "simulation.stiffness_scale=0.001",
+                                    "--set", "simulation.duration=0.1",
                                     "--set", "output.snapshot_interval=0"], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     import h5py
@@ -60,7 +70,7 @@ def test_spheres_roll_down_the_model_F_ramp_and_stay_above_its_floor():
     raw = tomllib.loads(Path("cases/model_F.toml").read_text())
     raw = copy.deepcopy(raw)
     raw.pop("insertion")
-    raw["simulation"].update(duration=0.1, stop_when_settled=False)
+    raw["simulation"].update(duration=0.1, stop_when_settled=False, stiffness_scale=1.0)
     raw["material"][0]["youngs_modulus"] = 1e8
     raw["material"][1]["youngs_modulus"] = 1e9
     # floor height at x: z = 0.54 − (x − x_top) tan 30°, x_top = −0.31641 m

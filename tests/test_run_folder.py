@@ -1,6 +1,7 @@
 """`tdem simulate --case` writes the run folder of interfaces.md, and Ctrl-C keeps the data."""
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -26,7 +27,7 @@ def test_simulate_writes_a_complete_run_folder(tmp_path):
     result = simulate("--case", CASE, "--out", str(out), "--set", "simulation.duration=0.02",
                       "--set", "output.snapshot_interval=0.01", "--threads", "1")
     assert result.returncode == 0, result.stderr
-    assert "left ~" in result.stderr  # progress with time left
+    assert re.search(r"left (~|<=) \d", result.stderr)  # progress with time left
     resolved = load_case(out / "case.toml")
     assert resolved.simulation["duration"] == 0.02
     assert resolved.simulation["rayleigh_fraction"] == 0.2  # defaults are written out
@@ -73,7 +74,8 @@ def final_step(out):
 
 
 @pytest.mark.skipif(os.name != "posix", reason="signals")
-def test_ctrl_c_ends_the_run_with_its_final_state_written(tmp_path):
+@pytest.mark.parametrize("stop_signal", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_ctrl_c_or_sigterm_ends_the_run_with_its_final_state_written(tmp_path, stop_signal):
     out = tmp_path / "run"
     process = subprocess.Popen([sys.executable, "-m", "tdem.cli", "simulate", "--case", CASE, "--out", str(out),
                                 "--set", "simulation.duration=5.0", "--set", "simulation.stop_when_settled=false",
@@ -83,7 +85,7 @@ def test_ctrl_c_ends_the_run_with_its_final_state_written(tmp_path):
     deadline = time.time() + 300
     while time.time() < deadline and (not log.exists() or len(log.read_text().splitlines()) < 3):
         time.sleep(0.2)
-    process.send_signal(signal.SIGINT)
+    process.send_signal(stop_signal)
     _, stderr = process.communicate(timeout=120)
     assert process.returncode == 0, stderr
     assert "interrupted" in stderr
