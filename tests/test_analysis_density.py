@@ -83,6 +83,77 @@ def test_sphere_surface_fractions_follow_archimedes():
     assert surface_fraction_in_cylinder(c, [R], (0, 0), a, -BIG, BIG)[0] == pytest.approx(1 - np.sqrt(R**2 - a**2) / R, abs=2e-4)
 
 
+def sphere_surface_points(n, seed):
+    """n points uniform on the unit sphere (normalised Gaussian vectors)."""
+    u = np.random.default_rng(seed).normal(size=(n, 3))
+    return u / np.linalg.norm(u, axis=1, keepdims=True)
+
+
+def test_surface_fractions_near_faces_edges_and_corners_match_monte_carlo():
+    """Centres drawn near the faces, edges and corners of a thin box (some spheres cut only
+    faces, exact caps; some reach an edge or a corner, integrated): against points on the sphere."""
+    lo, hi = np.zeros(3), np.array([3.0 * R, 2.5 * R, 1.5 * R])
+    rng = np.random.default_rng(11)
+    centres = rng.uniform(lo, hi, size=(40, 3))
+    u = sphere_surface_points(200_000, seed=12)
+    got = surface_fraction_in_box(centres, np.full(40, R), lo, hi, nodes=12)
+    for centre, fraction in zip(centres, got):
+        hit = np.all((centre + R * u >= lo) & (centre + R * u <= hi), axis=1).mean()
+        sigma = np.sqrt(hit * (1 - hit) / len(u))
+        assert fraction == pytest.approx(hit, abs=4 * sigma + 1e-3)
+    # a cylinder: centres near the wall, the floor and the top
+    axis, rc, z0, z1 = (0.0, 0.0), 2.0 * R, 0.0, 1.5 * R
+    radial = rng.uniform(0, rc, 20)
+    angle = rng.uniform(0, 2 * np.pi, 20)
+    centres = np.column_stack([radial * np.cos(angle), radial * np.sin(angle), rng.uniform(z0, z1, 20)])
+    got = surface_fraction_in_cylinder(centres, np.full(20, 0.5 * R), axis, rc, z0, z1, nodes=12)
+    for centre, fraction in zip(centres, got):
+        p = centre + 0.5 * R * u
+        hit = ((np.hypot(p[:, 0], p[:, 1]) <= rc) & (p[:, 2] >= z0) & (p[:, 2] <= z1)).mean()
+        assert fraction == pytest.approx(hit, abs=4 * np.sqrt(hit * (1 - hit) / len(u)) + 1e-3)
+
+
+def test_sphere_volumes_near_faces_edges_and_corners_match_monte_carlo():
+    """Centres inside and outside a thin box, near its faces, edges and corners (spheres cut by
+    faces only take the closed-form caps, the others the slice integral): against points in the ball."""
+    lo, hi = np.zeros(3), np.array([3.0 * R, 2.5 * R, 1.5 * R])
+    rng = np.random.default_rng(21)
+    centres = rng.uniform(lo - 0.8 * R, hi + 0.8 * R, size=(40, 3))
+    u = rng.uniform(-1.0, 1.0, size=(400_000, 3))
+    u = u[np.linalg.norm(u, axis=1) <= 1.0]
+    ball = 4 / 3 * np.pi * R**3
+    got = sphere_box_volume(centres, np.full(40, R), lo, hi)
+    for centre, volume in zip(centres, got):
+        hit = np.all((centre + R * u >= lo) & (centre + R * u <= hi), axis=1).mean()
+        assert volume / ball == pytest.approx(hit, abs=4 * np.sqrt(hit * (1 - hit) / len(u)) + 1e-9)
+    axis, rc, z0, z1 = (0.0, 0.0), 2.0 * R, 0.0, 1.5 * R
+    radial, angle = rng.uniform(0, rc + 0.5 * R, 20), rng.uniform(0, 2 * np.pi, 20)
+    centres = np.column_stack([radial * np.cos(angle), radial * np.sin(angle), rng.uniform(-0.5 * R, 2 * R, 20)])
+    got = sphere_cylinder_volume(centres, np.full(20, 0.5 * R), axis, rc, z0, z1)
+    for centre, volume in zip(centres, got):
+        p = centre + 0.5 * R * u
+        hit = ((np.hypot(p[:, 0], p[:, 1]) <= rc) & (p[:, 2] >= z0) & (p[:, 2] <= z1)).mean()
+        assert volume / (ball / 8) == pytest.approx(hit, abs=4 * np.sqrt(hit * (1 - hit) / len(u)) + 1e-9)
+
+
+def test_sphere_in_a_thin_slab_loses_two_caps():
+    """A sphere crossing both faces of a slab, far from any edge: V − π c²(3R − c)/3 per cap of
+    height c = R − h, with the heights in any order of the faces."""
+    h_below, h_above = 0.3 * R, -0.2 * R  # the centre lies 0.2 R above the slab
+    box = (-BIG, -BIG, -h_below), (BIG, BIG, h_above)
+    caps = sum(np.pi * (R - h) ** 2 * (3 * R - (R - h)) / 3 for h in (h_below, h_above))
+    expected = 4 / 3 * np.pi * R**3 - caps
+    assert sphere_box_volume(np.zeros((1, 3)), [R], *box)[0] == pytest.approx(expected, rel=1e-12)
+
+
+def test_surface_fraction_between_two_opposite_faces_loses_two_caps():
+    """A sphere in a slab thinner than its diameter, far from any edge: 1 − Σ (1 − h/r)/2."""
+    h_below, h_above = 0.3 * R, 0.55 * R
+    box = (-BIG, -BIG, -h_below), (BIG, BIG, h_above)
+    expected = 1 - 0.5 * (1 - h_below / R) - 0.5 * (1 - h_above / R)
+    assert surface_fraction_in_box(np.zeros((1, 3)), [R], *box)[0] == pytest.approx(expected, rel=1e-12)
+
+
 def one_type(position, diameter):
     n = len(position)
     return Packing(position, np.full(n, diameter / 2), np.zeros(n, int), ("grain",), np.array([diameter]))

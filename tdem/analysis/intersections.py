@@ -6,6 +6,10 @@ A(z) is smooth between the heights where ρ(z) meets an edge, a corner or the cy
 integral is taken piecewise between those heights with Gauss–Legendre quadrature, so it converges
 to round-off (tested against the spherical-cap formula and sphere ∩ coaxial cylinder).
 
+A sphere that reaches no edge of a box (no wall of a cylinder) is cut by planes only, in disjoint
+caps: its part inside is the whole less one spherical cap per plane, in closed form (the common case:
+spheres cut by one face or by a thin slab's two faces skip the quadrature).
+
 The same slicing gives the fraction of a sphere *surface* inside a region: by Archimedes' hat-box
 theorem the surface area between two heights is 2πR Δz, so the fraction is the z-average of the
 fraction of each slice *circle's* arc inside the cross-section (used by the RDF edge correction).
@@ -140,26 +144,82 @@ def _box_breaks(centre, x0, x1, y0, y1):
     return np.concatenate([side, corner], axis=1)
 
 
+# Pairs of box faces (x0 y0 z0 x1 y1 z1 = 0..5) of different axes: the 12 edges of the box.
+_BOX_EDGES = tuple((a, b) for a in range(6) for b in range(a + 1, 6) if a % 3 != b % 3)
+
+
+def _box_face_distances(centre, radius, box_min, box_max):
+    """Signed distances (m) from each centre to the six face planes (N, 6; positive on the inner
+    side), and a mask of the spheres that reach no edge of the box.
+
+    The parts of a sphere beyond two faces are disjoint when the faces are opposite, or when they
+    are adjacent and the sphere misses the quarter-space beyond both (h_a⁺² + h_b⁺² ≥ r², with
+    h⁺ = max(h, 0)). Then the part inside the box is the sphere less one cap per face, exactly."""
+    lo, hi = np.asarray(box_min, float), np.asarray(box_max, float)
+    to_face = np.concatenate([centre - lo, hi - centre], axis=1)
+    reach = np.maximum(to_face, 0.0) ** 2
+    caps_only = np.ones(len(centre), dtype=bool)
+    for a, b in _BOX_EDGES:
+        caps_only &= reach[:, a] + reach[:, b] >= radius**2
+    return to_face, caps_only
+
+
+def _cap_height_beyond(distance, radius):
+    """Height (m) of the part of a sphere beyond a plane at signed ``distance`` from its centre."""
+    return np.clip(radius - distance, 0.0, 2.0 * radius)
+
+
 def sphere_box_volume(centre, radius, box_min, box_max):
-    """Volume (m³) of each sphere (centre (N,3), radius (N,)) inside the box [box_min, box_max]."""
+    """Volume (m³) of each sphere (centre (N,3), radius (N,), m) inside the box [box_min, box_max].
+
+    Spheres reaching no edge of the box: whole volume less a spherical cap per face (exact); the
+    others: slices integrated piecewise."""
     centre = np.atleast_2d(np.asarray(centre, float))
-    radius = np.atleast_1d(np.asarray(radius, float))
-    (x0, y0, z0), (x1, y1, z1) = box_min, box_max
-    cx, cy = centre[:, 0, None, None], centre[:, 1, None, None]
-    breaks = _box_breaks(centre, x0, x1, y0, y1)
-    return _integrate_slices(lambda rho: disc_rectangle_area(rho, cx, cy, x0, x1, y0, y1),
-                             centre[:, 2], radius, z0, z1, breaks)
+    radius = np.broadcast_to(np.atleast_1d(np.asarray(radius, float)), (len(centre),))
+    to_face, caps_only = _box_face_distances(centre, radius, box_min, box_max)
+    volume = np.empty(len(centre))
+    r = radius[caps_only, None]
+    caps = spherical_cap_volume(r, _cap_height_beyond(to_face[caps_only], r)).sum(axis=1)
+    volume[caps_only] = np.maximum(4.0 / 3.0 * np.pi * radius[caps_only] ** 3 - caps, 0.0)
+    rest = ~caps_only
+    if rest.any():
+        c = centre[rest]
+        (x0, y0, z0), (x1, y1, z1) = box_min, box_max
+        cx, cy = c[:, 0, None, None], c[:, 1, None, None]
+        breaks = _box_breaks(c, x0, x1, y0, y1)
+        volume[rest] = _integrate_slices(lambda rho: disc_rectangle_area(rho, cx, cy, x0, x1, y0, y1),
+                                         c[:, 2], radius[rest], z0, z1, breaks)
+    return volume
+
+
+def _inside_cylinder_wall(offset, radius, cylinder_radius):
+    """Spheres that stay inside the cylinder's wall (offset from the axis + r ≤ R_c): only the
+    floor and top planes can cut them, in two disjoint caps."""
+    return offset + radius <= cylinder_radius
 
 
 def sphere_cylinder_volume(centre, radius, axis_xy, cylinder_radius, z0, z1):
-    """Volume (m³) of each sphere inside the vertical cylinder |xy − axis_xy| ≤ R_c, z0 ≤ z ≤ z1."""
+    """Volume (m³) of each sphere inside the vertical cylinder |xy − axis_xy| ≤ R_c, z0 ≤ z ≤ z1 (m).
+
+    Spheres clear of the wall: whole volume less the caps below z0 and above z1 (exact); the others:
+    slices integrated piecewise."""
     centre = np.atleast_2d(np.asarray(centre, float))
-    radius = np.atleast_1d(np.asarray(radius, float))
+    radius = np.broadcast_to(np.atleast_1d(np.asarray(radius, float)), (len(centre),))
     offset = np.linalg.norm(centre[:, :2] - np.asarray(axis_xy, float), axis=1)
-    breaks = np.stack([np.abs(cylinder_radius - offset), cylinder_radius + offset], axis=1)
-    d = offset[:, None, None]
-    return _integrate_slices(lambda rho: disc_disc_area(rho, d, cylinder_radius),
-                             centre[:, 2], radius, z0, z1, breaks)
+    caps_only = _inside_cylinder_wall(offset, radius, cylinder_radius)
+    volume = np.empty(len(centre))
+    r = radius[caps_only, None]
+    to_plane = np.stack([centre[caps_only, 2] - z0, z1 - centre[caps_only, 2]], axis=1)
+    caps = spherical_cap_volume(r, _cap_height_beyond(to_plane, r)).sum(axis=1)
+    volume[caps_only] = np.maximum(4.0 / 3.0 * np.pi * radius[caps_only] ** 3 - caps, 0.0)
+    rest = ~caps_only
+    if rest.any():
+        off = offset[rest]
+        breaks = np.stack([np.abs(cylinder_radius - off), cylinder_radius + off], axis=1)
+        d = off[:, None, None]
+        volume[rest] = _integrate_slices(lambda rho: disc_disc_area(rho, d, cylinder_radius),
+                                         centre[rest, 2], radius[rest], z0, z1, breaks)
+    return volume
 
 
 def spherical_cap_volume(radius, height):
@@ -167,28 +227,58 @@ def spherical_cap_volume(radius, height):
     return np.pi * height**2 * (3 * radius - height) / 3.0
 
 
+def spherical_cap_surface_fraction(distance, shell_radius):
+    """Fraction of a sphere surface of radius r beyond a plane at signed ``distance`` (m, positive
+    when the centre is on the inner side) from its centre: (1 − h/r)/2 (Archimedes), in [0, 1]."""
+    return np.clip(0.5 * (1.0 - np.asarray(distance, float) / np.asarray(shell_radius, float)), 0.0, 1.0)
+
+
 def surface_fraction_in_box(centre, shell_radius, box_min, box_max, nodes: int = 8):
     """Fraction of each sphere surface |x − centre_i| = r_i inside the box (centres (N,3), radii
-    (N,)). Archimedes: area is uniform in z, so average the slice circles' arc fractions over z."""
+    (N,), m).
+
+    Spheres reaching no edge of the box lose one disjoint cap per face they cross, so
+    f = 1 − Σ (1 − h/r)/2 exactly. The others (reaching an edge or a corner) are integrated over
+    slices: by Archimedes the area is uniform in z, so f is the z-average of the slice circles'
+    arc fractions inside the rectangle."""
     centre = np.atleast_2d(np.asarray(centre, float))
-    r = np.atleast_1d(np.asarray(shell_radius, float))
-    (x0, y0, z0), (x1, y1, z1) = box_min, box_max
-    cx, cy = centre[:, 0, None, None], centre[:, 1, None, None]
-    breaks = _box_breaks(centre, x0, x1, y0, y1)
-    arc_integral = _integrate_slices(
-        lambda rho: circle_rectangle_arc_fraction(rho, cx, cy, x0, x1, y0, y1),
-        centre[:, 2], r, z0, z1, breaks, nodes)
-    return arc_integral / (2.0 * r)
+    r = np.broadcast_to(np.atleast_1d(np.asarray(shell_radius, float)), (len(centre),))
+    to_face, caps_only = _box_face_distances(centre, r, box_min, box_max)
+    fraction = np.empty(len(centre))
+    beyond = spherical_cap_surface_fraction(to_face[caps_only], r[caps_only, None]).sum(axis=1)
+    fraction[caps_only] = np.maximum(1.0 - beyond, 0.0)
+    rest = ~caps_only
+    if rest.any():
+        c, rr = centre[rest], r[rest]
+        (x0, y0, z0), (x1, y1, z1) = box_min, box_max
+        cx, cy = c[:, 0, None, None], c[:, 1, None, None]
+        breaks = _box_breaks(c, x0, x1, y0, y1)
+        arc_integral = _integrate_slices(
+            lambda rho: circle_rectangle_arc_fraction(rho, cx, cy, x0, x1, y0, y1),
+            c[:, 2], rr, z0, z1, breaks, nodes)
+        fraction[rest] = arc_integral / (2.0 * rr)
+    return fraction
 
 
 def surface_fraction_in_cylinder(centre, shell_radius, axis_xy, cylinder_radius, z0, z1,
                                  nodes: int = 8):
-    """Like :func:`surface_fraction_in_box` for the vertical cylinder |xy − axis| ≤ R_c, z0 ≤ z ≤ z1."""
+    """Like :func:`surface_fraction_in_box` for the vertical cylinder |xy − axis| ≤ R_c, z0 ≤ z ≤ z1
+    (m): spheres clear of the wall lose only the caps beyond the floor and the top (exact); the
+    others are integrated over slices."""
     centre = np.atleast_2d(np.asarray(centre, float))
-    r = np.atleast_1d(np.asarray(shell_radius, float))
+    r = np.broadcast_to(np.atleast_1d(np.asarray(shell_radius, float)), (len(centre),))
     offset = np.linalg.norm(centre[:, :2] - np.asarray(axis_xy, float), axis=1)
-    breaks = np.stack([np.abs(cylinder_radius - offset), cylinder_radius + offset], axis=1)
-    d = offset[:, None, None]
-    arc_integral = _integrate_slices(lambda rho: circle_disc_arc_fraction(rho, d, cylinder_radius),
-                                     centre[:, 2], r, z0, z1, breaks, nodes)
-    return arc_integral / (2.0 * r)
+    caps_only = _inside_cylinder_wall(offset, r, cylinder_radius)
+    fraction = np.empty(len(centre))
+    to_plane = np.stack([centre[caps_only, 2] - z0, z1 - centre[caps_only, 2]], axis=1)
+    beyond = spherical_cap_surface_fraction(to_plane, r[caps_only, None]).sum(axis=1)
+    fraction[caps_only] = np.maximum(1.0 - beyond, 0.0)
+    rest = ~caps_only
+    if rest.any():
+        c, rr, off = centre[rest], r[rest], offset[rest]
+        breaks = np.stack([np.abs(cylinder_radius - off), cylinder_radius + off], axis=1)
+        d = off[:, None, None]
+        arc_integral = _integrate_slices(lambda rho: circle_disc_arc_fraction(rho, d, cylinder_radius),
+                                         c[:, 2], rr, z0, z1, breaks, nodes)
+        fraction[rest] = arc_integral / (2.0 * rr)
+    return fraction

@@ -26,7 +26,7 @@ THESIS_BIN_WIDTH_DIAMETERS = 0.02  # thesis 3.2.1: "Δr was set to 0.02" (of a d
 RDF_RANGE_DIAMETERS = 5.0
 EDGE_CORRECTIONS = ("shell", "guard", "none")
 _COARSE_RADII = 64  # shell fractions are smooth in r: evaluate on this many radii and interpolate
-_CHUNK = 256
+_CHUNK = 4096  # references per call of the shell-fraction geometry (bounds its temporary arrays)
 
 
 def _summed_shell_fraction(region: Region, refs: np.ndarray, radii: np.ndarray) -> np.ndarray:
@@ -35,10 +35,10 @@ def _summed_shell_fraction(region: Region, refs: np.ndarray, radii: np.ndarray) 
     depth = region.distance_to_boundary(refs)
     total = np.zeros(len(radii))
     for k, r in enumerate(radii):
-        cut = depth < r
-        total[k] = (~cut).sum()
-        for start in range(0, int(cut.sum()), _CHUNK):
-            centres = refs[cut][start:start + _CHUNK]
+        cut = refs[depth < r]
+        total[k] = len(refs) - len(cut)
+        for start in range(0, len(cut), _CHUNK):
+            centres = cut[start:start + _CHUNK]
             total[k] += region.surface_fraction_inside(centres, np.full(len(centres), r)).sum()
     return total
 
@@ -64,9 +64,8 @@ def radial_distribution(ref_positions: np.ndarray, nbr_positions: np.ndarray, re
               "edge_correction": edge_correction}
     if len(refs) == 0 or len(nbrs) == 0:
         return result
-    cumulative = cKDTree(refs).count_neighbors(cKDTree(nbrs), edges).astype(float)
-    # cumulative[0] counts pairs at distance 0: a particle with itself when refs and nbrs coincide.
-    dn = np.diff(cumulative)
+    # pairs per bin (edges[k-1], edges[k]]; entry 0 (distance 0: a particle with itself) is dropped
+    dn = cKDTree(refs).count_neighbors(cKDTree(nbrs), edges, cumulative=False)[1:].astype(float)
     shell_volume = 4.0 / 3.0 * np.pi * (edges[1:] ** 3 - edges[:-1] ** 3)
     n_nbr = len(nbrs) - (1 if same_set else 0)  # a reference is not its own neighbour
     density = n_nbr / region.volume
