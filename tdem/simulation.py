@@ -339,8 +339,8 @@ class _Run:
         else:
             self.log_every = max(1, int(round(log_interval / dt)))
         self.progress = progress
-        self.first_step = self.last_logged_step = sim.step_count
-        self.work_done = 0  # particle-steps since this process started the run
+        self.last_logged_step = sim.step_count
+        self.work_done = 0  # particle-steps since this process started the run (for time left)
         self.stop_reason = None
         self.last_good = None
 
@@ -360,6 +360,8 @@ class _Run:
             record["inserted"] = sum(stream.inserted for stream in sim.inserter.streams)
             record["insertion_deficit"] = sim.inserter.deficit
         self.writer.log_line(record)
+        self.work_done += record["particles"] * (record["step"] - self.last_logged_step)
+        self.last_logged_step = record["step"]
         return record
 
     def _projected_particles(self, time: float) -> int:
@@ -375,12 +377,7 @@ class _Run:
         """Wall time to ``duration``: the cost so far per particle-step times the particle-steps
         still to come (the streams' schedule included), so a pour that is still filling up does
         not look shorter than it is."""
-        steps_done = record["step"] - self.first_step
-        if steps_done <= 0 or record["wall_seconds"] <= 0:
-            return float("nan")
-        self.work_done += record["particles"] * (record["step"] - self.last_logged_step)
-        self.last_logged_step = record["step"]
-        if self.work_done <= 0:
+        if self.work_done <= 0 or record["wall_seconds"] <= 0:
             return float("nan")
         seconds_per_particle_step = record["wall_seconds"] / self.work_done
         dt = self.sim.time_step
