@@ -67,6 +67,9 @@ def test_simple_cubic_bed_quantities(sc_bed):
     # interior radical cells of a simple cubic lattice are cubes of edge d
     assert a["local_packing_density"]["large"] == pytest.approx(np.pi / 6, rel=1e-9)
     assert a["local_packing_density"]["mean_cell_volume_m3"] == pytest.approx(D_LARGE**3)
+    histogram = a["local_packing_density"]["cell_volume_histogram"]["large"]
+    assert sum(histogram["count"]) == a["local_packing_density"]["n_cells_used"]  # the small ones touch the lid
+    assert histogram["edges_m3"][0] <= D_LARGE**3 <= histogram["edges_m3"][-1]
     assert a["mean_vertical_position_m"]["large"] == pytest.approx(LAYERS * D_LARGE / 2)
     peaks = a["rdf"]["large"]["peaks"]
     assert peaks["first_peak_m"] == pytest.approx(D_LARGE, abs=0.02 * D_LARGE)
@@ -82,7 +85,8 @@ def test_report_and_plots_are_written_with_the_thesis_values(sc_bed):
     run_dir, _, _ = sc_bed
     report = (run_dir / "report.md").read_text()
     assert "Beside the thesis" in report and "3.701" in report  # Model A's CN of all particles
-    for name in ["rdf_large.png", "rdf_small.png", "cn_histogram.png", "vertical_profiles.png"]:
+    for name in ["rdf_large.png", "rdf_small.png", "cn_histogram.png", "vertical_profiles.png",
+                 "cell_volume_histogram.png"]:
         assert (run_dir / "plots" / name).stat().st_size > 1000
         assert f"plots/{name}" in report
 

@@ -21,23 +21,26 @@ from .voronoi import local_packing_density
 PROFILE_SLAB_DIAMETERS = 1.0  # vertical profile slab thickness, in largest diameters
 
 
-def default_tessellation_domain(case_name: str, run: Run) -> Region:
+def default_tessellation_domain(case_name: str, run: Run, boundary: str = "exclude") -> Region:
     """Container of the radical tessellation: the container interior of the thesis scenes (else the
-    box spanned by the particles), from the floor up to the bed surface.
+    box spanned by the particles), from the floor up to the bed surface ("exclude") or up to the
+    highest particle top ("clip", so that the clipped cells hold every particle).
 
     The lid at the bed surface matters: a top-surface cell can be closed by a neighbour lying a little
     higher and stay inside the container walls, yet be many times a bulk cell (the thesis removed
     such cells with a 0.001 m³ cut, 4.4.2); with the lid every cell reaching above the surface is a
     boundary cell."""
     name = case_name.lower()
-    surface = bed_surface_height(run.packing)
+    packing = run.packing
+    top = (bed_surface_height(packing) if boundary == "exclude"
+           else float((packing.position[:, 2] + packing.radius).max()))
     if name.startswith("model_"):
         return BoxRegion((*THESIS_CONTAINER_MIN_XY_M, THESIS_CONTAINER_FLOOR_Z_M),
-                         (*THESIS_CONTAINER_MAX_XY_M, surface))
+                         (*THESIS_CONTAINER_MAX_XY_M, top))
     if name.startswith("zhang"):
-        return CylinderRegion((0.0, 0.0), ZHANG_CYLINDER_RADIUS_M, ZHANG_FLOOR_Z_M, surface)
-    extent = particle_extent_box(run.packing)
-    return extent.with_z(extent.lo[2], surface)
+        return CylinderRegion((0.0, 0.0), ZHANG_CYLINDER_RADIUS_M, ZHANG_FLOOR_Z_M, top)
+    extent = particle_extent_box(packing)
+    return extent.with_z(extent.lo[2], top)
 
 
 def _finite(value):
@@ -89,7 +92,7 @@ def compute_analysis(run: Run, contact_tolerance: float = 0.0, include_wall_cont
                                  "control_volume_m3": control_region.volume,
                                  "control_region": control_region.describe(), "control_region_choice": why}
     if voronoi:
-        domain = tessellation_domain or default_tessellation_domain(run.case_name, run)
+        domain = tessellation_domain or default_tessellation_domain(run.case_name, run, voronoi_boundary)
         result["local_packing_density"] = local_packing_density(packing, domain, voronoi_boundary)["summary"]
     result["mean_vertical_position_m"] = mean_vertical_position(packing)
     slab = PROFILE_SLAB_DIAMETERS * 2.0 * float(packing.radius.max())

@@ -67,7 +67,30 @@ def plot_vertical_profiles(analysis: dict, out_dir: Path) -> Path:
     return _save(fig, out_dir / "vertical_profiles.png")
 
 
+def plot_cell_volume_histograms(analysis: dict, out_dir: Path) -> Path | None:
+    """One panel per type: fraction of the used radical cells against cell volume (m³), mean marked."""
+    histograms = (analysis.get("local_packing_density") or {}).get("cell_volume_histogram") or {}
+    histograms = {name: h for name, h in histograms.items() if h["count"]}
+    if not histograms:
+        return None
+    fig, axes = plt.subplots(1, len(histograms), figsize=(3.5 * len(histograms) + 1, 3.5), squeeze=False)
+    for ax, (name, h) in zip(axes[0], histograms.items()):
+        edges, count = h["edges_m3"], h["count"]
+        total = max(sum(count), 1)
+        ax.stairs([c / total for c in count], edges, fill=True, alpha=0.7)
+        ax.axvline(h["mean_m3"], color="k", lw=0.8, ls="--", label=f"mean {h['mean_m3']:.3g} m³")
+        ax.set_xlabel("radical cell volume (m³)")
+        ax.set_title(f"{name} ({total} cells)")
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
+        ax.legend(fontsize=8)
+    axes[0][0].set_ylabel("fraction of cells")
+    fig.suptitle("Radical (Laguerre) cell volumes")
+    return _save(fig, out_dir / "cell_volume_histogram.png")
+
+
 def write_plots(analysis: dict, run_dir: Path) -> list[Path]:
     out_dir = Path(run_dir) / "plots"
     out_dir.mkdir(exist_ok=True)
-    return [*plot_rdfs(analysis, out_dir), plot_cn_histograms(analysis, out_dir), plot_vertical_profiles(analysis, out_dir)]
+    paths = [*plot_rdfs(analysis, out_dir), plot_cn_histograms(analysis, out_dir),
+             plot_vertical_profiles(analysis, out_dir), plot_cell_volume_histograms(analysis, out_dir)]
+    return [p for p in paths if p is not None]

@@ -51,11 +51,15 @@ def render_report(analysis: dict, plot_names: list[str], thesis_tables: dict | N
             f"Bed surface at {fmt(analysis['bed_surface_m'])} m.", ""]
     lpd = analysis.get("local_packing_density")
     if lpd:
+        hist = lpd.get("cell_volume_histogram", {})
         out += ["Local packing density (radical tessellation, boundary cells "
                 f"{'excluded' if lpd['boundary'] == 'exclude' else 'clipped'}; {lpd['n_cells_used']} cells used, "
                 f"{lpd['n_cells_excluded']} left out):", "",
-                markdown_table(["", "mean local φ"], [[k, lpd.get(k)] for k in ["all", *names]]
-                               + [["mean cell volume (m³)", lpd["mean_cell_volume_m3"]]]), ""]
+                markdown_table(["", "cells used", "mean local φ", "Σ V_sphere / Σ V_cell", "mean cell volume (m³)"],
+                               [[k, sum(hist.get(k, {}).get("count", [])), lpd.get(k),
+                                 lpd.get("aggregate_by_type", {}).get(k), hist.get(k, {}).get("mean_m3")]
+                                for k in names]
+                               + [["all", lpd["n_cells_used"], lpd.get("all"), None, lpd["mean_cell_volume_m3"]]]), ""]
     lacey = analysis["segregation"]["lacey"]
     out += ["## Segregation",
             f"Lacey mixing index of `{lacey['type']}` particles: {fmt(lacey['index'])} "
