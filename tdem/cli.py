@@ -138,7 +138,7 @@ def _command_analyze(args) -> int:
 def _command_compare(args) -> int:
     from .analysis import compare_runs
 
-    print(compare_runs(args.run_dirs, recompute=args.recompute))
+    print(compare_runs(args.run_dirs, recompute=args.recompute, out_dir=args.out))
     return 0
 
 
@@ -183,6 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
     compare = commands.add_parser("compare", help="one table across runs, beside the thesis' tables")
     compare.add_argument("run_dirs", metavar="RUN_DIR", nargs="+")
     compare.add_argument("--recompute", action="store_true", help="re-analyse every run first")
+    compare.add_argument("--out", metavar="DIR", help="also write compare.md, compare.json and plots/ there")
     compare.set_defaults(handler=_command_compare)
 
     check = commands.add_parser("check", help="validate a case and print its time step and cost")

@@ -93,10 +93,14 @@ def test_report_and_plots_are_written_with_the_thesis_values(sc_bed):
 
 def test_compare_runs_puts_thesis_values_beside_each_model(sc_bed):
     run_dir, a, _ = sc_bed
-    table = compare_runs([run_dir, run_dir])
-    rows = [line for line in table.splitlines() if line.startswith("| ") and "model_A" in line]
-    assert len(rows) == 2
-    assert "(0.6232)" in rows[0] and f"{a['packing_density']['global']:.4g}" in rows[0]
+    table = compare_runs([run_dir, run_dir])  # the same folder twice is one run
+    runs = next(line for line in table.splitlines() if line.startswith("| model_A |"))
+    assert f"| 1 | None | {run_dir.name} |" in runs  # one run (no seed in this case file)
+    table4 = table.split("## Table 4")[1].split("##")[0]
+    row = next(line for line in table4.splitlines() if line.startswith("| A (0) |"))
+    assert f"{a['packing_density']['global']:.4g} (0.6232)" in row
+    table2 = table.split("## Table 2")[1].split("##")[0]
+    assert f"{a['coordination']['all']:.4g} (3.701)" in table2
 
 
 def test_analysis_does_not_import_taichi():

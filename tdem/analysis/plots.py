@@ -88,6 +88,52 @@ def plot_cell_volume_histograms(analysis: dict, out_dir: Path) -> Path | None:
     return _save(fig, out_dir / "cell_volume_histogram.png")
 
 
+def plot_comparison(comparison: dict, out_dir: Path) -> list[Path]:
+    """One figure per quantity of a :func:`.compare.build_comparison`: our mean ± standard deviation
+    of each group against its disruptor complexity (mm), the least-squares line through the runs,
+    and the thesis' values; volumes as ratios to Model A."""
+    groups = [g for g in comparison["groups"] if g["complexity_mm"] is not None]
+    if not groups:
+        return []
+    paths = []
+    for quantity, data in comparison["quantities"].items():
+        rows = [data["groups"][g["label"]] for g in groups]
+        ratio = "ratio" in rows[0]
+        mean = [row["ratio"] if ratio else row["mean"] for row in rows]
+        if all(m is None for m in mean):
+            continue
+        scale = [1.0 if not ratio or row["mean"] in (None, 0) else row["ratio"] / row["mean"] for row in rows]
+        sd = [(row["sd"] or 0.0) * k for row, k in zip(rows, scale)]
+        x = [g["complexity_mm"] for g in groups]
+        fig, ax = plt.subplots(figsize=(5.5, 3.6))
+        ax.errorbar(x, [m if m is not None else float("nan") for m in mean], yerr=sd, fmt="o", capsize=3,
+                    label="tdem (mean ± sd over seeds)")
+        thesis = [row.get("thesis_ratio") if ratio else row.get("thesis") for row in rows]
+        if any(t is not None for t in thesis):
+            ax.plot(x, [t if t is not None else float("nan") for t in thesis], "s", mfc="none", color="C3",
+                    label="thesis (LIGGGHTS)")
+        for conclusion in comparison["conclusions"]:
+            fit = conclusion["ours"] if conclusion["quantity"] == quantity else {}
+            if fit.get("slope_per_mm") is not None and not ratio:
+                ends = (min(x), max(x))
+                real = fit["real"]
+                ax.plot(ends, [fit["intercept"] + fit["slope_per_mm"] * v for v in ends], "--", color="C0", lw=0.8,
+                        label="least-squares trend" + ("" if real is None else " (real)" if real
+                                                       else " (within the spread)"))
+        labelled = []
+        for g, m in zip(groups, mean):
+            if m is not None:  # models of equal complexity (D, E) get their labels one under the other
+                below = labelled.count(g["complexity_mm"])
+                labelled.append(g["complexity_mm"])
+                ax.annotate(g["thesis_model"] or g["label"], (g["complexity_mm"], m), textcoords="offset points",
+                            xytext=(4, 4 - 10 * below), fontsize=8)
+        ax.set_xlabel("disruptor complexity (mm)")
+        ax.set_ylabel(data["label"] + (" ÷ Model A" if ratio else ""))
+        ax.legend(fontsize=8)
+        paths.append(_save(fig, out_dir / f"compare_{quantity}.png"))
+    return paths
+
+
 def write_plots(analysis: dict, run_dir: Path) -> list[Path]:
     out_dir = Path(run_dir) / "plots"
     out_dir.mkdir(exist_ok=True)

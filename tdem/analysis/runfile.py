@@ -105,6 +105,17 @@ def plane_walls_from_case(case: dict) -> tuple[PlaneWall, ...]:
     return tuple(walls)
 
 
+def read_case(run_dir: str | Path) -> dict:
+    """The resolved case of a run folder as a dict: ``case.toml`` when present, else the text kept
+    in ``run.h5``'s ``/case`` (without reading any particles)."""
+    run_dir = Path(run_dir)
+    if (run_dir / "case.toml").is_file():
+        return tomllib.loads((run_dir / "case.toml").read_text(encoding="utf-8"))
+    with h5py.File(run_dir / "run.h5", "r") as f:
+        text = _as_str(f["case"].attrs.get("toml", "")) if "case" in f else ""
+    return tomllib.loads(text) if text.strip() else {}
+
+
 def read_run(run_dir: str | Path, snapshot: str = "final") -> Run:
     """Read ``RUN_DIR/run.h5``: the ``/final`` group (or ``/snapshots/<snapshot>``), types, walls, case."""
     run_dir = Path(run_dir)
