@@ -291,7 +291,8 @@ def _cn_density_conclusion(groups: list[RunGroup]) -> dict:
                 cn.append(a)
                 phi.append(b)
     ours = {"pearson_r": None, "p_value": None, "n_runs": len(cn)}
-    verdict = "undetermined: fewer than three runs"
+    verdict = ("undetermined: fewer than three runs" if len(cn) < 3
+               else "undetermined: one of the two does not vary between runs")
     if len(cn) >= 3 and np.std(cn) > 0 and np.std(phi) > 0:
         r, p = pearsonr(cn, phi)
         ours.update(pearson_r=float(r), p_value=float(p))

@@ -1,0 +1,174 @@
+"""``tdem reproduce``: the thesis' binary study (chapter 4) in one command.
+
+Every model (A–F by default) is run for every seed 1..N, one run folder per model and seed under
+``out_dir`` (``<case name>-seed<k>``, e.g. ``model_A-seed1`` or ``model_A_quick-seed1``); each run
+is analysed, then the runs are compared with the thesis (``compare.md``, ``compare.json``,
+``plots/`` in ``out_dir``, see :mod:`tdem.analysis.compare`): the thesis' Tables 2, 3, 4, 13 and 14
+regenerated, with our verdict on each of its conclusions.
+
+Run again, it picks up where it stopped: a folder whose ``/final`` says ``settled`` or
+``completed`` is skipped, an interrupted one (``/final`` missing or ``interrupted``/``failed``, a
+complete snapshot present) is resumed (:func:`tdem.simulation.resume`), one that went
+``unstable`` is reported and left out (running it again would repeat it). A folder holding a run of
+another configuration (other overrides) is refused rather than overwritten.
+"""
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+THESIS_MODELS = "ABCDEF"
+DEFAULT_OUT = Path("runs") / "reproduce"
+FINISHED_STATUSES = ("settled", "completed")
+UNSTABLE_STATUS = "unstable"
+SEED_KEY = "simulation.seed"
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """What ``reproduce`` did with one model and seed: action is "ran", "resumed", "skipped",
+    "unstable", "interrupted" or "failed" (then ``message`` says why)."""
+
+    model: str
+    seed: int
+    run_dir: Path
+    action: str
+    message: str = ""
+
+    @property
+    def usable(self) -> bool:
+        return self.action in ("ran", "resumed", "skipped")
+
+
+def parse_models(text: str) -> list[str]:
+    """"A-F" -> A..F; "A,C,E" or "ACE" -> those; ranges and lists mix ("A-C,F")."""
+    models: list[str] = []
+    for part in text.replace(" ", "").upper().split(","):
+        if len(part) == 3 and part[1] == "-":
+            lo, hi = part[0], part[2]
+            if lo not in THESIS_MODELS or hi not in THESIS_MODELS or lo > hi:
+                raise ValueError(f"--models: bad range {part!r} (models are {THESIS_MODELS[0]}-{THESIS_MODELS[-1]})")
+            chosen = THESIS_MODELS[THESIS_MODELS.index(lo):THESIS_MODELS.index(hi) + 1]
+        else:
+            chosen = part
+        for model in chosen:
+            if model not in THESIS_MODELS:
+                raise ValueError(f"--models: unknown model {model!r} (models are {', '.join(THESIS_MODELS)})")
+            if model not in models:
+                models.append(model)
+    if not models:
+        raise ValueError("--models: no model given")
+    return models
+
+
+def run_state(run_dir: Path) -> str:
+    """"new" (nothing to resume from), "finished", "unstable" or "interrupted" (resumable)."""
+    import h5py
+
+    path = Path(run_dir) / "run.h5"
+    if not path.is_file():
+        return "new"
+    try:
+        with h5py.File(path, "r") as h5:
+            status = h5["final"].attrs.get("status") if "final" in h5 else None
+            status = status.decode() if isinstance(status, bytes) else status
+            if status in FINISHED_STATUSES:
+                return "finished"
+            if status == UNSTABLE_STATUS:
+                return "unstable"
+            groups = [h5["snapshots"][name] for name in h5.get("snapshots", {})]
+            if "final" in h5:
+                groups.append(h5["final"])
+            resumable = any(group.attrs.get("complete") for group in groups)
+    except OSError:  # a file cut off before its first flush
+        return "new"
+    return "interrupted" if resumable else "new"
+
+
+def _same_configuration(case, run_dir: Path) -> bool:
+    """Whether the run folder's resolved case is the one this reproduction would run."""
+    from .analysis.runfile import read_case
+    from .case import resolved_toml
+
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover
+        import tomli as tomllib
+    return tomllib.loads(resolved_toml(case)) == read_case(run_dir)
+
+
+def _analyse(run_dir: Path) -> None:
+    """analysis.json etc. of a run, unless present and newer than its run.h5."""
+    from .analysis import analyze_run
+
+    analysis = run_dir / "analysis.json"
+    if not analysis.is_file() or analysis.stat().st_mtime < (run_dir / "run.h5").stat().st_mtime:
+        analyze_run(run_dir)
+
+
+def reproduce_one(model: str, seed: int, out_dir: Path, quick: bool, overrides: dict,
+                  progress: bool = True) -> RunOutcome:
+    """Run (or skip, or resume) one model with one seed; analyse it."""
+    from .case import load_case
+    from .cli import _case_path_for_model  # the same lookup as `tdem simulate --model`
+    from .simulation import Simulation, resume
+
+    case = load_case(_case_path_for_model(model), overrides={**overrides, SEED_KEY: seed}, quick=quick)
+    run_dir = Path(out_dir) / f"{case.name}-seed{seed}"
+    state = run_state(run_dir)
+    if state != "new" and not _same_configuration(case, run_dir):
+        return RunOutcome(model, seed, run_dir, "failed",
+                          f"{run_dir} holds a run of another configuration (its case.toml differs); "
+                          "give another --out or remove the folder")
+    if state == "unstable":
+        return RunOutcome(model, seed, run_dir, "unstable",
+                          f"{run_dir} went numerically unstable; left out (lower simulation.rayleigh_fraction)")
+    action = {"finished": "skipped", "interrupted": "resumed", "new": "ran"}[state]
+    _say(progress, f"model {model}, seed {seed}: {action if action != 'ran' else 'running'} -> {run_dir}")
+    try:
+        if state == "interrupted":
+            resume(run_dir, progress=progress)
+        elif state == "new":
+            Simulation(case).run(run_dir, progress=progress)
+        _analyse(run_dir)
+    except (RuntimeError, ValueError, OSError) as error:  # one failed run does not stop the study
+        return RunOutcome(model, seed, run_dir, "failed", f"{type(error).__name__}: {error}")
+    if run_state(run_dir) != "finished":  # Ctrl-C or SIGTERM ended the run cleanly: stop the study
+        return RunOutcome(model, seed, run_dir, "interrupted",
+                          f"{run_dir} was interrupted; run the same command again to resume it")
+    return RunOutcome(model, seed, run_dir, action)
+
+
+def _say(progress: bool, line: str) -> None:
+    if progress:
+        print(line, file=sys.stderr, flush=True)
+
+
+def reproduce(models=THESIS_MODELS, seeds: int = 1, quick: bool = False, out_dir: str | Path = DEFAULT_OUT,
+              overrides: dict | None = None, progress: bool = True) -> dict:
+    """Run every model for seeds 1..``seeds`` under ``out_dir``, then compare the finished runs
+    with the thesis. Returns {"runs": [RunOutcome], "comparison": path of compare.md or None,
+    "markdown": its text}."""
+    from .analysis import compare_runs
+
+    if seeds < 1:
+        raise ValueError(f"--seeds must be at least 1, got {seeds}")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    outcomes = []
+    for model in models:
+        for seed in range(1, seeds + 1):
+            outcomes.append(reproduce_one(model, seed, out_dir, quick, dict(overrides or {}), progress))
+            if outcomes[-1].action == "interrupted":
+                break
+        if outcomes and outcomes[-1].action == "interrupted":
+            break
+    for outcome in outcomes:
+        if not outcome.usable:
+            _say(progress, f"model {outcome.model}, seed {outcome.seed}: {outcome.action}: {outcome.message}")
+    usable = [outcome.run_dir for outcome in outcomes if outcome.usable]
+    if not usable:
+        return {"runs": outcomes, "comparison": None, "markdown": ""}
+    markdown = compare_runs(usable, out_dir=out_dir)
+    return {"runs": outcomes, "comparison": out_dir / "compare.md", "markdown": markdown}

@@ -1,0 +1,76 @@
+"""tdem reproduce: one run folder per model and seed, finished runs skipped, interrupted ones resumed,
+another configuration refused, and the comparison with the thesis written. Tiny configuration: the
+quick preset of Models A and B for 0.05 s of simulated time (a few seconds each)."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import h5py
+import pytest
+
+from tdem.reproduce import parse_models, run_state
+
+REPO = Path(__file__).resolve().parents[1]
+TINY = ["--quick", "--set", "simulation.duration=0.05", "--set", "simulation.stop_when_settled=false",
+        "--threads", "1", "--quiet"]
+
+
+def reproduce(out, *arguments):
+    return subprocess.run([sys.executable, "-m", "tdem.cli", "reproduce", "--out", str(out), *arguments],
+                          capture_output=True, text=True, timeout=600, cwd=REPO)
+
+
+def final_status(run_dir):
+    with h5py.File(run_dir / "run.h5", "r") as h5:
+        return h5["final"].attrs["status"]
+
+
+def test_models_are_parsed_from_ranges_and_lists():
+    assert parse_models("A-F") == list("ABCDEF")
+    assert parse_models("a,c,e") == list("ACE")
+    assert parse_models("A-C,F,B") == list("ABCF")
+    for bad in ("G", "C-A", ""):
+        with pytest.raises(ValueError):
+            parse_models(bad)
+
+
+def test_run_state_of_missing_and_cut_off_folders(tmp_path):
+    assert run_state(tmp_path / "nothing") == "new"
+    (tmp_path / "cut").mkdir()
+    (tmp_path / "cut" / "run.h5").write_bytes(b"not hdf5")
+    assert run_state(tmp_path / "cut") == "new"
+
+
+def test_reproduce_runs_skips_resumes_and_compares(tmp_path):
+    out = tmp_path / "study"
+    first = reproduce(out, "--models", "A,B", *TINY)
+    assert first.returncode == 0, first.stderr
+    runs = {model: out / f"model_{model}_quick-seed1" for model in "AB"}
+    for run_dir in runs.values():
+        assert final_status(run_dir) == "completed"
+        assert (run_dir / "analysis.json").is_file() and (run_dir / "report.md").is_file()
+    assert sorted(p.name for p in out.iterdir() if p.is_dir()) == ["model_A_quick-seed1", "model_B_quick-seed1", "plots"]
+    markdown = (out / "compare.md").read_text()
+    assert "## Table 2" in markdown and "(3.701)" in markdown and "(3.74)" in markdown  # thesis A and B
+    comparison = json.loads((out / "compare.json").read_text())
+    assert [g["thesis_model"] for g in comparison["groups"]] == ["A", "B"]
+    assert [g["complexity_mm"] for g in comparison["groups"]] == pytest.approx([0.0, 50.0])
+    assert {c["number"] for c in comparison["conclusions"]} >= {"1", "2", "3", "4", "5"}
+    assert all(c["verdict"].startswith("undetermined") for c in comparison["conclusions"][:6])  # one seed
+    assert (out / "plots" / "compare_cn_all.png").is_file()
+
+    # again, with B's run marked interrupted: A is skipped untouched, B resumed to its end
+    untouched = runs["A"].joinpath("run.h5").stat().st_mtime_ns
+    with h5py.File(runs["B"] / "run.h5", "a") as h5:
+        h5["final"].attrs["status"] = "interrupted"
+    second = reproduce(out, "--models", "A,B", *TINY)
+    assert second.returncode == 0, second.stderr
+    assert f"{runs['A']}: skipped" in second.stdout and f"{runs['B']}: resumed" in second.stdout
+    assert runs["A"].joinpath("run.h5").stat().st_mtime_ns == untouched
+    assert final_status(runs["B"]) == "completed"
+
+    # another configuration in the same folders is refused, nothing overwritten
+    third = reproduce(out, "--models", "A", *TINY, "--set", "simulation.duration=0.06")
+    assert third.returncode == 1 and "another configuration" in third.stdout
+    assert runs["A"].joinpath("run.h5").stat().st_mtime_ns == untouched
