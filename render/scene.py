@@ -1,0 +1,252 @@
+"""What a frame shows, read from a run folder: the particles of one snapshot and the walls.
+
+:class:`RunScene` opens ``RUN_DIR/run.h5`` (layout: ``shared/spec/interfaces.md``) read-only and
+hands out :class:`ParticleFrame` s one snapshot at a time, so a long video never holds more than
+one in memory. Mesh walls come from ``/walls``; plane walls (only in the case text, ``/case``)
+are drawn as the polygon where the plane cuts the simulation domain. Lengths in m, times in s.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+try:
+    import tomllib
+except ModuleNotFoundError:        # Python 3.10
+    import tomli as tomllib
+
+#: Two triangles whose normals differ by more than this meet at a drawn (feature) edge (rad).
+FEATURE_EDGE_ANGLE_RAD = math.radians(20.0)
+
+
+@dataclass(frozen=True)
+class WallMesh:
+    """A triangle mesh wall: ``vertices`` (V, 3) in m, ``faces`` (F, 3) vertex indices."""
+
+    name: str
+    vertices: np.ndarray
+    faces: np.ndarray
+
+    @property
+    def triangles(self) -> np.ndarray:
+        """(F, 3, 3) corner coordinates, m."""
+        return np.asarray(self.vertices, dtype=np.float64)[np.asarray(self.faces, dtype=np.int64)]
+
+    def feature_edges(self, angle_rad: float = FEATURE_EDGE_ANGLE_RAD) -> np.ndarray:
+        """Edges (E, 2, 3) in m worth drawing: boundary edges (one triangle) and edges where the
+        normals of the two triangles differ by more than ``angle_rad``."""
+        faces = np.asarray(self.faces, dtype=np.int64)
+        vertices = np.asarray(self.vertices, dtype=np.float64)
+        if len(faces) == 0:
+            return np.zeros((0, 2, 3))
+        corners = vertices[faces]
+        normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+        half_edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+        owner = np.tile(np.arange(len(faces)), 3)
+        keys = np.sort(half_edges, axis=1)
+        order = np.lexsort((keys[:, 1], keys[:, 0]))
+        keys, owner = keys[order], owner[order]
+        unique, start, count = np.unique(keys, axis=0, return_index=True, return_counts=True)
+        drawn = count != 2                      # boundary (1) or non-manifold (> 2) edges
+        pairs = np.flatnonzero(count == 2)
+        cosine = np.einsum("ij,ij->i", normals[owner[start[pairs]]], normals[owner[start[pairs] + 1]])
+        # two-sided walls: a face pair folded back on itself (cosine -1) is a thin plate's edge
+        drawn[pairs] = np.abs(cosine) < math.cos(angle_rad)
+        return vertices[unique[drawn]]
+
+
+def plane_in_box(point, normal, box_min, box_max) -> WallMesh | None:
+    """The convex polygon where a plane cuts an axis-aligned box, as a triangle fan (None if the
+    plane misses the box)."""
+    point, normal = np.asarray(point, float), np.asarray(normal, float)
+    normal = normal / np.linalg.norm(normal)
+    lo, hi = np.asarray(box_min, float), np.asarray(box_max, float)
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    height = (corners - point) @ normal
+    crossings = []
+    for a in range(8):
+        for b in range(a + 1, 8):
+            if np.count_nonzero(corners[a] != corners[b]) != 1:
+                continue                             # not a box edge
+            if height[a] == 0.0:
+                crossings.append(corners[a])
+            if height[a] * height[b] < 0.0:
+                fraction = height[a] / (height[a] - height[b])
+                crossings.append(corners[a] + fraction * (corners[b] - corners[a]))
+    if len(crossings) < 3:
+        return None
+    polygon = np.unique(np.round(np.array(crossings), 12), axis=0)
+    if len(polygon) < 3:
+        return None
+    centre = polygon.mean(axis=0)
+    u = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(normal, u)
+    angle = np.arctan2((polygon - centre) @ v, (polygon - centre) @ u)
+    polygon = polygon[np.argsort(angle)]
+    faces = np.array([[0, i, i + 1] for i in range(1, len(polygon) - 1)], dtype=np.int64)
+    return WallMesh("plane", polygon, faces)
+
+
+@dataclass(frozen=True)
+class ParticleFrame:
+    """The particles of one snapshot (SI): positions (N, 3) m, radii (N,) m, velocities (N, 3)
+    m/s, type ids (N,), ids (N,), at ``time`` s."""
+
+    position: np.ndarray
+    radius: np.ndarray
+    type: np.ndarray
+    id: np.ndarray
+    velocity: np.ndarray
+    time: float = 0.0
+    step: int = 0
+    name: str = ""
+
+    @classmethod
+    def from_data(cls, data: dict, name: str = "") -> "ParticleFrame":
+        """From a snapshot dict as :func:`tdem.read_snapshot` returns it (or the simulation's
+        ``particles()``, where ``particle_id``/``type_id`` may stand for ``id``/``type``)."""
+        position = np.asarray(data["position"], dtype=np.float64).reshape(-1, 3)
+        n = len(position)
+        ids = data.get("id", data.get("particle_id", np.arange(n)))
+        types = data.get("type", data.get("type_id", np.zeros(n, dtype=np.int32)))
+        velocity = data.get("velocity", np.zeros((n, 3)))
+        return cls(position=position, radius=np.asarray(data["radius"], dtype=np.float64).reshape(-1),
+                   type=np.asarray(types, dtype=np.int64).reshape(-1), id=np.asarray(ids).reshape(-1),
+                   velocity=np.asarray(velocity, dtype=np.float64).reshape(-1, 3),
+                   time=float(data.get("time", 0.0)), step=int(data.get("step", 0)), name=name)
+
+    @property
+    def count(self) -> int:
+        return len(self.position)
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray] | None:
+        if self.count == 0:
+            return None
+        return (self.position - self.radius[:, None]).min(axis=0), (self.position + self.radius[:, None]).max(axis=0)
+
+
+@dataclass(frozen=True)
+class TypeTable:
+    """Particle types by id: names and diameters (m)."""
+
+    names: tuple = ()
+    diameters: tuple = ()
+
+    def name(self, type_id: int) -> str:
+        return self.names[type_id] if 0 <= type_id < len(self.names) else f"type {type_id}"
+
+
+@dataclass
+class RunScene:
+    """A run folder opened for rendering: types, walls, snapshot names and bounds."""
+
+    run_dir: Path
+    types: TypeTable
+    walls: list = field(default_factory=list)
+    snapshot_names: list = field(default_factory=list)
+    case_name: str = ""
+
+    @classmethod
+    def open(cls, run_dir) -> "RunScene":
+        import h5py
+
+        run_dir = Path(run_dir)
+        path = run_dir / "run.h5"
+        if not path.is_file():
+            raise FileNotFoundError(f"{run_dir}: no run.h5 (not a run folder)")
+        with h5py.File(path, "r") as h5:
+            types = TypeTable()
+            if "types" in h5:
+                names = tuple(n.decode() if isinstance(n, bytes) else str(n) for n in h5["types"]["name"][()])
+                types = TypeTable(names, tuple(float(d) for d in h5["types"]["diameter"][()]))
+            walls = [WallMesh(name, group["vertices"][()], group["faces"][()])
+                     for name, group in h5.get("walls", {}).items()]
+            snapshots = h5.get("snapshots", {})
+            names = [name for name in sorted(snapshots)
+                     if bool(snapshots[name].attrs.get("complete", True))]
+            case_text = h5["case"].attrs.get("toml", "") if "case" in h5 else ""
+            case_name = str(h5.attrs.get("case_name", run_dir.name))
+        walls.extend(_plane_walls(case_text))
+        return cls(run_dir=run_dir, types=types, walls=walls, snapshot_names=names, case_name=case_name)
+
+    def read(self, name: str) -> ParticleFrame:
+        """Snapshot ``name`` (a 6-digit index, or ``"final"``)."""
+        import h5py
+
+        with h5py.File(self.run_dir / "run.h5", "r") as h5:
+            group = h5["final"] if name == "final" else h5["snapshots"][name]
+            data = {key: group[key][()] for key in ("id", "type", "radius", "position", "velocity") if key in group}
+            data["time"] = float(group.attrs.get("time", 0.0))
+            data["step"] = int(group.attrs.get("step", 0))
+        return ParticleFrame.from_data(data, name=name)
+
+    def frames(self):
+        """The snapshots in order, one at a time (``/final`` when the run has no snapshots)."""
+        names = self.snapshot_names or (["final"] if self.has_final() else [])
+        for name in names:
+            yield self.read(name)
+
+    def has_final(self) -> bool:
+        import h5py
+
+        with h5py.File(self.run_dir / "run.h5", "r") as h5:
+            return "final" in h5
+
+    def particle_bounds(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """Bounds (m) of every particle over every snapshot (positions ± radii), read one
+        snapshot at a time."""
+        import h5py
+
+        lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+        with h5py.File(self.run_dir / "run.h5", "r") as h5:
+            groups = [h5["snapshots"][name] for name in self.snapshot_names]
+            if "final" in h5:
+                groups.append(h5["final"])
+            for group in groups:
+                position, radius = group["position"][()], group["radius"][()]
+                if len(position):
+                    lo = np.minimum(lo, (position - radius[:, None]).min(axis=0))
+                    hi = np.maximum(hi, (position + radius[:, None]).max(axis=0))
+        return (lo, hi) if np.all(np.isfinite(lo)) else None
+
+
+def _plane_walls(case_text: str) -> list:
+    """The plane walls of a resolved case text, cut to its simulation domain."""
+    if not case_text:
+        return []
+    try:
+        case = tomllib.loads(case_text)
+    except tomllib.TOMLDecodeError:
+        return []
+    simulation = case.get("simulation", {})
+    if "domain_min" not in simulation or "domain_max" not in simulation:
+        return []
+    walls = []
+    for wall in case.get("wall", []):
+        plane = wall.get("plane")
+        if not plane:
+            continue
+        polygon = plane_in_box(plane["point"], plane["normal"], simulation["domain_min"], simulation["domain_max"])
+        if polygon is not None:
+            walls.append(WallMesh(str(wall.get("name", "plane")), polygon.vertices, polygon.faces))
+    return walls
+
+
+def scene_bounds(walls, particle_bounds=None) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds (m) of the walls and particles together; a unit box about the origin when empty."""
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    for wall in walls:
+        if len(wall.vertices):
+            lo = np.minimum(lo, np.min(wall.vertices, axis=0))
+            hi = np.maximum(hi, np.max(wall.vertices, axis=0))
+    if particle_bounds is not None:
+        lo = np.minimum(lo, particle_bounds[0])
+        hi = np.maximum(hi, particle_bounds[1])
+    if not np.all(np.isfinite(lo)):
+        return np.full(3, -0.5), np.full(3, 0.5)
+    return lo, hi
