@@ -73,13 +73,14 @@ def main():
               + ["φ global", "bed surface (m)"] + [f"mean z {name} (m)" for name in types])
     print("| " + " | ".join(header) + " |")
     print("|" + "---|" * len(header))
+    number = lambda value, digits: "—" if value is None else f"{value:.{digits}f}"  # noqa: E731
     for row in rows:
         cells = ([f"{row['scale']:g}", f"{row['fraction']:g}", str(row["seed"]), f"{row['dt']:.3g}",
                   str(row["steps"]), f"{row['wall_s']:.0f}", f"{row['t_end']:.2f} ({row['status']})",
-                  str(row["removed"]), f"{100 * row['max_overlap']:.2f} %", f"{row['cn']['all']:.3f}"]
-                 + [f"{row['cn'][name]:.3f}" for name in types]
-                 + [f"{row['phi']:.4f}", f"{row['surface']:.4f}"]
-                 + [f"{row['mean_z'][name]:.4f}" for name in types])
+                  str(row["removed"]), f"{100 * row['max_overlap']:.2f} %", number(row["cn"]["all"], 3)]
+                 + [number(row["cn"][name], 3) for name in types]
+                 + [number(row["phi"], 4), number(row["surface"], 4)]
+                 + [number(row["mean_z"][name], 4) for name in types])
         print("| " + " | ".join(cells) + " |")
 
 

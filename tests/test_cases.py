@@ -86,3 +86,28 @@ def test_spheres_roll_down_the_model_F_ramp_and_stay_above_its_floor():
     assert sim.n_particles == 6 and not sim.removed
     assert np.all(z - floor_now > 0.0099 / np.cos(np.radians(30.0)) - 1e-3)  # resting on, not in, the floor
     assert np.all(data["velocity"][:, 0] > 0.1)  # running downstream
+
+
+def test_the_quick_model_F_pour_ends_settled_with_every_particle_in_the_container(tmp_path):
+    """`tdem simulate --model F --quick` end to end: 140 large and 420 small spheres poured from
+    the two openings run down the disrupted ramp and come to rest inside the container
+    (x ∈ [0, 300] mm, y ∈ [−100, 100] mm, above the floor); none is lost or still owed, and the
+    run stops by itself on the settling criterion long before its 8 s bound."""
+    import h5py
+
+    out = tmp_path / "run"
+    result = subprocess.run(TDEM + ["simulate", "--model", "F", "--quick", "--out", str(out), "--no-analysis",
+                                    "--set", "output.snapshot_interval=0"], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    with h5py.File(out / "run.h5", "r") as h5:
+        final = h5["final"]
+        assert final.attrs["status"] == "settled"
+        assert final.attrs["time"] < 8.0
+        assert final.attrs["removed"] == 0 and final.attrs["insertion_deficit"] == 0
+        types, position, radius = final["type"][()], final["position"][()], final["radius"][()]
+    assert np.count_nonzero(types == 0) == 140 and np.count_nonzero(types == 1) == 420
+    x, y, z = position.T
+    clearance = 0.9 * radius  # a resting sphere presses a little into the (softened) walls
+    assert np.all((x > clearance) & (x < 0.3 - clearance)), "a particle outside the container in x"
+    assert np.all(np.abs(y) < 0.1 - clearance), "a particle outside the container in y"
+    assert np.all(z > clearance), "a particle in or under the floor"
