@@ -64,6 +64,10 @@ CLIP_POINT = 0             # 3: a point of the plane, m
 CLIP_NORMAL = 3            # 3: unit normal towards the kept side; zero vector = no clipping
 CLIP_COUNT = 6
 
+#: Wall hits remembered per pixel to count a seam between two triangles once.
+RECENT_HITS = 4
+#: Relative tolerance of the ray-triangle inside test and of "the same depth" at a seam.
+SEAM_TOLERANCE = 1e-7
 #: AO sample offsets on the unit circle (8 directions, alternating full and half radius).
 AO_SAMPLES = 8
 
@@ -430,6 +434,11 @@ def _composite(cam: ti.types.ndarray(dtype=ti.f64, ndim=1),
         weighted = ti.Vector([0.0, 0.0, 0.0])
         weight = 0.0
         log_transmittance = 0.0
+        # depths of the last few wall hits of this pixel: the two triangles of a seam both
+        # report it (the inside test is widened by SEAM_TOLERANCE so no ray slips between
+        # them), and a repeated depth is counted once
+        recent = ti.Vector([-1.0] * RECENT_HITS)
+        n_hits = 0
         for slot in range(tile_triangle_start[tile], tile_triangle_start[tile + 1]):
             tri = tile_triangles[slot]
             a = ti.Vector([triangles[tri, 0], triangles[tri, 1], triangles[tri, 2]])
@@ -445,9 +454,18 @@ def _composite(cam: ti.types.ndarray(dtype=ti.f64, ndim=1),
                 q = s.cross(ab)
                 v = direction.dot(q) * inv_det
                 t = ac.dot(q) * inv_det
-                if u >= 0.0 and v >= 0.0 and u + v <= 1.0 and t > 0.0:
+                if u >= -SEAM_TOLERANCE and v >= -SEAM_TOLERANCE and u + v <= 1.0 + SEAM_TOLERANCE and t > 0.0:
                     hit = origin + t * direction
-                    if t * direction.dot(forward) < own_depth and (hit - clip_point).dot(clip_normal) >= 0.0:
+                    repeated = False
+                    for k in ti.static(range(RECENT_HITS)):
+                        if ti.abs(recent[k] - t) <= SEAM_TOLERANCE * t:
+                            repeated = True
+                    if (not repeated and t * direction.dot(forward) < own_depth
+                            and (hit - clip_point).dot(clip_normal) >= 0.0):
+                        for k in ti.static(range(RECENT_HITS)):
+                            if n_hits % RECENT_HITS == k:
+                                recent[k] = t
+                        n_hits += 1
                         normal = ab.cross(ac).normalized()
                         alpha = ti.cast(triangle_colours[tri, 3], ti.f64)
                         tint = ti.Vector([triangle_colours[tri, 0], triangle_colours[tri, 1], triangle_colours[tri, 2]], dt=ti.f64)

@@ -197,12 +197,13 @@ class RunScene:
         with h5py.File(self.run_dir / "run.h5", "r") as h5:
             return "final" in h5
 
-    def particle_bounds(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """Bounds (m) of every particle over every snapshot (positions ± radii), read one
-        snapshot at a time."""
+    def survey(self) -> tuple[tuple[np.ndarray, np.ndarray] | None, float]:
+        """Bounds (m) of every particle over every snapshot (positions ± radii) and the largest
+        speed (m/s), read one snapshot at a time."""
         import h5py
 
         lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+        speed_max = 0.0
         with h5py.File(self.run_dir / "run.h5", "r") as h5:
             groups = [h5["snapshots"][name] for name in self.snapshot_names]
             if "final" in h5:
@@ -212,7 +213,13 @@ class RunScene:
                 if len(position):
                     lo = np.minimum(lo, (position - radius[:, None]).min(axis=0))
                     hi = np.maximum(hi, (position + radius[:, None]).max(axis=0))
-        return (lo, hi) if np.all(np.isfinite(lo)) else None
+                    if "velocity" in group:
+                        speed_max = max(speed_max, float(np.linalg.norm(group["velocity"][()], axis=1).max()))
+        return ((lo, hi) if np.all(np.isfinite(lo)) else None), speed_max
+
+    def particle_bounds(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """Bounds (m) of every particle over every snapshot (positions ± radii)."""
+        return self.survey()[0]
 
 
 def _plane_walls(case_text: str) -> list:

@@ -25,16 +25,16 @@ VIEW_NAMES = ("iso", "side", "top", "ramp", "section")
 FRAME_MARGIN = 0.06
 #: Vertical angle of view of the perspective presets (rad).
 ISO_FOV_RAD = math.radians(30.0)
-RAMP_FOV_RAD = math.radians(55.0)
+RAMP_FOV_RAD = math.radians(50.0)
 #: Direction from the scene's centre to the eye of ``iso`` (x, y, z; normalised): front right,
 #: above, so that a chute descending toward +x runs from left to right.
 ISO_DIRECTION = (0.55, -1.0, 0.62)
 #: ``ramp``: the eye above the ramp's upper edge, as fractions of the ramp's length: behind the
 #: edge (up the slope) and above the floor.
-RAMP_EYE_BACK = 0.30
-RAMP_EYE_ABOVE = 0.55
+RAMP_EYE_BACK = 0.25
+RAMP_EYE_ABOVE = 0.85
 #: ``ramp``: the point looked at, as a fraction of the ramp's length past its upper edge.
-RAMP_TARGET_ALONG = 0.85
+RAMP_TARGET_ALONG = 0.62
 #: Orthographic eyes stand this many scene sizes away from the framed box (m/m), so every
 #: object lies in front of them.
 ORTHO_STANDOFF = 2.0
