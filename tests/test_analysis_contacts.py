@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 from tdem.analysis._testing import box_mesh, cscl, fcc, simple_cubic
+from tdem.analysis.benchmark import rock_salt_bed
 from tdem.analysis.contacts import (contact_pairs, contact_pairs_brute_force, contacts_per_particle,
                                     coordination_numbers, wall_contacts)
 from tdem.analysis.runfile import MeshWall, Packing, PlaneWall
@@ -56,6 +57,22 @@ def test_cscl_partial_coordination_numbers():
     # over the whole lattice every A–B contact is seen from both ends: N_A CN(A-B) = N_B CN(B-A)
     whole = coordination_numbers(packing, pairs)
     assert len(large) * whole["large-small"] == pytest.approx(len(small) * whole["small-large"])
+
+
+def test_rock_salt_partial_coordination_numbers():
+    """Large on fcc (touching 12 large), small of diameter (√2 − 1) D in the octahedral holes,
+    touching their 6 large neighbours; the benchmark's bed without its random displacements."""
+    pos, radius, types, (d_large, d_small) = rock_salt_bed(1200, large_diameter_m=0.03, jitter_diameters=0.0)
+    packing = Packing(pos, radius, types, ("large", "small"), np.array([d_large, d_small]))
+    pairs = contact_pairs(pos, radius)
+    lo, hi = pos.min(axis=0), pos.max(axis=0)
+    inner = np.all((pos > lo + 0.75 * d_large) & (pos < hi - 0.75 * d_large), axis=1)
+    assert (inner & (types == 0)).sum() > 10 and (inner & (types == 1)).sum() > 10
+    cn = coordination_numbers(packing, pairs, reference=inner)
+    assert (cn["large-large"], cn["large-small"], cn["small-large"], cn["small-small"]) == (12.0, 6.0, 6.0, 0.0)
+    whole = coordination_numbers(packing, pairs)
+    assert (types == 0).sum() * whole["large-small"] == pytest.approx((types == 1).sum() * whole["small-large"])
+    assert np.array_equal(np.sort(pairs, axis=0), np.sort(contact_pairs_brute_force(pos, radius), axis=0))
 
 
 def test_contact_tolerance_admits_near_contacts():

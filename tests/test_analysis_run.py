@@ -106,3 +106,14 @@ def test_compare_runs_puts_thesis_values_beside_each_model(sc_bed):
 def test_analysis_does_not_import_taichi():
     code = "import sys, tdem.analysis; assert 'taichi' not in sys.modules, 'taichi imported'"
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_benchmark_bed_is_analysed_end_to_end(tmp_path, capsys):
+    """The timing script on a small bed: a run folder of exactly the asked-for spheres, analysed."""
+    from tdem.analysis.benchmark import main
+
+    assert main(["--particles", "12000", "--out", str(tmp_path)]) == 0
+    assert "whole analyze_run" in capsys.readouterr().out
+    data = json.loads((tmp_path / "bed" / "analysis.json").read_text())
+    assert data["n_particles"]["all"] == 12000
+    assert data["local_packing_density"]["n_cells_used"] > 0
