@@ -35,7 +35,6 @@ REFERENCE_MODEL = "A"  # differences between models are marked against the model
 # Quantities whose thesis values are in units inconsistent with the particle sizes: compared as
 # ratios to the reference model, ours and the thesis' alike.
 RATIO_QUANTITIES = ("control_volume", "mean_radical_cell_volume")
-QUANTITY_LABELS = {key: label for key, label, _ in MODEL_QUANTITIES}
 QUANTITY_PATHS = {key: path for key, _, path in MODEL_QUANTITIES}
 
 # The thesis' tables, as (title, quantity keys, models as columns?)
