@@ -10,18 +10,25 @@ from pathlib import Path
 from . import __version__
 from .case import CaseError, load_case, parse_override
 
-# Where `--model NAME` looks for cases/model_NAME.toml: the working directory's cases/ first,
-# then the copy installed with the package.
-PACKAGE_CASES = Path(__file__).resolve().parent / "cases"
+
+def _package_cases() -> Path:
+    """The case files shipped as ``tdem.cases`` (the checkout's cases/ in a source or editable
+    install, the installed copy otherwise)."""
+    import importlib
+
+    return Path(next(iter(importlib.import_module("tdem.cases").__path__)))
 
 
 def _case_path_for_model(model: str) -> Path:
+    """Where `--model NAME` finds cases/model_NAME.toml: the working directory's cases/ first,
+    then the copy shipped with the package."""
     stem = model if model.startswith(("model_", "zhang")) else f"model_{model}"
-    candidates = [Path.cwd() / "cases" / f"{stem}.toml", PACKAGE_CASES / f"{stem}.toml"]
+    package_cases = _package_cases()
+    candidates = [Path.cwd() / "cases" / f"{stem}.toml", package_cases / f"{stem}.toml"]
     for candidate in candidates:
         if candidate.is_file():
             return candidate
-    available = sorted({path.stem for folder in (Path.cwd() / "cases", PACKAGE_CASES)
+    available = sorted({path.stem for folder in (Path.cwd() / "cases", package_cases)
                         if folder.is_dir() for path in folder.glob("*.toml")})
     raise CaseError(stem + ".toml", "--model",
                     f"no case file for model {model!r} (looked in {', '.join(map(str, candidates))}); "
