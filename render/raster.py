@@ -22,6 +22,7 @@ cut by it show their flat cut face, walls and edges there are not drawn.
 
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -64,6 +65,8 @@ CLIP_POINT = 0             # 3: a point of the plane, m
 CLIP_NORMAL = 3            # 3: unit normal towards the kept side; zero vector = no clipping
 CLIP_COUNT = 6
 
+#: Opacity of a wall layer is capped below 1 so that log(1 - opacity) stays finite.
+MAX_WALL_OPACITY = 0.999
 #: Wall hits remembered per pixel to count a seam between two triangles once.
 RECENT_HITS = 4
 #: Relative tolerance of the ray-triangle inside test and of "the same depth" at a seam.
@@ -236,7 +239,9 @@ def _splat_spheres(cam: ti.types.ndarray(dtype=ti.f64, ndim=1),
                    centres: ti.types.ndarray(dtype=ti.f64, ndim=2),
                    radii: ti.types.ndarray(dtype=ti.f64, ndim=1),
                    clip: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                   order: ti.types.ndarray(dtype=ti.i32, ndim=1),
                    keys: ti.types.ndarray(dtype=ti.i64, ndim=2)):
+    """Spheres in the sequence ``order`` (nearest first makes most hidden pixels cheap)."""
     width = keys.shape[1]
     height = keys.shape[0]
     eye = _vec3(cam, cam_layout.PARAM_EYE)
@@ -248,7 +253,8 @@ def _splat_spheres(cam: ti.types.ndarray(dtype=ti.f64, ndim=1),
     is_ortho = cam[cam_layout.PARAM_IS_ORTHO] > 0.5
     focal = cam[cam_layout.PARAM_FOCAL_PX]
     pixel_m = cam[cam_layout.PARAM_PIXEL_M]
-    for i in range(centres.shape[0]):
+    for k in range(order.shape[0]):
+        i = order[k]
         centre = ti.Vector([centres[i, 0], centres[i, 1], centres[i, 2]])
         radius = radii[i]
         offset = centre - eye
@@ -284,14 +290,22 @@ def _splat_spheres(cam: ti.types.ndarray(dtype=ti.f64, ndim=1),
             column_hi = ti.min(width - 1, ti.cast(ti.floor(0.5 * width + x_hi), ti.i32))
             row_lo = ti.max(0, ti.cast(ti.floor(0.5 * height - y_hi), ti.i32))
             row_hi = ti.min(height - 1, ti.cast(ti.floor(0.5 * height - y_lo), ti.i32))
+            # no ray can meet the sphere nearer than this: a pixel already holding a nearer
+            # sphere is skipped without a ray (the spheres come nearest first)
+            nearest = vz - radius
+            if not is_ortho:
+                nearest = offset.norm() - radius
+            nearest_bits = ti.cast(ti.bit_cast(ti.cast(ti.max(nearest, 0.0), ti.f32), ti.i32), ti.i64) << 32
             for row in range(row_lo, row_hi + 1):
                 for column in range(column_lo, column_hi + 1):
-                    origin, direction = _pixel_ray(cam, column + 0.5, row + 0.5)
-                    t, kind = _ray_sphere(origin, direction, centre, radius, clip)
-                    if kind > 0:
-                        depth_bits = ti.cast(ti.bit_cast(ti.cast(t, ti.f32), ti.i32), ti.i64)
-                        key = (depth_bits << 32) | ti.cast(i, ti.i64)
-                        ti.atomic_min(keys[row, column], key)
+                    if keys[row, column] > nearest_bits:
+                        origin, direction = _pixel_ray(cam, column + 0.5, row + 0.5)
+                        t, kind = _ray_sphere(origin, direction, centre, radius, clip)
+                        if kind > 0:
+                            depth_bits = ti.cast(ti.bit_cast(ti.cast(t, ti.f32), ti.i32), ti.i64)
+                            key = (depth_bits << 32) | ti.cast(i, ti.i64)
+                            if key < keys[row, column]:
+                                ti.atomic_min(keys[row, column], key)
 
 
 @ti.kernel
@@ -378,7 +392,9 @@ def _composite(cam: ti.types.ndarray(dtype=ti.f64, ndim=1),
                tile_edge_start: ti.types.ndarray(dtype=ti.i32, ndim=1),
                tile_edges: ti.types.ndarray(dtype=ti.i32, ndim=1),
                image: ti.types.ndarray(dtype=ti.u8, ndim=3)):
-    """``triangles`` (T, 9): vertices a, b, c (m); ``triangle_colours`` (T, 4): RGB and opacity;
+    """``triangles`` (T, 12): linear forms of the image point per triangle
+    (:meth:`Rasterizer._triangle_forms`); ``triangle_colours`` (T, 5): shaded RGB, opacity and
+    log(1 - opacity);
     ``edges`` (E, 6): end points in pixels and view depths (column0, row0, depth0, column1, row1,
     depth1); tile lists in CSR layout over tiles of TILE_PX pixels, row-major."""
     width = keys.shape[1]
@@ -439,40 +455,39 @@ def _composite(cam: ti.types.ndarray(dtype=ti.f64, ndim=1),
         # them), and a repeated depth is counted once
         recent = ti.Vector([-1.0] * RECENT_HITS)
         n_hits = 0
+        image_x = column + 0.5 - 0.5 * width
+        image_y = 0.5 * height - (row + 0.5)
+        clipping = clip_normal.norm() > 0.5
         for slot in range(tile_triangle_start[tile], tile_triangle_start[tile + 1]):
             tri = tile_triangles[slot]
-            a = ti.Vector([triangles[tri, 0], triangles[tri, 1], triangles[tri, 2]])
-            ab = ti.Vector([triangles[tri, 3], triangles[tri, 4], triangles[tri, 5]]) - a
-            ac = ti.Vector([triangles[tri, 6], triangles[tri, 7], triangles[tri, 8]]) - a
-            # Moller-Trumbore ray-triangle intersection
-            p = direction.cross(ac)
-            det = ab.dot(p)
-            if ti.abs(det) > 1e-18:
-                inv_det = 1.0 / det
-                s = origin - a
-                u = s.dot(p) * inv_det
-                q = s.cross(ab)
-                v = direction.dot(q) * inv_det
-                t = ac.dot(q) * inv_det
-                if u >= -SEAM_TOLERANCE and v >= -SEAM_TOLERANCE and u + v <= 1.0 + SEAM_TOLERANCE and t > 0.0:
-                    hit = origin + t * direction
+            # ray-triangle intersection with the per-triangle linear forms of the image point
+            # (see Rasterizer._triangle_forms): det, det*u, det*v and det*depth
+            det = triangles[tri, 0] * image_x + triangles[tri, 1] * image_y + triangles[tri, 2]
+            if ti.abs(det) > 1e-300:
+                inverse = 1.0 / det
+                u = (triangles[tri, 3] * image_x + triangles[tri, 4] * image_y + triangles[tri, 5]) * inverse
+                v = (triangles[tri, 6] * image_x + triangles[tri, 7] * image_y + triangles[tri, 8]) * inverse
+                view_depth = (triangles[tri, 9] * image_x + triangles[tri, 10] * image_y + triangles[tri, 11]) * inverse
+                if (u >= -SEAM_TOLERANCE and v >= -SEAM_TOLERANCE and u + v <= 1.0 + SEAM_TOLERANCE
+                        and view_depth > 0.0 and view_depth < own_depth):
                     repeated = False
                     for k in ti.static(range(RECENT_HITS)):
-                        if ti.abs(recent[k] - t) <= SEAM_TOLERANCE * t:
+                        if ti.abs(recent[k] - view_depth) <= SEAM_TOLERANCE * view_depth:
                             repeated = True
-                    if (not repeated and t * direction.dot(forward) < own_depth
-                            and (hit - clip_point).dot(clip_normal) >= 0.0):
+                    if clipping:
+                        hit = origin + direction * (view_depth / direction.dot(forward))
+                        if (hit - clip_point).dot(clip_normal) < 0.0:
+                            repeated = True
+                    if not repeated:
                         for k in ti.static(range(RECENT_HITS)):
                             if n_hits % RECENT_HITS == k:
-                                recent[k] = t
+                                recent[k] = view_depth
                         n_hits += 1
-                        normal = ab.cross(ac).normalized()
                         alpha = ti.cast(triangle_colours[tri, 3], ti.f64)
                         tint = ti.Vector([triangle_colours[tri, 0], triangle_colours[tri, 1], triangle_colours[tri, 2]], dt=ti.f64)
-                        shade = style[STYLE_WALL_AMBIENT] + (1.0 - style[STYLE_WALL_AMBIENT]) * ti.abs(normal.dot(light))
-                        weighted += alpha * shade * tint
+                        weighted += alpha * tint
                         weight += alpha
-                        log_transmittance += ti.log(1.0 - ti.min(alpha, 0.999))
+                        log_transmittance += ti.cast(triangle_colours[tri, 4], ti.f64)
         if weight > 0.0:
             transmittance = ti.exp(log_transmittance)
             colour = colour * transmittance + weighted / weight * (1.0 - transmittance)
@@ -509,8 +524,11 @@ def _composite(cam: ti.types.ndarray(dtype=ti.f64, ndim=1),
 # ---------------------------------------------------------------------------------------------
 # Host side
 # ---------------------------------------------------------------------------------------------
-def _tile_lists(lo_column, hi_column, lo_row, hi_row, width: int, height: int):
-    """CSR lists of the items whose pixel bounding boxes [lo, hi] overlap each tile."""
+def _tile_lists(lo_column, hi_column, lo_row, hi_row, width: int, height: int, segments=None,
+                reach_px: float = 0.0):
+    """CSR lists of the items whose pixel bounding boxes [lo, hi] overlap each tile; with
+    ``segments`` (items, 4: column0, row0, column1, row1) only the tiles that the segment passes
+    within ``reach_px`` of."""
     tiles_x = (width + TILE_PX - 1) // TILE_PX
     tiles_y = (height + TILE_PX - 1) // TILE_PX
     n_tiles = tiles_x * tiles_y
@@ -524,6 +542,13 @@ def _tile_lists(lo_column, hi_column, lo_row, hi_row, width: int, height: int):
         ys = np.arange(ty0[item], ty1[item] + 1)
         xs = np.arange(tx0[item], tx1[item] + 1)
         tiles = (ys[:, None] * tiles_x + xs[None, :]).ravel()
+        if segments is not None:
+            centres = np.stack([(tiles % tiles_x + 0.5) * TILE_PX, (tiles // tiles_x + 0.5) * TILE_PX], axis=1)
+            start, end = segments[item, 0:2], segments[item, 2:4]
+            along = end - start
+            fraction = np.clip((centres - start) @ along / max(float(along @ along), 1e-300), 0.0, 1.0)
+            distance = np.linalg.norm(centres - start - fraction[:, None] * along, axis=1)
+            tiles = tiles[distance <= reach_px + TILE_PX * math.sqrt(0.5)]
         tile_ids.append(tiles)
         item_ids.append(np.full(len(tiles), item, dtype=np.int64))
     if tile_ids:
@@ -578,8 +603,61 @@ class Rasterizer:
         self.depth = np.empty(shape, dtype=np.float32)
         self.margin_px = np.empty(shape, dtype=np.float32)
         self.image = np.empty(shape + (3,), dtype=np.uint8)
+        #: Seconds spent in each phase of the last frame (splat, shade, walls and composite).
+        self.last_timings: dict = {}
 
     # walls ----------------------------------------------------------------------------------
+    @staticmethod
+    def _triangle_forms(camera, triangles: np.ndarray) -> np.ndarray:
+        """Per triangle (T, 3, 3 corners in m) the coefficients (T, 12) of four linear forms
+        c0 x + c1 y + c2 of the image point (x, y) (px from the image centre, y up): the ray's
+        Moller-Trumbore determinant D, D·u, D·v (barycentric u, v) and D·z (z the view depth
+        of the hit), so a pixel's hit costs four forms and one division.
+
+        Perspective, ray direction d = x R + y U + f F from the eye E, s = E − A:
+        D = d·(AC × AB), D·u = d·(AC × s), D·v = d·(s × AB), D·z = f AC·(s × AB).
+        Orthographic, ray F from E + p (x R + y U) (p m per px), s = s0 + p (x R + y U):
+        D = F·(AC × AB), D·u = s·(F × AC), D·v = s·(AB × F), D·z = s·(AB × AC)."""
+        a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]
+        ab, ac = b - a, c - a
+        s0 = np.asarray(camera.eye, dtype=np.float64) - a
+        right, up, forward = camera.right, camera.up, camera.forward
+        forms = np.zeros((len(triangles), 12))
+
+        def along_ray(w):          # d·w as (x, y, 1) coefficients, perspective
+            return np.stack([w @ right, w @ up, camera.focal_px * (w @ forward)], axis=1)
+
+        def along_origin(w):       # s·w as (x, y, 1) coefficients, orthographic
+            pixel = camera.pixel_m
+            return np.stack([pixel * (w @ right), pixel * (w @ up), np.einsum("ij,ij->i", s0, w)], axis=1)
+
+        if camera.is_orthographic:
+            forms[:, 2] = np.cross(ac, ab) @ forward
+            forms[:, 3:6] = along_origin(np.cross(forward, ac))
+            forms[:, 6:9] = along_origin(np.cross(ab, forward))
+            forms[:, 9:12] = along_origin(np.cross(ab, ac))
+        else:
+            forms[:, 0:3] = along_ray(np.cross(ac, ab))
+            forms[:, 3:6] = along_ray(np.cross(ac, s0))
+            forms[:, 6:9] = along_ray(np.cross(s0, ab))
+            forms[:, 11] = camera.focal_px * np.einsum("ij,ij->i", ac, np.cross(s0, ab))
+        return forms
+
+    @staticmethod
+    def _shaded_wall_colours(triangles: np.ndarray, colours: np.ndarray, style: ShadingStyle) -> np.ndarray:
+        """(T, 5): RGB lit two-sided (ambient + Lambert on |n·L|), opacity, log(1 − opacity)."""
+        light = np.asarray(style.light_direction, dtype=np.float64)
+        light = light / np.linalg.norm(light)
+        normal = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+        normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+        shade = style.wall_ambient + (1.0 - style.wall_ambient) * np.abs(normal @ light)
+        result = np.zeros((len(triangles), 5), dtype=np.float32)
+        result[:, 0:3] = colours[:, 0:3] * shade[:, None]
+        alpha = np.clip(colours[:, 3], 0.0, MAX_WALL_OPACITY)
+        result[:, 3] = alpha
+        result[:, 4] = np.log1p(-alpha)
+        return result
+
     def _bin_triangles(self, camera, triangles: np.ndarray):
         if len(triangles) == 0:
             return _tile_lists(np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0), self.width, self.height)
@@ -645,26 +723,36 @@ class Rasterizer:
             raise ValueError("centres, radii and colours must have one row per sphere")
         if len(centres) == 0:                       # kernels need non-empty arrays
             centres, radii, colours = np.zeros((1, 3)), np.zeros(1), np.zeros((1, 3), dtype=np.float32)
+        tic = time.perf_counter()
         self.keys.fill(EMPTY_KEY)
-        _splat_spheres(cam, centres, radii, clip, self.keys)
+        nearest = (centres - camera.eye) @ camera.forward - radii if camera.is_orthographic else \
+            np.linalg.norm(centres - np.asarray(camera.eye), axis=1) - radii
+        order = np.argsort(nearest, kind="stable").astype(np.int32)
+        _splat_spheres(cam, centres, radii, clip, order, self.keys)
+        splat_done = time.perf_counter()
         _shade_spheres(cam, style_params, clip, centres, radii, colours, self.keys, self.rgb,
                        self.depth, self.margin_px)
+        shade_done = time.perf_counter()
 
-        triangles = np.ascontiguousarray(walls.triangles, dtype=np.float64).reshape(-1, 9)
-        triangle_colours = np.ascontiguousarray(walls.colours, dtype=np.float32).reshape(-1, 4)
-        tri_start, tri_items = self._bin_triangles(camera, triangles.reshape(-1, 3, 3))
+        corners = np.asarray(walls.triangles, dtype=np.float64).reshape(-1, 3, 3)
+        triangles = np.ascontiguousarray(self._triangle_forms(camera, corners))
+        triangle_colours = self._shaded_wall_colours(
+            corners, np.asarray(walls.colours, dtype=np.float32).reshape(-1, 4), style)
+        tri_start, tri_items = self._bin_triangles(camera, corners)
         edges = self._edge_pixels(camera, np.asarray(walls.edges, dtype=np.float64).reshape(-1, 2, 3))
         pad = style.edge_half_width_px + 1.0
         edge_start, edge_items = _tile_lists(
             np.minimum(edges[:, 0], edges[:, 3]) - pad, np.maximum(edges[:, 0], edges[:, 3]) + pad,
             np.minimum(edges[:, 1], edges[:, 4]) - pad, np.maximum(edges[:, 1], edges[:, 4]) + pad,
-            self.width, self.height)
+            self.width, self.height, segments=edges[:, [0, 1, 3, 4]], reach_px=pad)
         if len(triangles) == 0:
-            triangles = np.zeros((1, 9))
-            triangle_colours = np.zeros((1, 4), dtype=np.float32)
+            triangles = np.zeros((1, 12))
+            triangle_colours = np.zeros((1, 5), dtype=np.float32)
         if len(edges) == 0:
             edges = np.ones((1, 6))
         _composite(cam, style_params, clip, centres, radii, self.keys, self.rgb, self.depth,
                    self.margin_px, triangles, triangle_colours, tri_start, tri_items,
                    np.ascontiguousarray(edges), edge_start, edge_items, self.image)
+        self.last_timings = {"splat_s": splat_done - tic, "shade_s": shade_done - splat_done,
+                             "walls_and_composite_s": time.perf_counter() - shade_done}
         return self.image
