@@ -67,15 +67,15 @@ def main(argv=None) -> int:
 
     init_taichi(arch="cpu", threads=args.threads)
     from PIL import Image
-
     from tdem.geometry.registry import build_scene_meshes
-    from tdem.render.frames import FrameRenderer, parse_size
+    from tdem.render.camera import parse_size
+    from tdem.render.frames import FrameRenderer
     from tdem.render.scene import ParticleFrame, TypeTable, WallMesh
 
     width, height = parse_size(args.size)
     meshes = build_scene_meshes("model_F")
     walls = [WallMesh(name, np.asarray(mesh.vertices), np.asarray(mesh.faces)) for name, mesh in meshes.items()]
-    position, radius, type_id, spacing = lattice_bed(args.spheres)
+    position, radius, type_id, _ = lattice_bed(args.spheres)
     frame = ParticleFrame(position=position, radius=radius, type=type_id, id=np.arange(len(radius)),
                           velocity=np.zeros_like(position), time=1.0)
     types = TypeTable(("large", "small"), (2 * radius.max(), 2 * radius.min()))

@@ -1,1 +1,15 @@
-"""Headless renderer of spheres and meshes; installed as ``tdem.render``."""
+"""tdem.render: headless frames, videos and the ParaView export of run folders, on the CPU.
+
+- :mod:`.camera` perspective and orthographic cameras (pixel conventions, projection);
+- :mod:`.views` the view presets ``iso``, ``side``, ``top``, ``ramp``, ``section``;
+- :mod:`.scene` run folders, particle snapshots and walls as the renderer reads them;
+- :mod:`.colors` colour by type, speed, height or coordination number, and the legend;
+- :mod:`.raster` the Taichi kernels (sphere z-buffer, shading, translucent walls, edges);
+- :mod:`.overlay` legend, time stamp and scale bar (Pillow);
+- :mod:`.frames` :class:`~.frames.FrameRenderer` and :func:`~.frames.render_snapshot`;
+- :mod:`.video` ``tdem render``: PNGs and an MP4 per view;
+- :mod:`.vtk` ``tdem export vtk``: .vtu/.vtp/.stl/.pvd;
+- :mod:`.cli` :func:`~.cli.add_commands` for the ``tdem`` parser.
+
+Nothing here starts Taichi at import; the kernels run after :func:`tdem.runtime.ensure_taichi`.
+"""

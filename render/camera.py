@@ -27,6 +27,22 @@ PARAM_WIDTH = 15         # image width, pixels
 PARAM_HEIGHT = 16        # image height, pixels
 PARAM_COUNT = 17
 
+#: Image size (width, height) in px when none is given.
+DEFAULT_IMAGE_SIZE = (1920, 1080)
+#: Smallest image side accepted from the command line, px.
+MIN_IMAGE_SIDE_PX = 16
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """``"1920x1080"`` → (1920, 1080) (width, height in px)."""
+    try:
+        width, height = (int(part) for part in text.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"size must be WIDTHxHEIGHT in pixels, e.g. 1920x1080, got {text!r}") from None
+    if width < MIN_IMAGE_SIDE_PX or height < MIN_IMAGE_SIDE_PX:
+        raise ValueError(f"size must be at least {MIN_IMAGE_SIDE_PX}x{MIN_IMAGE_SIDE_PX} pixels, got {text!r}")
+    return width, height
+
 
 def _unit(vector) -> np.ndarray:
     vector = np.asarray(vector, dtype=np.float64)
@@ -93,11 +109,6 @@ class Camera:
     def pixel_m(self) -> float:
         """Orthographic: the size of one pixel in the scene, m."""
         return self.view_height_m / self.height
-
-    def with_size(self, width: int, height: int) -> "Camera":
-        from dataclasses import replace
-
-        return replace(self, width=int(width), height=int(height))
 
     # -- projection --------------------------------------------------------------------------
     def view_coordinates(self, points) -> np.ndarray:

@@ -8,8 +8,9 @@ from __future__ import annotations
 import argparse
 import sys
 
+# light imports only: the parser is built for every tdem command, Taichi loads in the handlers
+from .camera import DEFAULT_IMAGE_SIZE, parse_size
 from .colors import COLOR_KEYS
-from .frames import DEFAULT_SIZE, parse_size
 from .video import DEFAULT_FPS
 from .views import VIEW_NAMES
 
@@ -64,7 +65,7 @@ def _export_subparsers(subparsers):
 
 def add_commands(subparsers) -> None:
     """Register ``render`` and ``export vtk`` on ``subparsers`` (what ``add_subparsers`` returned)."""
-    width, height = DEFAULT_SIZE
+    width, height = DEFAULT_IMAGE_SIZE
     render = subparsers.add_parser("render", help="frames (PNG) and a video (MP4) of a run's snapshots, headless")
     render.add_argument("run_dir", metavar="RUN_DIR")
     render.add_argument("--view", default="iso", choices=VIEW_NAMES + ("all",),

@@ -109,8 +109,8 @@ def particle_colours(frame, key: str, types, value_range: tuple | None = None):
         raise ValueError(f"unknown colour key {key!r}; known: {', '.join(COLOR_KEYS)}")
     if key == "type":
         colours = TYPE_PALETTE[np.asarray(frame.type, dtype=np.int64) % len(TYPE_PALETTE)]
-        present = sorted(set(int(t) for t in np.unique(frame.type))) or list(range(len(types.names)))
-        present = sorted(set(present) | set(range(len(types.names))))
+        # every type of the table, and any other id the frame holds
+        present = sorted({int(t) for t in np.unique(frame.type)} | set(range(len(types.names))))
         entries = tuple((_type_label(types, t), tuple(type_colour(t))) for t in present)
         return colours.astype(np.float32), Legend("particle type", entries=entries)
     values = particle_values(frame, key)

@@ -11,6 +11,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from .camera import DEFAULT_IMAGE_SIZE
 from .colors import particle_colours
 from .overlay import draw_overlays
 from .raster import Rasterizer, ShadingStyle, WallLayer, clip_parameters
@@ -26,7 +27,7 @@ LIGHT_UP, LIGHT_LEFT, LIGHT_BACK, LIGHT_ZENITH = 0.6, 0.35, 0.7, 0.4
 #: AO sampling radius (m) until the first frame's particles set it (no type table given).
 DEFAULT_AO_RADIUS_M = 0.005
 #: Image size of :func:`render_snapshot` when none is given (px).
-DEFAULT_SIZE = (1920, 1080)
+DEFAULT_SIZE = DEFAULT_IMAGE_SIZE
 
 
 def _walls_from(walls) -> list:
@@ -107,25 +108,16 @@ class FrameRenderer:
 
 
 def render_snapshot(data, walls, view: str = "iso", size=DEFAULT_SIZE, color_by: str = "type",
-                    types: TypeTable | None = None, overlays: bool = True) -> np.ndarray:
+                    types: TypeTable | None = None, overlays: bool = True, particle_bounds=None) -> np.ndarray:
     """One frame (H, W, 3) uint8 of a snapshot dict ``data`` (``position``, ``radius``, and
     ``type``, ``velocity``, ``time`` where known: what :func:`tdem.read_snapshot` returns) with
-    ``walls`` ({name: (vertices, faces)} or :class:`WallMesh` list), framed on the walls and
-    these particles. ``size`` is (width, height) in px."""
+    ``walls`` ({name: (vertices, faces)} or :class:`WallMesh` list). ``size`` is (width, height)
+    in px. The frame shows the walls and ``particle_bounds`` ((lo, hi) in m; default: these
+    particles' bounds). For the frames of a run (``output.frame_interval``) pass the simulation
+    domain as ``particle_bounds`` so that every frame has the same framing, or keep one
+    :class:`FrameRenderer` for the run (it also keeps its buffers)."""
     frame = ParticleFrame.from_data(data)
     renderer = FrameRenderer(walls, view=view, size=size, types=types, color_by=color_by,
-                             particle_bounds=frame.bounds(), overlays=overlays)
+                             particle_bounds=frame.bounds() if particle_bounds is None else particle_bounds,
+                             overlays=overlays)
     return renderer.render(frame)
-
-
-def parse_size(text: str) -> tuple[int, int]:
-    """``"1920x1080"`` → (1920, 1080)."""
-    try:
-        width, height = (int(part) for part in text.lower().split("x"))
-    except ValueError:
-        raise ValueError(f"size must be WIDTHxHEIGHT in pixels, e.g. 1920x1080, got {text!r}") from None
-    if width < 16 or height < 16:
-        raise ValueError(f"size must be at least 16x16 pixels, got {text!r}")
-    return width, height
-
-

@@ -26,8 +26,8 @@ PANEL_RGBA = (255, 255, 255, 200)
 
 @lru_cache(maxsize=8)
 def _font(size_px: int):
-    from PIL import ImageFont
     from matplotlib import font_manager
+    from PIL import ImageFont
 
     return ImageFont.truetype(font_manager.findfont("DejaVu Sans"), size_px)
 
@@ -106,7 +106,7 @@ def _draw_legend(draw, legend, width, height, font, font_px, border):
         for pixel in range(length):
             rgb = table[round((1.0 - pixel / max(length - 1, 1)) * (len(table) - 1))]
             draw.line([(x0, top + pixel), (x0 + thickness, top + pixel)],
-                      fill=tuple(int(round(255 * c)) for c in rgb) + (255,))
+                      fill=tuple(round(255 * c) for c in rgb) + (255,))
         draw.text((x0 + thickness + font_px * 0.6, top - font_px * 0.5), labels[0], fill=TEXT_RGB + (255,), font=font)
         draw.text((x0 + thickness + font_px * 0.6, top + length - font_px * 0.6), labels[1], fill=TEXT_RGB + (255,), font=font)
         return
@@ -122,5 +122,5 @@ def _draw_legend(draw, legend, width, height, font, font_px, border):
         y = border + row * line
         centre = (x0 + swatch / 2, y + font_px * 0.6)
         draw.ellipse([centre[0] - swatch / 2, centre[1] - swatch / 2, centre[0] + swatch / 2, centre[1] + swatch / 2],
-                     fill=tuple(int(round(255 * c)) for c in rgb) + (255,), outline=TEXT_RGB + (255,))
+                     fill=tuple(round(255 * c) for c in rgb) + (255,), outline=TEXT_RGB + (255,))
         draw.text((x0 + swatch + font_px * 0.5, y), label, fill=TEXT_RGB + (255,), font=font)

@@ -400,11 +400,9 @@ def _composite(cam: ti.types.ndarray(dtype=ti.f64, ndim=1),
     width = keys.shape[1]
     height = keys.shape[0]
     tiles_per_row = (width + TILE_PX - 1) // TILE_PX
-    light = _vec3(style, STYLE_LIGHT)
     forward = _vec3(cam, cam_layout.PARAM_FORWARD)
     clip_point = _vec3(clip, CLIP_POINT)
     clip_normal = _vec3(clip, CLIP_NORMAL)
-    background = _vec3(style, STYLE_BACKGROUND)
     edge_colour = _vec3(style, STYLE_EDGE_COLOUR)
     for row, column in keys:
         key = keys[row, column]
@@ -429,10 +427,9 @@ def _composite(cam: ti.types.ndarray(dtype=ti.f64, ndim=1),
             if (n_key & ti.i64(KEY_INDEX_MASK)) != (key & ti.i64(KEY_INDEX_MASK)):
                 n_depth = ti.cast(depth[n_row, n_column], ti.f64)
                 n_colour = ti.Vector([rgb[n_row, n_column, 0], rgb[n_row, n_column, 1], rgb[n_row, n_column, 2]], dt=ti.f64)
-                if n_depth > behind_depth or behind_depth == own_depth:
-                    if n_depth > own_depth:
-                        behind = n_colour
-                        behind_depth = n_depth
+                if n_depth > behind_depth:          # the farthest neighbour behind this pixel
+                    behind = n_colour
+                    behind_depth = n_depth
                 if n_depth < own_depth and n_key != ti.i64(EMPTY_KEY):
                     index = ti.cast(n_key & ti.i64(KEY_INDEX_MASK), ti.i32)
                     centre = ti.Vector([centres[index, 0], centres[index, 1], centres[index, 2]])

@@ -107,7 +107,7 @@ class ParticleFrame:
     name: str = ""
 
     @classmethod
-    def from_data(cls, data: dict, name: str = "") -> "ParticleFrame":
+    def from_data(cls, data: dict, name: str = "") -> ParticleFrame:
         """From a snapshot dict as :func:`tdem.read_snapshot` returns it (or the simulation's
         ``particles()``, where ``particle_id``/``type_id`` may stand for ``id``/``type``)."""
         position = np.asarray(data["position"], dtype=np.float64).reshape(-1, 3)
@@ -152,7 +152,7 @@ class RunScene:
     case_name: str = ""
 
     @classmethod
-    def open(cls, run_dir) -> "RunScene":
+    def open(cls, run_dir) -> RunScene:
         import h5py
 
         run_dir = Path(run_dir)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .frames import DEFAULT_SIZE, FrameRenderer
+from .camera import DEFAULT_IMAGE_SIZE
 from .scene import RunScene
 
 #: Frames per second of the MP4 when none is given: snapshots every 0.1 s play in real time.
@@ -49,7 +49,7 @@ def _even(image: np.ndarray) -> np.ndarray:
     return np.pad(image, ((0, height % 2), (0, width % 2), (0, 0)), mode="edge")
 
 
-def render_run(run_dir, view: str = "iso", color_by: str = "type", size=DEFAULT_SIZE, out_dir=None,
+def render_run(run_dir, view: str = "iso", color_by: str = "type", size=DEFAULT_IMAGE_SIZE, out_dir=None,
                video: bool = False, fps: float = DEFAULT_FPS, write_png: bool = True,
                progress=sys.stderr) -> RenderResult:
     """Render every complete snapshot of ``run_dir`` in ``view``.
@@ -58,6 +58,8 @@ def render_run(run_dir, view: str = "iso", color_by: str = "type", size=DEFAULT_
     ``out_dir`` defaults to ``RUN_DIR/frames``. ``progress`` (a text stream, or None) gets one
     line per frame."""
     from PIL import Image
+
+    from .frames import FrameRenderer  # Taichi starts to matter only here
 
     run = RunScene.open(run_dir)
     names = run.snapshot_names or (["final"] if run.has_final() else [])

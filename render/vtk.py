@@ -109,8 +109,8 @@ class ExportResult:
 def export_run_vtk(run_dir, out_dir=None, contact_tolerance: float = 0.0, progress=sys.stderr) -> ExportResult:
     """Write the VTK files of every complete snapshot (``/final`` when there are none) and of the
     walls of ``run_dir`` into ``out_dir`` (default ``RUN_DIR/vtk``)."""
-    from tdem.geometry.stl import write_stl
     import trimesh
+    from tdem.geometry.stl import write_stl
 
     run = RunScene.open(run_dir)
     out_dir = Path(out_dir) if out_dir is not None else Path(run_dir) / "vtk"

@@ -3,16 +3,20 @@ videos and the VTK export. Small images, so the three kernels dominate the time 
 import argparse
 import base64
 import math
-import xml.etree.ElementTree as ElementTree
+from xml.etree import ElementTree
 
 import numpy as np
 import pytest
-
 from tdem.render.camera import Camera
 from tdem.render.colors import TYPE_PALETTE, coordination_numbers
 from tdem.render.frames import FrameRenderer, render_snapshot
 from tdem.render.overlay import nice_length
-from tdem.render.raster import EMPTY_KEY, Rasterizer, ShadingStyle, WallLayer, clip_parameters
+from tdem.render.raster import (
+    EMPTY_KEY,
+    Rasterizer,
+    ShadingStyle,
+    WallLayer,
+)
 from tdem.render.scene import ParticleFrame, TypeTable, WallMesh, plane_in_box
 
 #: Unlit shading: every covered pixel shows its base colour exactly (no light, AO or fog).
@@ -268,3 +272,22 @@ def test_scale_bar_length_is_a_round_number():
     assert nice_length(0.37) == pytest.approx(0.2)
     assert nice_length(0.051) == pytest.approx(0.05)
     assert nice_length(1.0) == pytest.approx(1.0)
+
+
+def test_render_commands_join_an_existing_export_command_and_load_no_taichi():
+    import subprocess
+    import sys
+
+    from tdem.render.cli import add_commands
+
+    parser = argparse.ArgumentParser(prog="tdem")
+    subparsers = parser.add_subparsers(dest="command")
+    export = subparsers.add_parser("export").add_subparsers(dest="export_format")
+    export.add_parser("liggghts").set_defaults(handler=lambda args: 7)
+    add_commands(subparsers)
+    assert parser.parse_args(["export", "liggghts"]).handler(None) == 7
+    assert parser.parse_args(["export", "vtk", "RUN"]).run_dir == "RUN"
+    # building the parser must stay cheap: no Taichi (and its banner) for `tdem --version`
+    code = ("import argparse, sys; from tdem.render.cli import add_commands; "
+            "add_commands(argparse.ArgumentParser().add_subparsers()); print('taichi' in sys.modules)")
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == "False"
