@@ -291,3 +291,19 @@ def test_render_commands_join_an_existing_export_command_and_load_no_taichi():
     code = ("import argparse, sys; from tdem.render.cli import add_commands; "
             "add_commands(argparse.ArgumentParser().add_subparsers()); print('taichi' in sys.modules)")
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == "False"
+
+
+def test_plane_walls_of_the_case_are_drawn_where_they_cut_the_domain(tmp_path):
+    from tdem.output import RunWriter
+    from tdem.render.scene import RunScene
+
+    case = ("[simulation]\ndomain_min = [-0.05, -0.05, -0.01]\ndomain_max = [0.05, 0.05, 0.2]\n"
+            "[[wall]]\nname = \"floor\"\nplane = { point = [0.0, 0.0, 0.0], normal = [0.0, 0.0, 1.0] }\n"
+            "[[wall]]\nname = \"x_max\"\nplane = { point = [0.04, 0.0, 0.0], normal = [-1.0, 0.0, 0.0] }\n")
+    RunWriter(tmp_path / "run", "planes", case, ["bead"], [0.01], [2500.0]).close()
+    walls = {wall.name: wall for wall in RunScene.open(tmp_path / "run").walls}
+    assert set(walls) == {"floor", "x_max"}
+    assert np.allclose(walls["floor"].vertices[:, 2], 0.0)
+    assert np.allclose(np.ptp(walls["floor"].vertices, axis=0)[:2], [0.1, 0.1])
+    assert np.allclose(walls["x_max"].vertices[:, 0], 0.04)
+    assert np.allclose(np.ptp(walls["x_max"].vertices, axis=0)[1:], [0.1, 0.21])
