@@ -1,11 +1,11 @@
 """Command-line entries of the renderer: ``tdem render`` and ``tdem export vtk``.
 
-:func:`add_commands` registers them on the ``tdem`` parser's subparsers; each sets
-``handler=function`` with ``function(args) -> int`` (the exit status), as :mod:`tdem.cli` does.
+:func:`add_render_command` and :func:`add_export_target` register them on the ``tdem`` parser
+(:func:`tdem.cli.build_parser`); each sets ``handler=function`` with ``function(args) -> int``
+(the exit status).
 """
 from __future__ import annotations
 
-import argparse
 import sys
 
 # light imports only: the parser is built for every tdem command, Taichi loads in the handlers
@@ -51,20 +51,8 @@ def command_export_vtk(args) -> int:
     return 0
 
 
-def _export_subparsers(subparsers):
-    """The sub-commands of ``tdem export`` (created here unless another module made it first)."""
-    existing = subparsers.choices.get("export")
-    if existing is not None:
-        for action in existing._actions:
-            if isinstance(action, argparse._SubParsersAction):
-                return action
-        raise RuntimeError("'tdem export' is registered without sub-commands; cannot add 'vtk'")
-    export = subparsers.add_parser("export", help="write a run or a case in another program's format")
-    return export.add_subparsers(dest="export_format", metavar="FORMAT", required=True)
-
-
-def add_commands(subparsers) -> None:
-    """Register ``render`` and ``export vtk`` on ``subparsers`` (what ``add_subparsers`` returned)."""
+def add_render_command(subparsers) -> None:
+    """Register ``tdem render`` on ``subparsers`` (what ``add_subparsers`` returned)."""
     width, height = DEFAULT_IMAGE_SIZE
     render = subparsers.add_parser("render", help="frames (PNG) and a video (MP4) of a run's snapshots, headless")
     render.add_argument("run_dir", metavar="RUN_DIR")
@@ -83,7 +71,10 @@ def add_commands(subparsers) -> None:
     render.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     render.set_defaults(handler=command_render)
 
-    vtk = _export_subparsers(subparsers).add_parser(
+
+def add_export_target(export_subparsers) -> None:
+    """Register ``vtk`` under ``tdem export`` (``export_subparsers``: its sub-commands)."""
+    vtk = export_subparsers.add_parser(
         "vtk", help="particles per snapshot (.vtu), walls (.vtp, .stl) and a .pvd time series for ParaView")
     vtk.add_argument("run_dir", metavar="RUN_DIR")
     vtk.add_argument("--out", metavar="DIR", help="output folder (default RUN_DIR/vtk)")

@@ -228,6 +228,14 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--set", action="append", metavar="KEY=VALUE")
     check.add_argument("--quick", action="store_true", help="check the quick preset of the case")
     check.set_defaults(handler=_command_check)
+
+    from .render.cli import add_export_target as add_vtk_export
+    from .render.cli import add_render_command
+
+    add_render_command(commands)
+    export = commands.add_parser("export", help="write a run or a case in another program's format")
+    export_targets = export.add_subparsers(dest="export_format", metavar="FORMAT", required=True)
+    add_vtk_export(export_targets)
     return parser
 
 

@@ -23,10 +23,14 @@ from .model import Model, build_model
 from .runtime import ensure_taichi
 
 # Settling criterion (stop_when_settled): the bed counts as settled when at least
-# SETTLED_FRACTION of the particles move slower than SETTLED_SPEED. A fraction, not "all", so
-# that a few rattlers cannot keep a run going (models.md).
+# SETTLED_FRACTION of the particles move slower than SETTLED_SPEED and none faster than
+# SETTLED_MAX_SPEED. A fraction, not "all", so that a few rattlers cannot keep a run going
+# (models.md); the cap, so that a straggler still rolling down a ramp or falling into the bed
+# (seen in Model F: a large sphere held behind the semicircle reached the container 0.7 s after
+# the rest had come to rest) is waited for.
 SETTLED_SPEED = 0.01  # m/s
 SETTLED_FRACTION = 0.995
+SETTLED_MAX_SPEED = 0.1  # m/s
 # Log lines per run when output.log_interval = "auto".
 DEFAULT_LOG_LINES = 100
 # Points at which the particle count still to come is sampled for the time-left estimate.
@@ -211,12 +215,18 @@ class Simulation:
         distance = np.linalg.norm(position[owner] - position[neighbour], axis=1)
         return float(np.count_nonzero(distance < radius[owner] + radius[neighbour]) / max(self.state.count, 1))
 
-    def settled_fraction(self) -> float:
-        """Fraction of particles slower than :data:`SETTLED_SPEED`."""
-        if self.state.count == 0:
-            return 1.0
+    def settling(self) -> tuple[float, float]:
+        """(fraction of particles slower than :data:`SETTLED_SPEED`, fastest speed in m/s)."""
         speed = np.linalg.norm(self.state.velocity.to_numpy()[: self.state.count], axis=1)
-        return float(np.mean(speed < SETTLED_SPEED))
+        if not len(speed):
+            return 1.0, 0.0
+        return float(np.mean(speed < SETTLED_SPEED)), float(speed.max())
+
+    def is_settled(self) -> bool:
+        """The settling criterion: at least :data:`SETTLED_FRACTION` of the particles slower
+        than :data:`SETTLED_SPEED` and none faster than :data:`SETTLED_MAX_SPEED`."""
+        slow_fraction, fastest = self.settling()
+        return slow_fraction >= SETTLED_FRACTION and fastest < SETTLED_MAX_SPEED
 
     def snapshot_data(self) -> dict:
         """The state in the run.h5 snapshot layout, sorted by particle id, with the contact
@@ -356,6 +366,7 @@ class _Run:
             "removed": len(sim.removed), "wall_seconds": _time.perf_counter() - wall_start,
             "rebuilds": sim.neighbors.rebuilds,
         }
+        record["slow_fraction"], record["max_speed"] = sim.settling()
         if sim.inserter is not None:
             record["inserted"] = sum(stream.inserted for stream in sim.inserter.streams)
             record["insertion_deficit"] = sim.inserter.deficit
@@ -458,7 +469,7 @@ class _Run:
                 self._print_progress(record)
                 if (sim.case.simulation["stop_when_settled"]
                         and (sim.inserter is None or sim.inserter.finished)
-                        and sim.settled_fraction() >= SETTLED_FRACTION):
+                        and sim.is_settled()):
                     return "settled"
             if self.snapshot_every and sim.step_count % self.snapshot_every == 0:
                 writer.snapshot(sim.time, sim.step_count, sim.snapshot_data())

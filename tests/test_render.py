@@ -1,6 +1,5 @@
 """The headless renderer (tdem.render): cameras, occlusion, translucent walls, colours, frames,
 videos and the VTK export. Small images, so the three kernels dominate the time (compiled once)."""
-import argparse
 import base64
 import math
 from xml.etree import ElementTree
@@ -181,11 +180,9 @@ def _write_run(run_dir, n_snapshots=3, n=40):
 
 
 def _parser():
-    from tdem.render.cli import add_commands
+    from tdem.cli import build_parser
 
-    parser = argparse.ArgumentParser(prog="tdem")
-    add_commands(parser.add_subparsers(dest="command"))
-    return parser
+    return build_parser()
 
 
 def test_render_video_has_one_frame_per_snapshot(tmp_path):
@@ -274,22 +271,15 @@ def test_scale_bar_length_is_a_round_number():
     assert nice_length(1.0) == pytest.approx(1.0)
 
 
-def test_render_commands_join_an_existing_export_command_and_load_no_taichi():
+def test_the_tdem_parser_has_render_and_export_vtk_and_loads_no_taichi():
     import subprocess
     import sys
 
-    from tdem.render.cli import add_commands
-
-    parser = argparse.ArgumentParser(prog="tdem")
-    subparsers = parser.add_subparsers(dest="command")
-    export = subparsers.add_parser("export").add_subparsers(dest="export_format")
-    export.add_parser("liggghts").set_defaults(handler=lambda args: 7)
-    add_commands(subparsers)
-    assert parser.parse_args(["export", "liggghts"]).handler(None) == 7
+    parser = _parser()
     assert parser.parse_args(["export", "vtk", "RUN"]).run_dir == "RUN"
+    assert parser.parse_args(["render", "RUN", "--view", "side"]).view == "side"
     # building the parser must stay cheap: no Taichi (and its banner) for `tdem --version`
-    code = ("import argparse, sys; from tdem.render.cli import add_commands; "
-            "add_commands(argparse.ArgumentParser().add_subparsers()); print('taichi' in sys.modules)")
+    code = "import sys; from tdem.cli import build_parser; build_parser(); print('taichi' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == "False"
 
 

@@ -95,3 +95,26 @@ def test_ctrl_c_or_sigterm_ends_the_run_with_its_final_state_written(tmp_path, s
         assert final.attrs["complete"]
         assert 0.0 < final.attrs["time"] < 5.0
         assert final["position"].shape == (150, 3)
+
+
+def test_the_settling_criterion_ignores_a_few_rattlers_but_waits_for_a_straggler():
+    """A bed at rest is settled; two slow rattlers (0.4 % of 510 spheres at 0.05 m/s) do not
+    keep it going; one sphere still falling at 1 m/s does."""
+    from tdem.simulation import SETTLED_FRACTION, SETTLED_MAX_SPEED, SETTLED_SPEED, Simulation
+    from tdem.verification import lattice_bed_case
+
+    sim = Simulation(lattice_bed_case("fcc", columns=7, layers=12))
+    n = sim.n_particles
+    rattlers = int((1.0 - SETTLED_FRACTION) * n)
+    assert n == 510 and rattlers == 2
+
+    def with_speeds(speeds):
+        velocity = np.zeros((n, 3))
+        velocity[: len(speeds), 0] = speeds
+        sim.state.set_numpy("velocity", velocity)
+        return sim.is_settled()
+
+    assert with_speeds([])
+    assert with_speeds([5 * SETTLED_SPEED] * rattlers)
+    assert not with_speeds([5 * SETTLED_SPEED] * (rattlers + 1))
+    assert not with_speeds([10 * SETTLED_MAX_SPEED])
