@@ -33,6 +33,8 @@ SETTLED_FRACTION = 0.995
 SETTLED_MAX_SPEED = 0.1  # m/s
 # Log lines per run when output.log_interval = "auto".
 DEFAULT_LOG_LINES = 100
+# Size (width, height in px) of the frames written during a run (output.frame_interval).
+IN_RUN_FRAME_SIZE = (1280, 720)
 # Points at which the particle count still to come is sampled for the time-left estimate.
 PROJECTION_SAMPLES = 64
 # Longest chunk of steps between two checks of Ctrl-C / SIGTERM and of the progress line.
@@ -343,6 +345,9 @@ class _Run:
         self.total_steps = max(1, int(math.ceil(case.simulation["duration"] / dt - 1e-9)))
         snapshot_interval = case.output["snapshot_interval"]
         self.snapshot_every = max(1, int(round(snapshot_interval / dt))) if snapshot_interval > 0 else 0
+        frame_interval = case.output["frame_interval"]
+        self.frame_every = max(1, int(round(frame_interval / dt))) if frame_interval > 0 else 0
+        self.frames = None  # the in-run frame writer, made at the first frame
         log_interval = case.output["log_interval"]
         if log_interval == "auto":
             self.log_every = max(1, self.total_steps // DEFAULT_LOG_LINES)
@@ -455,8 +460,9 @@ class _Run:
             # exactly as the original did
             targets = [self.total_steps, (sim.step_count // MAX_STEPS_PER_CHUNK + 1) * MAX_STEPS_PER_CHUNK,
                        (sim.step_count // self.log_every + 1) * self.log_every]
-            if self.snapshot_every:
-                targets.append((sim.step_count // self.snapshot_every + 1) * self.snapshot_every)
+            for every in (self.snapshot_every, self.frame_every):
+                if every:
+                    targets.append((sim.step_count // every + 1) * every)
             sim.advance(min(targets) - sim.step_count)
             if sim.step_count % self.log_every == 0 or sim.step_count == self.total_steps:
                 record = self._log(wall_start)
@@ -473,7 +479,36 @@ class _Run:
                     return "settled"
             if self.snapshot_every and sim.step_count % self.snapshot_every == 0:
                 writer.snapshot(sim.time, sim.step_count, sim.snapshot_data())
+            if self.frame_every and sim.step_count % self.frame_every == 0:
+                self._write_frame()
         return "completed"
+
+    def _write_frame(self):
+        """``output.frame_interval``: a PNG of the scene (view ``iso``) in ``frames/iso/``,
+        named by step, rendered from the state in memory (no snapshot needed)."""
+        import imageio.v3 as imageio
+
+        from .render.frames import FrameRenderer
+        from .render.scene import ParticleFrame, TypeTable, WallMesh, plane_in_box
+
+        sim = self.sim
+        if self.frames is None:
+            case, model = sim.case, sim.model
+            low, high = case.simulation["domain_min"], case.simulation["domain_max"]
+            walls = [WallMesh(mesh.name, mesh.vertices, mesh.faces) for mesh in case.mesh_walls]
+            walls += [cut for cut in (plane_in_box(wall.point, wall.normal, low, high) for wall in case.plane_walls)
+                      if cut is not None]
+            renderer = FrameRenderer(walls, view="iso", size=IN_RUN_FRAME_SIZE,
+                                     types=TypeTable(tuple(model.type_names), tuple(2.0 * model.type_radius)),
+                                     particle_bounds=(np.asarray(low), np.asarray(high)), title=case.name)
+            folder = self.out_dir / "frames" / "iso"
+            folder.mkdir(parents=True, exist_ok=True)
+            self.frames = (renderer, folder)
+        renderer, folder = self.frames
+        data = sim.particles(["position", "radius", "velocity", "particle_type", "particle_id"])
+        data = {"position": data["position"], "radius": data["radius"], "velocity": data["velocity"],
+                "type": data["particle_type"], "id": data["particle_id"], "time": sim.time, "step": sim.step_count}
+        imageio.imwrite(folder / f"{sim.step_count:09d}.png", renderer.render(ParticleFrame.from_data(data)))
 
 
 def _format_seconds(seconds: float) -> str:

@@ -118,3 +118,22 @@ def test_the_settling_criterion_ignores_a_few_rattlers_but_waits_for_a_straggler
     assert with_speeds([5 * SETTLED_SPEED] * rattlers)
     assert not with_speeds([5 * SETTLED_SPEED] * (rattlers + 1))
     assert not with_speeds([10 * SETTLED_MAX_SPEED])
+
+
+def test_frame_interval_writes_frames_during_the_run(tmp_path):
+    """`output.frame_interval` renders the scene while it runs: one PNG per interval, of the
+    renderer's default in-run size, not blank."""
+    import imageio.v3 as imageio
+
+    from tdem.simulation import IN_RUN_FRAME_SIZE
+
+    out = tmp_path / "run"
+    result = simulate("--case", CASE, "--out", str(out), "--set", "simulation.duration=0.02",
+                      "--set", "output.frame_interval=0.01", "--set", "simulation.stop_when_settled=false",
+                      "--no-analysis")
+    assert result.returncode == 0, result.stderr
+    frames = sorted((out / "frames" / "iso").glob("*.png"))
+    assert len(frames) == 2
+    image = imageio.imread(frames[-1])
+    assert image.shape == (IN_RUN_FRAME_SIZE[1], IN_RUN_FRAME_SIZE[0], 3)
+    assert image.std() > 5.0
