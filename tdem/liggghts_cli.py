@@ -1,0 +1,103 @@
+"""Command-line entries for LIGGGHTS: ``tdem export liggghts`` and ``tdem import liggghts``.
+
+:func:`add_export_target` adds ``liggghts`` to the sub-commands of an existing ``tdem export``
+parser; :func:`add_import_command` adds ``tdem import liggghts`` (creating ``import`` unless it
+exists). Each leaf parser sets ``handler=function`` with ``function(args) -> int`` (the exit
+status), as :mod:`tdem.cli` does; failures raise the errors :func:`tdem.cli.main` reports
+(``CaseError`` and ``ValueError`` → one line, exit status 1).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+__all__ = ["add_export_target", "add_import_command", "command_export_liggghts", "command_import_liggghts"]
+
+
+def _load_case(args):
+    from .case import load_case, parse_override
+    from .cli import _case_path_for_model
+
+    overrides = dict(parse_override(text) for text in (getattr(args, "set", None) or []))
+    if getattr(args, "case", None) and getattr(args, "model", None):
+        raise ValueError("give a case file or --model NAME, not both")
+    if getattr(args, "case", None):
+        path = Path(args.case)
+    elif getattr(args, "model", None):
+        path = _case_path_for_model(args.model)
+    else:
+        raise ValueError("give a case file (CASE / --case PATH) or --model NAME")
+    return load_case(path, overrides=overrides, quick=getattr(args, "quick", False))
+
+
+def command_export_liggghts(args) -> int:
+    """``tdem export liggghts CASE|--model NAME --out DIR``: the LIGGGHTS deck and its meshes."""
+    from .liggghts_export import write_deck
+
+    case = _load_case(args)
+    deck_path, deck = write_deck(case, args.out)
+    for text in deck.warnings:
+        print(f"warning: {text}", file=sys.stderr)
+    print(f"{deck_path} ({deck.n_steps} steps of {deck.time_step:.6g} s, dump every {deck.dump_every} steps, "
+          f"{len(deck.meshes)} mesh files)")
+    print(f"run it: cd {deck_path.parent} && liggghts -in {deck_path.name}   "
+          f"(or mpirun -np N liggghts -in {deck_path.name})")
+    return 0
+
+
+def command_import_liggghts(args) -> int:
+    """``tdem import liggghts DUMP_FILES... --case CASE --out RUN_DIR``: a run folder."""
+    from .liggghts_import import import_liggghts
+
+    case = _load_case(args)
+    run_dir = import_liggghts(args.dump_files, case, args.out, progress=None if args.quiet else sys.stderr)
+    print(f"{run_dir} (analyse it with: tdem analyze {run_dir})")
+    return 0
+
+
+def _case_arguments(parser, positional: bool):
+    if positional:
+        parser.add_argument("case", metavar="CASE", nargs="?", help="case file (TOML)")
+    else:
+        parser.add_argument("--case", metavar="PATH", help="case file (TOML) the dumps were made from")
+    parser.add_argument("--model", metavar="NAME", help="a thesis scene instead: A..F or zhang2001")
+    parser.add_argument("--set", action="append", metavar="KEY=VALUE",
+                        help="override one case key, e.g. simulation.duration=0.5 (repeatable)")
+    parser.add_argument("--quick", action="store_true", help="the quick preset of the case")
+
+
+def add_export_target(export_subparsers) -> argparse.ArgumentParser:
+    """Add ``liggghts`` under ``tdem export`` (``export_subparsers``: what that parser's
+    ``add_subparsers`` returned); returns the new parser."""
+    parser = export_subparsers.add_parser(
+        "liggghts", help="the case as a LIGGGHTS input deck (in.tdem) with STL meshes, for a cluster")
+    _case_arguments(parser, positional=True)
+    parser.add_argument("--out", metavar="DIR", required=True, help="folder for in.tdem and meshes/")
+    parser.set_defaults(handler=command_export_liggghts)
+    return parser
+
+
+def _import_subparsers(subparsers):
+    existing = subparsers.choices.get("import")
+    if existing is not None:
+        for action in existing._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                return action
+        raise RuntimeError("'tdem import' is registered without sub-commands; cannot add 'liggghts'")
+    parser = subparsers.add_parser("import", help="another program's results as a tdem run folder")
+    return parser.add_subparsers(dest="import_format", metavar="FORMAT", required=True)
+
+
+def add_import_command(subparsers) -> argparse.ArgumentParser:
+    """Add ``tdem import liggghts`` to ``subparsers`` (what the ``tdem`` parser's
+    ``add_subparsers`` returned); returns the ``liggghts`` parser."""
+    parser = _import_subparsers(subparsers).add_parser(
+        "liggghts", help="LIGGGHTS dump custom files as a run folder (run.h5) for analyze/render/compare")
+    parser.add_argument("dump_files", metavar="DUMP_FILES", nargs="+",
+                        help="dump custom files (one per step or many steps each; patterns allowed)")
+    _case_arguments(parser, positional=False)
+    parser.add_argument("--out", metavar="RUN_DIR", required=True, help="the run folder to write")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    parser.set_defaults(handler=command_import_liggghts)
+    return parser

@@ -1,0 +1,475 @@
+"""A case as a LIGGGHTS-PUBLIC 3.8 input deck: ``tdem export liggghts``.
+
+:func:`liggghts_deck` turns a validated :class:`~tdem.case.CaseSpec` into the text of an input
+deck plus the STL files of its mesh walls (nothing is written); :func:`export_liggghts` writes
+them into a folder. The deck runs unchanged with ``liggghts -in in.tdem`` and
+``mpirun -np N liggghts -in in.tdem`` and holds the same physics as tdem (``shared/spec/
+contact-model.md``): ``pair_style gran model hertz tangential history`` with the case's Young's
+moduli (times ``stiffness_scale``), Poisson ratios, restitution and friction per type pair,
+tdem's resolved time step, run length, neighbour skin and snapshot interval, and a
+``dump custom`` that :mod:`tdem.liggghts_import` reads back.
+
+Atom types: one per ``[[particle_type]]`` (1 … n, in case order), then one per material used
+by walls (n + 1 …). Whatever LIGGGHTS cannot express the same way is refused with a
+:class:`LiggghtsExportError` naming the case key; differences that keep the physics but not the
+exact numbers (tdem's default ``history_rotation = "rescale"``) become warnings, written into
+the deck's header and returned.
+"""
+from __future__ import annotations
+
+import math
+import re
+import warnings as _warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .case import CaseError, CaseSpec
+from .insertion import MAX_ATTEMPTS_PER_PARTICLE  # fix insert `maxattempt`: the same tries as tdem
+from .model import build_model
+from .simulation import DEFAULT_LOG_LINES, SETTLED_FRACTION, SETTLED_SPEED
+
+__all__ = ["DUMP_COLUMNS", "DECK_NAME", "LiggghtsDeck", "LiggghtsExportError", "LiggghtsExportWarning",
+           "export_liggghts", "liggghts_deck", "write_deck"]
+
+# The deck's file name inside the export folder, and where its dumps go (relative to the folder
+# LIGGGHTS runs in, which must be the export folder: mesh paths are relative to it too).
+DECK_NAME = "in.tdem"
+MESH_FOLDER = "meshes"
+DUMP_FOLDER = "post"
+DUMP_PATTERN = "particles_*.dump"  # LIGGGHTS replaces * by the time step: one file per snapshot
+FINAL_DUMP = "final.dump"  # the state at the end of the run (also when it stops settled)
+# Per-atom columns of the dump (what tdem.liggghts_import needs; LIGGGHTS names).
+DUMP_COLUMNS = ("id", "type", "radius", "x", "y", "z", "vx", "vy", "vz", "omegax", "omegay", "omegaz")
+# "%.17g" writes a double so that it reads back bit for bit (LIGGGHTS' default %g keeps 6 digits).
+DUMP_FLOAT_FORMAT = "%.17g"
+INTEGER_DUMP_COLUMNS = frozenset({"id", "type"})
+
+# LIGGGHTS' sanity checks (src/global_properties.cpp, SI units): Young's moduli outside
+# [5e6, 1e9] Pa need `soft_particles yes` / `hard_particles yes`; restitution must lie in
+# (0.05, 1].
+LIGGGHTS_SOFT_YOUNGS_LIMIT = 5e6  # Pa
+LIGGGHTS_HARD_YOUNGS_LIMIT = 1e9  # Pa
+LIGGGHTS_MIN_RESTITUTION = 0.05  # exclusive
+# Coefficients LIGGGHTS requires for every pair of atom types, also for pairs that never touch
+# (wall material against wall material); they are never used. 0.5 passes the restitution check.
+UNUSED_PAIR_RESTITUTION = 0.5
+UNUSED_PAIR_FRICTION = 0.0
+# fix mesh/surface `precision` default (m): mesh nodes closer than this count as one node.
+LIGGGHTS_MESH_PRECISION = 1e-8
+# A plane normal counts as axis-aligned when its largest component is within this of 1.
+AXIS_TOLERANCE = 1e-12
+# LIGGGHTS seeds must be primes > 10000 and all different (fix insert checks); they are drawn
+# from the primes above this base plus SEED_STRIDE · simulation.seed.
+SEED_BASE = 15485863  # the first seed of LIGGGHTS' own examples
+SEED_STRIDE = 1000
+
+
+class LiggghtsExportError(CaseError):
+    """The case holds something LIGGGHTS cannot express as tdem means it (key and reason)."""
+
+
+class LiggghtsExportWarning(UserWarning):
+    """The deck runs, but LIGGGHTS will not give exactly tdem's numbers (the message says why)."""
+
+
+@dataclass(frozen=True)
+class LiggghtsDeck:
+    """An input deck before it is written: the deck's text, the STL text of each mesh wall
+    (file name relative to the export folder → contents), and what the deck does."""
+
+    text: str
+    meshes: dict  # relative path → ASCII STL text
+    warnings: tuple[str, ...]
+    time_step: float  # s
+    n_steps: int  # steps of the full run (fewer if it stops settled)
+    dump_every: int  # steps between dumps
+    atom_types: dict  # LIGGGHTS atom type → what it is ("particle type large", "wall material steel")
+    dump_pattern: str = f"{DUMP_FOLDER}/{DUMP_PATTERN}"
+    final_dump: str = f"{DUMP_FOLDER}/{FINAL_DUMP}"
+
+
+def _fail(case: CaseSpec, key: str, reason: str):
+    raise LiggghtsExportError(case.source, key, reason)
+
+
+def _number(value: float) -> str:
+    """A float as LIGGGHTS reads it back exactly (shortest round-trip repr)."""
+    return repr(float(value))
+
+
+def _identifier(text: str) -> str:
+    """A LIGGGHTS fix/region id (letters, digits, underscores) made from a name."""
+    return re.sub(r"[^A-Za-z0-9_]", "_", text)
+
+
+def _is_prime(number: int) -> bool:
+    if number < 2:
+        return False
+    for divisor in range(2, int(math.isqrt(number)) + 1):
+        if number % divisor == 0:
+            return False
+    return True
+
+
+def _seeds(case_seed: int, count: int) -> list[int]:
+    """``count`` different primes > 10000, reproducible from the case's seed."""
+    seeds, candidate = [], SEED_BASE + SEED_STRIDE * max(int(case_seed), 0)
+    while len(seeds) < count:
+        if _is_prime(candidate):
+            seeds.append(candidate)
+        candidate += 1
+    return seeds
+
+
+def _stl_text(name: str, vertices: np.ndarray, faces: np.ndarray) -> str:
+    """ASCII STL (LIGGGHTS reads only ASCII) with coordinates that read back exactly."""
+    corners = vertices[faces]
+    normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    lines = [f"solid {name}"]
+    for normal, triangle in zip(normals, corners):
+        lines.append("  facet normal " + " ".join(_number(c) for c in normal))
+        lines.append("    outer loop")
+        for corner in triangle:
+            lines.append("      vertex " + " ".join(_number(c) for c in corner))
+        lines.append("    endloop")
+        lines.append("  endfacet")
+    lines.append(f"endsolid {name}")
+    return "\n".join(lines) + "\n"
+
+
+def _check_supported(case: CaseSpec) -> list[str]:
+    """Refuse what LIGGGHTS cannot express as tdem does; return the warnings for the rest."""
+    found = []
+    contact = case.contact
+    if contact["rolling"] != "none":
+        _fail(case, "[contact].rolling", f"rolling model {contact['rolling']!r} has no LIGGGHTS equivalent "
+              "that tdem implements")
+    for index, interaction in enumerate(case.interactions):
+        where = f"[[interaction]] #{index + 1} ({'-'.join(interaction.materials)})"
+        if interaction.rolling_friction > 0:
+            _fail(case, f"{where}.rolling_friction",
+                  f"rolling friction {interaction.rolling_friction} > 0: tdem has no rolling-resistance "
+                  "model (LIGGGHTS' rolling_friction cdt/epsd would be different physics); set it to 0")
+        if interaction.restitution <= LIGGGHTS_MIN_RESTITUTION:
+            _fail(case, f"{where}.restitution",
+                  f"restitution {interaction.restitution} is below LIGGGHTS' limit: it requires "
+                  f"{LIGGGHTS_MIN_RESTITUTION} < coefficientRestitution <= 1")
+    if contact["tangential"] == "history" and contact["history_rotation"] == "rescale":
+        found.append('contact.history_rotation = "rescale" (tdem\'s default) rotates the tangential spring '
+                     "onto the new tangent plane keeping its length; LIGGGHTS 3.8 only removes its normal "
+                     'part (tdem\'s "project"), so trajectories differ slightly while contacts roll or '
+                     'turn; set contact.history_rotation = "project" for the same numbers')
+    for index, wall in enumerate(case.plane_walls):
+        _plane_axis(case, index, wall)
+    return found
+
+
+def _plane_axis(case: CaseSpec, index: int, wall) -> int:
+    normal = np.asarray(wall.normal)
+    axis = int(np.argmax(np.abs(normal)))
+    if abs(abs(normal[axis]) - 1.0) > AXIS_TOLERANCE:
+        _fail(case, f"[[wall]] ({wall.name!r}).plane.normal",
+              f"normal {list(wall.normal)} is not along x, y or z: LIGGGHTS primitive walls are "
+              "xplane/yplane/zplane only; give this wall as a mesh (e.g. builder = \"plate\")")
+    return axis
+
+
+def _atom_types(case: CaseSpec):
+    """Atom types (1-based): particle types, then one per wall material. Returns
+    (material name per type, description per type, type of each particle type, type of each
+    wall material)."""
+    materials, described = [], {}
+    particle_type = {}
+    for kind in case.particle_types:
+        materials.append(kind.material)
+        particle_type[kind.name] = len(materials)
+        described[len(materials)] = f"particle type {kind.name!r} (material {kind.material!r}, d = {kind.diameter} m)"
+    wall_type = {}
+    wall_materials = [wall.material for wall in case.plane_walls] + [mesh.material for mesh in case.mesh_walls]
+    for material in wall_materials:
+        if material not in wall_type:
+            materials.append(material)
+            wall_type[material] = len(materials)
+            described[len(materials)] = f"walls of material {material!r}"
+    return materials, described, particle_type, wall_type
+
+
+def _pair_values(case: CaseSpec, materials: list[str], attribute: str, unused: float) -> list[float]:
+    values = []
+    for material_a in materials:
+        for material_b in materials:
+            try:
+                values.append(getattr(case.interaction(material_a, material_b), attribute))
+            except StopIteration:
+                values.append(unused)
+    return values
+
+
+def _mesh_precision(case: CaseSpec, mesh) -> float | None:
+    """A `precision` for fix mesh/surface when the mesh has distinct nodes closer than LIGGGHTS'
+    default (they would be merged); None when the default is fine."""
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(mesh.vertices).query_pairs(LIGGGHTS_MESH_PRECISION, output_type="ndarray")
+    if not len(pairs):
+        return None
+    closest = float(np.min(np.linalg.norm(mesh.vertices[pairs[:, 0]] - mesh.vertices[pairs[:, 1]], axis=1)))
+    return 0.5 * closest
+
+
+def _model_keywords(case: CaseSpec) -> str:
+    contact = case.contact
+    tangential = "history" if contact["tangential"] == "history" else "off"
+    words = f"model hertz tangential {tangential}"
+    options = []
+    if contact["limit_force"]:
+        options.append("limitForce on")
+    if not contact["tangential_damping"]:
+        options.append("tangential_damping off")
+    return words, " ".join(options)
+
+
+def liggghts_deck(case: CaseSpec, extra_dump_columns: tuple[str, ...] = ()) -> LiggghtsDeck:
+    """The LIGGGHTS input deck of ``case`` (text and STL meshes; nothing is written).
+
+    ``extra_dump_columns``: more per-atom LIGGGHTS dump keywords (e.g. ``("fx", "fy", "fz")``)
+    after :data:`DUMP_COLUMNS`. Raises :class:`LiggghtsExportError` for what cannot be
+    expressed."""
+    found_warnings = _check_supported(case)
+    model = build_model(case)
+    simulation, output = case.simulation, case.output
+    scale = simulation["stiffness_scale"]
+    dt = model.step.time_step
+    n_steps = max(1, int(math.ceil(simulation["duration"] / dt - 1e-9)))
+    interval = output["snapshot_interval"]
+    dump_every = max(1, int(round(interval / dt))) if interval > 0 else n_steps
+    log_every = (max(1, n_steps // DEFAULT_LOG_LINES) if output["log_interval"] == "auto"
+                 else max(1, int(round(output["log_interval"] / dt))))
+    materials, described, particle_type_of, wall_type_of = _atom_types(case)
+    n_types = len(materials)
+    youngs = [case.material(name).youngs_modulus * scale for name in materials]
+    poisson = [case.material(name).poisson_ratio for name in materials]
+    model_words, model_options = _model_keywords(case)
+    low, high = simulation["domain_min"], simulation["domain_max"]
+
+    lines = []
+    lines += [
+        "atom_style      granular",
+        "atom_modify     map array",
+        "boundary        f f f          # particles leaving the domain are deleted (tdem removes them too)",
+        "newton          off",
+        "communicate     single vel yes",
+        "units           si",
+    ]
+    if max(youngs) > LIGGGHTS_HARD_YOUNGS_LIMIT:
+        lines.append(f"hard_particles  yes            # a Young's modulus above {LIGGGHTS_HARD_YOUNGS_LIMIT:g} Pa")
+    if min(youngs) < LIGGGHTS_SOFT_YOUNGS_LIMIT:
+        lines.append(f"soft_particles  yes            # a Young's modulus below {LIGGGHTS_SOFT_YOUNGS_LIMIT:g} Pa")
+    lines += [
+        "",
+        f"region          domain block {_number(low[0])} {_number(high[0])} {_number(low[1])} "
+        f"{_number(high[1])} {_number(low[2])} {_number(high[2])} units box",
+        f"create_box      {n_types} domain",
+        f"neighbor        {_number(model.skin)} bin     # tdem's neighbour skin, m",
+        "neigh_modify    delay 0",
+        "",
+        "fix             m1 all property/global youngsModulus peratomtype " + " ".join(map(_number, youngs)),
+        "fix             m2 all property/global poissonsRatio peratomtype " + " ".join(map(_number, poisson)),
+        f"fix             m3 all property/global coefficientRestitution peratomtypepair {n_types} "
+        + " ".join(map(_number, _pair_values(case, materials, "restitution", UNUSED_PAIR_RESTITUTION))),
+        f"fix             m4 all property/global coefficientFriction peratomtypepair {n_types} "
+        + " ".join(map(_number, _pair_values(case, materials, "friction", UNUSED_PAIR_FRICTION))),
+        "",
+        f"pair_style      gran {model_words} {model_options}".rstrip(),
+        "pair_coeff      * *",
+        f"timestep        {_number(dt)}",
+    ]
+    gravity = np.asarray(simulation["gravity"], dtype=float)
+    g = float(np.linalg.norm(gravity))
+    if g > 0:
+        lines.append(f"fix             gravity all gravity {_number(g)} vector "
+                     + " ".join(_number(c / g) for c in gravity))
+
+    # ---- walls
+    meshes = {}
+    if case.plane_walls or case.mesh_walls:
+        lines.append("")
+    for index, wall in enumerate(case.plane_walls):
+        axis = _plane_axis(case, index, wall)
+        lines.append(f"fix             wall_{_identifier(wall.name)} all wall/gran {model_words} primitive "
+                     f"type {wall_type_of[wall.material]} {'xyz'[axis]}plane {_number(wall.point[axis])} "
+                     f"{model_options}".rstrip()
+                     + f"   # plane wall {wall.name!r}")
+    mesh_ids = []
+    for mesh in case.mesh_walls:
+        mesh_id = f"mesh_{_identifier(mesh.name)}"
+        file_name = f"{MESH_FOLDER}/{_identifier(mesh.name)}.stl"
+        meshes[file_name] = _stl_text(mesh.name, mesh.vertices, mesh.faces)
+        precision = _mesh_precision(case, mesh)
+        extra = f" precision {_number(precision)}" if precision is not None else ""
+        lines.append(f"fix             {mesh_id} all mesh/surface file {file_name} type "
+                     f"{wall_type_of[mesh.material]} curvature {_number(mesh.curvature_deg)}{extra}"
+                     f"   # mesh wall {mesh.name!r}, {mesh.n_faces} triangles")
+        mesh_ids.append(mesh_id)
+    if mesh_ids:
+        lines.append(f"fix             mesh_walls all wall/gran {model_words} mesh n_meshes {len(mesh_ids)} "
+                     f"meshes {' '.join(mesh_ids)} {model_options}".rstrip())
+
+    # ---- explicit particles: atom ids 1.. in case order (tdem ids 0..)
+    atom_id = 0
+    if case.particles:
+        lines.append("")
+    for block in case.particles:
+        kind = next(k for k in case.particle_types if k.name == block.particle_type)
+        density = case.material(kind.material).density
+        for position, velocity, spin in zip(block.positions, block.velocities, block.angular_velocities):
+            atom_id += 1
+            lines.append(f"create_atoms    {particle_type_of[kind.name]} single "
+                         + " ".join(map(_number, position)) + " units box")
+            lines.append(f"set             atom {atom_id} diameter {_number(kind.diameter)} density {_number(density)} "
+                         f"vx {_number(velocity[0])} vy {_number(velocity[1])} vz {_number(velocity[2])} "
+                         f"omegax {_number(spin[0])} omegay {_number(spin[1])} omegaz {_number(spin[2])}")
+
+    # ---- insertion streams
+    seeds = iter(_seeds(simulation["seed"], 3 * len(case.insertions)))
+    insertion_end_step = 0
+    for index, insertion in enumerate(case.insertions):
+        stream = index + 1
+        where = f"[[insertion]] #{stream}"
+        kind = next(k for k in case.particle_types if k.name == insertion.particle_type)
+        density = case.material(kind.material).density
+        region = insertion.region
+        if "box_min" in region:
+            box_min, box_max = region["box_min"], region["box_max"]
+            region_line = (f"region          insertion_{stream} block {_number(box_min[0])} {_number(box_max[0])} "
+                           f"{_number(box_min[1])} {_number(box_max[1])} {_number(box_min[2])} "
+                           f"{_number(box_max[2])} units box")
+            thinnest = min(b - a for a, b in zip(box_min, box_max))
+        else:
+            centre = region["axis_point"]
+            region_line = (f"region          insertion_{stream} cylinder z {_number(centre[0])} {_number(centre[1])} "
+                           f"{_number(region['radius'])} {_number(centre[2])} "
+                           f"{_number(centre[2] + region['height'])} units box")
+            thinnest = min(2.0 * region["radius"], region["height"])
+        all_in = "yes"
+        if thinnest < kind.diameter:
+            all_in = "no"
+            found_warnings.append(
+                f"{where}.region is thinner than a particle ({thinnest} m < d = {kind.diameter} m): tdem puts "
+                "the centres on its mid-plane, LIGGGHTS (all_in no) anywhere in it")
+        # one particle per insertion event, as tdem inserts each particle when it falls due
+        insert_every = max(1, int(math.floor(1.0 / (insertion.rate * dt))))
+        start_step = max(1, int(math.ceil(insertion.start / dt - 1e-9)))
+        per_event = insertion.rate * insert_every * dt
+        end_step = start_step + int(insertion.count / per_event) * insert_every
+        insertion_end_step = max(insertion_end_step, end_step)
+        template, distribution, inserter = next(seeds), next(seeds), next(seeds)
+        lines += [
+            "",
+            f"# {where}: {insertion.count} x {kind.name!r} at {insertion.rate} /s from t = {insertion.start} s; "
+            f"one event every {insert_every} steps ({per_event:.3g} particles each)",
+            region_line,
+            f"fix             template_{stream} all particletemplate/sphere {template} atom_type "
+            f"{particle_type_of[kind.name]} density constant {_number(density)} radius constant {_number(0.5 * kind.diameter)}",
+            f"fix             distribution_{stream} all particledistribution/discrete {distribution} 1 template_{stream} 1.0",
+            f"fix             insertion_{stream} all insert/rate/region seed {inserter} distributiontemplate "
+            f"distribution_{stream} nparticles {insertion.count} particlerate {_number(insertion.rate)} "
+            f"insert_every {insert_every} start {start_step} overlapcheck yes all_in {all_in} "
+            f"maxattempt {MAX_ATTEMPTS_PER_PARTICLE} verbose no vel constant "
+            + " ".join(map(_number, insertion.velocity)) + f" region insertion_{stream}",
+        ]
+    if case.insertions:
+        found_warnings.append(
+            "LIGGGHTS drops a particle it cannot place in its region within maxattempt tries (tdem "
+            "retries it one period later); compare the inserted counts in the LIGGGHTS log")
+
+    # ---- integration, output
+    columns = DUMP_COLUMNS + tuple(extra_dump_columns)
+    dump_format = " ".join("%d" if column in INTEGER_DUMP_COLUMNS else DUMP_FLOAT_FORMAT for column in columns)
+    lines += [
+        "",
+        "fix             integrate all nve/sphere",
+        "compute         rotational_energy all erotate/sphere",
+        f"variable        slow atom \"vx*vx+vy*vy+vz*vz < {_number(SETTLED_SPEED ** 2)}\"",
+        "compute         n_slow all reduce sum v_slow",
+        "thermo_style    custom step atoms ke c_rotational_energy c_n_slow",
+        f"thermo          {log_every}",
+        "thermo_modify   lost ignore norm no",
+        "",
+        f"shell           mkdir {DUMP_FOLDER}",
+        f"dump            particles all custom {dump_every} {DUMP_FOLDER}/{DUMP_PATTERN} {' '.join(columns)}",
+        f"dump_modify     particles sort id format \"{dump_format}\"",
+    ]
+    if simulation["stop_when_settled"]:
+        # tdem's settling check: at a log line after every stream has finished, stop when at least
+        # SETTLED_FRACTION of the particles are slower than SETTLED_SPEED
+        chunks, remainder = divmod(n_steps, log_every)
+        lines += [
+            "",
+            f"# stop when settled: at least {SETTLED_FRACTION} of the particles slower than {SETTLED_SPEED} m/s, "
+            f"checked every {log_every} steps after insertion ends (step {insertion_end_step})",
+            f"variable        insertion_done equal step>={insertion_end_step}",
+            "variable        slow_fraction equal c_n_slow/(atoms+(atoms==0))+(atoms==0)",
+            "run             0 post no",
+            f"variable        chunk loop {chunks}",
+            "label           settle_loop",
+            f"run             {log_every} pre no post no",
+            f"if              \"${{insertion_done}} && ${{slow_fraction}} >= {SETTLED_FRACTION}\" then \"jump SELF settled\"",
+            "next            chunk",
+            "jump            SELF settle_loop",
+        ]
+        if remainder:
+            lines.append(f"run             {remainder} pre no post no")
+        lines.append("label           settled")
+    else:
+        lines += ["", f"run             {n_steps}"]
+    lines.append(f"write_dump      all custom {DUMP_FOLDER}/{FINAL_DUMP} {' '.join(columns)} "
+                 f"modify sort id format \"{dump_format}\"")
+    header = [
+        f"# LIGGGHTS-PUBLIC 3.8 input deck written by tdem {__version__} from case {case.name!r}",
+        f"# ({case.source}). Run it in this folder:",
+        f"#   liggghts -in {DECK_NAME}            or     mpirun -np 4 liggghts -in {DECK_NAME}",
+        f"# Dumps: {DUMP_FOLDER}/{DUMP_PATTERN} every {dump_every} steps and {DUMP_FOLDER}/{FINAL_DUMP}; read them back with",
+        f"#   tdem import liggghts {DUMP_FOLDER}/*.dump --case CASE.toml --out RUN_DIR",
+        f"# Time step {_number(dt)} s ({model.step.rayleigh_fraction:.3g} T_R; `tdem check` prints the Rayleigh and "
+        f"Hertz times), {n_steps} steps "
+        f"({simulation['duration']} s{', or until settled' if simulation['stop_when_settled'] else ''}).",
+    ]
+    if scale != 1.0:
+        header.append(f"# Young's moduli are the case's times stiffness_scale = {scale!r}.")
+    for text in found_warnings:
+        header.append(f"# WARNING: {text}")
+    header.append("# Atom types: " + "; ".join(f"{t} = {what}" for t, what in described.items()))
+    header.append("")
+    return LiggghtsDeck("\n".join(header + lines) + "\n", meshes, tuple(found_warnings), dt, n_steps, dump_every,
+                        described)
+
+
+def write_deck(case: CaseSpec, out_dir, extra_dump_columns: tuple[str, ...] = ()) -> tuple[Path, LiggghtsDeck]:
+    """Write ``out_dir/in.tdem`` and ``out_dir/meshes/*.stl``; returns the deck's path and the
+    :class:`LiggghtsDeck` (its warnings included)."""
+    deck = liggghts_deck(case, extra_dump_columns)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for relative, text in deck.meshes.items():
+        path = out_dir / relative
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text, encoding="ascii")
+    deck_path = out_dir / DECK_NAME
+    deck_path.write_text(deck.text, encoding="utf-8")
+    return deck_path, deck
+
+
+def export_liggghts(case: CaseSpec, out_dir) -> Path:
+    """Write the LIGGGHTS deck of ``case`` into ``out_dir`` (``in.tdem`` + ``meshes/*.stl``) and
+    return the deck's path. Each difference from tdem's physics is also issued as a
+    :class:`LiggghtsExportWarning` (and written into the deck's header); what LIGGGHTS cannot
+    express raises :class:`LiggghtsExportError`."""
+    deck_path, deck = write_deck(case, out_dir)
+    for text in deck.warnings:
+        _warnings.warn(text, LiggghtsExportWarning, stacklevel=2)
+    return deck_path

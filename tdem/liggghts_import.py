@@ -1,0 +1,150 @@
+"""LIGGGHTS results as a tdem run folder: ``tdem import liggghts DUMP_FILES --case CASE``.
+
+The dumps of a deck written by :mod:`tdem.liggghts_export` (or any ``dump custom`` with the
+columns of :data:`tdem.liggghts_export.DUMP_COLUMNS`, ``units si``) become ``run.h5`` in the
+layout of ``shared/spec/interfaces.md``, written by tdem's own :class:`~tdem.output.RunWriter`:
+one snapshot per dumped step, ``/final`` = the last step, the case's types and wall meshes, the
+resolved case. ``tdem analyze``, ``render`` and ``compare`` then read it as a tdem run.
+
+Mapping: LIGGGHTS atom type t is the case's t-th ``[[particle_type]]`` (the export's order);
+atom id k becomes tdem id k − 1 (explicit particles then carry the ids tdem gives them). Time is
+step × the case's time step. The contact histories are not in the dumps, so an imported run can
+be analysed and rendered but not resumed.
+"""
+from __future__ import annotations
+
+import glob
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .case import CaseSpec, resolved_toml
+from .liggghts_dump import DumpError, DumpFrame, read_dump_frames
+from .liggghts_export import DUMP_COLUMNS
+from .model import build_model
+from .output import RunWriter
+
+__all__ = ["LiggghtsImportError", "import_liggghts", "frame_snapshot"]
+
+# A dumped radius may differ from the case's by this much (relative) and still be its type's.
+RADIUS_TOLERANCE = 1e-9
+# Solid sphere moment of inertia I = 2/5 m r² (kinetic energy of the log lines).
+SPHERE_INERTIA_FACTOR = 0.4
+# Value of /final's "source" attribute and of each snapshot's.
+SOURCE = "liggghts"
+
+
+class LiggghtsImportError(DumpError):
+    """Dumps that do not belong to the case (types, radii, columns); the message says how."""
+
+
+def _expand(dump_files) -> list[Path]:
+    """The dump files, with shell-style patterns expanded (for callers that pass a pattern)."""
+    paths = []
+    for item in dump_files:
+        text = str(item)
+        matches = sorted(glob.glob(text)) if any(ch in text for ch in "*?[") else [text]
+        if not matches:
+            raise LiggghtsImportError(f"{text}: no dump file matches")
+        paths.extend(Path(match) for match in matches)
+    return paths
+
+
+def frame_snapshot(frame: DumpFrame, case: CaseSpec, type_radius: np.ndarray) -> dict:
+    """One dump frame in the run.h5 snapshot layout (tdem ids and types, sorted by id)."""
+    missing = [name for name in DUMP_COLUMNS if name not in frame.columns]
+    if missing:
+        raise LiggghtsImportError(f"{frame.source}: the dump lacks the columns {' '.join(missing)} "
+                           f"(tdem needs {' '.join(DUMP_COLUMNS)})")
+    ids = np.rint(frame.columns["id"]).astype(np.int64) - 1
+    liggghts_type = np.rint(frame.columns["type"]).astype(np.int64)
+    n_types = len(case.particle_types)
+    wrong = np.nonzero((liggghts_type < 1) | (liggghts_type > n_types))[0]
+    if wrong.size:
+        raise LiggghtsImportError(f"{frame.source}: atom {ids[wrong[0]] + 1} has type {liggghts_type[wrong[0]]}, but the "
+                           f"case has {n_types} particle types (LIGGGHTS types 1..{n_types})")
+    types = (liggghts_type - 1).astype(np.int32)
+    radius = frame.columns["radius"]
+    expected = type_radius[types]
+    off = np.nonzero(np.abs(radius - expected) > RADIUS_TOLERANCE * expected)[0]
+    if off.size:
+        k = off[0]
+        raise LiggghtsImportError(f"{frame.source}: atom {ids[k] + 1} (type {types[k] + 1}, "
+                           f"{case.particle_types[types[k]].name!r}) has radius {radius[k]!r} m, the case's "
+                           f"type has {expected[k]!r} m: the dumps are not of this case")
+    order = np.argsort(ids, kind="stable")
+    return {
+        "id": ids[order],
+        "type": types[order],
+        "radius": radius[order],
+        "position": frame.vectors("x", "y", "z")[order],
+        "velocity": frame.vectors("vx", "vy", "vz")[order],
+        "angular_velocity": frame.vectors("omegax", "omegay", "omegaz")[order],
+        "attrs": {"source": SOURCE, "dump": frame.source},
+    }
+
+
+def _kinetic_energy(data: dict, type_density: np.ndarray) -> float:
+    """Translational + rotational kinetic energy, J."""
+    mass = 4.0 / 3.0 * math.pi * data["radius"] ** 3 * type_density[data["type"]]
+    inertia = SPHERE_INERTIA_FACTOR * mass * data["radius"] ** 2
+    return float(0.5 * np.sum(mass * np.sum(data["velocity"] ** 2, axis=1))
+                 + 0.5 * np.sum(inertia * np.sum(data["angular_velocity"] ** 2, axis=1)))
+
+
+def _max_overlap_ratio(data: dict) -> float:
+    """Largest particle-particle overlap / diameter (walls are not in the dumps)."""
+    from scipy.spatial import cKDTree
+
+    if len(data["radius"]) < 2:
+        return 0.0
+    radius = data["radius"]
+    pairs = cKDTree(data["position"]).query_pairs(2.0 * float(radius.max()), output_type="ndarray")
+    if not len(pairs):
+        return 0.0
+    i, j = pairs[:, 0], pairs[:, 1]
+    overlap = radius[i] + radius[j] - np.linalg.norm(data["position"][i] - data["position"][j], axis=1)
+    return float(max(0.0, np.max(overlap / (2.0 * np.minimum(radius[i], radius[j])))))
+
+
+def import_liggghts(dump_files, case: CaseSpec, out_dir, progress=None) -> Path:
+    """Write the run folder ``out_dir`` (case.toml, run.h5, log.jsonl) from LIGGGHTS dumps of
+    ``case``; returns ``out_dir``. ``dump_files``: paths (or patterns) of ``dump custom`` files.
+    ``progress``: a text stream for one line per snapshot, or None."""
+    frames = read_dump_frames(_expand(dump_files))
+    model = build_model(case)
+    dt = model.step.time_step
+    n_steps = max(1, int(math.ceil(case.simulation["duration"] / dt - 1e-9)))
+    snapshots = [frame_snapshot(frame, case, model.type_radius) for frame in frames]
+    out_dir = Path(out_dir)
+    writer = RunWriter(out_dir, case.name, resolved_toml(case), model.type_names, 2.0 * model.type_radius,
+                       model.type_density, {mesh.name: (mesh.vertices, mesh.faces) for mesh in case.mesh_walls})
+    try:
+        seen_ids: set = set()
+        removed = 0
+        for frame, data in zip(frames, snapshots):
+            time = frame.step * dt
+            writer.snapshot(time, frame.step, data)
+            ids = set(data["id"].tolist())
+            removed += len(seen_ids - ids)
+            seen_ids = ids
+            writer.log_line({"time": time, "step": frame.step, "particles": len(data["id"]),
+                             "kinetic_energy": _kinetic_energy(data, model.type_density),
+                             "max_overlap_ratio": _max_overlap_ratio(data), "removed": removed,
+                             "wall_seconds": None, "source": SOURCE, "dump": frame.source})
+            if progress is not None:
+                print(f"step {frame.step} (t = {time:.6g} s): {len(data['id'])} particles", file=progress)
+        last = frames[-1]
+        if last.step >= n_steps:
+            status = "completed"
+        elif case.simulation["stop_when_settled"]:
+            status = "settled"
+        else:
+            status = "interrupted"
+        writer.final(last.step * dt, last.step, snapshots[-1],
+                     {"status": status, "removed": removed, "source": SOURCE,
+                      "dump_files": len({frame.source.rsplit(':', 1)[0] for frame in frames})})
+    finally:
+        writer.close()
+    return out_dir

@@ -1,0 +1,537 @@
+"""LIGGGHTS interoperability: the exported deck, the dump import, and cross-validation.
+
+Always run: the decks of Model F and Zhang 2001 hold the case's physics (materials, pair
+coefficients, time step, walls, insertion, dump); refused cases name the key; dumps read back
+into a run folder that tdem analyses; the CLI entries.
+
+Run when the ``liggghts`` binary is installed (`.ci/run` installs the Debian package), skipped
+with the reason otherwise: tdem and LIGGGHTS 3.8 on the same case — collisions agree to 1e-6,
+a sphere rolling across a two-triangle mesh and over its edge to 1e-4, and a small pour gives
+the same bed statistics.
+"""
+import argparse
+import copy
+import glob
+import math
+import shlex
+import shutil
+import subprocess
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from tdem.case import load_case, parse_case
+from tdem.liggghts_cli import add_export_target, add_import_command
+from tdem.liggghts_dump import DumpError, read_dump_frames
+from tdem.liggghts_export import (DECK_NAME, DUMP_COLUMNS, LiggghtsExportError, LiggghtsExportWarning,
+                                  export_liggghts, liggghts_deck, write_deck)
+from tdem.liggghts_import import LiggghtsImportError, import_liggghts
+from tdem.model import build_model, hertz_contact_time
+from tdem.verification import impact_case
+
+CASES = Path(__file__).resolve().parent.parent / "cases"
+LIGGGHTS = shutil.which("liggghts")
+needs_liggghts = pytest.mark.skipif(
+    LIGGGHTS is None, reason="LIGGGHTS not installed (apt-get install liggghts): cross-validation skipped")
+# Longest a LIGGGHTS run of these small scenes may take, s.
+LIGGGHTS_TIMEOUT = 300
+
+
+# ------------------------------------------------------------------------------------------
+# helpers
+# ------------------------------------------------------------------------------------------
+def commands(text: str) -> list[list[str]]:
+    """The deck's commands as word lists (quotes resolved, comments dropped)."""
+    return [words for words in (shlex.split(line, comments=True) for line in text.splitlines()) if words]
+
+
+def command(text: str, *head: str) -> list[list[str]]:
+    """Every command of the deck that starts with ``head`` (e.g. ``"fix", "m1"``)."""
+    return [words for words in commands(text) if tuple(words[:len(head)]) == head]
+
+
+def fix_of_style(text: str, style: str) -> list[list[str]]:
+    return [words for words in command(text, "fix") if words[3] == style]
+
+
+def keyword_value(words: list[str], keyword: str, count: int = 1):
+    index = words.index(keyword)
+    values = words[index + 1: index + 1 + count]
+    return values[0] if count == 1 else values
+
+
+def with_overrides(case, **overrides):
+    """The same case re-validated with dotted overrides (``simulation__duration=...``)."""
+    return parse_case(copy.deepcopy(case.resolved), source=case.source,
+                      overrides={key.replace("__", "."): value for key, value in overrides.items()})
+
+
+def run_liggghts(deck_dir: Path, processes: int = 1):
+    """Run the deck in its folder; fail with the log's tail if LIGGGHTS fails. (LIGGGHTS 3.8
+    crashes reading an STL with ``-screen none``, so the screen output goes to a file.)"""
+    launcher = [LIGGGHTS, "-in", DECK_NAME, "-log", "log.liggghts"]
+    with open(deck_dir / "screen.txt", "w") as screen:
+        result = subprocess.run(launcher, cwd=deck_dir, stdout=screen, stderr=subprocess.STDOUT,
+                                timeout=LIGGGHTS_TIMEOUT)
+    if result.returncode != 0:
+        tail = (deck_dir / "screen.txt").read_text()[-2000:]
+        pytest.fail(f"LIGGGHTS failed (exit {result.returncode}) on {deck_dir / DECK_NAME}:\n{tail}")
+
+
+def periodic_frames(deck_dir: Path):
+    return read_dump_frames(sorted(glob.glob(str(deck_dir / "post" / "particles_*.dump"))))
+
+
+def write_dump(path: Path, frames):
+    """A dump custom text file of (step, columns dict) frames, as LIGGGHTS writes it."""
+    lines = []
+    for step, columns in frames:
+        n = len(columns["id"])
+        lines += ["ITEM: TIMESTEP", str(step), "ITEM: NUMBER OF ATOMS", str(n), "ITEM: BOX BOUNDS ff ff ff",
+                  "-1 1", "-1 1", "-1 1", "ITEM: ATOMS " + " ".join(columns) + " "]
+        for k in range(n):
+            lines.append(" ".join(repr(int(v[k])) if name in ("id", "type") else repr(float(v[k]))
+                                  for name, v in columns.items()) + " ")
+    path.write_text("\n".join(lines) + "\n")
+
+
+# ------------------------------------------------------------------------------------------
+# the exported decks (always run)
+# ------------------------------------------------------------------------------------------
+def test_model_F_deck_holds_the_case_physics(tmp_path):
+    case = load_case(CASES / "model_F.toml")
+    model = build_model(case)
+    deck_path, deck = write_deck(case, tmp_path / "deck")
+    text = deck_path.read_text()
+    scale = case.simulation["stiffness_scale"]
+    assert command(text, "atom_style") == [["atom_style", "granular"]]
+    assert command(text, "units") == [["units", "si"]]
+    # types: large, small, then the wall material
+    assert command(text, "create_box")[0][1] == "3"
+    youngs = [float(v) for v in fix_of_style(text, "property/global")[0][6:]]
+    expected_youngs = [case.material(m).youngs_modulus * scale for m in ("grain", "grain", "wall")]
+    assert youngs == expected_youngs
+    restitution_fix = next(w for w in fix_of_style(text, "property/global") if w[4] == "coefficientRestitution")
+    restitution = np.array([float(v) for v in restitution_fix[7:]]).reshape(3, 3)
+    friction_fix = next(w for w in fix_of_style(text, "property/global") if w[4] == "coefficientFriction")
+    friction = np.array([float(v) for v in friction_fix[7:]]).reshape(3, 3)
+    type_materials = [kind.material for kind in case.particle_types] + ["wall"]
+    for a in range(3):
+        for b in range(3):
+            if "grain" in (type_materials[a], type_materials[b]):  # the pairs that touch
+                interaction = case.interaction(type_materials[a], type_materials[b])
+                assert restitution[a, b] == interaction.restitution and friction[a, b] == interaction.friction
+    assert command(text, "pair_style") == [["pair_style", "gran", "model", "hertz", "tangential", "history"]]
+    assert float(command(text, "timestep")[0][1]) == model.step.time_step
+    assert float(command(text, "neighbor")[0][1]) == model.skin
+    assert deck.dump_every == round(case.output["snapshot_interval"] / model.step.time_step)
+    # every mesh wall as an STL that reads back to the same triangles, all in one wall/gran
+    surfaces = fix_of_style(text, "mesh/surface")
+    assert len(surfaces) == len(case.mesh_walls) == 5
+    import trimesh
+    for words, mesh in zip(surfaces, case.mesh_walls):
+        loaded = trimesh.load(str(deck_path.parent / keyword_value(words, "file")), force="mesh", process=False)
+        assert np.array_equal(np.asarray(loaded.vertices)[np.asarray(loaded.faces)], mesh.vertices[mesh.faces])
+        assert keyword_value(words, "type") == "3"
+    wall = fix_of_style(text, "wall/gran")
+    assert len(wall) == 1 and keyword_value(wall[0], "n_meshes") == "5"
+    # the two streams: count, rate, velocity, their regions
+    inserts = fix_of_style(text, "insert/rate/region")
+    assert [int(keyword_value(w, "nparticles")) for w in inserts] == [i.count for i in case.insertions]
+    assert [float(keyword_value(w, "particlerate")) for w in inserts] == [i.rate for i in case.insertions]
+    assert [tuple(map(float, keyword_value(w, "constant", 3))) for w in inserts] == [i.velocity for i in case.insertions]
+    for insertion, words in zip(case.insertions, inserts):
+        region = command(text, "region", keyword_value(words, "region"))[0]
+        bounds = [float(v) for v in region[3:9]]
+        assert bounds == [insertion.region[key][axis] for axis in range(3) for key in ("box_min", "box_max")]
+    seeds = [int(w[4]) for w in fix_of_style(text, "particletemplate/sphere")] + \
+            [int(keyword_value(w, "seed")) for w in inserts]
+    assert len(set(seeds)) == len(seeds) and all(seed > 10000 for seed in seeds)
+    gravity = command(text, "fix", "gravity")[0]
+    assert np.allclose(float(gravity[4]) * np.array([float(v) for v in keyword_value(gravity, "vector", 3)]),
+                       case.simulation["gravity"], rtol=1e-15, atol=0.0)
+    dump = command(text, "dump")[0]
+    assert dump[3] == "custom" and int(dump[4]) == deck.dump_every and tuple(dump[6:]) == DUMP_COLUMNS
+    # stops when settled, like tdem: a loop of runs and a final dump
+    assert command(text, "label", "settled") and command(text, "write_dump")
+    # tdem's default history rotation is not LIGGGHTS': said in the header and returned
+    assert any("history_rotation" in warning for warning in deck.warnings)
+    assert "# WARNING: contact.history_rotation" in text
+
+
+def test_zhang_deck_inserts_into_a_cylinder_and_shares_the_glass_type(tmp_path):
+    case = load_case(CASES / "zhang2001.toml")
+    deck = liggghts_deck(case)
+    text = deck.text
+    # one particle type and the walls' material (glass, the same material) as a second type
+    assert command(text, "create_box")[0][1] == "2"
+    restitution_fix = next(w for w in fix_of_style(text, "property/global") if w[4] == "coefficientRestitution")
+    assert [float(v) for v in restitution_fix[7:]] == [case.interaction("glass", "glass").restitution] * 4
+    region = case.insertions[0].region
+    words = command(text, "region", "insertion_1")[0]
+    assert words[2:4] == ["cylinder", "z"]
+    assert [float(v) for v in words[4:9]] == [region["axis_point"][0], region["axis_point"][1], region["radius"],
+                                              region["axis_point"][2], region["axis_point"][2] + region["height"]]
+    mesh_fix = fix_of_style(text, "mesh/surface")
+    assert len(mesh_fix) == 1 and float(keyword_value(mesh_fix[0], "curvature")) == case.mesh_walls[0].curvature_deg
+    assert "zhang_container.stl" in keyword_value(mesh_fix[0], "file")
+    # the Zhang spheres are 600 MPa: within LIGGGHTS' default limits, so no hard_particles
+    assert not command(text, "hard_particles")
+
+
+def test_contact_options_and_plane_walls_reach_the_deck():
+    case = impact_case("wall", contact={"limit_force": True, "tangential_damping": False,
+                                        "history_rotation": "project"})
+    deck = liggghts_deck(case)
+    pair = command(deck.text, "pair_style")[0]
+    wall = fix_of_style(deck.text, "wall/gran")[0]
+    for words in (pair, wall):
+        assert keyword_value(words, "limitForce") == "on"
+        assert keyword_value(words, "tangential_damping") == "off"
+    assert keyword_value(wall, "zplane") == "0.0" and keyword_value(wall, "type") == "2"
+    assert deck.warnings == ()
+    # explicit particles with their velocity
+    particle = case.particles[0]
+    created = command(deck.text, "create_atoms")[0]
+    assert tuple(map(float, created[3:6])) == particle.positions[0]
+    settings = command(deck.text, "set", "atom", "1")[0]
+    assert float(keyword_value(settings, "vz")) == particle.velocities[0][2]
+
+
+def test_what_liggghts_cannot_express_is_refused_naming_the_key():
+    base = impact_case("wall", contact={"history_rotation": "project"})
+    tilted = copy.deepcopy(base.resolved)
+    tilted["wall"][0]["plane"]["normal"] = [0.0, 0.6, 0.8]
+    with pytest.raises(LiggghtsExportError, match=r"plane\.normal.*not along x, y or z"):
+        liggghts_deck(parse_case(tilted, source="<tilted>"))
+    rolling = copy.deepcopy(base.resolved)
+    rolling["interaction"][1]["rolling_friction"] = 0.1
+    with pytest.raises(LiggghtsExportError, match=r"rolling_friction.*tdem has no rolling"):
+        liggghts_deck(parse_case(rolling, source="<rolling>"))
+    inelastic = copy.deepcopy(base.resolved)
+    inelastic["interaction"][0]["restitution"] = 0.03
+    with pytest.raises(LiggghtsExportError, match=r"restitution.*0\.05 < coefficientRestitution"):
+        liggghts_deck(parse_case(inelastic, source="<inelastic>"))
+
+
+def test_export_warns_about_tdems_default_history_rotation(tmp_path):
+    with pytest.warns(LiggghtsExportWarning, match="history_rotation"):
+        deck_path = export_liggghts(impact_case("sphere"), tmp_path)
+    assert deck_path == tmp_path / DECK_NAME and "# WARNING" in deck_path.read_text()
+
+
+# ------------------------------------------------------------------------------------------
+# the import (always run: dumps written here in LIGGGHTS' format)
+# ------------------------------------------------------------------------------------------
+def fcc_dump_columns(case, displacement=0.0):
+    positions = np.asarray(case.particles[0].positions) + displacement
+    n = len(positions)
+    radius = 0.5 * case.particle_types[0].diameter
+    return {"id": np.arange(1, n + 1), "type": np.ones(n), "radius": np.full(n, radius),
+            "x": positions[:, 0], "y": positions[:, 1], "z": positions[:, 2],
+            "vx": np.zeros(n), "vy": np.zeros(n), "vz": np.full(n, -displacement),
+            "omegax": np.zeros(n), "omegay": np.zeros(n), "omegaz": np.zeros(n)}
+
+
+def test_dumps_import_into_a_run_folder_that_analyses_like_tdems(tmp_path):
+    from tdem.analysis import analyze_run
+    from tdem.verification import lattice_bed_case
+
+    case = lattice_bed_case("fcc", columns=5, layers=6, duration=0.01)
+    dt = build_model(case).step.time_step
+    n_steps = math.ceil(case.simulation["duration"] / dt - 1e-9)
+    # two steps in one file, the last in another (as periodic + final dumps), given as a pattern
+    write_dump(tmp_path / "particles_a.dump", [(0, fcc_dump_columns(case, 1e-3)), (100, fcc_dump_columns(case, 5e-4))])
+    write_dump(tmp_path / "particles_b.dump", [(n_steps, fcc_dump_columns(case))])
+    run_dir = import_liggghts([tmp_path / "particles_*.dump"], case, tmp_path / "run")
+    with h5py.File(run_dir / "run.h5") as h5:
+        assert sorted(h5["snapshots"]) == ["000000", "000001", "000002"]
+        assert h5["snapshots/000001"].attrs["time"] == 100 * dt
+        assert h5["final"].attrs["status"] == "completed"
+        assert np.array_equal(h5["final/id"][()], np.arange(len(case.particles[0].positions)))
+        assert np.array_equal(h5["final/position"][()], np.asarray(case.particles[0].positions))
+        assert h5["final/velocity"][()][:, 2].max() == 0.0
+    # tdem's analysis of the imported bed counts the lattice's touching pairs (brute force here)
+    tolerance = 1e-9  # relative: lattice neighbours touch up to round-off
+    analysis = analyze_run(run_dir, contact_tolerance=tolerance, plots=False)
+    positions = np.asarray(case.particles[0].positions)
+    distance = np.linalg.norm(positions[:, None] - positions[None], axis=2)
+    touching = np.count_nonzero(distance <= case.particle_types[0].diameter * (1 + tolerance)) - len(positions)
+    assert analysis["n_particles"]["all"] == len(positions)
+    assert analysis["coordination"]["all"] == pytest.approx(touching / len(positions), rel=1e-12)
+    assert (run_dir / "report.md").is_file()
+
+
+def test_dumps_of_another_case_are_refused(tmp_path):
+    from tdem.verification import lattice_bed_case
+
+    case = lattice_bed_case("fcc", columns=3, layers=2)
+    columns = fcc_dump_columns(case)
+    wrong_type = dict(columns, type=np.full(len(columns["id"]), 2.0))
+    write_dump(tmp_path / "type.dump", [(0, wrong_type)])
+    with pytest.raises(LiggghtsImportError, match="type 2.*1 particle types"):
+        import_liggghts([tmp_path / "type.dump"], case, tmp_path / "run1")
+    wrong_radius = dict(columns, radius=columns["radius"] * 1.5)
+    write_dump(tmp_path / "radius.dump", [(0, wrong_radius)])
+    with pytest.raises(LiggghtsImportError, match="radius.*not of this case"):
+        import_liggghts([tmp_path / "radius.dump"], case, tmp_path / "run2")
+    missing = {name: values for name, values in columns.items() if not name.startswith("omega")}
+    write_dump(tmp_path / "columns.dump", [(0, missing)])
+    with pytest.raises(LiggghtsImportError, match="lacks the columns omegax omegay omegaz"):
+        import_liggghts([tmp_path / "columns.dump"], case, tmp_path / "run3")
+    (tmp_path / "cut.dump").write_text("ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n5\n")
+    with pytest.raises(DumpError, match="cut short"):
+        read_dump_frames([tmp_path / "cut.dump"])
+
+
+def test_cli_entries_export_and_import(tmp_path, capsys):
+    parser = argparse.ArgumentParser(prog="tdem")
+    subparsers = parser.add_subparsers(dest="command")
+    export = subparsers.add_parser("export")
+    add_export_target(export.add_subparsers(dest="export_format"))
+    add_import_command(subparsers)
+
+    args = parser.parse_args(["export", "liggghts", str(CASES / "zhang2001.toml"), "--out", str(tmp_path / "deck"),
+                              "--set", "simulation.duration=0.01"])
+    assert args.handler(args) == 0
+    text = (tmp_path / "deck" / DECK_NAME).read_text()
+    dt = build_model(load_case(CASES / "zhang2001.toml")).step.time_step
+    assert "# Time step" in text and f"{math.ceil(0.01 / dt - 1e-9)} steps" in text
+    assert "history_rotation" in capsys.readouterr().err
+
+    args = parser.parse_args(["export", "liggghts", "--model", "F", "--out", str(tmp_path / "deck_F")])
+    assert args.handler(args) == 0 and (tmp_path / "deck_F" / "meshes" / "thesis_container.stl").is_file()
+
+    from tdem.verification import lattice_bed_case
+    case = lattice_bed_case("fcc", columns=3, layers=2)
+    case_file = tmp_path / "bed.toml"
+    from tdem.case import resolved_toml
+    case_file.write_text(resolved_toml(case))
+    write_dump(tmp_path / "bed.dump", [(0, fcc_dump_columns(load_case(case_file)))])
+    args = parser.parse_args(["import", "liggghts", str(tmp_path / "bed.dump"), "--case", str(case_file),
+                              "--out", str(tmp_path / "run"), "--quiet"])
+    assert args.handler(args) == 0 and (tmp_path / "run" / "run.h5").is_file()
+
+
+# ------------------------------------------------------------------------------------------
+# cross-validation against LIGGGHTS (needs the binary)
+# ------------------------------------------------------------------------------------------
+# Steps between compared states.
+COMPARE_EVERY = 5
+CONTACT_RELATIVE_TOLERANCE = 1e-6
+MESH_RELATIVE_TOLERANCE = 1e-4
+
+
+def compare_trajectories(case, deck_dir, extra_columns=()):
+    """Run tdem and LIGGGHTS on ``case``; the largest differences of position, velocity, spin
+    (and force, with ``extra_columns``) over all dumped steps, with the states compared."""
+    from tdem.simulation import Simulation
+
+    write_deck(case, deck_dir, extra_dump_columns=extra_columns)
+    run_liggghts(deck_dir)
+    frames = periodic_frames(deck_dir)
+    sim = Simulation(case)
+    differences = {"position": 0.0, "velocity": 0.0, "angular_velocity": 0.0, "force": 0.0}
+    states = []
+    masses = sim.model.type_mass
+    for frame in frames:
+        sim.advance(frame.step - sim.step_count)
+        ours = sim.particles(["position", "velocity", "angular_velocity", "force", "particle_id", "particle_type"])
+        order = np.argsort(ours["particle_id"])
+        theirs = {"position": frame.vectors("x", "y", "z"), "velocity": frame.vectors("vx", "vy", "vz"),
+                  "angular_velocity": frame.vectors("omegax", "omegay", "omegaz")}
+        if "fx" in extra_columns:
+            # LIGGGHTS' f includes gravity (fix gravity), tdem's force is the contacts' only
+            weight = masses[ours["particle_type"][order]][:, None] * np.asarray(case.simulation["gravity"])
+            theirs["force"] = frame.vectors("fx", "fy", "fz") - weight
+        for key, value in theirs.items():
+            differences[key] = max(differences[key], float(np.abs(ours[key][order] - value).max()))
+        states.append((frame.step, {key: ours[key][order] for key in ours}, theirs))
+    return differences, states
+
+
+def oblique_pair_case(angle_deg=35.0, speed=1.0):
+    """Two spheres (10 and 14 mm, spinning) meeting at ``angle_deg`` between the line of centres
+    and their relative velocity, out of every coordinate plane, with friction and damping."""
+    base = impact_case("sphere", speed=speed, restitution=0.5, friction=0.3, other_diameter=0.014,
+                       contact={"history_rotation": "project"})
+    raw = copy.deepcopy(base.resolved)
+    first, second = raw["particles"]
+    radii = [0.5 * t["diameter"] for t in raw["particle_type"]]
+    dt = build_model(base).step.time_step
+    angle, tilt = math.radians(angle_deg), math.radians(20.0)
+    direction = np.array([math.cos(angle), math.sin(angle) * math.cos(tilt), math.sin(angle) * math.sin(tilt)])
+    separation = sum(radii) + 3 * speed * dt * math.cos(angle)
+    first["positions"] = [(-0.5 * separation * direction).tolist()]
+    second["positions"] = [(0.5 * separation * direction).tolist()]
+    first["angular_velocities"] = [[20.0, -35.0, 50.0]]
+    second["angular_velocities"] = [[-10.0, 15.0, 25.0]]
+    return parse_case(raw, source="<oblique pair>")
+
+
+def contact_steps(case) -> int:
+    """1.5 Hertz contact times of the scene's first contact, in steps (covers the whole contact)."""
+    model = build_model(case)
+    speed = float(np.linalg.norm(model.initial_velocity[0] - (model.initial_velocity[1]
+                                                              if len(model.initial_velocity) > 1 else 0.0)))
+    radius, mass = model.type_radius[model.initial_type], model.type_mass[model.initial_type]
+    if len(radius) == 2:
+        r_eff, m_eff = radius.prod() / radius.sum(), mass.prod() / mass.sum()
+        youngs = model.type_pairs.effective_youngs[tuple(model.initial_type)]
+    else:
+        r_eff, m_eff, youngs = radius[0], mass[0], model.wall_pairs.effective_youngs[0, 0]
+    return int(1.5 * hertz_contact_time(m_eff, r_eff, youngs, speed) / model.step.time_step) + 10
+
+
+COLLISIONS = {
+    "head-on pair": lambda: impact_case("sphere", speed=1.0, restitution=0.5, friction=0.3,
+                                        contact={"history_rotation": "project"}),
+    "oblique pair": oblique_pair_case,
+    "oblique on a plane": lambda: impact_case("wall", speed=1.0, angle_deg=40.0, restitution=0.5, friction=0.3,
+                                              contact={"history_rotation": "project"}),
+    "oblique on a plane, limitForce, no tangential damping": lambda: impact_case(
+        "wall", speed=1.0, angle_deg=40.0, restitution=0.5, friction=0.3,
+        contact={"history_rotation": "project", "limit_force": True, "tangential_damping": False}),
+}
+
+
+@needs_liggghts
+@pytest.mark.parametrize("scene", list(COLLISIONS))
+def test_collisions_agree_with_liggghts(scene, tmp_path):
+    base = COLLISIONS[scene]()
+    dt = build_model(base).step.time_step
+    case = with_overrides(base, simulation__duration=contact_steps(base) * dt,
+                          output__snapshot_interval=COMPARE_EVERY * dt)
+    differences, states = compare_trajectories(case, tmp_path / "deck")
+    model = build_model(case)
+    speed = float(np.abs(model.initial_velocity).max()) * (2.0 if len(model.initial_velocity) == 2 else 1.0)
+    diameter = 2.0 * float(model.type_radius.min())
+    relative = {"position": differences["position"] / diameter, "velocity": differences["velocity"] / speed,
+                "angular_velocity": differences["angular_velocity"] * 0.5 * diameter / speed}
+    print(f"\n{scene}: {len(states)} states over {states[-1][0]} steps, largest relative differences "
+          + ", ".join(f"{key} {value:.2e}" for key, value in relative.items()))
+    # the contact happened and ended: velocities changed by a good part of the impact speed
+    first, last = states[0][2], states[-1][2]
+    assert np.abs(last["velocity"] - first["velocity"]).max() > 0.3 * speed
+    if scene != "head-on pair":
+        assert np.abs(last["angular_velocity"] - first["angular_velocity"]).max() > 0.1 * speed / diameter
+    assert all(value <= CONTACT_RELATIVE_TOLERANCE for value in relative.values()), relative
+
+
+def mesh_roll_case(speed=0.3, diameter=0.01, plate_end=0.02):
+    """A sphere rolling without slip (at an angle to x) across the diagonal seam of a
+    two-triangle plate and over its edge at x = ``plate_end``, under gravity."""
+    radius = 0.5 * diameter
+    sideways = 0.05  # m/s
+    raw = {
+        "simulation": {"name": "mesh_roll", "duration": 0.2, "gravity": [0.0, 0.0, -9.81],
+                       "domain_min": [-0.05, -0.03, -0.1], "domain_max": [0.1, 0.03, 0.05]},
+        "contact": {"history_rotation": "project"},
+        "material": [{"name": "grain", "youngs_modulus": 5e7, "poisson_ratio": 0.3, "density": 2500.0},
+                     {"name": "steel", "youngs_modulus": 2e8, "poisson_ratio": 0.25, "density": 7800.0}],
+        "interaction": [{"materials": ["grain", "grain"], "restitution": 0.5, "friction": 0.3},
+                        {"materials": ["grain", "steel"], "restitution": 0.5, "friction": 0.3}],
+        "particle_type": [{"name": "bead", "diameter": diameter, "material": "grain"}],
+        "wall": [{"name": "plate", "material": "steel", "builder": "plate",
+                  "builder_params": {"corners": [[-0.03, -0.02, 0.0], [plate_end, -0.02, 0.0],
+                                                 [plate_end, 0.02, 0.0], [-0.03, 0.02, 0.0]]}}],
+        "particles": [{"particle_type": "bead", "positions": [[-0.02, -0.005, radius]],
+                       "velocities": [[speed, sideways, 0.0]],
+                       "angular_velocities": [[-sideways / radius, speed / radius, 0.0]]}],
+    }
+    return parse_case(raw, source="<mesh roll>")
+
+
+@needs_liggghts
+def test_rolling_across_a_mesh_seam_and_over_its_edge_agrees_with_liggghts(tmp_path):
+    base = mesh_roll_case()
+    dt = build_model(base).step.time_step
+    case = with_overrides(base, output__snapshot_interval=COMPARE_EVERY * dt)
+    mesh = case.mesh_walls[0]
+    assert mesh.n_faces == 2
+    differences, states = compare_trajectories(case, tmp_path / "deck", extra_columns=("fx", "fy", "fz"))
+    model = build_model(case)
+    radius = float(model.type_radius[0])
+    speed = float(np.linalg.norm(model.initial_velocity[0]))
+    weight = float(model.type_mass[0] * 9.81)
+    relative = {"position": differences["position"] / (2 * radius), "velocity": differences["velocity"] / speed,
+                "angular_velocity": differences["angular_velocity"] * radius / speed,
+                "force": differences["force"] / weight}
+    print(f"\nmesh roll: {len(states)} states, largest relative differences "
+          + ", ".join(f"{key} {value:.2e}" for key, value in relative.items()))
+    # the path crossed the seam between the two triangles ...
+    seam_start, seam_end = mesh.vertices[sorted(set(mesh.faces[0]) & set(mesh.faces[1]))]
+    seam = seam_end - seam_start
+
+    def side(point):
+        offset = point - seam_start
+        return np.sign(seam[0] * offset[1] - seam[1] * offset[0])
+    assert side(states[0][1]["position"][0]) != side(states[-1][1]["position"][0])
+    # ... rode the plate's edge (centre beyond it, still pushed by the mesh) and fell off
+    plate_end = float(mesh.vertices[:, 0].max())
+    edge_forces = [np.linalg.norm(ours["force"][0]) for _, ours, _ in states
+                   if ours["position"][0, 0] > plate_end and ours["position"][0, 2] > 0.0]
+    assert max(edge_forces) > 0.1 * weight
+    assert states[-1][1]["position"][0, 2] < -radius
+    assert all(value <= MESH_RELATIVE_TOLERANCE for value in relative.values()), relative
+
+
+POUR_SEEDS = (1, 2, 3)
+POUR_DENSITY_TOLERANCE = 0.01  # relative, mean over the seeds
+POUR_COORDINATION_TOLERANCE = 0.03
+
+
+def pour_case(seed):
+    """400 beads of 8 mm poured into an open mesh box of 80 x 80 mm (soft, 10 MPa)."""
+    raw = {
+        "simulation": {"name": "pour", "duration": 0.8, "seed": seed, "gravity": [0.0, 0.0, -9.81],
+                       "domain_min": [-0.05, -0.05, -0.01], "domain_max": [0.05, 0.05, 0.12],
+                       "stop_when_settled": True},
+        "output": {"snapshot_interval": 0.1},
+        "contact": {"history_rotation": "project"},
+        "material": [{"name": "grain", "youngs_modulus": 1e7, "poisson_ratio": 0.3, "density": 2500.0},
+                     {"name": "wall", "youngs_modulus": 1e7, "poisson_ratio": 0.3, "density": 2500.0}],
+        "interaction": [{"materials": ["grain", "grain"], "restitution": 0.5, "friction": 0.3},
+                        {"materials": ["grain", "wall"], "restitution": 0.5, "friction": 0.3}],
+        "particle_type": [{"name": "bead", "diameter": 0.008, "material": "grain"}],
+        "wall": [{"name": "box", "material": "wall", "builder": "box",
+                  "builder_params": {"x_min": -0.04, "x_max": 0.04, "y_min": -0.04, "y_max": 0.04,
+                                     "wall_heights": 0.11}}],
+        "insertion": [{"particle_type": "bead", "region": {"box_min": [-0.039, -0.039, 0.06],
+                                                            "box_max": [0.039, 0.039, 0.1]},
+                       "rate": 4000.0, "count": 400, "velocity": [0.0, 0.0, -0.5]}],
+    }
+    return parse_case(raw, source=f"<pour seed {seed}>")
+
+
+@needs_liggghts
+def test_a_small_pour_gives_the_same_bed_as_liggghts(tmp_path):
+    from tdem.analysis import analyze_run
+    from tdem.simulation import Simulation
+
+    beds = {"tdem": [], "liggghts": []}
+    for seed in POUR_SEEDS:
+        case = pour_case(seed)
+        ours = Simulation(case).run(tmp_path / f"tdem_{seed}", progress=False)
+        deck_dir = tmp_path / f"deck_{seed}"
+        write_deck(case, deck_dir)
+        run_liggghts(deck_dir)
+        theirs = import_liggghts([deck_dir / "post" / "*.dump"], case, tmp_path / f"liggghts_{seed}")
+        for code, run_dir in (("tdem", ours), ("liggghts", theirs)):
+            analysis = analyze_run(run_dir, plots=False, write=False)
+            with h5py.File(run_dir / "run.h5") as h5:
+                status = h5["final"].attrs["status"]
+            beds[code].append((analysis["n_particles"]["all"], analysis["packing_density"]["global"],
+                               analysis["coordination"]["all"], status))
+    print("\npour (particles, packing density, mean CN, status) per seed:")
+    for code, rows in beds.items():
+        print(f"  {code:9s}: " + "; ".join(f"{n} {phi:.4f} {cn:.3f} {status}" for n, phi, cn, status in rows))
+    for code in beds:
+        assert all(n == 400 and status == "settled" for n, _, _, status in beds[code])
+    density = {code: np.mean([row[1] for row in rows]) for code, rows in beds.items()}
+    coordination = {code: np.mean([row[2] for row in rows]) for code, rows in beds.items()}
+    print(f"  means: packing density {density}, mean CN {coordination}")
+    assert abs(density["tdem"] / density["liggghts"] - 1.0) < POUR_DENSITY_TOLERANCE
+    assert abs(coordination["tdem"] / coordination["liggghts"] - 1.0) < POUR_COORDINATION_TOLERANCE
