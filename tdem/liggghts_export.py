@@ -29,7 +29,7 @@ from . import __version__
 from .case import CaseError, CaseSpec
 from .insertion import MAX_ATTEMPTS_PER_PARTICLE  # fix insert `maxattempt`: the same tries as tdem
 from .model import build_model
-from .simulation import DEFAULT_LOG_LINES, SETTLED_FRACTION, SETTLED_SPEED
+from .simulation import DEFAULT_LOG_LINES, SETTLED_FRACTION, SETTLED_MAX_SPEED, SETTLED_SPEED
 
 __all__ = ["DUMP_COLUMNS", "DECK_NAME", "LiggghtsDeck", "LiggghtsExportError", "LiggghtsExportWarning",
            "export_liggghts", "liggghts_deck", "write_deck"]
@@ -394,9 +394,11 @@ def liggghts_deck(case: CaseSpec, extra_dump_columns: tuple[str, ...] = ()) -> L
         "",
         "fix             integrate all nve/sphere",
         "compute         rotational_energy all erotate/sphere",
-        f"variable        slow atom \"vx*vx+vy*vy+vz*vz < {_number(SETTLED_SPEED ** 2)}\"",
+        "variable        speed_squared atom \"vx*vx+vy*vy+vz*vz\"",
+        f"variable        slow atom \"v_speed_squared < {_number(SETTLED_SPEED ** 2)}\"",
         "compute         n_slow all reduce sum v_slow",
-        "thermo_style    custom step atoms ke c_rotational_energy c_n_slow",
+        "compute         max_speed_squared all reduce max v_speed_squared",
+        "thermo_style    custom step atoms ke c_rotational_energy c_n_slow c_max_speed_squared",
         f"thermo          {log_every}",
         "thermo_modify   lost ignore norm no",
         "",
@@ -406,19 +408,23 @@ def liggghts_deck(case: CaseSpec, extra_dump_columns: tuple[str, ...] = ()) -> L
     ]
     if simulation["stop_when_settled"]:
         # tdem's settling check: at a log line after every stream has finished, stop when at least
-        # SETTLED_FRACTION of the particles are slower than SETTLED_SPEED
+        # SETTLED_FRACTION of the particles are slower than SETTLED_SPEED and none is faster than
+        # SETTLED_MAX_SPEED
         chunks, remainder = divmod(n_steps, log_every)
         lines += [
             "",
-            f"# stop when settled: at least {SETTLED_FRACTION} of the particles slower than {SETTLED_SPEED} m/s, "
-            f"checked every {log_every} steps after insertion ends (step {insertion_end_step})",
+            f"# stop when settled: at least {SETTLED_FRACTION} of the particles slower than {SETTLED_SPEED} m/s "
+            f"and none faster than {SETTLED_MAX_SPEED} m/s, checked every {log_every} steps after insertion "
+            f"ends (step {insertion_end_step})",
             f"variable        insertion_done equal step>={insertion_end_step}",
             "variable        slow_fraction equal c_n_slow/(atoms+(atoms==0))+(atoms==0)",
+            "variable        max_speed_squared equal c_max_speed_squared*(atoms>0)",
             "run             0 post no",
             f"variable        chunk loop {chunks}",
             "label           settle_loop",
             f"run             {log_every} pre no post no",
-            f"if              \"${{insertion_done}} && ${{slow_fraction}} >= {SETTLED_FRACTION}\" then \"jump SELF settled\"",
+            f"if              \"${{insertion_done}} && ${{slow_fraction}} >= {SETTLED_FRACTION} && "
+            f"${{max_speed_squared}} < {_number(SETTLED_MAX_SPEED ** 2)}\" then \"jump SELF settled\"",
             "next            chunk",
             "jump            SELF settle_loop",
         ]
