@@ -209,7 +209,7 @@ def _pair_values(case: CaseSpec, materials: list[str], attribute: str, unused: f
     return values
 
 
-def _mesh_precision(case: CaseSpec, mesh) -> float | None:
+def _mesh_precision(mesh) -> float | None:
     """A `precision` for fix mesh/surface when the mesh has distinct nodes closer than LIGGGHTS'
     default (they would be merged); None when the default is fine."""
     from scipy.spatial import cKDTree
@@ -221,43 +221,58 @@ def _mesh_precision(case: CaseSpec, mesh) -> float | None:
     return 0.5 * closest
 
 
-def _model_keywords(case: CaseSpec) -> str:
+def _model_keywords(case: CaseSpec) -> tuple[str, str]:
+    """(`model hertz tangential ...`, the model options) shared by pair_style and wall/gran."""
     contact = case.contact
     tangential = "history" if contact["tangential"] == "history" else "off"
-    words = f"model hertz tangential {tangential}"
     options = []
     if contact["limit_force"]:
         options.append("limitForce on")
     if not contact["tangential_damping"]:
         options.append("tangential_damping off")
-    return words, " ".join(options)
+    return f"model hertz tangential {tangential}", " ".join(options)
 
 
-def liggghts_deck(case: CaseSpec, extra_dump_columns: tuple[str, ...] = ()) -> LiggghtsDeck:
-    """The LIGGGHTS input deck of ``case`` (text and STL meshes; nothing is written).
+class _UniqueIds:
+    """LIGGGHTS ids made from names, never the same twice (``a.b`` and ``a_b`` would be)."""
 
-    ``extra_dump_columns``: more per-atom LIGGGHTS dump keywords (e.g. ``("fx", "fy", "fz")``)
-    after :data:`DUMP_COLUMNS`. Raises :class:`LiggghtsExportError` for what cannot be
-    expressed."""
-    found_warnings = _check_supported(case)
-    model = build_model(case)
-    simulation, output = case.simulation, case.output
-    scale = simulation["stiffness_scale"]
-    dt = model.step.time_step
-    n_steps = max(1, int(math.ceil(simulation["duration"] / dt - 1e-9)))
-    interval = output["snapshot_interval"]
-    dump_every = max(1, int(round(interval / dt))) if interval > 0 else n_steps
-    log_every = (max(1, n_steps // DEFAULT_LOG_LINES) if output["log_interval"] == "auto"
-                 else max(1, int(round(output["log_interval"] / dt))))
-    materials, described, particle_type_of, wall_type_of = _atom_types(case)
-    n_types = len(materials)
-    youngs = [case.material(name).youngs_modulus * scale for name in materials]
-    poisson = [case.material(name).poisson_ratio for name in materials]
-    model_words, model_options = _model_keywords(case)
-    low, high = simulation["domain_min"], simulation["domain_max"]
+    def __init__(self):
+        self.used = set()
 
-    lines = []
-    lines += [
+    def __call__(self, prefix: str, name: str) -> str:
+        base = f"{prefix}{_identifier(name)}"
+        candidate, suffix = base, 1
+        while candidate in self.used:
+            suffix += 1
+            candidate = f"{base}_{suffix}"
+        self.used.add(candidate)
+        return candidate
+
+
+@dataclass(frozen=True)
+class _Schedule:
+    """Steps of the run: time step (s), total steps, steps between dumps and between log lines."""
+
+    time_step: float
+    n_steps: int
+    dump_every: int
+    log_every: int
+
+    @classmethod
+    def of(cls, case: CaseSpec, time_step: float) -> "_Schedule":
+        n_steps = max(1, int(math.ceil(case.simulation["duration"] / time_step - 1e-9)))
+        interval = case.output["snapshot_interval"]
+        dump_every = max(1, int(round(interval / time_step))) if interval > 0 else n_steps
+        if case.output["log_interval"] == "auto":
+            log_every = max(1, n_steps // DEFAULT_LOG_LINES)
+        else:
+            log_every = max(1, int(round(case.output["log_interval"] / time_step)))
+        return cls(time_step, n_steps, dump_every, min(log_every, n_steps))
+
+
+def _setup_lines(case: CaseSpec, model, n_types: int, youngs: list[float]) -> list[str]:
+    low, high = case.simulation["domain_min"], case.simulation["domain_max"]
+    lines = [
         "atom_style      granular",
         "atom_modify     map array",
         "boundary        f f f          # particles leaving the domain are deleted (tdem removes them too)",
@@ -269,13 +284,21 @@ def liggghts_deck(case: CaseSpec, extra_dump_columns: tuple[str, ...] = ()) -> L
         lines.append(f"hard_particles  yes            # a Young's modulus above {LIGGGHTS_HARD_YOUNGS_LIMIT:g} Pa")
     if min(youngs) < LIGGGHTS_SOFT_YOUNGS_LIMIT:
         lines.append(f"soft_particles  yes            # a Young's modulus below {LIGGGHTS_SOFT_YOUNGS_LIMIT:g} Pa")
-    lines += [
+    return lines + [
         "",
         f"region          domain block {_number(low[0])} {_number(high[0])} {_number(low[1])} "
         f"{_number(high[1])} {_number(low[2])} {_number(high[2])} units box",
         f"create_box      {n_types} domain",
         f"neighbor        {_number(model.skin)} bin     # tdem's neighbour skin, m",
         "neigh_modify    delay 0",
+    ]
+
+
+def _material_lines(case: CaseSpec, materials: list[str], youngs: list[float], time_step: float) -> list[str]:
+    n_types = len(materials)
+    poisson = [case.material(name).poisson_ratio for name in materials]
+    model_words, model_options = _model_keywords(case)
+    lines = [
         "",
         "fix             m1 all property/global youngsModulus peratomtype " + " ".join(map(_number, youngs)),
         "fix             m2 all property/global poissonsRatio peratomtype " + " ".join(map(_number, poisson)),
@@ -286,43 +309,46 @@ def liggghts_deck(case: CaseSpec, extra_dump_columns: tuple[str, ...] = ()) -> L
         "",
         f"pair_style      gran {model_words} {model_options}".rstrip(),
         "pair_coeff      * *",
-        f"timestep        {_number(dt)}",
+        f"timestep        {_number(time_step)}",
     ]
-    gravity = np.asarray(simulation["gravity"], dtype=float)
+    gravity = np.asarray(case.simulation["gravity"], dtype=float)
     g = float(np.linalg.norm(gravity))
     if g > 0:
         lines.append(f"fix             gravity all gravity {_number(g)} vector "
-                     + " ".join(_number(c / g) for c in gravity))
+                     + " ".join(_number(component / g) for component in gravity))
+    return lines
 
-    # ---- walls
-    meshes = {}
-    if case.plane_walls or case.mesh_walls:
-        lines.append("")
+
+def _wall_lines(case: CaseSpec, wall_type_of: dict, ids: _UniqueIds) -> tuple[list[str], dict]:
+    """Plane walls as primitive walls, mesh walls as STL + mesh/surface + one wall/gran."""
+    model_words, model_options = _model_keywords(case)
+    lines, meshes = ([""] if case.plane_walls or case.mesh_walls else []), {}
     for index, wall in enumerate(case.plane_walls):
         axis = _plane_axis(case, index, wall)
-        lines.append(f"fix             wall_{_identifier(wall.name)} all wall/gran {model_words} primitive "
+        lines.append(f"fix             {ids('wall_', wall.name)} all wall/gran {model_words} primitive "
                      f"type {wall_type_of[wall.material]} {'xyz'[axis]}plane {_number(wall.point[axis])} "
-                     f"{model_options}".rstrip()
-                     + f"   # plane wall {wall.name!r}")
+                     f"{model_options}".rstrip() + f"   # plane wall {wall.name!r}")
     mesh_ids = []
     for mesh in case.mesh_walls:
-        mesh_id = f"mesh_{_identifier(mesh.name)}"
-        file_name = f"{MESH_FOLDER}/{_identifier(mesh.name)}.stl"
+        mesh_id = ids("mesh_", mesh.name)
+        file_name = f"{MESH_FOLDER}/{mesh_id[len('mesh_'):]}.stl"
         meshes[file_name] = _stl_text(mesh.name, mesh.vertices, mesh.faces)
-        precision = _mesh_precision(case, mesh)
+        precision = _mesh_precision(mesh)
         extra = f" precision {_number(precision)}" if precision is not None else ""
         lines.append(f"fix             {mesh_id} all mesh/surface file {file_name} type "
                      f"{wall_type_of[mesh.material]} curvature {_number(mesh.curvature_deg)}{extra}"
                      f"   # mesh wall {mesh.name!r}, {mesh.n_faces} triangles")
         mesh_ids.append(mesh_id)
     if mesh_ids:
-        lines.append(f"fix             mesh_walls all wall/gran {model_words} mesh n_meshes {len(mesh_ids)} "
-                     f"meshes {' '.join(mesh_ids)} {model_options}".rstrip())
+        lines.append(f"fix             {ids('', 'mesh_walls')} all wall/gran {model_words} mesh n_meshes "
+                     f"{len(mesh_ids)} meshes {' '.join(mesh_ids)} {model_options}".rstrip())
+    return lines, meshes
 
-    # ---- explicit particles: atom ids 1.. in case order (tdem ids 0..)
+
+def _particle_lines(case: CaseSpec, particle_type_of: dict) -> list[str]:
+    """Explicit particles: atom ids 1, 2, ... in case order (tdem gives them ids 0, 1, ...)."""
+    lines = [""] if case.particles else []
     atom_id = 0
-    if case.particles:
-        lines.append("")
     for block in case.particles:
         kind = next(k for k in case.particle_types if k.name == block.particle_type)
         density = case.material(kind.material).density
@@ -333,40 +359,44 @@ def liggghts_deck(case: CaseSpec, extra_dump_columns: tuple[str, ...] = ()) -> L
             lines.append(f"set             atom {atom_id} diameter {_number(kind.diameter)} density {_number(density)} "
                          f"vx {_number(velocity[0])} vy {_number(velocity[1])} vz {_number(velocity[2])} "
                          f"omegax {_number(spin[0])} omegay {_number(spin[1])} omegaz {_number(spin[2])}")
+    return lines
 
-    # ---- insertion streams
-    seeds = iter(_seeds(simulation["seed"], 3 * len(case.insertions)))
-    insertion_end_step = 0
+
+def _region_line(region_id: str, region: dict) -> tuple[str, float]:
+    """The `region` command of an insertion region and its thinnest extent (m)."""
+    if "box_min" in region:
+        low, high = region["box_min"], region["box_max"]
+        line = (f"region          {region_id} block {_number(low[0])} {_number(high[0])} {_number(low[1])} "
+                f"{_number(high[1])} {_number(low[2])} {_number(high[2])} units box")
+        return line, min(b - a for a, b in zip(low, high))
+    centre = region["axis_point"]
+    line = (f"region          {region_id} cylinder z {_number(centre[0])} {_number(centre[1])} "
+            f"{_number(region['radius'])} {_number(centre[2])} {_number(centre[2] + region['height'])} units box")
+    return line, min(2.0 * region["radius"], region["height"])
+
+
+def _insertion_lines(case: CaseSpec, particle_type_of: dict, time_step: float):
+    """Each stream as template + distribution + insert/rate/region. Returns (lines, warnings,
+    the step at which the last stream has finished)."""
+    lines, found = [], []
+    seeds = iter(_seeds(case.simulation["seed"], 3 * len(case.insertions)))
+    end_step = 0
     for index, insertion in enumerate(case.insertions):
         stream = index + 1
         where = f"[[insertion]] #{stream}"
         kind = next(k for k in case.particle_types if k.name == insertion.particle_type)
         density = case.material(kind.material).density
-        region = insertion.region
-        if "box_min" in region:
-            box_min, box_max = region["box_min"], region["box_max"]
-            region_line = (f"region          insertion_{stream} block {_number(box_min[0])} {_number(box_max[0])} "
-                           f"{_number(box_min[1])} {_number(box_max[1])} {_number(box_min[2])} "
-                           f"{_number(box_max[2])} units box")
-            thinnest = min(b - a for a, b in zip(box_min, box_max))
-        else:
-            centre = region["axis_point"]
-            region_line = (f"region          insertion_{stream} cylinder z {_number(centre[0])} {_number(centre[1])} "
-                           f"{_number(region['radius'])} {_number(centre[2])} "
-                           f"{_number(centre[2] + region['height'])} units box")
-            thinnest = min(2.0 * region["radius"], region["height"])
+        region_line, thinnest = _region_line(f"insertion_{stream}", insertion.region)
         all_in = "yes"
         if thinnest < kind.diameter:
             all_in = "no"
-            found_warnings.append(
-                f"{where}.region is thinner than a particle ({thinnest} m < d = {kind.diameter} m): tdem puts "
-                "the centres on its mid-plane, LIGGGHTS (all_in no) anywhere in it")
+            found.append(f"{where}.region is thinner than a particle ({thinnest} m < d = {kind.diameter} m): tdem "
+                         "puts the centres on its mid-plane, LIGGGHTS (all_in no) anywhere in it")
         # one particle per insertion event, as tdem inserts each particle when it falls due
-        insert_every = max(1, int(math.floor(1.0 / (insertion.rate * dt))))
-        start_step = max(1, int(math.ceil(insertion.start / dt - 1e-9)))
-        per_event = insertion.rate * insert_every * dt
-        end_step = start_step + int(insertion.count / per_event) * insert_every
-        insertion_end_step = max(insertion_end_step, end_step)
+        insert_every = max(1, int(math.floor(1.0 / (insertion.rate * time_step))))
+        start_step = max(1, int(math.ceil(insertion.start / time_step - 1e-9)))
+        per_event = insertion.rate * insert_every * time_step
+        end_step = max(end_step, start_step + int(insertion.count / per_event) * insert_every)  # fix_insert.cpp
         template, distribution, inserter = next(seeds), next(seeds), next(seeds)
         lines += [
             "",
@@ -374,8 +404,10 @@ def liggghts_deck(case: CaseSpec, extra_dump_columns: tuple[str, ...] = ()) -> L
             f"one event every {insert_every} steps ({per_event:.3g} particles each)",
             region_line,
             f"fix             template_{stream} all particletemplate/sphere {template} atom_type "
-            f"{particle_type_of[kind.name]} density constant {_number(density)} radius constant {_number(0.5 * kind.diameter)}",
-            f"fix             distribution_{stream} all particledistribution/discrete {distribution} 1 template_{stream} 1.0",
+            f"{particle_type_of[kind.name]} density constant {_number(density)} "
+            f"radius constant {_number(0.5 * kind.diameter)}",
+            f"fix             distribution_{stream} all particledistribution/discrete {distribution} 1 "
+            f"template_{stream} 1.0",
             f"fix             insertion_{stream} all insert/rate/region seed {inserter} distributiontemplate "
             f"distribution_{stream} nparticles {insertion.count} particlerate {_number(insertion.rate)} "
             f"insert_every {insert_every} start {start_step} overlapcheck yes all_in {all_in} "
@@ -383,14 +415,15 @@ def liggghts_deck(case: CaseSpec, extra_dump_columns: tuple[str, ...] = ()) -> L
             + " ".join(map(_number, insertion.velocity)) + f" region insertion_{stream}",
         ]
     if case.insertions:
-        found_warnings.append(
-            "LIGGGHTS drops a particle it cannot place in its region within maxattempt tries (tdem "
-            "retries it one period later); compare the inserted counts in the LIGGGHTS log")
+        found.append("LIGGGHTS drops a particle it cannot place in its region within maxattempt tries (tdem "
+                     "retries it one period later); compare the inserted counts in the LIGGGHTS log")
+    return lines, found, end_step
 
-    # ---- integration, output
-    columns = DUMP_COLUMNS + tuple(extra_dump_columns)
+
+def _run_lines(case: CaseSpec, schedule: _Schedule, columns: tuple[str, ...], insertion_end_step: int) -> list[str]:
+    """Integration, thermo output, the dumps and the run (with tdem's settling check)."""
     dump_format = " ".join("%d" if column in INTEGER_DUMP_COLUMNS else DUMP_FLOAT_FORMAT for column in columns)
-    lines += [
+    lines = [
         "",
         "fix             integrate all nve/sphere",
         "compute         rotational_energy all erotate/sphere",
@@ -399,30 +432,31 @@ def liggghts_deck(case: CaseSpec, extra_dump_columns: tuple[str, ...] = ()) -> L
         "compute         n_slow all reduce sum v_slow",
         "compute         max_speed_squared all reduce max v_speed_squared",
         "thermo_style    custom step atoms ke c_rotational_energy c_n_slow c_max_speed_squared",
-        f"thermo          {log_every}",
+        f"thermo          {schedule.log_every}",
         "thermo_modify   lost ignore norm no",
         "",
         f"shell           mkdir {DUMP_FOLDER}",
-        f"dump            particles all custom {dump_every} {DUMP_FOLDER}/{DUMP_PATTERN} {' '.join(columns)}",
+        f"dump            particles all custom {schedule.dump_every} {DUMP_FOLDER}/{DUMP_PATTERN} {' '.join(columns)}",
         f"dump_modify     particles sort id format \"{dump_format}\"",
     ]
-    if simulation["stop_when_settled"]:
+    if case.simulation["stop_when_settled"]:
         # tdem's settling check: at a log line after every stream has finished, stop when at least
         # SETTLED_FRACTION of the particles are slower than SETTLED_SPEED and none is faster than
-        # SETTLED_MAX_SPEED
-        chunks, remainder = divmod(n_steps, log_every)
+        # SETTLED_MAX_SPEED. The chunks run with `pre no`: no set-up pass between them, so the
+        # steps are those of one run.
+        chunks, remainder = divmod(schedule.n_steps, schedule.log_every)
         lines += [
             "",
             f"# stop when settled: at least {SETTLED_FRACTION} of the particles slower than {SETTLED_SPEED} m/s "
-            f"and none faster than {SETTLED_MAX_SPEED} m/s, checked every {log_every} steps after insertion "
-            f"ends (step {insertion_end_step})",
+            f"and none faster than {SETTLED_MAX_SPEED} m/s, checked every {schedule.log_every} steps after "
+            f"insertion ends (step {insertion_end_step})",
             f"variable        insertion_done equal step>={insertion_end_step}",
             "variable        slow_fraction equal c_n_slow/(atoms+(atoms==0))+(atoms==0)",
             "variable        max_speed_squared equal c_max_speed_squared*(atoms>0)",
             "run             0 post no",
             f"variable        chunk loop {chunks}",
             "label           settle_loop",
-            f"run             {log_every} pre no post no",
+            f"run             {schedule.log_every} pre no post no",
             f"if              \"${{insertion_done}} && ${{slow_fraction}} >= {SETTLED_FRACTION} && "
             f"${{max_speed_squared}} < {_number(SETTLED_MAX_SPEED ** 2)}\" then \"jump SELF settled\"",
             "next            chunk",
@@ -432,26 +466,55 @@ def liggghts_deck(case: CaseSpec, extra_dump_columns: tuple[str, ...] = ()) -> L
             lines.append(f"run             {remainder} pre no post no")
         lines.append("label           settled")
     else:
-        lines += ["", f"run             {n_steps}"]
+        lines += ["", f"run             {schedule.n_steps}"]
     lines.append(f"write_dump      all custom {DUMP_FOLDER}/{FINAL_DUMP} {' '.join(columns)} "
                  f"modify sort id format \"{dump_format}\"")
+    return lines
+
+
+def _header(case: CaseSpec, model, schedule: _Schedule, found: list[str], described: dict) -> list[str]:
+    simulation = case.simulation
+    until = ", or until settled" if simulation["stop_when_settled"] else ""
     header = [
         f"# LIGGGHTS-PUBLIC 3.8 input deck written by tdem {__version__} from case {case.name!r}",
         f"# ({case.source}). Run it in this folder:",
         f"#   liggghts -in {DECK_NAME}            or     mpirun -np 4 liggghts -in {DECK_NAME}",
-        f"# Dumps: {DUMP_FOLDER}/{DUMP_PATTERN} every {dump_every} steps and {DUMP_FOLDER}/{FINAL_DUMP}; read them back with",
+        f"# Dumps: {DUMP_FOLDER}/{DUMP_PATTERN} every {schedule.dump_every} steps and {DUMP_FOLDER}/{FINAL_DUMP}; "
+        "read them back with",
         f"#   tdem import liggghts {DUMP_FOLDER}/*.dump --case CASE.toml --out RUN_DIR",
-        f"# Time step {_number(dt)} s ({model.step.rayleigh_fraction:.3g} T_R; `tdem check` prints the Rayleigh and "
-        f"Hertz times), {n_steps} steps "
-        f"({simulation['duration']} s{', or until settled' if simulation['stop_when_settled'] else ''}).",
+        f"# Time step {_number(schedule.time_step)} s ({model.step.rayleigh_fraction:.3g} T_R; `tdem check` prints "
+        f"the Rayleigh and Hertz times), {schedule.n_steps} steps ({simulation['duration']} s{until}).",
     ]
-    if scale != 1.0:
-        header.append(f"# Young's moduli are the case's times stiffness_scale = {scale!r}.")
-    for text in found_warnings:
-        header.append(f"# WARNING: {text}")
+    if simulation["stiffness_scale"] != 1.0:
+        header.append(f"# Young's moduli are the case's times stiffness_scale = {simulation['stiffness_scale']!r}.")
+    header += [f"# WARNING: {text}" for text in found]
     header.append("# Atom types: " + "; ".join(f"{t} = {what}" for t, what in described.items()))
-    header.append("")
-    return LiggghtsDeck("\n".join(header + lines) + "\n", meshes, tuple(found_warnings), dt, n_steps, dump_every,
+    return header + [""]
+
+
+def liggghts_deck(case: CaseSpec, extra_dump_columns: tuple[str, ...] = ()) -> LiggghtsDeck:
+    """The LIGGGHTS input deck of ``case`` (text and STL meshes; nothing is written).
+
+    ``extra_dump_columns``: more per-atom LIGGGHTS dump keywords (e.g. ``("fx", "fy", "fz")``)
+    after :data:`DUMP_COLUMNS`. Raises :class:`LiggghtsExportError` for what cannot be
+    expressed."""
+    found = _check_supported(case)
+    model = build_model(case)
+    schedule = _Schedule.of(case, model.step.time_step)
+    materials, described, particle_type_of, wall_type_of = _atom_types(case)
+    youngs = [case.material(name).youngs_modulus * case.simulation["stiffness_scale"] for name in materials]
+    wall_lines, meshes = _wall_lines(case, wall_type_of, _UniqueIds())
+    insertion_lines, insertion_warnings, insertion_end_step = _insertion_lines(case, particle_type_of,
+                                                                               schedule.time_step)
+    found += insertion_warnings
+    lines = (_setup_lines(case, model, len(materials), youngs)
+             + _material_lines(case, materials, youngs, schedule.time_step)
+             + wall_lines
+             + _particle_lines(case, particle_type_of)
+             + insertion_lines
+             + _run_lines(case, schedule, DUMP_COLUMNS + tuple(extra_dump_columns), insertion_end_step))
+    text = "\n".join(_header(case, model, schedule, found, described) + lines) + "\n"
+    return LiggghtsDeck(text, meshes, tuple(found), schedule.time_step, schedule.n_steps, schedule.dump_every,
                         described)
 
 
