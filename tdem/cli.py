@@ -135,9 +135,11 @@ def _command_analyze(args) -> int:
     result = analyze_run(args.run_dir, contact_tolerance=args.contact_tolerance)
     coordination = result["coordination"]
     density = result["packing_density"]
+    global_density = density["global"]
+    density_text = (f"packing density {global_density:.4f}" if global_density is not None
+                    else f"no packing density ({density.get('control_region_choice', 'no control region')})")
     print(f"{args.run_dir}: {result['n_particles']['all']} particles, mean CN {coordination['all']:.3f} "
-          f"(contact tolerance {coordination['contact_tolerance']}), "
-          f"packing density {density['global']:.4f}")
+          f"(contact tolerance {coordination['contact_tolerance']}), {density_text}")
     print(f"wrote {Path(args.run_dir) / 'analysis.json'}, report.md, plots/")
     return 0
 
@@ -232,10 +234,15 @@ def build_parser() -> argparse.ArgumentParser:
     from .render.cli import add_export_target as add_vtk_export
     from .render.cli import add_render_command
 
+    from .liggghts_cli import add_export_target as add_liggghts_export
+    from .liggghts_cli import add_import_command
+
     add_render_command(commands)
     export = commands.add_parser("export", help="write a run or a case in another program's format")
     export_targets = export.add_subparsers(dest="export_format", metavar="FORMAT", required=True)
     add_vtk_export(export_targets)
+    add_liggghts_export(export_targets)
+    add_import_command(commands)
     return parser
 
 

@@ -117,3 +117,19 @@ def test_benchmark_bed_is_analysed_end_to_end(tmp_path, capsys):
     data = json.loads((tmp_path / "bed" / "analysis.json").read_text())
     assert data["n_particles"]["all"] == 12000
     assert data["local_packing_density"]["n_cells_used"] > 0
+
+
+def test_tdem_analyze_reports_a_bed_too_thin_for_a_control_region(tmp_path):
+    """One layer of large spheres on the container floor (what a --quick pour leaves): the bed
+    surface less the margin leaves no control region, so there is no global packing density,
+    and `tdem analyze` says so instead of failing."""
+    run_dir = tmp_path / "model_A_quick-run"
+    layer = simple_cubic(D_LARGE, (15, 10, 1), origin=(D_LARGE / 2, -0.1 + D_LARGE / 2, D_LARGE / 2))
+    write_run(run_dir, layer, np.full(len(layer), D_LARGE / 2), np.zeros(len(layer), int), ["large", "small"],
+              [D_LARGE, D_SMALL], case_name="model_A", case_toml=CASE_TOML,
+              walls={"container": box_mesh((0.0, -0.1, 0.0), (0.3, 0.1, 0.4))}, time_s=1.0)
+    result = subprocess.run([sys.executable, "-c", "import sys; from tdem.cli import main; sys.exit(main())",
+                             "analyze", str(run_dir)], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert "no packing density" in result.stdout
+    assert json.loads((run_dir / "analysis.json").read_text())["packing_density"]["global"] is None
