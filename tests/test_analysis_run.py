@@ -8,17 +8,10 @@ import numpy as np
 import pytest
 
 from tdem.analysis import analyze_run, compare_runs
-from tdem.analysis._testing import box_mesh, simple_cubic, write_run
+from tdem.analysis._testing import MODEL_A_CASE_TOML, box_mesh, simple_cubic, write_run
 
 D_LARGE, D_SMALL = 0.02, 0.005  # m
 LAYERS = 8
-CASE_TOML = """
-name = "model_A"
-[[wall]]
-name = "floor"
-plane = { point = [0.0, 0.0, 0.0], normal = [0.0, 0.0, 1.0] }
-material = "wall"
-"""
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +26,7 @@ def sc_bed(tmp_path_factory):
     radius = np.where(types == 0, D_LARGE / 2, D_SMALL / 2)
     walls = {"container": box_mesh((0.0, -0.1, 0.0), (0.3, 0.1, 0.4))}
     write_run(run_dir, pos, radius, types, ["large", "small"], [D_LARGE, D_SMALL], case_name="model_A",
-              case_toml=CASE_TOML, walls=walls, time_s=6.0)
+              case_toml=MODEL_A_CASE_TOML, walls=walls, time_s=6.0)
     analysis = analyze_run(run_dir)
     return run_dir, analysis, len(large)
 
@@ -126,7 +119,7 @@ def test_tdem_analyze_reports_a_bed_too_thin_for_a_control_region(tmp_path):
     run_dir = tmp_path / "model_A_quick-run"
     layer = simple_cubic(D_LARGE, (15, 10, 1), origin=(D_LARGE / 2, -0.1 + D_LARGE / 2, D_LARGE / 2))
     write_run(run_dir, layer, np.full(len(layer), D_LARGE / 2), np.zeros(len(layer), int), ["large", "small"],
-              [D_LARGE, D_SMALL], case_name="model_A", case_toml=CASE_TOML,
+              [D_LARGE, D_SMALL], case_name="model_A", case_toml=MODEL_A_CASE_TOML,
               walls={"container": box_mesh((0.0, -0.1, 0.0), (0.3, 0.1, 0.4))}, time_s=1.0)
     result = subprocess.run([sys.executable, "-c", "import sys; from tdem.cli import main; sys.exit(main())",
                              "analyze", str(run_dir)], capture_output=True, text=True)

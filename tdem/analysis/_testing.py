@@ -94,3 +94,14 @@ def box_mesh(lo, hi, open_top: bool = True):
         quads.append((4, 6, 7, 5))
     faces = [f for a, b, c, d in quads for f in ((a, b, c), (a, c, d))]
     return v, np.array(faces, dtype=np.int32)
+
+
+# The case text of a synthetic Model A run folder: its name (so that reports put the thesis'
+# Model A beside it) and a floor plane.
+MODEL_A_CASE_TOML = """
+name = "model_A"
+[[wall]]
+name = "floor"
+plane = { point = [0.0, 0.0, 0.0], normal = [0.0, 0.0, 1.0] }
+material = "wall"
+"""

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._testing import FCC_BASIS, box_mesh, cubic_lattice_points, write_run
+from ._testing import FCC_BASIS, MODEL_A_CASE_TOML, box_mesh, cubic_lattice_points, write_run
 from .regions import THESIS_CONTAINER_MAX_XY_M, THESIS_CONTAINER_MIN_XY_M
 
 OCTAHEDRAL_HOLE = np.array([0.5, 0.0, 0.0])  # fractional offset of fcc's octahedral holes
@@ -26,13 +26,6 @@ DEFAULT_PARTICLES = 60_000
 DEFAULT_LARGE_DIAMETER_M = 0.008
 JITTER_DIAMETERS = 0.01  # standard deviation of the random displacement, in large diameters
 CONTAINER_HEIGHT_M = 0.4
-CASE_TOML = """
-name = "model_A"
-[[wall]]
-name = "floor"
-plane = { point = [0.0, 0.0, 0.0], normal = [0.0, 0.0, 1.0] }
-material = "wall"
-"""
 
 
 def rock_salt_bed(n_particles: int, large_diameter_m: float = DEFAULT_LARGE_DIAMETER_M,
@@ -66,7 +59,7 @@ def write_bed_run(run_dir: Path, n_particles: int = DEFAULT_PARTICLES) -> Path:
     lo = (*THESIS_CONTAINER_MIN_XY_M, 0.0)
     hi = (*THESIS_CONTAINER_MAX_XY_M, CONTAINER_HEIGHT_M)
     write_run(run_dir, position, radius, type_id, ["large", "small"], list(diameters), case_name="model_A",
-              case_toml=CASE_TOML, walls={"container": box_mesh(lo, hi)})
+              case_toml=MODEL_A_CASE_TOML, walls={"container": box_mesh(lo, hi)})
     return run_dir
 
 
