@@ -90,6 +90,8 @@ SIMULATION_KEYS = {
     "stop_when_settled": Key("bool", False),
     "neighbor_skin": Key("float", "auto", _positive, also_str=("auto",)),
     "max_impact_speed": Key("float", "auto", _positive, also_str=("auto",)),
+    # a contact overlap beyond this fraction of the particle's diameter stops the run as unstable
+    "max_overlap_ratio": Key("float", 0.25, _positive),
 }
 OUTPUT_KEYS = {
     "snapshot_interval": Key("float", 0.0, _non_negative),

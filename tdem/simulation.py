@@ -466,10 +466,9 @@ class _Run:
             sim.advance(min(targets) - sim.step_count)
             if sim.step_count % self.log_every == 0 or sim.step_count == self.total_steps:
                 record = self._log(wall_start)
-                if not math.isfinite(record["kinetic_energy"]):
-                    self.stop_reason = ("numerical instability: kinetic energy is not finite at "
-                                        f"t = {sim.time:.6g} s; the last good state is saved in /final. "
-                                        "Lower simulation.rayleigh_fraction or time_step.")
+                problem = self._instability(record)
+                if problem:
+                    self.stop_reason = problem
                     return "unstable"
                 self.last_good = (sim.time, sim.step_count, sim.snapshot_data())
                 self._print_progress(record)
@@ -482,6 +481,39 @@ class _Run:
             if self.frame_every and sim.step_count % self.frame_every == 0:
                 self._write_frame()
         return "completed"
+
+    def _instability(self, record) -> str | None:
+        """A diagnosis when the state has gone wrong — a non-finite value, or an overlap beyond
+        ``simulation.max_overlap_ratio`` of a diameter — naming the particle and what to change;
+        None when the state is sound."""
+        sim = self.sim
+        limit = sim.case.simulation["max_overlap_ratio"]
+        finite = math.isfinite(record["kinetic_energy"]) and math.isfinite(record["max_overlap_ratio"])
+        if finite and record["max_overlap_ratio"] <= limit:
+            return None
+        data = sim.particles(["position", "velocity", "overlap_ratio", "particle_id", "particle_type"])
+        if finite:
+            culprit = int(np.argmax(data["overlap_ratio"]))
+            what = (f"an overlap of {100 * data['overlap_ratio'][culprit]:.3g} % of a diameter (limit "
+                    f"simulation.max_overlap_ratio = {limit:g})")
+        else:
+            broken = ~np.all(np.isfinite(np.concatenate([data["position"], data["velocity"]], axis=1)), axis=1)
+            culprit = int(np.argmax(broken | ~np.isfinite(data["overlap_ratio"])))
+            what = f"non-finite positions or velocities ({int(broken.sum())} particles)"
+        step = sim.model.step
+        timing = (f"the step is {sim.time_step:.3g} s = {step.rayleigh_fraction:.3g} T_R and an impact at "
+                  f"{step.max_impact_speed:.3g} m/s lasts {step.steps_per_contact:.1f} steps")
+        if step.warnings():
+            cause = f"likely cause: {timing}, too few; lower simulation.rayleigh_fraction (or time_step)"
+        else:
+            cause = (f"{timing}, enough, so the likely cause is particles too soft for their load or speed: "
+                     "raise the Young's moduli or simulation.stiffness_scale")
+        return (f"numerical instability at t = {sim.time:.6g} s: {what}, first at particle id "
+                f"{int(data['particle_id'][culprit])} ({sim.model.type_names[data['particle_type'][culprit]]}) "
+                f"at {np.array2string(data['position'][culprit], precision=4)} m moving "
+                f"{float(np.linalg.norm(data['velocity'][culprit])):.3g} m/s; {cause}. The last good state "
+                "is in /final; `tdem simulate --resume RUN_DIR --set KEY=VALUE` goes on from the last "
+                "complete snapshot with changed settings.")
 
     def _write_frame(self):
         """``output.frame_interval``: a PNG of the scene (view ``iso``) in ``frames/iso/``,

@@ -137,3 +137,31 @@ def test_frame_interval_writes_frames_during_the_run(tmp_path):
     image = imageio.imread(frames[-1])
     assert image.shape == (IN_RUN_FRAME_SIZE[1], IN_RUN_FRAME_SIZE[0], 3)
     assert image.std() > 5.0
+
+
+def test_a_runaway_overlap_stops_the_run_with_a_diagnosis_and_the_last_good_state(tmp_path):
+    """Spheres far too soft for their weight (E = 2 kPa) sink into each other: the run stops as
+    unstable at the first log line where an overlap exceeds simulation.max_overlap_ratio,
+    names the particle and what to change, and keeps the last good state in /final."""
+    from tdem.case import parse_case
+    from tdem.simulation import Simulation
+    from tdem.verification import Material, lattice_bed_case
+
+    soft = Material(youngs_modulus=2.0e3)
+    bed = lattice_bed_case("fcc", columns=3, layers=4, particle=soft, wall=soft, duration=0.5)
+    raw = dict(bed.resolved)
+    raw["simulation"] = dict(raw["simulation"], max_overlap_ratio=0.05, time_step=1e-4)
+    raw["output"] = dict(raw["output"], log_interval=0.01)
+    sim = Simulation(parse_case(raw))
+    with pytest.raises(RuntimeError) as stopped:
+        sim.run(tmp_path / "run", progress=False)
+    message = str(stopped.value)
+    assert "numerical instability" in message and "simulation.max_overlap_ratio = 0.05" in message
+    assert "particle id" in message and "too soft" in message  # the step (0.003 T_R) is fine
+    records = [json.loads(line) for line in (tmp_path / "run" / "log.jsonl").read_text().splitlines()
+               if line.startswith('{"time"')]
+    assert records[-1]["max_overlap_ratio"] > 0.05 >= records[-2]["max_overlap_ratio"]
+    with h5py.File(tmp_path / "run" / "run.h5", "r") as h5:
+        final = h5["final"]
+        assert final.attrs["status"] == "unstable" and final.attrs["complete"]
+        assert final.attrs["time"] == pytest.approx(records[-2]["time"])  # the last good log line
