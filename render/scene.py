@@ -153,13 +153,13 @@ class RunScene:
 
     @classmethod
     def open(cls, run_dir) -> RunScene:
-        import h5py
+        from tdem.output import open_run_file
 
         run_dir = Path(run_dir)
         path = run_dir / "run.h5"
         if not path.is_file():
             raise FileNotFoundError(f"{run_dir}: no run.h5 (not a run folder)")
-        with h5py.File(path, "r") as h5:
+        with open_run_file(path) as h5:
             types = TypeTable()
             if "types" in h5:
                 names = tuple(n.decode() if isinstance(n, bytes) else str(n) for n in h5["types"]["name"][()])
@@ -176,9 +176,9 @@ class RunScene:
 
     def read(self, name: str) -> ParticleFrame:
         """Snapshot ``name`` (a 6-digit index, or ``"final"``)."""
-        import h5py
+        from tdem.output import open_run_file
 
-        with h5py.File(self.run_dir / "run.h5", "r") as h5:
+        with open_run_file(self.run_dir / "run.h5") as h5:
             group = h5["final"] if name == "final" else h5["snapshots"][name]
             data = {key: group[key][()] for key in ("id", "type", "radius", "position", "velocity") if key in group}
             data["time"] = float(group.attrs.get("time", 0.0))
@@ -192,19 +192,19 @@ class RunScene:
             yield self.read(name)
 
     def has_final(self) -> bool:
-        import h5py
+        from tdem.output import open_run_file
 
-        with h5py.File(self.run_dir / "run.h5", "r") as h5:
+        with open_run_file(self.run_dir / "run.h5") as h5:
             return "final" in h5
 
     def survey(self) -> tuple[tuple[np.ndarray, np.ndarray] | None, float]:
         """Bounds (m) of every particle over every snapshot (positions ± radii) and the largest
         speed (m/s), read one snapshot at a time."""
-        import h5py
+        from tdem.output import open_run_file
 
         lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
         speed_max = 0.0
-        with h5py.File(self.run_dir / "run.h5", "r") as h5:
+        with open_run_file(self.run_dir / "run.h5") as h5:
             groups = [h5["snapshots"][name] for name in self.snapshot_names]
             if "final" in h5:
                 groups.append(h5["final"])

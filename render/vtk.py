@@ -149,8 +149,8 @@ def export_run_vtk(run_dir, out_dir=None, contact_tolerance: float = 0.0, progre
 
 
 def _read_dataset(run: RunScene, name: str, key: str, shape) -> np.ndarray:
-    import h5py
+    from tdem.output import open_run_file
 
-    with h5py.File(run.run_dir / "run.h5", "r") as h5:
+    with open_run_file(run.run_dir / "run.h5") as h5:
         group = h5["final"] if name == "final" else h5["snapshots"][name]
         return group[key][()] if key in group else np.zeros(shape)

@@ -94,3 +94,17 @@ class RunWriter:
             self.h5.close()
         if not self.log.closed:
             self.log.close()
+
+
+def open_run_file(path: str | Path) -> h5py.File:
+    """Open a run's ``run.h5`` for reading. While a simulation is still writing it, HDF5's file
+    lock refuses readers: that is reported as such (an OSError saying what to do), not as
+    HDF5's "unable to lock file"."""
+    path = Path(path)
+    try:
+        return h5py.File(path, "r")
+    except BlockingIOError:
+        raise OSError(f"{path} is open for writing by a running simulation; wait for the run to end "
+                      f"(or Ctrl-C it: its data are kept), or read a copy of the file") from None
+    except FileNotFoundError:
+        raise OSError(f"{path} does not exist: is {path.parent} a tdem run folder?") from None

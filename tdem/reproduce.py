@@ -64,13 +64,13 @@ def parse_models(text: str) -> list[str]:
 
 def run_state(run_dir: Path) -> str:
     """"new" (nothing to resume from), "finished", "unstable" or "interrupted" (resumable)."""
-    import h5py
+    from .output import open_run_file
 
     path = Path(run_dir) / "run.h5"
     if not path.is_file():
         return "new"
     try:
-        with h5py.File(path, "r") as h5:
+        with open_run_file(path) as h5:
             status = h5["final"].attrs.get("status") if "final" in h5 else None
             status = status.decode() if isinstance(status, bytes) else status
             if status in FINISHED_STATUSES:

@@ -568,9 +568,9 @@ def resume(run_dir: str | Path, overrides: dict | None = None, progress: bool = 
 
 def latest_state(run_dir: str | Path) -> dict:
     """The complete snapshot (or /final) with the largest step, read like :func:`read_snapshot`."""
-    import h5py
+    from .output import open_run_file
 
-    with h5py.File(Path(run_dir) / "run.h5", "r") as h5:
+    with open_run_file(Path(run_dir) / "run.h5") as h5:
         groups = [h5["snapshots"][name] for name in h5["snapshots"]]
         if "final" in h5 and h5["final"].attrs.get("status") != "unstable":
             groups.append(h5["final"])
@@ -591,9 +591,9 @@ def simulate(case: CaseSpec, out_dir=None, progress: bool = True) -> Path:
 def read_snapshot(run_dir: str | Path, which: str = "final") -> dict:
     """Read ``/final`` or ``/snapshots/<index>`` of a run folder into NumPy arrays (SI), with
     ``time`` and ``step``."""
-    import h5py
+    from .output import open_run_file
 
-    with h5py.File(Path(run_dir) / "run.h5", "r") as h5:
+    with open_run_file(Path(run_dir) / "run.h5") as h5:
         group = h5[which] if which == "final" else h5["snapshots"][f"{int(which):06d}"]
         data = {name: group[name][()] for name in group}
         data.update({key: group.attrs[key] for key in group.attrs})

@@ -165,3 +165,20 @@ def test_a_runaway_overlap_stops_the_run_with_a_diagnosis_and_the_last_good_stat
         final = h5["final"]
         assert final.attrs["status"] == "unstable" and final.attrs["complete"]
         assert final.attrs["time"] == pytest.approx(records[-2]["time"])  # the last good log line
+
+
+@pytest.mark.skipif(os.name != "posix", reason="HDF5 file locking")
+def test_reading_a_run_that_is_still_being_written_says_so(tmp_path):
+    """While a run writes run.h5, HDF5's lock refuses readers in another process; the reader
+    says that a simulation is writing it and what to do, instead of HDF5's lock error."""
+    from tdem.output import RunWriter
+
+    writer = RunWriter(tmp_path, "busy", "", ["grain"], [0.01], [2500.0])
+    try:
+        result = subprocess.run([sys.executable, "-c", "import sys; from tdem.cli import main; sys.exit(main())",
+                                 "analyze", str(tmp_path)], capture_output=True, text=True)
+    finally:
+        writer.close()
+    assert result.returncode == 1
+    assert "open for writing by a running simulation" in result.stderr
+    assert "Traceback" not in result.stderr

@@ -11,6 +11,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from ..output import open_run_file
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
@@ -111,7 +113,7 @@ def read_case(run_dir: str | Path) -> dict:
     run_dir = Path(run_dir)
     if (run_dir / "case.toml").is_file():
         return tomllib.loads((run_dir / "case.toml").read_text(encoding="utf-8"))
-    with h5py.File(run_dir / "run.h5", "r") as f:
+    with open_run_file(run_dir / "run.h5") as f:
         text = _as_str(f["case"].attrs.get("toml", "")) if "case" in f else ""
     return tomllib.loads(text) if text.strip() else {}
 
@@ -120,7 +122,7 @@ def read_run(run_dir: str | Path, snapshot: str = "final") -> Run:
     """Read ``RUN_DIR/run.h5``: the ``/final`` group (or ``/snapshots/<snapshot>``), types, walls, case."""
     run_dir = Path(run_dir)
     path = run_dir / "run.h5" if run_dir.is_dir() else run_dir
-    with h5py.File(path, "r") as f:
+    with open_run_file(path) as f:
         type_names = [_as_str(n) for n in f["types/name"][...]]
         type_diameter = np.asarray(f["types/diameter"][...], dtype=float)
         type_density = (np.asarray(f["types/density"][...], dtype=float)
