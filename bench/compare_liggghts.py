@@ -267,20 +267,26 @@ def write_liggghts(scene: str, case, steps: int, folder: Path) -> Path:
     return deck
 
 
-def ensure_liggghts() -> str:
+def ensure_liggghts(need_mpirun: bool) -> str:
     found = shutil.which("liggghts")
-    if found:
+    packages = ([] if found else ["liggghts"]) + (["openmpi-bin"] if need_mpirun and not shutil.which("mpirun")
+                                                  else [])
+    if not packages:
         return found
-    print("liggghts not found: installing it with apt-get (package liggghts) ...", flush=True)
+    print(f"missing: installing {' '.join(packages)} with apt-get ...", flush=True)
     prefix = [] if os.geteuid() == 0 else (["sudo", "-n"] if shutil.which("sudo") else [])
     env = dict(os.environ, DEBIAN_FRONTEND="noninteractive")
-    for command in (prefix + ["apt-get", "update"], prefix + ["apt-get", "install", "-y", "liggghts"]):
-        done = subprocess.run(command, env=env, capture_output=True, text=True)
+    for command in (prefix + ["apt-get", "update"], prefix + ["apt-get", "install", "-y", *packages]):
+        try:
+            done = subprocess.run(command, env=env, capture_output=True, text=True)
+        except OSError as error:
+            print(f"`{' '.join(command)}` could not run: {error}")
+            break
         if done.returncode:
             print(f"`{' '.join(command)}` failed:\n{done.stderr[-2000:]}")
             break
     found = shutil.which("liggghts")
-    if not found:
+    if not found or (need_mpirun and not shutil.which("mpirun")):
         sys.exit("LIGGGHTS is not installed and could not be installed here. Install it by hand, e.g.\n"
                  "  sudo apt-get update && sudo apt-get install -y liggghts openmpi-bin\n"
                  "(Debian/Ubuntu package liggghts = LIGGGHTS-PUBLIC 3.8), or build LIGGGHTS-PUBLIC from\n"
@@ -334,7 +340,7 @@ def main():
         print(json.dumps(tdem_child(scene, int(size), int(threads), int(steps))))
         return
 
-    ensure_liggghts()
+    ensure_liggghts(need_mpirun=max(args.threads) > 1)
     work = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="tdem_vs_liggghts_"))
     load = os.getloadavg()[0]
     print(f"# tdem vs LIGGGHTS: {os.cpu_count()} cores, load average {load:.2f} at start, "
@@ -366,14 +372,17 @@ def main():
             steps = tdem_runs[0]["steps"]
             total = steps + tdem_runs[0]["warmup"]
             assert liggghts_runs[0]["steps"] == steps, (liggghts_runs[0]["steps"], steps)
-            rows.append((names[scene], f"{t_n:.0f}" if t_n == l_n else f"{t_n:.0f} / {l_n:.0f}", threads, steps,
+            label = f"{threads} (tdem serial path)" if any(run["serial"] for run in tdem_runs) else threads
+            rows.append((names[scene], f"{t_n:.0f}" if t_n == l_n else f"{t_n:.0f} / {l_n:.0f}", label, steps,
                          _ns(t_loop, t_n, steps), _ns(l_loop, l_n, steps), t_loop / l_loop,
                          t_wall, l_wall, _ns(t_wall, t_n, total), _ns(l_wall, l_n, total), t_wall / l_wall))
     end_load = os.getloadavg()[0]
     print()
     print(f"Medians of {args.repeats} alternating runs each; {os.cpu_count()} cores; load average "
           f"{load:.2f} at start, {end_load:.2f} at end. Loop: ns per particle-step of the timed steps "
-          f"(after the warm-up); whole: wall time of the process (start-up, set-up, compile, all steps).")
+          f"(after the warm-up); whole: wall time of the process (start-up, set-up, compile, all steps). "
+          "Beds a-c start from the lattice at rest (not settled by a run). Particles at the end of the run; "
+          "'x / y' = tdem / LIGGGHTS where they differ (d: LIGGGHTS drops insertions it cannot place).")
     print()
     print("| scene | particles | threads = ranks | timed steps | tdem loop ns/p-step | LIGGGHTS loop ns/p-step "
           "| loop tdem/LIGGGHTS | tdem whole s | LIGGGHTS whole s | tdem whole ns/p-step "
