@@ -117,9 +117,9 @@ def _command_simulate(args) -> int:
 
 def _analyze_after_run(run_dir, quiet: bool):
     """analysis.json, report.md and plots of the final state; a failure here keeps the run."""
-    from .analysis import analyze_run
-
     try:
+        from .analysis import analyze_run
+
         analyze_run(run_dir)
     except Exception as error:  # the run folder is complete already; say what to do next
         print(f"warning: analysis of {run_dir} failed ({type(error).__name__}: {error}); "
