@@ -225,10 +225,8 @@ class Simulation:
         return float(np.mean(speed < SETTLED_SPEED)), float(speed.max())
 
     def is_settled(self) -> bool:
-        """The settling criterion: at least :data:`SETTLED_FRACTION` of the particles slower
-        than :data:`SETTLED_SPEED` and none faster than :data:`SETTLED_MAX_SPEED`."""
-        slow_fraction, fastest = self.settling()
-        return slow_fraction >= SETTLED_FRACTION and fastest < SETTLED_MAX_SPEED
+        """The settling criterion (:func:`settled`) on the current state."""
+        return settled(*self.settling())
 
     def snapshot_data(self) -> dict:
         """The state in the run.h5 snapshot layout, sorted by particle id, with the contact
@@ -474,7 +472,7 @@ class _Run:
                 self._print_progress(record)
                 if (sim.case.simulation["stop_when_settled"]
                         and (sim.inserter is None or sim.inserter.finished)
-                        and sim.is_settled()):
+                        and settled(record["slow_fraction"], record["max_speed"])):
                     return "settled"
             if self.snapshot_every and sim.step_count % self.snapshot_every == 0:
                 writer.snapshot(sim.time, sim.step_count, sim.snapshot_data())
@@ -541,6 +539,12 @@ class _Run:
         data = {"position": data["position"], "radius": data["radius"], "velocity": data["velocity"],
                 "type": data["particle_type"], "id": data["particle_id"], "time": sim.time, "step": sim.step_count}
         imageio.imwrite(folder / f"{sim.step_count:09d}.png", renderer.render(ParticleFrame.from_data(data)))
+
+
+def settled(slow_fraction: float, fastest: float) -> bool:
+    """At least :data:`SETTLED_FRACTION` of the particles slower than :data:`SETTLED_SPEED`
+    (``slow_fraction``) and none faster than :data:`SETTLED_MAX_SPEED` (``fastest``, m/s)."""
+    return slow_fraction >= SETTLED_FRACTION and fastest < SETTLED_MAX_SPEED
 
 
 def _format_seconds(seconds: float) -> str:
