@@ -6,7 +6,7 @@ below and 4 above (4 contacts per particle, counted once per pair) and has 4 mor
 in its layer at zero overlap. After a warm-up (compilation, elastic sag), STEPS steps at 0.2 T_R
 are timed. Each (size, threads) runs in its own process, since Taichi starts once per process.
 
-    python bench/throughput.py                 # 10k and 50k, 1 and 2 threads
+    python bench/throughput.py                 # 10k, 50k and 200k, 1 and 2 threads
     python bench/throughput.py --sizes 10000 --threads 2 --repeats 3 --walls plane mesh
 """
 import argparse
@@ -18,7 +18,7 @@ import time
 STEPS = 2000
 WARMUP_STEPS = 300
 # (particles wanted) -> (columns, layers) of the fcc bed
-BEDS = {10000: (23, 20), 50000: (40, 32)}
+BEDS = {10000: (23, 20), 50000: (40, 32), 200000: (63, 51)}
 
 
 def measure(size: int, threads: int, steps: int, walls: str) -> dict:

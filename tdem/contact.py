@@ -68,16 +68,28 @@ class ContactSlots:
         return tuple(parts)
 
 
+def damping_per_root(stiffness_per_root, damping_ratio, effective_mass):
+    """Viscous damping coefficient per fourth root of (R* δ), so that γ = this · (R* δ)^¼:
+    LIGGGHTS' γ = −2 sqrt(5/6) β sqrt(S m*) with the contact stiffness S = ``stiffness_per_root``
+    · sqrt(R* δ) (S_n = 2 Y* sqrt(R* δ), S_t = 8 G* sqrt(R* δ)). N·s/m / m^½. Floats or
+    NumPy arrays."""
+    return -2.0 * SQRT_FIVE_SIXTHS * damping_ratio * (stiffness_per_root * effective_mass) ** 0.5
+
+
 def make_contact_law(slots: ContactSlots):
     """Return the pure ``@ti.func`` contact law for ``slots``.
 
     Signature of the returned function (all SI)::
 
-        law(overlap [m], normal [unit, j→i], normal_speed [m/s], tangential_velocity [m/s],
-            effective_radius [m], effective_mass [kg], effective_youngs [Pa],
-            effective_shear [Pa], damping_ratio β [1], friction μ [1],
-            tangential_displacement ξ_t [m], time_step [s])
+        law(overlap δ [m], normal [unit, j→i], normal_speed [m/s], tangential_velocity [m/s],
+            effective_radius R* [m], effective_youngs Y* [Pa], effective_shear G* [Pa],
+            normal_damping, tangential_damping [N·s/m/m^½: damping_per_root of 2 Y*, 8 G*],
+            friction μ [1], tangential_displacement ξ_t [m], time_step [s])
           -> (force_on_i [N], tangential_force_on_i [N], new_tangential_displacement [m])
+
+    The damping coefficients come per pair of particle kinds (types have one mass each), so
+    that a contact costs four square roots and two divisions while it sticks (square roots
+    and divisions dominate the cost of a contact).
     """
     use_history = slots.tangential == "history"
     rescale_history = slots.history_rotation == "rescale"
@@ -85,14 +97,13 @@ def make_contact_law(slots: ContactSlots):
     tangential_damping = slots.tangential_damping
 
     @ti.func
-    def law(overlap, normal, normal_speed, tangential_velocity, effective_radius, effective_mass,
-            effective_youngs, effective_shear, damping_ratio, friction, tangential_displacement,
-            time_step):
+    def law(overlap, normal, normal_speed, tangential_velocity, effective_radius,
+            effective_youngs, effective_shear, normal_damping, tangential_damping_per_root,
+            friction, tangential_displacement, time_step):
         contact_radius_term = ti.sqrt(effective_radius * overlap)  # sqrt(R* δ), m
+        damping_root = ti.sqrt(contact_radius_term)  # (R* δ)^¼
         normal_stiffness = 4.0 / 3.0 * effective_youngs * contact_radius_term
-        normal_damping = -2.0 * SQRT_FIVE_SIXTHS * damping_ratio * ti.sqrt(
-            2.0 * effective_youngs * contact_radius_term * effective_mass)
-        normal_force = normal_stiffness * overlap - normal_damping * normal_speed
+        normal_force = normal_stiffness * overlap - normal_damping * damping_root * normal_speed
         if ti.static(limit_force):
             normal_force = ti.max(normal_force, 0.0)
         tangential_force = ti.Vector([0.0, 0.0, 0.0], dt=ti.f64)
@@ -102,30 +113,26 @@ def make_contact_law(slots: ContactSlots):
             displacement = tangential_displacement
             if ti.static(rescale_history):
                 # rotate the old spring onto the current tangent plane, keeping its length
-                length = displacement.norm()
+                length_squared = displacement.norm_sqr()
                 displacement -= displacement.dot(normal) * normal
-                projected_length = displacement.norm()
-                if projected_length > 0.0:
-                    displacement *= length / projected_length
+                projected_squared = displacement.norm_sqr()
+                if projected_squared > 0.0:
+                    displacement *= ti.sqrt(length_squared / projected_squared)
                 displacement += tangential_velocity * time_step
             else:
                 displacement += tangential_velocity * time_step
                 displacement -= displacement.dot(normal) * normal
             tangential_force = -tangential_stiffness * displacement
-            spring_force = tangential_stiffness * displacement.norm()
+            spring_force_squared = tangential_stiffness * tangential_stiffness * displacement.norm_sqr()
             coulomb_limit = friction * ti.abs(normal_force)
-            if spring_force > coulomb_limit:
+            if spring_force_squared > coulomb_limit * coulomb_limit:
                 # sliding: cap the spring at the Coulomb limit, no damping
-                if spring_force > 0.0:
-                    tangential_force *= coulomb_limit / spring_force
-                    displacement = -tangential_force / tangential_stiffness
-                else:
-                    tangential_force = ti.Vector([0.0, 0.0, 0.0], dt=ti.f64)
+                cap = coulomb_limit / ti.sqrt(spring_force_squared)
+                tangential_force *= cap
+                displacement *= cap
             else:
                 if ti.static(tangential_damping):
-                    tangential_damping_coefficient = -2.0 * SQRT_FIVE_SIXTHS * damping_ratio * ti.sqrt(
-                        tangential_stiffness * effective_mass)
-                    tangential_force -= tangential_damping_coefficient * tangential_velocity
+                    tangential_force -= tangential_damping_per_root * damping_root * tangential_velocity
             new_displacement = displacement
         return normal_force * normal + tangential_force, tangential_force, new_displacement
 

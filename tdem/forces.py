@@ -1,15 +1,17 @@
-"""The contact pass: every particle gathers the forces and torques of its contacts.
+"""The contact pass: forces and torques of all contacts, in two passes without atomics.
 
-Particle pairs come from the full neighbour list; each pair is evaluated in a canonical order
-(the particle with the smaller id is "i"), so the two rows that hold a pair compute bit-identical
-forces and histories and no atomics are needed. Plane walls follow in the same pass, unrolled at
-compile time (a scene without plane walls compiles no wall code).
+Pass one evaluates each particle pair once, by the particle with the smaller id (the pair's
+owner, "i"), and leaves the result in the pair's slot of the neighbour list. Pass two has every
+particle sum its row in row order (the same order for any thread count and memory order, so
+runs are deterministic), then its plane walls, unrolled at compile time (a scene without plane
+walls compiles no wall code), and its mesh triangles (compiled only when the scene has some).
 """
 
 import numpy as np
 import taichi as ti
 
-from .contact import ContactSlots, make_contact_law
+from .contact import ContactSlots, damping_per_root, make_contact_law
+from .neighbors import PAIR_RESULT_SIZE
 
 f64 = ti.f64
 
@@ -143,31 +145,57 @@ class TriangleWalls:
 
 @ti.data_oriented
 class ParameterTable:
-    """A dense [a, b] table of the contact parameters of a :class:`tdem.model.PairTable`."""
+    """A dense [a, b] table of the contact parameters of a :class:`tdem.model.PairTable`, with
+    what the contact law needs of the two kinds' sizes and masses worked out once per pair of
+    kinds (every particle of a type has the type's radius and mass): the effective radius R*
+    (m), the friction μ and the damping coefficients per root (:func:`damping_per_root`)."""
 
-    def __init__(self, table):
+    FIELDS = ("effective_radius", "effective_youngs", "effective_shear", "normal_damping",
+              "tangential_damping", "friction")
+
+    def __init__(self, table, effective_radius: np.ndarray, effective_mass: np.ndarray):
         shape = table.effective_youngs.shape
         slots = (max(shape[0], 1), max(shape[1], 1))
-        self.effective_youngs = ti.field(f64, shape=slots)
-        self.effective_shear = ti.field(f64, shape=slots)
-        self.damping_ratio = ti.field(f64, shape=slots)
-        self.friction = ti.field(f64, shape=slots)
+        values = {
+            "effective_radius": effective_radius,
+            "effective_youngs": table.effective_youngs,
+            "effective_shear": table.effective_shear,
+            "normal_damping": damping_per_root(
+                2.0 * table.effective_youngs, table.damping_ratio, effective_mass),
+            "tangential_damping": damping_per_root(
+                8.0 * table.effective_shear, table.damping_ratio, effective_mass),
+            "friction": table.friction,
+        }
+        for name in self.FIELDS:  # all fields first: they then share one Taichi SNode tree
+            setattr(self, name, ti.field(f64, shape=slots))
         if shape[0] and shape[1]:
-            for name in ("effective_youngs", "effective_shear", "damping_ratio", "friction"):
-                getattr(self, name).from_numpy(np.asarray(getattr(table, name), dtype=np.float64))
+            for name in self.FIELDS:
+                getattr(self, name).from_numpy(np.ascontiguousarray(values[name], dtype=np.float64))
+
+    @ti.func
+    def law_parameters(self, a, b):
+        """(R*, Y*, G*, normal damping, tangential damping, μ) of the pair of kinds [a, b]."""
+        return (self.effective_radius[a, b], self.effective_youngs[a, b], self.effective_shear[a, b],
+                self.normal_damping[a, b], self.tangential_damping[a, b], self.friction[a, b])
 
 
 @ti.data_oriented
 class ContactForces:
     """Computes ``state.force`` and ``state.torque`` from contacts (gravity is added by the
-    integrator). ``slots`` fixes the compiled physics."""
+    integrator). ``slots`` fixes the compiled physics; ``type_radius`` (m) and ``type_mass``
+    (kg) are per particle type."""
 
-    def __init__(self, slots: ContactSlots, type_pairs, wall_pairs, walls: PlaneWalls,
-                 triangles: TriangleWalls, time_step: float):
+    def __init__(self, slots: ContactSlots, type_pairs, wall_pairs, type_radius, type_mass,
+                 walls: PlaneWalls, triangles: TriangleWalls, time_step: float):
         self.slots = slots
         self.law = make_contact_law(slots)
-        self.type_table = ParameterTable(type_pairs)
-        self.wall_table = ParameterTable(wall_pairs)
+        radius, mass = np.asarray(type_radius, float), np.asarray(type_mass, float)
+        self.type_table = ParameterTable(
+            type_pairs, radius[:, None] * radius[None, :] / (radius[:, None] + radius[None, :]),
+            mass[:, None] * mass[None, :] / (mass[:, None] + mass[None, :]))
+        n_walls = wall_pairs.effective_youngs.shape[0]
+        self.wall_table = ParameterTable(wall_pairs, np.tile(radius, (n_walls, 1)),
+                                         np.tile(mass, (n_walls, 1)))  # a wall is rigid and fixed
         self.walls = walls
         self.triangles = triangles
         self.time_step = float(time_step)
@@ -183,77 +211,92 @@ class ContactForces:
         normal_speed = velocity.dot(normal)
         tangential_velocity = (velocity - normal_speed * normal
                                + normal.cross(lever * state.angular_velocity[p]))
-        own_type = state.particle_type[p]
+        radius, youngs, shear, normal_damping, tangential_damping, friction = \
+            self.wall_table.law_parameters(wall, state.particle_type[p])
         force, tangential_force, new_history = self.law(
-            overlap, normal, normal_speed, tangential_velocity,
-            state.radius[p], 1.0 / state.inverse_mass[p],
-            self.wall_table.effective_youngs[wall, own_type],
-            self.wall_table.effective_shear[wall, own_type],
-            self.wall_table.damping_ratio[wall, own_type],
-            self.wall_table.friction[wall, own_type],
-            history, self.time_step)
+            overlap, normal, normal_speed, tangential_velocity, radius, youngs, shear,
+            normal_damping, tangential_damping, friction, history, self.time_step)
         return force, -lever * normal.cross(tangential_force), new_history
 
     @ti.kernel
-    def compute(self, state: ti.template(), neighbors: ti.template(), index: ti.template(),
-                history: ti.template(), triangle_index: ti.template(), n: ti.i32, serial: ti.template()):
+    def compute(self, state: ti.template(), neighbors: ti.template(), pairs: ti.template(),
+                triangle_index: ti.template(), n: ti.i32, serial: ti.template()):
         """Forces and torques on particles [0, n); ``serial`` (compile time) runs one thread.
         The growable buffers of ``neighbors`` come as their own arguments, so that a grown
         buffer recompiles the kernel."""
         ti.loop_config(serialize=serial)
         for p in range(n):
-            self.particle(state, neighbors, index, history, triangle_index, p)
+            self.owned_pairs(state, neighbors, pairs, p)
+        ti.loop_config(serialize=serial)
+        for p in range(n):
+            self.gather(state, neighbors, pairs, triangle_index, p)
 
     @ti.func
-    def particle(self, state: ti.template(), neighbors: ti.template(), index: ti.template(),
-                 history: ti.template(), triangle_index: ti.template(), p):
-        """Gather the contact force and torque of particle ``p``; update its histories."""
+    def owned_pairs(self, state: ti.template(), neighbors: ti.template(), pairs: ti.template(), i):
+        """Pass one of the force pass: evaluate the pairs that particle ``i`` owns (neighbours
+        with larger ids: the end of its row), update their tangential histories, leave in each
+        pair's slot what the other particle takes from it, and store i's own sum of them in
+        ``state.force``/``state.torque`` (pass two adds the rest)."""
         force = ti.Vector([0.0, 0.0, 0.0], dt=f64)
         torque = ti.Vector([0.0, 0.0, 0.0], dt=f64)
-        own_radius = state.radius[p]
         worst_overlap = 0.0
-        own_id = state.particle_id[p]
-        for slot in range(neighbors.start[p], neighbors.start[p] + neighbors.count[p]):
-            q = index[slot]
-            i, j = p, q
-            if state.particle_id[q] < own_id:
-                i, j = q, p
-            separation = state.position[i] - state.position[j]
-            radius_sum = state.radius[i] + state.radius[j]
+        position_i, velocity_i, radius_i = state.position[i], state.velocity[i], state.radius[i]
+        angular_velocity_i, type_i = state.angular_velocity[i], state.particle_type[i]
+        first = neighbors.start[i] + neighbors.lower[i]
+        for slot in range(first, neighbors.start[i] + neighbors.count[i]):
+            j = pairs.index[slot]
+            separation = position_i - state.position[j]
+            radius_sum = radius_i + state.radius[j]
             distance_squared = separation.norm_sqr()
             new_history = ti.Vector([0.0, 0.0, 0.0], dt=f64)
             if distance_squared < radius_sum * radius_sum:
                 distance = ti.sqrt(distance_squared)
-                normal = separation / distance
+                normal = separation * (1.0 / distance)
                 overlap = radius_sum - distance
-                lever_i = state.radius[i] - 0.5 * overlap
+                lever_i = radius_i - 0.5 * overlap
                 lever_j = state.radius[j] - 0.5 * overlap
-                relative_velocity = state.velocity[i] - state.velocity[j]
+                relative_velocity = velocity_i - state.velocity[j]
                 normal_speed = relative_velocity.dot(normal)
                 tangential_velocity = (relative_velocity - normal_speed * normal
-                                       + normal.cross(lever_i * state.angular_velocity[i]
+                                       + normal.cross(lever_i * angular_velocity_i
                                                       + lever_j * state.angular_velocity[j]))
-                mass_i = 1.0 / state.inverse_mass[i]
-                mass_j = 1.0 / state.inverse_mass[j]
-                type_i = state.particle_type[i]
-                type_j = state.particle_type[j]
+                radius, youngs, shear, normal_damping, tangential_damping, friction = \
+                    self.type_table.law_parameters(type_i, state.particle_type[j])
                 force_on_i, tangential_force, new_history = self.law(
-                    overlap, normal, normal_speed, tangential_velocity,
-                    state.radius[i] * state.radius[j] / radius_sum,
-                    mass_i * mass_j / (mass_i + mass_j),
-                    self.type_table.effective_youngs[type_i, type_j],
-                    self.type_table.effective_shear[type_i, type_j],
-                    self.type_table.damping_ratio[type_i, type_j],
-                    self.type_table.friction[type_i, type_j],
-                    history[slot], self.time_step)
-                if p == i:
-                    force += force_on_i
-                    torque -= lever_i * normal.cross(tangential_force)
-                else:
-                    force -= force_on_i
-                    torque -= lever_j * normal.cross(tangential_force)
+                    overlap, normal, normal_speed, tangential_velocity, radius, youngs, shear,
+                    normal_damping, tangential_damping, friction, pairs.history[slot], self.time_step)
+                lever_cross_force = normal.cross(tangential_force)
+                force += force_on_i
+                torque -= lever_i * lever_cross_force
                 worst_overlap = ti.max(worst_overlap, overlap)
-            history[slot] = new_history
+                other_torque = -lever_j * lever_cross_force
+                pairs.result[slot] = ti.Vector([force_on_i[0], force_on_i[1], force_on_i[2],
+                                                other_torque[0], other_torque[1], other_torque[2], overlap])
+            else:
+                pairs.result[slot][PAIR_RESULT_SIZE - 1] = 0.0  # apart: only the overlap is read
+            pairs.history[slot] = new_history
+        state.force[i] = force
+        state.torque[i] = torque
+        state.overlap_ratio[i] = worst_overlap
+
+    @ti.func
+    def gather(self, state: ti.template(), neighbors: ti.template(), pairs: ti.template(),
+               triangle_index: ti.template(), p):
+        """Pass two of the force pass: add to particle ``p``'s own pairs (pass one) the pairs
+        its neighbours own, in row order (through the mirror slots), then its wall and mesh
+        contacts."""
+        force = state.force[p]
+        torque = state.torque[p]
+        own_radius = state.radius[p]
+        worst_overlap = state.overlap_ratio[p]  # pass one left the overlap itself there
+        first = neighbors.start[p]
+        for slot in range(first, first + neighbors.lower[p]):
+            result = pairs.result[pairs.mirror[slot]]
+            overlap = result[PAIR_RESULT_SIZE - 1]
+            if overlap > 0.0:
+                force -= ti.Vector([result[0], result[1], result[2]])
+                torque += ti.Vector([result[3], result[4], result[5]])
+                worst_overlap = ti.max(worst_overlap, overlap)
         for wall in ti.static(range(self.walls.n)):
             overlap = own_radius - self.walls.signed_distance(wall, state.position[p])
             new_history = ti.Vector([0.0, 0.0, 0.0], dt=f64)

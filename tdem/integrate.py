@@ -44,8 +44,7 @@ class VelocityVerlet:
 
     @ti.kernel
     def step(self, forces: ti.template(), state: ti.template(), neighbors: ti.template(),
-             index: ti.template(), history: ti.template(), triangle_index: ti.template(),
-             n: ti.i32, fraction: f64) -> ti.i32:
+             pairs: ti.template(), triangle_index: ti.template(), n: ti.i32, fraction: f64) -> ti.i32:
         """One whole step in one launch: kick + drift of particles [0, n) in parallel, then,
         unless a particle moved more than half the skin, the force pass. Returns 1 when the
         forces were *not* computed because the neighbour list must be rebuilt first."""
@@ -55,7 +54,10 @@ class VelocityVerlet:
                 self.moved_too_far[None] = 1
         for p in range(n):
             if self.moved_too_far[None] == 0:
-                forces.particle(state, neighbors, index, history, triangle_index, p)
+                forces.owned_pairs(state, neighbors, pairs, p)
+        for p in range(n):
+            if self.moved_too_far[None] == 0:
+                forces.gather(state, neighbors, pairs, triangle_index, p)
         return self.moved_too_far[None]
 
     @ti.kernel
@@ -67,8 +69,7 @@ class VelocityVerlet:
 
     @ti.kernel
     def serial_steps(self, forces: ti.template(), state: ti.template(), neighbors: ti.template(),
-                     index: ti.template(), history: ti.template(), triangle_index: ti.template(),
-                     n: ti.i32, n_steps: ti.i32,
+                     pairs: ti.template(), triangle_index: ti.template(), n: ti.i32, n_steps: ti.i32,
                      first_fraction: f64) -> ti.i32:
         """Up to ``n_steps`` whole steps (kick + drift, then forces) on one thread. Stops after
         the drift of a step in which a particle moved more than half the skin, *before* that
@@ -87,7 +88,9 @@ class VelocityVerlet:
                 rebuild = 1
                 break
             for p in range(n):
-                forces.particle(state, neighbors, index, history, triangle_index, p)
+                forces.owned_pairs(state, neighbors, pairs, p)
+            for p in range(n):
+                forces.gather(state, neighbors, pairs, triangle_index, p)
         if rebuild:
             done = -done
         return done

@@ -1,11 +1,13 @@
 """Broad phase: a uniform cell grid and a Verlet neighbour list with a skin.
 
-The list is *full* (each pair appears in both particles' rows) and stored compressed
-(``start[i]``, ``count[i]``, ``index[start[i] + k]``), so that the force pass can gather each
-particle's force without atomics, deterministically for any thread count. Each row slot carries
-the pair's tangential history, which is handed over from the old list to the new one at every
-rebuild (matched by particle, through the reordering permutation), so friction is continuous
-across rebuilds.
+The list is *full* (each pair appears in both particles' rows, each row sorted by particle id)
+and stored compressed (``start[i]``, ``count[i]``, slots ``start[i] + k`` of a :class:`PairList`).
+A pair belongs to the particle with the smaller id, its *owner*: the owner's slot holds the
+pair's tangential history and, each step, the pair's force; the other particle's slot points to
+it (``mirror``). The force pass so evaluates every pair once and then gathers each particle's
+force from its row, in row order: no atomics, and the same sums for any thread count. The
+histories are handed over from the old list to the new one at every rebuild (matched by
+particle, through the reordering permutation), so friction is continuous across rebuilds.
 
 A rebuild also removes the particles that left the domain and sorts the rest into cell order
 (the particles of one cell are contiguous in memory).
@@ -22,6 +24,26 @@ MAX_GRID_CELLS = 1 << 24
 # Initial room in the pair list, per particle; the list grows by GROWTH_FACTOR when needed.
 INITIAL_PAIRS_PER_PARTICLE = 16
 GROWTH_FACTOR = 1.5
+# force on the owner (3), torque on the other particle (3), overlap (1)
+PAIR_RESULT_SIZE = 7
+
+
+@ti.data_oriented
+class PairList:
+    """The slots of the neighbour list's rows: the neighbour in each slot and, in the owner's
+    slots (smaller particle id), the pair's tangential history (m) and, after pass one of a
+    force pass, what the other particle takes from the pair: ``result`` = (force on the owner,
+    N; contact torque on the other particle, N·m; overlap, m, 0 when apart), one 7-vector so
+    that one memory access brings it. ``mirror`` gives, for each slot, the slot of the same pair
+    in the neighbour's row. A new, larger PairList replaces a full one (kernels recompile)."""
+
+    def __init__(self, size: int, force_buffers: bool = True):
+        self.size = size
+        self.index = ti.field(ti.i32, shape=size)
+        self.history = ti.Vector.field(3, f64, shape=size)
+        buffer_size = size if force_buffers else 1
+        self.mirror = ti.field(ti.i32, shape=buffer_size)
+        self.result = ti.Vector.field(PAIR_RESULT_SIZE, f64, shape=buffer_size)
 
 
 @ti.data_oriented
@@ -50,11 +72,12 @@ class NeighborList:
         self.order = ti.field(ti.i32, shape=capacity)  # new slot → old slot
         self.start = ti.field(ti.i32, shape=capacity + 1)
         self.count = ti.field(ti.i32, shape=capacity)
+        # slots start[i] .. start[i] + lower[i] − 1 hold neighbours with smaller ids
+        self.lower = ti.field(ti.i32, shape=capacity)
         self.old_start = ti.field(ti.i32, shape=capacity + 1)
         self.old_count = ti.field(ti.i32, shape=capacity)
-        self.pair_capacity = max(INITIAL_PAIRS_PER_PARTICLE * capacity, 64)
-        self.index, self.history = self._pair_buffers(self.pair_capacity)
-        self.old_index, self.old_history = self._pair_buffers(self.pair_capacity)
+        self.pairs = PairList(max(INITIAL_PAIRS_PER_PARTICLE * capacity, 64))
+        self.old_pairs = PairList(self.pairs.size, force_buffers=False)
         self.total_pairs = 0  # row entries in use (each pair twice)
         # triangle candidates per particle (CSR), from triangles binned into the cells
         self.n_triangles = 0
@@ -66,10 +89,6 @@ class NeighborList:
         self.total_triangle_entries = 0
         self.rebuilds = 0
         self.grown = 0  # how often the pair buffers grew
-
-    @staticmethod
-    def _pair_buffers(size):
-        return ti.field(ti.i32, shape=size), ti.Vector.field(3, f64, shape=size)
 
     def bin_triangles(self, corners: np.ndarray, max_radius: float):
         """Bin triangles (T, 3, 3) into every cell whose particles may come within
@@ -159,20 +178,21 @@ class NeighborList:
 
     @ti.kernel
     def _walk_pairs(self, position: ti.template(), radius: ti.template(), particle_id: ti.template(),
-                    n: ti.i32, index: ti.template(), history: ti.template(),
-                    old_index: ti.template(), old_history: ti.template(), write: ti.template()):
+                    n: ti.i32, pairs: ti.template(), old_pairs: ti.template(), write: ti.template()):
         """Visit every pair within r_i + r_j + skin: count them per particle, or (``write``)
         store them from ``start[s]`` on, each with its history carried over from the old list
         (found through the reordering ``order``), and sort each row by particle id, so that a
         particle sums its contact forces in the same order whatever the memory order and
         whenever the list was rebuilt (a resumed run repeats the original bit for bit)."""
+        index, history = ti.static(pairs.index, pairs.history)
+        old_index, old_history = ti.static(old_pairs.index, old_pairs.history)
         for s in range(n):
             home = self.cell_coordinates(position[s])
             found = 0
             slot = self.start[s]
             old_first = self.old_start[self.order[s]]
             old_last = old_first + self.old_count[self.order[s]]
-            for offset in ti.static(ti.grouped(ti.ndrange((-1, 2), (-1, 2), (-1, 2)))):
+            for offset in ti.grouped(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
                 cell = home + offset
                 if self.in_grid(cell):
                     c = self.linear_cell(cell)
@@ -201,8 +221,25 @@ class NeighborList:
                         m -= 1
                     index[m + 1] = moving_index
                     history[m + 1] = moving_history
+                own_id = particle_id[s]
+                lower = 0
+                for k in range(first, slot):
+                    if particle_id[index[k]] < own_id:
+                        lower += 1
+                self.lower[s] = lower
             if ti.static(not write):
                 self.count[s] = found
+
+    @ti.kernel
+    def _link_mirrors(self, n: ti.i32, pairs: ti.template()):
+        """mirror[slot of q in row p] = slot of p in row q (rows are short: a linear search)."""
+        for p in range(n):
+            for slot in range(self.start[p], self.start[p] + self.count[p]):
+                q = pairs.index[slot]
+                for other in range(self.start[q], self.start[q] + self.count[q]):
+                    if pairs.index[other] == p:
+                        pairs.mirror[slot] = other
+                        break
 
     @ti.kernel
     def _walk_triangles(self, position: ti.template(), radius: ti.template(), n: ti.i32,
@@ -235,14 +272,13 @@ class NeighborList:
         return running
 
     @ti.kernel
-    def _save_old(self, n: ti.i32, total: ti.i32, index: ti.template(), history: ti.template(),
-                  old_index: ti.template(), old_history: ti.template()):
+    def _save_old(self, n: ti.i32, total: ti.i32, pairs: ti.template(), old_pairs: ti.template()):
         for s in range(n):
             self.old_start[s] = self.start[s]
             self.old_count[s] = self.count[s]
         for k in range(total):
-            old_index[k] = index[k]
-            old_history[k] = history[k]
+            old_pairs.index[k] = pairs.index[k]
+            old_pairs.history[k] = pairs.history[k]
 
     @ti.kernel
     def _clear_old(self, n: ti.i32):
@@ -259,9 +295,9 @@ class NeighborList:
         if first:
             self._clear_old(n)
         else:
-            if self.old_index.shape[0] < self.total_pairs:
-                self.old_index, self.old_history = self._pair_buffers(self.index.shape[0])
-            self._save_old(n, self.total_pairs, self.index, self.history, self.old_index, self.old_history)
+            if self.old_pairs.size < self.total_pairs:
+                self.old_pairs = PairList(self.pairs.size, force_buffers=False)
+            self._save_old(n, self.total_pairs, self.pairs, self.old_pairs)
         self._bin(state.position, n)
         n_inside = self._place(n)
         removed = None
@@ -275,17 +311,15 @@ class NeighborList:
         state.permute(self.order, n)
         state.count = n_inside
         walk = (state.position, state.radius, n_inside)
-        pair_walk = (state.position, state.radius, state.particle_id, n_inside, self.index,
-                     self.history, self.old_index, self.old_history)
-        self._walk_pairs(*pair_walk, False)
+        self._walk_pairs(state.position, state.radius, state.particle_id, n_inside, self.pairs,
+                         self.old_pairs, False)
         total = self._prefix_sum(self.count, self.start, n_inside)
-        if total > self.index.shape[0]:
-            size = int(max(total * GROWTH_FACTOR, self.index.shape[0] * GROWTH_FACTOR))
-            self.index, self.history = self._pair_buffers(size)
-            self.pair_capacity = size
+        if total > self.pairs.size:
+            self.pairs = PairList(int(max(total, self.pairs.size) * GROWTH_FACTOR))
             self.grown += 1
-        self._walk_pairs(state.position, state.radius, state.particle_id, n_inside, self.index,
-                         self.history, self.old_index, self.old_history, True)  # grown buffers
+        self._walk_pairs(state.position, state.radius, state.particle_id, n_inside, self.pairs,
+                         self.old_pairs, True)
+        self._link_mirrors(n_inside, self.pairs)
         self.total_pairs = total
         if triangles is not None and self.n_triangles:
             self._walk_triangles(*walk, triangles, self.triangle_index, False)
@@ -303,5 +337,5 @@ class NeighborList:
         """(row owner, neighbour, tangential history) arrays of the current list, for tests."""
         start = self.start.to_numpy()[: n + 1]
         owner = np.repeat(np.arange(n), np.diff(start))
-        return owner, self.index.to_numpy()[: start[-1]], self.history.to_numpy()[: start[-1]]
+        return owner, self.pairs.index.to_numpy()[: start[-1]], self.pairs.history.to_numpy()[: start[-1]]
 

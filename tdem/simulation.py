@@ -53,6 +53,7 @@ class Simulation:
     """
 
     def __init__(self, case: CaseSpec):
+        setup_start = _time.perf_counter()
         ensure_taichi()
         from .contact import ContactSlots
         from .forces import MESH_CONTACT_SLOTS, ContactForces, PlaneWalls, TriangleWalls
@@ -88,8 +89,8 @@ class Simulation:
         self.triangles = TriangleWalls(case.mesh_walls, first_wall_index=model.n_plane_walls)
         if self.triangles.n:
             self.neighbors.bin_triangles(self.triangles.corners, float(model.type_radius.max()))
-        self.forces = ContactForces(self.slots, model.type_pairs, model.wall_pairs, self.walls,
-                                    self.triangles, self.time_step)
+        self.forces = ContactForces(self.slots, model.type_pairs, model.wall_pairs, model.type_radius,
+                                    model.type_mass, self.walls, self.triangles, self.time_step)
         self.integrator = VelocityVerlet(self.time_step, model.gravity, model.skin)
         self.inserter = Inserter(model, self.triangles.corners if self.triangles.n else None) \
             if case.insertions else None
@@ -98,8 +99,12 @@ class Simulation:
         self._rebuild(first=True)
         self._compute_forces()
         # the set-up force pass must not advance the springs (LIGGGHTS' setup: shearupdate = 0)
-        for history in (self.neighbors.history, self.state.wall_history, self.state.mesh_history):
+        for history in (self.neighbors.pairs.history, self.state.wall_history, self.state.mesh_history):
             history.fill(0.0)
+        # wall time of the set-up and of the first step, s: mostly compiling the kernels (or
+        # loading them from Taichi's offline cache, ~/.cache/taichi, on later runs)
+        self.setup_seconds = _time.perf_counter() - setup_start
+        self.first_step_seconds = None
 
     # ------------------------------------------------------------------ stepping
     @property
@@ -133,8 +138,8 @@ class Simulation:
 
     def _compute_forces(self):
         neighbors = self.neighbors
-        self.forces.compute(self.state, neighbors, neighbors.index, neighbors.history,
-                            neighbors.triangle_index, self.state.count, self.serial)
+        self.forces.compute(self.state, neighbors, neighbors.pairs, neighbors.triangle_index,
+                            self.state.count, self.serial)
 
     def advance(self, n_steps: int):
         """Advance ``n_steps`` time steps, inserting particles as they fall due; afterwards
@@ -169,15 +174,22 @@ class Simulation:
         remaining = n_steps
         while remaining > 0:
             if self.serial:
-                result = self.integrator.serial_steps(self.forces, state, neighbors, neighbors.index,
-                                                      neighbors.history, neighbors.triangle_index,
-                                                      state.count, remaining, fraction)
+                if self.first_step_seconds is None:  # compiles the multi-step kernel
+                    compile_start = _time.perf_counter()
+                    self.integrator.serial_steps(self.forces, state, neighbors, neighbors.pairs,
+                                                 neighbors.triangle_index, state.count, 0, fraction)
+                    self.first_step_seconds = _time.perf_counter() - compile_start
+                result = self.integrator.serial_steps(self.forces, state, neighbors, neighbors.pairs,
+                                                      neighbors.triangle_index, state.count,
+                                                      remaining, fraction)
                 done, rebuild = abs(result), result < 0
             else:
                 done = 1
-                rebuild = bool(self.integrator.step(self.forces, state, neighbors, neighbors.index,
-                                                    neighbors.history, neighbors.triangle_index,
-                                                    state.count, fraction))
+                step_start = _time.perf_counter()
+                rebuild = bool(self.integrator.step(self.forces, state, neighbors, neighbors.pairs,
+                                                    neighbors.triangle_index, state.count, fraction))
+                if self.first_step_seconds is None:
+                    self.first_step_seconds = _time.perf_counter() - step_start
             remaining -= done
             self.step_count += done
             fraction = 1.0
@@ -191,6 +203,14 @@ class Simulation:
                 "triangles at once (after merging coplanar neighbours) at "
                 f"t = {self.time:.6g} s; contacts would be lost, so the run stops. Coarsen the "
                 "mesh or raise tdem.forces.MESH_CONTACT_SLOTS")
+
+    def start_up_seconds(self) -> dict:
+        """Wall time of building this simulation and of its first step (s): mostly compiling
+        the kernels, or loading them from Taichi's offline cache once a scene has run."""
+        times = {"setup_seconds": self.setup_seconds}
+        if self.first_step_seconds is not None:
+            times["first_step_seconds"] = self.first_step_seconds
+        return times
 
     # ------------------------------------------------------------------ measurements
     def particles(self, fields=None) -> dict[str, np.ndarray]:
@@ -303,10 +323,10 @@ class Simulation:
             wanted = low * key_bits + high
             found = np.clip(np.searchsorted(saved_keys[by_key], wanted), 0, len(saved_keys) - 1)
             match = saved_keys[by_key][found] == wanted
-            history = self.neighbors.history.to_numpy()
+            history = self.neighbors.pairs.history.to_numpy()
             saved_history = np.asarray(snapshot["contact_tangential_displacement"])[by_key][found]
             history[: len(owner)] = np.where(match[:, None], saved_history, 0.0)
-            self.neighbors.history.from_numpy(history)
+            self.neighbors.pairs.history.from_numpy(history)
         for stream, saved in zip(self.inserter.streams if self.inserter else [], resume["streams"]):
             stream.inserted, stream.deficit = saved["inserted"], saved["deficit"]
             stream.retry_after, stream.failed_attempts = saved["retry_after"], saved["failed_attempts"]
@@ -434,7 +454,8 @@ class _Run:
             final = self.last_good if status == "unstable" else (sim.time, sim.step_count, sim.snapshot_data())
             writer.final(*final, {"status": status, "removed": len(sim.removed),
                                   "neighbor_rebuilds": sim.neighbors.rebuilds,
-                                  "insertion_deficit": sim.inserter.deficit if sim.inserter else 0})
+                                  "insertion_deficit": sim.inserter.deficit if sim.inserter else 0,
+                                  **sim.start_up_seconds()})
             if sim.removed:
                 writer.log_line({"removed_particles": sim.removed})
             writer.close()
@@ -444,6 +465,11 @@ class _Run:
             print(f"{status}: {sim.step_count} steps, t = {sim.time:.4g} s, {sim.n_particles} particles, "
                   f"{len(sim.removed)} removed, {sim.neighbors.rebuilds} neighbour rebuilds, "
                   f"wall {_time.perf_counter() - wall_start:.1f} s -> {self.out_dir}", file=sys.stderr)
+            start_up = sim.start_up_seconds()
+            print(f"start-up: set-up {start_up['setup_seconds']:.1f} s, first step "
+                  f"{start_up.get('first_step_seconds', 0.0):.1f} s (mostly compiling kernels; Taichi's "
+                  "offline cache in ~/.cache/taichi makes the next start of this scene faster)",
+                  file=sys.stderr)
         if status == "unstable":
             raise RuntimeError(self.stop_reason)
         return self.out_dir

@@ -119,7 +119,7 @@ def test_pair_histories_survive_neighbour_rebuilds_exactly():
 
     control = squeezed_row(3)
     run_with_rebuilds(control, rebuilds=200, steps_between=steps,
-                      forget=lambda s: s.neighbors.history.fill(0.0))
+                      forget=lambda s: s.neighbors.pairs.history.fill(0.0))
     # each lost spring lets the contact slip by about its elastic deflection (~1e-10 m)
     assert np.abs(positions_by_id(control) - positions_by_id(reference)).max() > 1e-9
 
