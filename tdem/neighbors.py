@@ -232,11 +232,13 @@ class NeighborList:
 
     @ti.kernel
     def _link_mirrors(self, n: ti.i32, pairs: ti.template()):
-        """mirror[slot of q in row p] = slot of p in row q (rows are short: a linear search)."""
+        """mirror[slot of q in row p] = slot of p in row q, for the neighbours q that own the
+        pair (the first ``lower[p]`` slots; p sits in the owned part of q's row; rows are
+        short: a linear search)."""
         for p in range(n):
-            for slot in range(self.start[p], self.start[p] + self.count[p]):
+            for slot in range(self.start[p], self.start[p] + self.lower[p]):
                 q = pairs.index[slot]
-                for other in range(self.start[q], self.start[q] + self.count[q]):
+                for other in range(self.start[q] + self.lower[q], self.start[q] + self.count[q]):
                     if pairs.index[other] == p:
                         pairs.mirror[slot] = other
                         break

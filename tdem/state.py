@@ -14,6 +14,23 @@ SPHERE_INERTIA_FACTOR = 0.4
 f64 = ti.f64
 
 
+def _twin(field):
+    """A new field of the same kind, element type and shape as ``field``."""
+    if isinstance(field, ti.MatrixField):
+        return ti.Vector.field(field.n, field.dtype, shape=field.shape)
+    return ti.field(field.dtype, shape=field.shape)
+
+
+@ti.func
+def _gather_row(target: ti.template(), slot, source: ti.template(), source_slot):
+    """target[slot] = source[source_slot], for a field indexed by particle or by (particle, k)."""
+    if ti.static(len(source.shape) == 1):
+        target[slot] = source[source_slot]
+    else:
+        for k in ti.static(range(source.shape[1])):
+            target[slot, k] = source[source_slot, k]
+
+
 @ti.data_oriented
 class ParticleState:
     """Per-particle fields (SI): positions m, velocities m/s, angular velocities rad/s,
@@ -48,17 +65,13 @@ class ParticleState:
         mesh_slots = max(mesh_contact_slots, 1)
         self.mesh_triangle = ti.field(ti.i32, shape=(capacity, mesh_slots))
         self.mesh_history = ti.Vector.field(3, f64, shape=(capacity, mesh_slots))
+        # every field a permutation moves, each with a scratch twin (one gather, one copy back)
+        permuted = [getattr(self, name) for name in self.VECTOR_FIELDS + self.SCALAR_FIELDS]
+        permuted.append(self.wall_history)
+        if mesh_contact_slots:
+            permuted += [self.mesh_triangle, self.mesh_history]
+        self._permuted = tuple((field, _twin(field)) for field in permuted)
         self.mesh_triangle.fill(-1)
-        self._mesh_triangle_scratch = ti.field(ti.i32, shape=(capacity, mesh_slots))
-        self._mesh_history_scratch = ti.Vector.field(3, f64, shape=(capacity, mesh_slots))
-        # scratch copies for permutations
-        self._vector_scratch = ti.Vector.field(3, f64, shape=capacity)
-        self._scalar_scratch = ti.field(f64, shape=capacity)
-        self._int_scratch = ti.field(ti.i64, shape=capacity)
-        self._wall_scratch = ti.Vector.field(3, f64, shape=(capacity, wall_slots))
-        self._vector_fields = tuple(getattr(self, name) for name in self.VECTOR_FIELDS)
-        self._real_fields = (self.radius, self.inverse_mass, self.inverse_inertia)
-        self._integer_fields = (self.particle_type, self.particle_id)
         self.count = 0  # particles in [0, count)
         self.next_id = 0
 
@@ -124,34 +137,14 @@ class ParticleState:
     # ---------------------------------------------------------------- kernels
     @ti.kernel
     def _permute(self, order: ti.template(), n: ti.i32):
-        """Every per-particle field gathered through ``order`` in one launch (each field goes
-        through a scratch copy; the loops run one after another)."""
-        for field in ti.static(self._vector_fields):
-            for slot in range(n):
-                self._vector_scratch[slot] = field[order[slot]]
-            for slot in range(n):
-                field[slot] = self._vector_scratch[slot]
-        for field in ti.static(self._real_fields):
-            for slot in range(n):
-                self._scalar_scratch[slot] = field[order[slot]]
-            for slot in range(n):
-                field[slot] = self._scalar_scratch[slot]
-        for field in ti.static(self._integer_fields):
-            for slot in range(n):
-                self._int_scratch[slot] = ti.cast(field[order[slot]], ti.i64)
-            for slot in range(n):
-                field[slot] = ti.cast(self._int_scratch[slot], field.dtype)
-        for slot, wall in ti.ndrange(n, self.wall_history.shape[1]):
-            self._wall_scratch[slot, wall] = self.wall_history[order[slot], wall]
-        for slot, wall in ti.ndrange(n, self.wall_history.shape[1]):
-            self.wall_history[slot, wall] = self._wall_scratch[slot, wall]
-        if ti.static(self.mesh_contact_slots):
-            for slot, k in ti.ndrange(n, self.mesh_triangle.shape[1]):
-                self._mesh_triangle_scratch[slot, k] = self.mesh_triangle[order[slot], k]
-                self._mesh_history_scratch[slot, k] = self.mesh_history[order[slot], k]
-            for slot, k in ti.ndrange(n, self.mesh_triangle.shape[1]):
-                self.mesh_triangle[slot, k] = self._mesh_triangle_scratch[slot, k]
-                self.mesh_history[slot, k] = self._mesh_history_scratch[slot, k]
+        """Every per-particle field gathered through ``order`` into its scratch twin, then
+        copied back: two loops in one launch, whatever the number of fields."""
+        for slot in range(n):
+            for pair in ti.static(range(len(self._permuted))):
+                _gather_row(self._permuted[pair][1], slot, self._permuted[pair][0], order[slot])
+        for slot in range(n):
+            for pair in ti.static(range(len(self._permuted))):
+                _gather_row(self._permuted[pair][0], slot, self._permuted[pair][1], slot)
 
     def permute(self, order, n: int):
         """Reorder particles so that new slot s holds old particle ``order[s]``; keep n."""
