@@ -149,9 +149,11 @@ class NeighborList:
 
     # ------------------------------------------------------------------ kernels
     @ti.kernel
-    def _bin(self, position: ti.template(), n: ti.i32):
-        for c in self.cell_count:
+    def _bin(self, position: ti.template(), n: ti.i32, serial: ti.template()):
+        ti.loop_config(serialize=serial)
+        for c in range(self.n_cells + 1):
             self.cell_count[c] = 0
+        ti.loop_config(serialize=serial)
         for i in range(n):
             cell = self.n_cells
             if self.inside_domain(position[i]):
@@ -178,7 +180,8 @@ class NeighborList:
 
     @ti.kernel
     def _walk_pairs(self, position: ti.template(), radius: ti.template(), particle_id: ti.template(),
-                    n: ti.i32, pairs: ti.template(), old_pairs: ti.template(), write: ti.template()):
+                    n: ti.i32, pairs: ti.template(), old_pairs: ti.template(), write: ti.template(),
+                    serial: ti.template()):
         """Visit every pair within r_i + r_j + skin: count them per particle, or (``write``)
         store them from ``start[s]`` on, each with its history carried over from the old list
         (found through the reordering ``order``), and sort each row by particle id, so that a
@@ -186,6 +189,7 @@ class NeighborList:
         whenever the list was rebuilt (a resumed run repeats the original bit for bit)."""
         index, history = ti.static(pairs.index, pairs.history)
         old_index, old_history = ti.static(old_pairs.index, old_pairs.history)
+        ti.loop_config(serialize=serial)
         for s in range(n):
             home = self.cell_coordinates(position[s])
             found = 0
@@ -231,10 +235,11 @@ class NeighborList:
                 self.count[s] = found
 
     @ti.kernel
-    def _link_mirrors(self, n: ti.i32, pairs: ti.template()):
+    def _link_mirrors(self, n: ti.i32, pairs: ti.template(), serial: ti.template()):
         """mirror[slot of q in row p] = slot of p in row q, for the neighbours q that own the
         pair (the first ``lower[p]`` slots; p sits in the owned part of q's row; rows are
         short: a linear search)."""
+        ti.loop_config(serialize=serial)
         for p in range(n):
             for slot in range(self.start[p], self.start[p] + self.lower[p]):
                 q = pairs.index[slot]
@@ -245,9 +250,11 @@ class NeighborList:
 
     @ti.kernel
     def _walk_triangles(self, position: ti.template(), radius: ti.template(), n: ti.i32,
-                        triangles: ti.template(), index: ti.template(), write: ti.template()):
+                        triangles: ti.template(), index: ti.template(), write: ti.template(),
+                        serial: ti.template()):
         """Visit the triangles within r + skin of each particle (among those binned into its
         cell): count them, or (``write``) store them from ``triangle_start[s]`` on."""
+        ti.loop_config(serialize=serial)
         for s in range(n):
             c = self.linear_cell(self.cell_coordinates(position[s]))
             found = 0
@@ -274,33 +281,45 @@ class NeighborList:
         return running
 
     @ti.kernel
-    def _save_old(self, n: ti.i32, total: ti.i32, pairs: ti.template(), old_pairs: ti.template()):
+    def _save_old(self, n: ti.i32, total: ti.i32, pairs: ti.template(), old_pairs: ti.template(),
+                  serial: ti.template()):
+        ti.loop_config(serialize=serial)
         for s in range(n):
             self.old_start[s] = self.start[s]
             self.old_count[s] = self.count[s]
+        ti.loop_config(serialize=serial)
         for k in range(total):
             old_pairs.index[k] = pairs.index[k]
             old_pairs.history[k] = pairs.history[k]
 
     @ti.kernel
-    def _clear_old(self, n: ti.i32):
+    def _remember_positions(self, position: ti.template(), position_at_rebuild: ti.template(), n: ti.i32,
+                            serial: ti.template()):
+        ti.loop_config(serialize=serial)
+        for s in range(n):
+            position_at_rebuild[s] = position[s]
+
+    @ti.kernel
+    def _clear_old(self, n: ti.i32, serial: ti.template()):
+        ti.loop_config(serialize=serial)
         for s in range(n):
             self.old_start[s] = 0
             self.old_count[s] = 0
 
     # ------------------------------------------------------------------ host side
-    def rebuild(self, state, first: bool = False, triangles=None) -> np.ndarray:
+    def rebuild(self, state, first: bool = False, triangles=None, serial: bool = False) -> np.ndarray:
         """Remove particles outside the domain, sort the rest into cell order, rebuild the
         list and carry the tangential histories over. Returns the old slots of the removed
-        particles' data as a dict of NumPy arrays (id, position, velocity), possibly empty."""
+        particles' data as a dict of NumPy arrays (id, position, velocity), possibly empty.
+        ``serial`` runs every loop on one thread (small scenes: cheaper than a parallel launch)."""
         n = state.count
         if first:
-            self._clear_old(n)
+            self._clear_old(n, serial)
         else:
             if self.old_pairs.size < self.total_pairs:
                 self.old_pairs = PairList(self.pairs.size, force_buffers=False)
-            self._save_old(n, self.total_pairs, self.pairs, self.old_pairs)
-        self._bin(state.position, n)
+            self._save_old(n, self.total_pairs, self.pairs, self.old_pairs, serial)
+        self._bin(state.position, n, serial)
         n_inside = self._place(n)
         removed = None
         if n_inside < n:
@@ -310,29 +329,29 @@ class NeighborList:
                 "position": state.position.to_numpy()[leaving],
                 "velocity": state.velocity.to_numpy()[leaving],
             }
-        state.permute(self.order, n)
+        state.permute(self.order, n, serial)
         state.count = n_inside
         walk = (state.position, state.radius, n_inside)
         self._walk_pairs(state.position, state.radius, state.particle_id, n_inside, self.pairs,
-                         self.old_pairs, False)
+                         self.old_pairs, False, serial)
         total = self._prefix_sum(self.count, self.start, n_inside)
         if total > self.pairs.size:
             self.pairs = PairList(int(max(total, self.pairs.size) * GROWTH_FACTOR))
             self.grown += 1
         self._walk_pairs(state.position, state.radius, state.particle_id, n_inside, self.pairs,
-                         self.old_pairs, True)
-        self._link_mirrors(n_inside, self.pairs)
+                         self.old_pairs, True, serial)
+        self._link_mirrors(n_inside, self.pairs, serial)
         self.total_pairs = total
         if triangles is not None and self.n_triangles:
-            self._walk_triangles(*walk, triangles, self.triangle_index, False)
+            self._walk_triangles(*walk, triangles, self.triangle_index, False, serial)
             entries = self._prefix_sum(self.triangle_count, self.triangle_start, n_inside)
             if entries > self.triangle_index.shape[0]:
                 self.triangle_index = ti.field(ti.i32, shape=int(entries * GROWTH_FACTOR))
                 self.grown += 1
-            self._walk_triangles(*walk, triangles, self.triangle_index, True)
+            self._walk_triangles(*walk, triangles, self.triangle_index, True, serial)
             self.total_triangle_entries = entries
         self.rebuilds += 1
-        state.position_at_rebuild.copy_from(state.position)
+        self._remember_positions(state.position, state.position_at_rebuild, n_inside, serial)
         return removed
 
     def pairs_numpy(self, n: int):

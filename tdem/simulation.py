@@ -123,7 +123,8 @@ class Simulation:
         self._rebuild()
 
     def _rebuild(self, first: bool = False):
-        removed = self.neighbors.rebuild(self.state, first=first, triangles=self.triangles)
+        removed = self.neighbors.rebuild(self.state, first=first, triangles=self.triangles,
+                                         serial=self.serial)
         if removed is not None:
             for index in range(len(removed["id"])):
                 self.removed.append({

@@ -136,19 +136,22 @@ class ParticleState:
 
     # ---------------------------------------------------------------- kernels
     @ti.kernel
-    def _permute(self, order: ti.template(), n: ti.i32):
+    def _permute(self, order: ti.template(), n: ti.i32, serial: ti.template()):
         """Every per-particle field gathered through ``order`` into its scratch twin, then
         copied back: two loops in one launch, whatever the number of fields."""
+        ti.loop_config(serialize=serial)
         for slot in range(n):
             for pair in ti.static(range(len(self._permuted))):
                 _gather_row(self._permuted[pair][1], slot, self._permuted[pair][0], order[slot])
+        ti.loop_config(serialize=serial)
         for slot in range(n):
             for pair in ti.static(range(len(self._permuted))):
                 _gather_row(self._permuted[pair][0], slot, self._permuted[pair][1], slot)
 
-    def permute(self, order, n: int):
-        """Reorder particles so that new slot s holds old particle ``order[s]``; keep n."""
-        self._permute(order, n)
+    def permute(self, order, n: int, serial: bool = False):
+        """Reorder particles so that new slot s holds old particle ``order[s]``; keep n
+        (``serial``: on one thread)."""
+        self._permute(order, n, serial)
         self.count = n
 
     @ti.kernel
