@@ -167,6 +167,30 @@ def _command_reproduce(args) -> int:
     return 0 if all(outcome.usable for outcome in result["runs"]) else 1
 
 
+def _command_study(args) -> int:
+    from . import study
+
+    if args.study_kind == "timestep":
+        from .runtime import init_taichi
+
+        init_taichi()
+        result = study.timestep_study(args.fractions or study.DEFAULT_FRACTIONS)
+        out = Path(args.out)
+    else:
+        case = _load(args)  # validate before anything runs
+        case_args = ["--case", args.case] if args.case else ["--model", args.model]
+        case_args += ["--quick"] if args.quick else []
+        for text in args.set or []:
+            case_args += ["--set", text]
+        out = Path(args.out or f"runs/study-{case.name}")
+        result = study.stiffness_study(case_args, case.name, args.scales or study.DEFAULT_SCALES,
+                                       args.seeds, out, args.threads)
+    study.write(result, out)
+    print(study.markdown(result))
+    print(f"study: {out}/study.md, study.json, study.png")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tdem", description="Discrete element simulation of granular packing "
@@ -230,6 +254,24 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--set", action="append", metavar="KEY=VALUE")
     check.add_argument("--quick", action="store_true", help="check the quick preset of the case")
     check.set_defaults(handler=_command_check)
+
+    study = commands.add_parser("study", help="error against run time: time step or stiffness sweep")
+    studies = study.add_subparsers(dest="study_kind", metavar="KIND", required=True)
+    timestep = studies.add_parser("timestep", help="sweep dt / T_R over the verification scenes "
+                                  "(impacts, incline) and measure each against theory")
+    timestep.add_argument("--fractions", type=float, nargs="+", default=None,
+                          help="time steps as fractions of the Rayleigh time (default 0.01 ... 0.5)")
+    timestep.add_argument("--out", metavar="DIR", default="runs/study-timestep")
+    timestep.set_defaults(handler=_command_study)
+    stiffness = studies.add_parser("stiffness", help="run a packing scene at several stiffness_scale "
+                                   "values and seeds; deviations from the stiffest beside the seed spread")
+    case_arguments(stiffness)
+    stiffness.add_argument("--scales", type=float, nargs="+", default=None,
+                           help="stiffness_scale values (default 1 0.1 0.01 0.001 0.0001)")
+    stiffness.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
+    stiffness.add_argument("--threads", type=int, default=None)
+    stiffness.add_argument("--out", metavar="DIR", default=None, help="default runs/study-<scene>")
+    stiffness.set_defaults(handler=_command_study)
 
     from .render.cli import add_export_target as add_vtk_export
     from .render.cli import add_render_command

@@ -1,0 +1,267 @@
+"""Error against run time (``tdem study``): what a larger time step or softer particles cost.
+
+* :func:`timestep_study` sweeps the time step, as a fraction of the Rayleigh time, over the
+  verification scenes and measures each against theory: an elastic head-on impact of two
+  spheres (Hertz contact duration and maximum overlap), a damped impact on a wall (restitution
+  against the case's coefficient), an oblique sliding impact on a wall (rebound spin against the
+  Coulomb impulse theory) and a sphere rolling down an incline (acceleration 5/7 g sin θ).
+* :func:`stiffness_study` runs a packing scene at several ``stiffness_scale`` values (and seeds),
+  each as its own ``tdem simulate`` process, and gives the deviation of every reported quantity
+  from the stiffest run beside the seed-to-seed spread: a pour is chaotic, so a deviation
+  within the spread is no error.
+
+Both write ``study.json``, ``study.md`` and ``study.png`` (error against run time, log-log) into
+the output folder.
+"""
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+DEFAULT_FRACTIONS = (0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
+DEFAULT_SCALES = (1.0, 1e-1, 1e-2, 1e-3, 1e-4)
+# the verification scenes of the time-step study
+IMPACT_SPEED = 1.0  # m/s, head-on elastic impact of two 10 mm spheres
+WALL_IMPACT = {"diameter": 0.02, "speed": 5.0, "restitution": 0.5}  # damped impact on a wall
+# oblique sliding impact, with pure Coulomb friction (LIGGGHTS' default tangential damping and
+# attractive normal force at e = 0.5 deviate from the impulse theory by 16 % at any step: a
+# property of the law, README "Physics"; this study is after the step's error)
+OBLIQUE = {"diameter": 0.01, "speed": 2.0, "angle_deg": 70.0, "restitution": 0.5, "friction": 0.3,
+           "contact": {"tangential_damping": False, "limit_force": True}}
+INCLINE = {"angle_deg": 20.0, "friction": 0.5, "settle_s": 0.01, "measure_s": 0.05}
+GRAVITY = 9.81  # m/s², the verification scenes' gravity
+
+
+def relative_error(measured: float, expected: float) -> float:
+    return abs(measured - expected) / abs(expected)
+
+
+# ----------------------------------------------------------------------------- time step
+def timestep_row(fraction: float) -> dict:
+    """Errors against theory of every verification scene at dt = ``fraction`` · T_R, with the
+    steps and the wall time of stepping (s, compilation excluded) they took together."""
+    from .simulation import Simulation
+    from .verification import hertz_impact_theory, impact_case, incline_case, measure_impact
+
+    row = {"rayleigh_fraction": fraction, "steps": 0, "wall_seconds": 0.0}
+
+    def timed(make, measure):
+        sim = Simulation(make())
+        start = time.perf_counter()
+        value = measure(sim)
+        # stepping only: the first launch's compilation is taken out
+        row["wall_seconds"] += time.perf_counter() - start - (sim.first_step_seconds or 0.0)
+        row["steps"] += sim.step_count
+        return sim, value
+
+    sim, result = timed(lambda: impact_case("sphere", speed=IMPACT_SPEED, restitution=1.0,
+                                            rayleigh_fraction=fraction), measure_impact)
+    theory = hertz_impact_theory(sim)
+    row["contact_duration"] = relative_error(result.contact_duration, theory["contact_duration"])
+    row["max_overlap"] = relative_error(result.max_overlap, theory["max_overlap"])
+    row["steps_per_contact"] = result.steps_in_contact
+
+    wall = WALL_IMPACT
+    _, result = timed(lambda: impact_case("wall", diameter=wall["diameter"], speed=wall["speed"],
+                                          restitution=wall["restitution"], rayleigh_fraction=fraction),
+                      measure_impact)
+    row["restitution"] = relative_error(result.velocity_after[0, 2] / -result.velocity_before[0, 2],
+                                        wall["restitution"])
+
+    oblique = OBLIQUE
+    _, result = timed(lambda: impact_case("wall", diameter=oblique["diameter"], speed=oblique["speed"],
+                                          restitution=oblique["restitution"], friction=oblique["friction"],
+                                          angle_deg=oblique["angle_deg"], contact=oblique["contact"],
+                                          rayleigh_fraction=fraction),
+                      measure_impact)
+    normal_speed = oblique["speed"] * math.cos(math.radians(oblique["angle_deg"]))
+    restitution = result.velocity_after[0, 2] / normal_speed
+    impulse_per_mass = oblique["friction"] * (1.0 + restitution) * normal_speed  # sliding throughout
+    spin = 5.0 * impulse_per_mass / oblique["diameter"]  # ω' = J r / I = 5 J / (2 m r)
+    row["rebound_spin"] = relative_error(result.angular_velocity_after[0, 1], spin)
+
+    incline = INCLINE
+
+    def roll(sim):
+        sim.advance(int(incline["settle_s"] / sim.time_step))
+        start_time, start_speed = sim.time, sim.particles(["velocity"])["velocity"][0, 0]
+        sim.advance(int(incline["measure_s"] / sim.time_step))
+        return (sim.particles(["velocity"])["velocity"][0, 0] - start_speed) / (sim.time - start_time)
+
+    _, acceleration = timed(lambda: incline_case(incline["angle_deg"], incline["friction"],
+                                                 rayleigh_fraction=fraction), roll)
+    row["rolling_acceleration"] = relative_error(
+        acceleration, 5.0 / 7.0 * GRAVITY * math.sin(math.radians(incline["angle_deg"])))
+    return row
+
+
+TIMESTEP_QUANTITIES = ("contact_duration", "max_overlap", "restitution", "rebound_spin",
+                       "rolling_acceleration")
+
+
+def timestep_study(fractions=DEFAULT_FRACTIONS) -> dict:
+    rows = [timestep_row(float(fraction)) for fraction in sorted(fractions)]
+    return {"kind": "timestep", "quantities": list(TIMESTEP_QUANTITIES), "rows": rows}
+
+
+# ----------------------------------------------------------------------------- stiffness
+def _flatten(prefix: str, value, out: dict):
+    if isinstance(value, dict):
+        for key, item in value.items():
+            _flatten(f"{prefix}.{key}" if prefix else str(key), item, out)
+    elif isinstance(value, (int, float)) and not isinstance(value, bool) and value is not None:
+        out[prefix] = float(value)
+
+
+def reported_quantities(analysis: dict) -> dict:
+    """The quantities the study compares, from a run's ``analysis.json``: mean CN (all, per
+    type, partial), global and local packing density, mean height per type, RDF first-peak
+    height per type."""
+    values: dict = {}
+    coordination = {key: value for key, value in analysis.get("coordination", {}).items()
+                    if key not in ("contact_tolerance", "includes_wall_contacts", "n_contacts")}
+    _flatten("CN", coordination, values)
+    _flatten("packing density", {"global": analysis.get("packing_density", {}).get("global")}, values)
+    local = analysis.get("local_packing_density", {})
+    _flatten("local packing density", {key: local.get(key) for key in analysis.get("n_particles", {})}, values)
+    _flatten("mean height", analysis.get("mean_vertical_position_m", {}), values)
+    for kind, rdf in analysis.get("rdf", {}).items():
+        _flatten(f"RDF first peak {kind}", rdf.get("peaks", {}).get("first_peak_g"), values)
+    return values
+
+
+def run_scene(case_args: list[str], scale: float, seed: int, out: Path, threads: int | None) -> dict:
+    """One ``tdem simulate`` of the scene at ``scale`` and ``seed`` into ``out`` (skipped when a
+    finished run is there); its wall time, steps, maximum overlap and reported quantities."""
+    command = [sys.executable, "-m", "tdem.cli", "simulate", *case_args, "--out", str(out), "--quiet",
+               "--set", f"simulation.stiffness_scale={scale}", "--set", f"simulation.seed={seed}"]
+    if threads:
+        command += ["--threads", str(threads)]
+    timing = out / "study_wall_seconds.txt"
+    if not timing.exists():
+        start = time.perf_counter()
+        done = subprocess.run(command, capture_output=True, text=True)
+        if done.returncode:
+            raise RuntimeError(f"{' '.join(command)} failed:\n{done.stderr[-2000:]}")
+        timing.write_text(f"{time.perf_counter() - start}\n")
+    analysis = json.loads((out / "analysis.json").read_text())
+    records = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()
+               if line.startswith('{"time"')]
+    return {"stiffness_scale": scale, "seed": seed, "wall_seconds": float(timing.read_text()),
+            "steps": int(records[-1]["step"]),
+            "max_overlap_ratio": max(record["max_overlap_ratio"] for record in records),
+            "values": reported_quantities(analysis)}
+
+
+def stiffness_study(case_args: list[str], name: str, scales=DEFAULT_SCALES, seeds=(1,),
+                    out: Path = Path("runs/study"), threads: int | None = None) -> dict:
+    """Run the scene at every scale and seed; per scale, the mean over seeds of each quantity,
+    its deviation from the stiffest scale (relative) and the seed spread (relative standard
+    deviation at that scale, when there are several seeds)."""
+    scales = sorted((float(scale) for scale in scales), reverse=True)  # stiffest first
+    runs = [run_scene(case_args, scale, seed, out / f"{name}-s{scale:g}-seed{seed}", threads)
+            for scale in scales for seed in seeds]
+    names = sorted(set.intersection(*(set(run["values"]) for run in runs)))
+    rows = []
+    for scale in scales:
+        mine = [run for run in runs if run["stiffness_scale"] == scale]
+        row = {"stiffness_scale": scale, "wall_seconds": float(np.mean([run["wall_seconds"] for run in mine])),
+               "steps": int(np.mean([run["steps"] for run in mine])),
+               "max_overlap_ratio": max(run["max_overlap_ratio"] for run in mine),
+               "mean": {}, "seed_spread": {}}
+        for quantity in names:
+            values = np.array([run["values"][quantity] for run in mine])
+            row["mean"][quantity] = float(values.mean())
+            row["seed_spread"][quantity] = (float(values.std(ddof=1) / abs(values.mean()))
+                                            if len(values) > 1 and values.mean() else None)
+        rows.append(row)
+    reference = rows[0]["mean"]
+    for row in rows:
+        row["deviation"] = {quantity: (abs(row["mean"][quantity] - reference[quantity]) / abs(reference[quantity])
+                                       if reference[quantity] else None) for quantity in names}
+    return {"kind": "stiffness", "scene": name, "seeds": list(seeds), "quantities": names, "rows": rows,
+            "reference_scale": scales[0]}
+
+
+# ----------------------------------------------------------------------------- output
+def _percent(value) -> str:
+    return "—" if value is None else f"{100.0 * value:.3g} %"
+
+
+def markdown(study: dict) -> str:
+    quantities = study["quantities"]
+    if study["kind"] == "timestep":
+        header = ["dt / T_R", "steps", "wall (s)", "steps per contact"] + [f"{q} error" for q in quantities]
+        lines = [f"{row['rayleigh_fraction']:g} | {row['steps']} | {row['wall_seconds']:.1f} | "
+                 f"{row['steps_per_contact']} | " + " | ".join(_percent(row[q]) for q in quantities)
+                 for row in study["rows"]]
+        title = ("Time-step study: relative error against theory of each verification scene "
+                 "(steps and wall time of stepping: all scenes together, compilation excluded)")
+    else:
+        header = ["stiffness_scale", "steps", "wall (s)", "max overlap / d"] + [
+            f"{q}: deviation (seed spread)" for q in quantities]
+        lines = []
+        for row in study["rows"]:
+            cells = [f"{row['mean'][q]:.4g}: {_percent(row['deviation'][q])} ({_percent(row['seed_spread'][q])})"
+                     for q in quantities]
+            lines.append(f"{row['stiffness_scale']:g} | {row['steps']} | {row['wall_seconds']:.1f} | "
+                         f"{100 * row['max_overlap_ratio']:.3g} % | " + " | ".join(cells))
+        title = (f"Stiffness study of {study['scene']}, seeds {study['seeds']}: each quantity's mean, "
+                 f"its deviation from stiffness_scale = {study['reference_scale']:g} and the seed spread "
+                 "(relative standard deviation between seeds at that scale)")
+    return "\n".join([f"# {title}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+                     + [f"| {line} |" for line in lines]) + "\n"
+
+
+def plot(study: dict, path: Path):
+    """Error (or deviation) of each quantity against wall time, log-log; the seed spread as a
+    band where there is one."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(figsize=(8, 5.5))
+    rows = study["rows"]
+    wall = np.array([row["wall_seconds"] for row in rows])
+    for quantity in study["quantities"]:
+        if study["kind"] == "timestep":
+            error = np.array([row[quantity] for row in rows], dtype=float)
+        else:
+            error = np.array([row["deviation"][quantity] or np.nan for row in rows], dtype=float)
+        shown = error > 0
+        if not np.any(shown):
+            continue
+        line, = axes.plot(wall[shown], error[shown], marker="o", label=quantity)
+        if quantity == study["quantities"][0]:  # label the settings once
+            key = "rayleigh_fraction" if study["kind"] == "timestep" else "stiffness_scale"
+            for x, y, row in zip(wall[shown], error[shown], np.array(rows, dtype=object)[shown]):
+                axes.annotate(f"{row[key]:g}", (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7)
+        if study["kind"] == "stiffness":
+            spread = np.array([row["seed_spread"][quantity] or np.nan for row in rows], dtype=float)
+            if np.any(np.isfinite(spread)):
+                axes.fill_between(wall, 1e-12, spread, color=line.get_color(), alpha=0.12)
+    axes.set_xscale("log")
+    axes.set_yscale("log")
+    axes.set_xlabel("wall time (s)")
+    axes.set_ylabel("relative error" if study["kind"] == "timestep" else
+                    f"relative deviation from stiffness_scale = {study['reference_scale']:g}")
+    axes.set_title("time step (dt / T_R)" if study["kind"] == "timestep" else f"stiffness: {study['scene']}")
+    axes.grid(True, which="both", alpha=0.3)
+    axes.legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+
+
+def write(study: dict, out: Path) -> Path:
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "study.json").write_text(json.dumps(study, indent=2) + "\n")
+    (out / "study.md").write_text(markdown(study))
+    plot(study, out / "study.png")
+    return out

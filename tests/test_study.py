@@ -1,0 +1,39 @@
+"""`tdem study`: error against run time. The time-step sweep must show the integration error
+shrinking with the step; the stiffness sweep must run end to end and write its table and plot."""
+import json
+from pathlib import Path
+
+from tdem import study
+from tdem.cli import main
+
+BOX_DROP = Path(__file__).resolve().parents[1] / "cases" / "examples" / "box_drop.toml"
+
+
+def test_a_smaller_time_step_gives_a_smaller_error_against_theory():
+    rows = study.timestep_study((0.05, 0.2, 0.5))["rows"]
+    assert [row["rayleigh_fraction"] for row in rows] == [0.05, 0.2, 0.5]
+    for quantity in ("max_overlap", "restitution"):
+        errors = [row[quantity] for row in rows]
+        assert errors[0] < errors[1] < errors[2], (quantity, errors)
+    assert rows[0]["contact_duration"] < rows[2]["contact_duration"]
+    assert rows[2]["steps_per_contact"] < rows[0]["steps_per_contact"]
+    # at 0.05 T_R the head-on impact matches Hertz theory closely
+    assert rows[0]["max_overlap"] < 1e-4 and rows[0]["contact_duration"] < 2e-3
+
+
+def test_the_stiffness_study_runs_end_to_end_and_writes_its_table_and_plot(tmp_path, capsys):
+    out = tmp_path / "study"
+    assert main(["study", "stiffness", "--case", str(BOX_DROP), "--quick", "--scales", "1e-2", "1e-3",
+                 "--seeds", "1", "--set", "simulation.duration=0.1", "--out", str(out)]) == 0
+    result = json.loads((out / "study.json").read_text())
+    stiff, soft = result["rows"]
+    assert (stiff["stiffness_scale"], soft["stiffness_scale"]) == (1e-2, 1e-3)
+    assert all(value == 0.0 for value in stiff["deviation"].values())  # the reference
+    assert "CN.all" in result["quantities"] and "packing density.global" in result["quantities"]
+    # Hertz: overlap grows as E^(-2/5), so ten times softer spheres overlap about 2.5 times more
+    assert soft["max_overlap_ratio"] > 1.5 * stiff["max_overlap_ratio"]
+    assert soft["steps"] < stiff["steps"]  # the automatic step grows as E^(-1/2)
+    table = (out / "study.md").read_text()
+    assert "| 0.01 |" in table and "| 0.001 |" in table
+    assert (out / "study.png").stat().st_size > 10_000
+    assert "study.md" in capsys.readouterr().out
