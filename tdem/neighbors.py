@@ -219,7 +219,9 @@ class NeighborList:
                     moving_index, moving_history = index[k], history[k]
                     moving_id = particle_id[moving_index]
                     m = k - 1
-                    while m >= first and particle_id[index[m]] > moving_id:
+                    while m >= first:  # (Taichi's `and` does not short-circuit: no index[first − 1])
+                        if particle_id[index[m]] <= moving_id:
+                            break
                         index[m + 1] = index[m]
                         history[m + 1] = history[m]
                         m -= 1
