@@ -145,25 +145,25 @@ class TriangleWalls:
 
 @ti.data_oriented
 class ParameterTable:
-    """A dense [a, b] table of the contact parameters of a :class:`tdem.model.PairTable`, with
-    what the contact law needs of the two kinds' sizes and masses worked out once per pair of
-    kinds (every particle of a type has the type's radius and mass): the effective radius R*
-    (m), the friction μ and the damping coefficients per root (:func:`damping_per_root`)."""
+    """A dense [a, b] table of what the contact law takes from a :class:`tdem.model.PairTable`
+    (every particle of a type has the type's radius and mass, so R* and m* are per pair of
+    kinds): R* (m), Y*, G* (Pa), the damping coefficients per root (:func:`damping_per_root`)
+    and μ."""
 
     FIELDS = ("effective_radius", "effective_youngs", "effective_shear", "normal_damping",
               "tangential_damping", "friction")
 
-    def __init__(self, table, effective_radius: np.ndarray, effective_mass: np.ndarray):
+    def __init__(self, table):
         shape = table.effective_youngs.shape
         slots = (max(shape[0], 1), max(shape[1], 1))
         values = {
-            "effective_radius": effective_radius,
+            "effective_radius": table.effective_radius,
             "effective_youngs": table.effective_youngs,
             "effective_shear": table.effective_shear,
             "normal_damping": damping_per_root(
-                2.0 * table.effective_youngs, table.damping_ratio, effective_mass),
+                2.0 * table.effective_youngs, table.damping_ratio, table.effective_mass),
             "tangential_damping": damping_per_root(
-                8.0 * table.effective_shear, table.damping_ratio, effective_mass),
+                8.0 * table.effective_shear, table.damping_ratio, table.effective_mass),
             "friction": table.friction,
         }
         for name in self.FIELDS:  # all fields first: they then share one Taichi SNode tree
@@ -182,20 +182,14 @@ class ParameterTable:
 @ti.data_oriented
 class ContactForces:
     """Computes ``state.force`` and ``state.torque`` from contacts (gravity is added by the
-    integrator). ``slots`` fixes the compiled physics; ``type_radius`` (m) and ``type_mass``
-    (kg) are per particle type."""
+    integrator). ``slots`` fixes the compiled physics."""
 
-    def __init__(self, slots: ContactSlots, type_pairs, wall_pairs, type_radius, type_mass,
-                 walls: PlaneWalls, triangles: TriangleWalls, time_step: float):
+    def __init__(self, slots: ContactSlots, type_pairs, wall_pairs, walls: PlaneWalls,
+                 triangles: TriangleWalls, time_step: float):
         self.slots = slots
         self.law = make_contact_law(slots)
-        radius, mass = np.asarray(type_radius, float), np.asarray(type_mass, float)
-        self.type_table = ParameterTable(
-            type_pairs, radius[:, None] * radius[None, :] / (radius[:, None] + radius[None, :]),
-            mass[:, None] * mass[None, :] / (mass[:, None] + mass[None, :]))
-        n_walls = wall_pairs.effective_youngs.shape[0]
-        self.wall_table = ParameterTable(wall_pairs, np.tile(radius, (n_walls, 1)),
-                                         np.tile(mass, (n_walls, 1)))  # a wall is rigid and fixed
+        self.type_table = ParameterTable(type_pairs)
+        self.wall_table = ParameterTable(wall_pairs)
         self.walls = walls
         self.triangles = triangles
         self.time_step = float(time_step)

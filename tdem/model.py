@@ -79,6 +79,8 @@ class PairTable:
     friction: np.ndarray  # μ
     rolling_friction: np.ndarray  # μ_r
     restitution: np.ndarray  # e, kept for reports
+    effective_radius: np.ndarray  # R* = r_a r_b / (r_a + r_b), m; against a wall the particle's r
+    effective_mass: np.ndarray  # m* = m_a m_b / (m_a + m_b), kg; against a wall the particle's m
 
 
 @dataclass(frozen=True)
@@ -155,7 +157,10 @@ class Model:
         return bool(np.any(self.type_pairs.rolling_friction > 0) or np.any(self.wall_pairs.rolling_friction > 0))
 
 
-def _pair_table(case: CaseSpec, materials_a, materials_b, scale):
+def _pair_table(case: CaseSpec, materials_a, materials_b, scale, radius_b, mass_b,
+                radius_a=None, mass_a=None):
+    """Parameters of every pair [a, b]; the b side are particle types (radii m, masses kg),
+    the a side types too or, without ``radius_a``/``mass_a``, rigid fixed walls."""
     shape = (len(materials_a), len(materials_b))
     table = {name: np.zeros(shape) for name in PairTable.__dataclass_fields__}
     for a, name_a in enumerate(materials_a):
@@ -172,6 +177,11 @@ def _pair_table(case: CaseSpec, materials_a, materials_b, scale):
             table["friction"][a, b] = interaction.friction
             table["rolling_friction"][a, b] = interaction.rolling_friction
             table["restitution"][a, b] = interaction.restitution
+            if radius_a is None:
+                table["effective_radius"][a, b], table["effective_mass"][a, b] = radius_b[b], mass_b[b]
+            else:
+                table["effective_radius"][a, b] = radius_a[a] * radius_b[b] / (radius_a[a] + radius_b[b])
+                table["effective_mass"][a, b] = mass_a[a] * mass_b[b] / (mass_a[a] + mass_b[b])
     return PairTable(**table)
 
 
@@ -204,9 +214,10 @@ def build_model(case: CaseSpec) -> Model:
                       + [mesh.material for mesh in case.mesh_walls])
     type_radius = np.array([0.5 * kind.diameter for kind in case.particle_types])
     type_density = np.array([case.material(name).density for name in type_materials])
-    type_pairs = _pair_table(case, type_materials, type_materials, scale)
-    wall_pairs = _pair_table(case, wall_materials, type_materials, scale)
     type_mass = 4.0 / 3.0 * math.pi * type_radius ** 3 * type_density
+    type_pairs = _pair_table(case, type_materials, type_materials, scale, type_radius, type_mass,
+                             type_radius, type_mass)
+    wall_pairs = _pair_table(case, wall_materials, type_materials, scale, type_radius, type_mass)
 
     rayleigh = {}
     for index, kind in enumerate(case.particle_types):
@@ -218,13 +229,14 @@ def build_model(case: CaseSpec) -> Model:
     hertz_candidates = []
     for a in range(len(type_names)):
         for b in range(a, len(type_names)):
-            mass = type_mass[a] * type_mass[b] / (type_mass[a] + type_mass[b])
-            radius = type_radius[a] * type_radius[b] / (type_radius[a] + type_radius[b])
-            hertz_candidates.append((hertz_contact_time(mass, radius, type_pairs.effective_youngs[a, b], speed),
+            hertz_candidates.append((hertz_contact_time(type_pairs.effective_mass[a, b],
+                                                        type_pairs.effective_radius[a, b],
+                                                        type_pairs.effective_youngs[a, b], speed),
                                      f"{type_names[a]}-{type_names[b]}"))
         wall_names = [wall.name for wall in case.plane_walls] + [mesh.name for mesh in case.mesh_walls]
         for w, wall_name in enumerate(wall_names):
-            hertz_candidates.append((hertz_contact_time(type_mass[a], type_radius[a],
+            hertz_candidates.append((hertz_contact_time(wall_pairs.effective_mass[w, a],
+                                                        wall_pairs.effective_radius[w, a],
                                                         wall_pairs.effective_youngs[w, a], speed),
                                      f"{type_names[a]}-wall {wall_name}"))
     hertz_min, hertz_pair = min(hertz_candidates)

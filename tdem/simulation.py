@@ -89,8 +89,8 @@ class Simulation:
         self.triangles = TriangleWalls(case.mesh_walls, first_wall_index=model.n_plane_walls)
         if self.triangles.n:
             self.neighbors.bin_triangles(self.triangles.corners, float(model.type_radius.max()))
-        self.forces = ContactForces(self.slots, model.type_pairs, model.wall_pairs, model.type_radius,
-                                    model.type_mass, self.walls, self.triangles, self.time_step)
+        self.forces = ContactForces(self.slots, model.type_pairs, model.wall_pairs, self.walls,
+                                    self.triangles, self.time_step)
         self.integrator = VelocityVerlet(self.time_step, model.gravity, model.skin)
         self.inserter = Inserter(model, self.triangles.corners if self.triangles.n else None) \
             if case.insertions else None
