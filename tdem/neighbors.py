@@ -184,7 +184,8 @@ class NeighborList:
                     serial: ti.template()):
         """Visit every pair within r_i + r_j + skin: count them per particle, or (``write``)
         store them from ``start[s]`` on, each with its history carried over from the old list
-        (found through the reordering ``order``), and sort each row by particle id, so that a
+        (found through the reordering ``order``; only the owner's slot holds one), and sort
+        each row by particle id, so that a
         particle sums its contact forces in the same order whatever the memory order and
         whenever the list was rebuilt (a resumed run repeats the original bit for bit)."""
         index, history = ti.static(pairs.index, pairs.history)
@@ -207,10 +208,11 @@ class NeighborList:
                             if ti.static(write):
                                 index[slot] = t
                                 carried = ti.Vector([0.0, 0.0, 0.0], dt=f64)
-                                for m in range(old_first, old_last):
-                                    if old_index[m] == self.order[t]:
-                                        carried = old_history[m]
-                                        break
+                                if particle_id[t] > particle_id[s]:  # s owns the pair's history
+                                    for m in range(old_first, old_last):
+                                        if old_index[m] == self.order[t]:
+                                            carried = old_history[m]
+                                            break
                                 history[slot] = carried
                                 slot += 1
             if ti.static(write):
@@ -357,8 +359,15 @@ class NeighborList:
         return removed
 
     def pairs_numpy(self, n: int):
-        """(row owner, neighbour, tangential history) arrays of the current list, for tests."""
+        """(row's particle, neighbour, the pair's tangential history) for every slot of the
+        current list, in memory slots; a slot whose neighbour owns the pair shows the owner's
+        history (through its mirror)."""
         start = self.start.to_numpy()[: n + 1]
-        owner = np.repeat(np.arange(n), np.diff(start))
-        return owner, self.pairs.index.to_numpy()[: start[-1]], self.pairs.history.to_numpy()[: start[-1]]
+        total = int(start[-1])
+        row = np.repeat(np.arange(n), np.diff(start))
+        all_history = self.pairs.history.to_numpy()
+        history = all_history[:total].copy()
+        in_lower_part = np.arange(total) - start[row] < self.lower.to_numpy()[row]
+        history[in_lower_part] = all_history[self.pairs.mirror.to_numpy()[:total][in_lower_part]]
+        return row, self.pairs.index.to_numpy()[:total], history
 
