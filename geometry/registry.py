@@ -143,5 +143,7 @@ def build_scene_meshes(builder_name: str, **params) -> dict[str, trimesh.Trimesh
         ) from None
     try:
         return builder.build(**params)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f"geometry builder {builder_name!r}: {error}") from None
+    except (TypeError, ValueError, IndexError, KeyError, AttributeError, ArithmeticError) as error:
+        # parameters of the wrong shape or type fail somewhere inside the builder
+        raise ValueError(f"geometry builder {builder_name!r}: {type(error).__name__}: {error}; "
+                         f"its parameters: {_describe_parameters(builder)}") from None

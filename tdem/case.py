@@ -8,6 +8,7 @@ same declaration fills defaults, checks types and ranges, and writes the resolve
 from __future__ import annotations
 
 import math
+import os
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -92,6 +93,11 @@ SIMULATION_KEYS = {
     "max_impact_speed": Key("float", "auto", _positive, also_str=("auto",)),
     # a contact overlap beyond this fraction of the particle's diameter stops the run as unstable
     "max_overlap_ratio": Key("float", 0.25, _positive),
+    # a speed beyond this multiple of the fastest the scene allows (model.fastest_possible_speed)
+    # stops the run as unstable: energy is being created
+    "max_speed_ratio": Key("float", 3.0, _in_interval(1.0, math.inf, False, True)),
+    # particles that leave the domain or lie behind a plane wall: "report" them, or stop with "error"
+    "leaks": Key(("report", "error"), "report"),
 }
 OUTPUT_KEYS = {
     "snapshot_interval": Key("float", 0.0, _non_negative),
@@ -334,7 +340,7 @@ class CaseSpec:
 def _array(file, raw, name, schema):
     entries = raw.get(name, [])
     if not isinstance(entries, list):
-        raise CaseError(file, f"[[{name}]]", "must be an array of tables ([[{name}]] ...)")
+        raise CaseError(file, f"[[{name}]]", f"must be an array of tables ([[{name}]] ...)")
     resolved = []
     for index, entry in enumerate(entries):
         label = entry.get("name") if isinstance(entry, dict) else None
@@ -424,8 +430,10 @@ def parse_case(raw: dict, source: str = "<case>", overrides: dict[str, Any] | No
                             f"got {', '.join(given) if given else 'none'}")
         if given[0] == "plane":
             plane = _table(file, f"{where}.plane", entry["plane"], PLANE_KEYS)
-            length = math.sqrt(sum(component * component for component in plane["normal"]))
-            normal = tuple(component / length for component in plane["normal"])
+            largest = max(abs(component) for component in plane["normal"])  # no under/overflow
+            scaled = [component / largest for component in plane["normal"]]
+            length = math.sqrt(sum(component * component for component in scaled))
+            normal = tuple(component / length for component in scaled)
             plane_walls.append(PlaneWall(entry["name"], entry["material"], tuple(plane["point"]), normal))
             entry["plane"] = plane
             for key in ("mesh", "builder", "builder_params", "scale", "rotate", "translate",
@@ -485,6 +493,7 @@ def parse_case(raw: dict, source: str = "<case>", overrides: dict[str, Any] | No
 
     diameters = {entry["name"]: entry["diameter"] for _, entry in types}
     _check_explicit_particles(file, particle_blocks, diameters, simulation)
+    _check_particle_memory(file, insertions, sum(len(entry["positions"]) for _, entry in particle_blocks))
 
     name = simulation["name"] or Path(source).stem
     simulation["name"] = name
@@ -539,7 +548,9 @@ def _region(file, where, raw, simulation):
         if high[axis] <= low[axis]:
             raise CaseError(file, where, f"is empty along {'xyz'[axis]} ({low[axis]} to {high[axis]})")
         if low[axis] < simulation["domain_min"][axis] or high[axis] > simulation["domain_max"][axis]:
-            raise CaseError(file, where, f"reaches outside the domain along {'xyz'[axis]}")
+            raise CaseError(file, where, f"reaches outside the domain along {'xyz'[axis]} ({low[axis]:g} to "
+                            f"{high[axis]:g} m; [simulation].domain_min to domain_max: "
+                            f"{simulation['domain_min'][axis]:g} to {simulation['domain_max'][axis]:g} m)")
     return region
 
 
@@ -579,6 +590,36 @@ def _mesh_walls(file, where, entry, kind):
     return meshes
 
 
+# Memory a particle takes in tdem's fields (B): its state (~0.3 kB) and the initial room of
+# its neighbour-list row (16 slots of index, history, mirror and result: ~1.4 kB), rounded up.
+MEMORY_PER_PARTICLE_BYTES = 2048
+# Taichi indexes fields with 32-bit integers; a pair list of 16 slots per particle must fit.
+MAX_PARTICLES_BY_INDEX = (2**31 - 1) // 16
+
+
+def _physical_memory_bytes() -> int | None:
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def _check_particle_memory(file, insertions, n_explicit: int):
+    """Refuse, before anything runs, a case whose particles cannot fit: more than 32-bit
+    indices reach, or than this machine's memory holds; names the largest insertion count."""
+    total = n_explicit + sum(entry["count"] for _, entry in insertions)
+    memory = _physical_memory_bytes()
+    limit = MAX_PARTICLES_BY_INDEX if memory is None else min(MAX_PARTICLES_BY_INDEX,
+                                                              memory // MEMORY_PER_PARTICLE_BYTES)
+    if total <= limit:
+        return
+    where = (max(insertions, key=lambda item: item[1]["count"])[0] + ".count") if insertions else "[[particles]]"
+    need = total * MEMORY_PER_PARTICLE_BYTES / 1e9
+    have = f"this machine has {memory / 1e9:.3g} GB" if memory else "the limit of 32-bit indices"
+    raise CaseError(file, where, f"{total} particles in all need about {need:.3g} GB of memory; {have} "
+                    f"(at most {limit} particles): lower the counts")
+
+
 def _check_explicit_particles(file, blocks, diameters, simulation):
     """Explicit particles must lie inside the domain and must not overlap each other."""
     import numpy as np
@@ -601,13 +642,14 @@ def _check_explicit_particles(file, blocks, diameters, simulation):
         index = outside[0]
         raise CaseError(file, labels[index],
                         f"particle at {positions[index].tolist()} lies outside the domain "
-                        f"[{low.tolist()}, {high.tolist()}]")
+                        f"([simulation].domain_min {low.tolist()} to domain_max {high.tolist()})")
     tree = cKDTree(positions)
     for i, j in sorted(tree.query_pairs(2.0 * radii.max())):
         gap = np.linalg.norm(positions[i] - positions[j]) - (radii[i] + radii[j])
         if gap < -1e-12 * (radii[i] + radii[j]):
-            raise CaseError(file, labels[j], f"overlaps {labels[i]} by {-gap:.6g} m "
-                            "(explicit particles must not overlap)")
+            raise CaseError(file, labels[j], f"overlaps {labels[i]} by {-gap:.6g} m (their "
+                            f"[[particle_type]] diameters: {2 * radii[j]:g} and {2 * radii[i]:g} m); "
+                            "explicit particles must not overlap")
 
 
 def _deep_copy(value):

@@ -89,6 +89,10 @@ def wall_mesh(name: str, material: str, vertices, faces,
               weld_tolerance: float = DEFAULT_WELD_TOLERANCE,
               curvature_deg: float = DEFAULT_CURVATURE_DEG) -> WallMesh:
     """Weld, check and build the contact topology of one wall mesh."""
+    finite = np.all(np.isfinite(np.asarray(vertices, dtype=np.float64)), axis=1)
+    if not np.all(finite):
+        raise MeshError(f"mesh {name!r}: vertex {int(np.argmin(finite))} has a non-finite coordinate "
+                        f"({int((~finite).sum())} such vertices)")
     vertices, faces = weld(vertices, faces, weld_tolerance)
     check_triangles(name, vertices, faces)
     corners = vertices[faces]
@@ -132,7 +136,8 @@ def read_mesh_file(path: Path):
     try:
         loaded = trimesh.load(str(path), force="mesh", process=False)
     except Exception as error:  # trimesh raises many kinds; report the file and the reason
-        raise MeshError(f"cannot read mesh file {path}: {error}") from None
+        raise MeshError(f"cannot read mesh file {path}: not an STL, OBJ or PLY mesh that trimesh can read "
+                        f"({type(error).__name__}: {error})") from None
     if not hasattr(loaded, "faces") or len(loaded.faces) == 0:
         raise MeshError(f"mesh file {path} holds no triangles")
     return np.asarray(loaded.vertices, dtype=np.float64), np.asarray(loaded.faces, dtype=np.int64)

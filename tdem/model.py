@@ -186,11 +186,18 @@ def _pair_table(case: CaseSpec, materials_a, materials_b, scale, radius_b, mass_
 
 
 def expected_impact_speed(case: CaseSpec) -> float:
-    """Largest impact speed to expect, m/s: the fastest initial or inserted particle plus free
-    fall across the domain's height along gravity (an upper bound for a pour)."""
+    """Largest impact speed to expect, m/s: ``simulation.max_impact_speed``, or when "auto"
+    :func:`fastest_possible_speed`."""
+    if case.simulation["max_impact_speed"] != "auto":
+        return case.simulation["max_impact_speed"]
+    return fastest_possible_speed(case)
+
+
+def fastest_possible_speed(case: CaseSpec) -> float:
+    """The fastest a particle of the scene can move, m/s, when no energy is created: the
+    fastest initial or inserted particle plus free fall across the domain's height along
+    gravity (the walls do not move, contacts only dissipate)."""
     simulation = case.simulation
-    if simulation["max_impact_speed"] != "auto":
-        return simulation["max_impact_speed"]
     speeds = [0.0]
     for block in case.particles:
         speeds.extend(float(np.linalg.norm(velocity)) for velocity in block.velocities)

@@ -55,10 +55,11 @@ class NeighborList:
         self.skin = float(skin)
         extent = np.asarray(domain_max, float) - np.asarray(domain_min, float)
         cell_size = 2.0 * max_radius + self.skin
-        dims = np.maximum(np.ceil(extent / cell_size).astype(int), 1)
-        while int(np.prod(dims)) > MAX_GRID_CELLS:
+        # counted in floats: a domain of any size must not overflow an integer cast
+        cell_size = max(cell_size, float(np.max(extent)) / MAX_GRID_CELLS)
+        while float(np.prod(np.maximum(np.ceil(extent / cell_size), 1.0))) > MAX_GRID_CELLS:
             cell_size *= 1.25
-            dims = np.maximum(np.ceil(extent / cell_size).astype(int), 1)
+        dims = np.maximum(np.ceil(extent / cell_size), 1.0).astype(int)
         self.cell_size = float(cell_size)
         self.dims = tuple(int(d) for d in dims)
         self.n_cells = int(np.prod(dims))

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .case import CaseError, CaseSpec, resolved_toml
-from .model import Model, build_model
+from .model import Model, build_model, fastest_possible_speed
 from .runtime import ensure_taichi
 
 # Settling criterion (stop_when_settled): the bed counts as settled when at least
@@ -42,6 +42,9 @@ MAX_STEPS_PER_CHUNK = 2000
 # Below this many particles a run uses one thread and many steps per kernel launch: a parallel
 # kernel launch costs ~80 µs on the 2-core reference machine, more than the work it splits.
 SERIAL_BELOW_PARTICLES = 1000
+# A leaked particle that moved more than this fraction of its radius per step may have jumped a
+# wall between two steps (the diagnosis then blames the step).
+TUNNELLING_TRAVEL_RATIO = 0.5
 
 
 class Simulation:
@@ -245,6 +248,76 @@ class Simulation:
             return 1.0, 0.0
         return float(np.mean(speed < SETTLED_SPEED)), float(speed.max())
 
+    def behind_plane_walls(self) -> np.ndarray:
+        """Per particle (memory order), whether its centre lies behind a plane wall — through it."""
+        count = self.state.count
+        if not count or not self.model.n_plane_walls:
+            return np.zeros(count, dtype=bool)
+        position = self.state.position.to_numpy()[:count]
+        depth = np.einsum("pwk,wk->pw", position[:, None, :] - self.model.wall_points[None],
+                          self.model.wall_normals)  # m, signed distance of each centre to each plane
+        return np.any(depth < 0.0, axis=1)
+
+    def describe_leak(self) -> str:
+        """Where the latest leaked particle went and the likely cause."""
+        model = self.model
+        behind = np.nonzero(self.behind_plane_walls())[0]
+        if len(behind):
+            data = self.particles(["position", "velocity", "particle_id"])
+            index = int(behind[0])
+            position = data["position"][index]
+            depth = (position - model.wall_points) @ model.wall_normals.T
+            wall = model.wall_names[int(np.argmin(depth))]
+            where = (f"particle id {int(data['particle_id'][index])} lies behind plane wall {wall!r} at "
+                     f"{np.array2string(position, precision=4)} m")
+            speed = float(np.linalg.norm(data["velocity"][index]))
+            radius = float(self.state.radius.to_numpy()[index])
+        else:
+            record = self.removed[-1]
+            position, velocity = np.asarray(record["position"]), np.asarray(record["velocity"])
+            low, high = np.asarray(model.domain_min), np.asarray(model.domain_max)
+            faces = [f"{'xyz'[axis]} {'min' if position[axis] < low[axis] else 'max'}" for axis in range(3)
+                     if position[axis] < low[axis] or position[axis] > high[axis]]
+            where = (f"particle id {record['id']} left the domain through its {' and '.join(faces) or 'edge'} "
+                     f"face at {np.array2string(position, precision=4)} m, t = {record['time']:.6g} s")
+            speed = float(np.linalg.norm(velocity))
+            radius = float(model.type_radius.min())
+        travel = speed * self.time_step
+        cause = (f"moving {speed:.3g} m/s it travels {travel:.3g} m per step, {100 * travel / radius:.3g} % of "
+                 "its radius; ")
+        if travel > TUNNELLING_TRAVEL_RATIO * radius:
+            cause += "fast enough to pass through a wall between two steps: lower the time step"
+        else:
+            cause += ("too slow to jump a wall, so either a wall let it through (too soft for the impact: "
+                      "raise the stiffness; or a gap in the geometry) or the domain ends where a particle "
+                      "may go (enlarge simulation.domain_min / domain_max)")
+        return f"{where}; {cause}"
+
+    def deepest_contact(self, index: int) -> str:
+        """What particle ``index`` (memory order) overlaps most: another particle, a plane wall
+        or a mesh wall, with the overlap (m)."""
+        import trimesh
+
+        model, count = self.model, self.state.count
+        position = self.state.position.to_numpy()[:count]
+        radius = self.state.radius.to_numpy()[:count]
+        ids = self.state.particle_id.to_numpy()[:count]
+        centre, own = position[index], radius[index]
+        candidates = []
+        gap = np.linalg.norm(position - centre, axis=1) - radius - own
+        gap[index] = np.inf
+        other = int(np.argmin(gap))
+        if np.isfinite(gap[other]):
+            candidates.append((-gap[other], f"particle id {int(ids[other])}"))
+        for point, normal, name in zip(model.wall_points, model.wall_normals, model.wall_names):
+            candidates.append((own - float((centre - point) @ normal), f"plane wall {name!r}"))
+        for mesh in self.case.mesh_walls:
+            triangles = mesh.vertices[mesh.faces]
+            closest = trimesh.triangles.closest_point(triangles, np.repeat(centre[None], len(triangles), axis=0))
+            candidates.append((own - float(np.linalg.norm(closest - centre, axis=1).min()), f"mesh wall {mesh.name!r}"))
+        overlap, partner = max(candidates) if candidates else (0.0, "nothing")
+        return f"{partner} (overlap {overlap:.3g} m)"
+
     def is_settled(self) -> bool:
         """The settling criterion (:func:`settled`) on the current state."""
         return settled(*self.settling())
@@ -354,16 +427,18 @@ class _Run:
         self.out_dir = Path(out_dir)
         model = sim.model
         self.resuming = resuming
+        dt = sim.time_step
+        self.total_steps = max(1, int(math.ceil(case.simulation["duration"] / dt - 1e-9)))
+        snapshot_interval = case.output["snapshot_interval"]
+        self.snapshot_every = max(1, int(round(snapshot_interval / dt))) if snapshot_interval > 0 else 0
+        n_snapshots = (self.total_steps // self.snapshot_every if self.snapshot_every else 0) + 2  # + first, final
+        _check_disk_space(self.out_dir, n_snapshots, sim.state.capacity)
         if resuming:
             self.writer = RunWriter.append(self.out_dir)
         else:
             self.writer = RunWriter(self.out_dir, case.name, resolved_toml(case), model.type_names,
                                     2.0 * model.type_radius, model.type_density,
                                     {mesh.name: (mesh.vertices, mesh.faces) for mesh in case.mesh_walls})
-        dt = sim.time_step
-        self.total_steps = max(1, int(math.ceil(case.simulation["duration"] / dt - 1e-9)))
-        snapshot_interval = case.output["snapshot_interval"]
-        self.snapshot_every = max(1, int(round(snapshot_interval / dt))) if snapshot_interval > 0 else 0
         frame_interval = case.output["frame_interval"]
         self.frame_every = max(1, int(round(frame_interval / dt))) if frame_interval > 0 else 0
         self.frames = None  # the in-run frame writer, made at the first frame
@@ -377,6 +452,9 @@ class _Run:
         self.work_done = 0  # particle-steps since this process started the run (for time left)
         self.stop_reason = None
         self.last_good = None
+        # speeds beyond this mean energy is being created (simulation.max_speed_ratio)
+        self.speed_limit = case.simulation["max_speed_ratio"] * fastest_possible_speed(case)
+        self.leaks_reported = 0
 
     def _request_stop(self, signum, frame):
         self.stop_reason = f"interrupted by {signal.Signals(signum).name}"
@@ -391,6 +469,7 @@ class _Run:
             "rebuilds": sim.neighbors.rebuilds,
         }
         record["slow_fraction"], record["max_speed"] = sim.settling()
+        record["leaked"] = len(sim.removed) + int(sim.behind_plane_walls().sum())
         if sim.inserter is not None:
             record["inserted"] = sum(stream.inserted for stream in sim.inserter.streams)
             record["insertion_deficit"] = sim.inserter.deficit
@@ -450,18 +529,28 @@ class _Run:
             self.last_good = (sim.time, sim.step_count, sim.snapshot_data())
             self._print_progress(self._log(wall_start))
             status = self._loop(wall_start)
+        except OSError as error:  # a full disk or a vanished folder: keep what is written
+            status = "write failed"
+            self.stop_reason = (f"writing the run folder {self.out_dir} failed ({error}); the snapshots "
+                                "written before are intact: free space (or fix the folder) and go on with "
+                                f"`tdem simulate --resume {self.out_dir}`")
         finally:
             # an unstable run keeps its last good state; any other end keeps the current one
             final = self.last_good if status == "unstable" else (sim.time, sim.step_count, sim.snapshot_data())
-            writer.final(*final, {"status": status, "removed": len(sim.removed),
-                                  "neighbor_rebuilds": sim.neighbors.rebuilds,
-                                  "insertion_deficit": sim.inserter.deficit if sim.inserter else 0,
-                                  **sim.start_up_seconds()})
-            if sim.removed:
-                writer.log_line({"removed_particles": sim.removed})
-            writer.close()
-            for signum, handler in handlers.items():
-                signal.signal(signum, handler)
+            try:
+                writer.final(*final, {"status": status, "removed": len(sim.removed),
+                                      "neighbor_rebuilds": sim.neighbors.rebuilds,
+                                      "insertion_deficit": sim.inserter.deficit if sim.inserter else 0,
+                                      "leaked": self.leaks_reported, **sim.start_up_seconds()})
+                if sim.removed:
+                    writer.log_line({"removed_particles": sim.removed})
+            except OSError:
+                if status != "write failed":
+                    raise
+            finally:
+                writer.close()
+                for signum, handler in handlers.items():
+                    signal.signal(signum, handler)
         if self.progress:
             print(f"{status}: {sim.step_count} steps, t = {sim.time:.4g} s, {sim.n_particles} particles, "
                   f"{len(sim.removed)} removed, {sim.neighbors.rebuilds} neighbour rebuilds, "
@@ -473,6 +562,8 @@ class _Run:
                   file=sys.stderr)
         if status == "unstable":
             raise RuntimeError(self.stop_reason)
+        if status == "write failed":
+            raise OSError(self.stop_reason)
         return self.out_dir
 
     def _loop(self, wall_start) -> str:
@@ -491,7 +582,7 @@ class _Run:
             sim.advance(min(targets) - sim.step_count)
             if sim.step_count % self.log_every == 0 or sim.step_count == self.total_steps:
                 record = self._log(wall_start)
-                problem = self._instability(record)
+                problem = self._instability(record) or self._leak(record)
                 if problem:
                     self.stop_reason = problem
                     return "unstable"
@@ -507,20 +598,41 @@ class _Run:
                 self._write_frame()
         return "completed"
 
+    def _leak(self, record) -> str | None:
+        """Particles that left the domain or lie behind a plane wall: a warning the first time
+        their number grows (a diagnosis of the first), and with ``simulation.leaks = "error"``
+        the reason to stop; None otherwise."""
+        if record["leaked"] <= self.leaks_reported:
+            return None
+        self.leaks_reported = record["leaked"]
+        message = f"{record['leaked']} particles leaked by t = {record['time']:.6g} s: {self.sim.describe_leak()}"
+        if self.sim.case.simulation["leaks"] == "error":
+            return message + ' (simulation.leaks = "error" stops the run)'
+        print(f"warning: {message}", file=sys.stderr, flush=True)
+        return None
+
     def _instability(self, record) -> str | None:
-        """A diagnosis when the state has gone wrong — a non-finite value, or an overlap beyond
-        ``simulation.max_overlap_ratio`` of a diameter — naming the particle and what to change;
-        None when the state is sound."""
+        """A diagnosis when the state has gone wrong — a non-finite value, an overlap beyond
+        ``simulation.max_overlap_ratio`` of a diameter, or a speed beyond
+        ``simulation.max_speed_ratio`` times the fastest the scene allows — naming the particle,
+        its contact and what to change; None when the state is sound."""
         sim = self.sim
         limit = sim.case.simulation["max_overlap_ratio"]
         finite = math.isfinite(record["kinetic_energy"]) and math.isfinite(record["max_overlap_ratio"])
-        if finite and record["max_overlap_ratio"] <= limit:
+        if finite and record["max_overlap_ratio"] <= limit and record["max_speed"] <= self.speed_limit:
             return None
         data = sim.particles(["position", "velocity", "overlap_ratio", "particle_id", "particle_type"])
-        if finite:
+        speed = np.linalg.norm(data["velocity"], axis=1)
+        if finite and record["max_overlap_ratio"] > limit:
             culprit = int(np.argmax(data["overlap_ratio"]))
             what = (f"an overlap of {100 * data['overlap_ratio'][culprit]:.3g} % of a diameter (limit "
-                    f"simulation.max_overlap_ratio = {limit:g})")
+                    f"simulation.max_overlap_ratio = {limit:g}) with {sim.deepest_contact(culprit)}")
+        elif finite:
+            culprit = int(np.argmax(speed))
+            what = (f"a speed of {speed[culprit]:.3g} m/s, more than simulation.max_speed_ratio = "
+                    f"{sim.case.simulation['max_speed_ratio']:g} times the fastest that gravity and the "
+                    f"initial and inserted speeds allow ({self.speed_limit / sim.case.simulation['max_speed_ratio']:.3g}"
+                    " m/s): energy is being created")
         else:
             broken = ~np.all(np.isfinite(np.concatenate([data["position"], data["velocity"]], axis=1)), axis=1)
             culprit = int(np.argmax(broken | ~np.isfinite(data["overlap_ratio"])))
@@ -566,6 +678,29 @@ class _Run:
         data = {"position": data["position"], "radius": data["radius"], "velocity": data["velocity"],
                 "type": data["particle_type"], "id": data["particle_id"], "time": sim.time, "step": sim.step_count}
         imageio.imwrite(folder / f"{sim.step_count:09d}.png", renderer.render(ParticleFrame.from_data(data)))
+
+
+# Bytes a particle takes in one snapshot (id, type, radius, position, velocity, angular velocity
+# and the contact histories of a resumable state, ~20 doubles), rounded up, and a margin.
+SNAPSHOT_BYTES_PER_PARTICLE = 256
+DISK_MARGIN_BYTES = 50e6
+
+
+def _check_disk_space(out_dir: Path, n_snapshots: int, n_particles: int):
+    """Refuse to start a run whose snapshots cannot fit on the disk of ``out_dir``."""
+    import shutil
+
+    folder = Path(out_dir).absolute()
+    while not folder.exists():
+        folder = folder.parent
+    if not folder.is_dir():
+        raise OSError(f"cannot make the run folder {out_dir}: {folder} is a file")
+    need = n_snapshots * n_particles * SNAPSHOT_BYTES_PER_PARTICLE + DISK_MARGIN_BYTES
+    free = shutil.disk_usage(folder).free
+    if need > free:
+        raise OSError(f"the run needs about {need / 1e9:.3g} GB for {n_snapshots} snapshots of up to "
+                      f"{n_particles} particles, and {folder} has {free / 1e9:.3g} GB free: free space, "
+                      "choose another --out, or raise output.snapshot_interval")
 
 
 def settled(slow_fraction: float, fastest: float) -> bool:
