@@ -455,6 +455,8 @@ class _Run:
         # speeds beyond this mean energy is being created (simulation.max_speed_ratio)
         self.speed_limit = case.simulation["max_speed_ratio"] * fastest_possible_speed(case)
         self.leaks_reported = 0
+        self.inserted_at_last_log: dict[int, int] = {}  # per insertion stream
+        self.blocked_streams: set[int] = set()  # streams warned about
 
     def _request_stop(self, signum, frame):
         self.stop_reason = f"interrupted by {signal.Signals(signum).name}"
@@ -473,10 +475,24 @@ class _Run:
         if sim.inserter is not None:
             record["inserted"] = sum(stream.inserted for stream in sim.inserter.streams)
             record["insertion_deficit"] = sim.inserter.deficit
+            self._warn_about_blocked_streams(record["time"])
         self.writer.log_line(record)
         self.work_done += record["particles"] * (record["step"] - self.last_logged_step)
         self.last_logged_step = record["step"]
         return record
+
+    def _warn_about_blocked_streams(self, time: float):
+        """Once per insertion stream: a warning when it placed none of the particles it owed over
+        a whole log interval — its region is full or blocked by a wall (the run goes on trying)."""
+        for index, stream in enumerate(self.sim.inserter.streams):
+            before = self.inserted_at_last_log.get(index)
+            self.inserted_at_last_log[index] = stream.inserted
+            if stream.deficit and before == stream.inserted and index not in self.blocked_streams:
+                self.blocked_streams.add(index)
+                print(f"warning: insertion stream #{index + 1} ({self.sim.model.type_names[stream.type_index]}) "
+                      f"placed none of the {stream.deficit} particles it owes by t = {time:.6g} s: its region "
+                      "is full or blocked by a wall. The run goes on trying; enlarge [[insertion]].region "
+                      "or lower its rate", file=sys.stderr, flush=True)
 
     def _projected_particles(self, time: float) -> int:
         """Particles expected in the domain at ``time`` (s): those there now plus what the

@@ -10,6 +10,7 @@ from tdem.case import CaseError, parse_case
 from tdem.simulation import Simulation
 
 DIAMETER, RADIUS = 0.01, 0.005
+IMPACT_SPEED = 20.0  # m/s, onto the thin plate
 MATERIAL = {"name": "grain", "youngs_modulus": 7e10, "poisson_ratio": 0.3, "density": 2700.0}
 
 
@@ -152,15 +153,17 @@ def test_at_a_convex_edge_or_corner_the_force_points_from_the_closest_point_to_t
 
 @pytest.mark.parametrize("side", [1.0, -1.0], ids=["from above", "from below"])
 def test_a_thin_two_sided_plate_stops_fast_spheres_from_either_side(side):
+    """Spheres at 20 m/s (the issue's extreme impact) hit a plate of zero thickness from above
+    or below: none passes through."""
     plate = {"name": "plate", "material": "grain", "builder": "plate",
              "builder_params": {"corners": [[-0.05, -0.05, 0], [0.05, -0.05, 0], [0.05, 0.05, 0], [-0.05, 0.05, 0]]}}
     positions = [[x, y, side * (RADIUS + 0.001)] for x in (-0.02, 0.0, 0.02) for y in (-0.02, 0.02)]
-    sim = scene([plate], positions, velocities=[[0.0, 0.0, -side * 10.0]] * len(positions), gravity=(0, 0, 0),
+    sim = scene([plate], positions, velocities=[[0.0, 0.0, -side * IMPACT_SPEED]] * len(positions), gravity=(0, 0, 0),
                 restitution=0.5, rayleigh_fraction=0.2)
     sim.advance(int(0.002 / sim.time_step))
     position, velocity = first(sim, "position"), first(sim, "velocity")
     assert np.all(side * position[:, 2] > 0.0)  # all on their own side
-    assert np.all(side * velocity[:, 2] > 4.0)  # bounced back at e ≈ 0.5
+    assert np.all(side * velocity[:, 2] > 0.4 * IMPACT_SPEED)  # bounced back at e ≈ 0.5
     assert sim.max_overlap_ratio() < 0.05
 
 

@@ -2,6 +2,7 @@
 instead of dropping pairs, keeps particles in cell order, and the parallel and single-thread
 paths give the same trajectory."""
 import numpy as np
+import pytest
 
 import tdem.simulation as simulation_module
 from tdem.case import parse_case
@@ -100,13 +101,15 @@ def test_parallel_kernels_and_the_single_thread_path_agree(monkeypatch):
         assert np.array_equal(serial.particles([name])[name][order_s], parallel.particles([name])[name][order_p])
 
 
-def test_a_large_sphere_touching_dozens_of_small_ones_feels_every_contact():
-    """A 20 mm sphere in a shell of 5 mm spheres all moving inward: the contacts found by the
-    solver are exactly those a brute-force overlap test finds, none dropped."""
-    large_radius, small_radius = 0.01, 0.0025
+@pytest.mark.parametrize("small_radius, count, contact_time", [(0.0025, 40, 1.1e-4), (0.001, 250, 7e-5)],
+                         ids=["size ratio 4", "size ratio 10"])
+def test_a_large_sphere_touching_dozens_of_small_ones_feels_every_contact(small_radius, count, contact_time):
+    """A 20 mm sphere in a shell of 5 mm (or 2 mm) spheres all moving inward: the contacts found
+    by the solver are exactly those a brute-force overlap test finds, none dropped — the pair
+    list grows from its initial 16 slots per particle to the large sphere's 250 neighbours."""
+    large_radius = 0.01
     directions = []
     golden = np.pi * (3.0 - np.sqrt(5.0))
-    count = 40
     for k in range(count):  # Fibonacci sphere: evenly spread directions
         z = 1 - 2 * (k + 0.5) / count
         r = np.sqrt(1 - z * z)
@@ -124,7 +127,7 @@ def test_a_large_sphere_touching_dozens_of_small_ones_feels_every_contact():
                        "velocities": (-0.2 * directions).tolist()}],
     }
     sim = Simulation(parse_case(raw))
-    sim.advance(int(1.1e-4 / sim.time_step))  # approach, then half the Hertz contact time
+    sim.advance(int(contact_time / sim.time_step))  # approach, then about half the Hertz contact time
     data = sim.particles(["position", "radius", "particle_id", "force"])
     large = np.nonzero(data["particle_id"] == 0)[0][0]
     distance = np.linalg.norm(data["position"] - data["position"][large], axis=1)
