@@ -1,6 +1,7 @@
 """Bad input, found by mutation (hypothesis): a valid case file is changed at random — a key
 deleted or added, a value replaced by one of the wrong type, non-finite, out of range, huge or
-empty, a path that does not exist, a mesh file emptied or broken — and tdem must either take
+empty, a path that does not exist, a mesh file emptied, garbled, degenerate, with a NaN vertex
+or with lines instead of triangles — and tdem must either take
 the case or refuse it with exit status 1 and one line that names the key: never a traceback.
 A mutated case that tdem takes must then run and leave a readable run folder."""
 import contextlib
@@ -33,7 +34,7 @@ VALID = {
                     {"materials": ["grain", "steel"], "restitution": 0.5, "friction": 0.3}],
     "particle_type": [{"name": "bead", "diameter": 0.01, "material": "grain"}],
     "wall": [{"name": "floor", "material": "steel", "plane": {"point": [0, 0, 0], "normal": [0, 0, 1]}},
-             {"name": "plate", "material": "steel", "mesh": "plate.stl", "translate": [0, 0, 0.05]},
+             {"name": "plate", "material": "steel", "mesh": "plate.obj", "translate": [0, 0, 0.05]},
              {"name": "baffle", "material": "steel", "builder": "plate",
               "builder_params": {"corners": [[0.04, -0.04, 0.0], [0.04, 0.04, 0.0], [0.04, 0.04, 0.04],
                                                 [0.04, -0.04, 0.04]]}}],
@@ -104,7 +105,7 @@ def mutations(draw):
             except (KeyError, IndexError, TypeError):
                 continue  # an earlier change removed this path
         changed.append(path)
-    mesh = draw(st.sampled_from([None, None, None, "empty", "garbage", "degenerate", "nan"]))
+    mesh = draw(st.sampled_from([None, None, None, "empty", "garbage", "degenerate", "nan", "lines", "quads"]))
     return raw, mesh, changed
 
 
@@ -146,11 +147,15 @@ def plausible_mutations(draw):
 
 
 def _write_mesh(folder: Path, flaw: str | None):
-    path = folder / "plate.stl"
+    path = folder / "plate.obj"
     if flaw == "empty":
         path.write_text("")
     elif flaw == "garbage":
         path.write_bytes(b"\x00\x01 not a mesh \xff" * 10)
+    elif flaw == "lines":  # vertices and polylines, no faces
+        path.write_text("v -0.04 -0.04 0\nv 0.04 -0.04 0\nv 0.04 0.04 0\nl 1 2\nl 2 3\n")
+    elif flaw == "quads":  # not triangles, but a valid mesh: trimesh splits the quad
+        path.write_text("v -0.04 -0.04 0\nv 0.04 -0.04 0\nv 0.04 0.04 0\nv -0.04 0.04 0\nf 1 2 3 4\n")
     else:
         vertices = np.array([[-0.04, -0.04, 0], [0.04, -0.04, 0], [0.04, 0.04, 0], [-0.04, 0.04, 0]], float)
         if flaw == "degenerate":
