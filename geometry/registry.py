@@ -11,6 +11,7 @@ import inspect
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
+import numpy as np
 import trimesh
 
 from . import models, primitives, zhang
@@ -132,9 +133,20 @@ def _describe_parameters(builder: SceneBuilder) -> str:
     return ", ".join(parts) or "none"
 
 
+def _numeric(value) -> bool:
+    """Whether ``value`` is a number or a (nested) list of numbers."""
+    try:
+        return np.asarray(value).dtype.kind in "fiu"
+    except (ValueError, TypeError):  # ragged lists
+        return False
+
+
 def build_scene_meshes(builder_name: str, **params) -> dict[str, trimesh.Trimesh]:
     """The wall meshes (name → ``trimesh.Trimesh``, SI metres) made by builder ``builder_name``."""
     builder = _lookup(builder_name)
+    for name, value in params.items():
+        if _numeric(value) and not np.all(np.isfinite(np.asarray(value, dtype=float))):
+            raise ValueError(f"geometry builder {builder_name!r}: parameter {name} must be finite, got {value!r}")
     try:
         inspect.signature(builder.build).bind(**params)
     except TypeError as error:
