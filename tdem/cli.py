@@ -184,7 +184,7 @@ def _command_study(args) -> int:
             case_args += ["--set", text]
         out = Path(args.out or f"runs/study-{case.name}")
         result = study.stiffness_study(case_args, case.name, args.scales or study.DEFAULT_SCALES,
-                                       args.seeds, out, args.threads)
+                                       args.seeds, out, args.threads, collect=args.collect)
     study.write(result, out)
     print(study.markdown(result))
     print(f"study: {out}/study.md, study.json, study.png")
@@ -271,6 +271,9 @@ def build_parser() -> argparse.ArgumentParser:
     stiffness.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     stiffness.add_argument("--threads", type=int, default=None)
     stiffness.add_argument("--out", metavar="DIR", default=None, help="default runs/study-<scene>")
+    stiffness.add_argument("--collect", action="store_true",
+                           help="run nothing: build the study from every finished run of the scene in --out "
+                           "(runs started separately, e.g. one scale per machine)")
     stiffness.set_defaults(handler=_command_study)
 
     from .render.cli import add_export_target as add_vtk_export

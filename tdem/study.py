@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 import time
@@ -150,6 +151,12 @@ def run_scene(case_args: list[str], scale: float, seed: int, out: Path, threads:
         if done.returncode:
             raise RuntimeError(f"{' '.join(command)} failed:\n{done.stderr[-2000:]}")
         timing.write_text(f"{time.perf_counter() - start}\n")
+    return read_run(out, scale, seed)
+
+
+def read_run(out: Path, scale: float, seed: int) -> dict:
+    """What the study takes from a finished run folder (see :func:`run_scene`)."""
+    timing = out / "study_wall_seconds.txt"
     analysis = json.loads((out / "analysis.json").read_text())
     records = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()
                if line.startswith('{"time"')]
@@ -159,19 +166,44 @@ def run_scene(case_args: list[str], scale: float, seed: int, out: Path, threads:
             "values": reported_quantities(analysis)}
 
 
+def _run_folder(out: Path, name: str, scale: float, seed: int) -> Path:
+    return out / f"{name}-s{scale:g}-seed{seed}"
+
+
+def finished_runs(out: Path, name: str) -> list[dict]:
+    """Every finished run of the scene in ``out`` (as :func:`read_run` gives them), whatever
+    the scales and seeds: for a study whose runs were started separately (or on other machines)."""
+    pattern = re.compile(rf"^{re.escape(name)}-s(.+)-seed(\d+)$")
+    runs = []
+    for folder in sorted(Path(out).iterdir() if Path(out).is_dir() else []):
+        match = pattern.match(folder.name)
+        if match and (folder / "study_wall_seconds.txt").exists():
+            runs.append(read_run(folder, float(match.group(1)), int(match.group(2))))
+    if not runs:
+        raise ValueError(f"no finished runs of {name} in {out} (folders {name}-s<scale>-seed<seed> "
+                         "with study_wall_seconds.txt)")
+    return runs
+
+
 def stiffness_study(case_args: list[str], name: str, scales=DEFAULT_SCALES, seeds=(1,),
-                    out: Path = Path("runs/study"), threads: int | None = None) -> dict:
-    """Run the scene at every scale and seed; per scale, the mean over seeds of each quantity,
-    its deviation from the stiffest scale (relative) and the seed spread (relative standard
-    deviation at that scale, when there are several seeds)."""
-    scales = sorted((float(scale) for scale in scales), reverse=True)  # stiffest first
-    runs = [run_scene(case_args, scale, seed, out / f"{name}-s{scale:g}-seed{seed}", threads)
-            for scale in scales for seed in seeds]
+                    out: Path = Path("runs/study"), threads: int | None = None, collect: bool = False) -> dict:
+    """Run the scene at every scale and seed (``collect``: run nothing, take the finished runs
+    in ``out``); per scale, the mean over its seeds of each quantity, its deviation from the
+    stiffest scale (relative) and the seed spread (relative standard deviation at that scale,
+    when it has several seeds)."""
+    if collect:
+        runs = finished_runs(out, name)
+    else:
+        runs = [run_scene(case_args, float(scale), seed, _run_folder(out, name, float(scale), seed), threads)
+                for scale in scales for seed in seeds]
+    scales = sorted({run["stiffness_scale"] for run in runs}, reverse=True)  # stiffest first
+    seeds = sorted({run["seed"] for run in runs})
     names = sorted(set.intersection(*(set(run["values"]) for run in runs)))
     rows = []
     for scale in scales:
         mine = [run for run in runs if run["stiffness_scale"] == scale]
-        row = {"stiffness_scale": scale, "wall_seconds": float(np.mean([run["wall_seconds"] for run in mine])),
+        row = {"stiffness_scale": scale, "seeds": [run["seed"] for run in mine],
+               "wall_seconds": float(np.mean([run["wall_seconds"] for run in mine])),
                "steps": int(np.mean([run["steps"] for run in mine])),
                "max_overlap_ratio": max(run["max_overlap_ratio"] for run in mine),
                "mean": {}, "seed_spread": {}}
@@ -185,8 +217,49 @@ def stiffness_study(case_args: list[str], name: str, scales=DEFAULT_SCALES, seed
     for row in rows:
         row["deviation"] = {quantity: (abs(row["mean"][quantity] - reference[quantity]) / abs(reference[quantity])
                                        if reference[quantity] else None) for quantity in names}
-    return {"kind": "stiffness", "scene": name, "seeds": list(seeds), "quantities": names, "rows": rows,
-            "reference_scale": scales[0]}
+    result = {"kind": "stiffness", "scene": name, "seeds": list(seeds), "quantities": names, "rows": rows,
+              "reference_scale": scales[0]}
+    result["recommendation"] = recommend(result)
+    return result
+
+
+# Tolerances of the choice of defaults (issue 9): a deviation within the seed spread is no
+# error; beyond it, packing densities may deviate by 1 % and coordination numbers by 3 %.
+TOLERANCES = {"packing density": 0.01, "local packing density": 0.01, "CN": 0.03}
+
+
+def tolerance(quantity: str) -> float:
+    """The fixed tolerance of a quantity (0 where only the seed spread counts)."""
+    head = quantity.split(".")[0]
+    return TOLERANCES.get(head, 0.0)
+
+
+def recommend(study: dict) -> dict:
+    """The fastest scale whose every quantity deviates from the reference by no more than the
+    seed spread (the larger of its own and the reference's) or the quantity's tolerance; with the
+    quantities that decided it. A quantity with no spread (one seed) and no tolerance is not
+    judged, and says so."""
+    rows = study["rows"]
+    reference = rows[0]
+    verdicts = []
+    for row in rows:
+        failing, unjudged = [], []
+        for quantity in study["quantities"]:
+            deviation = row["deviation"][quantity]
+            spreads = [value for value in (row["seed_spread"][quantity], reference["seed_spread"][quantity])
+                       if value is not None]
+            allowed = max(spreads + [tolerance(quantity)])
+            if deviation is None:
+                continue
+            if not spreads and not tolerance(quantity):
+                unjudged.append(quantity)
+            elif deviation > allowed:
+                failing.append(quantity)
+        verdicts.append({"stiffness_scale": row["stiffness_scale"], "wall_seconds": row["wall_seconds"],
+                         "within": not failing, "beyond": failing, "not_judged": unjudged})
+    acceptable = [verdict for verdict in verdicts if verdict["within"]]
+    fastest = min(acceptable, key=lambda verdict: verdict["wall_seconds"])
+    return {"stiffness_scale": fastest["stiffness_scale"], "verdicts": verdicts}
 
 
 # ----------------------------------------------------------------------------- output
@@ -204,19 +277,34 @@ def markdown(study: dict) -> str:
         title = ("Time-step study: relative error against theory of each verification scene "
                  "(steps and wall time of stepping: all scenes together, compilation excluded)")
     else:
-        header = ["stiffness_scale", "steps", "wall (s)", "max overlap / d"] + [
+        header = ["stiffness_scale", "seeds", "steps", "wall (s)", "max overlap / d"] + [
             f"{q}: deviation (seed spread)" for q in quantities]
         lines = []
         for row in study["rows"]:
             cells = [f"{row['mean'][q]:.4g}: {_percent(row['deviation'][q])} ({_percent(row['seed_spread'][q])})"
                      for q in quantities]
-            lines.append(f"{row['stiffness_scale']:g} | {row['steps']} | {row['wall_seconds']:.1f} | "
+            lines.append(f"{row['stiffness_scale']:g} | {' '.join(map(str, row['seeds']))} | {row['steps']} | "
+                         f"{row['wall_seconds']:.1f} | "
                          f"{100 * row['max_overlap_ratio']:.3g} % | " + " | ".join(cells))
-        title = (f"Stiffness study of {study['scene']}, seeds {study['seeds']}: each quantity's mean, "
+        title = (f"Stiffness study of {study['scene']}: each quantity's mean over the seeds, "
                  f"its deviation from stiffness_scale = {study['reference_scale']:g} and the seed spread "
                  "(relative standard deviation between seeds at that scale)")
-    return "\n".join([f"# {title}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    text = "\n".join([f"# {title}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
                      + [f"| {line} |" for line in lines]) + "\n"
+    if study.get("recommendation"):
+        text += "\n" + _recommendation_text(study["recommendation"])
+    return text
+
+
+def _recommendation_text(recommendation: dict) -> str:
+    lines = [f"Fastest setting within the seed spread (or 1 % for packing density, 3 % for CN): "
+             f"stiffness_scale = {recommendation['stiffness_scale']:g}", ""]
+    for verdict in recommendation["verdicts"]:
+        state = "within" if verdict["within"] else "beyond in " + ", ".join(verdict["beyond"])
+        unjudged = f"; not judged (one seed, no tolerance): {', '.join(verdict['not_judged'])}" \
+            if verdict["not_judged"] else ""
+        lines.append(f"- {verdict['stiffness_scale']:g} ({verdict['wall_seconds']:.0f} s): {state}{unjudged}")
+    return "\n".join(lines) + "\n"
 
 
 def plot(study: dict, path: Path):
@@ -253,7 +341,8 @@ def plot(study: dict, path: Path):
                     f"relative deviation from stiffness_scale = {study['reference_scale']:g}")
     axes.set_title("time step (dt / T_R)" if study["kind"] == "timestep" else f"stiffness: {study['scene']}")
     axes.grid(True, which="both", alpha=0.3)
-    axes.legend(fontsize=7)
+    if axes.get_legend_handles_labels()[0]:
+        axes.legend(fontsize=7)
     figure.tight_layout()
     figure.savefig(path, dpi=120)
     plt.close(figure)

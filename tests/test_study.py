@@ -37,3 +37,26 @@ def test_the_stiffness_study_runs_end_to_end_and_writes_its_table_and_plot(tmp_p
     assert "| 0.01 |" in table and "| 0.001 |" in table
     assert (out / "study.png").stat().st_size > 10_000
     assert "study.md" in capsys.readouterr().out
+
+
+def test_the_recommended_stiffness_is_the_fastest_within_the_seed_spread_or_the_tolerances():
+    def row(scale, wall, deviation, spread):
+        return {"stiffness_scale": scale, "wall_seconds": wall, "deviation": deviation, "seed_spread": spread}
+
+    quantities = ["CN.all", "packing density.global", "mean height.small"]
+    rows = [row(1.0, 900.0, dict.fromkeys(quantities, 0.0), {"CN.all": 0.01, "packing density.global": 0.002,
+                                                            "mean height.small": 0.05}),
+            # CN 2 % off (within 3 %), density 0.5 % (within 1 %), height 4 % (within its 5 % spread)
+            row(0.1, 300.0, {"CN.all": 0.02, "packing density.global": 0.005, "mean height.small": 0.04},
+                {"CN.all": 0.01, "packing density.global": 0.002, "mean height.small": 0.03}),
+            # CN 5 % off: beyond both its 1 % spread and the 3 % tolerance
+            row(0.01, 100.0, {"CN.all": 0.05, "packing density.global": 0.001, "mean height.small": 0.01},
+                {"CN.all": 0.01, "packing density.global": 0.002, "mean height.small": 0.03})]
+    choice = study.recommend({"quantities": quantities, "rows": rows})
+    assert choice["stiffness_scale"] == 0.1
+    assert choice["verdicts"][2]["beyond"] == ["CN.all"]
+    # one seed everywhere: the height has neither spread nor tolerance, so it is not judged
+    for one in rows:
+        one["seed_spread"] = dict.fromkeys(quantities)
+    choice = study.recommend({"quantities": quantities, "rows": rows})
+    assert choice["stiffness_scale"] == 0.1 and choice["verdicts"][1]["not_judged"] == ["mean height.small"]
