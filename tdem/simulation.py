@@ -20,7 +20,7 @@ import numpy as np
 
 from .case import CaseError, CaseSpec, resolved_toml
 from .model import Model, build_model, fastest_possible_speed
-from .runtime import ensure_taichi
+from .runtime import check_room_for_fields, ensure_taichi
 
 # Settling criterion (stop_when_settled): the bed counts as settled when at least
 # SETTLED_FRACTION of the particles move slower than SETTLED_SPEED and none faster than
@@ -45,6 +45,8 @@ SERIAL_BELOW_PARTICLES = 1000
 # A leaked particle that moved more than this fraction of its radius per step may have jumped a
 # wall between two steps (the diagnosis then blames the step).
 TUNNELLING_TRAVEL_RATIO = 0.5
+# Leak warnings printed per run; later leaks are counted in the log only.
+MAX_LEAK_WARNINGS = 5
 
 
 class Simulation:
@@ -58,6 +60,7 @@ class Simulation:
     def __init__(self, case: CaseSpec):
         setup_start = _time.perf_counter()
         ensure_taichi()
+        check_room_for_fields()
         from .contact import ContactSlots
         from .forces import MESH_CONTACT_SLOTS, ContactForces, PlaneWalls, TriangleWalls
         from .insertion import Inserter
@@ -455,6 +458,7 @@ class _Run:
         # speeds beyond this mean energy is being created (simulation.max_speed_ratio)
         self.speed_limit = case.simulation["max_speed_ratio"] * fastest_possible_speed(case)
         self.leaks_reported = 0
+        self.leak_warnings = 0
         self.inserted_at_last_log: dict[int, int] = {}  # per insertion stream
         self.blocked_streams: set[int] = set()  # streams warned about
 
@@ -624,7 +628,11 @@ class _Run:
         message = f"{record['leaked']} particles leaked by t = {record['time']:.6g} s: {self.sim.describe_leak()}"
         if self.sim.case.simulation["leaks"] == "error":
             return message + ' (simulation.leaks = "error" stops the run)'
-        print(f"warning: {message}", file=sys.stderr, flush=True)
+        self.leak_warnings += 1
+        if self.leak_warnings <= MAX_LEAK_WARNINGS:
+            more = ("; further leaks are only counted (log.jsonl: leaked)"
+                    if self.leak_warnings == MAX_LEAK_WARNINGS else "")
+            print(f"warning: {message}{more}", file=sys.stderr, flush=True)
         return None
 
     def _instability(self, record) -> str | None:
