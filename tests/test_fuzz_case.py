@@ -188,32 +188,34 @@ def _assert_refused_in_one_line(status: int, message: str, changed):
     assert any(name in lines[0] for name in named) or "mesh" in lines[0], (lines[0], changed)
 
 
+def _checked(folder: Path, mutation) -> bool:
+    """Write the mutated case (and its mesh) into ``folder`` and run ``tdem check`` on it: True
+    when tdem takes it; a refusal must be one line naming the key."""
+    raw, mesh_flaw, changed = mutation
+    _write_mesh(folder, mesh_flaw)
+    (folder / "case.toml").write_text(tomli_w.dumps(raw))
+    status, message = _tdem("check", folder / "case.toml")
+    if status == 0:
+        return True
+    if mesh_flaw and not changed:
+        assert "plate" in message or "mesh" in message, message
+    _assert_refused_in_one_line(status, message, changed or [("wall",)])
+    return False
+
+
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(mutations())
 def test_a_mutated_case_is_taken_or_refused_in_one_line_naming_the_key(mutation):
-    raw, mesh_flaw, changed = mutation
     with tempfile.TemporaryDirectory() as folder:
-        folder = Path(folder)
-        _write_mesh(folder, mesh_flaw)
-        (folder / "case.toml").write_text(tomli_w.dumps(raw))
-        status, message = _tdem("check", folder / "case.toml")
-        if status != 0:
-            if mesh_flaw and not changed:
-                assert "plate" in message or "mesh" in message, message
-            _assert_refused_in_one_line(status, message, changed or [("wall",)])
+        _checked(Path(folder), mutation)
 
 
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.one_of(plausible_mutations(), mutations()))
 def test_a_mutated_case_that_is_taken_runs_to_a_readable_run_folder(mutation):
-    raw, mesh_flaw, changed = mutation
     with tempfile.TemporaryDirectory() as folder:
         folder = Path(folder)
-        _write_mesh(folder, mesh_flaw)
-        (folder / "case.toml").write_text(tomli_w.dumps(raw))
-        status, message = _tdem("check", folder / "case.toml")
-        if status != 0:
-            _assert_refused_in_one_line(status, message, changed or [("wall",)])
+        if not _checked(folder, mutation):
             return
         # a taken case runs (for a few steps: the mutation may have made it long)
         status, message = _tdem("simulate", "--case", folder / "case.toml", "--out", folder / "run",
