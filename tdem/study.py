@@ -307,42 +307,56 @@ def _recommendation_text(recommendation: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+# Relative errors below this are round-off (the same bed to the last digits), not shown.
+ROUND_OFF = 1e-12
+
+
 def plot(study: dict, path: Path):
     """Error (or deviation) of each quantity against wall time, log-log; the seed spread as a
-    band where there is one."""
+    band (from the foot of the plot up to the spread) where there is one: a point inside its
+    band is within the seed-to-seed noise."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    figure, axes = plt.subplots(figsize=(8, 5.5))
     rows = study["rows"]
     wall = np.array([row["wall_seconds"] for row in rows])
+    stiffness = study["kind"] == "stiffness"
+    curves = {}
     for quantity in study["quantities"]:
-        if study["kind"] == "timestep":
-            error = np.array([row[quantity] for row in rows], dtype=float)
-        else:
+        if stiffness:
             error = np.array([row["deviation"][quantity] or np.nan for row in rows], dtype=float)
-        shown = error > 0
-        if not np.any(shown):
-            continue
+            spread = np.array([row["seed_spread"][quantity] or np.nan for row in rows], dtype=float)
+        else:
+            error, spread = np.array([row[quantity] for row in rows], dtype=float), np.full(len(rows), np.nan)
+        error[~(error > ROUND_OFF)] = np.nan
+        if np.any(np.isfinite(error)):
+            curves[quantity] = (error, spread)
+    values = np.concatenate([np.concatenate(pair) for pair in curves.values()]) if curves else np.array([1.0])
+    values = values[np.isfinite(values) & (values > 0)]
+    foot = float(values.min()) / 3.0 if len(values) else 1e-6
+
+    figure, axes = plt.subplots(figsize=(10, 5.5))
+    key = "stiffness_scale" if stiffness else "rayleigh_fraction"
+    for number, (quantity, (error, spread)) in enumerate(curves.items()):
+        shown = np.isfinite(error)
         line, = axes.plot(wall[shown], error[shown], marker="o", label=quantity)
-        if quantity == study["quantities"][0]:  # label the settings once
-            key = "rayleigh_fraction" if study["kind"] == "timestep" else "stiffness_scale"
+        if number == 0:  # label the settings once
             for x, y, row in zip(wall[shown], error[shown], np.array(rows, dtype=object)[shown]):
                 axes.annotate(f"{row[key]:g}", (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7)
-        if study["kind"] == "stiffness":
-            spread = np.array([row["seed_spread"][quantity] or np.nan for row in rows], dtype=float)
-            if np.any(np.isfinite(spread)):
-                axes.fill_between(wall, 1e-12, spread, color=line.get_color(), alpha=0.12)
+        if np.any(np.isfinite(spread)):
+            banded = np.isfinite(spread)
+            axes.fill_between(wall[banded], foot, spread[banded], color=line.get_color(), alpha=0.10)
     axes.set_xscale("log")
     axes.set_yscale("log")
+    axes.set_ylim(bottom=foot)
     axes.set_xlabel("wall time (s)")
-    axes.set_ylabel("relative error" if study["kind"] == "timestep" else
-                    f"relative deviation from stiffness_scale = {study['reference_scale']:g}")
-    axes.set_title("time step (dt / T_R)" if study["kind"] == "timestep" else f"stiffness: {study['scene']}")
+    axes.set_ylabel(f"relative deviation from stiffness_scale = {study['reference_scale']:g}" if stiffness
+                    else "relative error")
+    axes.set_title(f"stiffness: {study['scene']} (bands: seed spread)" if stiffness else "time step (dt / T_R)")
     axes.grid(True, which="both", alpha=0.3)
-    if axes.get_legend_handles_labels()[0]:
-        axes.legend(fontsize=7)
+    if curves:
+        axes.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     figure.tight_layout()
     figure.savefig(path, dpi=120)
     plt.close(figure)
