@@ -162,7 +162,7 @@ def test_a_run_killed_mid_write_leaves_a_readable_file_that_resumes(tmp_path):
     process = subprocess.Popen([sys.executable, "-m", "tdem.cli", "simulate", "--case", str(tmp_path / "case.toml"),
                                 "--out", str(run_dir), "--quiet", "--no-analysis", "--threads", "1"],
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + 300  # start-up and compilation included
     while time.monotonic() < deadline and not (run_dir / "log.jsonl").exists():
         time.sleep(0.2)
     while time.monotonic() < deadline and len(run_records(run_dir)) < 20:  # stepping and writing
