@@ -92,12 +92,15 @@ def test_the_quick_model_F_pour_ends_settled_with_every_particle_in_the_containe
     """`tdem simulate --model F --quick` end to end: 140 large and 420 small spheres poured from
     the two openings run down the disrupted ramp and come to rest inside the container
     (x ∈ [0, 300] mm, y ∈ [−100, 100] mm, above the floor); none is lost or still owed, and the
-    run stops by itself on the settling criterion long before its 8 s bound."""
+    run stops by itself on the settling criterion long before its 8 s bound. At
+    stiffness_scale = 2e-4 (the former default, 2.2 times fewer steps than the shipped 1e-3) to keep
+    the suite short: this checks the pipeline; the study checks what the stiffness changes."""
     import h5py
 
     out = tmp_path / "run"
     result = subprocess.run(TDEM + ["simulate", "--model", "F", "--quick", "--out", str(out), "--no-analysis",
-                                    "--set", "output.snapshot_interval=0"], capture_output=True, text=True)
+                                    "--set", "output.snapshot_interval=0",
+                                    "--set", "simulation.stiffness_scale=2e-4"], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     with h5py.File(out / "run.h5", "r") as h5:
         final = h5["final"]

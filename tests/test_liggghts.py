@@ -177,8 +177,11 @@ def test_zhang_deck_inserts_into_a_cylinder_and_shares_the_glass_type(tmp_path):
     mesh_fix = fix_of_style(text, "mesh/surface")
     assert len(mesh_fix) == 1 and float(keyword_value(mesh_fix[0], "curvature")) == case.mesh_walls[0].curvature_deg
     assert "zhang_container.stl" in keyword_value(mesh_fix[0], "file")
-    # the Zhang spheres are 600 MPa: within LIGGGHTS' default limits, so no hard_particles
-    assert not command(text, "hard_particles")
+    # the shipped Zhang spheres are 6 GPa: above LIGGGHTS' default 1 GPa limit, so hard_particles
+    youngs = case.material("glass").youngs_modulus * case.simulation["stiffness_scale"]
+    from tdem.liggghts_export import LIGGGHTS_HARD_YOUNGS_LIMIT
+
+    assert bool(command(text, "hard_particles")) == (youngs > LIGGGHTS_HARD_YOUNGS_LIMIT)
 
 
 def test_contact_options_and_plane_walls_reach_the_deck():
