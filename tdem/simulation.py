@@ -256,10 +256,11 @@ class Simulation:
         count = self.state.count
         if not count or not self.model.n_plane_walls:
             return np.zeros(count, dtype=bool)
-        position = self.state.position.to_numpy()[:count]
-        depth = np.einsum("pwk,wk->pw", position[:, None, :] - self.model.wall_points[None],
-                          self.model.wall_normals)  # m, signed distance of each centre to each plane
-        return np.any(depth < 0.0, axis=1)
+        return np.any(self._plane_distances(self.state.position.to_numpy()[:count]) < 0.0, axis=1)
+
+    def _plane_distances(self, position) -> np.ndarray:
+        """Signed distance (m) of each centre (P, 3) to each plane wall: (P, W), < 0 behind it."""
+        return np.einsum("pwk,wk->pw", position[:, None, :] - self.model.wall_points[None], self.model.wall_normals)
 
     def describe_leak(self) -> str:
         """Where the latest leaked particle went and the likely cause."""
@@ -269,8 +270,7 @@ class Simulation:
             data = self.particles(["position", "velocity", "particle_id"])
             index = int(behind[0])
             position = data["position"][index]
-            depth = (position - model.wall_points) @ model.wall_normals.T
-            wall = model.wall_names[int(np.argmin(depth))]
+            wall = model.wall_names[int(np.argmin(self._plane_distances(position[None])[0]))]
             where = (f"particle id {int(data['particle_id'][index])} lies behind plane wall {wall!r} at "
                      f"{np.array2string(position, precision=4)} m")
             speed = float(np.linalg.norm(data["velocity"][index]))
@@ -299,7 +299,7 @@ class Simulation:
     def deepest_contact(self, index: int) -> str:
         """What particle ``index`` (memory order) overlaps most: another particle, a plane wall
         or a mesh wall, with the overlap (m)."""
-        import trimesh
+        from .insertion import _closest_points_on_triangles
 
         model, count = self.model, self.state.count
         position = self.state.position.to_numpy()[:count]
@@ -312,11 +312,10 @@ class Simulation:
         other = int(np.argmin(gap))
         if np.isfinite(gap[other]):
             candidates.append((-gap[other], f"particle id {int(ids[other])}"))
-        for point, normal, name in zip(model.wall_points, model.wall_normals, model.wall_names):
-            candidates.append((own - float((centre - point) @ normal), f"plane wall {name!r}"))
+        for distance, name in zip(self._plane_distances(centre[None])[0], model.wall_names):
+            candidates.append((own - float(distance), f"plane wall {name!r}"))
         for mesh in self.case.mesh_walls:
-            triangles = mesh.vertices[mesh.faces]
-            closest = trimesh.triangles.closest_point(triangles, np.repeat(centre[None], len(triangles), axis=0))
+            closest = _closest_points_on_triangles(centre[None], mesh.vertices[mesh.faces])[0]
             candidates.append((own - float(np.linalg.norm(closest - centre, axis=1).min()), f"mesh wall {mesh.name!r}"))
         overlap, partner = max(candidates) if candidates else (0.0, "nothing")
         return f"{partner} (overlap {overlap:.3g} m)"
