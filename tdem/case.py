@@ -105,9 +105,18 @@ OUTPUT_KEYS = {
     "log_interval": Key("float", "auto", _positive, also_str=("auto",)),
 }
 CONTACT_KEYS = {
-    "model": Key(("hertz_mindlin",), "hertz_mindlin"),
+    # the normal slot: Hertz (with Mindlin's tangential spring) or the linear spring-dashpot
+    "model": Key(("hertz_mindlin", "hooke"), "hertz_mindlin"),
     "tangential": Key(("history", "none"), "history"),
-    "rolling": Key(("none",), "none"),
+    "rolling": Key(("none", "cdt", "epsd"), "none"),
+    "cohesion": Key(("none", "van_der_waals", "electrostatic", "capillary"), "none"),
+    # m/s: the impact speed that sets Hooke's spring (its overlap matches Hertz's there); auto =
+    # the scene's largest expected impact speed (simulation.max_impact_speed)
+    "characteristic_velocity": Key("float", "auto", _positive, also_str=("auto",)),
+    # m: the gap beyond which the cohesive force is cut off (it joins the neighbour cut-off);
+    # auto = where it falls below COHESION_CUTOFF_FRACTION of its contact value (capillary: the
+    # rupture distance)
+    "cohesion_range": Key("float", "auto", _positive, also_str=("auto",)),
     "limit_force": Key("bool", False),
     "tangential_damping": Key("bool", True),
     "history_rotation": Key(("rescale", "project"), "rescale"),
@@ -122,12 +131,20 @@ INTERACTION_KEYS = {
     "materials": Key("str_pair"),
     "restitution": Key("float", _REQUIRED, _in_interval(0.0, 1.0, True, False)),
     "friction": Key("float", _REQUIRED, _non_negative),
-    "rolling_friction": Key("float", 0.0, _non_negative),
+    "rolling_friction": Key("float", 0.0, _non_negative),  # μ_r, 1 ([contact].rolling)
+    "rolling_viscous_damping": Key("float", 0.0, _non_negative),  # η_r, 1 (rolling = "epsd")
+    "hamaker_constant": Key("float", 0.0, _non_negative),  # A, J (cohesion = "van_der_waals")
+    # h_0, m: the gap at which van der Waals and electrostatic forces stop growing (contact)
+    "minimum_separation": Key("float", 4e-10, _positive),
+    "surface_tension": Key("float", 0.0, _non_negative),  # γ, N/m (cohesion = "capillary")
+    "contact_angle": Key("float", 0.0, _in_interval(0.0, 90.0, False, True)),  # θ, degrees
+    "liquid_bridge_volume": Key("float", 0.0, _non_negative),  # V, m³ per bridge
 }
 PARTICLE_TYPE_KEYS = {
     "name": Key("str"),
     "diameter": Key("float", _REQUIRED, _positive),
     "material": Key("str"),
+    "charge": Key("float", 0.0),  # C per particle (cohesion = "electrostatic")
 }
 WALL_KEYS = {
     "name": Key("str"),
@@ -272,6 +289,12 @@ class Interaction:
     restitution: float  # 1, coefficient of normal restitution
     friction: float  # 1, Coulomb sliding friction coefficient
     rolling_friction: float  # 1
+    rolling_viscous_damping: float = 0.0  # 1
+    hamaker_constant: float = 0.0  # J
+    minimum_separation: float = 4e-10  # m
+    surface_tension: float = 0.0  # N/m
+    contact_angle: float = 0.0  # degrees
+    liquid_bridge_volume: float = 0.0  # m³
 
 
 @dataclass(frozen=True)
@@ -279,6 +302,7 @@ class ParticleType:
     name: str
     diameter: float  # m
     material: str
+    charge: float = 0.0  # C
 
 
 @dataclass(frozen=True)
@@ -491,6 +515,7 @@ def parse_case(raw: dict, source: str = "<case>", overrides: dict[str, Any] | No
                 raise CaseError(file, f"{where}.{key}",
                                 f"has {len(entry[key])} vectors but positions has {count}")
 
+    _check_contact_slots(file, contact, interactions, types)
     diameters = {entry["name"]: entry["diameter"] for _, entry in types}
     _check_explicit_particles(file, particle_blocks, diameters, simulation)
     _check_particle_memory(file, insertions, sum(len(entry["positions"]) for _, entry in particle_blocks))
@@ -515,8 +540,7 @@ def parse_case(raw: dict, source: str = "<case>", overrides: dict[str, Any] | No
         output=output,
         contact=contact,
         materials=tuple(Material(**entry) for _, entry in materials),
-        interactions=tuple(Interaction(tuple(e["materials"]), e["restitution"], e["friction"],
-                                       e["rolling_friction"]) for _, e in interactions),
+        interactions=tuple(Interaction(**{**e, "materials": tuple(e["materials"])}) for _, e in interactions),
         particle_types=tuple(ParticleType(**entry) for _, entry in types),
         plane_walls=tuple(plane_walls),
         mesh_walls=tuple(mesh_walls),
@@ -528,6 +552,37 @@ def parse_case(raw: dict, source: str = "<case>", overrides: dict[str, Any] | No
                         for _, e in particle_blocks),
         resolved=resolved,
     )
+
+
+# What each optional slot reads, and the [contact] value that turns it on.
+SLOT_PARAMETERS = (
+    ("rolling", ("cdt", "epsd"), "[[interaction]]", ("rolling_friction",)),
+    ("rolling", ("epsd",), "[[interaction]]", ("rolling_viscous_damping",)),
+    ("cohesion", ("van_der_waals",), "[[interaction]]", ("hamaker_constant",)),
+    ("cohesion", ("capillary",), "[[interaction]]", ("surface_tension", "liquid_bridge_volume")),
+    ("cohesion", ("electrostatic",), "[[particle_type]]", ("charge",)),
+)
+
+
+def _check_contact_slots(file, contact, interactions, types):
+    """A parameter of a slot the case leaves out would be ignored: refuse it, naming the
+    [contact] key that turns the slot on; a capillary pair needs both a liquid and a volume."""
+    for slot, turned_on_by, table, keys in SLOT_PARAMETERS:
+        if contact[slot] in turned_on_by:
+            continue
+        for where, entry in (interactions if table == "[[interaction]]" else types):
+            for key in keys:
+                if entry[key] != 0.0:
+                    choices = " or ".join(f'"{value}"' for value in turned_on_by)
+                    raise CaseError(file, f"{where}.{key}",
+                                    f"is {entry[key]!r}, but [contact].{slot} = \"{contact[slot]}\" would ignore "
+                                    f"it: set [contact].{slot} = {choices}, or remove the key")
+    if contact["cohesion"] == "capillary":
+        for where, entry in interactions:
+            if (entry["surface_tension"] > 0.0) != (entry["liquid_bridge_volume"] > 0.0):
+                missing = "liquid_bridge_volume" if entry["surface_tension"] > 0.0 else "surface_tension"
+                raise CaseError(file, f"{where}.{missing}",
+                                "a capillary bridge needs both surface_tension > 0 and liquid_bridge_volume > 0")
 
 
 def _region(file, where, raw, simulation):

@@ -10,7 +10,7 @@ walls compiles no wall code), and its mesh triangles (compiled only when the sce
 import numpy as np
 import taichi as ti
 
-from .contact import ContactSlots, damping_per_root, make_contact_law
+from .contact import ContactSlots, make_contact_law, pair_parameters
 from .neighbors import PAIR_RESULT_SIZE
 
 f64 = ti.f64
@@ -145,38 +145,23 @@ class TriangleWalls:
 
 @ti.data_oriented
 class ParameterTable:
-    """A dense [a, b] table of what the contact law takes from a :class:`tdem.model.PairTable`
-    (every particle of a type has the type's radius and mass, so R* and m* are per pair of
-    kinds): R* (m), Y*, G* (Pa), the damping coefficients per root (:func:`damping_per_root`)
-    and μ."""
+    """A dense [a, b] table of what the compiled contact law reads (every particle of a type
+    has the type's radius and mass, so R* and m* are per pair of kinds): one Taichi struct per
+    pair whose members are exactly ``slots.parameter_names``
+    (:func:`tdem.contact.pair_parameters`)."""
 
-    FIELDS = ("effective_radius", "effective_youngs", "effective_shear", "normal_damping",
-              "tangential_damping", "friction")
-
-    def __init__(self, table):
-        shape = table.effective_youngs.shape
-        slots = (max(shape[0], 1), max(shape[1], 1))
-        values = {
-            "effective_radius": table.effective_radius,
-            "effective_youngs": table.effective_youngs,
-            "effective_shear": table.effective_shear,
-            "normal_damping": damping_per_root(
-                2.0 * table.effective_youngs, table.damping_ratio, table.effective_mass),
-            "tangential_damping": damping_per_root(
-                8.0 * table.effective_shear, table.damping_ratio, table.effective_mass),
-            "friction": table.friction,
-        }
-        for name in self.FIELDS:  # all fields first: they then share one Taichi SNode tree
-            setattr(self, name, ti.field(f64, shape=slots))
+    def __init__(self, slots: ContactSlots, table):
+        shape = table.effective_radius.shape
+        slots_shape = (max(shape[0], 1), max(shape[1], 1))
+        self.names = slots.parameter_names
+        self.values = ti.Struct.field({name: f64 for name in self.names}, shape=slots_shape)
         if shape[0] and shape[1]:
-            for name in self.FIELDS:
-                getattr(self, name).from_numpy(np.ascontiguousarray(values[name], dtype=np.float64))
+            self.values.from_numpy(pair_parameters(slots, table))
 
     @ti.func
     def law_parameters(self, a, b):
-        """(R*, Y*, G*, normal damping, tangential damping, μ) of the pair of kinds [a, b]."""
-        return (self.effective_radius[a, b], self.effective_youngs[a, b], self.effective_shear[a, b],
-                self.normal_damping[a, b], self.tangential_damping[a, b], self.friction[a, b])
+        """The parameter struct of the pair of kinds [a, b]."""
+        return self.values[a, b]
 
 
 @ti.data_oriented
@@ -188,8 +173,11 @@ class ContactForces:
                  triangles: TriangleWalls, time_step: float):
         self.slots = slots
         self.law = make_contact_law(slots)
-        self.type_table = ParameterTable(type_pairs)
-        self.wall_table = ParameterTable(wall_pairs)
+        self.type_table = ParameterTable(slots, type_pairs)
+        self.wall_table = ParameterTable(slots, wall_pairs)
+        # how far beyond contact a pair interacts (cohesion), m; 0 compiles the touching test alone
+        self.reach = float(slots.reach)
+        self.history_size = slots.history_size
         self.walls = walls
         self.triangles = triangles
         self.time_step = float(time_step)
@@ -199,18 +187,17 @@ class ContactForces:
     @ti.func
     def wall_contact(self, state: ti.template(), p, normal, overlap, wall, history):
         """Force, torque and new history of particle p touching wall ``wall`` (plane or
-        triangle) with ``overlap`` (m) along ``normal`` (unit, from the wall to the centre)."""
+        triangle) with ``overlap`` (m; negative: a gap, with cohesion) along ``normal`` (unit,
+        from the wall to the centre)."""
         lever = state.radius[p] - 0.5 * overlap
         velocity = state.velocity[p]
+        spin = state.angular_velocity[p]
         normal_speed = velocity.dot(normal)
-        tangential_velocity = (velocity - normal_speed * normal
-                               + normal.cross(lever * state.angular_velocity[p]))
-        radius, youngs, shear, normal_damping, tangential_damping, friction = \
-            self.wall_table.law_parameters(wall, state.particle_type[p])
-        force, tangential_force, new_history = self.law(
-            overlap, normal, normal_speed, tangential_velocity, radius, youngs, shear,
-            normal_damping, tangential_damping, friction, history, self.time_step)
-        return force, -lever * normal.cross(tangential_force), new_history
+        tangential_velocity = velocity - normal_speed * normal + normal.cross(lever * spin)
+        force, tangential_force, rolling_torque, new_history = self.law(
+            overlap, normal, normal_speed, tangential_velocity, spin,
+            self.wall_table.law_parameters(wall, state.particle_type[p]), history, self.time_step)
+        return force, rolling_torque - lever * normal.cross(tangential_force), new_history
 
     @ti.kernel
     def compute(self, state: ti.template(), neighbors: ti.template(), pairs: ti.template(),
@@ -242,32 +229,37 @@ class ContactForces:
             separation = position_i - state.position[j]
             radius_sum = radius_i + state.radius[j]
             distance_squared = separation.norm_sqr()
-            new_history = ti.Vector([0.0, 0.0, 0.0], dt=f64)
-            if distance_squared < radius_sum * radius_sum:
+            new_history = ti.Vector([0.0] * self.history_size, dt=f64)
+            interacting = radius_sum + self.reach  # == radius_sum (compile time) without cohesion
+            if distance_squared < interacting * interacting:
                 distance = ti.sqrt(distance_squared)
                 normal = separation * (1.0 / distance)
                 overlap = radius_sum - distance
                 lever_i = radius_i - 0.5 * overlap
                 lever_j = state.radius[j] - 0.5 * overlap
+                angular_velocity_j = state.angular_velocity[j]
                 relative_velocity = velocity_i - state.velocity[j]
                 normal_speed = relative_velocity.dot(normal)
                 tangential_velocity = (relative_velocity - normal_speed * normal
                                        + normal.cross(lever_i * angular_velocity_i
-                                                      + lever_j * state.angular_velocity[j]))
-                radius, youngs, shear, normal_damping, tangential_damping, friction = \
-                    self.type_table.law_parameters(type_i, state.particle_type[j])
-                force_on_i, tangential_force, new_history = self.law(
-                    overlap, normal, normal_speed, tangential_velocity, radius, youngs, shear,
-                    normal_damping, tangential_damping, friction, pairs.history[slot], self.time_step)
+                                                      + lever_j * angular_velocity_j))
+                force_on_i, tangential_force, rolling_torque, new_history = self.law(
+                    overlap, normal, normal_speed, tangential_velocity,
+                    angular_velocity_i - angular_velocity_j,
+                    self.type_table.law_parameters(type_i, state.particle_type[j]),
+                    pairs.history[slot], self.time_step)
                 lever_cross_force = normal.cross(tangential_force)
                 force += force_on_i
-                torque -= lever_i * lever_cross_force
+                torque += rolling_torque - lever_i * lever_cross_force
                 worst_overlap = ti.max(worst_overlap, overlap)
-                other_torque = -lever_j * lever_cross_force
+                other_torque = -rolling_torque - lever_j * lever_cross_force
                 pairs.result[slot] = ti.Vector([force_on_i[0], force_on_i[1], force_on_i[2],
                                                 other_torque[0], other_torque[1], other_torque[2], overlap])
             else:
-                pairs.result[slot][PAIR_RESULT_SIZE - 1] = 0.0  # apart: only the overlap is read
+                if ti.static(self.reach > 0.0):  # pass two adds every slot
+                    pairs.result[slot] = ti.Vector([0.0] * PAIR_RESULT_SIZE, dt=f64)
+                else:  # apart: only the overlap is read
+                    pairs.result[slot][PAIR_RESULT_SIZE - 1] = 0.0
             pairs.history[slot] = new_history
         state.force[i] = force
         state.torque[i] = torque
@@ -287,14 +279,18 @@ class ContactForces:
         for slot in range(first, first + neighbors.lower[p]):
             result = pairs.result[pairs.mirror[slot]]
             overlap = result[PAIR_RESULT_SIZE - 1]
-            if overlap > 0.0:
+            if ti.static(self.reach > 0.0):  # cohesion: a pair apart may pull (its slot holds 0 if not)
+                force -= ti.Vector([result[0], result[1], result[2]])
+                torque += ti.Vector([result[3], result[4], result[5]])
+                worst_overlap = ti.max(worst_overlap, overlap)
+            elif overlap > 0.0:
                 force -= ti.Vector([result[0], result[1], result[2]])
                 torque += ti.Vector([result[3], result[4], result[5]])
                 worst_overlap = ti.max(worst_overlap, overlap)
         for wall in ti.static(range(self.walls.n)):
             overlap = own_radius - self.walls.signed_distance(wall, state.position[p])
-            new_history = ti.Vector([0.0, 0.0, 0.0], dt=f64)
-            if overlap > 0.0:
+            new_history = ti.Vector([0.0] * self.history_size, dt=f64)
+            if overlap > -self.reach:
                 wall_force, wall_torque, new_history = self.wall_contact(
                     state, p, self.walls.normal[wall], overlap, wall, state.wall_history[p, wall])
                 force += wall_force
@@ -332,7 +328,8 @@ class ContactForces:
             t = triangle_index[entry]
             point, feature = triangles.closest(t, position)
             distance_squared = (position - point).norm_sqr()
-            if distance_squared < radius * radius and triangles.owns(t, feature):
+            interacting = radius + self.reach  # == radius (compile time) without cohesion
+            if distance_squared < interacting * interacting and triangles.owns(t, feature):
                 overlap = radius - ti.sqrt(distance_squared)
                 duplicate = -1
                 for k in ti.static(range(slots)):
@@ -357,7 +354,8 @@ class ContactForces:
         torque = ti.Vector([0.0, 0.0, 0.0], dt=f64)
         worst_overlap = 0.0
         new_triangle = ti.Vector([-1] * slots, dt=ti.i32)
-        new_history = ti.Matrix([[0.0, 0.0, 0.0] for _ in range(slots)], dt=f64)
+        history_size = ti.static(self.history_size)
+        new_history = ti.Matrix([[0.0] * history_size for _ in range(slots)], dt=f64)
         for k in ti.static(range(slots)):
             if k < n_found:
                 t = found_triangle[k]
@@ -369,7 +367,7 @@ class ContactForces:
                     normal = offset / distance
                 elif normal.dot(offset) < 0.0:
                     normal = -normal
-                previous = ti.Vector([0.0, 0.0, 0.0], dt=f64)
+                previous = ti.Vector([0.0] * history_size, dt=f64)
                 matched = False
                 for m in ti.static(range(slots)):
                     if state.mesh_triangle[p, m] == t:
@@ -391,9 +389,9 @@ class ContactForces:
                 torque += contact_torque
                 worst_overlap = ti.max(worst_overlap, found_overlap[k])
                 new_triangle[k] = t
-                for axis in ti.static(range(3)):
-                    new_history[k, axis] = history[axis]
+                for column in ti.static(range(history_size)):
+                    new_history[k, column] = history[column]
         for k in ti.static(range(slots)):
             state.mesh_triangle[p, k] = new_triangle[k]
-            state.mesh_history[p, k] = ti.Vector([new_history[k, 0], new_history[k, 1], new_history[k, 2]])
+            state.mesh_history[p, k] = ti.Vector([new_history[k, column] for column in range(history_size)])
         return force, torque, worst_overlap

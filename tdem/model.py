@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .case import CaseSpec
+from .contact import (ContactSlots, ROLLING_INERTIA_FACTOR, cohesion_force_numpy, hooke_contact_time,
+                      hooke_damping, hooke_stiffness, pair_parameters)
 
 # Rayleigh-wave speed approximation c_R ≈ (0.1631 ν + 0.8766) c_S (Ning & Ghadiri 1994 /
 # Thornton 1991; as in LIGGGHTS fix check/timestep/gran and EDEM's Rayleigh time).
@@ -31,6 +33,9 @@ MAX_SAFE_RAYLEIGH_FRACTION = 0.3
 # Model F pour from 390 to 309 ns per particle-step mid-pour and 351 → 309 late: fewer rebuilds;
 # bench/profile.py).
 DEFAULT_SKIN_FRACTION = 0.5
+# cohesion_range = "auto": the gap where the cohesive force has fallen to this fraction of its
+# value at contact (van der Waals: 31.6 minimum separations).
+COHESION_CUTOFF_FRACTION = 1e-3
 
 
 def effective_youngs_modulus(youngs_a, poisson_a, youngs_b, poisson_b):
@@ -81,6 +86,16 @@ class PairTable:
     restitution: np.ndarray  # e, kept for reports
     effective_radius: np.ndarray  # R* = r_a r_b / (r_a + r_b), m; against a wall the particle's r
     effective_mass: np.ndarray  # m* = m_a m_b / (m_a + m_b), kg; against a wall the particle's m
+    hooke_stiffness: np.ndarray  # k_n of the Hooke slot at the characteristic speed, N/m
+    rolling_viscous_damping: np.ndarray  # η_r (EPSD), 1
+    rolling_inertia: np.ndarray  # I_r about the contact point (EPSD), kg·m²
+    hamaker_constant: np.ndarray  # A, J
+    minimum_separation: np.ndarray  # h_0, m
+    charge_product: np.ndarray  # Q_a Q_b, C² (0 against walls: walls carry no charge)
+    mean_radius: np.ndarray  # (r_a + r_b)/2, m; against a wall the particle's r
+    surface_tension: np.ndarray  # γ, N/m
+    contact_angle: np.ndarray  # θ, degrees
+    liquid_bridge_volume: np.ndarray  # V, m³
 
 
 @dataclass(frozen=True)
@@ -90,7 +105,7 @@ class TimeStep:
     time_step: float
     rayleigh_times: dict  # type name → T_R
     rayleigh_time_min: float
-    hertz_time_min: float  # shortest Hertz contact at max_impact_speed, over all pairs
+    hertz_time_min: float  # shortest contact over all pairs: Hertz at max_impact_speed, or Hooke's π/ω
     hertz_pair: str  # which pair gives it
     max_impact_speed: float  # m/s
     automatic: bool
@@ -134,6 +149,7 @@ class Model:
     domain_max: np.ndarray  # m
     skin: float  # m, neighbour-list skin
     step: TimeStep
+    slots: ContactSlots  # the compiled physics: the case's choices less what no pair uses
     initial_type: np.ndarray  # (N,) type index of the explicit particles
     initial_position: np.ndarray  # (N, 3) m
     initial_velocity: np.ndarray  # (N, 3) m/s
@@ -152,15 +168,12 @@ class Model:
         """kg, per type."""
         return 4.0 / 3.0 * math.pi * self.type_radius ** 3 * self.type_density
 
-    @property
-    def rolling_friction_used(self) -> bool:
-        return bool(np.any(self.type_pairs.rolling_friction > 0) or np.any(self.wall_pairs.rolling_friction > 0))
 
 
-def _pair_table(case: CaseSpec, materials_a, materials_b, scale, radius_b, mass_b,
-                radius_a=None, mass_a=None):
-    """Parameters of every pair [a, b]; the b side are particle types (radii m, masses kg),
-    the a side types too or, without ``radius_a``/``mass_a``, rigid fixed walls."""
+def _pair_table(case: CaseSpec, materials_a, materials_b, scale, characteristic_speed, radius_b, mass_b,
+                charge_b, radius_a=None, mass_a=None, charge_a=None):
+    """Parameters of every pair [a, b]; the b side are particle types (radii m, masses kg,
+    charges C), the a side types too or, without ``radius_a``/``mass_a``, rigid fixed walls."""
     shape = (len(materials_a), len(materials_b))
     table = {name: np.zeros(shape) for name in PairTable.__dataclass_fields__}
     for a, name_a in enumerate(materials_a):
@@ -177,12 +190,79 @@ def _pair_table(case: CaseSpec, materials_a, materials_b, scale, radius_b, mass_
             table["friction"][a, b] = interaction.friction
             table["rolling_friction"][a, b] = interaction.rolling_friction
             table["restitution"][a, b] = interaction.restitution
+            for name in ("rolling_viscous_damping", "hamaker_constant", "minimum_separation",
+                         "surface_tension", "contact_angle", "liquid_bridge_volume"):
+                table[name][a, b] = getattr(interaction, name)
+            inertia_b = ROLLING_INERTIA_FACTOR * mass_b[b] * radius_b[b] ** 2
             if radius_a is None:
                 table["effective_radius"][a, b], table["effective_mass"][a, b] = radius_b[b], mass_b[b]
+                table["mean_radius"][a, b] = radius_b[b]
+                table["rolling_inertia"][a, b] = inertia_b
             else:
                 table["effective_radius"][a, b] = radius_a[a] * radius_b[b] / (radius_a[a] + radius_b[b])
                 table["effective_mass"][a, b] = mass_a[a] * mass_b[b] / (mass_a[a] + mass_b[b])
+                table["mean_radius"][a, b] = 0.5 * (radius_a[a] + radius_b[b])
+                table["charge_product"][a, b] = charge_a[a] * charge_b[b]
+                inertia_a = ROLLING_INERTIA_FACTOR * mass_a[a] * radius_a[a] ** 2
+                table["rolling_inertia"][a, b] = inertia_a * inertia_b / (inertia_a + inertia_b)
+    table["hooke_stiffness"] = hooke_stiffness(table["effective_radius"], table["effective_youngs"],
+                                               table["effective_mass"], characteristic_speed)
     return PairTable(**table)
+
+
+def contact_slots(case: CaseSpec, type_pairs: PairTable, wall_pairs: PairTable) -> ContactSlots:
+    """The compiled physics: the case's [contact] choices, less a rolling or cohesion slot that
+    no pair uses (every μ_r, Hamaker constant, charge or liquid bridge 0), with the cohesion's
+    reach (m) from ``[contact].cohesion_range``."""
+    contact = case.contact
+    def used(name):
+        return bool(np.any(getattr(type_pairs, name) != 0) or np.any(getattr(wall_pairs, name) != 0))
+    rolling = contact["rolling"] if used("rolling_friction") else "none"
+    cohesion = contact["cohesion"]
+    needs = {"none": None, "van_der_waals": "hamaker_constant", "electrostatic": "charge_product",
+             "capillary": "liquid_bridge_volume"}[cohesion]
+    if needs is not None and not used(needs):
+        cohesion = "none"
+    slots = ContactSlots(normal="hertz" if contact["model"] == "hertz_mindlin" else "hooke",
+                         tangential=contact["tangential"], rolling=rolling,
+                         limit_force=contact["limit_force"], tangential_damping=contact["tangential_damping"],
+                         history_rotation=contact["history_rotation"])
+    if cohesion == "none":
+        return slots
+    if contact["cohesion_range"] != "auto":
+        reach = contact["cohesion_range"]
+    else:
+        with_cohesion = ContactSlots(**{**slots.__dict__, "cohesion": cohesion, "reach": 1.0})
+        reach = max(cohesion_reach(with_cohesion, table) for table in (type_pairs, wall_pairs))
+    return ContactSlots(**{**slots.__dict__, "cohesion": cohesion, "reach": float(reach)})
+
+
+def cohesion_reach(slots: ContactSlots, table: PairTable) -> float:
+    """The largest gap over the pairs of ``table`` at which the cohesive force is still above
+    COHESION_CUTOFF_FRACTION of its contact value (capillary: the rupture distance), m."""
+    parameters = pair_parameters(slots, table)
+    reach = 0.0
+    for index in np.ndindex(table.effective_radius.shape):
+        pair = {name: values[index] for name, values in parameters.items()}
+        if slots.cohesion == "capillary":
+            if pair["capillary_force"] > 0.0:
+                reach = max(reach, float(pair["rupture_distance"]))
+            continue
+        at_contact = float(cohesion_force_numpy(slots, pair, 0.0))
+        if at_contact <= 0.0:
+            continue
+        # the force falls monotonically with the gap: bisect on a log scale
+        low, high = float(pair["minimum_separation"]), float(pair["minimum_separation"])
+        while cohesion_force_numpy(slots, pair, high) > COHESION_CUTOFF_FRACTION * at_contact:
+            low, high = high, high * 2.0
+        for _ in range(60):
+            middle = math.sqrt(low * high)
+            if cohesion_force_numpy(slots, pair, middle) > COHESION_CUTOFF_FRACTION * at_contact:
+                low = middle
+            else:
+                high = middle
+        reach = max(reach, high)
+    return reach
 
 
 def expected_impact_speed(case: CaseSpec) -> float:
@@ -222,9 +302,15 @@ def build_model(case: CaseSpec) -> Model:
     type_radius = np.array([0.5 * kind.diameter for kind in case.particle_types])
     type_density = np.array([case.material(name).density for name in type_materials])
     type_mass = 4.0 / 3.0 * math.pi * type_radius ** 3 * type_density
-    type_pairs = _pair_table(case, type_materials, type_materials, scale, type_radius, type_mass,
-                             type_radius, type_mass)
-    wall_pairs = _pair_table(case, wall_materials, type_materials, scale, type_radius, type_mass)
+    type_charge = np.array([kind.charge for kind in case.particle_types])
+    speed = expected_impact_speed(case)
+    characteristic_speed = (speed if case.contact["characteristic_velocity"] == "auto"
+                            else case.contact["characteristic_velocity"])
+    type_pairs = _pair_table(case, type_materials, type_materials, scale, characteristic_speed,
+                             type_radius, type_mass, type_charge, type_radius, type_mass, type_charge)
+    wall_pairs = _pair_table(case, wall_materials, type_materials, scale, characteristic_speed,
+                             type_radius, type_mass, type_charge)
+    slots = contact_slots(case, type_pairs, wall_pairs)
 
     rayleigh = {}
     for index, kind in enumerate(case.particle_types):
@@ -232,21 +318,22 @@ def build_model(case: CaseSpec) -> Model:
         rayleigh[kind.name] = rayleigh_time(type_radius[index], material.density,
                                             material.youngs_modulus * scale, material.poisson_ratio)
     rayleigh_min = min(rayleigh.values())
-    speed = expected_impact_speed(case)
-    hertz_candidates = []
+
+    def contact_time(table, a, b):
+        if slots.normal == "hooke":
+            stiffness, mass = table.hooke_stiffness[a, b], table.effective_mass[a, b]
+            return hooke_contact_time(stiffness, hooke_damping(stiffness, table.damping_ratio[a, b], mass), mass)
+        return hertz_contact_time(table.effective_mass[a, b], table.effective_radius[a, b],
+                                  table.effective_youngs[a, b], speed)
+
+    contact_candidates = []
+    wall_names = [wall.name for wall in case.plane_walls] + [mesh.name for mesh in case.mesh_walls]
     for a in range(len(type_names)):
         for b in range(a, len(type_names)):
-            hertz_candidates.append((hertz_contact_time(type_pairs.effective_mass[a, b],
-                                                        type_pairs.effective_radius[a, b],
-                                                        type_pairs.effective_youngs[a, b], speed),
-                                     f"{type_names[a]}-{type_names[b]}"))
-        wall_names = [wall.name for wall in case.plane_walls] + [mesh.name for mesh in case.mesh_walls]
+            contact_candidates.append((contact_time(type_pairs, a, b), f"{type_names[a]}-{type_names[b]}"))
         for w, wall_name in enumerate(wall_names):
-            hertz_candidates.append((hertz_contact_time(wall_pairs.effective_mass[w, a],
-                                                        wall_pairs.effective_radius[w, a],
-                                                        wall_pairs.effective_youngs[w, a], speed),
-                                     f"{type_names[a]}-wall {wall_name}"))
-    hertz_min, hertz_pair = min(hertz_candidates)
+            contact_candidates.append((contact_time(wall_pairs, w, a), f"{type_names[a]}-wall {wall_name}"))
+    hertz_min, hertz_pair = min(contact_candidates)
     if case.simulation["time_step"] == "auto":
         time_step = case.simulation["rayleigh_fraction"] * rayleigh_min
     else:
@@ -284,6 +371,7 @@ def build_model(case: CaseSpec) -> Model:
         domain_max=np.asarray(case.simulation["domain_max"], dtype=np.float64),
         skin=float(skin),
         step=step,
+        slots=slots,
         initial_type=np.asarray(types, dtype=np.int32),
         initial_position=as_vectors(positions),
         initial_velocity=as_vectors(velocities),

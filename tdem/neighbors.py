@@ -37,10 +37,11 @@ class PairList:
     that one memory access brings it. ``mirror`` gives, for each slot, the slot of the same pair
     in the neighbour's row. A new, larger PairList replaces a full one (kernels recompile)."""
 
-    def __init__(self, size: int, force_buffers: bool = True):
+    def __init__(self, size: int, force_buffers: bool = True, history_size: int = 3):
         self.size = size
+        self.history_size = history_size
         self.index = ti.field(ti.i32, shape=size)
-        self.history = ti.Vector.field(3, f64, shape=size)
+        self.history = ti.Vector.field(history_size, f64, shape=size)
         buffer_size = size if force_buffers else 1
         self.mirror = ti.field(ti.i32, shape=buffer_size)
         self.result = ti.Vector.field(PAIR_RESULT_SIZE, f64, shape=buffer_size)
@@ -48,11 +49,15 @@ class PairList:
 
 @ti.data_oriented
 class NeighborList:
-    """Cell grid over the domain, cell size 2 r_max + skin; pairs within r_i + r_j + skin."""
+    """Cell grid over the domain, cell size 2 r_max + skin; pairs within r_i + r_j + skin.
+    ``skin`` (m) here is the whole margin beyond contact: the motion skin plus the reach of
+    any cohesion; ``history_size``: numbers per contact history."""
 
-    def __init__(self, capacity: int, domain_min, domain_max, max_radius: float, skin: float):
+    def __init__(self, capacity: int, domain_min, domain_max, max_radius: float, skin: float,
+                 history_size: int = 3):
         self.capacity = capacity
         self.skin = float(skin)
+        self.history_size = history_size
         extent = np.asarray(domain_max, float) - np.asarray(domain_min, float)
         cell_size = 2.0 * max_radius + self.skin
         # counted in floats: a domain of any size must not overflow an integer cast
@@ -77,8 +82,8 @@ class NeighborList:
         self.lower = ti.field(ti.i32, shape=capacity)
         self.old_start = ti.field(ti.i32, shape=capacity + 1)
         self.old_count = ti.field(ti.i32, shape=capacity)
-        self.pairs = PairList(max(INITIAL_PAIRS_PER_PARTICLE * capacity, 64))
-        self.old_pairs = PairList(self.pairs.size, force_buffers=False)
+        self.pairs = PairList(max(INITIAL_PAIRS_PER_PARTICLE * capacity, 64), history_size=history_size)
+        self.old_pairs = PairList(self.pairs.size, force_buffers=False, history_size=self.history_size)
         self.total_pairs = 0  # row entries in use (each pair twice)
         # triangle candidates per particle (CSR), from triangles binned into the cells
         self.n_triangles = 0
@@ -208,7 +213,7 @@ class NeighborList:
                             found += 1
                             if ti.static(write):
                                 index[slot] = t
-                                carried = ti.Vector([0.0, 0.0, 0.0], dt=f64)
+                                carried = ti.Vector([0.0] * self.history_size, dt=f64)
                                 if particle_id[t] > particle_id[s]:  # s owns the pair's history
                                     for m in range(old_first, old_last):
                                         if old_index[m] == self.order[t]:
@@ -322,7 +327,7 @@ class NeighborList:
             self._clear_old(n, serial)
         else:
             if self.old_pairs.size < self.total_pairs:
-                self.old_pairs = PairList(self.pairs.size, force_buffers=False)
+                self.old_pairs = PairList(self.pairs.size, force_buffers=False, history_size=self.history_size)
             self._save_old(n, self.total_pairs, self.pairs, self.old_pairs, serial)
         self._bin(state.position, n, serial)
         n_inside = self._place(n)
@@ -341,7 +346,7 @@ class NeighborList:
                          self.old_pairs, False, serial)
         total = self._prefix_sum(self.count, self.start, n_inside)
         if total > self.pairs.size:
-            self.pairs = PairList(int(max(total, self.pairs.size) * GROWTH_FACTOR))
+            self.pairs = PairList(int(max(total, self.pairs.size) * GROWTH_FACTOR), history_size=self.history_size)
             self.grown += 1
         self._walk_pairs(state.position, state.radius, state.particle_id, n_inside, self.pairs,
                          self.old_pairs, True, serial)

@@ -61,7 +61,6 @@ class Simulation:
         setup_start = _time.perf_counter()
         ensure_taichi()
         check_room_for_fields()
-        from .contact import ContactSlots
         from .forces import MESH_CONTACT_SLOTS, ContactForces, PlaneWalls, TriangleWalls
         from .insertion import Inserter
         from .integrate import VelocityVerlet
@@ -71,26 +70,21 @@ class Simulation:
         self.case = case
         self.model: Model = build_model(case)
         model = self.model
-        if model.rolling_friction_used:
-            raise CaseError(case.source, "[[interaction]].rolling_friction",
-                            "rolling friction > 0 is not supported by this version of tdem; set it to 0")
-        self.slots = ContactSlots(
-            tangential=case.contact["tangential"], rolling=case.contact["rolling"],
-            limit_force=case.contact["limit_force"],
-            tangential_damping=case.contact["tangential_damping"],
-            history_rotation=case.contact["history_rotation"])
+        self.slots = model.slots
         self.time_step = model.step.time_step
         n_initial = len(model.initial_position)
         capacity = max(n_initial + sum(insertion.count for insertion in case.insertions), 1)
         self.state = ParticleState(capacity, model.n_plane_walls,
-                                   MESH_CONTACT_SLOTS if case.mesh_walls else 0)
+                                   MESH_CONTACT_SLOTS if case.mesh_walls else 0, self.slots.history_size)
         if n_initial:
             radius = model.type_radius[model.initial_type]
             mass = model.type_mass[model.initial_type]
             self.state.add(model.initial_type, model.initial_position, model.initial_velocity,
                            model.initial_angular_velocity, radius, mass)
+        # pairs are listed out to the reach of any cohesion plus the motion skin
         self.neighbors = NeighborList(capacity, model.domain_min, model.domain_max,
-                                      float(model.type_radius.max()), model.skin)
+                                      float(model.type_radius.max()), model.skin + self.slots.reach,
+                                      self.slots.history_size)
         self.walls = PlaneWalls(model.wall_points, model.wall_normals)
         self.triangles = TriangleWalls(case.mesh_walls, first_wall_index=model.n_plane_walls)
         if self.triangles.n:
@@ -337,14 +331,15 @@ class Simulation:
         wall_history = self.state.wall_history.to_numpy()[: self.state.count, : self.model.n_plane_walls]
         extra = {
             "contact_pair_id": pair_ids.astype(np.int64).reshape(-1, 2),
-            "contact_tangential_displacement": history[keep][in_contact].reshape(-1, 3),
-            "wall_tangential_displacement": wall_history[order],
+            **self._history_datasets("contact", history[keep][in_contact].reshape(-1, self.slots.history_size)),
+            **self._history_datasets("wall", wall_history[order]),
             "force": data["force"][order],
             "torque": data["torque"][order],
         }
         if self.triangles.n:
             extra["mesh_triangle"] = self.state.mesh_triangle.to_numpy()[: self.state.count][order]
-            extra["mesh_tangential_displacement"] = self.state.mesh_history.to_numpy()[: self.state.count][order]
+            extra.update(self._history_datasets(
+                "mesh", self.state.mesh_history.to_numpy()[: self.state.count][order]))
         resume = {"next_id": int(self.state.next_id), "streams": []}
         for stream in (self.inserter.streams if self.inserter else []):
             resume["streams"].append({"inserted": stream.inserted, "deficit": stream.deficit,
@@ -361,6 +356,22 @@ class Simulation:
             "extra": extra,
             "attrs": {"resume_state": json.dumps(resume)},
         }
+
+    def _history_datasets(self, prefix: str, history: np.ndarray) -> dict:
+        """Contact histories as snapshot datasets, one per part (``<prefix>_tangential_displacement``,
+        m, and with EPSD ``<prefix>_rolling_torque``, N·m)."""
+        return {f"{prefix}_{name}": history[..., first:end] for name, first, end in self.slots.history_parts}
+
+    def _saved_history(self, snapshot: dict, prefix: str):
+        """The parts of :meth:`_history_datasets` joined again (None if the snapshot has none);
+        a part the snapshot lacks (written without EPSD) is zero."""
+        first_name = f"{prefix}_{self.slots.history_parts[0][0]}"
+        if first_name not in snapshot:
+            return None
+        base = np.asarray(snapshot[first_name])
+        parts = [np.asarray(snapshot[f"{prefix}_{name}"]) if f"{prefix}_{name}" in snapshot
+                 else np.zeros(base.shape[:-1] + (end - first,)) for name, first, end in self.slots.history_parts]
+        return np.concatenate(parts, axis=-1)
 
     def restore(self, snapshot: dict):
         """Continue from a snapshot of :meth:`snapshot_data` (as :func:`read_snapshot` gives it):
@@ -380,12 +391,12 @@ class Simulation:
         saved_row = np.searchsorted(ids, memory_ids)  # snapshot row of each memory slot
         for name, field_name in (("force", "force"), ("torque", "torque")):
             state.set_numpy(field_name, np.asarray(snapshot[name])[saved_row])
-        for name, target in (("wall_tangential_displacement", state.wall_history),
-                             ("mesh_triangle", state.mesh_triangle),
-                             ("mesh_tangential_displacement", state.mesh_history)):
-            if name in snapshot and np.size(snapshot[name]):
+        for saved_all, target in ((self._saved_history(snapshot, "wall"), state.wall_history),
+                                  (snapshot.get("mesh_triangle"), state.mesh_triangle),
+                                  (self._saved_history(snapshot, "mesh"), state.mesh_history)):
+            if saved_all is not None and np.size(saved_all):
                 values = target.to_numpy()
-                saved = np.asarray(snapshot[name])[saved_row]
+                saved = np.asarray(saved_all)[saved_row]
                 values[: state.count, : saved.shape[1]] = saved
                 target.from_numpy(values)
         owner, neighbour, _ = self.neighbors.pairs_numpy(state.count)
@@ -400,7 +411,7 @@ class Simulation:
             found = np.clip(np.searchsorted(saved_keys[by_key], wanted), 0, len(saved_keys) - 1)
             match = saved_keys[by_key][found] == wanted
             history = self.neighbors.pairs.history.to_numpy()
-            saved_history = np.asarray(snapshot["contact_tangential_displacement"])[by_key][found]
+            saved_history = self._saved_history(snapshot, "contact")[by_key][found]
             history[: len(owner)] = np.where(match[:, None], saved_history, 0.0)
             self.neighbors.pairs.history.from_numpy(history)
         for stream, saved in zip(self.inserter.streams if self.inserter else [], resume["streams"]):

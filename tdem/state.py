@@ -41,7 +41,7 @@ class ParticleState:
                      "position_at_rebuild")
     SCALAR_FIELDS = ("radius", "inverse_mass", "inverse_inertia", "particle_type", "particle_id")
 
-    def __init__(self, capacity: int, n_plane_walls: int, mesh_contact_slots: int = 0):
+    def __init__(self, capacity: int, n_plane_walls: int, mesh_contact_slots: int = 0, history_size: int = 3):
         self.capacity = capacity
         self.n_plane_walls = n_plane_walls
         self.mesh_contact_slots = mesh_contact_slots
@@ -60,11 +60,12 @@ class ParticleState:
         # largest overlap / own diameter over this particle's contacts, refreshed every step
         self.overlap_ratio = ti.field(f64, shape=capacity)
         wall_slots = max(n_plane_walls, 1)
-        self.wall_history = ti.Vector.field(3, f64, shape=(capacity, wall_slots))
+        self.wall_history = ti.Vector.field(history_size, f64, shape=(capacity, wall_slots))
         # triangle-mesh contacts of each particle: the triangle (−1: free slot) and the history
         mesh_slots = max(mesh_contact_slots, 1)
         self.mesh_triangle = ti.field(ti.i32, shape=(capacity, mesh_slots))
-        self.mesh_history = ti.Vector.field(3, f64, shape=(capacity, mesh_slots))
+        self.mesh_history = ti.Vector.field(history_size, f64, shape=(capacity, mesh_slots))
+        self.history_size = history_size
         # every field a permutation moves, each with a scratch twin (one gather, one copy back)
         permuted = [getattr(self, name) for name in self.VECTOR_FIELDS + self.SCALAR_FIELDS]
         permuted.append(self.wall_history)
@@ -117,10 +118,10 @@ class ParticleState:
             self.particle_id[slot] = particle_id[k]
             self.overlap_ratio[slot] = 0.0
             for wall in range(self.wall_history.shape[1]):
-                self.wall_history[slot, wall] = ti.Vector([0.0, 0.0, 0.0], dt=f64)
+                self.wall_history[slot, wall] = ti.Vector([0.0] * self.history_size, dt=f64)
             for m in range(self.mesh_triangle.shape[1]):
                 self.mesh_triangle[slot, m] = -1
-                self.mesh_history[slot, m] = ti.Vector([0.0, 0.0, 0.0], dt=f64)
+                self.mesh_history[slot, m] = ti.Vector([0.0] * self.history_size, dt=f64)
 
     def to_numpy(self, names=None) -> dict[str, np.ndarray]:
         """Copies of the fields for particles [0, count)."""

@@ -47,29 +47,34 @@ def impact_case(target: str = "sphere", diameter: float = 0.01, speed: float = 1
                 restitution: float = 1.0, friction: float = 0.0, angle_deg: float = 0.0,
                 rayleigh_fraction: float = 0.02, particle: Material = Material(),
                 wall: Material = Material(), other_diameter: float | None = None,
-                contact: dict | None = None) -> CaseSpec:
+                contact: dict | None = None, interaction: dict | None = None,
+                charge: float = 0.0, gap: float | None = None) -> CaseSpec:
     """A head-on or oblique impact at ``speed`` (m/s), no gravity.
 
     ``target = "sphere"``: two spheres (diameters ``diameter`` and ``other_diameter``) approach
     along x, each at speed/2 (relative speed ``speed``), just apart.
     ``target = "wall"``: one sphere hits the plane z = 0; ``angle_deg`` is the angle of the
     incoming velocity from the wall normal (the tangential part along +x).
-    ``contact`` holds ``[contact]`` keys (e.g. ``{"limit_force": True}``).
+    ``contact`` holds ``[contact]`` keys (e.g. ``{"limit_force": True}``), ``interaction``
+    more ``[[interaction]]`` keys for every pair (e.g. ``{"hamaker_constant": 1e-19}``),
+    ``charge`` the particles' charge (C); ``gap`` (m) overrides the starting gap.
     """
     other_diameter = other_diameter or diameter
     radius, other_radius = 0.5 * diameter, 0.5 * other_diameter
     time_step = rayleigh_fraction * rayleigh_time(min(radius, other_radius), particle.density,
                                                   particle.youngs_modulus, particle.poisson_ratio)
-    gap = APPROACH_STEPS * speed * time_step  # start just apart, m
+    if gap is None:
+        gap = APPROACH_STEPS * speed * time_step  # start just apart, m
     extent = 4.0 * max(diameter, other_diameter)
     domain = ([-extent, -extent, -extent], [extent, extent, extent])
     materials = [_material("grain", particle)]
-    types = [{"name": "a", "diameter": diameter, "material": "grain"}]
-    pairs = [{"materials": ["grain", "grain"], "restitution": restitution, "friction": friction}]
+    types = [{"name": "a", "diameter": diameter, "material": "grain", "charge": charge}]
+    pairs = [{"materials": ["grain", "grain"], "restitution": restitution, "friction": friction,
+              **(interaction or {})}]
     walls = []
     if target == "sphere":
         if other_diameter != diameter:
-            types.append({"name": "b", "diameter": other_diameter, "material": "grain"})
+            types.append({"name": "b", "diameter": other_diameter, "material": "grain", "charge": charge})
         particles = [
             {"particle_type": "a", "positions": [[-radius - 0.5 * gap, 0.0, 0.0]],
              "velocities": [[0.5 * speed, 0.0, 0.0]]},
@@ -78,7 +83,8 @@ def impact_case(target: str = "sphere", diameter: float = 0.01, speed: float = 1
         ]
     elif target == "wall":
         materials.append(_material("wall", wall))
-        pairs.append({"materials": ["grain", "wall"], "restitution": restitution, "friction": friction})
+        pairs.append({"materials": ["grain", "wall"], "restitution": restitution, "friction": friction,
+                      **(interaction or {})})
         walls = [{"name": "floor", "material": "wall",
                   "plane": {"point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]}}]
         angle = math.radians(angle_deg)
@@ -95,21 +101,28 @@ def impact_case(target: str = "sphere", diameter: float = 0.01, speed: float = 1
 
 def incline_case(angle_deg: float, friction: float, diameter: float = 0.01,
                  restitution: float = 0.3, rayleigh_fraction: float = 0.2,
-                 particle: Material = Material()) -> CaseSpec:
+                 particle: Material = Material(), contact: dict | None = None,
+                 interaction: dict | None = None, velocity=(0.0, 0.0, 0.0),
+                 angular_velocity=(0.0, 0.0, 0.0)) -> CaseSpec:
     """A sphere resting on the plane z = 0 with gravity tilted by ``angle_deg``: the same as an
-    incline of that angle, descending toward +x."""
+    incline of that angle, descending toward +x. ``contact``/``interaction``: more [contact]
+    and [[interaction]] keys; ``velocity`` (m/s), ``angular_velocity`` (rad/s): its start."""
     angle = math.radians(angle_deg)
     g = 9.81
     radius = 0.5 * diameter
     raw = _base(1.0, rayleigh_fraction, (g * math.sin(angle), 0.0, -g * math.cos(angle)),
                 ([-0.1, -0.1, -0.1], [10.0, 0.1, 0.1]),
                 [_material("grain", particle), _material("wall", particle)],
-                [{"materials": ["grain", "grain"], "restitution": restitution, "friction": friction},
-                 {"materials": ["grain", "wall"], "restitution": restitution, "friction": friction}],
+                [{"materials": ["grain", "grain"], "restitution": restitution, "friction": friction,
+                  **(interaction or {})},
+                 {"materials": ["grain", "wall"], "restitution": restitution, "friction": friction,
+                  **(interaction or {})}],
                 [{"name": "a", "diameter": diameter, "material": "grain"}],
                 [{"name": "floor", "material": "wall",
                   "plane": {"point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]}}],
-                [{"particle_type": "a", "positions": [[0.0, 0.0, radius]]}])
+                [{"particle_type": "a", "positions": [[0.0, 0.0, radius]], "velocities": [list(velocity)],
+                  "angular_velocities": [list(angular_velocity)]}])
+    raw["contact"] = dict(contact or {})
     return parse_case(raw, source="<incline>")
 
 
