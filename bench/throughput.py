@@ -8,6 +8,7 @@ are timed. Each (size, threads) runs in its own process, since Taichi starts onc
 
     python bench/throughput.py                 # 10k, 50k and 200k, 1 and 2 threads
     python bench/throughput.py --sizes 10000 --threads 2 --repeats 3 --walls plane mesh
+    python bench/throughput.py --arch gpu --sizes 50000 200000 --threads 1   # CUDA
 """
 import argparse
 import json
@@ -21,10 +22,10 @@ WARMUP_STEPS = 300
 BEDS = {10000: (23, 20), 50000: (40, 32), 200000: (63, 51)}
 
 
-def measure(size: int, threads: int, steps: int, walls: str) -> dict:
+def measure(size: int, threads: int, steps: int, walls: str, arch: str = "cpu") -> dict:
     from tdem.runtime import init_taichi
 
-    init_taichi(threads=threads)
+    init_taichi(arch=arch, threads=threads if arch == "cpu" else None)
     from tdem.simulation import Simulation
     from tdem.verification import Material, lattice_bed_case
 
@@ -46,7 +47,7 @@ def measure(size: int, threads: int, steps: int, walls: str) -> dict:
             "contacts_per_particle": sim.contacts_per_particle() / 2.0,  # each pair once
             "neighbours_per_particle": sim.neighbors.total_pairs / (2.0 * n),
             "rebuilds": sim.neighbors.rebuilds - rebuilds, "setup_seconds": setup,
-            "serial_path": sim.serial}
+            "serial_path": sim.serial, "arch": arch}
 
 
 def main():
@@ -57,11 +58,12 @@ def main():
     parser.add_argument("--repeats", type=int, default=1, help="processes per configuration (median)")
     parser.add_argument("--walls", nargs="+", default=["plane"], choices=["plane", "mesh"],
                         help="the box as plane walls or as a triangle mesh")
-    parser.add_argument("--child", nargs=4, help=argparse.SUPPRESS)
+    parser.add_argument("--arch", default="cpu", choices=["cpu", "gpu"], help="Taichi backend (gpu: threads unused)")
+    parser.add_argument("--child", nargs=5, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
-        size, threads, steps, walls = args.child
-        print(json.dumps(measure(int(size), int(threads), int(steps), walls)))
+        size, threads, steps, walls, arch = args.child
+        print(json.dumps(measure(int(size), int(threads), int(steps), walls, arch)))
         return
     print(f"{'walls':>5} {'particles':>9} {'threads':>7} {'ns/particle-step':>17} {'contacts/p':>10} "
           f"{'neighbours/p':>12} {'rebuilds':>8} {'setup s':>8}")
@@ -69,7 +71,7 @@ def main():
         runs = []
         for _ in range(args.repeats):
             output = subprocess.run([sys.executable, __file__, "--child", str(size), str(threads),
-                                     str(args.steps), walls],
+                                     str(args.steps), walls, args.arch],
                                     capture_output=True, text=True, check=True).stdout
             runs.append(json.loads(output.strip().splitlines()[-1]))
         runs.sort(key=lambda run: run["ns_per_particle_step"])

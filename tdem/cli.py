@@ -59,10 +59,13 @@ def _command_check(args) -> int:
           + f" (total {sum(counts.values())})")
     for name, rayleigh in step.rayleigh_times.items():
         print(f"Rayleigh time T_R[{name}]: {rayleigh:.4g} s")
-    print(f"Hertz contact time at {step.max_impact_speed:.3g} m/s: {step.hertz_time_min:.4g} s ({step.hertz_pair})")
+    law = "Hertz" if model.slots.normal == "hertz" else "Hooke"
+    print(f"{law} contact time at {step.max_impact_speed:.3g} m/s: {step.hertz_time_min:.4g} s ({step.hertz_pair})")
     mode = f"auto, {case.simulation['rayleigh_fraction']} T_R" if step.automatic else "given"
     print(f"time step: {step.time_step:.4g} s ({mode}); dt/T_R = {step.rayleigh_fraction:.3f}; "
-          f"{step.steps_per_contact:.1f} steps per Hertz contact")
+          f"{step.steps_per_contact:.1f} steps per {law} contact")
+    print("contact slots compiled: " + ", ".join(model.slots.compiled)
+          + (f"; cohesion reaches {model.slots.reach:.4g} m beyond contact" if model.slots.reach else ""))
     n_steps = math.ceil(case.simulation["duration"] / step.time_step)
     print(f"steps for duration {case.simulation['duration']} s: {n_steps} "
           f"({n_steps * max(sum(counts.values()), 1):.3g} particle-steps)")

@@ -177,6 +177,7 @@ class ContactForces:
         self.wall_table = ParameterTable(slots, wall_pairs)
         # how far beyond contact a pair interacts (cohesion), m; 0 compiles the touching test alone
         self.reach = float(slots.reach)
+        self.rolls = slots.rolling != "none"  # compile the rolling torques at all
         self.history_size = slots.history_size
         self.walls = walls
         self.triangles = triangles
@@ -197,7 +198,10 @@ class ContactForces:
         force, tangential_force, rolling_torque, new_history = self.law(
             overlap, normal, normal_speed, tangential_velocity, spin,
             self.wall_table.law_parameters(wall, state.particle_type[p]), history, self.time_step)
-        return force, rolling_torque - lever * normal.cross(tangential_force), new_history
+        torque = -lever * normal.cross(tangential_force)
+        if ti.static(self.rolls):
+            torque += rolling_torque
+        return force, torque, new_history
 
     @ti.kernel
     def compute(self, state: ti.template(), neighbors: ti.template(), pairs: ti.template(),
@@ -230,7 +234,9 @@ class ContactForces:
             radius_sum = radius_i + state.radius[j]
             distance_squared = separation.norm_sqr()
             new_history = ti.Vector([0.0] * self.history_size, dt=f64)
-            interacting = radius_sum + self.reach  # == radius_sum (compile time) without cohesion
+            interacting = radius_sum
+            if ti.static(self.reach > 0.0):  # cohesion reaches beyond contact
+                interacting = radius_sum + self.reach
             if distance_squared < interacting * interacting:
                 distance = ti.sqrt(distance_squared)
                 normal = separation * (1.0 / distance)
@@ -250,9 +256,12 @@ class ContactForces:
                     pairs.history[slot], self.time_step)
                 lever_cross_force = normal.cross(tangential_force)
                 force += force_on_i
-                torque += rolling_torque - lever_i * lever_cross_force
+                torque -= lever_i * lever_cross_force
                 worst_overlap = ti.max(worst_overlap, overlap)
-                other_torque = -rolling_torque - lever_j * lever_cross_force
+                other_torque = -lever_j * lever_cross_force
+                if ti.static(self.rolls):
+                    torque += rolling_torque
+                    other_torque -= rolling_torque
                 pairs.result[slot] = ti.Vector([force_on_i[0], force_on_i[1], force_on_i[2],
                                                 other_torque[0], other_torque[1], other_torque[2], overlap])
             else:
@@ -328,7 +337,9 @@ class ContactForces:
             t = triangle_index[entry]
             point, feature = triangles.closest(t, position)
             distance_squared = (position - point).norm_sqr()
-            interacting = radius + self.reach  # == radius (compile time) without cohesion
+            interacting = radius
+            if ti.static(self.reach > 0.0):  # cohesion reaches beyond contact
+                interacting = radius + self.reach
             if distance_squared < interacting * interacting and triangles.owns(t, feature):
                 overlap = radius - ti.sqrt(distance_squared)
                 duplicate = -1

@@ -114,7 +114,7 @@ class Inserter:
             self.streams.append(Stream(type_index, float(model.type_radius[type_index]), insertion.region,
                                        insertion.rate, insertion.count, np.asarray(insertion.velocity, float),
                                        insertion.start, np.random.default_rng([seed, index])))
-        self.wall_points, self.wall_normals = model.wall_points, model.wall_normals
+        self.model = model
         self.triangle_corners = triangle_corners if triangle_corners is not None else np.zeros((0, 3, 3))
 
     @property
@@ -140,8 +140,8 @@ class Inserter:
             pairs = cKDTree(centres).sparse_distance_matrix(tree, radius + tree_radii.max(), output_type="ndarray")
             touching = pairs["v"] < radius + tree_radii[pairs["j"]]
             clear[pairs["i"][touching]] = False
-        if len(self.wall_points):
-            clear &= np.all((centres - self.wall_points) @ self.wall_normals.T >= radius, axis=1)
+        if self.model.n_plane_walls:
+            clear &= np.all(self.model.plane_distances(centres) >= radius, axis=1)
         if len(nearby_triangles):
             offsets = _closest_points_on_triangles(centres, nearby_triangles) - centres[:, None, :]
             clear &= np.all(np.sum(offsets * offsets, axis=-1) >= radius * radius, axis=1)

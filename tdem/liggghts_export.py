@@ -145,15 +145,12 @@ def _check_supported(case: CaseSpec) -> list[str]:
     """Refuse what LIGGGHTS cannot express as tdem does; return the warnings for the rest."""
     found = []
     contact = case.contact
-    if contact["rolling"] != "none":
-        _fail(case, "[contact].rolling", f"rolling model {contact['rolling']!r} has no LIGGGHTS equivalent "
-              "that tdem implements")
+    if contact["cohesion"] != "none":
+        _fail(case, "[contact].cohesion",
+              f"cohesion {contact['cohesion']!r} has no LIGGGHTS 3.8 counterpart (its cohesion sjkr is "
+              'a different law); set [contact].cohesion = "none" for the side-by-side deck')
     for index, interaction in enumerate(case.interactions):
         where = f"[[interaction]] #{index + 1} ({'-'.join(interaction.materials)})"
-        if interaction.rolling_friction > 0:
-            _fail(case, f"{where}.rolling_friction",
-                  f"rolling friction {interaction.rolling_friction} > 0: tdem has no rolling-resistance "
-                  "model (LIGGGHTS' rolling_friction cdt/epsd would be different physics); set it to 0")
         if interaction.restitution <= LIGGGHTS_MIN_RESTITUTION:
             _fail(case, f"{where}.restitution",
                   f"restitution {interaction.restitution} is below LIGGGHTS' limit: it requires "
@@ -222,15 +219,18 @@ def _mesh_precision(mesh) -> float | None:
 
 
 def _model_keywords(case: CaseSpec) -> tuple[str, str]:
-    """(`model hertz tangential ...`, the model options) shared by pair_style and wall/gran."""
+    """(`model hertz|hooke tangential ... [rolling_friction cdt|epsd]`, the model options) shared
+    by pair_style and wall/gran."""
     contact = case.contact
     tangential = "history" if contact["tangential"] == "history" else "off"
+    normal = "hertz" if contact["model"] == "hertz_mindlin" else "hooke"
+    rolling = f" rolling_friction {contact['rolling']}" if contact["rolling"] != "none" else ""
     options = []
     if contact["limit_force"]:
         options.append("limitForce on")
     if not contact["tangential_damping"]:
         options.append("tangential_damping off")
-    return f"model hertz tangential {tangential}", " ".join(options)
+    return f"model {normal} tangential {tangential}{rolling}", " ".join(options)
 
 
 class _UniqueIds:
@@ -306,6 +306,21 @@ def _material_lines(case: CaseSpec, materials: list[str], youngs: list[float], t
         + " ".join(map(_number, _pair_values(case, materials, "restitution", UNUSED_PAIR_RESTITUTION))),
         f"fix             m4 all property/global coefficientFriction peratomtypepair {n_types} "
         + " ".join(map(_number, _pair_values(case, materials, "friction", UNUSED_PAIR_FRICTION))),
+    ]
+    if case.contact["model"] == "hooke":
+        speed = case.contact["characteristic_velocity"]
+        if speed == "auto":
+            from .model import expected_impact_speed
+            speed = expected_impact_speed(case)
+        lines.append(f"fix             m5 all property/global characteristicVelocity scalar {_number(speed)}")
+    if case.contact["rolling"] != "none":
+        lines.append(f"fix             m6 all property/global coefficientRollingFriction peratomtypepair {n_types} "
+                     + " ".join(map(_number, _pair_values(case, materials, "rolling_friction", 0.0))))
+    if case.contact["rolling"] == "epsd":
+        lines.append(f"fix             m7 all property/global coefficientRollingViscousDamping peratomtypepair "
+                     f"{n_types} " + " ".join(map(_number, _pair_values(case, materials, "rolling_viscous_damping",
+                                                                        0.0))))
+    lines += [
         "",
         f"pair_style      gran {model_words} {model_options}".rstrip(),
         "pair_coeff      * *",

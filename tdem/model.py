@@ -125,7 +125,7 @@ class TimeStep:
                          f"{MAX_SAFE_RAYLEIGH_FRACTION} T_R; lower simulation.rayleigh_fraction "
                          "or simulation.time_step")
         if self.steps_per_contact < MIN_STEPS_PER_CONTACT:
-            found.append(f"unsafe time step: a Hertz contact at {self.max_impact_speed:.3g} m/s "
+            found.append(f"unsafe time step: a contact at {self.max_impact_speed:.3g} m/s "
                          f"({self.hertz_pair}) lasts only {self.steps_per_contact:.1f} steps "
                          f"(< {MIN_STEPS_PER_CONTACT}); lower the time step")
         return found
@@ -162,6 +162,10 @@ class Model:
     @property
     def n_plane_walls(self) -> int:
         return len(self.wall_names)
+
+    def plane_distances(self, position: np.ndarray) -> np.ndarray:
+        """Signed distance (m) of each centre (P, 3) to each plane wall: (P, W), < 0 behind it."""
+        return np.einsum("pwk,wk->pw", np.asarray(position)[:, None, :] - self.wall_points[None], self.wall_normals)
 
     @property
     def type_mass(self) -> np.ndarray:

@@ -12,7 +12,7 @@ FIELD_TREE_MARGIN = 64
 
 def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = False,
                 kernel_profiler: bool = False) -> dict:
-    """Start Taichi with 64-bit floats on ``arch`` ("cpu" or "gpu"). Calling it again with the
+    """Start Taichi with 64-bit floats on ``arch`` ("cpu" or "gpu": CUDA). Calling it again with the
     same settings does nothing; with other settings it raises (Taichi cannot restart safely
     while fields exist). ``kernel_profiler`` records the time of every kernel (bench/profile.py)."""
     global _started
@@ -23,7 +23,9 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = Fal
         return _started
     import taichi as ti
 
-    backend = {"cpu": ti.cpu, "gpu": ti.gpu}[arch]
+    if arch == "gpu":
+        _check_cuda_driver()
+    backend = {"cpu": ti.cpu, "gpu": ti.cuda}[arch]
     # advanced_optimization off: the single-thread multi-step kernel then compiles in ~1.5 s
     # instead of ~14 s, and the stepping speed is unchanged within noise (measured on the
     # 10k-sphere bed: 289-294 vs 299-301 ns per particle-step, 2 threads).
@@ -33,8 +35,29 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = Fal
     if threads:
         options["cpu_max_num_threads"] = int(threads)
     ti.init(**options)
+    if arch == "gpu" and ti.lang.impl.current_cfg().arch != ti.cuda:
+        ti.reset()
+        raise RuntimeError("--arch gpu: Taichi could not start CUDA and would fall back to the CPU; "
+                           "run with --arch cpu")
     _started = wanted
     return _started
+
+
+def _check_cuda_driver():
+    """Refuse ``arch="gpu"`` before Taichi starts when there is no CUDA driver (Taichi 1.7 then
+    crashes while looking for another GPU backend instead of reporting it)."""
+    import ctypes
+
+    try:
+        ctypes.CDLL("libcuda.so.1")
+    except OSError:
+        raise RuntimeError("--arch gpu needs an NVIDIA GPU with its CUDA driver (libcuda.so.1), and this "
+                           "machine has none; run with --arch cpu (the default)") from None
+
+
+def on_gpu() -> bool:
+    """Whether Taichi runs on a GPU (``init_taichi(arch="gpu")``)."""
+    return _started is not None and _started["arch"] == "gpu"
 
 
 def ensure_taichi() -> dict:

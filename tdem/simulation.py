@@ -20,7 +20,7 @@ import numpy as np
 
 from .case import CaseError, CaseSpec, resolved_toml
 from .model import Model, build_model, fastest_possible_speed
-from .runtime import check_room_for_fields, ensure_taichi
+from .runtime import check_room_for_fields, ensure_taichi, on_gpu
 
 # Settling criterion (stop_when_settled): the bed counts as settled when at least
 # SETTLED_FRACTION of the particles move slower than SETTLED_SPEED and none faster than
@@ -42,6 +42,8 @@ MAX_STEPS_PER_CHUNK = 2000
 # Below this many particles a run uses one thread and many steps per kernel launch: a parallel
 # kernel launch costs ~80 µs on the 2-core reference machine, more than the work it splits.
 SERIAL_BELOW_PARTICLES = 1000
+# On a GPU one thread is far slower than a CPU core: only tiny scenes take the serial path there.
+SERIAL_BELOW_PARTICLES_GPU = 64
 # A leaked particle that moved more than this fraction of its radius per step may have jumped a
 # wall between two steps (the diagnosis then blames the step).
 TUNNELLING_TRAVEL_RATIO = 0.5
@@ -135,7 +137,7 @@ class Simulation:
     @property
     def serial(self) -> bool:
         """Small scenes run on one thread, many steps per kernel launch."""
-        return self.state.count < SERIAL_BELOW_PARTICLES
+        return self.state.count < (SERIAL_BELOW_PARTICLES_GPU if on_gpu() else SERIAL_BELOW_PARTICLES)
 
     def _compute_forces(self):
         neighbors = self.neighbors
@@ -250,11 +252,7 @@ class Simulation:
         count = self.state.count
         if not count or not self.model.n_plane_walls:
             return np.zeros(count, dtype=bool)
-        return np.any(self._plane_distances(self.state.position.to_numpy()[:count]) < 0.0, axis=1)
-
-    def _plane_distances(self, position) -> np.ndarray:
-        """Signed distance (m) of each centre (P, 3) to each plane wall: (P, W), < 0 behind it."""
-        return np.einsum("pwk,wk->pw", position[:, None, :] - self.model.wall_points[None], self.model.wall_normals)
+        return np.any(self.model.plane_distances(self.state.position.to_numpy()[:count]) < 0.0, axis=1)
 
     def describe_leak(self) -> str:
         """Where the latest leaked particle went and the likely cause."""
@@ -264,7 +262,7 @@ class Simulation:
             data = self.particles(["position", "velocity", "particle_id"])
             index = int(behind[0])
             position = data["position"][index]
-            wall = model.wall_names[int(np.argmin(self._plane_distances(position[None])[0]))]
+            wall = model.wall_names[int(np.argmin(self.model.plane_distances(position[None])[0]))]
             where = (f"particle id {int(data['particle_id'][index])} lies behind plane wall {wall!r} at "
                      f"{np.array2string(position, precision=4)} m")
             speed = float(np.linalg.norm(data["velocity"][index]))
@@ -306,7 +304,7 @@ class Simulation:
         other = int(np.argmin(gap))
         if np.isfinite(gap[other]):
             candidates.append((-gap[other], f"particle id {int(ids[other])}"))
-        for distance, name in zip(self._plane_distances(centre[None])[0], model.wall_names):
+        for distance, name in zip(self.model.plane_distances(centre[None])[0], model.wall_names):
             candidates.append((own - float(distance), f"plane wall {name!r}"))
         for mesh in self.case.mesh_walls:
             closest = _closest_points_on_triangles(centre[None], mesh.vertices[mesh.faces])[0]
@@ -452,6 +450,9 @@ class _Run:
             self.writer = RunWriter(self.out_dir, case.name, resolved_toml(case), model.type_names,
                                     2.0 * model.type_radius, model.type_density,
                                     {mesh.name: (mesh.vertices, mesh.faces) for mesh in case.mesh_walls})
+            # what the kernels were compiled with, e.g. "normal:hertz, tangential:history:rescale"
+            self.writer.h5.attrs["contact_slots"] = ", ".join(sim.slots.compiled)
+            self.writer.h5.attrs["cohesion_reach_m"] = float(sim.slots.reach)
         frame_interval = case.output["frame_interval"]
         self.frame_every = max(1, int(round(frame_interval / dt))) if frame_interval > 0 else 0
         self.frames = None  # the in-run frame writer, made at the first frame

@@ -263,3 +263,39 @@ def lattice_bed_case(kind: str = "fcc", columns: int = 7, layers: int = 12, diam
                 [{"particle_type": "grain", "positions": positions.tolist()}])
     raw["simulation"]["name"] = f"{kind}_bed"
     return parse_case(raw, source=f"<{kind} bed>")
+
+
+def fine_powder_pour_case(diameter: float, hamaker_constant: float, columns: int = 6, layers: int = 6,
+                          seed: int = 1, youngs_modulus: float = 1e7) -> CaseSpec:
+    """Spheres of one ``diameter`` (m) falling from a jittered loose cubic lattice (spacing 1.5 d,
+    ``columns``² × ``layers``) into a square box of plane walls (side 1.5 d · columns), with van
+    der Waals attraction of Hamaker constant ``hamaker_constant`` (J; 0: none) — the scene of the
+    thesis' Figure 3 (Yang et al. 2000: porosity rises as size falls below ~100 µm). Everything
+    scales with d, so without cohesion the bed is the same at every size; soft grains
+    (``youngs_modulus``, Pa) keep the step long. Runs until settled."""
+    rng = np.random.default_rng(seed)
+    spacing = 1.5 * diameter
+    side = spacing * columns
+    grid = np.arange(columns) * spacing + 0.5 * spacing
+    positions = [[x, y, 0.75 * diameter + spacing * layer] for layer in range(layers) for x in grid for y in grid]
+    positions = np.asarray(positions) + rng.uniform(-0.2, 0.2, size=(len(positions), 3)) * diameter
+    fall_speed = math.sqrt(2.0 * 9.81 * spacing * layers)
+    velocities = rng.normal(0.0, 0.05 * fall_speed, size=positions.shape)
+    grain = Material(youngs_modulus, 0.3, 2500.0)
+    interaction = {"restitution": 0.3, "friction": 0.3}
+    if hamaker_constant > 0.0:
+        interaction["hamaker_constant"] = hamaker_constant
+    walls = [{"name": name, "material": "grain", "plane": {"point": point, "normal": normal}}
+             for name, point, normal in (
+                 ("floor", [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]), ("x0", [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]),
+                 ("x1", [side, 0.0, 0.0], [-1.0, 0.0, 0.0]), ("y0", [0.0, 0.0, 0.0], [0.0, 1.0, 0.0]),
+                 ("y1", [0.0, side, 0.0], [0.0, -1.0, 0.0]))]
+    height = spacing * (layers + 2)
+    raw = _base(20.0 * math.sqrt(2.0 * height / 9.81), 0.2, (0.0, 0.0, -9.81),
+                ([-diameter, -diameter, -diameter], [side + diameter, side + diameter, height]),
+                [_material("grain", grain)], [{"materials": ["grain", "grain"], **interaction}],
+                [{"name": "powder", "diameter": diameter, "material": "grain"}], walls,
+                [{"particle_type": "powder", "positions": positions.tolist(), "velocities": velocities.tolist()}])
+    raw["simulation"]["stop_when_settled"] = True
+    raw["contact"] = {"cohesion": "van_der_waals"} if hamaker_constant > 0.0 else {}
+    return parse_case(raw, source=f"<fine powder pour, d = {diameter:g} m>")

@@ -1,6 +1,9 @@
-"""Taichi starts once per test session, on the CPU with two threads (the CI machine), and
-restarts between test modules once the session has used many of Taichi's field trees (each
-Simulation adds some; Taichi frees none while it runs)."""
+"""Taichi starts once per test session, on the CPU with two threads (the CI machine), or on the
+GPU when ``TDEM_TEST_ARCH=gpu`` (``bench/gpu_check.py``), and restarts between test modules
+once the session has used many of Taichi's field trees (each Simulation adds some; Taichi
+frees none while it runs)."""
+import os
+
 import pytest
 
 # Restart Taichi before a module when more trees than this are in use (of 512).
@@ -11,7 +14,8 @@ RESTART_ABOVE_FIELD_TREES = 250
 def taichi_cpu():
     from tdem.runtime import init_taichi
 
-    return init_taichi(arch="cpu", threads=2)
+    arch = os.environ.get("TDEM_TEST_ARCH", "cpu")
+    return init_taichi(arch=arch, threads=2 if arch == "cpu" else None)
 
 
 @pytest.fixture(scope="module", autouse=True)

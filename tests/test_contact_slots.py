@@ -17,7 +17,7 @@ from tdem.contact import VACUUM_PERMITTIVITY, ContactSlots, cohesion_force_numpy
     hooke_damping, pair_parameters
 from tdem.model import hertz_max_overlap
 from tdem.simulation import Simulation
-from tdem.verification import Material, impact_case, incline_case, measure_impact
+from tdem.verification import Material, fine_powder_pour_case, impact_case, incline_case, measure_impact
 
 GRAVITY = 9.81  # m/s², incline_case's
 HAMAKER = 1e-19  # J
@@ -46,13 +46,17 @@ def test_hooke_impact_lasts_pi_over_omega_and_rebounds_at_the_restitution(target
     stiffness, mass = table.hooke_stiffness[0, 0], table.effective_mass[0, 0]
     damping = hooke_damping(stiffness, table.damping_ratio[0, 0], mass)
     measured = measure_impact(sim)
-    assert measured.steps_in_contact > 200
-    assert relative_error(measured.contact_duration, hooke_contact_time(stiffness, damping, mass)) < 0.005
+    expected_duration = hooke_contact_time(stiffness, damping, mass)
     if target == "wall":
         rebound = measured.velocity_after[0, 2] / -measured.velocity_before[0, 2]
     else:
         rebound = -(measured.velocity_after[1, 0] - measured.velocity_after[0, 0]) / (
             measured.velocity_before[1, 0] - measured.velocity_before[0, 0])
+    print(f"\nHooke {target}, e = {restitution}: {measured.steps_in_contact} steps, contact time "
+          f"{100 * (measured.contact_duration / expected_duration - 1):+.3f} %, restitution "
+          f"{100 * (rebound / restitution - 1):+.3f} %")
+    assert measured.steps_in_contact > 200
+    assert relative_error(measured.contact_duration, expected_duration) < 0.005
     assert relative_error(rebound, restitution) < 0.005
 
 
@@ -87,6 +91,9 @@ def test_rolling_resistance_stops_a_rolling_sphere_in_the_analytic_distance(mode
             break
     else:
         pytest.fail("the sphere never stopped")
+    print(f"\n{model}: stopped after {state['position'][0, 0]:.6g} m (theory {expected:.6g} m, "
+          f"{100 * (state['position'][0, 0] / expected - 1):+.3f} %) at t = {sim.time:.4g} s "
+          f"(theory {stop_time:.4g} s)")
     assert relative_error(state["position"][0, 0], expected) < 0.01
     assert relative_error(sim.time, stop_time) < 0.02
 
@@ -198,6 +205,36 @@ def test_capillary_bridge_holds_two_spheres_unless_they_carry_more_than_its_ener
         assert relative_error(relative_speed, math.sqrt(speed ** 2 - 2.0 * work / mass)) < 0.01
 
 
+def settled_bulk_packing_density(diameter, hamaker_constant):
+    """Solid fraction of a settled :func:`fine_powder_pour_case` bed: the spheres' volume over
+    the box's floor area times the bed height (the 90th percentile of the centres' heights plus
+    a radius)."""
+    case = fine_powder_pour_case(diameter, hamaker_constant, layers=10)
+    sim = Simulation(case)
+    while not sim.is_settled() and sim.time < case.simulation["duration"]:
+        sim.advance(1000)
+    assert sim.is_settled()
+    heights = sim.particles(["position"])["position"][:, 2]
+    side = case.plane_walls[2].point[0]
+    bed_height = np.percentile(heights, 90) + 0.5 * diameter
+    return len(heights) * math.pi / 6.0 * diameter ** 3 / (side ** 2 * bed_height)
+
+
+def test_van_der_waals_loosens_a_fine_powder_as_in_thesis_figure_3():
+    """Yang et al. (2000), thesis Figure 3: with van der Waals attraction (A = 6.5e-20 J) the
+    porosity of a poured bed rises as the size falls below ~100 µm; without it the scaled scene
+    packs alike at any size. Measured (360 spheres): φ = 0.537 at 1 mm, 0.332 at 50 µm, and
+    0.543 at 50 µm without cohesion."""
+    hamaker = 6.5e-20
+    coarse = settled_bulk_packing_density(1e-3, hamaker)
+    fine = settled_bulk_packing_density(5e-5, hamaker)
+    fine_without_cohesion = settled_bulk_packing_density(5e-5, 0.0)
+    print(f"\npacking density: 1 mm {coarse:.3f}, 50 µm {fine:.3f}, 50 µm without van der Waals "
+          f"{fine_without_cohesion:.3f}")
+    assert fine < coarse - 0.1
+    assert abs(fine_without_cohesion - coarse) < 0.03
+
+
 # ------------------------------------------------------------------ what is compiled
 def test_a_scene_without_rolling_or_cohesion_compiles_neither():
     sim = Simulation(impact_case("wall", speed=1.0))
@@ -239,3 +276,34 @@ def test_a_charge_without_the_electrostatic_slot_is_refused():
     with pytest.raises(CaseError) as error:
         impact_case("sphere", charge=1e-9)
     assert error.value.key.endswith(".charge")
+
+
+def test_the_epsd_rolling_springs_survive_a_snapshot_and_restore():
+    """EPSD's rolling spring torque is contact history (pairs and walls): a run restored from a
+    snapshot continues bit-identically to the run that wrote it."""
+    from tdem.case import parse_case
+    from tdem.verification import lattice_bed_case
+
+    bed = lattice_bed_case("fcc", columns=3, layers=3, particle=SOFT_GRAIN, wall=SOFT_GRAIN)
+    raw = dict(bed.resolved)
+    raw["contact"] = {**raw["contact"], "rolling": "epsd"}
+    raw["interaction"] = [{**entry, "rolling_friction": 0.1, "rolling_viscous_damping": 0.3}
+                          for entry in raw["interaction"]]
+    case = parse_case(raw, source="<epsd bed>")
+    sim = Simulation(case)
+    sim.advance(300)
+    data = sim.snapshot_data()
+    snapshot = {**{key: value for key, value in data.items() if key not in ("extra", "attrs")},
+                **data["extra"], **data["attrs"], "step": sim.step_count}
+    assert np.any(snapshot["contact_rolling_torque"] != 0.0) and np.any(snapshot["wall_rolling_torque"] != 0.0)
+    twin = Simulation(case)
+    twin.restore(snapshot)
+    sim.advance(200)
+    twin.advance(200)
+    ours, theirs = sim.snapshot_data(), twin.snapshot_data()
+    for key in ("position", "velocity", "angular_velocity"):
+        assert np.array_equal(ours[key], theirs[key]), key
+    def by_pair(snapshot):  # the pairs in memory order, which a restore may change
+        order = np.lexsort(snapshot["extra"]["contact_pair_id"].T)
+        return snapshot["extra"]["contact_rolling_torque"][order]
+    assert np.array_equal(by_pair(ours), by_pair(theirs))

@@ -40,9 +40,11 @@ def test_the_inserted_count_follows_rate_times_time(region):
 
 def test_inserted_particles_overlap_nothing_and_stay_inside_the_region():
     floor = {"name": "floor", "material": "grain", "plane": {"point": [0, 0, 0], "normal": [0, 0, 1]}}
+    # a second plane, cutting through the region: candidates behind it or within r of it are refused
+    side = {"name": "side", "material": "grain", "plane": {"point": [0.03, 0, 0], "normal": [-1, 0, 0]}}
     plate = {"name": "plate", "material": "grain", "builder": "plate",
              "builder_params": {"corners": [[-0.1, 0.0, -0.1], [0.1, 0.0, -0.1], [0.1, 0.0, 0.1], [-0.1, 0.0, 0.1]]}}
-    sim = insertion_scene(BOX, rate=5000.0, count=80, walls=[floor, plate], diameters=(0.01, 0.004))
+    sim = insertion_scene(BOX, rate=5000.0, count=80, walls=[floor, side, plate], diameters=(0.01, 0.004))
     sim.advance(round(0.02 / sim.time_step))
     data = sim.particles(["position", "radius"])
     position, radius = data["position"], data["radius"]
@@ -51,6 +53,7 @@ def test_inserted_particles_overlap_nothing_and_stay_inside_the_region():
     np.fill_diagonal(gaps, np.inf)
     assert gaps.min() >= 0.0
     assert np.all(position[:, 2] >= radius)  # clear of the floor plane
+    assert np.all(0.03 - position[:, 0] >= radius)  # clear of the side plane
     assert np.all(np.abs(position[:, 1]) >= radius)  # clear of the plate y = 0
     assert np.all((position >= np.array(BOX["box_min"])) & (position <= np.array(BOX["box_max"])))
 

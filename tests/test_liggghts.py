@@ -29,7 +29,7 @@ from tdem.liggghts_export import (DECK_NAME, DUMP_COLUMNS, LiggghtsExportError, 
                                   export_liggghts, liggghts_deck, write_deck)
 from tdem.liggghts_import import LiggghtsImportError, import_liggghts
 from tdem.model import build_model, hertz_contact_time
-from tdem.verification import impact_case
+from tdem.verification import impact_case, incline_case
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
 LIGGGHTS = shutil.which("liggghts")
@@ -209,10 +209,11 @@ def test_what_liggghts_cannot_express_is_refused_naming_the_key():
     tilted["wall"][0]["plane"]["normal"] = [0.0, 0.6, 0.8]
     with pytest.raises(LiggghtsExportError, match=r"plane\.normal.*not along x, y or z"):
         liggghts_deck(parse_case(tilted, source="<tilted>"))
-    rolling = copy.deepcopy(base.resolved)
-    rolling["interaction"][1]["rolling_friction"] = 0.1
-    with pytest.raises(LiggghtsExportError, match=r"rolling_friction.*tdem has no rolling"):
-        liggghts_deck(parse_case(rolling, source="<rolling>"))
+    cohesive = copy.deepcopy(base.resolved)
+    cohesive["contact"]["cohesion"] = "van_der_waals"
+    cohesive["interaction"][1]["hamaker_constant"] = 1e-19
+    with pytest.raises(LiggghtsExportError, match=r"\[contact\]\.cohesion.*no LIGGGHTS 3\.8 counterpart"):
+        liggghts_deck(parse_case(cohesive, source="<cohesive>"))
     inelastic = copy.deepcopy(base.resolved)
     inelastic["interaction"][0]["restitution"] = 0.03
     with pytest.raises(LiggghtsExportError, match=r"restitution.*0\.05 < coefficientRestitution"):
@@ -397,6 +398,11 @@ COLLISIONS = {
     "oblique on a plane, limitForce, no tangential damping": lambda: impact_case(
         "wall", speed=1.0, angle_deg=40.0, restitution=0.5, friction=0.3,
         contact={"history_rotation": "project", "limit_force": True, "tangential_damping": False}),
+    "oblique on a plane, Hooke": lambda: impact_case(
+        "wall", speed=1.0, angle_deg=40.0, restitution=0.5, friction=0.3,
+        contact={"history_rotation": "project", "model": "hooke"}),
+    "head-on pair, Hooke": lambda: impact_case("sphere", speed=1.0, restitution=0.5, friction=0.3,
+                                               contact={"history_rotation": "project", "model": "hooke"}),
 }
 
 
@@ -418,8 +424,35 @@ def test_collisions_agree_with_liggghts(scene, tmp_path):
     # the contact happened and ended: velocities changed by a good part of the impact speed
     first, last = states[0][2], states[-1][2]
     assert np.abs(last["velocity"] - first["velocity"]).max() > 0.3 * speed
-    if scene != "head-on pair":
+    if not scene.startswith("head-on pair"):
         assert np.abs(last["angular_velocity"] - first["angular_velocity"]).max() > 0.1 * speed / diameter
+    assert all(value <= CONTACT_RELATIVE_TOLERANCE for value in relative.values()), relative
+
+
+ROLLING_STEPS = 4000
+
+
+@needs_liggghts
+@pytest.mark.parametrize("rolling", ["cdt", "epsd"])
+def test_rolling_resistance_agrees_with_liggghts(rolling, tmp_path):
+    """A sphere rolling on a plane, slowed by rolling resistance (μ_r = 0.2; EPSD with viscous
+    damping 0.3), step by step beside LIGGGHTS' rolling_model_cdt.h / rolling_model_epsd.h."""
+    speed, radius = 0.05, 0.005
+    interaction = {"rolling_friction": 0.2}
+    if rolling == "epsd":
+        interaction["rolling_viscous_damping"] = 0.3
+    base = incline_case(0.0, friction=0.5, restitution=0.5, contact={"rolling": rolling, "history_rotation": "project"},
+                        interaction=interaction, velocity=(speed, 0.0, 0.0),
+                        angular_velocity=(0.0, speed / radius, 0.0))
+    dt = build_model(base).step.time_step
+    case = with_overrides(base, simulation__duration=ROLLING_STEPS * dt, output__snapshot_interval=COMPARE_EVERY * dt)
+    differences, states = compare_trajectories(case, tmp_path / "deck")
+    relative = {"position": differences["position"] / (2 * radius), "velocity": differences["velocity"] / speed,
+                "angular_velocity": differences["angular_velocity"] * radius / speed}
+    print(f"\nrolling {rolling}: {len(states)} states over {states[-1][0]} steps, largest relative differences "
+          + ", ".join(f"{key} {value:.2e}" for key, value in relative.items()))
+    slowed = states[0][2]["velocity"][0, 0] - states[-1][2]["velocity"][0, 0]
+    assert slowed > 0.5 * 5.0 / 7.0 * 0.2 * 9.81 * ROLLING_STEPS * dt  # the resistance acted
     assert all(value <= CONTACT_RELATIVE_TOLERANCE for value in relative.values()), relative
 
 
