@@ -9,7 +9,7 @@ history`` (see ``shared/spec/contact-model.md``).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -236,9 +236,9 @@ def contact_slots(case: CaseSpec, type_pairs: PairTable, wall_pairs: PairTable) 
     if contact["cohesion_range"] != "auto":
         reach = contact["cohesion_range"]
     else:
-        with_cohesion = ContactSlots(**{**slots.__dict__, "cohesion": cohesion, "reach": 1.0})
+        with_cohesion = replace(slots, cohesion=cohesion, reach=1.0)  # any reach: only the law is read
         reach = max(cohesion_reach(with_cohesion, table) for table in (type_pairs, wall_pairs))
-    return ContactSlots(**{**slots.__dict__, "cohesion": cohesion, "reach": float(reach)})
+    return replace(slots, cohesion=cohesion, reach=float(reach))
 
 
 def cohesion_reach(slots: ContactSlots, table: PairTable) -> float:
