@@ -11,7 +11,9 @@ separate processes, interleaved, with these contact settings:
 - ``van der Waals``: A = 1e-20 J (reach 12.6 nm: the neighbour cut-off barely grows);
 - ``hooke``: the linear normal law.
 
-It prints the median ns per particle-step of each and its ratio to ``baseline`` and ``default``.
+It prints the median ns per particle-step of each and, since the machine's speed drifts between
+repeats, the median of the ratios taken within each repeat (variant / ``baseline`` and variant /
+``default``, run next to each other) with their range.
 
     python bench/slot_cost.py                    # 3 repeats, 1 thread
     python bench/slot_cost.py --repeats 5 --threads 2 --baseline-rev 5e727d7
@@ -26,7 +28,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 BED = (23, 20)  # columns, layers: 10 580 spheres
-STEPS = 1000
+STEPS = 2000
 WARMUP_STEPS = 300
 # the commit before the rolling / cohesion / Hooke slots (issue 11)
 DEFAULT_BASELINE_REV = "5e727d7"
@@ -40,11 +42,16 @@ VARIANTS = {
     "hooke": ({"model": "hooke"}, {}),
 }
 
+# Taichi started with the same options in both trees (the baseline's init_taichi predates
+# fast_math = False), so only the kernels' code differs.
 CHILD = """
 import json, sys, time
 sys.path.insert(0, {tree!r})
-from tdem.runtime import init_taichi
-init_taichi(threads={threads})
+import taichi as ti
+ti.init(arch=ti.cpu, default_fp=ti.f64, default_ip=ti.i32, cpu_max_num_threads={threads}, offline_cache=True,
+        advanced_optimization=False, fast_math=False, log_level=ti.WARN, kernel_profiler=True)
+import tdem.runtime
+tdem.runtime._started = {{"arch": "cpu", "threads": {threads}, "debug": False, "kernel_profiler": True}}
 from tdem.case import parse_case
 from tdem.simulation import Simulation
 from tdem.verification import Material, lattice_bed_case
@@ -59,10 +66,17 @@ if contact or interaction:
     case = parse_case(raw, source="<bed>")
 sim = Simulation(case)
 sim.advance({warmup})
+ti.profiler.clear_kernel_profiler_info()
 start = time.perf_counter()
 sim.advance({steps})
 elapsed = time.perf_counter() - start
+profiler = ti.profiler.kernel_profiler.get_default_kernel_profiler()
+profiler._update_records()
+profiler._count_statistics()
+# every kernel at its fastest call: what a step costs when nothing else takes the core
+fastest_ms = sum(record.min_time * record.counter for record in profiler._statistical_results.values())
 print(json.dumps({{"ns": 1e9 * elapsed / (sim.n_particles * {steps}),
+                  "fastest_ns": 1e6 * fastest_ms / (sim.n_particles * {steps}),
                   "compiled": list(getattr(sim, "slots", None).compiled) if hasattr(sim, "slots") else []}}))
 """
 
@@ -89,26 +103,39 @@ def main():
                         args.baseline_rev], check=True, capture_output=True)
         try:
             times = {name: [] for name in args.variants}
+            fastest = {name: [] for name in args.variants}
             compiled = {}
             for repeat in range(args.repeats):  # interleaved, so drifts hit every variant alike
                 for name in args.variants:
                     result = run(baseline_tree if name == "baseline" else REPO, name, args.threads)
                     times[name].append(result["ns"])
+                    fastest[name].append(result["fastest_ns"])
                     compiled[name] = result["compiled"]
-                    print(f"  repeat {repeat + 1}: {name}: {result['ns']:.1f} ns/particle-step", flush=True)
+                    print(f"  repeat {repeat + 1}: {name}: {result['ns']:.1f} ns/particle-step "
+                          f"(kernels at their fastest: {result['fastest_ns']:.1f})", flush=True)
         finally:
             subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(baseline_tree)],
                            capture_output=True)
-    median = {name: sorted(values)[len(values) // 2] for name, values in times.items()}
+    def median(values):
+        return sorted(values)[len(values) // 2]
+
+    def paired(figures, name, reference):
+        if reference not in figures:
+            return "—"
+        ratios = [a / b for a, b in zip(figures[name], figures[reference])]
+        return f"{median(ratios):.3f} ({min(ratios):.2f}-{max(ratios):.2f})"
+
     print(f"\nfcc bed, {BED[0]}x{BED[0]}x{BED[1]} spheres, {STEPS} steps, {args.threads} thread(s), "
-          f"median of {args.repeats}; baseline = {args.baseline_rev}")
-    print(f"{'variant':<16} {'ns/particle-step':>17} {'spread':>8} {'/ baseline':>10} {'/ default':>10}  compiled slots")
-    for name in args.variants:
-        spread = (max(times[name]) - min(times[name])) / median[name]
-        versus_baseline = median[name] / median["baseline"] if "baseline" in median else float("nan")
-        versus_default = median[name] / median["default"] if "default" in median else float("nan")
-        print(f"{name:<16} {median[name]:>17.1f} {100 * spread:>7.1f}% {versus_baseline:>10.3f} "
-              f"{versus_default:>10.3f}  {', '.join(compiled[name]) or '(before slots)'}")
+          f"{args.repeats} repeats; baseline = {args.baseline_rev}")
+    for title, figures in (("wall time of the steps", times),
+                           ("every kernel at its fastest call (Taichi's kernel profiler; robust to a "
+                            "shared machine's drift)", fastest)):
+        print(f"\n{title}")
+        print(f"{'variant':<16} {'median ns/p-step':>17} {'/ baseline, paired':>20} {'/ default, paired':>20}  "
+              "compiled slots")
+        for name in args.variants:
+            print(f"{name:<16} {median(figures[name]):>17.1f} {paired(figures, name, 'baseline'):>20} "
+                  f"{paired(figures, name, 'default'):>20}  {', '.join(compiled[name]) or '(before slots)'}")
 
 
 if __name__ == "__main__":
