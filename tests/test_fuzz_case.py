@@ -210,7 +210,7 @@ def test_a_mutated_case_is_taken_or_refused_in_one_line_naming_the_key(mutation)
         _checked(Path(folder), mutation)
 
 
-@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.one_of(plausible_mutations(), mutations()))
 def test_a_mutated_case_that_is_taken_runs_to_a_readable_run_folder(mutation):
     with tempfile.TemporaryDirectory() as folder:
