@@ -11,6 +11,8 @@ import numpy as np
 import taichi as ti
 
 from .contact import ContactSlots, make_contact_law, pair_parameters
+from .mesh import (EDGE_AB, EDGE_BC, EDGE_CA, FACE, SAME_POINT_FRACTION, VERTEX_A, VERTEX_B,
+                   VERTEX_C)
 from .neighbors import PAIR_RESULT_SIZE
 
 f64 = ti.f64
@@ -35,12 +37,12 @@ class PlaneWalls:
         return (position - self.point[wall]).dot(self.normal[wall])
 
 
-# Feature of a triangle that holds the closest point to a sphere centre.
-FACE, EDGE_AB, EDGE_BC, EDGE_CA, VERTEX_A, VERTEX_B, VERTEX_C = range(7)
-# Two contact points closer than this fraction of the radius are the same contact.
-SAME_POINT_FRACTION = 1e-9
 # Mesh contacts one particle can hold at once (a sphere in a concave corner of a box has 3).
 MESH_CONTACT_SLOTS = 6
+# A contact whose closest point moved less than this multiple of the particle's own step
+# (|v| dt) since the last step is the same contact, also when it moved onto a neighbouring
+# triangle (the closest point of a convex piece of surface moves at most as far as the centre).
+CONTACT_POINT_TRAVEL_FACTOR = 2.0
 
 
 @ti.func
@@ -78,9 +80,9 @@ def closest_point_on_triangle(point, a, b, c):
 
 @ti.data_oriented
 class TriangleWalls:
-    """All mesh-wall triangles of a scene: corners, unit normals, vertex ids (for adjacency),
-    ownership of edges and vertices (bit k: edge k = AB, BC, CA; bit 3 + k: vertex k), the
-    wall each belongs to (index into the wall pair table) and its coplanarity tolerance."""
+    """All mesh-wall triangles of a scene: corners, unit normals, vertex ids (global over the
+    scene's meshes, for adjacency), ownership of edges and vertices (bit k: edge k = AB, BC, CA;
+    bit 3 + k: vertex k) and the wall each belongs to (index into the wall pair table)."""
 
     def __init__(self, meshes, first_wall_index: int):
         self.n = sum(mesh.n_faces for mesh in meshes)
@@ -92,10 +94,9 @@ class TriangleWalls:
         self.vertex_id = ti.Vector.field(3, ti.i32, shape=slots)
         self.owned = ti.field(ti.i32, shape=slots)
         self.wall = ti.field(ti.i32, shape=slots)
-        self.cos_curvature = ti.field(f64, shape=slots)
         if not self.n:
             return
-        corners, normals, vertex_ids, owned, wall, cos_curvature = [], [], [], [], [], []
+        corners, normals, vertex_ids, owned, wall = [], [], [], [], []
         vertex_offset = 0
         for index, mesh in enumerate(meshes):
             corners.append(mesh.vertices[mesh.faces])
@@ -105,7 +106,6 @@ class TriangleWalls:
             bits += (mesh.owns_vertex.astype(np.int32) << (3 + np.arange(3))).sum(axis=1)
             owned.append(bits)
             wall.append(np.full(mesh.n_faces, first_wall_index + index))
-            cos_curvature.append(np.full(mesh.n_faces, np.cos(np.radians(mesh.curvature_deg))))
             vertex_offset += len(mesh.vertices)
         corners = np.concatenate(corners)
         self.corners = corners  # (T, 3, 3) for binning on the host
@@ -116,7 +116,6 @@ class TriangleWalls:
         self.vertex_id.from_numpy(np.concatenate(vertex_ids).astype(np.int32))
         self.owned.from_numpy(np.concatenate(owned).astype(np.int32))
         self.wall.from_numpy(np.concatenate(wall).astype(np.int32))
-        self.cos_curvature.from_numpy(np.concatenate(cos_curvature))
 
     @ti.func
     def closest(self, t, position):
@@ -131,16 +130,33 @@ class TriangleWalls:
         return result
 
     @ti.func
-    def coplanar_neighbours(self, t, u):
-        """Triangles that share a vertex and whose planes differ by less than the curvature
-        tolerance (either orientation: walls are two-sided)."""
-        shared = False
-        for k in ti.static(range(3)):
-            for m in ti.static(range(3)):
-                if self.vertex_id[t][k] == self.vertex_id[u][m]:
-                    shared = True
-        return shared and ti.abs(self.normal[t].dot(self.normal[u])) >= ti.min(
-            self.cos_curvature[t], self.cos_curvature[u])
+    def feature_vertices(self, t, feature):
+        """The feature's vertex ids, smaller first: an edge (i, j), a vertex (i, i), the face
+        (−1, −1)."""
+        ids = self.vertex_id[t]
+        first, second = -1, -1
+        if feature == EDGE_AB:
+            first, second = ids[0], ids[1]
+        elif feature == EDGE_BC:
+            first, second = ids[1], ids[2]
+        elif feature == EDGE_CA:
+            first, second = ids[2], ids[0]
+        elif feature == VERTEX_A:
+            first, second = ids[0], ids[0]
+        elif feature == VERTEX_B:
+            first, second = ids[1], ids[1]
+        elif feature == VERTEX_C:
+            first, second = ids[2], ids[2]
+        return ti.min(first, second), ti.max(first, second)
+
+    @ti.func
+    def contains(self, t, first, second):
+        """Whether triangle t has the vertices ``first`` and ``second`` (an edge, or a vertex
+        when they are equal)."""
+        ids = self.vertex_id[t]
+        has_first = ids[0] == first or ids[1] == first or ids[2] == first
+        has_second = ids[0] == second or ids[1] == second or ids[2] == second
+        return has_first and has_second
 
 
 @ti.data_oriented
@@ -186,7 +202,7 @@ class ContactForces:
         self.mesh_overflow = ti.field(ti.i32, shape=())
 
     @ti.func
-    def wall_contact(self, state: ti.template(), p, normal, overlap, wall, history):
+    def wall_contact(self, state: ti.template(), p, normal, overlap, wall, history, time_step):
         """Force, torque and new history of particle p touching wall ``wall`` (plane or
         triangle) with ``overlap`` (m; negative: a gap, with cohesion) along ``normal`` (unit,
         from the wall to the centre)."""
@@ -197,7 +213,7 @@ class ContactForces:
         tangential_velocity = velocity - normal_speed * normal + normal.cross(lever * spin)
         force, tangential_force, rolling_torque, new_history = self.law(
             overlap, normal, normal_speed, tangential_velocity, spin,
-            self.wall_table.law_parameters(wall, state.particle_type[p]), history, self.time_step)
+            self.wall_table.law_parameters(wall, state.particle_type[p]), history, time_step)
         torque = -lever * normal.cross(tangential_force)
         if ti.static(self.rolls):
             torque += rolling_torque
@@ -205,19 +221,20 @@ class ContactForces:
 
     @ti.kernel
     def compute(self, state: ti.template(), neighbors: ti.template(), pairs: ti.template(),
-                triangle_index: ti.template(), n: ti.i32, serial: ti.template()):
+                triangle_index: ti.template(), n: ti.i32, spring_time_step: f64, serial: ti.template()):
         """Forces and torques on particles [0, n); ``serial`` (compile time) runs one thread.
-        The growable buffers of ``neighbors`` come as their own arguments, so that a grown
-        buffer recompiles the kernel."""
+        The springs advance by ``spring_time_step`` (s): the step, or 0 in the set-up pass (as
+        LIGGGHTS' set-up, shearupdate = 0). The growable buffers of ``neighbors`` come as their
+        own arguments, so that a grown buffer recompiles the kernel."""
         ti.loop_config(serialize=serial)
         for p in range(n):
-            self.owned_pairs(state, neighbors, pairs, p)
+            self.owned_pairs(state, neighbors, pairs, p, spring_time_step)
         ti.loop_config(serialize=serial)
         for p in range(n):
-            self.gather(state, neighbors, pairs, triangle_index, p)
+            self.gather(state, neighbors, pairs, triangle_index, p, spring_time_step)
 
     @ti.func
-    def owned_pairs(self, state: ti.template(), neighbors: ti.template(), pairs: ti.template(), i):
+    def owned_pairs(self, state: ti.template(), neighbors: ti.template(), pairs: ti.template(), i, time_step):
         """Pass one of the force pass: evaluate the pairs that particle ``i`` owns (neighbours
         with larger ids: the end of its row), update their tangential histories, leave in each
         pair's slot what the other particle takes from it, and store i's own sum of them in
@@ -253,7 +270,7 @@ class ContactForces:
                     overlap, normal, normal_speed, tangential_velocity,
                     angular_velocity_i - angular_velocity_j,
                     self.type_table.law_parameters(type_i, state.particle_type[j]),
-                    pairs.history[slot], self.time_step)
+                    pairs.history[slot], time_step)
                 lever_cross_force = normal.cross(tangential_force)
                 force += force_on_i
                 torque -= lever_i * lever_cross_force
@@ -276,7 +293,7 @@ class ContactForces:
 
     @ti.func
     def gather(self, state: ti.template(), neighbors: ti.template(), pairs: ti.template(),
-               triangle_index: ti.template(), p):
+               triangle_index: ti.template(), p, time_step):
         """Pass two of the force pass: add to particle ``p``'s own pairs (pass one) the pairs
         its neighbours own, in row order (through the mirror slots), then its wall and mesh
         contacts."""
@@ -301,13 +318,14 @@ class ContactForces:
             new_history = ti.Vector([0.0] * self.history_size, dt=f64)
             if overlap > -self.reach:
                 wall_force, wall_torque, new_history = self.wall_contact(
-                    state, p, self.walls.normal[wall], overlap, wall, state.wall_history[p, wall])
+                    state, p, self.walls.normal[wall], overlap, wall, state.wall_history[p, wall], time_step)
                 force += wall_force
                 torque += wall_torque
                 worst_overlap = ti.max(worst_overlap, overlap)
             state.wall_history[p, wall] = new_history
         if ti.static(self.triangles.n > 0):
-            mesh_force, mesh_torque, mesh_overlap = self.mesh_contacts(state, neighbors, triangle_index, p)
+            mesh_force, mesh_torque, mesh_overlap = self.mesh_contacts(state, neighbors, triangle_index, p,
+                                                                       time_step)
             force += mesh_force
             torque += mesh_torque
             worst_overlap = ti.max(worst_overlap, mesh_overlap)
@@ -316,13 +334,35 @@ class ContactForces:
         state.overlap_ratio[p] = worst_overlap / (2.0 * own_radius)
 
     @ti.func
-    def mesh_contacts(self, state: ti.template(), neighbors: ti.template(), triangle_index: ti.template(), p):
-        """Contacts of particle p with its candidate triangles: one per geometric contact.
+    def is_local_minimum(self, triangle_index: ti.template(), first, end, t, feature, position, distance_squared):
+        """Whether triangle t's closest point, on its edge or vertex ``feature``, is a local
+        minimum of the distance to the mesh: no candidate triangle that contains that edge or
+        vertex has a strictly closer point on another feature (tdem.mesh's rule)."""
+        triangles = self.triangles
+        low, high = triangles.feature_vertices(t, feature)
+        minimum = True
+        for entry in range(first, end):
+            u = triangle_index[entry]
+            if u != t and triangles.contains(u, low, high):
+                point, other_feature = triangles.closest(u, position)
+                if (position - point).norm_sqr() < distance_squared:
+                    other_low, other_high = triangles.feature_vertices(u, other_feature)
+                    if other_low != low or other_high != high:
+                        minimum = False
+        return minimum
 
-        A triangle whose closest point lies on an edge or vertex it does not own is skipped
-        (the owner reports it); contacts of coplanar neighbours, or at the same point, merge
-        into the deepest one. The history of a contact is looked up by triangle, and handed
-        over from a coplanar neighbour when the sphere has rolled across their seam."""
+    @ti.func
+    def mesh_contacts(self, state: ti.template(), neighbors: ti.template(), triangle_index: ti.template(), p,
+                      time_step):
+        """Contacts of particle p with its candidate triangles: one per local minimum of the
+        distance from its centre to the surface (tdem.mesh's module docstring).
+
+        A face point counts; an edge or vertex point counts once (its owner reports it) and only
+        if no triangle containing it is strictly closer. Points closer than SAME_POINT_FRACTION of
+        the radius (rounding ties) are one contact. A contact keeps its history while it stays on
+        its triangle or while its point moves continuously onto a neighbouring one (less than
+        CONTACT_POINT_TRAVEL_FACTOR times the particle's step |v| dt): a sphere sliding or
+        rolling across a seam, flat or not, keeps its tangential spring."""
         slots = ti.static(MESH_CONTACT_SLOTS)
         triangles = self.triangles
         position = state.position[p]
@@ -332,39 +372,67 @@ class ContactForces:
         found_point = ti.Matrix([[0.0, 0.0, 0.0] for _ in range(slots)], dt=f64)
         n_found = 0
         same_point = SAME_POINT_FRACTION * radius
+        interacting = radius
+        if ti.static(self.reach > 0.0):  # cohesion reaches beyond contact
+            interacting = radius + self.reach
         first = neighbors.triangle_start[p]
-        for entry in range(first, first + neighbors.triangle_count[p]):
+        end = first + neighbors.triangle_count[p]
+        for entry in range(first, end):
             t = triangle_index[entry]
             point, feature = triangles.closest(t, position)
             distance_squared = (position - point).norm_sqr()
-            interacting = radius
-            if ti.static(self.reach > 0.0):  # cohesion reaches beyond contact
-                interacting = radius + self.reach
             if distance_squared < interacting * interacting and triangles.owns(t, feature):
-                overlap = radius - ti.sqrt(distance_squared)
-                duplicate = -1
-                for k in ti.static(range(slots)):
-                    if k < n_found:
-                        existing = ti.Vector([found_point[k, 0], found_point[k, 1], found_point[k, 2]])
-                        if ((existing - point).norm() <= same_point
-                                or triangles.coplanar_neighbours(t, found_triangle[k])):
-                            duplicate = k
-                if duplicate < 0 and n_found >= slots:
-                    ti.atomic_add(self.mesh_overflow[None], 1)
-                target = duplicate
-                if duplicate < 0:
-                    target = n_found
-                    n_found += 1
-                for k in ti.static(range(slots)):
-                    if k == target and (duplicate < 0 or overlap > found_overlap[k]):
-                        found_triangle[k] = t
-                        found_overlap[k] = overlap
-                        for axis in ti.static(range(3)):
-                            found_point[k, axis] = point[axis]
+                keep = True
+                if feature != FACE:
+                    keep = self.is_local_minimum(triangle_index, first, end, t, feature, position,
+                                                 distance_squared)
+                if keep:
+                    overlap = radius - ti.sqrt(distance_squared)
+                    duplicate = -1
+                    for k in ti.static(range(slots)):
+                        if k < n_found:
+                            existing = ti.Vector([found_point[k, 0], found_point[k, 1], found_point[k, 2]])
+                            if (existing - point).norm() <= same_point:
+                                duplicate = k
+                    if duplicate < 0 and n_found >= slots:
+                        ti.atomic_add(self.mesh_overflow[None], 1)
+                    target = duplicate
+                    if duplicate < 0:
+                        target = n_found
+                        n_found += 1
+                    for k in ti.static(range(slots)):
+                        if k == target and (duplicate < 0 or overlap > found_overlap[k]):
+                            found_triangle[k] = t
+                            found_overlap[k] = overlap
+                            for axis in ti.static(range(3)):
+                                found_point[k, axis] = point[axis]
+        # each contact's history: the old contact on the same triangle, else the nearest old
+        # contact point within this step's travel that no other contact continues
+        travel = CONTACT_POINT_TRAVEL_FACTOR * state.velocity[p].norm() * time_step + same_point
+        previous_slot = ti.Vector([-1] * slots, dt=ti.i32)
+        taken = ti.Vector([0] * slots, dt=ti.i32)
+        for k in ti.static(range(slots)):
+            for m in ti.static(range(slots)):
+                if k < n_found and previous_slot[k] < 0 and taken[m] == 0 \
+                        and state.mesh_triangle[p, m] == found_triangle[k]:
+                    previous_slot[k] = m
+                    taken[m] = 1
+        for k in ti.static(range(slots)):
+            if k < n_found and previous_slot[k] < 0:
+                point = ti.Vector([found_point[k, 0], found_point[k, 1], found_point[k, 2]])
+                nearest = travel * travel
+                for m in ti.static(range(slots)):
+                    if taken[m] == 0 and state.mesh_triangle[p, m] >= 0:
+                        moved_squared = (point - state.mesh_point[p, m]).norm_sqr()
+                        if moved_squared <= nearest:
+                            nearest = moved_squared
+                            previous_slot[k] = m
+                for m in ti.static(range(slots)):
+                    if previous_slot[k] == m:
+                        taken[m] = 1
         force = ti.Vector([0.0, 0.0, 0.0], dt=f64)
         torque = ti.Vector([0.0, 0.0, 0.0], dt=f64)
         worst_overlap = 0.0
-        new_triangle = ti.Vector([-1] * slots, dt=ti.i32)
         history_size = ti.static(self.history_size)
         new_history = ti.Matrix([[0.0] * history_size for _ in range(slots)], dt=f64)
         for k in ti.static(range(slots)):
@@ -379,30 +447,18 @@ class ContactForces:
                 elif normal.dot(offset) < 0.0:
                     normal = -normal
                 previous = ti.Vector([0.0] * history_size, dt=f64)
-                matched = False
                 for m in ti.static(range(slots)):
-                    if state.mesh_triangle[p, m] == t:
+                    if previous_slot[k] == m:
                         previous = state.mesh_history[p, m]
-                        matched = True
-                for m in ti.static(range(slots)):
-                    old = state.mesh_triangle[p, m]
-                    if not matched and old >= 0:
-                        still_touched = False
-                        for j in ti.static(range(slots)):
-                            if j < n_found and found_triangle[j] == old:
-                                still_touched = True
-                        if not still_touched and triangles.coplanar_neighbours(t, old):
-                            previous = state.mesh_history[p, m]
-                            matched = True
                 contact_force, contact_torque, history = self.wall_contact(
-                    state, p, normal, found_overlap[k], triangles.wall[t], previous)
+                    state, p, normal, found_overlap[k], triangles.wall[t], previous, time_step)
                 force += contact_force
                 torque += contact_torque
                 worst_overlap = ti.max(worst_overlap, found_overlap[k])
-                new_triangle[k] = t
                 for column in ti.static(range(history_size)):
                     new_history[k, column] = history[column]
         for k in ti.static(range(slots)):
-            state.mesh_triangle[p, k] = new_triangle[k]
+            state.mesh_triangle[p, k] = found_triangle[k]
+            state.mesh_point[p, k] = ti.Vector([found_point[k, 0], found_point[k, 1], found_point[k, 2]])
             state.mesh_history[p, k] = ti.Vector([new_history[k, column] for column in range(history_size)])
         return force, torque, worst_overlap

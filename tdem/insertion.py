@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .mesh import closest_points_on_triangles
+
 # Random positions tried for one particle; if none fits, the rest of the stream's due particles
 # wait for the next insertion (the region is crowded).
 MAX_ATTEMPTS_PER_PARTICLE = 50
@@ -72,34 +74,10 @@ class Stream:
         return np.stack([centre[0] + distance * np.cos(angle), centre[1] + distance * np.sin(angle), heights], axis=1)
 
 
-def _closest_points_on_triangles(points, corners):
-    """Closest point of each triangle (T, 3, 3) to each of ``points`` (C, 3): (C, T, 3)
-    (Ericson 2005 §5.1.5, vectorised over both)."""
+def closest_points_on_triangles_grid(points, corners):
+    """Closest point of each triangle (T, 3, 3) to each of ``points`` (C, 3): (C, T, 3)."""
     points = np.asarray(points, dtype=np.float64)[:, None, :]
-    a, b, c = corners[None, :, 0], corners[None, :, 1], corners[None, :, 2]
-    ab, ac = b - a, c - a
-    ap, bp, cp = points - a, points - b, points - c
-    dot = lambda x, y: np.sum(x * y, axis=-1)
-    d1, d2 = dot(ab, ap), dot(ac, ap)
-    d3, d4 = dot(ab, bp), dot(ac, bp)
-    d5, d6 = dot(ab, cp), dot(ac, cp)
-    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        total = va + vb + vc
-        result = a + ab * (vb / total)[..., None] + ac * (vc / total)[..., None]
-        cases = [
-            (d1 <= 0) & (d2 <= 0), (d3 >= 0) & (d4 <= d3), (vc <= 0) & (d1 >= 0) & (d3 <= 0),
-            (d6 >= 0) & (d5 <= d6), (vb <= 0) & (d2 >= 0) & (d6 <= 0),
-            (va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0)]
-        candidates = [a, b, a + ab * (d1 / (d1 - d3))[..., None], c, a + ac * (d2 / (d2 - d6))[..., None],
-                      b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)))[..., None]]
-    result = np.broadcast_to(result, cases[0].shape + (3,)).copy()
-    decided = np.zeros(cases[0].shape, dtype=bool)
-    for condition, candidate in zip(cases, candidates):
-        use = condition & ~decided
-        result[use] = np.broadcast_to(candidate, result.shape)[use]
-        decided |= condition
-    return result
+    return closest_points_on_triangles(points, corners[None, :, 0], corners[None, :, 1], corners[None, :, 2])[0]
 
 
 class Inserter:
@@ -143,7 +121,9 @@ class Inserter:
         if self.model.n_plane_walls:
             clear &= np.all(self.model.plane_distances(centres) >= radius, axis=1)
         if len(nearby_triangles):
-            offsets = _closest_points_on_triangles(centres, nearby_triangles) - centres[:, None, :]
+            # a sphere touches the mesh iff its closest surface point (always one of its mesh
+            # contacts, tdem.mesh.mesh_contacts) is nearer than its radius
+            offsets = closest_points_on_triangles_grid(centres, nearby_triangles) - centres[:, None, :]
             clear &= np.all(np.sum(offsets * offsets, axis=-1) >= radius * radius, axis=1)
         return clear
 

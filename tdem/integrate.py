@@ -54,10 +54,10 @@ class VelocityVerlet:
                 self.moved_too_far[None] = 1
         for p in range(n):
             if self.moved_too_far[None] == 0:
-                forces.owned_pairs(state, neighbors, pairs, p)
+                forces.owned_pairs(state, neighbors, pairs, p, forces.time_step)
         for p in range(n):
             if self.moved_too_far[None] == 0:
-                forces.gather(state, neighbors, pairs, triangle_index, p)
+                forces.gather(state, neighbors, pairs, triangle_index, p, forces.time_step)
         return self.moved_too_far[None]
 
     @ti.kernel
@@ -88,9 +88,9 @@ class VelocityVerlet:
                 rebuild = 1
                 break
             for p in range(n):
-                forces.owned_pairs(state, neighbors, pairs, p)
+                forces.owned_pairs(state, neighbors, pairs, p, forces.time_step)
             for p in range(n):
-                forces.gather(state, neighbors, pairs, triangle_index, p)
+                forces.gather(state, neighbors, pairs, triangle_index, p, forces.time_step)
         if rebuild:
             done = -done
         return done

@@ -1,10 +1,23 @@
-"""Triangle-mesh walls on the host: loading, welding, checks and contact topology.
+"""Triangle-mesh walls on the host: loading, welding, checks, contact topology, and the NumPy
+twin of the kernels' sphere–mesh contact rule.
 
 A wall mesh becomes a :class:`WallMesh`: welded vertices, faces, unit face normals, and for each
 triangle which of its three edges and three vertices it *owns* (every shared edge and vertex is
 owned by exactly one triangle, the lowest-numbered one), so that a sphere touching a shared edge
 or vertex gets one contact, not one per triangle. Walls are two-sided (zero-thickness plates
 work); open edges are fine.
+
+The contact rule (the kernels' ``ContactForces.mesh_contacts`` and :func:`mesh_contacts` here):
+a sphere's contacts with a mesh are the local minima of the distance from its centre to the
+surface. Every candidate triangle's closest point is one of its face, edges or vertices
+(Ericson 2005, §5.1.5). A face point is a local minimum. An edge or vertex point is one only if
+no triangle that contains that edge or vertex has a strictly closer point on another feature
+(then the centre lies in the feature's own region, outside every adjacent face's prism); a shared
+edge or vertex is reported by its owner alone. So a sphere over a convex seam, edge or vertex
+gets exactly one contact, whose point moves continuously from a face to the edge to the next
+face, and a sphere in an inner (concave) corner gets one per face it touches. Contacts closer
+together than ``SAME_POINT_FRACTION`` of the radius (rounding ties between a face point and the
+edge it borders) are one.
 """
 from __future__ import annotations
 
@@ -16,10 +29,19 @@ import numpy as np
 
 # Vertices closer than this (m) are welded into one.
 DEFAULT_WELD_TOLERANCE = 1e-9
-# Triangles whose normals differ by less than this angle count as coplanar neighbours: their
-# contacts with one sphere merge into one, and the contact history passes from one to the other
-# when a sphere rolls across their seam (LIGGGHTS' fix mesh/surface "curvature" plays this role).
+# LIGGGHTS' fix mesh/surface "curvature" (degrees), written into exported decks: LIGGGHTS merges
+# the contacts of neighbouring triangles whose normals differ by less than this. tdem's own
+# contact rule needs no such tolerance (see the module docstring).
 DEFAULT_CURVATURE_DEG = 5.0
+# Feature of a triangle that holds the closest point to a sphere centre (as in the kernels).
+FACE, EDGE_AB, EDGE_BC, EDGE_CA, VERTEX_A, VERTEX_B, VERTEX_C = range(7)
+# The corners (k, m) of each feature: edges k→m, vertices k = m; the face has none.
+FEATURE_CORNERS = ((-1, -1), (0, 1), (1, 2), (2, 0), (0, 0), (1, 1), (2, 2))
+# Two contact points of one sphere closer than this fraction of its radius are one contact: a
+# face point and the edge point it borders can tie in rounding (their distances differ by the
+# square of their separation), so the tolerance is far above rounding and far below any real
+# pair of contacts (an inner corner's points lie about a radius apart).
+SAME_POINT_FRACTION = 1e-6
 # A triangle whose area is below this fraction of (longest edge)² is degenerate.
 DEGENERATE_AREA_FRACTION = 1e-12
 
@@ -38,7 +60,8 @@ class WallMesh:
     owns_edge: np.ndarray  # (F, 3) bool: edge k = (v[k], v[k+1 mod 3])
     owns_vertex: np.ndarray  # (F, 3) bool
     open_edges: int  # edges with one triangle only (plates, open boxes)
-    curvature_deg: float = DEFAULT_CURVATURE_DEG  # coplanar-neighbour tolerance, degrees
+    curvature_deg: float = DEFAULT_CURVATURE_DEG  # LIGGGHTS export only, degrees
+    conducting: bool = False  # image-charge attraction of charged spheres (cohesion = "electrostatic")
 
     @property
     def n_faces(self) -> int:
@@ -87,7 +110,7 @@ def check_triangles(name: str, vertices: np.ndarray, faces: np.ndarray):
 
 def wall_mesh(name: str, material: str, vertices, faces,
               weld_tolerance: float = DEFAULT_WELD_TOLERANCE,
-              curvature_deg: float = DEFAULT_CURVATURE_DEG) -> WallMesh:
+              curvature_deg: float = DEFAULT_CURVATURE_DEG, conducting: bool = False) -> WallMesh:
     """Weld, check and build the contact topology of one wall mesh."""
     finite = np.all(np.isfinite(np.asarray(vertices, dtype=np.float64)), axis=1)
     if not np.all(finite):
@@ -117,7 +140,7 @@ def wall_mesh(name: str, material: str, vertices, faces,
                 owns_vertex[face, k] = True
     open_edges = sum(1 for users in edge_users.values() if users == 1)
     return WallMesh(name, material, vertices, faces.astype(np.int32), normals, owns_edge, owns_vertex,
-                    open_edges, curvature_deg)
+                    open_edges, curvature_deg, conducting)
 
 
 def rotation_matrix(rotate_deg) -> np.ndarray:
@@ -146,3 +169,126 @@ def read_mesh_file(path: Path):
 def transformed(vertices, scale=1.0, rotate_deg=(0.0, 0.0, 0.0), translate=(0.0, 0.0, 0.0)):
     """Scale, then rotate (degrees about x, y, z), then translate (m)."""
     return (np.asarray(vertices) * scale) @ rotation_matrix(rotate_deg).T + np.asarray(translate)
+
+
+def closest_points_on_triangles(points, a, b, c):
+    """Closest point of triangle (a, b, c) to ``points`` and the feature holding it (FACE,
+    EDGE_*, VERTEX_*), broadcast over the leading axes of all four (..., 3) arrays (Ericson,
+    *Real-Time Collision Detection*, 2005, §5.1.5; the same tests in the same order as the
+    kernels' ``closest_point_on_triangle``). Returns (closest (..., 3), feature (...))."""
+    points, a, b, c = (np.asarray(x, dtype=np.float64) for x in (points, a, b, c))
+    ab, ac = b - a, c - a
+    ap, bp, cp = points - a, points - b, points - c
+    dot = lambda x, y: np.sum(x * y, axis=-1)  # noqa: E731
+    d1, d2 = dot(ab, ap), dot(ac, ap)
+    d3, d4 = dot(ab, bp), dot(ac, bp)
+    d5, d6 = dot(ab, cp), dot(ac, cp)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    shape = np.broadcast_shapes(points.shape, a.shape, b.shape, c.shape)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        total = va + vb + vc
+        face = a + ab * (vb / total)[..., None] + ac * (vc / total)[..., None]
+        regions = [
+            ((d1 <= 0) & (d2 <= 0), a, VERTEX_A),
+            ((d3 >= 0) & (d4 <= d3), b, VERTEX_B),
+            ((vc <= 0) & (d1 >= 0) & (d3 <= 0), a + ab * (d1 / (d1 - d3))[..., None], EDGE_AB),
+            ((d6 >= 0) & (d5 <= d6), c, VERTEX_C),
+            ((vb <= 0) & (d2 >= 0) & (d6 <= 0), a + ac * (d2 / (d2 - d6))[..., None], EDGE_CA),
+            ((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0),
+             b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)))[..., None], EDGE_BC)]
+    closest = np.broadcast_to(face, shape).copy()
+    feature = np.full(shape[:-1], FACE, dtype=np.int64)
+    decided = np.zeros(shape[:-1], dtype=bool)
+    for condition, point, name in regions:
+        use = np.broadcast_to(condition, decided.shape) & ~decided
+        closest[use] = np.broadcast_to(point, shape)[use]
+        feature[use] = name
+        decided |= use
+    return closest, feature
+
+
+@dataclass(frozen=True)
+class MeshContacts:
+    """Sphere–mesh contacts of :func:`mesh_contacts`, one row each."""
+
+    particle: np.ndarray  # (K,) particle index
+    triangle: np.ndarray  # (K,) triangle index
+    point: np.ndarray  # (K, 3) contact point on the surface, m
+    distance: np.ndarray  # (K,) centre to contact point, m
+
+
+def mesh_contacts(position, reach, vertices, faces) -> MeshContacts:
+    """The contacts of spheres (centres ``position`` (N, 3), m) with one mesh, out to ``reach``
+    (N,) m from each centre (a radius, or a radius widened by a tolerance): the local minima of
+    the distance to the surface (the module docstring's rule, the kernels' rule)."""
+    from scipy.spatial import cKDTree
+
+    position = np.asarray(position, dtype=np.float64).reshape(-1, 3)
+    reach = np.broadcast_to(np.asarray(reach, dtype=np.float64), (len(position),))
+    empty = MeshContacts(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0))
+    faces = np.asarray(faces, dtype=np.int64)
+    if not len(position) or not len(faces):
+        return empty
+    corners = np.asarray(vertices, dtype=np.float64)[faces]
+    centroid = corners.mean(axis=1)
+    extent = np.linalg.norm(corners - centroid[:, None, :], axis=2).max(axis=1)
+    tree = cKDTree(position)
+    hits = tree.query_ball_point(centroid, extent + float(reach.max()))
+    triangle = np.repeat(np.arange(len(faces)), [len(near) for near in hits])
+    if not len(triangle):
+        return empty
+    particle = np.concatenate([np.asarray(near, dtype=np.int64) for near in hits if near])
+    point, feature = closest_points_on_triangles(position[particle], *np.moveaxis(corners[triangle], 1, 0))
+    distance = np.linalg.norm(position[particle] - point, axis=1)
+    near = distance <= reach[particle]
+    particle, triangle, point, feature, distance = (x[near] for x in (particle, triangle, point, feature, distance))
+    order = np.lexsort((triangle, particle))
+    particle, triangle, point, feature, distance = (x[order] for x in (particle, triangle, point, feature, distance))
+    keep = _local_minima(particle, faces[triangle], feature, distance)
+    particle, triangle, point, distance = particle[keep], triangle[keep], point[keep], distance[keep]
+    keep = np.ones(len(particle), dtype=bool)  # same-point ties: the first (closest) of each
+    for start, end in _runs(particle):
+        tolerance = SAME_POINT_FRACTION * reach[particle[start]]
+        by_distance = start + np.argsort(distance[start:end], kind="stable")
+        for k, row in enumerate(by_distance):
+            if any(keep[other] and np.linalg.norm(point[row] - point[other]) <= tolerance
+                   for other in by_distance[:k]):
+                keep[row] = False
+    return MeshContacts(particle[keep], triangle[keep], point[keep], distance[keep])
+
+
+def _runs(sorted_keys):
+    """(start, end) of each run of equal values in a sorted array."""
+    edges = np.flatnonzero(np.diff(sorted_keys)) + 1
+    bounds = np.concatenate([[0], edges, [len(sorted_keys)]])
+    return zip(bounds[:-1], bounds[1:])
+
+
+def _feature_key(corner_ids, feature):
+    """The feature as sorted vertex ids: (i, j) an edge, (i, i) a vertex, (−1, −1) the face."""
+    k, m = FEATURE_CORNERS[feature]
+    if k < 0:
+        return (-1, -1)
+    i, j = int(corner_ids[k]), int(corner_ids[m])
+    return (min(i, j), max(i, j))
+
+
+def _local_minima(particle, corner_ids, feature, distance) -> np.ndarray:
+    """Which rows (sorted by particle) are local minima of the distance: faces always; an edge
+    or vertex once per particle (its first reporter, as the kernels' owner), unless a row of the
+    same particle whose triangle contains it has a strictly closer point on another feature."""
+    keep = feature == FACE
+    for start, end in _runs(particle):
+        keys = [_feature_key(corner_ids[row], feature[row]) for row in range(start, end)]
+        seen = set()
+        for offset, key in enumerate(keys):
+            row = start + offset
+            if key[0] < 0 or key in seen:
+                continue
+            seen.add(key)
+            dominated = any(
+                other_key != key and distance[start + other] < distance[row]
+                and key[0] in corner_ids[start + other] and key[1] in corner_ids[start + other]
+                for other, other_key in enumerate(keys))
+            keep[row] = not dominated
+    return keep

@@ -85,6 +85,7 @@ class NeighborList:
         self.pairs = PairList(max(INITIAL_PAIRS_PER_PARTICLE * capacity, 64), history_size=history_size)
         self.old_pairs = PairList(self.pairs.size, force_buffers=False, history_size=self.history_size)
         self.total_pairs = 0  # row entries in use (each pair twice)
+        self.listed = 0  # particles whose rows the list holds (the in-domain count at the last rebuild)
         # triangle candidates per particle (CSR), from triangles binned into the cells
         self.n_triangles = 0
         self.triangle_start = ti.field(ti.i32, shape=capacity + 1)
@@ -291,12 +292,19 @@ class NeighborList:
         return running
 
     @ti.kernel
-    def _save_old(self, n: ti.i32, total: ti.i32, pairs: ti.template(), old_pairs: ti.template(),
+    def _save_old(self, n: ti.i32, listed: ti.i32, total: ti.i32, pairs: ti.template(), old_pairs: ti.template(),
                   serial: ti.template()):
+        """Keep the list for the next rebuild's history carry-over: the rows of the ``listed``
+        particles of the last rebuild, and empty rows for particles inserted since (their slots
+        hold stale rows of particles that have left)."""
         ti.loop_config(serialize=serial)
         for s in range(n):
-            self.old_start[s] = self.start[s]
-            self.old_count[s] = self.count[s]
+            if s < listed:
+                self.old_start[s] = self.start[s]
+                self.old_count[s] = self.count[s]
+            else:
+                self.old_start[s] = 0
+                self.old_count[s] = 0
         ti.loop_config(serialize=serial)
         for k in range(total):
             old_pairs.index[k] = pairs.index[k]
@@ -328,7 +336,7 @@ class NeighborList:
         else:
             if self.old_pairs.size < self.total_pairs:
                 self.old_pairs = PairList(self.pairs.size, force_buffers=False, history_size=self.history_size)
-            self._save_old(n, self.total_pairs, self.pairs, self.old_pairs, serial)
+            self._save_old(n, self.listed, self.total_pairs, self.pairs, self.old_pairs, serial)
         self._bin(state.position, n, serial)
         n_inside = self._place(n)
         removed = None
@@ -352,6 +360,7 @@ class NeighborList:
                          self.old_pairs, True, serial)
         self._link_mirrors(n_inside, self.pairs, serial)
         self.total_pairs = total
+        self.listed = n_inside  # particles whose rows the list holds
         if triangles is not None and self.n_triangles:
             self._walk_triangles(*walk, triangles, self.triangle_index, False, serial)
             entries = self._prefix_sum(self.triangle_count, self.triangle_start, n_inside)

@@ -99,10 +99,8 @@ class Simulation:
         self.step_count = 0
         self.removed: list[dict] = []  # one record per particle that left the domain
         self._rebuild(first=True)
-        self._compute_forces()
-        # the set-up force pass must not advance the springs (LIGGGHTS' setup: shearupdate = 0)
-        for history in (self.neighbors.pairs.history, self.state.wall_history, self.state.mesh_history):
-            history.fill(0.0)
+        # the set-up force pass does not advance the springs (LIGGGHTS' setup: shearupdate = 0)
+        self._compute_forces(spring_time_step=0.0)
         # wall time of the set-up and of the first step, s: mostly compiling the kernels (or
         # loading them from Taichi's offline cache, ~/.cache/taichi, on later runs)
         self.setup_seconds = _time.perf_counter() - setup_start
@@ -139,10 +137,12 @@ class Simulation:
         """Small scenes run on one thread, many steps per kernel launch."""
         return self.state.count < (SERIAL_BELOW_PARTICLES_GPU if on_gpu() else SERIAL_BELOW_PARTICLES)
 
-    def _compute_forces(self):
+    def _compute_forces(self, spring_time_step: float | None = None):
+        """The force pass; the springs advance by ``spring_time_step`` (s; default the step)."""
         neighbors = self.neighbors
         self.forces.compute(self.state, neighbors, neighbors.pairs, neighbors.triangle_index,
-                            self.state.count, self.serial)
+                            self.state.count, self.time_step if spring_time_step is None else spring_time_step,
+                            self.serial)
 
     def advance(self, n_steps: int):
         """Advance ``n_steps`` time steps, inserting particles as they fall due; afterwards
@@ -203,7 +203,7 @@ class Simulation:
         if self.triangles.n and self.forces.mesh_overflow[None]:
             raise RuntimeError(
                 f"a particle touched more than {len(state.mesh_triangle.to_numpy()[0])} mesh "
-                "triangles at once (after merging coplanar neighbours) at "
+                "triangles at once (distinct local minima of the distance) at "
                 f"t = {self.time:.6g} s; contacts would be lost, so the run stops. Coarsen the "
                 "mesh or raise tdem.forces.MESH_CONTACT_SLOTS")
 
@@ -291,7 +291,7 @@ class Simulation:
     def deepest_contact(self, index: int) -> str:
         """What particle ``index`` (memory order) overlaps most: another particle, a plane wall
         or a mesh wall, with the overlap (m)."""
-        from .insertion import _closest_points_on_triangles
+        from .insertion import closest_points_on_triangles_grid
 
         model, count = self.model, self.state.count
         position = self.state.position.to_numpy()[:count]
@@ -307,7 +307,7 @@ class Simulation:
         for distance, name in zip(self.model.plane_distances(centre[None])[0], model.wall_names):
             candidates.append((own - float(distance), f"plane wall {name!r}"))
         for mesh in self.case.mesh_walls:
-            closest = _closest_points_on_triangles(centre[None], mesh.vertices[mesh.faces])[0]
+            closest = closest_points_on_triangles_grid(centre[None], mesh.vertices[mesh.faces])[0]
             candidates.append((own - float(np.linalg.norm(closest - centre, axis=1).min()), f"mesh wall {mesh.name!r}"))
         overlap, partner = max(candidates) if candidates else (0.0, "nothing")
         return f"{partner} (overlap {overlap:.3g} m)"
@@ -336,6 +336,7 @@ class Simulation:
         }
         if self.triangles.n:
             extra["mesh_triangle"] = self.state.mesh_triangle.to_numpy()[: self.state.count][order]
+            extra["mesh_contact_point"] = self.state.mesh_point.to_numpy()[: self.state.count][order]
             extra.update(self._history_datasets(
                 "mesh", self.state.mesh_history.to_numpy()[: self.state.count][order]))
         resume = {"next_id": int(self.state.next_id), "streams": []}
@@ -391,6 +392,7 @@ class Simulation:
             state.set_numpy(field_name, np.asarray(snapshot[name])[saved_row])
         for saved_all, target in ((self._saved_history(snapshot, "wall"), state.wall_history),
                                   (snapshot.get("mesh_triangle"), state.mesh_triangle),
+                                  (snapshot.get("mesh_contact_point"), state.mesh_point),
                                   (self._saved_history(snapshot, "mesh"), state.mesh_history)):
             if saved_all is not None and np.size(saved_all):
                 values = target.to_numpy()

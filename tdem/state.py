@@ -61,16 +61,19 @@ class ParticleState:
         self.overlap_ratio = ti.field(f64, shape=capacity)
         wall_slots = max(n_plane_walls, 1)
         self.wall_history = ti.Vector.field(history_size, f64, shape=(capacity, wall_slots))
-        # triangle-mesh contacts of each particle: the triangle (−1: free slot) and the history
+        # triangle-mesh contacts of each particle: the triangle (−1: free slot), the contact
+        # point on the surface (m; a contact moving to a neighbouring triangle is recognised by
+        # it) and the history
         mesh_slots = max(mesh_contact_slots, 1)
         self.mesh_triangle = ti.field(ti.i32, shape=(capacity, mesh_slots))
+        self.mesh_point = ti.Vector.field(3, f64, shape=(capacity, mesh_slots))
         self.mesh_history = ti.Vector.field(history_size, f64, shape=(capacity, mesh_slots))
         self.history_size = history_size
         # every field a permutation moves, each with a scratch twin (one gather, one copy back)
         permuted = [getattr(self, name) for name in self.VECTOR_FIELDS + self.SCALAR_FIELDS]
         permuted.append(self.wall_history)
         if mesh_contact_slots:
-            permuted += [self.mesh_triangle, self.mesh_history]
+            permuted += [self.mesh_triangle, self.mesh_point, self.mesh_history]
         self._permuted = tuple((field, _twin(field)) for field in permuted)
         self.mesh_triangle.fill(-1)
         self.count = 0  # particles in [0, count)
@@ -121,6 +124,7 @@ class ParticleState:
                 self.wall_history[slot, wall] = ti.Vector([0.0] * self.history_size, dt=f64)
             for m in range(self.mesh_triangle.shape[1]):
                 self.mesh_triangle[slot, m] = -1
+                self.mesh_point[slot, m] = ti.Vector([0.0, 0.0, 0.0], dt=f64)
                 self.mesh_history[slot, m] = ti.Vector([0.0] * self.history_size, dt=f64)
 
     def to_numpy(self, names=None) -> dict[str, np.ndarray]:

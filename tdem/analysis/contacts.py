@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..mesh import mesh_contacts
 from .runfile import Packing
 
 THESIS_CONTACT_TOLERANCE = 0.0  # eq. 21: contact at d = r1 + r2 (LIGGGHTS cannot change it)
@@ -49,42 +50,6 @@ def contact_pairs_brute_force(position, radius, tolerance: float = 0.0) -> np.nd
     return np.stack([i, j], axis=1)
 
 
-def _point_triangle_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray):
-    """Distance (m) and closest point from points p (K,3) to triangles (a, b, c) (K,3 each).
-
-    Ericson, Real-Time Collision Detection (2005), 5.1.5, vectorised.
-    """
-    ab, ac, ap = b - a, c - a, p - a
-    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
-    bp = p - b
-    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
-    cp = p - c
-    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
-    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        denom = va + vb + vc
-        v_in, w_in = vb / denom, vc / denom
-        closest = a + ab * v_in[:, None] + ac * w_in[:, None]
-        # edges
-        t_ab = d1 / (d1 - d3)
-        t_ac = d2 / (d2 - d6)
-        t_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-    region = [
-        (d1 <= 0) & (d2 <= 0), a,
-        (d3 >= 0) & (d4 <= d3), b,
-        (d6 >= 0) & (d5 <= d6), c,
-        (vc <= 0) & (d1 >= 0) & (d3 <= 0), a + ab * t_ab[:, None],
-        (vb <= 0) & (d2 >= 0) & (d6 <= 0), a + ac * t_ac[:, None],
-        (va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0), b + (c - b) * t_bc[:, None],
-    ]
-    done = np.zeros(len(p), dtype=bool)
-    for mask, point in zip(region[0::2], region[1::2]):
-        use = mask & ~done
-        closest[use] = point[use]
-        done |= use
-    return np.linalg.norm(p - closest, axis=1), closest
-
-
 @dataclass(frozen=True)
 class WallContacts:
     """Per-particle number of wall contacts (one per touched plane or distinct touch point)."""
@@ -97,9 +62,9 @@ def wall_contacts(position: np.ndarray, radius: np.ndarray, plane_walls=(), mesh
                   tolerance: float = 0.0) -> WallContacts:
     """Sphere–wall contacts: centre within r (1 + tolerance) of a plane or of a mesh triangle.
 
-    Several triangles touched at one point (an edge or vertex shared by triangles) or lying in one
-    plane (a flat face split into triangles) make one contact; a sphere in a corner touches two or
-    three faces and gets two or three contacts.
+    Mesh contacts are the local minima of the distance to the surface, the rule the solver
+    applies (:func:`tdem.mesh.mesh_contacts`): one at a shared edge or vertex, one over a convex
+    seam, and one per face in an inner corner (two or three in a box corner).
     """
     n = len(radius)
     per_particle = np.zeros(n, dtype=np.int64)
@@ -112,47 +77,11 @@ def wall_contacts(position: np.ndarray, radius: np.ndarray, plane_walls=(), mesh
         per_wall[wall.name] = int(touching.sum())
     if n == 0:
         return WallContacts(per_particle, per_wall)
-    tree = cKDTree(position)
-    r_reach_max = float(reach.max())
     for wall in mesh_walls:
-        tri = wall.vertices[wall.faces]  # (F, 3, 3)
-        centroid = tri.mean(axis=1)
-        extent = np.linalg.norm(tri - centroid[:, None, :], axis=2).max(axis=1)
-        normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-        normal /= np.linalg.norm(normal, axis=1, keepdims=True)
-        hits_p, hits_f = [], []
-        for f, near in enumerate(tree.query_ball_point(centroid, extent + r_reach_max)):
-            if near:
-                hits_p.append(np.asarray(near))
-                hits_f.append(np.full(len(near), f))
-        count = 0
-        if hits_p:
-            p_idx, f_idx = np.concatenate(hits_p), np.concatenate(hits_f)
-            dist, closest = _point_triangle_distance(position[p_idx], *np.moveaxis(tri[f_idx], 1, 0))
-            touch = dist <= reach[p_idx]
-            p_idx, f_idx, closest = p_idx[touch], f_idx[touch], closest[touch]
-            for particle in np.unique(p_idx):
-                sel = np.nonzero(p_idx == particle)[0]
-                distinct = _distinct_touches(closest[sel], normal[f_idx[sel]],
-                                             tri[f_idx[sel], 0], 1e-3 * radius[particle])
-                per_particle[particle] += distinct
-                count += distinct
-        per_wall[wall.name] = count
+        touches = mesh_contacts(position, reach, wall.vertices, wall.faces)
+        per_particle += np.bincount(touches.particle, minlength=n)
+        per_wall[wall.name] = len(touches.particle)
     return WallContacts(per_particle, per_wall)
-
-
-def _distinct_touches(closest, normal, on_plane, length_tol) -> int:
-    """Group touched triangles of one particle: same closest point or same plane = one contact."""
-    groups: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
-    for c, nrm, q in zip(closest, normal, on_plane):
-        for gc, gn, gq in groups:
-            same_point = np.linalg.norm(c - gc) <= length_tol
-            same_plane = abs(abs(nrm @ gn) - 1.0) < 1e-6 and abs((q - gq) @ gn) <= length_tol
-            if same_point or same_plane:
-                break
-        else:
-            groups.append((c, nrm, q))
-    return len(groups)
 
 
 def contacts_per_particle(n: int, pairs: np.ndarray) -> np.ndarray:
