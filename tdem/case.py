@@ -134,7 +134,7 @@ INTERACTION_KEYS = {
     "rolling_friction": Key("float", 0.0, _non_negative),  # μ_r, 1 ([contact].rolling)
     "rolling_viscous_damping": Key("float", 0.0, _non_negative),  # η_r, 1 (rolling = "epsd")
     "hamaker_constant": Key("float", 0.0, _non_negative),  # A, J (cohesion = "van_der_waals")
-    # h_0, m: the gap at which van der Waals and electrostatic forces stop growing (contact)
+    # h_0, m: the gap at which the van der Waals force stops growing (contact)
     "minimum_separation": Key("float", 4e-10, _positive),
     "surface_tension": Key("float", 0.0, _non_negative),  # γ, N/m (cohesion = "capillary")
     "contact_angle": Key("float", 0.0, _in_interval(0.0, 90.0, False, True)),  # θ, degrees
@@ -144,7 +144,7 @@ PARTICLE_TYPE_KEYS = {
     "name": Key("str"),
     "diameter": Key("float", _REQUIRED, _positive),
     "material": Key("str"),
-    "charge": Key("float", 0.0),  # C per particle (cohesion = "electrostatic")
+    "charge": Key("float", 0.0),  # C per particle (cohesion = "electrostatic": Coulomb's law)
 }
 WALL_KEYS = {
     "name": Key("str"),
@@ -157,7 +157,12 @@ WALL_KEYS = {
     "rotate": Key("vec3", [0.0, 0.0, 0.0]),  # degrees about x, then y, then z
     "translate": Key("vec3", [0.0, 0.0, 0.0]),  # m
     "weld_tolerance": Key("float", 1e-9, _positive),  # m
-    "curvature": Key("float", 5.0, _in_interval(0.0, 90.0, False, True)),  # degrees
+    # degrees: LIGGGHTS' fix mesh/surface curvature, written into exported decks (tdem's own
+    # contact rule needs no tolerance: see tdem.mesh)
+    "curvature": Key("float", 5.0, _in_interval(0.0, 90.0, False, True)),
+    # a conducting wall attracts a charged sphere by its image charge, Q² / (16 π ε₀ D²)
+    # (cohesion = "electrostatic")
+    "conducting": Key("bool", False),
 }
 PLANE_KEYS = {"point": Key("vec3"), "normal": Key("vec3", _REQUIRED, _nonzero_vector)}
 INSERTION_KEYS = {
@@ -311,6 +316,7 @@ class PlaneWall:
     material: str
     point: tuple[float, float, float]  # m, a point on the plane
     normal: tuple[float, float, float]  # unit normal, pointing into the particles' side
+    conducting: bool = False  # image-charge attraction of charged spheres
 
 
 @dataclass(frozen=True)
@@ -458,7 +464,8 @@ def parse_case(raw: dict, source: str = "<case>", overrides: dict[str, Any] | No
             scaled = [component / largest for component in plane["normal"]]
             length = math.sqrt(sum(component * component for component in scaled))
             normal = tuple(component / length for component in scaled)
-            plane_walls.append(PlaneWall(entry["name"], entry["material"], tuple(plane["point"]), normal))
+            plane_walls.append(PlaneWall(entry["name"], entry["material"], tuple(plane["point"]), normal,
+                                         entry["conducting"]))
             entry["plane"] = plane
             for key in ("mesh", "builder", "builder_params", "scale", "rotate", "translate",
                         "weld_tolerance", "curvature"):
@@ -515,7 +522,7 @@ def parse_case(raw: dict, source: str = "<case>", overrides: dict[str, Any] | No
                 raise CaseError(file, f"{where}.{key}",
                                 f"has {len(entry[key])} vectors but positions has {count}")
 
-    _check_contact_slots(file, contact, interactions, types)
+    _check_contact_slots(file, contact, interactions, types, walls)
     diameters = {entry["name"]: entry["diameter"] for _, entry in types}
     _check_explicit_particles(file, particle_blocks, diameters, simulation)
     _check_particle_memory(file, insertions, sum(len(entry["positions"]) for _, entry in particle_blocks))
@@ -561,22 +568,30 @@ SLOT_PARAMETERS = (
     ("cohesion", ("van_der_waals",), "[[interaction]]", ("hamaker_constant",)),
     ("cohesion", ("capillary",), "[[interaction]]", ("surface_tension", "liquid_bridge_volume")),
     ("cohesion", ("electrostatic",), "[[particle_type]]", ("charge",)),
+    ("cohesion", ("electrostatic",), "[[wall]]", ("conducting",)),
 )
 
 
-def _check_contact_slots(file, contact, interactions, types):
+def _check_contact_slots(file, contact, interactions, types, walls):
     """A parameter of a slot the case leaves out would be ignored: refuse it, naming the
-    [contact] key that turns the slot on; a capillary pair needs both a liquid and a volume."""
+    [contact] key that turns the slot on; a capillary pair needs both a liquid and a volume;
+    Coulomb's force has no range of its own, so electrostatics needs an explicit cutoff."""
+    tables = {"[[interaction]]": interactions, "[[particle_type]]": types, "[[wall]]": walls}
     for slot, turned_on_by, table, keys in SLOT_PARAMETERS:
         if contact[slot] in turned_on_by:
             continue
-        for where, entry in (interactions if table == "[[interaction]]" else types):
+        for where, entry in tables[table]:
             for key in keys:
-                if entry[key] != 0.0:
+                if entry.get(key, 0.0) != 0.0:
                     choices = " or ".join(f'"{value}"' for value in turned_on_by)
                     raise CaseError(file, f"{where}.{key}",
                                     f"is {entry[key]!r}, but [contact].{slot} = \"{contact[slot]}\" would ignore "
                                     f"it: set [contact].{slot} = {choices}, or remove the key")
+    if contact["cohesion"] == "electrostatic" and contact["cohesion_range"] == "auto":
+        raise CaseError(file, "[contact].cohesion_range",
+                        "Coulomb's force between charges falls off as 1/r² and has no range of its own: give "
+                        "the centre-to-surface gap (m) beyond which it is cut off, e.g. a few diameters "
+                        "(a truncated long-range force is an approximation; tdem check reports it)")
     if contact["cohesion"] == "capillary":
         for where, entry in interactions:
             if (entry["surface_tension"] > 0.0) != (entry["liquid_bridge_volume"] > 0.0):
@@ -638,7 +653,7 @@ def _mesh_walls(file, where, entry, kind):
         vertices = transformed(vertices, entry["scale"], entry["rotate"], entry["translate"])
         try:
             mesh = wall_mesh(name, entry["material"], vertices, faces, entry["weld_tolerance"],
-                             entry["curvature"])
+                             entry["curvature"], entry["conducting"])
         except MeshError as error:
             raise CaseError(file, f"{where}.{kind}", str(error)) from None
         meshes.append(mesh)

@@ -66,6 +66,10 @@ def _command_check(args) -> int:
           f"{step.steps_per_contact:.1f} steps per {law} contact")
     print("contact slots compiled: " + ", ".join(model.slots.compiled)
           + (f"; cohesion reaches {model.slots.reach:.4g} m beyond contact" if model.slots.reach else ""))
+    if model.slots.cohesion == "electrostatic":
+        print(f"warning: Coulomb's force is cut off {model.slots.reach:.4g} m beyond contact "
+              "([contact].cohesion_range): a truncated long-range force is an approximation "
+              "(the charges beyond it are not felt); widen the range to check that it does not matter")
     n_steps = math.ceil(case.simulation["duration"] / step.time_step)
     print(f"steps for duration {case.simulation['duration']} s: {n_steps} "
           f"({n_steps * max(sum(counts.values()), 1):.3g} particle-steps)")

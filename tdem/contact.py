@@ -31,18 +31,22 @@ The slots, with their equations (all SI):
   k_r = 2.25 k_n μ_r² R*², M_r,spring += −k_r ω_t dt capped at μ_r R* |F_n| (then no dashpot),
   else M_r = M_r,spring − η_r 2 sqrt(I_r k_r) ω_t with I_r = 1.4 m r² (pairs: 1.4 m_i r_i² m_j r_j² /
   (m_i r_i² + m_j r_j²)); ``none``.
-- cohesion (non-contact, attractive, along n; gap h = −δ, never below the minimum separation h_0):
+- cohesion (non-contact forces along n; gap h = −δ):
   ``van_der_waals`` (Hamaker 1937; thesis eq. 6, which is this for equal spheres, R* = d_p/4):
-  F = A R* / (6 h²);
-  ``electrostatic`` (thesis eq. 7, Zhu et al. 2007): F = Q_i Q_j / (16 π ε_0 h²) (1 − h / sqrt(R² + h²)),
-  R the mean radius of the pair, attracting when Q_i Q_j > 0 as eq. 7 is written (it is the
-  image-charge form; walls carry no charge);
+  F = A R* / (6 h²), attractive, h never below the minimum separation h_0;
+  ``electrostatic``: Coulomb's law between the particles' charges, F_i = Q_i Q_j / (4 π ε_0 d²) n
+  with d the centre distance (like charges repel); against a wall marked ``conducting`` the
+  image-charge attraction F = −Q² / (16 π ε_0 D²) n, D the centre-to-wall distance (the form
+  of the thesis' eq. 7, which is a sphere's attraction to a conducting surface, not a pair
+  law); both as ``coulomb_constant`` / d² with d = ``contact_distance`` − δ;
   ``capillary`` (Willett et al. 2000, Langmuir 16, 9396, their closed form for a pendular bridge):
   F = 2 π R γ cos θ / (1 + 1.05 ŝ + 2.5 ŝ²), ŝ = h sqrt(R/V), R = 2 R* (the harmonic mean radius),
-  up to the rupture distance h_c = (1 + θ/2) V^⅓ (Lian et al. 1993); the bridge exists whenever
-  the gap is below h_c (no formation hysteresis).
-  While in contact the cohesive force is its value at h_0 (van der Waals, electrostatic) or at 0
-  (capillary). The Coulomb limit of the tangential spring uses the contact normal force alone.
+  the bridge forms when the surfaces touch and lasts until the gap exceeds the rupture distance
+  h_c = (1 + θ/2) V^⅓ (Lian et al. 1993): a flag in the contact history, so approaching grains
+  feel no bridge before they touch.
+  While in contact the cohesive force is its value at h_0 (van der Waals) or at 0 (capillary);
+  Coulomb's at the centre distance. The Coulomb limit of the tangential spring uses the contact
+  normal force alone.
 """
 from __future__ import annotations
 
@@ -69,10 +73,12 @@ TANGENTIAL_MODELS = ("history", "none")
 ROLLING_MODELS = ("none", "cdt", "epsd")
 COHESION_MODELS = ("none", "van_der_waals", "electrostatic", "capillary")
 HISTORY_ROTATIONS = ("rescale", "project")
-# Components of the contact history: the tangential spring ξ_t (m), and with EPSD its rolling
-# spring torque (N·m). Name → (first, last + 1) column.
+# Components of the contact history: the tangential spring ξ_t (m), with EPSD its rolling
+# spring torque (N·m), with capillary bridges whether the bridge has formed (1) or not (0).
+# Name → (first, last + 1) column; the bridge flag follows whatever comes before it.
 TANGENTIAL_HISTORY = ("tangential_displacement", 0, 3)
 ROLLING_HISTORY = ("rolling_torque", 3, 6)
+LIQUID_BRIDGE_HISTORY = "liquid_bridge"
 
 
 @dataclass(frozen=True)
@@ -127,11 +133,16 @@ class ContactSlots:
     @property
     def history_parts(self) -> tuple[tuple[str, int, int], ...]:
         """What each contact remembers: (name, first column, end column)."""
-        return (TANGENTIAL_HISTORY, ROLLING_HISTORY) if self.rolling == "epsd" else (TANGENTIAL_HISTORY,)
+        parts = [TANGENTIAL_HISTORY] + ([ROLLING_HISTORY] if self.rolling == "epsd" else [])
+        if self.cohesion == "capillary":
+            end = parts[-1][2]
+            parts.append((LIQUID_BRIDGE_HISTORY, end, end + 1))
+        return tuple(parts)
 
     @property
     def history_size(self) -> int:
-        """Numbers per contact history (3: ξ_t; 6 with EPSD: ξ_t and the rolling spring torque)."""
+        """Numbers per contact history (3: ξ_t; 6 with EPSD: and the rolling spring torque; one
+        more with capillary bridges: the bridge flag)."""
         return self.history_parts[-1][2]
 
     @property
@@ -145,7 +156,7 @@ class ContactSlots:
         if self.rolling == "epsd":
             names.append("rolling_damping")
         names += {"none": [], "van_der_waals": ["hamaker_constant", "minimum_separation"],
-                  "electrostatic": ["charge_product", "mean_radius", "minimum_separation"],
+                  "electrostatic": ["coulomb_constant", "contact_distance"],
                   "capillary": ["capillary_force", "bridge_scale", "rupture_distance"]}[self.cohesion]
         return tuple(names)
 
@@ -197,8 +208,8 @@ def pair_parameters(slots: ContactSlots, table) -> dict[str, np.ndarray]:
     values["rolling_damping"] = table.rolling_viscous_damping * 2.0 * np.sqrt(table.rolling_inertia)
     values["hamaker_constant"] = table.hamaker_constant
     values["minimum_separation"] = table.minimum_separation
-    values["charge_product"] = table.charge_product
-    values["mean_radius"] = table.mean_radius
+    values["coulomb_constant"] = table.coulomb_constant
+    values["contact_distance"] = table.contact_distance
     bridge_radius = 2.0 * table.effective_radius
     contact_angle = np.radians(table.contact_angle)
     values["capillary_force"] = 2.0 * math.pi * bridge_radius * table.surface_tension * np.cos(contact_angle)
@@ -216,18 +227,16 @@ def capillary_rupture_distance(contact_angle_deg, liquid_volume):
 
 
 def cohesion_force_numpy(slots: ContactSlots, parameters: dict, gap):
-    """The attractive cohesive force magnitude at ``gap`` h (m, ≥ 0) for one pair whose
-    ``parameters`` are scalars of :func:`pair_parameters`: the same law the kernels compile, in
-    NumPy (for reach estimates and reports), N."""
+    """The cohesive force at ``gap`` h (m, ≥ 0), attractive positive (Coulomb's between like
+    charges is negative), for one pair whose ``parameters`` are scalars of
+    :func:`pair_parameters`: the same law the kernels compile, in NumPy (for reach estimates
+    and reports), N."""
     gap = np.asarray(gap, dtype=np.float64)
     if slots.cohesion == "van_der_waals":
         h = np.maximum(gap, parameters["minimum_separation"])
         return parameters["hamaker_constant"] * parameters["effective_radius"] / (6.0 * h ** 2)
     if slots.cohesion == "electrostatic":
-        h = np.maximum(gap, parameters["minimum_separation"])
-        radius = parameters["mean_radius"]
-        return (parameters["charge_product"] / (16.0 * math.pi * VACUUM_PERMITTIVITY * h ** 2)
-                * (1.0 - h / np.sqrt(radius ** 2 + h ** 2)))
+        return -parameters["coulomb_constant"] / (parameters["contact_distance"] + gap) ** 2
     if slots.cohesion == "capillary":
         scaled = np.maximum(gap, 0.0) * parameters["bridge_scale"]
         force = parameters["capillary_force"] / (1.0 + WILLETT_LINEAR * scaled + WILLETT_QUADRATIC * scaled ** 2)
@@ -257,20 +266,34 @@ def make_contact_law(slots: ContactSlots):
     rolling = slots.rolling
     cohesion = slots.cohesion
     history_size = slots.history_size
+    epsd = rolling == "epsd"
+    bridges = cohesion == "capillary"
     zero3 = ti.Vector([0.0, 0.0, 0.0], dt=ti.f64)
-    zero_history = ti.Vector([0.0] * history_size, dt=ti.f64)
+
+    @ti.func
+    def history_vector(displacement, rolling_spring, bridge):
+        """The contact history in the layout of ``slots.history_parts``."""
+        result = ti.Vector([0.0] * history_size, dt=ti.f64)
+        for k in ti.static(range(3)):
+            result[k] = displacement[k]
+        if ti.static(epsd):
+            for k in ti.static(range(3)):
+                result[3 + k] = rolling_spring[k]
+        if ti.static(bridges):
+            result[history_size - 1] = bridge
+        return result
 
     @ti.func
     def cohesive_force(overlap, pair):
-        """The attractive force magnitude of the cohesion slot at overlap δ (gap −δ), N."""
+        """The force of the cohesion slot along −n at overlap δ (gap −δ), N: attractive
+        positive."""
         magnitude = 0.0
         if ti.static(cohesion == "van_der_waals"):
             gap = ti.max(-overlap, pair.minimum_separation)
             magnitude = pair.hamaker_constant * pair.effective_radius / (6.0 * gap * gap)
         elif ti.static(cohesion == "electrostatic"):
-            gap = ti.max(-overlap, pair.minimum_separation)
-            magnitude = (pair.charge_product / (16.0 * math.pi * VACUUM_PERMITTIVITY * gap * gap)
-                         * (1.0 - gap / ti.sqrt(pair.mean_radius * pair.mean_radius + gap * gap)))
+            centre_distance = pair.contact_distance - overlap
+            magnitude = -pair.coulomb_constant / (centre_distance * centre_distance)
         elif ti.static(cohesion == "capillary"):
             if -overlap < pair.rupture_distance:
                 scaled = ti.max(-overlap, 0.0) * pair.bridge_scale
@@ -341,25 +364,30 @@ def make_contact_law(slots: ContactSlots):
             new_rolling = spring
             rolling_torque = -resisting
         force = normal_force * normal + tangential_force
-        if ti.static(history_size == 6):
-            return force, tangential_force, rolling_torque, ti.Vector(
-                [new_displacement[0], new_displacement[1], new_displacement[2],
-                 new_rolling[0], new_rolling[1], new_rolling[2]])
-        else:
-            return force, tangential_force, rolling_torque, new_displacement
+        return force, tangential_force, rolling_torque, new_displacement, new_rolling
 
     @ti.func
     def law(overlap, normal, normal_speed, tangential_velocity, relative_spin, pair, history, time_step):
-        force, tangential_force, rolling_torque, new_history = zero3, zero3, zero3, zero_history
+        force, tangential_force, rolling_torque = zero3, zero3, zero3
+        displacement, rolling_spring, bridge = zero3, zero3, 0.0
         if ti.static(cohesion == "none"):
             # the caller calls only while touching
-            force, tangential_force, rolling_torque, new_history = contact(
+            force, tangential_force, rolling_torque, displacement, rolling_spring = contact(
                 overlap, normal, normal_speed, tangential_velocity, relative_spin, pair, history, time_step)
         else:
             if overlap > 0.0:
-                force, tangential_force, rolling_torque, new_history = contact(
+                force, tangential_force, rolling_torque, displacement, rolling_spring = contact(
                     overlap, normal, normal_speed, tangential_velocity, relative_spin, pair, history, time_step)
-            force -= cohesive_force(overlap, pair) * normal
-        return force, tangential_force, rolling_torque, new_history
+            if ti.static(bridges):
+                # a bridge forms at contact and lasts until the gap exceeds the rupture distance
+                bridge = history[history_size - 1]
+                if overlap > 0.0:
+                    bridge = 1.0
+                if -overlap >= pair.rupture_distance:
+                    bridge = 0.0
+                force -= bridge * cohesive_force(overlap, pair) * normal
+            else:
+                force -= cohesive_force(overlap, pair) * normal
+        return force, tangential_force, rolling_torque, history_vector(displacement, rolling_spring, bridge)
 
     return law

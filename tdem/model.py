@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .case import CaseSpec
-from .contact import (ContactSlots, ROLLING_INERTIA_FACTOR, cohesion_force_numpy, hooke_contact_time,
+from .contact import (ContactSlots, ROLLING_INERTIA_FACTOR, VACUUM_PERMITTIVITY, cohesion_force_numpy, hooke_contact_time,
                       hooke_damping, hooke_stiffness, pair_parameters)
 
 # Rayleigh-wave speed approximation c_R ≈ (0.1631 ν + 0.8766) c_S (Ning & Ghadiri 1994 /
@@ -91,8 +91,11 @@ class PairTable:
     rolling_inertia: np.ndarray  # I_r about the contact point (EPSD), kg·m²
     hamaker_constant: np.ndarray  # A, J
     minimum_separation: np.ndarray  # h_0, m
-    charge_product: np.ndarray  # Q_a Q_b, C² (0 against walls: walls carry no charge)
-    mean_radius: np.ndarray  # (r_a + r_b)/2, m; against a wall the particle's r
+    # Coulomb's F = coulomb_constant / d² along the line of centres, repulsive when > 0, N·m²:
+    # Q_a Q_b / (4π ε₀) between particles; against a conducting wall the image charge's
+    # −Q_b² / (16π ε₀) (d the centre-to-wall distance), 0 against other walls
+    coulomb_constant: np.ndarray
+    contact_distance: np.ndarray  # centre distance at first touch: r_a + r_b, m; against a wall r_b
     surface_tension: np.ndarray  # γ, N/m
     contact_angle: np.ndarray  # θ, degrees
     liquid_bridge_volume: np.ndarray  # V, m³
@@ -175,9 +178,10 @@ class Model:
 
 
 def _pair_table(case: CaseSpec, materials_a, materials_b, scale, characteristic_speed, radius_b, mass_b,
-                charge_b, radius_a=None, mass_a=None, charge_a=None):
+                charge_b, radius_a=None, mass_a=None, charge_a=None, conducting_a=None):
     """Parameters of every pair [a, b]; the b side are particle types (radii m, masses kg,
-    charges C), the a side types too or, without ``radius_a``/``mass_a``, rigid fixed walls."""
+    charges C), the a side types too or, without ``radius_a``/``mass_a``, rigid fixed walls
+    (``conducting_a``: which of them attract charges by their image)."""
     shape = (len(materials_a), len(materials_b))
     table = {name: np.zeros(shape) for name in PairTable.__dataclass_fields__}
     for a, name_a in enumerate(materials_a):
@@ -200,13 +204,15 @@ def _pair_table(case: CaseSpec, materials_a, materials_b, scale, characteristic_
             inertia_b = ROLLING_INERTIA_FACTOR * mass_b[b] * radius_b[b] ** 2
             if radius_a is None:
                 table["effective_radius"][a, b], table["effective_mass"][a, b] = radius_b[b], mass_b[b]
-                table["mean_radius"][a, b] = radius_b[b]
+                table["contact_distance"][a, b] = radius_b[b]
+                if conducting_a is not None and conducting_a[a]:
+                    table["coulomb_constant"][a, b] = -charge_b[b] ** 2 / (16.0 * math.pi * VACUUM_PERMITTIVITY)
                 table["rolling_inertia"][a, b] = inertia_b
             else:
                 table["effective_radius"][a, b] = radius_a[a] * radius_b[b] / (radius_a[a] + radius_b[b])
                 table["effective_mass"][a, b] = mass_a[a] * mass_b[b] / (mass_a[a] + mass_b[b])
-                table["mean_radius"][a, b] = 0.5 * (radius_a[a] + radius_b[b])
-                table["charge_product"][a, b] = charge_a[a] * charge_b[b]
+                table["contact_distance"][a, b] = radius_a[a] + radius_b[b]
+                table["coulomb_constant"][a, b] = charge_a[a] * charge_b[b] / (4.0 * math.pi * VACUUM_PERMITTIVITY)
                 inertia_a = ROLLING_INERTIA_FACTOR * mass_a[a] * radius_a[a] ** 2
                 table["rolling_inertia"][a, b] = inertia_a * inertia_b / (inertia_a + inertia_b)
     table["hooke_stiffness"] = hooke_stiffness(table["effective_radius"], table["effective_youngs"],
@@ -223,7 +229,7 @@ def contact_slots(case: CaseSpec, type_pairs: PairTable, wall_pairs: PairTable) 
         return bool(np.any(getattr(type_pairs, name) != 0) or np.any(getattr(wall_pairs, name) != 0))
     rolling = contact["rolling"] if used("rolling_friction") else "none"
     cohesion = contact["cohesion"]
-    needs = {"none": None, "van_der_waals": "hamaker_constant", "electrostatic": "charge_product",
+    needs = {"none": None, "van_der_waals": "hamaker_constant", "electrostatic": "coulomb_constant",
              "capillary": "liquid_bridge_volume"}[cohesion]
     if needs is not None and not used(needs):
         cohesion = "none"
@@ -312,8 +318,10 @@ def build_model(case: CaseSpec) -> Model:
                             else case.contact["characteristic_velocity"])
     type_pairs = _pair_table(case, type_materials, type_materials, scale, characteristic_speed,
                              type_radius, type_mass, type_charge, type_radius, type_mass, type_charge)
+    wall_conducting = ([wall.conducting for wall in case.plane_walls]
+                       + [mesh.conducting for mesh in case.mesh_walls])
     wall_pairs = _pair_table(case, wall_materials, type_materials, scale, characteristic_speed,
-                             type_radius, type_mass, type_charge)
+                             type_radius, type_mass, type_charge, conducting_a=wall_conducting)
     slots = contact_slots(case, type_pairs, wall_pairs)
 
     rayleigh = {}

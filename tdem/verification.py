@@ -299,3 +299,85 @@ def fine_powder_pour_case(diameter: float, hamaker_constant: float, columns: int
     raw["simulation"]["stop_when_settled"] = True
     raw["contact"] = {"cohesion": "van_der_waals"} if hamaker_constant > 0.0 else {}
     return parse_case(raw, source=f"<fine powder pour, d = {diameter:g} m>")
+
+
+# The seam test of the mesh contact rule (tests/test_mesh_contact_rule.py, bench/seam_liggghts.py):
+# a sphere of this diameter (m), E = 700 MPa on a 7 GPa wall, e = 1, μ = 0, no gravity, falling at
+# RIDGE_IMPACT_SPEED onto a convex ridge RIDGE_OFFSET beside it (or onto the ridge itself).
+RIDGE_SPHERE_DIAMETER = 0.02
+RIDGE_IMPACT_SPEED = 1.0  # m/s
+RIDGE_OFFSET = 0.0005  # m, from the ridge along the face
+RIDGE_START_GAP = 1e-4  # m, between the sphere and the surface at the start
+RIDGE_ANGLES = (7.5, 30.0, 90.0)  # degrees between the faces' normals: Model C–F's semicircle facets, sharper
+RIDGE_PLACES = ("beside the ridge over the owner's face", "beside the ridge over the other face", "on the ridge")
+RIDGE_SPACING = 0.15  # m between the scene's ridges along x
+
+
+def ridge_mesh(angle_deg: float, origin, length: float = 0.06, width: float = 0.06):
+    """Two planar faces of two triangles each meeting in a convex ridge along y through
+    ``origin``, each tilted down by half of ``angle_deg``: face A (x < 0, triangles 0 and 1, which
+    own the ridge) and face B (x > 0). Returns (vertices, faces, (down_a, normal_a), (down_b,
+    normal_b)): each face's direction away from the ridge and its unit normal."""
+    half = math.radians(angle_deg) / 2
+    down_a = np.array([-math.cos(half), 0.0, -math.sin(half)])
+    down_b = np.array([math.cos(half), 0.0, -math.sin(half)])
+    o, y = np.asarray(origin, dtype=float), np.array([0.0, width / 2, 0.0])
+    vertices = np.array([o - y, o + y, o + length * down_a - y, o + length * down_a + y,
+                         o + length * down_b - y, o + length * down_b + y])
+    faces = np.array([[0, 2, 3], [0, 3, 1], [0, 1, 5], [0, 5, 4]])
+    normal_a = np.array([-math.sin(half), 0.0, math.cos(half)])
+    normal_b = np.array([math.sin(half), 0.0, math.cos(half)])
+    return vertices, faces, (down_a, normal_a), (down_b, normal_b)
+
+
+def ridge_bounce_case(folder, rayleigh_fraction: float = 0.02):
+    """Nine bounces in one scene, a ridge each (meshes written to ``folder`` as OBJ): every angle
+    of RIDGE_ANGLES at every place of RIDGE_PLACES (beside the ridge on either face, where the
+    closest point is on that face, so the sphere must leave along its normal; on the ridge from a
+    direction inside the ridge's own region, half-way between the bisector and face A's normal,
+    so it must leave along that direction). Returns (case, [(angle, place, exit direction)])."""
+    import trimesh
+    from pathlib import Path
+
+    folder = Path(folder)
+    radius = 0.5 * RIDGE_SPHERE_DIAMETER
+    walls, positions, velocities, expected = [], [], [], []
+    for angle in RIDGE_ANGLES:
+        for place in RIDGE_PLACES:
+            origin = np.array([RIDGE_SPACING * len(walls), 0.0, 0.0])
+            vertices, faces, (down_a, normal_a), (down_b, normal_b) = ridge_mesh(angle, origin)
+            path = folder / f"ridge{len(walls)}.obj"
+            trimesh.Trimesh(vertices, faces, process=False).export(path, digits=17)
+            walls.append({"name": f"ridge{len(walls)}", "material": "wall", "mesh": str(path)})
+            if place == RIDGE_PLACES[2]:
+                tilt = math.radians(angle) / 4
+                direction, touch = np.array([-math.sin(tilt), 0.0, math.cos(tilt)]), origin
+            elif place == RIDGE_PLACES[0]:
+                direction, touch = normal_a, origin + RIDGE_OFFSET * down_a
+            else:
+                direction, touch = normal_b, origin + RIDGE_OFFSET * down_b
+            positions.append((touch + (radius + RIDGE_START_GAP) * direction).tolist())
+            velocities.append((-RIDGE_IMPACT_SPEED * direction).tolist())
+            expected.append((angle, place, direction))
+    grain = {"name": "grain", "youngs_modulus": 7e8, "poisson_ratio": 0.3, "density": 2500.0}
+    wall = {"name": "wall", "youngs_modulus": 7e9, "poisson_ratio": 0.3, "density": 2500.0}
+    pairs = [{"materials": ["grain", "grain"], "restitution": 1.0, "friction": 0.0},
+             {"materials": ["grain", "wall"], "restitution": 1.0, "friction": 0.0}]
+    types = [{"name": "ball", "diameter": RIDGE_SPHERE_DIAMETER, "material": "grain"}]
+    domain = ([-0.1, -0.1, -0.1], [RIDGE_SPACING * len(walls), 0.1, 0.1])
+    particles = [{"particle_type": "ball", "positions": positions, "velocities": velocities}]
+    duration = 6e-4  # s: 0.1 ms to the surface, ~0.3 ms in contact, then away
+    raw = _base(duration, rayleigh_fraction, (0.0, 0.0, 0.0), domain, [grain, wall], pairs, types, walls, particles)
+    raw["contact"] = {"history_rotation": "project"}  # as LIGGGHTS (no friction here: no effect)
+    return parse_case(raw, source=str(folder / "ridges.toml")), expected
+
+
+def exit_errors(velocities, expected):
+    """Per bounce of :func:`ridge_bounce_case`: (angle, place, |v| − v₀ in m/s, degrees off the
+    expected exit direction), velocities by particle id."""
+    rows = []
+    for (angle, place, direction), velocity in zip(expected, velocities):
+        speed = float(np.linalg.norm(velocity))
+        off = math.degrees(math.acos(min(1.0, max(-1.0, float(velocity @ direction) / speed))))
+        rows.append((angle, place, speed - RIDGE_IMPACT_SPEED, off))
+    return rows

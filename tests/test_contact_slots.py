@@ -29,6 +29,11 @@ def relative_error(measured, expected):
     return abs(measured - expected) / abs(expected)
 
 
+def by_id(sim, name) -> np.ndarray:
+    data = sim.particles([name, "particle_id"])
+    return data[name][np.argsort(data["particle_id"])]
+
+
 def force_on_first(sim) -> np.ndarray:
     """The force on particle id 0 from the set-up force pass, N."""
     data = sim.particles(["force", "particle_id"])
@@ -137,71 +142,146 @@ def test_van_der_waals_is_cut_off_beyond_its_range_and_saturates_in_contact():
     assert 0.9e-3 < force_on_first(within)[0] / at_contact < 1.1e-3
 
 
-def test_electrostatic_pair_force_matches_thesis_equation_7():
-    """F = Q² / (16 π ε₀ h²) (1 − h / sqrt(R² + h²)), attracting, for two spheres of charge Q."""
-    charge, diameter = 1e-9, 0.002
-    radius = 0.5 * diameter
-    for gap in (1e-5, 2e-4):
-        sim = Simulation(impact_case("sphere", speed=0.0, gap=gap, diameter=diameter, charge=charge,
-                                     contact={"cohesion": "electrostatic", "cohesion_range": 1e-3}))
-        expected = (charge ** 2 / (16.0 * math.pi * VACUUM_PERMITTIVITY * gap ** 2)
-                    * (1.0 - gap / math.sqrt(radius ** 2 + gap ** 2)))
-        assert relative_error(force_on_first(sim)[0], expected) < 1e-9
+CHARGED_DIAMETER = 0.01  # m
+CHARGED_DENSITY = 2700.0  # kg/m³ (Material()'s)
+
+
+def charged_pair_case(charges, separation, walls=(), position=None, contact=None):
+    """Charged spheres (d = 10 mm) at rest, no gravity: two on the x axis ``separation`` (m)
+    apart (centres), or one at ``position`` with ``walls``; Coulomb's law out to 0.3 m."""
+    from tdem.case import parse_case
+
+    types = [{"name": f"q{k}", "diameter": CHARGED_DIAMETER, "material": "grain", "charge": q}
+             for k, q in enumerate(charges)]
+    if position is None:
+        particles = [{"particle_type": "q0", "positions": [[-0.5 * separation, 0.0, 0.0]]},
+                     {"particle_type": "q1", "positions": [[0.5 * separation, 0.0, 0.0]]}]
+    else:
+        particles = [{"particle_type": "q0", "positions": [list(position)]}]
+    raw = {"simulation": {"duration": 1.0, "gravity": [0.0, 0.0, 0.0], "rayleigh_fraction": 0.2,
+                          "domain_min": [-0.5, -0.5, -0.5], "domain_max": [0.5, 0.5, 0.5]},
+           "contact": {"cohesion": "electrostatic", "cohesion_range": 0.3, **(contact or {})},
+           "material": [{"name": "grain", "youngs_modulus": 7e10, "poisson_ratio": 0.3,
+                         "density": CHARGED_DENSITY}],
+           "interaction": [{"materials": ["grain", "grain"], "restitution": 0.5, "friction": 0.0}],
+           "particle_type": types, "wall": list(walls), "particles": particles}
+    return parse_case(raw, source="<charged spheres>")
+
+
+def coulomb_separation_time(start, end, strength, reduced_mass):
+    """Time for two charges at rest ``start`` apart (m) to reach ``end`` under F = k/r² (k > 0
+    repulsive, < 0 attractive; N·m²), the closed form of the radial Kepler problem, s."""
+    scale = math.sqrt(reduced_mass * start ** 3 / (2.0 * abs(strength)))
+    x = end / start
+    if strength > 0:  # flying apart: r' = sqrt(2k/μ (1/r0 − 1/r))
+        return scale * (math.sqrt(x * (x - 1.0)) + math.log(math.sqrt(x) + math.sqrt(x - 1.0)))
+    return scale * (math.sqrt(x * (1.0 - x)) + math.acos(math.sqrt(x)))  # falling together
+
+
+@pytest.mark.parametrize("charges, separation", [((1e-9, 1e-9), 0.02), ((1e-9, -1e-9), 0.03)],
+                         ids=["like charges repel", "opposite charges attract"])
+def test_two_charges_move_as_coulombs_law_says(charges, separation):
+    """Two +1 nC spheres 20 mm apart fly apart and a +1/−1 nC pair 30 mm apart falls together,
+    as Coulomb's F = Q_i Q_j / (4π ε₀ r²) integrates: the separation after 0.2 s is the radial
+    Kepler closed form's, and the speed the energy's √(2k/μ |1/r₀ − 1/r|)."""
+    sim = Simulation(charged_pair_case(charges, separation))
+    sim.advance(int(round(0.2 / sim.time_step)))
+    position, velocity = (by_id(sim, name) for name in ("position", "velocity"))
+    distance = position[1, 0] - position[0, 0]
+    strength = charges[0] * charges[1] / (4.0 * math.pi * VACUUM_PERMITTIVITY)
+    reduced_mass = 0.5 * CHARGED_DENSITY * math.pi / 6.0 * CHARGED_DIAMETER ** 3
+    expected_time = coulomb_separation_time(separation, distance, strength, reduced_mass)
+    expected_speed = math.sqrt(2.0 * abs(strength) / reduced_mass * abs(1.0 / separation - 1.0 / distance))
+    print(f"\n{charges}: r {separation} → {distance:.6f} m in {sim.time:.6f} s (closed form "
+          f"{expected_time:.6f} s), relative speed {velocity[1, 0] - velocity[0, 0]:+.6f} m/s")
+    assert (distance > separation) == (strength > 0)
+    assert abs(distance - separation) > 0.005 * separation  # it moved far beyond round-off
+    assert relative_error(expected_time, sim.time) < 1e-6
+    assert relative_error(abs(velocity[1, 0] - velocity[0, 0]), expected_speed) < 1e-6
+
+
+@pytest.mark.parametrize("wall", ["plane", "mesh"])
+def test_a_conducting_wall_attracts_a_charge_by_its_image(wall):
+    """A sphere of charge Q at distance D from a conducting wall feels Q² / (16π ε₀ D²) toward
+    it (the image charge −Q at 2D; thesis eq. 7's form); a wall not marked conducting, nothing."""
+    charge, distance = 2e-9, 0.012
+    if wall == "plane":
+        surface = {"plane": {"point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]}}
+    else:
+        surface = {"builder": "plate", "builder_params": {"corners": [[-0.2, -0.2, 0], [0.2, -0.2, 0],
+                                                                      [0.2, 0.2, 0], [-0.2, 0.2, 0]]}}
+    forces = []
+    for conducting in (True, False):
+        walls = [{"name": "floor", "material": "grain", "conducting": conducting, **surface}]
+        sim = Simulation(charged_pair_case((charge,), 0.0, walls=walls, position=(0.03, 0.01, distance)))
+        forces.append(force_on_first(sim))
+    expected = charge ** 2 / (16.0 * math.pi * VACUUM_PERMITTIVITY * distance ** 2)
+    assert relative_error(-forces[0][2], expected) < 1e-12
+    assert np.allclose(forces[0][:2], 0.0, atol=1e-12 * expected)
+    assert np.all(forces[1] == 0.0)
+
+
+def test_electrostatics_needs_an_explicit_range_and_conducting_walls_need_electrostatics():
+    with pytest.raises(CaseError) as error:
+        charged_pair_case((1e-9, 1e-9), 0.02, contact={"cohesion_range": "auto"})
+    assert error.value.key == "[contact].cohesion_range" and "1/r²" in str(error.value)
+    floor = {"name": "floor", "material": "grain", "conducting": True,
+             "plane": {"point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]}}
+    with pytest.raises(CaseError) as error:
+        charged_pair_case((0.0,), 0.0, walls=[floor], position=(0.0, 0.0, 0.01),
+                          contact={"cohesion": "none", "cohesion_range": "auto"})
+    assert error.value.key.endswith(".conducting") and 'cohesion = "electrostatic"' in str(error.value)
 
 
 CAPILLARY = {"surface_tension": 0.072, "contact_angle": 20.0, "liquid_bridge_volume": 1e-11}
+# explicit particles may touch to within round-off: this overlap (m) makes two 2 mm spheres touch
+TOUCHING_GAP = -1e-15
 
 
-def test_capillary_bridge_force_follows_willett_and_breaks_at_the_rupture_distance():
-    diameter = 0.002
+def willett_force(gap, diameter):
+    """Willett et al. (2000) for equal spheres: 2πRγ cos θ / (1 + 1.05 ŝ + 2.5 ŝ²), R = the
+    radius, ŝ = h sqrt(R/V), N."""
     radius = 0.5 * diameter
-    bridge_radius = radius  # 2 R* for equal spheres
-    theta = math.radians(CAPILLARY["contact_angle"])
-    rupture = (1.0 + 0.5 * theta) * CAPILLARY["liquid_bridge_volume"] ** (1.0 / 3.0)
-    for fraction in (0.0, 0.3, 0.99, 1.01):
-        gap = fraction * rupture
-        sim = Simulation(impact_case("sphere", speed=0.0, gap=gap, diameter=diameter,
-                                     contact={"cohesion": "capillary"}, interaction=CAPILLARY))
-        assert relative_error(sim.slots.reach, rupture) < 1e-12
-        scaled = gap * math.sqrt(bridge_radius / CAPILLARY["liquid_bridge_volume"])
-        expected = (2.0 * math.pi * bridge_radius * CAPILLARY["surface_tension"] * math.cos(theta)
-                    / (1.0 + 1.05 * scaled + 2.5 * scaled ** 2)) if fraction < 1.0 else 0.0
-        assert force_on_first(sim)[0] == pytest.approx(expected, rel=1e-9, abs=1e-15)
+    scaled = gap * math.sqrt(radius / CAPILLARY["liquid_bridge_volume"])
+    return (2.0 * math.pi * radius * CAPILLARY["surface_tension"] * math.cos(math.radians(CAPILLARY["contact_angle"]))
+            / (1.0 + 1.05 * scaled + 2.5 * scaled ** 2))
 
 
-@pytest.mark.parametrize("energy_ratio", [0.5, 2.0])
-def test_capillary_bridge_holds_two_spheres_unless_they_carry_more_than_its_energy(energy_ratio):
-    """Two touching spheres separating at speed v escape the bridge only if ½ m* v² exceeds the
-    work W = ∫₀^h_c F dh to stretch it to rupture, and then leave at sqrt(v² − 2W/m*)."""
+def test_a_capillary_bridge_forms_at_contact_follows_willett_and_breaks_at_the_rupture_distance():
+    """Approaching spheres feel no bridge before they touch (the bridge forms at contact);
+    touching spheres separating fast feel Willett's force at every gap up to h_c = (1 + θ/2) V^⅓
+    (to 10⁻⁹), and nothing beyond."""
     diameter = 0.002
-    sim_probe = Simulation(impact_case("sphere", speed=0.0, gap=0.0, diameter=diameter,
-                                       contact={"cohesion": "capillary"}, interaction=CAPILLARY))
-    slots, table = sim_probe.slots, sim_probe.model.type_pairs
-    parameters = {name: values[0, 0] for name, values in pair_parameters(slots, table).items()}
-    gaps = np.linspace(0.0, slots.reach, 20001)[:-1]  # the force is 0 at the rupture distance itself
-    forces = cohesion_force_numpy(slots, parameters, gaps)
-    work = float(np.sum(0.5 * (forces[1:] + forces[:-1]) * np.diff(gaps)))  # trapezoid rule, J
-    mass = table.effective_mass[0, 0]
-    speed = math.sqrt(2.0 * energy_ratio * work / mass)
-    sim = Simulation(impact_case("sphere", speed=-speed, gap=0.0, diameter=diameter, restitution=0.5,
-                                 rayleigh_fraction=0.2, contact={"cohesion": "capillary"},
-                                 interaction=CAPILLARY))
-    widest = 0.0
-    for _ in range(2000):
-        sim.advance(20)
-        data = sim.particles(["position", "velocity", "particle_id"])
-        order = np.argsort(data["particle_id"])
-        position, velocity = data["position"][order], data["velocity"][order]
-        gap = position[1, 0] - position[0, 0] - diameter
-        widest = max(widest, gap)
-        if widest > 2.0 * slots.reach or (widest > 0.0 and gap <= 0.0):  # escaped, or back in contact
+    rupture = (1.0 + 0.5 * math.radians(CAPILLARY["contact_angle"])) * CAPILLARY["liquid_bridge_volume"] ** (1 / 3)
+    approaching = Simulation(impact_case("sphere", speed=0.5, gap=0.5 * rupture, diameter=diameter,
+                                         rayleigh_fraction=0.2, contact={"cohesion": "capillary"},
+                                         interaction=CAPILLARY))
+    assert relative_error(approaching.slots.reach, rupture) < 1e-12
+    while True:
+        approaching.advance(1)
+        position = by_id(approaching, "position")
+        if position[1, 0] - position[0, 0] - diameter <= 0.0:
             break
-    relative_speed = velocity[1, 0] - velocity[0, 0]
-    if energy_ratio < 1.0:
-        assert 0.0 < widest < slots.reach and gap <= 0.0  # pulled back before the bridge broke
-    else:
-        assert widest > slots.reach
-        assert relative_error(relative_speed, math.sqrt(speed ** 2 - 2.0 * work / mass)) < 0.01
+        assert force_on_first(approaching)[0] == 0.0  # within h_c but not yet touched: no bridge
+    separating = Simulation(impact_case("sphere", speed=-2.0, gap=TOUCHING_GAP, diameter=diameter,
+                                        restitution=0.5, rayleigh_fraction=0.2, contact={"cohesion": "capillary"},
+                                        interaction=CAPILLARY))
+    checked = beyond = 0
+    for _ in range(5000):
+        separating.advance(1)
+        position = by_id(separating, "position")
+        gap = position[1, 0] - position[0, 0] - diameter
+        if gap <= 0.0:
+            continue
+        if gap < rupture:
+            assert relative_error(force_on_first(separating)[0], willett_force(gap, diameter)) < 1e-9
+            checked += 1
+        else:
+            assert force_on_first(separating)[0] == 0.0
+            beyond += 1
+            if beyond > 10:
+                break
+    assert checked > 20 and beyond > 10
 
 
 def settled_bulk_packing_density(diameter, hamaker_constant):
@@ -306,3 +386,81 @@ def test_the_epsd_rolling_springs_survive_a_snapshot_and_restore():
         order = np.lexsort(snapshot["extra"]["contact_pair_id"].T)
         return snapshot["extra"]["contact_rolling_torque"][order]
     assert np.array_equal(by_pair(ours), by_pair(theirs))
+
+
+# ------------------------------------------------------------------ tangential history rule
+def spring_after_rigid_rotation(history_rotation: str, steps: int, start) -> tuple[np.ndarray, np.ndarray]:
+    """Apply the compiled law to a contact that turns rigidly about z by one revolution in
+    ``steps`` steps with no slip (a touching pair spinning as one body, or a sphere rolling round
+    a fixed one: the contact point does not slide, only the contact plane turns), the normal
+    starting along x and the spring at ``start`` (m; tangent to it). Returns the spring after
+    each step (N, 3) and the normals (N, 3)."""
+    import taichi as ti
+
+    from tdem.contact import make_contact_law
+
+    slots = ContactSlots(history_rotation=history_rotation)
+    law = make_contact_law(slots)
+    parameters = ti.types.struct(**{name: ti.f64 for name in slots.parameter_names})
+    springs = ti.Vector.field(3, ti.f64, shape=steps)
+    normals = ti.Vector.field(3, ti.f64, shape=steps)
+    turn_per_step = 2.0 * math.pi / steps
+
+    @ti.kernel
+    def turn(first: ti.types.vector(3, ti.f64)):
+        pair = parameters(effective_radius=0.0025, normal_stiffness=1e9, normal_damping=0.0,
+                          tangential_stiffness=1e9, tangential_damping=0.0, friction=1e3)
+        history = first
+        zero = ti.Vector([0.0, 0.0, 0.0], dt=ti.f64)
+        ti.loop_config(serialize=True)
+        for step in range(steps):
+            angle = (step + 1) * turn_per_step
+            normal = ti.Vector([ti.cos(angle), ti.sin(angle), 0.0], dt=ti.f64)
+            _, _, _, history = law(1e-6, normal, 0.0, zero, zero, pair, history, 1e-6)
+            springs[step] = history
+            normals[step] = normal
+
+    turn(ti.Vector(list(start), dt=ti.f64))
+    return springs.to_numpy(), normals.to_numpy()
+
+
+def test_a_rigidly_turning_contact_keeps_its_friction_force_with_rescale_and_loses_it_with_project():
+    """A contact that turns rigidly must carry its friction force round with it unchanged
+    (objectivity). With the spring in the plane of turning (a spinning pair, a sphere rolling
+    round another), "rescale" (tdem's default, the thesis scenes') does so to round-off over a
+    whole revolution, always along the turned tangent; "project" (LIGGGHTS 3.8) shrinks it by
+    cos(turn) every step, to cos(2π/N)^N = 0.9902 after a revolution of N = 2000 steps."""
+    steps, start = 2000, np.array([0.0, 1e-6, 0.0])
+    springs, normals = spring_after_rigid_rotation("rescale", steps, start)
+    tangents = np.stack([-normals[:, 1], normals[:, 0], np.zeros(len(normals))], axis=1)
+    assert np.allclose(np.sum(springs * tangents, axis=1), 1e-6, rtol=1e-12, atol=0)
+    assert np.allclose(np.sum(springs * normals, axis=1), 0.0, atol=1e-12 * 1e-6)
+    projected, _ = spring_after_rigid_rotation("project", steps, start)
+    shrink = math.cos(2.0 * math.pi / steps) ** steps
+    print(f"\none revolution in {steps} steps: rescale keeps the spring to "
+          f"{np.abs(np.linalg.norm(springs[-1]) / 1e-6 - 1):.1e}; project leaves "
+          f"{np.linalg.norm(projected[-1]) / 1e-6:.6f} of it (cos^N: {shrink:.6f})")
+    assert relative_error(np.linalg.norm(projected[-1]), 1e-6 * shrink) < 1e-9
+
+
+def test_with_a_spring_along_the_turning_axis_both_rules_err_at_first_order_in_the_step():
+    """A spring with a part along the axis of turning (a pair spinning about its line's normal
+    while sheared sideways): "rescale" keeps its length exactly but tilts it toward the axis,
+    "project" keeps the axial part but shrinks the rest; neither is exact, and both errors halve
+    when the step halves (first order in ω dt: both converge to the objective answer)."""
+    start = np.array([0.0, 1e-6, 1e-6])
+    errors = {}
+    for rule in ("rescale", "project"):
+        for steps in (1000, 2000):
+            springs, _ = spring_after_rigid_rotation(rule, steps, start)
+            errors[rule, steps] = np.linalg.norm(springs[-1] - start) / np.linalg.norm(start)
+        springs, _ = spring_after_rigid_rotation(rule, 1000, start)
+        if rule == "rescale":
+            assert relative_error(np.linalg.norm(springs[-1]), np.linalg.norm(start)) < 1e-12
+        else:
+            assert springs[-1][2] == pytest.approx(1e-6, rel=1e-12)
+    print("\nerror after one revolution, 1000 / 2000 steps: "
+          + ", ".join(f"{rule} {errors[rule, 1000]:.2e} / {errors[rule, 2000]:.2e}" for rule in ("rescale", "project")))
+    for rule in ("rescale", "project"):
+        assert 1e-4 < errors[rule, 1000] < 0.05
+        assert errors[rule, 1000] / errors[rule, 2000] == pytest.approx(2.0, rel=0.01)

@@ -5,7 +5,8 @@ face to the edge to the next face with its tangential spring; one per face in an
 The seam test of the issue: a sphere (d = 20 mm, E = 700 MPa on a 7 GPa wall, e = 1, μ = 0, no
 gravity) falling at 1 m/s along a face normal onto a convex ridge, 0.5 mm beside it, must leave
 along that face's normal at 1 m/s, on either side of the ridge (the owner of the shared edge is
-the lower-numbered triangle, so the two sides used to differ: 2.45° off on the other side)."""
+the lower-numbered triangle, so the two sides used to differ: 2.45° off on the other side, as
+LIGGGHTS 3.8 is on the owner's side: bench/seam_liggghts.py)."""
 
 import numpy as np
 import pytest
@@ -14,6 +15,7 @@ import trimesh
 from tdem.case import parse_case
 from tdem.mesh import mesh_contacts
 from tdem.simulation import Simulation
+from tdem.verification import RIDGE_ANGLES, exit_errors, ridge_bounce_case, ridge_mesh
 
 RADIUS = 0.01  # m
 GRAVITY = 9.81  # m/s²
@@ -64,56 +66,18 @@ def mesh_slots(sim):
     return triangle, point, spring
 
 
-def ridge(angle_deg, origin, length=0.06, width=0.06):
-    """Two planar faces of two triangles each meeting in a convex ridge along y through
-    ``origin``, each tilted down by half of ``angle_deg`` (the angle between their normals):
-    face A (x < 0, triangles 0 and 1, which own the ridge) and face B (x > 0)."""
-    half = np.radians(angle_deg) / 2
-    down_a = np.array([-np.cos(half), 0, -np.sin(half)])
-    down_b = np.array([np.cos(half), 0, -np.sin(half)])
-    o, y = np.asarray(origin, float), np.array([0, width / 2, 0])
-    vertices = [o - y, o + y, o + length * down_a - y, o + length * down_a + y,
-                o + length * down_b - y, o + length * down_b + y]
-    faces = [[0, 2, 3], [0, 3, 1], [0, 1, 5], [0, 5, 4]]
-    normal_a, normal_b = np.array([-np.sin(half), 0, np.cos(half)]), np.array([np.sin(half), 0, np.cos(half)])
-    return vertices, faces, (down_a, normal_a), (down_b, normal_b)
-
-
-RIDGE_ANGLES = (7.5, 30.0, 90.0)  # degrees: Model C–F's semicircle facets, and sharper
-RIDGE_PLACES = ("beside the ridge over the owner's face", "beside the ridge over the other face", "on the ridge")
-
-
 def test_a_sphere_bouncing_beside_or_on_a_convex_ridge_leaves_along_the_closest_features_normal(tmp_path):
-    """Nine bounces in one scene (a ridge each): at 7.5°, 30° and 90°, 0.5 mm beside the ridge on
-    either face (the closest point is on that face: exit along its normal), and on the ridge itself
-    from a direction inside the ridge's own region (exit along that direction)."""
-    walls, positions, velocities, exits = [], [], [], []
-    for angle in RIDGE_ANGLES:
-        for place in RIDGE_PLACES:
-            origin = np.array([0.15 * len(walls), 0.0, 0.0])
-            vertices, faces, (down_a, normal_a), (down_b, normal_b) = ridge(angle, origin)
-            walls.append(write_mesh(tmp_path, f"ridge{len(walls)}", vertices, faces))
-            if place == RIDGE_PLACES[2]:
-                tilt = np.radians(angle) / 4  # half-way between the bisector and face A's normal
-                direction, touch = np.array([-np.sin(tilt), 0, np.cos(tilt)]), origin
-            elif place == RIDGE_PLACES[0]:
-                direction, touch = normal_a, origin + 0.0005 * down_a
-            else:
-                direction, touch = normal_b, origin + 0.0005 * down_b
-            positions.append(touch + (RADIUS + 1e-4) * direction)  # 0.1 mm above the surface
-            velocities.append(-1.0 * direction)
-            exits.append(direction)
-    sim = simulation(walls, positions, velocities, gravity=(0, 0, 0), restitution=1.0, friction=0.0,
-                     rayleigh_fraction=0.02)
-    sim.advance(int(round(6e-4 / sim.time_step)))  # 0.1 ms to the wall, ~0.3 ms in contact
+    """Nine bounces in one scene (tdem.verification.ridge_bounce_case): at 7.5°, 30° and 90°,
+    0.5 mm beside the ridge on either face (exit along that face's normal), and on the ridge
+    itself from a direction inside the ridge's own region (exit along that direction)."""
+    case, expected = ridge_bounce_case(tmp_path)
+    sim = Simulation(case)
+    sim.advance(int(round(case.simulation["duration"] / sim.time_step)))
     assert np.all(mesh_slots(sim)[0] < 0)  # every bounce is over
-    for (angle, place), velocity, direction in zip([(a, p) for a in RIDGE_ANGLES for p in RIDGE_PLACES],
-                                                   by_id(sim, "velocity"), exits):
-        speed = np.linalg.norm(velocity)
-        off_deg = np.degrees(np.arccos(np.clip(velocity @ direction / speed, -1.0, 1.0)))
-        print(f"{angle:5.1f}° {place}: |v| − 1 = {speed - 1:+.2e} m/s, {off_deg:.1e}° off")
+    for angle, place, speed_error, off_deg in exit_errors(by_id(sim, "velocity"), expected):
+        print(f"{angle:5.1f}° {place}: |v| − 1 = {speed_error:+.2e} m/s, {off_deg:.1e}° off")
         assert off_deg < EXIT_ANGLE_TOLERANCE_DEG, (angle, place, off_deg)
-        assert abs(speed - 1.0) < EXIT_SPEED_TOLERANCE, (angle, place, speed)
+        assert abs(speed_error) < EXIT_SPEED_TOLERANCE, (angle, place, speed_error)
 
 
 def two_slopes(first_slope_deg, second_slope_deg, origin, length=0.08, width=0.04):
@@ -174,13 +138,16 @@ def test_rolling_over_a_convex_seam_keeps_one_contact_its_force_and_its_spring(t
         assert spring_step[changes].max() <= spring_step[~changes].max()
 
 
-def plane_walls_of(vertices, faces):
-    """One infinite plane per distinct face plane of a mesh (each face's side up or inward)."""
+def plane_walls_of(vertices, faces, within_deg=180.0):
+    """One infinite plane per distinct face plane of a mesh (each face's side up or inward),
+    for the faces whose normal is within ``within_deg`` of vertical (those a sphere can reach)."""
     walls, seen = [], []
     for face in faces:
         a, b, c = (np.asarray(vertices[k], float) for k in face)
         normal = np.cross(b - a, c - a)
         normal /= np.linalg.norm(normal)
+        if normal[2] < np.cos(np.radians(within_deg)):
+            continue
         if not any(abs(normal @ n - 1) < 1e-12 and abs((a - p) @ n) < 1e-12 for n, p in seen):
             seen.append((normal, a))
             walls.append({"name": f"plane{len(walls)}", "material": "wall",
@@ -220,7 +187,7 @@ def test_rolling_across_concave_seams_is_rolling_on_their_planes(tmp_path, surfa
         start = (apothem - RADIUS) * np.array([np.sin(tilt), 0, -np.cos(tilt)])
         duration = 0.3
     on_mesh = simulation([write_mesh(tmp_path, "surface", vertices, faces)], [start])
-    on_planes = simulation(plane_walls_of(vertices, faces), [start])
+    on_planes = simulation(plane_walls_of(vertices, faces, within_deg=45.0), [start])  # it swings ±25°
     steps = int(duration / on_mesh.time_step)
     largest_gap = 0.0
     for _ in range(50):
@@ -309,7 +276,7 @@ def test_the_numpy_rule_finds_one_contact_beside_a_convex_ridge_and_at_a_shared_
     """tdem.mesh.mesh_contacts (insertion, analysis) applies the kernels' rule: one contact over
     a convex ridge on either side and on it, one at a vertex shared by 24 triangles."""
     for angle in RIDGE_ANGLES:
-        vertices, faces, (down_a, normal_a), (down_b, normal_b) = ridge(angle, (0, 0, 0))
+        vertices, faces, (down_a, normal_a), (down_b, normal_b) = ridge_mesh(angle, (0, 0, 0))
         centres = [0.0005 * down_a + 0.99 * RADIUS * normal_a, 0.0005 * down_b + 0.99 * RADIUS * normal_b,
                    [0, 0, 0.99 * RADIUS]]
         found = mesh_contacts(np.array(centres), RADIUS, np.asarray(vertices), np.asarray(faces))

@@ -64,7 +64,9 @@ def compute_analysis(run: Run, contact_tolerance: float = 0.0, include_wall_cont
     """All quantities of ``run``'s packing as a JSON-ready dict (the analysis.json content)."""
     packing = run.packing
     names = packing.present_types()
+    contact = (run.case or {}).get("contact", {})
     result: dict = {"case_name": run.case_name, "time_s": run.time_s,
+                    "history_rotation": contact.get("history_rotation"),
                     "n_particles": {"all": packing.n, **{n: int(packing.mask_of(n).sum()) for n in names}},
                     "type_diameter_m": {n: float(2 * packing.radius[packing.mask_of(n)].mean()) for n in names}}
     pairs = cn.contact_pairs(packing.position, packing.radius, contact_tolerance)

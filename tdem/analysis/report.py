@@ -32,6 +32,12 @@ def render_report(analysis: dict, plot_names: list[str], thesis_tables: dict | N
     out = [f"# Analysis of `{analysis['case_name']}`", ""]
     if analysis.get("time_s") is not None:
         out += [f"Final state at t = {analysis['time_s']:.4g} s.", ""]
+    if analysis.get("history_rotation"):
+        out += [f"Tangential history rule: `history_rotation = \"{analysis['history_rotation']}\"` "
+                + ("(the spring turns with the contact plane, keeping its length: objective under rigid "
+                   "rotation)." if analysis["history_rotation"] == "rescale" else
+                   "(the spring is only projected onto the contact plane, as in LIGGGHTS 3.8: it "
+                   "shrinks as the plane turns)."), ""]
     out += ["## Particles", markdown_table(["type", "count", "diameter (m)", "mean z (m)"],
             [[n, analysis["n_particles"][n], analysis["type_diameter_m"].get(n),
               analysis["mean_vertical_position_m"].get(n)] for n in names]
