@@ -443,8 +443,8 @@ def parse_case(raw: dict, source: str = "<case>", overrides: dict[str, Any] | No
 
     def known(where, key, name, names, what):
         if name not in names:
-            raise CaseError(file, f"{where}.{key}",
-                            f"no {what} named {name!r} (defined: {', '.join(sorted(names))})")
+            defined = ", ".join(repr(known_name) for known_name in sorted(names))  # repr: one line
+            raise CaseError(file, f"{where}.{key}", f"no {what} named {name!r} (defined: {defined})")
 
     for where, entry in types:
         known(where, "material", entry["material"], material_names, "[[material]]")

@@ -464,3 +464,16 @@ def test_with_a_spring_along_the_turning_axis_both_rules_err_at_first_order_in_t
     for rule in ("rescale", "project"):
         assert 1e-4 < errors[rule, 1000] < 0.05
         assert errors[rule, 1000] / errors[rule, 2000] == pytest.approx(2.0, rel=0.01)
+
+
+def test_the_set_up_force_pass_does_not_advance_the_springs():
+    """At t = 0 the force pass only evaluates (LIGGGHTS' set-up runs with shearupdate = 0): a
+    sphere pressed 1 µm into a plane and sliding along it at 0.1 m/s starts with the dashpot's
+    tangential force −γ_t v_t alone, and an unstretched spring."""
+    sim = Simulation(impact_case("wall", speed=0.1, angle_deg=90.0, gap=-1e-6, restitution=0.5, friction=0.5))
+    parameters = {name: values[0, 0] for name, values in pair_parameters(sim.slots, sim.model.wall_pairs).items()}
+    overlap = 1e-6
+    damping = parameters["tangential_damping"] * (parameters["effective_radius"] * overlap) ** 0.25
+    force = force_on_first(sim)
+    assert force[0] == pytest.approx(-damping * 0.1, rel=1e-9)
+    assert np.all(sim.state.wall_history.to_numpy()[0] == 0.0)
