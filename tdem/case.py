@@ -590,7 +590,7 @@ def _check_contact_slots(file, contact, interactions, types, walls):
     if contact["cohesion"] == "electrostatic" and contact["cohesion_range"] == "auto":
         raise CaseError(file, "[contact].cohesion_range",
                         "Coulomb's force between charges falls off as 1/r² and has no range of its own: give "
-                        "the centre-to-surface gap (m) beyond which it is cut off, e.g. a few diameters "
+                        "the gap beyond contact (m, surface to surface) at which it is cut off, e.g. a few diameters "
                         "(a truncated long-range force is an approximation; tdem check reports it)")
     if contact["cohesion"] == "capillary":
         for where, entry in interactions:

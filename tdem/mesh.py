@@ -258,7 +258,9 @@ def mesh_contacts(position, reach, vertices, faces) -> MeshContacts:
 
 
 def _runs(sorted_keys):
-    """(start, end) of each run of equal values in a sorted array."""
+    """(start, end) of each run of equal values in a sorted array (none for an empty one)."""
+    if not len(sorted_keys):
+        return iter(())
     edges = np.flatnonzero(np.diff(sorted_keys)) + 1
     bounds = np.concatenate([[0], edges, [len(sorted_keys)]])
     return zip(bounds[:-1], bounds[1:])

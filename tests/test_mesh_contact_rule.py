@@ -209,15 +209,11 @@ def faceted_dome(radius=0.03, subdivisions=2):
     return sphere.vertices, sphere.faces[keep]
 
 
-def test_an_elastic_sphere_bouncing_on_a_faceted_dome_keeps_its_energy():
+def test_an_elastic_sphere_bouncing_on_a_faceted_dome_keeps_its_energy(tmp_path):
     """Elastic (e = 1, μ = 0) spheres dropped onto faceted domes — on a face, near an edge, on a
     vertex and off the apex — bounce on faces, edges and vertices until they roll off: with one
     contact at the closest point the force is the gradient of one elastic energy, so kinetic plus
     potential energy is kept to 10⁻⁶ (round-off and the integrator's own error)."""
-    import tempfile
-    from pathlib import Path
-
-    folder = Path(tempfile.mkdtemp())
     vertices, faces = faceted_dome()
     top = vertices[:, 2].max()
     walls, positions = [], []
@@ -225,7 +221,7 @@ def test_an_elastic_sphere_bouncing_on_a_faceted_dome_keeps_its_energy():
                [0.0075, 0.0012])
     for index, (dx, dy) in enumerate(offsets):
         shift = np.array([0.15 * index, 0.0, 0.0])
-        walls.append(write_mesh(folder, f"dome{index}", vertices + shift, faces))
+        walls.append(write_mesh(tmp_path, f"dome{index}", vertices + shift, faces))
         positions.append(shift + [dx, dy, top + RADIUS + 0.004])
     sim = simulation(walls, positions, restitution=1.0, friction=0.0, rayleigh_fraction=0.02,
                      low=(-0.3, -0.3, -2.0))
@@ -287,3 +283,12 @@ def test_the_numpy_rule_finds_one_contact_beside_a_convex_ridge_and_at_a_shared_
     fan_faces = [[0, 1 + k, 1 + (k + 1) % 24] for k in range(24)]
     found = mesh_contacts(np.array([[0, 0, 0.99 * RADIUS]]), RADIUS, fan, np.array(fan_faces))
     assert len(found.particle) == 1
+
+
+def test_the_numpy_rule_finds_nothing_for_spheres_near_but_clear_of_a_mesh():
+    """Candidate triangles within the search reach but no sphere touching: no contacts (the
+    analysis of a bed that has left its walls)."""
+    vertices, faces, _, _ = ridge_mesh(30.0, (0, 0, 0))
+    found = mesh_contacts(np.array([[0.0, 0.0, 1.5 * RADIUS], [0.01, 0.0, 2.0 * RADIUS]]), RADIUS,
+                          vertices, faces)
+    assert len(found.particle) == 0 and found.point.shape == (0, 3)
