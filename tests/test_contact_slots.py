@@ -332,7 +332,7 @@ def test_each_slot_reads_only_its_own_parameters():
     assert sim.slots.compiled == ("normal:hooke", "tangential:history:rescale", "rolling:epsd",
                                   "cohesion:van_der_waals")
     assert set(sim.forces.wall_table.names) >= {"rolling_friction", "rolling_damping", "hamaker_constant"}
-    assert "charge_product" not in sim.forces.wall_table.names
+    assert "coulomb_constant" not in sim.forces.wall_table.names
     assert sim.slots.history_size == 6  # EPSD's rolling spring torque beside the tangential spring
     assert sim.neighbors.skin == pytest.approx(sim.model.skin + sim.slots.reach)
 
