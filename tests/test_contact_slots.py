@@ -284,6 +284,41 @@ def test_a_capillary_bridge_forms_at_contact_follows_willett_and_breaks_at_the_r
     assert checked > 20 and beyond > 10
 
 
+@pytest.mark.parametrize("energy_ratio", [0.5, 2.0])
+def test_capillary_bridge_holds_two_spheres_unless_they_carry_more_than_its_energy(energy_ratio):
+    """Two touching spheres separating at speed v escape the bridge only if ½ m* v² exceeds the
+    work W = ∫₀^h_c F dh to stretch it to rupture, and then leave at sqrt(v² − 2W/m*)."""
+    diameter = 0.002
+    sim_probe = Simulation(impact_case("sphere", speed=0.0, gap=TOUCHING_GAP, diameter=diameter,
+                                       contact={"cohesion": "capillary"}, interaction=CAPILLARY))
+    slots, table = sim_probe.slots, sim_probe.model.type_pairs
+    parameters = {name: values[0, 0] for name, values in pair_parameters(slots, table).items()}
+    gaps = np.linspace(0.0, slots.reach, 20001)[:-1]  # the force is 0 at the rupture distance itself
+    forces = cohesion_force_numpy(slots, parameters, gaps)
+    work = float(np.sum(0.5 * (forces[1:] + forces[:-1]) * np.diff(gaps)))  # trapezoid rule, J
+    mass = table.effective_mass[0, 0]
+    speed = math.sqrt(2.0 * energy_ratio * work / mass)
+    sim = Simulation(impact_case("sphere", speed=-speed, gap=TOUCHING_GAP, diameter=diameter, restitution=0.5,
+                                 rayleigh_fraction=0.2, contact={"cohesion": "capillary"},
+                                 interaction=CAPILLARY))
+    widest = 0.0
+    for _ in range(2000):
+        sim.advance(20)
+        data = sim.particles(["position", "velocity", "particle_id"])
+        order = np.argsort(data["particle_id"])
+        position, velocity = data["position"][order], data["velocity"][order]
+        gap = position[1, 0] - position[0, 0] - diameter
+        widest = max(widest, gap)
+        if widest > 2.0 * slots.reach or (widest > 0.0 and gap <= 0.0):  # escaped, or back in contact
+            break
+    relative_speed = velocity[1, 0] - velocity[0, 0]
+    if energy_ratio < 1.0:
+        assert 0.0 < widest < slots.reach and gap <= 0.0  # pulled back before the bridge broke
+    else:
+        assert widest > slots.reach
+        assert relative_error(relative_speed, math.sqrt(speed ** 2 - 2.0 * work / mass)) < 0.01
+
+
 def settled_bulk_packing_density(diameter, hamaker_constant):
     """Solid fraction of a settled :func:`fine_powder_pour_case` bed: the spheres' volume over
     the box's floor area times the bed height (the 90th percentile of the centres' heights plus
