@@ -3,7 +3,7 @@
 ``tdem study stiffness`` JSON), beside the seed-to-seed spread the study measured.
 
     python bench/rerun_effect.py RUN_DIR --before docs/study/F_full/study.json --scale 0.001 \\
-        --spread-scale 0.0002 > docs/seam_fix/model_F.md
+        --spread-scale 0.0002 > docs/rerun_after_seam_fix/model_F.md
 
 Prints a Markdown table: each quantity before and after, the change in %, and the relative
 standard deviation between seeds (taken at ``--spread-scale``, the stiffness with several seeds,
@@ -41,7 +41,7 @@ def main():
         new = after.get(name)
         spread = spread_row["seed_spread"].get(name)
         change = f"{100 * (new - old) / old:+.2f} %" if new is not None and old else "—"
-        print(f"| {name} | {old:.4g} | {new:.4g} | {change} | "
+        print(f"| {name} | {old:.4g} | {'—' if new is None else f'{new:.4g}'} | {change} | "
               + (f"{100 * spread:.2f} %" if spread is not None else "—") + " |")
 
 

@@ -11,8 +11,8 @@ import numpy as np
 import taichi as ti
 
 from .contact import ContactSlots, make_contact_law, pair_parameters
-from .mesh import (EDGE_AB, EDGE_BC, EDGE_CA, FACE, SAME_POINT_FRACTION, VERTEX_A, VERTEX_B,
-                   VERTEX_C)
+from .mesh import (EDGE_AB, EDGE_BC, EDGE_CA, FACE, FEATURE_CORNERS, SAME_POINT_FRACTION, VERTEX_A,
+                   VERTEX_B, VERTEX_C)
 from .neighbors import PAIR_RESULT_SIZE
 
 f64 = ti.f64
@@ -135,18 +135,9 @@ class TriangleWalls:
         (−1, −1)."""
         ids = self.vertex_id[t]
         first, second = -1, -1
-        if feature == EDGE_AB:
-            first, second = ids[0], ids[1]
-        elif feature == EDGE_BC:
-            first, second = ids[1], ids[2]
-        elif feature == EDGE_CA:
-            first, second = ids[2], ids[0]
-        elif feature == VERTEX_A:
-            first, second = ids[0], ids[0]
-        elif feature == VERTEX_B:
-            first, second = ids[1], ids[1]
-        elif feature == VERTEX_C:
-            first, second = ids[2], ids[2]
+        for candidate in ti.static(range(EDGE_AB, len(FEATURE_CORNERS))):  # tdem.mesh's table
+            if feature == candidate:
+                first, second = ids[FEATURE_CORNERS[candidate][0]], ids[FEATURE_CORNERS[candidate][1]]
         return ti.min(first, second), ti.max(first, second)
 
     @ti.func
