@@ -48,7 +48,6 @@ The slots, with their equations (all SI):
   Coulomb's at the centre distance. The Coulomb limit of the tangential spring uses the contact
   normal force alone.
 """
-from __future__ import annotations
 
 import math
 from dataclasses import dataclass
@@ -251,7 +250,8 @@ def make_contact_law(slots: ContactSlots):
 
         law(overlap δ [m; < 0 a gap, only with cohesion], normal [unit, j→i], normal_speed [m/s],
             tangential_velocity [m/s], relative_spin ω_i − ω_j [rad/s],
-            pair [struct of pair_parameters], history [slots.history_size numbers], time_step [s])
+            pair [pair.<name>: the names of pair_parameters], history [slots.history_size numbers],
+            time_step [s])
           -> (force_on_i [N], tangential_force_on_i [N], rolling_torque_on_i [N·m], new_history)
 
     Parameters come per pair of particle kinds (types have one mass each), so that a Hertz
@@ -284,7 +284,7 @@ def make_contact_law(slots: ContactSlots):
         return result
 
     @ti.func
-    def cohesive_force(overlap, pair):
+    def cohesive_force(overlap, pair: ti.template()):
         """The force of the cohesion slot along −n at overlap δ (gap −δ), N: attractive
         positive."""
         magnitude = 0.0
@@ -301,7 +301,8 @@ def make_contact_law(slots: ContactSlots):
         return magnitude
 
     @ti.func
-    def contact(overlap, normal, normal_speed, tangential_velocity, relative_spin, pair, history, time_step):
+    def contact(overlap, normal, normal_speed, tangential_velocity, relative_spin, pair: ti.template(), history,
+                time_step):
         """The touching part: normal, tangential and rolling."""
         stiffness_factor = 1.0  # Hertz: sqrt(R* δ), m; Hooke: 1
         damping_factor = 1.0  # Hertz: (R* δ)^¼; Hooke: 1
@@ -367,7 +368,8 @@ def make_contact_law(slots: ContactSlots):
         return force, tangential_force, rolling_torque, new_displacement, new_rolling
 
     @ti.func
-    def law(overlap, normal, normal_speed, tangential_velocity, relative_spin, pair, history, time_step):
+    def law(overlap, normal, normal_speed, tangential_velocity, relative_spin, pair: ti.template(), history,
+            time_step):
         force, tangential_force, rolling_torque = zero3, zero3, zero3
         displacement, rolling_spring, bridge = zero3, zero3, 0.0
         if ti.static(cohesion == "none"):

@@ -3,11 +3,6 @@ test fixture; :func:`ensure_taichi` starts the CPU backend with defaults when no
 from __future__ import annotations
 
 _started: dict | None = None
-# Taichi's CPU and CUDA backends hold at most 512 field trees (SNode trees) per program
-# (kMaxNumSnodeTreesLlvm) and crash beyond; each Simulation adds 5-15 of them. Simulation
-# refuses to start when fewer than FIELD_TREE_MARGIN are left.
-MAX_FIELD_TREES = 512
-FIELD_TREE_MARGIN = 64
 
 
 def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = False,
@@ -68,37 +63,3 @@ def on_gpu() -> bool:
 def ensure_taichi() -> dict:
     """Start Taichi on the CPU unless it was started already."""
     return _started if _started is not None else init_taichi()
-
-
-def field_trees_in_use() -> int:
-    """Taichi field trees this process has made (0 before Taichi starts)."""
-    if _started is None:
-        return 0
-    import taichi as ti
-
-    return int(ti.lang.impl.get_runtime().prog.get_snode_tree_size())
-
-
-def check_room_for_fields():
-    """Raise a clear error instead of Taichi's crash when this process is about to run out of
-    field trees (after some 40-100 Simulation objects)."""
-    used = field_trees_in_use()
-    if used > MAX_FIELD_TREES - FIELD_TREE_MARGIN:
-        raise RuntimeError(f"this process has made {used} Taichi field trees of the {MAX_FIELD_TREES} Taichi "
-                           "allows (every Simulation adds 5-15, and Taichi frees none while it runs): call "
-                           "tdem.runtime.restart_taichi() (earlier Simulation objects become unusable) or "
-                           "start a new Python process")
-
-
-def restart_taichi():
-    """Start Taichi afresh with the same settings, freeing every field: earlier Simulation
-    objects become unusable. For processes that build many scenes (test suites, notebooks)."""
-    global _started
-    settings = _started
-    if settings is None:
-        return
-    import taichi as ti
-
-    ti.reset()
-    _started = None
-    init_taichi(**settings)

@@ -20,7 +20,7 @@ import numpy as np
 
 from .case import CaseError, CaseSpec, resolved_toml
 from .model import Model, build_model, fastest_possible_speed
-from .runtime import check_room_for_fields, ensure_taichi, on_gpu
+from .runtime import ensure_taichi, on_gpu
 
 # Settling criterion (stop_when_settled): the bed counts as settled when at least
 # SETTLED_FRACTION of the particles move slower than SETTLED_SPEED and none faster than
@@ -62,12 +62,13 @@ class Simulation:
     def __init__(self, case: CaseSpec):
         setup_start = _time.perf_counter()
         ensure_taichi()
-        check_room_for_fields()
-        from .forces import MESH_CONTACT_SLOTS, ContactForces, PlaneWalls, TriangleWalls
+        from .engine.forces import MESH_CONTACT_SLOTS, ContactForces, compile_key
+        from .engine.integrate import Stepper
+        from .engine.neighbors import NeighborList
+        from .engine.scene_data import SceneData
+        from .engine.state import ParticleState
+        from .engine.walls import PlaneWalls, TriangleWalls
         from .insertion import Inserter
-        from .integrate import VelocityVerlet
-        from .neighbors import NeighborList
-        from .state import ParticleState
 
         self.case = case
         self.model: Model = build_model(case)
@@ -91,9 +92,13 @@ class Simulation:
         self.triangles = TriangleWalls(case.mesh_walls, first_wall_index=model.n_plane_walls)
         if self.triangles.n:
             self.neighbors.bin_triangles(self.triangles.corners, float(model.type_radius.max()))
-        self.forces = ContactForces(self.slots, model.type_pairs, model.wall_pairs, self.walls,
-                                    self.triangles, self.time_step)
-        self.integrator = VelocityVerlet(self.time_step, model.gravity, model.skin)
+        neighbors = self.neighbors
+        self.scene = SceneData(self.time_step, model.gravity, model.skin, self.slots.reach, neighbors.origin,
+                               neighbors.cell_size, neighbors.domain_max, neighbors.dims, model.n_plane_walls)
+        neighbors.attach(self.scene)
+        self.forces = ContactForces(self.slots, model.type_pairs, model.wall_pairs, self.walls, self.triangles)
+        self.stepper = Stepper(compile_key(self.slots, self.triangles.n > 0), self.state, neighbors, self.forces,
+                               self.scene)
         self.inserter = Inserter(model, self.triangles.corners if self.triangles.n else None) \
             if case.insertions else None
         self.step_count = 0
@@ -139,10 +144,8 @@ class Simulation:
 
     def _compute_forces(self, spring_time_step: float | None = None):
         """The force pass; the springs advance by ``spring_time_step`` (s; default the step)."""
-        neighbors = self.neighbors
-        self.forces.compute(self.state, neighbors, neighbors.pairs, neighbors.triangle_index,
-                            self.state.count, self.time_step if spring_time_step is None else spring_time_step,
-                            self.serial)
+        self.stepper.forces_only(self.state.count,
+                                 self.time_step if spring_time_step is None else spring_time_step, self.serial)
 
     def advance(self, n_steps: int):
         """Advance ``n_steps`` time steps, inserting particles as they fall due; afterwards
@@ -172,25 +175,21 @@ class Simulation:
     def _advance_steps(self, n_steps: int):
         if n_steps <= 0:
             return
-        state, neighbors = self.state, self.neighbors
+        state, stepper = self.state, self.stepper
         fraction = 0.5
         remaining = n_steps
         while remaining > 0:
             if self.serial:
                 if self.first_step_seconds is None:  # compiles the multi-step kernel
                     compile_start = _time.perf_counter()
-                    self.integrator.serial_steps(self.forces, state, neighbors, neighbors.pairs,
-                                                 neighbors.triangle_index, state.count, 0, fraction)
+                    stepper.serial_steps(state.count, 0, fraction)
                     self.first_step_seconds = _time.perf_counter() - compile_start
-                result = self.integrator.serial_steps(self.forces, state, neighbors, neighbors.pairs,
-                                                      neighbors.triangle_index, state.count,
-                                                      remaining, fraction)
+                result = stepper.serial_steps(state.count, remaining, fraction)
                 done, rebuild = abs(result), result < 0
             else:
                 done = 1
                 step_start = _time.perf_counter()
-                rebuild = bool(self.integrator.step(self.forces, state, neighbors, neighbors.pairs,
-                                                    neighbors.triangle_index, state.count, fraction))
+                rebuild = stepper.step(state.count, fraction)
                 if self.first_step_seconds is None:
                     self.first_step_seconds = _time.perf_counter() - step_start
             remaining -= done
@@ -199,13 +198,13 @@ class Simulation:
             if rebuild:
                 self._rebuild()
                 self._compute_forces()
-        self.integrator.kick(state, state.count, 0.5, self.serial)
-        if self.triangles.n and self.forces.mesh_overflow[None]:
+        stepper.kick(state.count, 0.5, self.serial)
+        if self.triangles.n and self.forces.mesh_overflow():
             raise RuntimeError(
                 f"a particle touched more than {len(state.mesh_triangle.to_numpy()[0])} mesh "
                 "triangles at once (distinct local minima of the distance) at "
                 f"t = {self.time:.6g} s; contacts would be lost, so the run stops. Coarsen the "
-                "mesh or raise tdem.forces.MESH_CONTACT_SLOTS")
+                "mesh or raise tdem.engine.forces.MESH_CONTACT_SLOTS")
 
     def start_up_seconds(self) -> dict:
         """Wall time of building this simulation and of its first step (s): mostly compiling
