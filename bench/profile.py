@@ -62,7 +62,7 @@ def main():
     timed(sim.state, "add", "insertion: adding to the state")
     timed(sim, "_rebuild", "neighbour rebuilds (all)")
     timed(sim, "_compute_forces", "force pass after a rebuild")
-    timed(sim.integrator, "step", "steps: kick, drift, forces (launch + kernel)")
+    timed(sim.stepper, "step", "steps: kick, drift, forces (launch + kernel)")
     rebuilds = sim.neighbors.rebuilds
     particles = sim.n_particles
     start = time.perf_counter()
