@@ -38,9 +38,9 @@ N_FLAGS = 2
 
 
 class ParameterTable:
-    """A dense [a, b, k] table of what the compiled contact law reads (every particle of a
-    type has the type's radius and mass, so R* and m* are per pair of kinds): k runs over
-    ``slots.parameter_names`` (:func:`tdem.contact.pair_parameters`)."""
+    """A dense [a, b] table of what the compiled contact law reads (every particle of a type
+    has the type's radius and mass, so R* and m* are per pair of kinds): each entry a vector
+    of ``slots.parameter_names`` (:func:`tdem.contact.pair_parameters`), one load."""
 
     def __init__(self, slots: ContactSlots, table):
         shape = table.effective_radius.shape
@@ -50,7 +50,7 @@ class ParameterTable:
             parameters = pair_parameters(slots, table)
             for column, name in enumerate(self.names):
                 values[: shape[0], : shape[1], column] = parameters[name]
-        self.array = array_from(values, f64)
+        self.array = array_from(values, f64, vector=len(self.names))
 
 
 class ContactForces:
@@ -113,8 +113,10 @@ class ForceFunctions:
 
     @ti.func
     def parameters(self, table: ti.template(), a, b):
-        """The law's parameters for the pair of kinds [a, b] of ``table``."""
-        return ti.static(TableRow((self.names, table, a, b)))
+        """The law's parameters for the pair of kinds [a, b] of ``table``, loaded once into
+        registers (a local vector) and read by name."""
+        row = table[a, b]
+        return ti.static(TableRow((self.names, row)))
 
     @ti.func
     def wall_contact(self, state: ti.template(), tables: ti.template(), p, normal, overlap, wall, history,
@@ -229,11 +231,14 @@ class ForceFunctions:
                 worst_overlap = ti.max(worst_overlap, overlap)
             state.wall_history[p, wall] = new_history
         if ti.static(self.has_mesh):
-            mesh_force, mesh_torque, mesh_overlap = self.mesh_contacts(state, neighbors, triangles, tables, scene,
-                                                                       flags, p, time_step)
-            force += mesh_force
-            torque += mesh_torque
-            worst_overlap = ti.max(worst_overlap, mesh_overlap)
+            # nothing to do (and nothing to rewrite) for a particle with no candidate triangle and
+            # no mesh contact (its slots fill from the first: an empty first slot means none)
+            if neighbors.triangle_count[p] > 0 or state.mesh_triangle[p, 0] >= 0:
+                mesh_force, mesh_torque, mesh_overlap = self.mesh_contacts(state, neighbors, triangles, tables,
+                                                                           scene, flags, p, time_step)
+                force += mesh_force
+                torque += mesh_torque
+                worst_overlap = ti.max(worst_overlap, mesh_overlap)
         state.force[p] = force
         state.torque[p] = torque
         state.overlap_ratio[p] = worst_overlap / (2.0 * own_radius)

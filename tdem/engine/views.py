@@ -85,13 +85,14 @@ def array_from(values: np.ndarray, dtype, vector: int = 0):
 
 
 class TableRow(tuple):
-    """(names, table, a, b) inside a kernel: ``row.name`` reads ``table[a, b, k]``, k the name's
-    place in ``names`` (a contact parameter table's entry for the pair of kinds [a, b])."""
+    """(names, values) inside a kernel: ``row.name`` reads ``values[k]``, k the name's place in
+    ``names`` (a contact parameter table's entry for one pair of kinds, loaded into a local
+    vector)."""
 
     def __getattr__(self, name):
-        names, table, a, b = self
+        names, values = self
         try:
             column = names.index(name)
         except ValueError:
             raise AttributeError(f"the compiled contact law reads no parameter {name!r} ({names})") from None
-        return impl.subscript(None, table, a, b, column)
+        return impl.subscript(None, values, column)
