@@ -21,16 +21,16 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = Fal
     if arch == "gpu":
         _check_cuda_driver()
     backend = {"cpu": ti.cpu, "gpu": ti.cuda}[arch]
-    # advanced_optimization on, cfg_optimization off: Taichi's own simplification (common
-    # subexpressions, loop-invariant loads) without its control-flow-graph passes, which made the
-    # mesh force kernel compile in ~100 s instead of ~20 s (measured on the 2-core machine).
+    # advanced_optimization off: the single-thread multi-step kernel then compiles in ~1.5 s
+    # instead of ~14 s, and the stepping speed is unchanged within noise (measured on the
+    # 10k-sphere bed: 289-294 vs 299-301 ns per particle-step, 2 threads).
     # fast_math off: with it LLVM may fuse or reorder floating-point operations differently in
     # different kernels, so the single-thread multi-step kernel and the parallel kernels drifted
     # apart by 1e-18 after 80 steps (tests/test_neighbors.py); without it every kernel computes
     # exactly the written IEEE arithmetic. Speed unchanged within noise (10k-sphere bed, 1 thread,
     # 3 runs each: 503-562 ns per particle-step with fast_math, 496-528 without).
     options = dict(arch=backend, default_fp=ti.f64, default_ip=ti.i32, debug=debug,
-                   offline_cache=True, advanced_optimization=True, cfg_optimization=False, fast_math=False,
+                   offline_cache=True, advanced_optimization=False, fast_math=False,
                    log_level=ti.WARN, kernel_profiler=kernel_profiler)
     if threads:
         options["cpu_max_num_threads"] = int(threads)

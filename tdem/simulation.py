@@ -14,6 +14,7 @@ import signal
 import sys
 import threading
 import time as _time
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -62,10 +63,11 @@ class Simulation:
     def __init__(self, case: CaseSpec):
         setup_start = _time.perf_counter()
         ensure_taichi()
-        from .engine.forces import MESH_CONTACT_SLOTS, ContactForces, compile_key
+        from .engine import pool
+        from .engine.forces import ContactForces, compile_key
         from .engine.integrate import Stepper
-        from .engine.neighbors import NeighborList
-        from .engine.scene_data import SceneData
+        from .engine.neighbors import NeighborList, bin_triangles, cell_grid
+        from .engine.scene_data import scene_values
         from .engine.state import ParticleState
         from .engine.walls import PlaneWalls, TriangleWalls
         from .insertion import Inserter
@@ -77,28 +79,36 @@ class Simulation:
         self.time_step = model.step.time_step
         n_initial = len(model.initial_position)
         capacity = max(n_initial + sum(insertion.count for insertion in case.insertions), 1)
-        self.state = ParticleState(capacity, model.n_plane_walls,
-                                   MESH_CONTACT_SLOTS if case.mesh_walls else 0, self.slots.history_size)
+        # pairs are listed out to the reach of any cohesion plus the motion skin
+        skin = model.skin + self.slots.reach
+        max_radius = float(model.type_radius.max())
+        cell_size, dims = cell_grid(model.domain_min, model.domain_max, max_radius, skin)
+        self.walls = PlaneWalls(model.wall_points, model.wall_normals)
+        self.triangles = TriangleWalls(case.mesh_walls, first_wall_index=model.n_plane_walls)
+        bins = (bin_triangles(self.triangles.corners, model.domain_min, dims, cell_size, max_radius + skin)
+                if self.triangles.n else None)
+        need = pool.Capacity(particles=capacity, cells=int(np.prod(dims)), triangles=max(self.triangles.n, 1),
+                             cell_triangle_entries=len(bins[1]) if bins else 1,
+                             planes=max(model.n_plane_walls, 1),
+                             wall_kinds=max(model.wall_pairs.effective_radius.shape[0], 1),
+                             particle_kinds=max(len(model.type_radius), 1))
+        # the fields and compiled kernels of an earlier scene of the same physics, if one is free
+        self.engine = engine = pool.acquire(compile_key(self.slots, self.triangles.n > 0), need)
+        weakref.finalize(self, pool.release, engine)
+        real, integer = scene_values(self.time_step, model.gravity, model.skin, self.slots.reach, model.domain_min,
+                                     cell_size, model.domain_max, dims, model.n_plane_walls)
+        engine.scene_real.from_numpy(real)
+        engine.scene_int.from_numpy(integer)
+        self.state = ParticleState(engine, capacity, model.n_plane_walls)
         if n_initial:
             radius = model.type_radius[model.initial_type]
             mass = model.type_mass[model.initial_type]
             self.state.add(model.initial_type, model.initial_position, model.initial_velocity,
                            model.initial_angular_velocity, radius, mass)
-        # pairs are listed out to the reach of any cohesion plus the motion skin
-        self.neighbors = NeighborList(capacity, model.domain_min, model.domain_max,
-                                      float(model.type_radius.max()), model.skin + self.slots.reach,
-                                      self.slots.history_size)
-        self.walls = PlaneWalls(model.wall_points, model.wall_normals)
-        self.triangles = TriangleWalls(case.mesh_walls, first_wall_index=model.n_plane_walls)
-        if self.triangles.n:
-            self.neighbors.bin_triangles(self.triangles.corners, float(model.type_radius.max()))
-        neighbors = self.neighbors
-        self.scene = SceneData(self.time_step, model.gravity, model.skin, self.slots.reach, neighbors.origin,
-                               neighbors.cell_size, neighbors.domain_max, neighbors.dims, model.n_plane_walls)
-        neighbors.attach(self.scene)
-        self.forces = ContactForces(self.slots, model.type_pairs, model.wall_pairs, self.walls, self.triangles)
-        self.stepper = Stepper(compile_key(self.slots, self.triangles.n > 0), self.state, neighbors, self.forces,
-                               self.scene)
+        self.neighbors = NeighborList(engine, capacity, model.domain_min, model.domain_max, cell_size, dims, skin, bins,
+                                      self.triangles.n)
+        self.forces = ContactForces(self.slots, model.type_pairs, model.wall_pairs, self.walls, self.triangles, engine)
+        self.stepper = Stepper(engine, self.neighbors)
         self.inserter = Inserter(model, self.triangles.corners if self.triangles.n else None) \
             if case.insertions else None
         self.step_count = 0

@@ -353,7 +353,7 @@ def test_van_der_waals_loosens_a_fine_powder_as_in_thesis_figure_3():
 def test_a_scene_without_rolling_or_cohesion_compiles_neither():
     sim = Simulation(impact_case("wall", speed=1.0))
     assert sim.forces.slots.compiled == ("normal:hertz", "tangential:history:rescale")
-    read = set(sim.forces.type_table.names) | set(sim.forces.wall_table.names)
+    read = set(sim.forces.names)
     assert read == {"effective_radius", "normal_stiffness", "normal_damping", "tangential_stiffness",
                     "tangential_damping", "friction"}
     assert sim.slots.reach == 0.0 and sim.slots.history_size == 3
@@ -366,8 +366,8 @@ def test_each_slot_reads_only_its_own_parameters():
                                  interaction={"rolling_friction": 0.1, "hamaker_constant": HAMAKER}))
     assert sim.slots.compiled == ("normal:hooke", "tangential:history:rescale", "rolling:epsd",
                                   "cohesion:van_der_waals")
-    assert set(sim.forces.wall_table.names) >= {"rolling_friction", "rolling_damping", "hamaker_constant"}
-    assert "coulomb_constant" not in sim.forces.wall_table.names
+    assert set(sim.forces.names) >= {"rolling_friction", "rolling_damping", "hamaker_constant"}
+    assert "coulomb_constant" not in sim.forces.names
     assert sim.slots.history_size == 6  # EPSD's rolling spring torque beside the tangential spring
     assert sim.neighbors.skin == pytest.approx(sim.model.skin + sim.slots.reach)
 

@@ -6,6 +6,7 @@ import pytest
 
 import tdem.simulation as simulation_module
 from tdem.case import parse_case
+from tdem.engine.neighbors import INITIAL_PAIRS_PER_PARTICLE
 from tdem.simulation import Simulation
 from tdem.verification import lattice_bed_case
 
@@ -65,11 +66,14 @@ def test_the_neighbour_list_equals_brute_force_for_a_binary_mixture():
 
 
 def test_the_pair_list_grows_instead_of_dropping_pairs():
-    sim = Simulation(random_binary_gas(skin=0.02))  # a wide skin: ~40 neighbours per particle
-    assert sim.neighbors.grown >= 1
+    # a wide skin: ~130 neighbours per particle, more than the engine's first pair buffer holds
+    # (INITIAL_PAIRS_PER_PARTICLE per particle of its capacity), so the buffer has grown, in this
+    # scene or in an earlier one on the same engine
+    sim = Simulation(random_binary_gas(skin=0.04))
+    assert sim.neighbors.total_pairs > INITIAL_PAIRS_PER_PARTICLE * sim.engine.capacity.particles
+    assert sim.neighbors.pairs.size >= sim.neighbors.total_pairs
     data = sim.particles(["position", "radius"])
     assert listed_pairs(sim) == brute_force_pairs(data["position"], data["radius"], sim.neighbors.skin)
-    assert sim.neighbors.total_pairs > 16 * sim.n_particles
 
 
 def test_particles_are_kept_in_cell_order():

@@ -8,7 +8,8 @@ scene has some).
 
 These are Taichi functions on :class:`ForceFunctions`, one per choice of compiled physics
 (:func:`force_functions`); the kernels that call them are :mod:`tdem.engine.integrate`'s. Every
-scene-dependent number (parameters per pair of kinds, walls, the cohesion's reach) is data.
+scene-dependent number (parameters per pair of kinds, walls, the cohesion's reach) is data in
+the engine's fields.
 """
 
 import functools
@@ -19,7 +20,7 @@ import taichi as ti
 from ..contact import ContactSlots, make_contact_law, pair_parameters
 from ..mesh import FACE, SAME_POINT_FRACTION
 from .neighbors import PAIR_RESULT_SIZE
-from .views import TableRow, array_from, new_array
+from .views import TableRow, write_rows
 from .walls import PlaneWalls, TriangleWalls, closest_on, contains, feature_vertices, owns, signed_distance
 
 f64 = ti.f64
@@ -37,45 +38,43 @@ MESH_OVERFLOW = 1
 N_FLAGS = 2
 
 
-class ParameterTable:
-    """A dense [a, b] table of what the compiled contact law reads (every particle of a type
-    has the type's radius and mass, so R* and m* are per pair of kinds): each entry a vector
-    of ``slots.parameter_names`` (:func:`tdem.contact.pair_parameters`), one load."""
-
-    def __init__(self, slots: ContactSlots, table):
-        shape = table.effective_radius.shape
-        self.names = slots.parameter_names
-        values = np.zeros((max(shape[0], 1), max(shape[1], 1), len(self.names)))
-        if shape[0] and shape[1]:
-            parameters = pair_parameters(slots, table)
-            for column, name in enumerate(self.names):
-                values[: shape[0], : shape[1], column] = parameters[name]
-        self.array = array_from(values, f64, vector=len(self.names))
+def parameter_table(slots: ContactSlots, table) -> np.ndarray:
+    """A dense [a, b, k] table of what the compiled contact law reads (every particle of a type
+    has the type's radius and mass, so R* and m* are per pair of kinds): k runs over
+    ``slots.parameter_names`` (:func:`tdem.contact.pair_parameters`); an engine holds it as one
+    vector per entry, one load."""
+    shape = table.effective_radius.shape
+    values = np.zeros((shape[0], shape[1], len(slots.parameter_names)))
+    if shape[0] and shape[1]:
+        parameters = pair_parameters(slots, table)
+        for column, name in enumerate(slots.parameter_names):
+            values[:, :, column] = parameters[name]
+    return values
 
 
 class ContactForces:
-    """Computes ``state.force`` and ``state.torque`` from contacts (gravity is added by the
-    integrator): the scene's parameter tables, walls and flags, and the compiled functions
-    for ``slots`` (shared with every scene of the same physics)."""
+    """The contact pass' scene data — parameter tables, plane walls, triangles — written into
+    an engine, whose compiled functions for ``slots`` compute ``state.force`` and
+    ``state.torque`` (gravity is added by the integrator)."""
 
-    def __init__(self, slots: ContactSlots, type_pairs, wall_pairs, walls: PlaneWalls,
-                 triangles: TriangleWalls):
+    def __init__(self, slots: ContactSlots, type_pairs, wall_pairs, walls: PlaneWalls, triangles: TriangleWalls,
+                 engine):
         self.slots = slots
-        self.functions = force_functions(compile_key(slots, triangles.n > 0))
-        self.type_table = ParameterTable(slots, type_pairs)
-        self.wall_table = ParameterTable(slots, wall_pairs)
-        self.walls = walls
-        self.triangles = triangles
-        self.flags = new_array(ti.i32, N_FLAGS)
-
-    @property
-    def arrays(self) -> tuple:
-        """Walls, triangles, tables and flags, in the order the stepping kernels take them."""
-        return (*self.triangles.arrays, *self.walls.arrays, self.type_table.array, self.wall_table.array,
-                self.flags)
+        self.engine = engine
+        self.functions = engine.forces
+        self.type_table = parameter_table(slots, type_pairs)
+        self.wall_table = parameter_table(slots, wall_pairs)
+        self.names = slots.parameter_names
+        write_rows(engine.tables.type, self.type_table)
+        write_rows(engine.tables.wall, self.wall_table)
+        self.walls, self.triangles = walls, triangles
+        walls.write(engine.planes)
+        triangles.write(engine.triangles)
+        engine.flags.fill(0)
 
     def mesh_overflow(self) -> int:
-        return int(self.flags.to_numpy()[MESH_OVERFLOW])
+        """Mesh contacts that found no free slot since the engine was taken (must stay 0)."""
+        return int(self.engine.flags.to_numpy()[MESH_OVERFLOW])
 
 
 def compile_key(slots: ContactSlots, has_mesh: bool) -> tuple:

@@ -8,25 +8,19 @@ The stepping kernel, :meth:`StepKernels.run`, runs the same per-particle functio
 - on one thread, many steps per launch, for small scenes where a parallel launch (~80 µs here)
   costs more than the work;
 - the force pass alone (the set-up pass).
-It is compiled once per choice of physics (:func:`step_kernels`) and takes the whole scene as
-arrays; :class:`Stepper` binds it to one scene's arrays (:class:`tdem.engine.launch.PreparedKernel`),
-so that a launch passes only the step count and fractions.
+It is an engine's (:mod:`tdem.engine.pool`): compiled once for the engine's fields and physics,
+and fed each scene's scalars as data.
 """
 
-import functools
 from collections import namedtuple
 
 import taichi as ti
 
-from .forces import MESH_OVERFLOW, MOVED_TOO_FAR, force_functions
-from .launch import PreparedKernel
+from .forces import MOVED_TOO_FAR
 from .neighbors import NeighborArrays
-from .scene_data import SceneView
-from .state import ParticleArrays
-from .views import ARRAY
-from .walls import PlaneArrays, TriangleArrays
 
 f64 = ti.f64
+# an engine's two contact parameter tables: particle pairs and (wall, particle type)
 Tables = namedtuple("Tables", "type wall")
 
 # the run kernel's modes (compile time)
@@ -56,23 +50,16 @@ def kick_drift_particle(state: ti.template(), scene: ti.template(), i, fraction)
 
 @ti.data_oriented
 class StepKernels:
-    """The stepping kernels for one choice of physics (a :func:`tdem.engine.forces.compile_key`)."""
+    """The stepping kernels of an engine (its fields, its physics' force functions); the
+    neighbour list's growable buffers come as arguments."""
 
-    def __init__(self, key: tuple):
-        self.forces = force_functions(key)
+    def __init__(self, engine):
+        self.engine = engine
+        self.forces = engine.forces
 
     @ti.kernel
-    def run(self, position: ARRAY, velocity: ARRAY, angular_velocity: ARRAY, force: ARRAY, torque: ARRAY,
-            position_at_rebuild: ARRAY, radius: ARRAY, inverse_mass: ARRAY, inverse_inertia: ARRAY,
-            particle_type: ARRAY, particle_id: ARRAY, overlap_ratio: ARRAY, wall_history: ARRAY,
-            mesh_triangle: ARRAY, mesh_point: ARRAY, mesh_history: ARRAY,
-            start: ARRAY, count: ARRAY, lower: ARRAY, pair_index: ARRAY, pair_history: ARRAY, pair_mirror: ARRAY,
-            pair_result: ARRAY, triangle_start: ARRAY, triangle_count: ARRAY, triangle_index: ARRAY,
-            corner_a: ARRAY, corner_b: ARRAY, corner_c: ARRAY, triangle_normal: ARRAY, vertex_id: ARRAY,
-            owned: ARRAY, triangle_wall: ARRAY, plane_point: ARRAY, plane_normal: ARRAY,
-            type_table: ARRAY, wall_table: ARRAY, flags: ARRAY, scene_real: ARRAY, scene_int: ARRAY,
-            n: ti.i32, n_steps: ti.i32, first_fraction: f64, spring_time_step: f64,
-            mode: ti.template(), serial: ti.template()) -> ti.i32:
+    def run(self, n: ti.i32, n_steps: ti.i32, first_fraction: f64, spring_time_step: f64, pairs: ti.template(),
+            triangle_index: ti.template(), mode: ti.template(), serial: ti.template()) -> ti.i32:
         """Steps of particles [0, n) by ``mode``:
 
         - FORCES_ONLY: the force pass alone, the springs advanced by ``spring_time_step`` (s; 0
@@ -85,17 +72,12 @@ class StepKernels:
           step in which a particle moved more than half the skin, *before* that step's forces,
           and returns −(steps done); otherwise returns the steps done.
         """
-        state = ti.static(ParticleArrays(position, velocity, angular_velocity, force, torque,
-                                         position_at_rebuild, radius, inverse_mass, inverse_inertia,
-                                         particle_type, particle_id, overlap_ratio, wall_history,
-                                         mesh_triangle, mesh_point, mesh_history))
-        neighbors = ti.static(NeighborArrays(start, count, lower, pair_index, pair_history, pair_mirror,
-                                             pair_result, triangle_start, triangle_count, triangle_index))
-        triangles = ti.static(TriangleArrays(corner_a, corner_b, corner_c, triangle_normal, vertex_id, owned,
-                                             triangle_wall))
-        planes = ti.static(PlaneArrays(plane_point, plane_normal))
-        tables = ti.static(Tables(type_table, wall_table))
-        scene = ti.static(SceneView((scene_real, scene_int)))
+        state, rows, scene = ti.static(self.engine.state, self.engine.rows, self.engine.scene)
+        neighbors = ti.static(NeighborArrays(rows.start, rows.count, rows.lower, pairs.index, pairs.history,
+                                             pairs.mirror, pairs.result, rows.triangle_start, rows.triangle_count,
+                                             triangle_index))
+        planes, triangles = ti.static(self.engine.planes, self.engine.triangles)
+        tables, flags = ti.static(self.engine.tables, self.engine.flags)
         result = 0
         if ti.static(mode == FORCES_ONLY):
             ti.loop_config(serialize=serial)
@@ -142,66 +124,40 @@ class StepKernels:
         return result
 
     @ti.kernel
-    def kick(self, velocity: ARRAY, angular_velocity: ARRAY, force: ARRAY, torque: ARRAY, inverse_mass: ARRAY,
-             inverse_inertia: ARRAY, scene_real: ARRAY, scene_int: ARRAY, n: ti.i32, fraction: f64,
-             serial: ti.template()):
+    def kick(self, n: ti.i32, fraction: f64, serial: ti.template()):
         """Kick of particles [0, n) (completes a step)."""
-        state = ti.static(_Kicked(velocity, angular_velocity, force, torque, inverse_mass, inverse_inertia))
-        scene = ti.static(SceneView((scene_real, scene_int)))
+        state, scene = ti.static(self.engine.state, self.engine.scene)
         ti.loop_config(serialize=serial)
         for i in range(n):
             kick_particle(state, scene, i, fraction)
 
 
-_Kicked = namedtuple("_Kicked", "velocity angular_velocity force torque inverse_mass inverse_inertia")
-
-
-@functools.lru_cache(maxsize=None)
-def step_kernels(key: tuple) -> StepKernels:
-    """The one :class:`StepKernels` of this process for a compile key."""
-    return StepKernels(key)
-
-
 class Stepper:
-    """The stepping kernels bound to one scene: its state, neighbour list, walls, tables and
-    scalars. Rebinds itself when the neighbour list replaced a buffer."""
+    """An engine's stepping kernels for one scene's neighbour list (its current buffers)."""
 
-    def __init__(self, key: tuple, state, neighbors, forces, scene):
-        self.kernels = step_kernels(key)
-        self.state, self.neighbors, self.forces, self.scene = state, neighbors, forces, scene
-        self._bound = {}
-        self._generation = None
-
-    def _prepared(self, mode, serial: bool = False):
-        if self._generation != self.neighbors.generation:
-            self._bound.clear()
-            self._generation = self.neighbors.generation
-        key = (mode, serial)
-        if key not in self._bound:
-            arrays = (*self.state.arrays, *self.neighbors.arrays, *self.forces.arrays, *self.scene.arrays)
-            if mode == "kick":
-                state = self.state
-                self._bound[key] = PreparedKernel(
-                    self.kernels.kick, state.velocity, state.angular_velocity, state.force, state.torque,
-                    state.inverse_mass, state.inverse_inertia, *self.scene.arrays, 0, 0.0, serial)
-            else:
-                self._bound[key] = PreparedKernel(self.kernels.run, *arrays, 0, 0, 0.0, 0.0, mode, serial)
-        return self._bound[key]
+    def __init__(self, engine, neighbors):
+        self.kernels = engine.step_kernels
+        self.neighbors = neighbors
 
     def forces_only(self, n: int, spring_time_step: float, serial: bool):
         """The force pass on particles [0, n), springs advanced by ``spring_time_step`` (s)
         (``serial``: on one thread)."""
-        self._prepared(FORCES_ONLY, serial)(n, 0, 0.0, spring_time_step)
+        neighbors = self.neighbors
+        self.kernels.run(n, 0, 0.0, spring_time_step, neighbors.pairs, neighbors.triangle_index, FORCES_ONLY, serial)
 
     def step(self, n: int, fraction: float) -> bool:
         """One parallel step (first kick ``fraction`` of dt); True when the list must be rebuilt
         before the forces."""
-        return bool(self._prepared(PARALLEL_STEP)(n, 1, fraction, 0.0))
+        neighbors = self.neighbors
+        return bool(self.kernels.run(n, 1, fraction, 0.0, neighbors.pairs, neighbors.triangle_index, PARALLEL_STEP,
+                                     False))
 
     def serial_steps(self, n: int, n_steps: int, first_fraction: float) -> int:
         """Up to ``n_steps`` steps on one thread (see :meth:`StepKernels.run`)."""
-        return self._prepared(SERIAL_STEPS)(n, n_steps, first_fraction, 0.0)
+        neighbors = self.neighbors
+        return self.kernels.run(n, n_steps, first_fraction, 0.0, neighbors.pairs, neighbors.triangle_index,
+                                SERIAL_STEPS, False)
 
     def kick(self, n: int, fraction: float, serial: bool):
         """The closing half kick of particles [0, n)."""
-        self._prepared("kick", serial)(n, fraction)
+        self.kernels.kick(n, fraction, serial)

@@ -10,21 +10,18 @@ histories are handed over from the old list to the new one at every rebuild (mat
 particle, through the reordering permutation), so friction is continuous across rebuilds.
 
 A rebuild also removes the particles that left the domain and sorts the rest into cell order
-(the particles of one cell are contiguous in memory). Its kernels are compiled once per history
-length (:func:`neighbor_kernels`) and read the grid from the scene's run-time data.
+(the particles of one cell are contiguous in memory). Its kernels are an engine's
+(:mod:`tdem.engine.pool`) and read the grid from the scene's run-time data.
 """
 
 
-import functools
 import math
 from collections import namedtuple
 
 import numpy as np
 import taichi as ti
 
-from .launch import LaunchCache
-from .scene_data import SceneView
-from .views import ARRAY, array_from, new_array
+from .views import new_field, write_rows
 from .walls import closest_on
 
 f64 = ti.f64
@@ -36,28 +33,44 @@ GROWTH_FACTOR = 1.5
 # force on the owner (3), torque on the other particle (3), overlap (1)
 PAIR_RESULT_SIZE = 7
 
-# What the force pass reads of the list, in the order kernels take it.
+# What the force pass reads of the list.
 NeighborArrays = namedtuple("NeighborArrays", (
     "start", "count", "lower", "pair_index", "pair_history", "pair_mirror", "pair_result",
     "triangle_start", "triangle_count", "triangle_index"))
+# The list's per-particle rows and the rebuild's own fields (an engine's ``rows``).
+RowFields = namedtuple("RowFields", (
+    "start", "count", "lower", "old_start", "old_count", "triangle_start", "triangle_count", "cell_of",
+    "order", "cell_count", "cell_start", "cell_fill", "cell_triangle_start", "cell_triangle_index"))
 
 
+def row_fields(particles: int, cells: int, cell_triangle_entries: int) -> RowFields:
+    """Zeroed rows for ``particles`` particles and ``cells`` grid cells (two more buckets)."""
+    per_particle = lambda extra=0: new_field(ti.i32, particles + extra)  # noqa: E731
+    per_cell = lambda: new_field(ti.i32, cells + 2)  # noqa: E731
+    return RowFields(start=per_particle(1), count=per_particle(), lower=per_particle(), old_start=per_particle(1),
+                     old_count=per_particle(), triangle_start=per_particle(1), triangle_count=per_particle(),
+                     cell_of=per_particle(), order=per_particle(), cell_count=per_cell(), cell_start=per_cell(),
+                     cell_fill=per_cell(), cell_triangle_start=per_cell(),
+                     cell_triangle_index=new_field(ti.i32, cell_triangle_entries))
+
+
+@ti.data_oriented
 class PairList:
     """The slots of the neighbour list's rows: the neighbour in each slot and, in the owner's
     slots (smaller particle id), the pair's tangential history (m) and, after pass one of a
     force pass, what the other particle takes from the pair: ``result`` = (force on the owner,
     N; contact torque on the other particle, N·m; overlap, m, 0 when apart), one 7-vector so
     that one memory access brings it. ``mirror`` gives, for each slot, the slot of the same pair
-    in the neighbour's row. A new, larger PairList replaces a full one (no new compilation)."""
+    in the neighbour's row. A new, larger PairList replaces a full one (kernels recompile)."""
 
     def __init__(self, size: int, force_buffers: bool = True, history_size: int = 3):
         self.size = size
         self.history_size = history_size
-        self.index = new_array(ti.i32, size)
-        self.history = new_array(f64, size, history_size)
+        self.index = new_field(ti.i32, size)
+        self.history = new_field(f64, size, history_size)
         buffer_size = size if force_buffers else 1
-        self.mirror = new_array(ti.i32, buffer_size)
-        self.result = new_array(f64, buffer_size, PAIR_RESULT_SIZE)
+        self.mirror = new_field(ti.i32, buffer_size)
+        self.result = new_field(f64, buffer_size, PAIR_RESULT_SIZE)
 
 
 def cell_grid(domain_min, domain_max, max_radius: float, skin: float):
@@ -109,71 +122,74 @@ def inside_domain(scene: ti.template(), position):
 
 @ti.data_oriented
 class NeighborKernels:
-    """The rebuild's kernels, for contact histories of ``history_size`` numbers."""
+    """The rebuild's kernels for an engine's rows (``engine.rows``) and scene scalars; the pair
+    buffers and the triangle candidates come as arguments (they grow)."""
 
-    def __init__(self, history_size: int):
-        self.history_size = history_size
+    def __init__(self, engine):
+        self.engine = engine
+        self.history_size = engine.history_size
 
     @ti.kernel
-    def bin(self, position: ARRAY, cell_of: ARRAY, cell_count: ARRAY, scene_real: ARRAY, scene_int: ARRAY,
-            n: ti.i32, serial: ti.template()):
-        scene = ti.static(SceneView((scene_real, scene_int)))
+    def bin(self, n: ti.i32, serial: ti.template()):
+        rows, scene, state = ti.static(self.engine.rows, self.engine.scene, self.engine.state)
         n_cells = scene.n_cells
         ti.loop_config(serialize=serial)
         for c in range(n_cells + 1):
-            cell_count[c] = 0
+            rows.cell_count[c] = 0
         ti.loop_config(serialize=serial)
         for i in range(n):
             cell = n_cells
-            if inside_domain(scene, position[i]):
-                cell = linear_cell(scene, cell_coordinates(scene, position[i]))
-            cell_of[i] = cell
-            ti.atomic_add(cell_count[cell], 1)
+            if inside_domain(scene, state.position[i]):
+                cell = linear_cell(scene, cell_coordinates(scene, state.position[i]))
+            rows.cell_of[i] = cell
+            ti.atomic_add(rows.cell_count[cell], 1)
 
     @ti.kernel
-    def place(self, cell_of: ARRAY, cell_count: ARRAY, cell_start: ARRAY, cell_fill: ARRAY, order: ARRAY,
-              scene_real: ARRAY, scene_int: ARRAY, n: ti.i32) -> ti.i32:
+    def place(self, n: ti.i32) -> ti.i32:
         """Counting sort by cell, serial so that the order is the same for any thread count."""
-        n_cells = ti.static(SceneView((scene_real, scene_int))).n_cells
+        rows, scene = ti.static(self.engine.rows, self.engine.scene)
+        n_cells = scene.n_cells
         running = 0
         ti.loop_config(serialize=True)
         for c in range(n_cells + 1):
-            cell_start[c] = running
-            running += cell_count[c]
-            cell_fill[c] = 0
-        cell_start[n_cells + 1] = running
+            rows.cell_start[c] = running
+            running += rows.cell_count[c]
+            rows.cell_fill[c] = 0
+        rows.cell_start[n_cells + 1] = running
         ti.loop_config(serialize=True)
         for i in range(n):
-            cell = cell_of[i]
-            order[cell_start[cell] + cell_fill[cell]] = i
-            cell_fill[cell] += 1
-        return cell_start[n_cells]
+            cell = rows.cell_of[i]
+            rows.order[rows.cell_start[cell] + rows.cell_fill[cell]] = i
+            rows.cell_fill[cell] += 1
+        return rows.cell_start[n_cells]
 
     @ti.kernel
-    def walk_pairs(self, position: ARRAY, radius: ARRAY, particle_id: ARRAY, start: ARRAY, count: ARRAY,
-                   lower: ARRAY, old_start: ARRAY, old_count: ARRAY, order: ARRAY, cell_start: ARRAY,
-                   index: ARRAY, history: ARRAY, old_index: ARRAY, old_history: ARRAY, scene_real: ARRAY,
-                   scene_int: ARRAY, n: ti.i32, write: ti.template(), serial: ti.template()):
+    def walk_pairs(self, n: ti.i32, pairs: ti.template(), old_pairs: ti.template(), write: ti.template(),
+                   serial: ti.template()):
         """Visit every pair within r_i + r_j + skin: count them per particle, or (``write``)
         store them from ``start[s]`` on, each with its history carried over from the old list
         (found through the reordering ``order``; only the owner's slot holds one), and sort
         each row by particle id, so that a particle sums its contact forces in the same order
         whatever the memory order and whenever the list was rebuilt (a resumed run repeats the
         original bit for bit)."""
-        scene = ti.static(SceneView((scene_real, scene_int)))
+        rows, scene, state = ti.static(self.engine.rows, self.engine.scene, self.engine.state)
+        position, radius, particle_id = ti.static(state.position, state.radius, state.particle_id)
+        index, history = ti.static(pairs.index, pairs.history)
+        old_index, old_history = ti.static(old_pairs.index, old_pairs.history)
+        start, order = ti.static(rows.start, rows.order)
         skin = scene.skin
         ti.loop_config(serialize=serial)
         for s in range(n):
             home = cell_coordinates(scene, position[s])
             found = 0
             slot = start[s]
-            old_first = old_start[order[s]]
-            old_last = old_first + old_count[order[s]]
+            old_first = rows.old_start[order[s]]
+            old_last = old_first + rows.old_count[order[s]]
             for offset in ti.grouped(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
                 cell = home + offset
                 if in_grid(scene, cell):
                     c = linear_cell(scene, cell)
-                    for t in range(cell_start[c], cell_start[c + 1]):
+                    for t in range(rows.cell_start[c], rows.cell_start[c + 1]):
                         cutoff = radius[s] + radius[t] + skin
                         if t != s and (position[t] - position[s]).norm_sqr() < cutoff * cutoff:
                             found += 1
@@ -206,53 +222,51 @@ class NeighborKernels:
                 for k in range(first, slot):
                     if particle_id[index[k]] < own_id:
                         below += 1
-                lower[s] = below
+                rows.lower[s] = below
             if ti.static(not write):
-                count[s] = found
+                rows.count[s] = found
 
     @ti.kernel
-    def link_mirrors(self, start: ARRAY, count: ARRAY, lower: ARRAY, index: ARRAY, mirror: ARRAY, n: ti.i32,
-                     serial: ti.template()):
+    def link_mirrors(self, n: ti.i32, pairs: ti.template(), serial: ti.template()):
         """mirror[slot of q in row p] = slot of p in row q, for the neighbours q that own the
         pair (the first ``lower[p]`` slots; p sits in the owned part of q's row; rows are
         short: a linear search)."""
+        rows = ti.static(self.engine.rows)
+        start, count, lower = ti.static(rows.start, rows.count, rows.lower)
         ti.loop_config(serialize=serial)
         for p in range(n):
             for slot in range(start[p], start[p] + lower[p]):
-                q = index[slot]
+                q = pairs.index[slot]
                 for other in range(start[q] + lower[q], start[q] + count[q]):
-                    if index[other] == p:
-                        mirror[slot] = other
+                    if pairs.index[other] == p:
+                        pairs.mirror[slot] = other
                         break
 
     @ti.kernel
-    def walk_triangles(self, position: ARRAY, radius: ARRAY, cell_triangle_start: ARRAY,
-                       cell_triangle_index: ARRAY, triangle_start: ARRAY, triangle_count: ARRAY,
-                       triangle_index: ARRAY, corner_a: ARRAY, corner_b: ARRAY, corner_c: ARRAY,
-                       scene_real: ARRAY, scene_int: ARRAY, n: ti.i32, write: ti.template(),
-                       serial: ti.template()):
+    def walk_triangles(self, n: ti.i32, triangle_index: ti.template(), write: ti.template(), serial: ti.template()):
         """Visit the triangles within r + skin of each particle (among those binned into its
         cell): count them, or (``write``) store them from ``triangle_start[s]`` on."""
-        scene = ti.static(SceneView((scene_real, scene_int)))
-        corners = ti.static(_Corners(corner_a, corner_b, corner_c))
+        rows, scene, state = ti.static(self.engine.rows, self.engine.scene, self.engine.state)
+        triangles = ti.static(self.engine.triangles)
+        position, radius = ti.static(state.position, state.radius)
         skin = scene.skin
         ti.loop_config(serialize=serial)
         for s in range(n):
             c = linear_cell(scene, cell_coordinates(scene, position[s]))
             found = 0
-            for entry in range(cell_triangle_start[c], cell_triangle_start[c + 1]):
-                t = cell_triangle_index[entry]
-                point, _ = closest_on(corners, t, position[s])
+            for entry in range(rows.cell_triangle_start[c], rows.cell_triangle_start[c + 1]):
+                t = rows.cell_triangle_index[entry]
+                point, _ = closest_on(triangles, t, position[s])
                 cutoff = radius[s] + skin
                 if (position[s] - point).norm_sqr() < cutoff * cutoff:
                     if ti.static(write):
-                        triangle_index[triangle_start[s] + found] = t
+                        triangle_index[rows.triangle_start[s] + found] = t
                     found += 1
             if ti.static(not write):
-                triangle_count[s] = found
+                rows.triangle_count[s] = found
 
     @ti.kernel
-    def prefix_sum(self, count: ARRAY, start: ARRAY, n: ti.i32) -> ti.i32:
+    def prefix_sum(self, count: ti.template(), start: ti.template(), n: ti.i32) -> ti.i32:
         """start[s] = count[0] + … + count[s − 1], serially (deterministic); returns the total."""
         running = 0
         ti.loop_config(serialize=True)
@@ -263,136 +277,112 @@ class NeighborKernels:
         return running
 
     @ti.kernel
-    def save_old(self, start: ARRAY, count: ARRAY, old_start: ARRAY, old_count: ARRAY, index: ARRAY,
-                 history: ARRAY, old_index: ARRAY, old_history: ARRAY, n: ti.i32, listed: ti.i32, total: ti.i32,
+    def save_old(self, n: ti.i32, listed: ti.i32, total: ti.i32, pairs: ti.template(), old_pairs: ti.template(),
                  serial: ti.template()):
         """Keep the list for the next rebuild's history carry-over: the rows of the ``listed``
         particles of the last rebuild, and empty rows for particles inserted since (their slots
         hold stale rows of particles that have left)."""
+        rows = ti.static(self.engine.rows)
         ti.loop_config(serialize=serial)
         for s in range(n):
             if s < listed:
-                old_start[s] = start[s]
-                old_count[s] = count[s]
+                rows.old_start[s] = rows.start[s]
+                rows.old_count[s] = rows.count[s]
             else:
-                old_start[s] = 0
-                old_count[s] = 0
+                rows.old_start[s] = 0
+                rows.old_count[s] = 0
         ti.loop_config(serialize=serial)
         for k in range(total):
-            old_index[k] = index[k]
-            old_history[k] = history[k]
+            old_pairs.index[k] = pairs.index[k]
+            old_pairs.history[k] = pairs.history[k]
 
     @ti.kernel
-    def remember_positions(self, position: ARRAY, position_at_rebuild: ARRAY, n: ti.i32, serial: ti.template()):
+    def remember_positions(self, n: ti.i32, serial: ti.template()):
+        state = ti.static(self.engine.state)
         ti.loop_config(serialize=serial)
         for s in range(n):
-            position_at_rebuild[s] = position[s]
+            state.position_at_rebuild[s] = state.position[s]
 
     @ti.kernel
-    def clear_old(self, old_start: ARRAY, old_count: ARRAY, n: ti.i32, serial: ti.template()):
+    def clear_old(self, n: ti.i32, serial: ti.template()):
+        rows = ti.static(self.engine.rows)
         ti.loop_config(serialize=serial)
         for s in range(n):
-            old_start[s] = 0
-            old_count[s] = 0
+            rows.old_start[s] = 0
+            rows.old_count[s] = 0
 
 
-# the corners alone, for the closest point during the rebuild
-_Corners = namedtuple("_Corners", "corner_a corner_b corner_c")
-
-
-@functools.lru_cache(maxsize=None)
-def neighbor_kernels(history_size: int) -> NeighborKernels:
-    """The one :class:`NeighborKernels` of this process for ``history_size``."""
-    return NeighborKernels(history_size)
+def bin_triangles(corners: np.ndarray, origin, dims, cell_size: float, margin: float):
+    """The triangles (T, 3, 3) binned into every cell whose particles may come within
+    ``margin`` (r_max + skin, m) of them: cells overlapping the expanded bounding box and near
+    the plane. Returns the CSR rows (start per cell, then one past the last; triangle indices)."""
+    origin = np.asarray(origin, dtype=float)
+    dims = np.asarray(dims)
+    n_cells = int(np.prod(dims))
+    half_diagonal = 0.5 * math.sqrt(3.0) * cell_size
+    cell_lists = [[] for _ in range(n_cells)]
+    for t, triangle in enumerate(corners):
+        low = np.floor((triangle.min(axis=0) - margin - origin) / cell_size).astype(int)
+        high = np.floor((triangle.max(axis=0) + margin - origin) / cell_size).astype(int)
+        low, high = np.clip(low, 0, dims - 1), np.clip(high, 0, dims - 1)
+        normal = np.cross(triangle[1] - triangle[0], triangle[2] - triangle[0])
+        normal /= np.linalg.norm(normal)
+        ix, iy, iz = np.meshgrid(*(np.arange(low[a], high[a] + 1) for a in range(3)), indexing="ij")
+        cells = np.stack([ix.ravel(), iy.ravel(), iz.ravel()], axis=1)
+        centres = origin + (cells + 0.5) * cell_size
+        near = np.abs((centres - triangle[0]) @ normal) <= half_diagonal + margin
+        for cx, cy, cz in cells[near]:
+            cell_lists[(cz * dims[1] + cy) * dims[0] + cx].append(t)
+    counts = np.array([len(cell) for cell in cell_lists], dtype=np.int32)
+    start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
+    index = np.array([t for cell in cell_lists for t in cell] or [0], dtype=np.int32)
+    return start, index
 
 
 class NeighborList:
     """Cell grid over the domain, cell size 2 r_max + skin; pairs within r_i + r_j + skin.
     ``skin`` (m) here is the whole margin beyond contact: the motion skin plus the reach of
-    any cohesion; ``history_size``: numbers per contact history. The grid's origin, cell edge
-    and dimensions reach the kernels through ``scene`` (:class:`tdem.engine.scene_data.SceneData`)."""
+    any cohesion. The grid (``cell_size`` m, ``dims`` cells) reaches the kernels through the
+    engine's scene scalars; the fields are the engine's (``engine.rows``, ``engine.pairs``, …).
+    ``triangle_bins``: :func:`bin_triangles`' rows for a scene with mesh walls."""
 
-    def __init__(self, capacity: int, domain_min, domain_max, max_radius: float, skin: float,
-                 history_size: int = 3):
+    def __init__(self, engine, capacity: int, domain_min, domain_max, cell_size: float, dims, skin: float,
+                 triangle_bins=None, n_triangles: int = 0):
+        self.engine = engine
+        self.kernels = engine.neighbor_kernels
         self.capacity = capacity
         self.skin = float(skin)
-        self.history_size = history_size
-        self.kernels = neighbor_kernels(history_size)
-        self.launch = LaunchCache()
-        self.cell_size, self.dims = cell_grid(domain_min, domain_max, max_radius, self.skin)
+        self.history_size = engine.history_size
+        self.cell_size, self.dims = float(cell_size), tuple(int(d) for d in dims)
         self.n_cells = int(np.prod(self.dims))
         self.origin = tuple(float(v) for v in domain_min)
         self.domain_max = tuple(float(v) for v in domain_max)
-        self.scene = None  # the scene's run-time data, handed in by the Simulation (attach)
-
-        self.cell_of = new_array(ti.i32, capacity)
-        self.cell_count = new_array(ti.i32, self.n_cells + 1)  # last bucket: out of domain
-        self.cell_start = new_array(ti.i32, self.n_cells + 2)
-        self.cell_fill = new_array(ti.i32, self.n_cells + 1)
-        self.order = new_array(ti.i32, capacity)  # new slot → old slot
-        self.start = new_array(ti.i32, capacity + 1)
-        self.count = new_array(ti.i32, capacity)
-        # slots start[i] .. start[i] + lower[i] − 1 hold neighbours with smaller ids
-        self.lower = new_array(ti.i32, capacity)
-        self.old_start = new_array(ti.i32, capacity + 1)
-        self.old_count = new_array(ti.i32, capacity)
-        self.pairs = PairList(max(INITIAL_PAIRS_PER_PARTICLE * capacity, 64), history_size=history_size)
-        self.old_pairs = PairList(self.pairs.size, force_buffers=False, history_size=self.history_size)
+        rows = self.rows = engine.rows
+        self.order, self.start, self.count, self.lower = rows.order, rows.start, rows.count, rows.lower
+        self.triangle_start, self.triangle_count = rows.triangle_start, rows.triangle_count
         self.total_pairs = 0  # row entries in use (each pair twice)
         self.listed = 0  # particles whose rows the list holds (the in-domain count at the last rebuild)
-        # triangle candidates per particle (CSR), from triangles binned into the cells
-        self.n_triangles = 0
-        self.triangle_start = new_array(ti.i32, capacity + 1)
-        self.triangle_count = new_array(ti.i32, capacity)
-        self.triangle_index = new_array(ti.i32, max(4 * capacity, 64))
-        self.cell_triangle_start = new_array(ti.i32, self.n_cells + 1)
-        self.cell_triangle_index = new_array(ti.i32, 1)
+        self.n_triangles = n_triangles
+        if triangle_bins is not None:
+            start, index = triangle_bins
+            write_rows(rows.cell_triangle_start, start)
+            write_rows(rows.cell_triangle_index, index)
         self.total_triangle_entries = 0
         self.rebuilds = 0
         self.grown = 0  # how often the pair buffers grew
-        self.generation = 0  # counts replaced buffers: kernels prepared with the old ones are stale
+
+    # the growable buffers live in the engine, which keeps them for its next scene
+    @property
+    def pairs(self) -> "PairList":
+        return self.engine.pairs
 
     @property
-    def arrays(self) -> NeighborArrays:
-        """What the force pass reads, current buffers."""
-        pairs = self.pairs
-        return NeighborArrays(self.start, self.count, self.lower, pairs.index, pairs.history, pairs.mirror,
-                              pairs.result, self.triangle_start, self.triangle_count, self.triangle_index)
+    def old_pairs(self) -> "PairList":
+        return self.engine.old_pairs
 
-    def attach(self, scene):
-        """Hand in the scene's run-time data (grid, skin) before the first rebuild."""
-        self.scene = scene
-
-    def bin_triangles(self, corners: np.ndarray, max_radius: float):
-        """Bin triangles (T, 3, 3) into every cell whose particles may come within
-        r_max + skin of them: cells overlapping the expanded bounding box and near the plane."""
-        self.n_triangles = len(corners)
-        margin = max_radius + self.skin
-        origin = np.asarray(self.origin)
-        dims = np.asarray(self.dims)
-        half_diagonal = 0.5 * math.sqrt(3.0) * self.cell_size
-        cell_lists = [[] for _ in range(self.n_cells)]
-        for t, triangle in enumerate(corners):
-            low = np.floor((triangle.min(axis=0) - margin - origin) / self.cell_size).astype(int)
-            high = np.floor((triangle.max(axis=0) + margin - origin) / self.cell_size).astype(int)
-            low, high = np.clip(low, 0, dims - 1), np.clip(high, 0, dims - 1)
-            normal = np.cross(triangle[1] - triangle[0], triangle[2] - triangle[0])
-            normal /= np.linalg.norm(normal)
-            ix, iy, iz = np.meshgrid(*(np.arange(low[a], high[a] + 1) for a in range(3)), indexing="ij")
-            cells = np.stack([ix.ravel(), iy.ravel(), iz.ravel()], axis=1)
-            centres = origin + (cells + 0.5) * self.cell_size
-            near = np.abs((centres - triangle[0]) @ normal) <= half_diagonal + margin
-            for cx, cy, cz in cells[near]:
-                cell_lists[(cz * self.dims[1] + cy) * self.dims[0] + cx].append(t)
-        counts = np.array([len(cell) for cell in cell_lists], dtype=np.int32)
-        start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
-        index = np.array([t for cell in cell_lists for t in cell] or [0], dtype=np.int32)
-        self.cell_triangle_start = array_from(start, ti.i32)
-        self.cell_triangle_index = array_from(index, ti.i32)
-
-    def _replaced_buffers(self):
-        self.launch.clear()
-        self.generation += 1
+    @property
+    def triangle_index(self):
+        return self.engine.triangle_index
 
     # ------------------------------------------------------------------ host side
     def rebuild(self, state, first: bool = False, triangles=None, serial: bool = False) -> np.ndarray:
@@ -400,20 +390,16 @@ class NeighborList:
         list and carry the tangential histories over. Returns the old slots of the removed
         particles' data as a dict of NumPy arrays (id, position, velocity), possibly empty.
         ``serial`` runs every loop on one thread (small scenes: cheaper than a parallel launch)."""
-        kernels, launch, scene = self.kernels, self.launch, self.scene.arrays
+        kernels, engine = self.kernels, self.engine
         n = state.count
         if first:
-            launch(kernels.clear_old, self.old_start, self.old_count, n, serial)
+            kernels.clear_old(n, serial)
         else:
-            if self.old_pairs.size < self.total_pairs:
-                self.old_pairs = PairList(self.pairs.size, force_buffers=False, history_size=self.history_size)
-                self._replaced_buffers()
-            pairs, old = self.pairs, self.old_pairs
-            launch(kernels.save_old, self.start, self.count, self.old_start, self.old_count, pairs.index,
-                   pairs.history, old.index, old.history, n, self.listed, self.total_pairs, serial)
-        launch(kernels.bin, state.position, self.cell_of, self.cell_count, *scene, n, serial)
-        n_inside = launch(kernels.place, self.cell_of, self.cell_count, self.cell_start, self.cell_fill, self.order,
-                          *scene, n)
+            if engine.old_pairs.size < self.total_pairs:
+                engine.old_pairs = PairList(engine.pairs.size, force_buffers=False, history_size=self.history_size)
+            kernels.save_old(n, self.listed, self.total_pairs, engine.pairs, engine.old_pairs, serial)
+        kernels.bin(n, serial)
+        n_inside = kernels.place(n)
         removed = None
         if n_inside < n:
             leaving = self.order.to_numpy()[n_inside:n]
@@ -422,39 +408,27 @@ class NeighborList:
                 "position": state.position.to_numpy()[leaving],
                 "velocity": state.velocity.to_numpy()[leaving],
             }
-        state.permute(self.order, n, serial)
+        state.permute(n, serial)
         state.count = n_inside
-        for write in (False, True):
-            if write:
-                total = launch(kernels.prefix_sum, self.count, self.start, n_inside)
-                if total > self.pairs.size:
-                    self.pairs = PairList(int(max(total, self.pairs.size) * GROWTH_FACTOR),
-                                          history_size=self.history_size)
-                    self.grown += 1
-                    self._replaced_buffers()
-            pairs, old = self.pairs, self.old_pairs
-            launch(kernels.walk_pairs, state.position, state.radius, state.particle_id, self.start, self.count,
-                   self.lower, self.old_start, self.old_count, self.order, self.cell_start, pairs.index,
-                   pairs.history, old.index, old.history, *scene, n_inside, write, serial)
-        launch(kernels.link_mirrors, self.start, self.count, self.lower, self.pairs.index, self.pairs.mirror,
-               n_inside, serial)
+        kernels.walk_pairs(n_inside, engine.pairs, engine.old_pairs, False, serial)
+        total = kernels.prefix_sum(self.count, self.start, n_inside)
+        if total > engine.pairs.size:  # a larger buffer (its kernels compile once more)
+            engine.pairs = PairList(int(max(total, engine.pairs.size) * GROWTH_FACTOR), history_size=self.history_size)
+            self.grown += 1
+        kernels.walk_pairs(n_inside, engine.pairs, engine.old_pairs, True, serial)
+        kernels.link_mirrors(n_inside, engine.pairs, serial)
         self.total_pairs = total
         self.listed = n_inside  # particles whose rows the list holds
         if triangles is not None and self.n_triangles:
-            corners = triangles.arrays[:3]
-            for write in (False, True):
-                if write:
-                    entries = launch(kernels.prefix_sum, self.triangle_count, self.triangle_start, n_inside)
-                    if entries > self.triangle_index.shape[0]:
-                        self.triangle_index = new_array(ti.i32, int(entries * GROWTH_FACTOR))
-                        self.grown += 1
-                        self._replaced_buffers()
-                launch(kernels.walk_triangles, state.position, state.radius, self.cell_triangle_start,
-                       self.cell_triangle_index, self.triangle_start, self.triangle_count, self.triangle_index,
-                       *corners, *scene, n_inside, write, serial)
+            kernels.walk_triangles(n_inside, engine.triangle_index, False, serial)
+            entries = kernels.prefix_sum(self.triangle_count, self.triangle_start, n_inside)
+            if entries > engine.triangle_index.shape[0]:
+                engine.triangle_index = new_field(ti.i32, int(entries * GROWTH_FACTOR))
+                self.grown += 1
+            kernels.walk_triangles(n_inside, engine.triangle_index, True, serial)
             self.total_triangle_entries = entries
         self.rebuilds += 1
-        launch(kernels.remember_positions, state.position, state.position_at_rebuild, n_inside, serial)
+        kernels.remember_positions(n_inside, serial)
         return removed
 
     def pairs_numpy(self, n: int):

@@ -1,7 +1,7 @@
-"""The scene's scalars as run-time data: one small f64 array and one i32 array.
+"""The scene's scalars as run-time data: one small f64 field and one i32 field of an engine.
 
-Kernels read them through :func:`scene_view` (``scene.time_step``, ``scene.dims``), so a new
-time step, gravity, skin or cell grid needs no new compilation.
+Kernels read them through the engine's :class:`SceneView` (``scene.time_step``,
+``scene.dims``), so a new time step, gravity, skin or cell grid needs no new compilation.
 """
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import taichi as ti
 from taichi.lang import impl
 
-from .views import Columns, array_from
+from .views import Columns
 
 # time step s; gravity m/s²; (half the motion skin)² m²; reach of the cohesion beyond contact m;
 # the cell grid's lowest corner m, its cell edge m; the domain's highest corner m; the whole
@@ -20,21 +20,18 @@ SCENE_REAL = Columns(time_step=1, gravity=3, half_skin_squared=1, reach=1, origi
 SCENE_INT = Columns(dims=3, n_cells=1, n_planes=1)
 
 
-class SceneData:
-    """The two arrays of one scene (host side); ``arrays`` in the order kernels take them."""
-
-    def __init__(self, time_step: float, gravity, motion_skin: float, reach: float, origin, cell_size: float,
-                 domain_max, dims, n_planes: int):
-        self.real = array_from(SCENE_REAL.pack(
-            time_step=time_step, gravity=gravity, half_skin_squared=(0.5 * motion_skin) ** 2, reach=reach,
-            origin=origin, cell_size=cell_size, domain_max=domain_max, skin=motion_skin + reach), ti.f64)
-        self.integer = array_from(SCENE_INT.pack(np.int32, dims=dims, n_cells=int(np.prod(dims)),
-                                                 n_planes=n_planes), ti.i32)
-        self.arrays = (self.real, self.integer)
+def scene_values(time_step: float, gravity, motion_skin: float, reach: float, origin, cell_size: float,
+                 domain_max, dims, n_planes: int) -> tuple[np.ndarray, np.ndarray]:
+    """The two arrays of one scene (SI units; counts)."""
+    real = SCENE_REAL.pack(time_step=time_step, gravity=gravity, half_skin_squared=(0.5 * motion_skin) ** 2,
+                           reach=reach, origin=origin, cell_size=cell_size, domain_max=domain_max,
+                           skin=motion_skin + reach)
+    integer = SCENE_INT.pack(np.int32, dims=dims, n_cells=int(np.prod(dims)), n_planes=n_planes)
+    return real, integer
 
 
 class SceneView(tuple):
-    """(real array, integer array) inside a kernel: ``view.name`` reads the named column."""
+    """(real field, integer field) inside a kernel: ``view.name`` reads the named column."""
 
     def __getattr__(self, name):
         real, integer = self
@@ -45,8 +42,3 @@ class SceneView(tuple):
                     return impl.subscript(None, array, first)
                 return ti.Vector([impl.subscript(None, array, first + k) for k in range(size)])
         raise AttributeError(f"no scene value {name!r}")
-
-
-def scene_view(real, integer) -> SceneView:
-    """The scene's scalars inside a kernel (pass it on with ``ti.static``)."""
-    return SceneView((real, integer))

@@ -1,9 +1,8 @@
-"""How kernels see the scene's data: groups of arrays by name, and named columns of small arrays.
+"""How kernels see the scene's data: groups of fields by name, and named columns of small fields.
 
-A kernel takes its arrays as separate ndarray arguments (Taichi compiles it once per element
-type, for any size) and gathers them into a named tuple (``ti.static``), so that the Taichi
-functions it calls read ``state.position[i]`` as they would read a field.
-:class:`Columns` names the entries of a short array — the scene's scalars (time step, gravity,
+The engine's fields live in an :class:`tdem.engine.pool.Engine` and reach the Taichi functions
+as named tuples (``state.position[i]``), built inside each kernel with ``ti.static``.
+:class:`Columns` names the entries of a short field — the scene's scalars (time step, gravity,
 grid), a contact parameter table's row — so that a kernel reads ``scene.time_step`` or
 ``pair.friction`` from run-time data instead of a constant compiled in.
 """
@@ -13,9 +12,6 @@ import numpy as np
 import taichi as ti
 from taichi.lang import impl
 
-# The annotation of every array argument: Taichi specialises on the element type and the
-# number of dimensions of what is passed, never on its size.
-ARRAY = ti.types.ndarray()
 NUMPY_TYPES = {ti.f64: np.float64, ti.i32: np.int32, ti.i64: np.int64}
 
 
@@ -45,43 +41,24 @@ class Columns:
             packed[first:first + size] = np.ravel(values[name])
         return packed
 
-    def view(self, array, *index):
-        """Inside a kernel: ``view.name`` reads ``array[*index, first]`` (a vector for entries of
-        more than one number). Pass it on with ``ti.static``."""
-        return ColumnsView((self, array, index))
 
-
-class ColumnsView(tuple):
-    """(columns, array, leading index); attribute reads become array reads (Taichi scope)."""
-
-    def __getattr__(self, name):
-        columns, array, index = self
-        try:
-            first, size = columns.first[name]
-        except KeyError:
-            raise AttributeError(f"no column {name!r} (columns: {columns.names})") from None
-        if size == 1:
-            return impl.subscript(None, array, *index, first)
-        return ti.Vector([impl.subscript(None, array, *index, first + k) for k in range(size)])
-
-
-def new_array(dtype, shape, vector: int = 0):
-    """A zeroed Taichi ndarray of ``shape``, of ``vector``-component vectors when ``vector`` > 0."""
+def new_field(dtype, shape, vector: int = 0):
+    """A zeroed Taichi field of ``shape`` (every extent at least 1), of ``vector``-component
+    vectors when ``vector`` > 0."""
     shape = tuple(int(max(extent, 1)) for extent in np.atleast_1d(shape))
     if vector:
-        return ti.Vector.ndarray(vector, dtype, shape=shape)
-    return ti.ndarray(dtype, shape=shape)
+        return ti.Vector.field(vector, dtype, shape=shape)
+    return ti.field(dtype, shape=shape)
 
 
-def array_from(values: np.ndarray, dtype, vector: int = 0):
-    """A Taichi ndarray holding ``values`` (its last axis the vector's components when
-    ``vector`` > 0)."""
-    values = np.ascontiguousarray(values, dtype=NUMPY_TYPES[dtype])
-    shape = values.shape[:-1] if vector else values.shape
-    array = new_array(dtype, shape, vector)
-    if values.size:
-        array.from_numpy(values)
-    return array
+def write_rows(field, values: np.ndarray):
+    """Write ``values`` into the first rows of ``field`` (the rest keeps what it holds)."""
+    values = np.asarray(values, dtype=NUMPY_TYPES[field.dtype])
+    if not values.size:
+        return
+    full = field.to_numpy()
+    full[tuple(slice(0, extent) for extent in values.shape)] = values
+    field.from_numpy(full)
 
 
 class TableRow(tuple):

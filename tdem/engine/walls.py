@@ -1,7 +1,8 @@
 """The walls a particle can touch: infinite planes and the triangles of meshes, as arrays.
 
-The Taichi functions take the arrays' named tuple (``PlaneArrays``, ``TriangleArrays``), so the
-kernels that use them are compiled once for any number of walls and triangles. The closest
+The Taichi functions take the fields' named tuple (``PlaneArrays``, ``TriangleArrays``, an
+engine's), so the kernels that use them serve any number of walls and triangles up to the
+engine's capacity. The closest
 point on a triangle here is the kernels'; :mod:`tdem.mesh` holds its NumPy twin and the rule
 that turns closest points into contacts.
 """
@@ -11,8 +12,9 @@ from collections import namedtuple
 import numpy as np
 import taichi as ti
 
+from .views import new_field, write_rows
+
 from ..mesh import EDGE_AB, EDGE_BC, EDGE_CA, FACE, FEATURE_CORNERS, VERTEX_A, VERTEX_B, VERTEX_C
-from .views import array_from
 
 f64 = ti.f64
 
@@ -20,16 +22,28 @@ PlaneArrays = namedtuple("PlaneArrays", "point normal")
 TriangleArrays = namedtuple("TriangleArrays", "corner_a corner_b corner_c normal vertex_id owned wall")
 
 
+def plane_fields(capacity: int) -> PlaneArrays:
+    return PlaneArrays(new_field(f64, capacity, 3), new_field(f64, capacity, 3))
+
+
+def triangle_fields(capacity: int) -> TriangleArrays:
+    return TriangleArrays(new_field(f64, capacity, 3), new_field(f64, capacity, 3), new_field(f64, capacity, 3),
+                          new_field(f64, capacity, 3), new_field(ti.i32, capacity, 3), new_field(ti.i32, capacity),
+                          new_field(ti.i32, capacity))
+
+
 class PlaneWalls:
-    """Primitive infinite planes: a point (m) and a unit normal pointing to the particles' side."""
+    """Primitive infinite planes: a point (m) and a unit normal pointing to the particles' side,
+    written into an engine's plane fields."""
 
     def __init__(self, points: np.ndarray, normals: np.ndarray):
         self.n = len(points)
-        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
-        if not self.n:  # arrays of one unused row: a kernel's array is never empty
-            points = normals = np.zeros((1, 3))
-        self.arrays = PlaneArrays(array_from(points, f64, 3), array_from(normals, f64, 3))
+        self.points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        self.normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+
+    def write(self, planes: PlaneArrays):
+        write_rows(planes.point, self.points)
+        write_rows(planes.normal, self.normals)
 
 
 @ti.func
@@ -74,7 +88,8 @@ def closest_point_on_triangle(point, a, b, c):
 class TriangleWalls:
     """All mesh-wall triangles of a scene: corners (m), unit normals, vertex ids (global over the
     scene's meshes, for adjacency), ownership of edges and vertices (bit k: edge k = AB, BC, CA;
-    bit 3 + k: vertex k) and the wall each belongs to (index into the wall pair table)."""
+    bit 3 + k: vertex k) and the wall each belongs to (index into the wall pair table); NumPy,
+    written into an engine's triangle fields."""
 
     def __init__(self, meshes, first_wall_index: int):
         self.n = sum(mesh.n_faces for mesh in meshes)
@@ -99,10 +114,13 @@ class TriangleWalls:
             normals, vertex_ids = np.concatenate(normals), np.concatenate(vertex_ids)
             owned, wall = np.concatenate(owned), np.concatenate(wall)
             self.corners = corners  # (T, 3, 3) for binning on the host
-        self.arrays = TriangleArrays(
-            array_from(corners[:, 0], f64, 3), array_from(corners[:, 1], f64, 3), array_from(corners[:, 2], f64, 3),
-            array_from(normals, f64, 3), array_from(vertex_ids, ti.i32, 3), array_from(owned, ti.i32),
-            array_from(wall, ti.i32))
+        self.values = (corners[:, 0], corners[:, 1], corners[:, 2], normals, vertex_ids, owned, wall)
+
+    def write(self, triangles: TriangleArrays):
+        """Into an engine's triangle fields."""
+        if self.n:
+            for field, values in zip(triangles, self.values):
+                write_rows(field, values)
 
 
 @ti.func
