@@ -15,7 +15,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from tdem.case import load_case, parse_override  # noqa: E402
-from tdem.cli import _case_path_for_model  # noqa: E402
+from tdem.case import case_path_for_model  # noqa: E402
 from tdem.runtime import init_taichi  # noqa: E402
 
 
@@ -36,7 +36,7 @@ def main():
 
     from tdem.simulation import Simulation, read_snapshot
 
-    path = Path(args.case) if args.case else _case_path_for_model(args.model)
+    path = Path(args.case) if args.case else case_path_for_model(args.model)
     case = load_case(path, overrides=dict(parse_override(text) for text in args.set))
     sim = Simulation(case)
     if args.run_dir:

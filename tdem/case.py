@@ -799,3 +799,28 @@ def resolved_toml(case: CaseSpec) -> str:
         return value
     tables = {key: value for key, value in without_none(case.resolved).items() if value != []}
     return tomli_w.dumps(tables)
+
+
+# ---------------------------------------------------------------- the thesis scenes by name
+def package_cases_folder() -> Path:
+    """The case files shipped as ``tdem.cases`` (the checkout's cases/ in a source or editable
+    install, the installed copy otherwise)."""
+    import importlib
+
+    return Path(next(iter(importlib.import_module("tdem.cases").__path__)))
+
+
+def case_path_for_model(model: str) -> Path:
+    """Where `--model NAME` finds cases/model_NAME.toml: the working directory's cases/ first,
+    then the copy shipped with the package."""
+    stem = model if model.startswith(("model_", "zhang")) else f"model_{model}"
+    package_cases = package_cases_folder()
+    candidates = [Path.cwd() / "cases" / f"{stem}.toml", package_cases / f"{stem}.toml"]
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate
+    available = sorted({path.stem for folder in (Path.cwd() / "cases", package_cases)
+                        if folder.is_dir() for path in folder.glob("*.toml")})
+    raise CaseError(stem + ".toml", "--model",
+                    f"no case file for model {model!r} (looked in {', '.join(map(str, candidates))}); "
+                    f"available: {', '.join(available) or 'none'}; or give --case PATH")

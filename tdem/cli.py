@@ -8,36 +8,12 @@ import sys
 from pathlib import Path
 
 from . import __version__
-from .case import CaseError, load_case, parse_override
-
-
-def _package_cases() -> Path:
-    """The case files shipped as ``tdem.cases`` (the checkout's cases/ in a source or editable
-    install, the installed copy otherwise)."""
-    import importlib
-
-    return Path(next(iter(importlib.import_module("tdem.cases").__path__)))
-
-
-def _case_path_for_model(model: str) -> Path:
-    """Where `--model NAME` finds cases/model_NAME.toml: the working directory's cases/ first,
-    then the copy shipped with the package."""
-    stem = model if model.startswith(("model_", "zhang")) else f"model_{model}"
-    package_cases = _package_cases()
-    candidates = [Path.cwd() / "cases" / f"{stem}.toml", package_cases / f"{stem}.toml"]
-    for candidate in candidates:
-        if candidate.is_file():
-            return candidate
-    available = sorted({path.stem for folder in (Path.cwd() / "cases", package_cases)
-                        if folder.is_dir() for path in folder.glob("*.toml")})
-    raise CaseError(stem + ".toml", "--model",
-                    f"no case file for model {model!r} (looked in {', '.join(map(str, candidates))}); "
-                    f"available: {', '.join(available) or 'none'}; or give --case PATH")
+from .case import CaseError, case_path_for_model, load_case, parse_override
 
 
 def _load(args) -> object:
     overrides = dict(parse_override(text) for text in (getattr(args, "set", None) or []))
-    path = Path(args.case) if getattr(args, "case", None) else _case_path_for_model(args.model)
+    path = Path(args.case) if getattr(args, "case", None) else case_path_for_model(args.model)
     return load_case(path, overrides=overrides, quick=getattr(args, "quick", False))
 
 

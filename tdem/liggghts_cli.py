@@ -17,7 +17,7 @@ __all__ = ["add_export_target", "add_import_command", "command_export_liggghts",
 
 def _load_case(args):
     from .case import load_case, parse_override
-    from .cli import _case_path_for_model
+    from .case import case_path_for_model
 
     overrides = dict(parse_override(text) for text in (getattr(args, "set", None) or []))
     if getattr(args, "case", None) and getattr(args, "model", None):
@@ -25,7 +25,7 @@ def _load_case(args):
     if getattr(args, "case", None):
         path = Path(args.case)
     elif getattr(args, "model", None):
-        path = _case_path_for_model(args.model)
+        path = case_path_for_model(args.model)
     else:
         raise ValueError("give a case file (CASE / --case PATH) or --model NAME")
     return load_case(path, overrides=overrides, quick=getattr(args, "quick", False))

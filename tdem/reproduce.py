@@ -111,10 +111,10 @@ def reproduce_one(model: str, seed: int, out_dir: Path, quick: bool, overrides: 
                   progress: bool = True) -> RunOutcome:
     """Run (or skip, or resume) one model with one seed; analyse it."""
     from .case import load_case
-    from .cli import _case_path_for_model  # the same lookup as `tdem simulate --model`
+    from .case import case_path_for_model  # the same lookup as `tdem simulate --model`
     from .simulation import Simulation, resume
 
-    case = load_case(_case_path_for_model(model), overrides={**overrides, SEED_KEY: seed}, quick=quick)
+    case = load_case(case_path_for_model(model), overrides={**overrides, SEED_KEY: seed}, quick=quick)
     run_dir = Path(out_dir) / f"{case.name}-seed{seed}"
     state = run_state(run_dir)
     if state != "new" and not _same_configuration(case, run_dir):

@@ -432,7 +432,7 @@ def spring_after_rigid_rotation(history_rotation: str, steps: int, start) -> tup
     each step (N, 3) and the normals (N, 3)."""
     import taichi as ti
 
-    from tdem.contact import make_contact_law
+    from tdem.contact.laws import make_contact_law
 
     slots = ContactSlots(history_rotation=history_rotation)
     law = make_contact_law(slots)

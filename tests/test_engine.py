@@ -47,3 +47,19 @@ def test_a_thousand_scenes_in_one_process_reuse_a_few_engines_and_their_compiled
         del sim
     assert len(engines) == 2  # one for the plane-wall scenes, one for the mesh-wall scenes
     assert {key: compiled_instances(engine) for key, engine in engines.items()} == after_first_scenes
+
+
+def test_checking_and_exporting_a_case_loads_no_taichi(tmp_path):
+    """`tdem check` and `tdem export liggghts` work on the case and its NumPy parameter tables
+    alone: Taichi (and its start-up) is the engine's, not theirs."""
+    import subprocess
+    import sys
+
+    probe = ("import sys, contextlib, io\n"
+             "from tdem.cli import main\n"
+             "with contextlib.redirect_stdout(io.StringIO()):\n"
+             f"    assert main(['check', '--model', 'F']) == 0\n"
+             f"    assert main(['export', 'liggghts', '--model', 'F', '--out', {str(tmp_path)!r}]) == 0\n"
+             "print('taichi' in sys.modules)\n")
+    output = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
+    assert output.strip().splitlines()[-1] == "False"

@@ -17,7 +17,8 @@ import functools
 import numpy as np
 import taichi as ti
 
-from ..contact import ContactSlots, make_contact_law, pair_parameters
+from ..contact import ContactSlots, pair_parameters
+from ..contact.laws import make_contact_law
 from ..mesh import FACE, SAME_POINT_FRACTION
 from .neighbors import PAIR_RESULT_SIZE
 from .views import TableRow, write_rows

@@ -1,0 +1,196 @@
+"""The contact slots a scene compiles and the conversion of its parameters into what they read
+(NumPy only; the equations are in :mod:`tdem.contact`)."""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+# γ = −2 sqrt(5/6) β sqrt(S m*): the factor of LIGGGHTS' Hertz damping (Tsuji et al. 1992 form).
+SQRT_FIVE_SIXTHS = math.sqrt(5.0 / 6.0)
+# The permittivity of free space ε_0, F/m (CODATA 2018).
+VACUUM_PERMITTIVITY = 8.8541878128e-12
+# The EPSD rolling stiffness k_r = 2.25 k_n μ_r² R*² (Ai et al. 2011; LIGGGHTS rolling_model_epsd.h).
+EPSD_STIFFNESS_FACTOR = 2.25
+# The rolling moment of inertia about the contact point, 7/5 m r² (LIGGGHTS rolling_model_epsd.h, 3D).
+ROLLING_INERTIA_FACTOR = 1.4
+# Willett et al. (2000): F = 2πRγcosθ / (1 + 1.05 ŝ + 2.5 ŝ²).
+WILLETT_LINEAR = 1.05
+WILLETT_QUADRATIC = 2.5
+
+NORMAL_MODELS = ("hertz", "hooke")
+TANGENTIAL_MODELS = ("history", "none")
+ROLLING_MODELS = ("none", "cdt", "epsd")
+COHESION_MODELS = ("none", "van_der_waals", "electrostatic", "capillary")
+HISTORY_ROTATIONS = ("rescale", "project")
+# Components of the contact history: the tangential spring ξ_t (m), with EPSD its rolling
+# spring torque (N·m), with capillary bridges whether the bridge has formed (1) or not (0).
+# Name → (first, last + 1) column; the bridge flag follows whatever comes before it.
+TANGENTIAL_HISTORY = ("tangential_displacement", 0, 3)
+ROLLING_HISTORY = ("rolling_torque", 3, 6)
+LIQUID_BRIDGE_HISTORY = "liquid_bridge"
+
+
+@dataclass(frozen=True)
+class ContactSlots:
+    """Which physics the contact kernels contain; fixed when a scene is built.
+
+    - ``normal``: ``hertz`` | ``hooke``.
+    - ``tangential``: ``history`` (Mindlin spring with Coulomb cap) | ``none``.
+    - ``rolling``: ``none`` | ``cdt`` | ``epsd``.
+    - ``cohesion``: ``none`` | ``van_der_waals`` | ``electrostatic`` | ``capillary``.
+    - ``limit_force``: clamp an attractive contact normal force to 0 (LIGGGHTS ``limitForce``,
+      default off like LIGGGHTS).
+    - ``tangential_damping``: the γ_t v_t term while sticking (LIGGGHTS default on).
+    - ``history_rotation``: how ξ_t is brought onto the current tangent plane every step:
+      ``rescale`` rotates it (normal part removed, length kept: the spec's definition),
+      ``project`` only removes the normal part (LIGGGHTS 3.8 ``tangential_model_history.h``).
+    - ``reach``: how far beyond contact the cohesion acts, m (0 without cohesion).
+
+    See the module docstring for the equations.
+    """
+
+    normal: str = "hertz"
+    tangential: str = "history"
+    rolling: str = "none"
+    cohesion: str = "none"
+    limit_force: bool = False
+    tangential_damping: bool = True
+    history_rotation: str = "rescale"
+    reach: float = 0.0
+
+    def __post_init__(self):
+        for value, allowed in ((self.normal, NORMAL_MODELS), (self.tangential, TANGENTIAL_MODELS),
+                               (self.rolling, ROLLING_MODELS), (self.cohesion, COHESION_MODELS),
+                               (self.history_rotation, HISTORY_ROTATIONS)):
+            if value not in allowed:
+                raise ValueError(f"unknown contact slot {value!r} (allowed: {allowed})")
+        if (self.reach > 0.0) != (self.cohesion != "none"):
+            raise ValueError("a cohesion slot needs a reach > 0 m, and only a cohesion slot has one")
+
+    @property
+    def compiled(self) -> tuple[str, ...]:
+        """The slots present in the compiled kernels, e.g. ``('normal:hertz', 'tangential:history:rescale')``."""
+        parts = [f"normal:{self.normal}"]
+        if self.tangential != "none":
+            parts.append(f"tangential:{self.tangential}:{self.history_rotation}")
+        if self.rolling != "none":
+            parts.append(f"rolling:{self.rolling}")
+        if self.cohesion != "none":
+            parts.append(f"cohesion:{self.cohesion}")
+        return tuple(parts)
+
+    @property
+    def history_parts(self) -> tuple[tuple[str, int, int], ...]:
+        """What each contact remembers: (name, first column, end column)."""
+        parts = [TANGENTIAL_HISTORY] + ([ROLLING_HISTORY] if self.rolling == "epsd" else [])
+        if self.cohesion == "capillary":
+            end = parts[-1][2]
+            parts.append((LIQUID_BRIDGE_HISTORY, end, end + 1))
+        return tuple(parts)
+
+    @property
+    def history_size(self) -> int:
+        """Numbers per contact history (3: ξ_t; 6 with EPSD: and the rolling spring torque; one
+        more with capillary bridges: the bridge flag)."""
+        return self.history_parts[-1][2]
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        """The pair parameters the compiled law reads (the members of its parameter struct)."""
+        names = ["effective_radius", "normal_stiffness", "normal_damping"]
+        if self.tangential == "history":
+            names += ["tangential_stiffness", "tangential_damping", "friction"]
+        if self.rolling != "none":
+            names.append("rolling_friction")
+        if self.rolling == "epsd":
+            names.append("rolling_damping")
+        names += {"none": [], "van_der_waals": ["hamaker_constant", "minimum_separation"],
+                  "electrostatic": ["coulomb_constant", "contact_distance"],
+                  "capillary": ["capillary_force", "bridge_scale", "rupture_distance"]}[self.cohesion]
+        return tuple(names)
+
+
+def damping_per_root(stiffness_per_root, damping_ratio, effective_mass):
+    """Viscous damping coefficient per fourth root of (R* δ), so that γ = this · (R* δ)^¼:
+    LIGGGHTS' γ = −2 sqrt(5/6) β sqrt(S m*) with the contact stiffness S = ``stiffness_per_root``
+    · sqrt(R* δ) (S_n = 2 Y* sqrt(R* δ), S_t = 8 G* sqrt(R* δ)). N·s/m / m^½. Floats or
+    NumPy arrays."""
+    return -2.0 * SQRT_FIVE_SIXTHS * damping_ratio * (stiffness_per_root * effective_mass) ** 0.5
+
+
+def hooke_stiffness(effective_radius, effective_youngs, effective_mass, characteristic_speed):
+    """LIGGGHTS' Hooke spring k_n = 16/15 sqrt(R*) Y* (15 m* v_c² / (16 sqrt(R*) Y*))^⅕, N/m."""
+    root_radius = np.sqrt(effective_radius)
+    return (16.0 / 15.0 * root_radius * effective_youngs
+            * (15.0 * effective_mass * characteristic_speed ** 2 / (16.0 * root_radius * effective_youngs)) ** 0.2)
+
+
+def hooke_damping(stiffness, damping_ratio, effective_mass):
+    """LIGGGHTS' Hooke dashpot γ_n = sqrt(4 m* k_n / (1 + (π / ln e)²)) = −2 β sqrt(m* k_n),
+    N·s/m, with the damping ratio β = ln e / sqrt(ln² e + π²) (0 for e = 1)."""
+    return -2.0 * damping_ratio * np.sqrt(effective_mass * stiffness)
+
+
+def hooke_contact_time(stiffness, damping, effective_mass):
+    """Duration of a Hooke contact π/ω, ω = sqrt(k_n/m* − γ_n²/(4 m*²)), s."""
+    return math.pi / math.sqrt(stiffness / effective_mass - damping ** 2 / (4.0 * effective_mass ** 2))
+
+
+def pair_parameters(slots: ContactSlots, table) -> dict[str, np.ndarray]:
+    """The law's parameters per pair [a, b], from a :class:`tdem.model.PairTable`: exactly the
+    members of ``slots.parameter_names``, in SI (Hertz stiffnesses per sqrt(R* δ), Pa, and
+    dampings per (R* δ)^¼; Hooke's in N/m and N·s/m)."""
+    values = {"effective_radius": table.effective_radius, "friction": table.friction}
+    if slots.normal == "hertz":
+        values["normal_stiffness"] = 4.0 / 3.0 * table.effective_youngs
+        values["normal_damping"] = damping_per_root(2.0 * table.effective_youngs, table.damping_ratio,
+                                                    table.effective_mass)
+        values["tangential_stiffness"] = 8.0 * table.effective_shear
+        values["tangential_damping"] = damping_per_root(8.0 * table.effective_shear, table.damping_ratio,
+                                                        table.effective_mass)
+    else:
+        values["normal_stiffness"] = table.hooke_stiffness
+        values["normal_damping"] = hooke_damping(table.hooke_stiffness, table.damping_ratio, table.effective_mass)
+        values["tangential_stiffness"] = table.hooke_stiffness
+        values["tangential_damping"] = values["normal_damping"]
+    values["rolling_friction"] = table.rolling_friction
+    values["rolling_damping"] = table.rolling_viscous_damping * 2.0 * np.sqrt(table.rolling_inertia)
+    values["hamaker_constant"] = table.hamaker_constant
+    values["minimum_separation"] = table.minimum_separation
+    values["coulomb_constant"] = table.coulomb_constant
+    values["contact_distance"] = table.contact_distance
+    bridge_radius = 2.0 * table.effective_radius
+    contact_angle = np.radians(table.contact_angle)
+    values["capillary_force"] = 2.0 * math.pi * bridge_radius * table.surface_tension * np.cos(contact_angle)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        values["bridge_scale"] = np.where(table.liquid_bridge_volume > 0.0,
+                                          np.sqrt(bridge_radius / np.maximum(table.liquid_bridge_volume, 1e-300)),
+                                          0.0)
+    values["rupture_distance"] = capillary_rupture_distance(table.contact_angle, table.liquid_bridge_volume)
+    return {name: np.ascontiguousarray(values[name], dtype=np.float64) for name in slots.parameter_names}
+
+
+def capillary_rupture_distance(contact_angle_deg, liquid_volume):
+    """Rupture distance of a liquid bridge h_c = (1 + θ/2) V^⅓ (Lian et al. 1993), m."""
+    return (1.0 + 0.5 * np.radians(contact_angle_deg)) * np.cbrt(liquid_volume)
+
+
+def cohesion_force_numpy(slots: ContactSlots, parameters: dict, gap):
+    """The cohesive force at ``gap`` h (m, ≥ 0), attractive positive (Coulomb's between like
+    charges is negative), for one pair whose ``parameters`` are scalars of
+    :func:`pair_parameters`: the same law the kernels compile, in NumPy (for reach estimates
+    and reports), N."""
+    gap = np.asarray(gap, dtype=np.float64)
+    if slots.cohesion == "van_der_waals":
+        h = np.maximum(gap, parameters["minimum_separation"])
+        return parameters["hamaker_constant"] * parameters["effective_radius"] / (6.0 * h ** 2)
+    if slots.cohesion == "electrostatic":
+        return -parameters["coulomb_constant"] / (parameters["contact_distance"] + gap) ** 2
+    if slots.cohesion == "capillary":
+        scaled = np.maximum(gap, 0.0) * parameters["bridge_scale"]
+        force = parameters["capillary_force"] / (1.0 + WILLETT_LINEAR * scaled + WILLETT_QUADRATIC * scaled ** 2)
+        return np.where(gap < parameters["rupture_distance"], force, 0.0)
+    return np.zeros_like(gap)
+
+
