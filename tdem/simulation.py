@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .case import CaseError, CaseSpec, resolved_toml
+from .case import CaseSpec, resolved_toml
 from .model import Model, build_model, fastest_possible_speed
 from .runtime import ensure_taichi, on_gpu
 

@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 from tdem.case import load_case, parse_case
-from tdem.liggghts_cli import add_export_target, add_import_command
+from tdem.cli.liggghts import add_export_target, add_import_command
 from tdem.liggghts_dump import DumpError, read_dump_frames
 from tdem.liggghts_export import (DECK_NAME, DUMP_COLUMNS, LiggghtsExportError, LiggghtsExportWarning,
                                   export_liggghts, liggghts_deck, write_deck)

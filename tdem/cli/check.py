@@ -1,0 +1,66 @@
+"""``tdem check``: validate a case and print its time step, cost and compiled physics (no Taichi)."""
+from __future__ import annotations
+
+import math
+
+from .common import load_from_args
+
+
+def add_command(commands):
+    check = commands.add_parser("check", help="validate a case and print its time step and cost")
+    check.add_argument("case", metavar="PATH", nargs="?", help="case file (TOML)")
+    check.add_argument("--model", metavar="NAME", help="a thesis scene: A..F or zhang2001")
+    check.add_argument("--set", action="append", metavar="KEY=VALUE")
+    check.add_argument("--quick", action="store_true", help="check the quick preset of the case")
+    check.set_defaults(handler=run)
+
+
+def run(args) -> int:
+    from ..model import build_model
+
+    if (args.case is None) == (args.model is None):
+        raise ValueError("tdem check: give a case file PATH or --model NAME (one of them)")
+    case = load_from_args(args)
+    model = build_model(case)
+    step = model.step
+    print(f"case: {case.name} ({case.source})")
+    counts = {name: 0 for name in model.type_names}
+    for type_index in model.initial_type:
+        counts[model.type_names[type_index]] += 1
+    for insertion in case.insertions:
+        counts[insertion.particle_type] += insertion.count
+    print("particles: " + ", ".join(f"{name} {count}" for name, count in counts.items())
+          + f" (total {sum(counts.values())})")
+    for name, rayleigh in step.rayleigh_times.items():
+        print(f"Rayleigh time T_R[{name}]: {rayleigh:.4g} s")
+    law = "Hertz" if model.slots.normal == "hertz" else "Hooke"
+    print(f"{law} contact time at {step.max_impact_speed:.3g} m/s: {step.hertz_time_min:.4g} s ({step.hertz_pair})")
+    mode = f"auto, {case.simulation['rayleigh_fraction']} T_R" if step.automatic else "given"
+    print(f"time step: {step.time_step:.4g} s ({mode}); dt/T_R = {step.rayleigh_fraction:.3f}; "
+          f"{step.steps_per_contact:.1f} steps per {law} contact")
+    print("contact slots compiled: " + ", ".join(model.slots.compiled)
+          + (f"; cohesion reaches {model.slots.reach:.4g} m beyond contact" if model.slots.reach else ""))
+    if model.slots.cohesion == "electrostatic":
+        print(f"warning: Coulomb's force is cut off {model.slots.reach:.4g} m beyond contact "
+              "([contact].cohesion_range): a truncated long-range force is an approximation "
+              "(the charges beyond it are not felt); widen the range to check that it does not matter")
+    n_steps = math.ceil(case.simulation["duration"] / step.time_step)
+    print(f"steps for duration {case.simulation['duration']} s: {n_steps} "
+          f"({n_steps * max(sum(counts.values()), 1):.3g} particle-steps)")
+    if case.simulation["stiffness_scale"] != 1.0:
+        print(f"stiffness_scale: Young's moduli multiplied by {case.simulation['stiffness_scale']}")
+    print(f"plane walls: {len(case.plane_walls)}; neighbour skin {model.skin:.4g} m")
+    if case.mesh_walls:
+        print("mesh walls: " + ", ".join(f"{mesh.name} ({mesh.n_faces} triangles, {mesh.open_edges} open edges)"
+                                         for mesh in case.mesh_walls))
+    for wall in case.resolved["wall"]:
+        builder = wall.get("builder", "")
+        if builder.startswith("model_"):
+            from ..geometry.models import disruptor_complexity_mm
+
+            params = wall.get("builder_params") or {}
+            complexity = disruptor_complexity_mm(builder[len("model_"):], **params)
+            print(f"disruptor complexity: {complexity:.1f} mm")
+    for warning in step.warnings():
+        print(f"warning: {warning}")
+    return 0

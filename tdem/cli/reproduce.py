@@ -1,0 +1,35 @@
+"""``tdem reproduce``: every thesis model and seed, then the comparison with the thesis."""
+from __future__ import annotations
+
+from ..case import parse_override
+
+
+def add_command(commands):
+    reproduce = commands.add_parser("reproduce", help="run every thesis model (skipping finished runs, "
+                                    "resuming interrupted ones), then compare them with the thesis (chapter 4)")
+    reproduce.add_argument("--models", default="A-F", metavar="LIST", help="e.g. A-F (default), A,C,E or A-C,F")
+    reproduce.add_argument("--seeds", type=int, default=1, metavar="N", help="runs per model, seeds 1..N (default 1)")
+    reproduce.add_argument("--quick", action="store_true", help="the quick preset of each model (a tenth of the particles)")
+    reproduce.add_argument("--out", default="runs/reproduce", metavar="DIR",
+                           help="one run folder per model and seed, and compare.md (default runs/reproduce)")
+    reproduce.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a case key in every run")
+    reproduce.add_argument("--threads", type=int, default=None, help="CPU threads (default: all cores)")
+    reproduce.add_argument("--arch", choices=("cpu", "gpu"), default="cpu", help="Taichi backend")
+    reproduce.add_argument("--quiet", action="store_true", help="no progress lines")
+    reproduce.set_defaults(handler=run)
+
+
+def run(args) -> int:
+    from ..reproduce import parse_models, reproduce
+    from ..runtime import init_taichi
+
+    models = parse_models(args.models)
+    overrides = dict(parse_override(text) for text in (args.set or []))
+    init_taichi(arch=args.arch, threads=args.threads)
+    result = reproduce(models, seeds=args.seeds, quick=args.quick, out_dir=args.out, overrides=overrides,
+                       progress=not args.quiet)
+    for outcome in result["runs"]:
+        print(f"{outcome.run_dir}: {outcome.action}" + (f" ({outcome.message})" if outcome.message else ""))
+    if result["comparison"] is not None:
+        print(f"comparison: {result['comparison']}")
+    return 0 if all(outcome.usable for outcome in result["runs"]) else 1

@@ -1,0 +1,66 @@
+"""``tdem simulate``: run a case (or resume a run) and analyse its final state."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from ..case import parse_override
+from .common import case_arguments, load_from_args
+
+
+def add_command(commands):
+    simulate = commands.add_parser("simulate", help="run a case and write a run folder")
+    source = case_arguments(simulate)
+    source.add_argument("--resume", metavar="RUN_DIR",
+                        help="continue a run from its last complete state (--set may lengthen it)")
+    simulate.add_argument("--out", metavar="DIR", help="run folder (default runs/<case>-<time>)")
+    simulate.add_argument("--threads", type=int, default=None, help="CPU threads (default: all cores)")
+    simulate.add_argument("--arch", choices=("cpu", "gpu"), default="cpu", help="Taichi backend")
+    simulate.add_argument("--quiet", action="store_true", help="no progress lines")
+    simulate.add_argument("--no-analysis", action="store_true",
+                          help="skip analysis.json / report.md at the end (run `tdem analyze` later)")
+    simulate.set_defaults(handler=run)
+
+
+def run(args) -> int:
+    from ..runtime import init_taichi
+    from ..simulation import Simulation
+
+    if args.resume:
+        from ..simulation import resume
+
+        if args.quick:
+            raise ValueError("--quick does not combine with --resume: a run resumes with the case it "
+                             "was started with (its case.toml)")
+
+        init_taichi(arch=args.arch, threads=args.threads)
+        overrides = dict(parse_override(text) for text in (args.set or []))
+        run_dir = resume(args.resume, overrides, progress=not args.quiet)
+        if not args.no_analysis:
+            _analyze_after_run(run_dir, quiet=args.quiet)
+        print(run_dir)
+        return 0
+    case = load_from_args(args)
+    init_taichi(arch=args.arch, threads=args.threads)
+    simulation = Simulation(case)
+    for warning in simulation.model.step.warnings():
+        print(f"warning: {warning}", file=sys.stderr)
+    run_dir = simulation.run(args.out, progress=not args.quiet)
+    if not args.no_analysis:
+        _analyze_after_run(run_dir, quiet=args.quiet)
+    print(run_dir)
+    return 0
+
+
+def _analyze_after_run(run_dir, quiet: bool):
+    """analysis.json, report.md and plots of the final state; a failure here keeps the run."""
+    try:
+        from ..analysis import analyze_run
+
+        analyze_run(run_dir)
+    except Exception as error:  # the run folder is complete already; say what to do next
+        print(f"warning: analysis of {run_dir} failed ({type(error).__name__}: {error}); "
+              f"the run is intact, retry with: tdem analyze {run_dir}", file=sys.stderr)
+    else:
+        if not quiet:
+            print(f"analysis: {Path(run_dir) / 'report.md'}", file=sys.stderr)
