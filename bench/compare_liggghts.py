@@ -223,7 +223,7 @@ def write_liggghts(scene: str, case, steps: int, folder: Path) -> Path:
     """The exporter's deck, from its pieces: particles from a data file (``read_data``: one
     ``create_atoms`` + ``set`` per particle is slow for 50 000), no dumps, thermo only at the
     ends, and ``run WARMUP`` + ``run STEPS``."""
-    from tdem import liggghts_export as lx
+    from tdem.io import liggghts_export as lx
     from tdem.model import build_model
 
     lx._check_supported(case)

@@ -22,8 +22,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from tdem.liggghts_dump import read_dump_frames  # noqa: E402
-from tdem.liggghts_export import DECK_NAME, write_deck  # noqa: E402
+from tdem.io.liggghts_dump import read_dump_frames  # noqa: E402
+from tdem.io.liggghts_export import DECK_NAME, write_deck  # noqa: E402
 from tdem.runtime import init_taichi  # noqa: E402
 from tdem.simulation import Simulation  # noqa: E402
 from tdem.verification import exit_errors, ridge_bounce_case  # noqa: E402

@@ -32,7 +32,7 @@ DEFAULT_SIZE = DEFAULT_IMAGE_SIZE
 
 def _walls_from(walls) -> list:
     """Walls as a list of :class:`WallMesh`, from such a list or a {name: (vertices, faces)}
-    dict (the form :class:`tdem.output.RunWriter` takes)."""
+    dict (the form :class:`tdem.io.run_folder.RunWriter` takes)."""
     if walls is None:
         return []
     if isinstance(walls, dict):

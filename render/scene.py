@@ -153,36 +153,29 @@ class RunScene:
 
     @classmethod
     def open(cls, run_dir) -> RunScene:
-        from tdem.output import open_run_file
+        from tdem.io.run_folder import RunFile
 
         run_dir = Path(run_dir)
-        path = run_dir / "run.h5"
-        if not path.is_file():
+        if not (run_dir / "run.h5").is_file():
             raise FileNotFoundError(f"{run_dir}: no run.h5 (not a run folder)")
-        with open_run_file(path) as h5:
-            types = TypeTable()
-            if "types" in h5:
-                names = tuple(n.decode() if isinstance(n, bytes) else str(n) for n in h5["types"]["name"][()])
-                types = TypeTable(names, tuple(float(d) for d in h5["types"]["diameter"][()]))
-            walls = [WallMesh(name, group["vertices"][()], group["faces"][()])
-                     for name, group in h5.get("walls", {}).items()]
-            snapshots = h5.get("snapshots", {})
-            names = [name for name in sorted(snapshots)
-                     if bool(snapshots[name].attrs.get("complete", True))]
-            case_text = h5["case"].attrs.get("toml", "") if "case" in h5 else ""
-            case_name = str(h5.attrs.get("case_name", run_dir.name))
+        with RunFile(run_dir) as run:
+            names = run.type_names()
+            types = TypeTable(tuple(names), tuple(float(d) for d in run.type_diameters())) if names else TypeTable()
+            walls = [WallMesh(name, vertices, faces) for name, (vertices, faces) in run.walls().items()]
+            names = run.snapshot_names()
+            case_text = run.case_toml()
+            case_name = run.case_name(run_dir.name)
         walls.extend(_plane_walls(case_text))
         return cls(run_dir=run_dir, types=types, walls=walls, snapshot_names=names, case_name=case_name)
 
     def read(self, name: str) -> ParticleFrame:
         """Snapshot ``name`` (a 6-digit index, or ``"final"``)."""
-        from tdem.output import open_run_file
+        from tdem.io.run_folder import RunFile
 
-        with open_run_file(self.run_dir / "run.h5") as h5:
-            group = h5["final"] if name == "final" else h5["snapshots"][name]
-            data = {key: group[key][()] for key in ("id", "type", "radius", "position", "velocity") if key in group}
-            data["time"] = float(group.attrs.get("time", 0.0))
-            data["step"] = int(group.attrs.get("step", 0))
+        with RunFile(self.run_dir) as run:
+            data = run.read(name, datasets=("id", "type", "radius", "position", "velocity"))
+        data["time"] = float(data.get("time", 0.0))
+        data["step"] = int(data.get("step", 0))
         return ParticleFrame.from_data(data, name=name)
 
     def frames(self):
@@ -192,22 +185,22 @@ class RunScene:
             yield self.read(name)
 
     def has_final(self) -> bool:
-        from tdem.output import open_run_file
+        from tdem.io.run_folder import RunFile
 
-        with open_run_file(self.run_dir / "run.h5") as h5:
-            return "final" in h5
+        with RunFile(self.run_dir) as run:
+            return run.has_final()
 
     def survey(self) -> tuple[tuple[np.ndarray, np.ndarray] | None, float]:
         """Bounds (m) of every particle over every snapshot (positions ± radii) and the largest
         speed (m/s), read one snapshot at a time."""
-        from tdem.output import open_run_file
+        from tdem.io.run_folder import RunFile
 
         lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
         speed_max = 0.0
-        with open_run_file(self.run_dir / "run.h5") as h5:
-            groups = [h5["snapshots"][name] for name in self.snapshot_names]
-            if "final" in h5:
-                groups.append(h5["final"])
+        with RunFile(self.run_dir) as run:
+            groups = [run.group(name) for name in self.snapshot_names]
+            if run.has_final():
+                groups.append(run.group("final"))
             for group in groups:
                 position, radius = group["position"][()], group["radius"][()]
                 if len(position):

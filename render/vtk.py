@@ -149,8 +149,8 @@ def export_run_vtk(run_dir, out_dir=None, contact_tolerance: float = 0.0, progre
 
 
 def _read_dataset(run: RunScene, name: str, key: str, shape) -> np.ndarray:
-    from tdem.output import open_run_file
+    from tdem.io.run_folder import RunFile
 
-    with open_run_file(run.run_dir / "run.h5") as h5:
-        group = h5["final"] if name == "final" else h5["snapshots"][name]
+    with RunFile(run.run_dir) as run_file:
+        group = run_file.group(name)
         return group[key][()] if key in group else np.zeros(shape)

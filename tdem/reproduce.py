@@ -64,23 +64,18 @@ def parse_models(text: str) -> list[str]:
 
 def run_state(run_dir: Path) -> str:
     """"new" (nothing to resume from), "finished", "unstable" or "interrupted" (resumable)."""
-    from .output import open_run_file
+    from .io.run_folder import RunFile
 
-    path = Path(run_dir) / "run.h5"
-    if not path.is_file():
+    if not (Path(run_dir) / "run.h5").is_file():
         return "new"
     try:
-        with open_run_file(path) as h5:
-            status = h5["final"].attrs.get("status") if "final" in h5 else None
-            status = status.decode() if isinstance(status, bytes) else status
+        with RunFile(run_dir) as run:
+            status = run.final_status()
             if status in FINISHED_STATUSES:
                 return "finished"
             if status == UNSTABLE_STATUS:
                 return "unstable"
-            groups = [h5["snapshots"][name] for name in h5.get("snapshots", {})]
-            if "final" in h5:
-                groups.append(h5["final"])
-            resumable = any(group.attrs.get("complete") for group in groups)
+            resumable = bool(run.complete_groups())
     except OSError:  # a file cut off before its first flush
         return "new"
     return "interrupted" if resumable else "new"

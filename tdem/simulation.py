@@ -21,6 +21,7 @@ import numpy as np
 
 from .case import CaseSpec, resolved_toml
 from .model import Model, build_model, fastest_possible_speed
+from .io.run_folder import latest_state, read_snapshot  # noqa: F401  (part of the API here)
 from .runtime import ensure_taichi, on_gpu
 
 # Settling criterion (stop_when_settled): the bed counts as settled when at least
@@ -439,7 +440,7 @@ class _Run:
     """The outer loop of :meth:`Simulation.run`: schedule, writers, signals, guard."""
 
     def __init__(self, sim: Simulation, out_dir, progress: bool, resuming: bool = False):
-        from .output import RunWriter
+        from .io.run_folder import RunWriter
 
         self.sim = sim
         case = sim.case
@@ -778,35 +779,6 @@ def resume(run_dir: str | Path, overrides: dict | None = None, progress: bool = 
     return _Run(sim, run_dir, progress, resuming=True).execute()
 
 
-def latest_state(run_dir: str | Path) -> dict:
-    """The complete snapshot (or /final) with the largest step, read like :func:`read_snapshot`."""
-    from .output import open_run_file
-
-    with open_run_file(Path(run_dir) / "run.h5") as h5:
-        groups = [h5["snapshots"][name] for name in h5["snapshots"]]
-        if "final" in h5 and h5["final"].attrs.get("status") != "unstable":
-            groups.append(h5["final"])
-        complete = [group for group in groups if group.attrs.get("complete")]
-        if not complete:
-            raise RuntimeError(f"{run_dir} holds no complete snapshot to resume from")
-        group = max(complete, key=lambda g: int(g.attrs["step"]))
-        data = {name: group[name][()] for name in group}
-        data.update({key: group.attrs[key] for key in group.attrs})
-    return data
-
-
 def simulate(case: CaseSpec, out_dir=None, progress: bool = True) -> Path:
     """Build and run a case; returns the run folder."""
     return Simulation(case).run(out_dir, progress=progress)
-
-
-def read_snapshot(run_dir: str | Path, which: str = "final") -> dict:
-    """Read ``/final`` or ``/snapshots/<index>`` of a run folder into NumPy arrays (SI), with
-    ``time`` and ``step``."""
-    from .output import open_run_file
-
-    with open_run_file(Path(run_dir) / "run.h5") as h5:
-        group = h5[which] if which == "final" else h5["snapshots"][f"{int(which):06d}"]
-        data = {name: group[name][()] for name in group}
-        data.update({key: group.attrs[key] for key in group.attrs})
-    return data

@@ -24,10 +24,10 @@ import pytest
 
 from tdem.case import load_case, parse_case
 from tdem.cli.liggghts import add_export_target, add_import_command
-from tdem.liggghts_dump import DumpError, read_dump_frames
-from tdem.liggghts_export import (DECK_NAME, DUMP_COLUMNS, LiggghtsExportError, LiggghtsExportWarning,
+from tdem.io.liggghts_dump import DumpError, read_dump_frames
+from tdem.io.liggghts_export import (DECK_NAME, DUMP_COLUMNS, LiggghtsExportError, LiggghtsExportWarning,
                                   export_liggghts, liggghts_deck, write_deck)
-from tdem.liggghts_import import LiggghtsImportError, import_liggghts
+from tdem.io.liggghts_import import LiggghtsImportError, import_liggghts
 from tdem.model import build_model, hertz_contact_time
 from tdem.verification import impact_case, incline_case
 
@@ -179,7 +179,7 @@ def test_zhang_deck_inserts_into_a_cylinder_and_shares_the_glass_type(tmp_path):
     assert "zhang_container.stl" in keyword_value(mesh_fix[0], "file")
     # the shipped Zhang spheres are 6 GPa: above LIGGGHTS' default 1 GPa limit, so hard_particles
     youngs = case.material("glass").youngs_modulus * case.simulation["stiffness_scale"]
-    from tdem.liggghts_export import LIGGGHTS_HARD_YOUNGS_LIMIT
+    from tdem.io.liggghts_export import LIGGGHTS_HARD_YOUNGS_LIMIT
 
     assert bool(command(text, "hard_particles")) == (youngs > LIGGGHTS_HARD_YOUNGS_LIMIT)
 

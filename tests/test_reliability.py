@@ -123,7 +123,7 @@ def test_an_unusable_output_folder_is_refused_before_the_run_starts(tmp_path):
 
 
 def test_a_disk_that_fills_up_mid_run_stops_it_with_the_written_snapshots_intact(tmp_path, monkeypatch):
-    from tdem.output import RunWriter
+    from tdem.io.run_folder import RunWriter
 
     snapshot = RunWriter.snapshot
     written = []

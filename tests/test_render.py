@@ -164,7 +164,7 @@ def test_section_removes_the_near_half_and_shows_cut_faces():
 
 
 def _write_run(run_dir, n_snapshots=3, n=40):
-    from tdem.output import RunWriter
+    from tdem.io.run_folder import RunWriter
 
     data, walls = _scene(n)
     writer = RunWriter(run_dir, "render_test", "[simulation]\n", ["large", "small"], [0.02, 0.01], [2500.0, 2500.0],
@@ -284,7 +284,7 @@ def test_the_tdem_parser_has_render_and_export_vtk_and_loads_no_taichi():
 
 
 def test_plane_walls_of_the_case_are_drawn_where_they_cut_the_domain(tmp_path):
-    from tdem.output import RunWriter
+    from tdem.io.run_folder import RunWriter
     from tdem.render.scene import RunScene
 
     case = ("[simulation]\ndomain_min = [-0.05, -0.05, -0.01]\ndomain_max = [0.05, 0.05, 0.2]\n"

@@ -171,7 +171,7 @@ def test_a_runaway_overlap_stops_the_run_with_a_diagnosis_and_the_last_good_stat
 def test_reading_a_run_that_is_still_being_written_says_so(tmp_path):
     """While a run writes run.h5, HDF5's lock refuses readers in another process; the reader
     says that a simulation is writing it and what to do, instead of HDF5's lock error."""
-    from tdem.output import RunWriter
+    from tdem.io.run_folder import RunWriter
 
     writer = RunWriter(tmp_path, "busy", "", ["grain"], [0.01], [2500.0])
     try:

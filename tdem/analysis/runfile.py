@@ -11,7 +11,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from ..output import open_run_file
+from ..io.run_folder import RunFile
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -113,32 +113,23 @@ def read_case(run_dir: str | Path) -> dict:
     run_dir = Path(run_dir)
     if (run_dir / "case.toml").is_file():
         return tomllib.loads((run_dir / "case.toml").read_text(encoding="utf-8"))
-    with open_run_file(run_dir / "run.h5") as f:
-        text = _as_str(f["case"].attrs.get("toml", "")) if "case" in f else ""
+    with RunFile(run_dir) as run:
+        text = run.case_toml()
     return tomllib.loads(text) if text.strip() else {}
 
 
 def read_run(run_dir: str | Path, snapshot: str = "final") -> Run:
     """Read ``RUN_DIR/run.h5``: the ``/final`` group (or ``/snapshots/<snapshot>``), types, walls, case."""
-    run_dir = Path(run_dir)
-    path = run_dir / "run.h5" if run_dir.is_dir() else run_dir
-    with open_run_file(path) as f:
-        type_names = [_as_str(n) for n in f["types/name"][...]]
-        type_diameter = np.asarray(f["types/diameter"][...], dtype=float)
-        type_density = (np.asarray(f["types/density"][...], dtype=float)
-                        if "density" in f["types"] else np.zeros(len(type_names)))
-        group = f["final"] if snapshot == "final" else f["snapshots"][snapshot]
+    with RunFile(run_dir) as run:
+        type_names, type_diameter = run.type_names(), run.type_diameters()
+        type_density = run.type_densities()
+        group = run.group(snapshot)
         packing = read_packing(group, type_names, type_diameter)
         time_s = float(group.attrs["time"]) if "time" in group.attrs else None
-        case_text = _as_str(f["case"].attrs.get("toml", "")) if "case" in f else ""
+        case_text = run.case_toml()
         case = tomllib.loads(case_text) if case_text.strip() else {}
-        case_name = _as_str(f.attrs.get("case_name", case.get("name", path.parent.name)))
-        meshes = []
-        if "walls" in f:
-            for name, g in f["walls"].items():
-                meshes.append(MeshWall(name=name,
-                                       vertices=np.asarray(g["vertices"][...], dtype=float),
-                                       faces=np.asarray(g["faces"][...], dtype=np.int64)))
-    return Run(run_dir=path.parent, case_name=case_name, case=case, packing=packing,
+        case_name = run.case_name(case.get("name", run.run_dir.name))
+        meshes = [MeshWall(name=name, vertices=vertices, faces=faces) for name, (vertices, faces) in run.walls().items()]
+    return Run(run_dir=run.run_dir, case_name=case_name, case=case, packing=packing,
                plane_walls=plane_walls_from_case(case), mesh_walls=tuple(meshes),
                time_s=time_s, type_density=type_density)

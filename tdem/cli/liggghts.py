@@ -33,7 +33,7 @@ def _load_case(args):
 
 def command_export_liggghts(args) -> int:
     """``tdem export liggghts CASE|--model NAME --out DIR``: the LIGGGHTS deck and its meshes."""
-    from ..liggghts_export import write_deck
+    from ..io.liggghts_export import write_deck
 
     case = _load_case(args)
     deck_path, deck = write_deck(case, args.out)
@@ -48,7 +48,7 @@ def command_export_liggghts(args) -> int:
 
 def command_import_liggghts(args) -> int:
     """``tdem import liggghts DUMP_FILES... --case CASE --out RUN_DIR``: a run folder."""
-    from ..liggghts_import import import_liggghts
+    from ..io.liggghts_import import import_liggghts
 
     case = _load_case(args)
     run_dir = import_liggghts(args.dump_files, case, args.out, progress=None if args.quiet else sys.stderr)

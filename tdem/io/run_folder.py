@@ -1,5 +1,6 @@
-"""Run folder writers: ``run.h5`` (snapshots, types, walls, the resolved case) and
-``log.jsonl``, in the layout of ``shared/spec/interfaces.md``.
+"""The run folder's one owner: ``run.h5`` (snapshots, types, walls, the resolved case) and
+``log.jsonl``, in the layout of ``shared/spec/interfaces.md`` — the writer (:class:`RunWriter`)
+and every reader (:class:`RunFile`, :func:`read_snapshot`, :func:`latest_state`).
 
 Each snapshot is written into a group, flushed, and only then marked complete (attribute
 ``complete = True``), so a run killed mid-write leaves a readable file whose complete
@@ -14,7 +15,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from . import __version__
+from .. import __version__
 
 SNAPSHOT_FIELDS = ("id", "type", "radius", "position", "velocity", "angular_velocity")
 
@@ -108,3 +109,99 @@ def open_run_file(path: str | Path) -> h5py.File:
                       f"(or Ctrl-C it: its data are kept), or read a copy of the file") from None
     except FileNotFoundError:
         raise OSError(f"{path} does not exist: is {path.parent} a tdem run folder?") from None
+
+
+def _text(value) -> str:
+    return value.decode() if isinstance(value, bytes) else str(value)
+
+
+class RunFile:
+    """``run.h5`` open for reading (a context manager): the parts of the layout by name."""
+
+    def __init__(self, run_dir: str | Path):
+        run_dir = Path(run_dir)
+        self.path = run_dir / "run.h5" if run_dir.is_dir() or not run_dir.suffix else run_dir
+        self.run_dir = self.path.parent
+
+    def __enter__(self) -> "RunFile":
+        self.h5 = open_run_file(self.path)
+        return self
+
+    def __exit__(self, *exc):
+        self.h5.close()
+
+    def type_names(self) -> list[str]:
+        return [_text(name) for name in self.h5["types/name"][...]] if "types" in self.h5 else []
+
+    def type_diameters(self) -> np.ndarray:
+        """m"""
+        return np.asarray(self.h5["types/diameter"][...], dtype=float) if "types" in self.h5 else np.zeros(0)
+
+    def type_densities(self) -> np.ndarray:
+        """kg/m³ (zeros in files written before densities were kept)"""
+        types = self.h5["types"] if "types" in self.h5 else {}
+        return (np.asarray(types["density"][...], dtype=float) if "density" in types
+                else np.zeros(len(self.type_names())))
+
+    def walls(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Mesh walls: name → (vertices m, faces)."""
+        return {name: (np.asarray(group["vertices"][...], dtype=float), np.asarray(group["faces"][...], dtype=np.int64))
+                for name, group in self.h5.get("walls", {}).items()}
+
+    def case_toml(self) -> str:
+        return _text(self.h5["case"].attrs.get("toml", "")) if "case" in self.h5 else ""
+
+    def case_name(self, default: str = "") -> str:
+        return _text(self.h5.attrs.get("case_name", default))
+
+    def snapshot_names(self, complete_only: bool = True) -> list[str]:
+        snapshots = self.h5.get("snapshots", {})
+        return [name for name in sorted(snapshots)
+                if not complete_only or bool(snapshots[name].attrs.get("complete", True))]
+
+    def has_final(self) -> bool:
+        return "final" in self.h5
+
+    def final_status(self) -> str | None:
+        return _text(self.h5["final"].attrs["status"]) if "final" in self.h5 and "status" in self.h5["final"].attrs \
+            else None
+
+    def group(self, name: str):
+        """``/final`` or ``/snapshots/<name>`` (a 6-digit index; an int is formatted)."""
+        if name == "final":
+            return self.h5["final"]
+        return self.h5["snapshots"][name if isinstance(name, str) else f"{int(name):06d}"]
+
+    def read(self, name: str = "final", datasets=None) -> dict:
+        """A snapshot's datasets (all, or those of ``datasets`` present) and attributes as NumPy
+        values (SI), ``time`` and ``step`` among them."""
+        group = self.group(name)
+        data = {key: group[key][()] for key in group if datasets is None or key in datasets}
+        data.update({key: group.attrs[key] for key in group.attrs})
+        return data
+
+    def complete_groups(self) -> list:
+        """Every complete snapshot and a complete ``/final`` that is not an unstable run's."""
+        groups = [self.h5["snapshots"][name] for name in self.h5.get("snapshots", {})]
+        if "final" in self.h5 and self.final_status() != "unstable":
+            groups.append(self.h5["final"])
+        return [group for group in groups if group.attrs.get("complete")]
+
+
+def read_snapshot(run_dir: str | Path, which: str = "final") -> dict:
+    """Read ``/final`` or ``/snapshots/<index>`` of a run folder into NumPy arrays (SI), with
+    ``time`` and ``step``."""
+    with RunFile(run_dir) as run:
+        return run.read(which if which == "final" else f"{int(which):06d}")
+
+
+def latest_state(run_dir: str | Path) -> dict:
+    """The complete snapshot (or /final) with the largest step, read like :func:`read_snapshot`."""
+    with RunFile(run_dir) as run:
+        complete = run.complete_groups()
+        if not complete:
+            raise RuntimeError(f"{run_dir} holds no complete snapshot to resume from")
+        group = max(complete, key=lambda g: int(g.attrs["step"]))
+        data = {name: group[name][()] for name in group}
+        data.update({key: group.attrs[key] for key in group.attrs})
+    return data

@@ -7,7 +7,7 @@ them into a folder. The deck runs unchanged with ``liggghts -in in.tdem`` and
 contact-model.md``): ``pair_style gran model hertz tangential history`` with the case's Young's
 moduli (times ``stiffness_scale``), Poisson ratios, restitution and friction per type pair,
 tdem's resolved time step, run length, neighbour skin and snapshot interval, and a
-``dump custom`` that :mod:`tdem.liggghts_import` reads back.
+``dump custom`` that :mod:`tdem.io.liggghts_import` reads back.
 
 Atom types: one per ``[[particle_type]]`` (1 … n, in case order), then one per material used
 by walls (n + 1 …). Whatever LIGGGHTS cannot express the same way is refused with a
@@ -25,11 +25,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .case import CaseError, CaseSpec
-from .insertion import MAX_ATTEMPTS_PER_PARTICLE  # fix insert `maxattempt`: the same tries as tdem
-from .model import build_model
-from .simulation import DEFAULT_LOG_LINES, SETTLED_FRACTION, SETTLED_MAX_SPEED, SETTLED_SPEED
+from .. import __version__
+from ..case import CaseError, CaseSpec
+from ..insertion import MAX_ATTEMPTS_PER_PARTICLE  # fix insert `maxattempt`: the same tries as tdem
+from ..model import build_model
+from ..simulation import DEFAULT_LOG_LINES, SETTLED_FRACTION, SETTLED_MAX_SPEED, SETTLED_SPEED
 
 __all__ = ["DUMP_COLUMNS", "DECK_NAME", "LiggghtsDeck", "LiggghtsExportError", "LiggghtsExportWarning",
            "export_liggghts", "liggghts_deck", "write_deck"]
@@ -41,7 +41,7 @@ MESH_FOLDER = "meshes"
 DUMP_FOLDER = "post"
 DUMP_PATTERN = "particles_*.dump"  # LIGGGHTS replaces * by the time step: one file per snapshot
 FINAL_DUMP = "final.dump"  # the state at the end of the run (also when it stops settled)
-# Per-atom columns of the dump (what tdem.liggghts_import needs; LIGGGHTS names).
+# Per-atom columns of the dump (what tdem.io.liggghts_import needs; LIGGGHTS names).
 DUMP_COLUMNS = ("id", "type", "radius", "x", "y", "z", "vx", "vy", "vz", "omegax", "omegay", "omegaz")
 # "%.17g" writes a double so that it reads back bit for bit (LIGGGHTS' default %g keeps 6 digits).
 DUMP_FLOAT_FORMAT = "%.17g"
@@ -310,7 +310,7 @@ def _material_lines(case: CaseSpec, materials: list[str], youngs: list[float], t
     if case.contact["model"] == "hooke":
         speed = case.contact["characteristic_velocity"]
         if speed == "auto":
-            from .model import expected_impact_speed
+            from ..model import expected_impact_speed
             speed = expected_impact_speed(case)
         lines.append(f"fix             m5 all property/global characteristicVelocity scalar {_number(speed)}")
     if case.contact["rolling"] != "none":

@@ -1,8 +1,8 @@
 """LIGGGHTS results as a tdem run folder: ``tdem import liggghts DUMP_FILES --case CASE``.
 
-The dumps of a deck written by :mod:`tdem.liggghts_export` (or any ``dump custom`` with the
-columns of :data:`tdem.liggghts_export.DUMP_COLUMNS`, ``units si``) become ``run.h5`` in the
-layout of ``shared/spec/interfaces.md``, written by tdem's own :class:`~tdem.output.RunWriter`:
+The dumps of a deck written by :mod:`tdem.io.liggghts_export` (or any ``dump custom`` with the
+columns of :data:`tdem.io.liggghts_export.DUMP_COLUMNS`, ``units si``) become ``run.h5`` in the
+layout of ``shared/spec/interfaces.md``, written by tdem's own :class:`~tdem.io.run_folder.RunWriter`:
 one snapshot per dumped step, ``/final`` = the last step, the case's types and wall meshes, the
 resolved case. ``tdem analyze``, ``render`` and ``compare`` then read it as a tdem run.
 
@@ -19,11 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .case import CaseSpec, resolved_toml
+from ..case import CaseSpec, resolved_toml
 from .liggghts_dump import DumpError, DumpFrame, read_dump_frames
 from .liggghts_export import DUMP_COLUMNS
-from .model import build_model
-from .output import RunWriter
+from ..model import build_model
+from .run_folder import RunWriter
 
 __all__ = ["LiggghtsImportError", "import_liggghts", "frame_snapshot"]
 
