@@ -4,7 +4,7 @@ it takes minutes).
 
 Scenes: the 510-sphere fcc bed (``lattice_bed_case``, 7 columns, 12 layers; one thread, many steps
 per launch) in a box of plane walls and in the same box as a mesh, each 3 000 steps from rest, and
-a 2 028-sphere bed (13 columns, 12 layers; parallel kernels) 1 000 steps in both boxes; the box_drop
+a 1 878-sphere bed (13 columns, 12 layers; parallel kernels) 1 000 steps in both boxes; the box_drop
 example (insertion, plane walls) 4 000 steps; Model F's first 20 000 steps (insertion, ramp,
 disruptors, container mesh); a cohesive powder pour; and a resume (Model F stopped after 10 000
 steps, its snapshot restored into a new Simulation and stepped to 20 000).

@@ -26,6 +26,21 @@ VECTOR_ARRAYS = ("position", "velocity", "angular_velocity", "force", "torque", 
 SCALAR_ARRAYS = ("radius", "inverse_mass", "inverse_inertia", "particle_type", "particle_id")
 
 
+@ti.func
+def _copy_particle(target: ti.template(), slot, source: ti.template(), source_slot, n_planes):
+    """Row ``slot`` of every field of ``target`` = row ``source_slot`` of ``source`` (of the
+    plane-wall histories the first ``n_planes``)."""
+    for k in ti.static(range(len(source))):
+        if ti.static(len(source[k].shape) == 1):
+            target[k][slot] = source[k][source_slot]
+        elif ti.static(ParticleArrays._fields[k] == "wall_history"):
+            for column in range(n_planes):
+                target[k][slot, column] = source[k][source_slot, column]
+        else:
+            for column in ti.static(range(source[k].shape[1])):
+                target[k][slot, column] = source[k][source_slot, column]
+
+
 @ti.data_oriented
 class StateKernels:
     """The kernels that fill, reorder and measure an engine's particle fields (``engine.state``,
@@ -73,27 +88,10 @@ class StateKernels:
         order = ti.static(self.engine.rows.order)
         ti.loop_config(serialize=serial)
         for slot in range(n):
-            source = order[slot]
-            for k in ti.static(range(len(arrays))):
-                if ti.static(len(arrays[k].shape) == 1):
-                    scratch[k][slot] = arrays[k][source]
-                elif ti.static(ParticleArrays._fields[k] == "wall_history"):
-                    for column in range(n_planes):
-                        scratch[k][slot, column] = arrays[k][source, column]
-                else:
-                    for column in ti.static(range(arrays[k].shape[1])):
-                        scratch[k][slot, column] = arrays[k][source, column]
+            _copy_particle(scratch, slot, arrays, order[slot], n_planes)
         ti.loop_config(serialize=serial)
         for slot in range(n):
-            for k in ti.static(range(len(arrays))):
-                if ti.static(len(arrays[k].shape) == 1):
-                    arrays[k][slot] = scratch[k][slot]
-                elif ti.static(ParticleArrays._fields[k] == "wall_history"):
-                    for column in range(n_planes):
-                        arrays[k][slot, column] = scratch[k][slot, column]
-                else:
-                    for column in ti.static(range(arrays[k].shape[1])):
-                        arrays[k][slot, column] = scratch[k][slot, column]
+            _copy_particle(arrays, slot, scratch, slot, n_planes)
 
     @ti.kernel
     def kinetic_energy(self, n: ti.i32) -> f64:
