@@ -127,3 +127,14 @@ def test_an_unsafe_time_step_is_warned_about():
     warnings = build_model(case).step.warnings()
     assert any("exceeds 0.3 T_R" in warning for warning in warnings)
     assert not build_model(parse_case(VALID)).step.warnings()
+
+
+def test_the_version_is_printed():
+    import subprocess
+    import sys
+
+    import tdem
+
+    result = subprocess.run([sys.executable, "-m", "tdem.cli", "--version"], capture_output=True, text=True)
+    assert result.returncode == 0
+    assert result.stdout.strip() == f"tdem {tdem.__version__}"

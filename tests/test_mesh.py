@@ -201,3 +201,29 @@ def test_bad_meshes_are_refused_naming_the_wall(tmp_path):
               source=str(tmp_path / "case.toml"))
     with pytest.raises(CaseError, match="unknown geometry builder"):
         scene([{"name": "w", "material": "grain", "builder": "model_Z"}], [[0, 0, 0.05]])
+
+
+@pytest.mark.parametrize("file_format", ["ply", "stl", "obj"])
+def test_a_mesh_file_is_scaled_rotated_and_translated_as_the_case_says(tmp_path, file_format):
+    """The wall's triangles are the file's, scaled, then turned about x, y, z (degrees), then
+    moved (m): here a unit square, twice as large, turned 90° about z ((x, y) → (−y, x)) and
+    moved by (1, 2, 3) m. Every format trimesh reads (PLY, STL, OBJ) gives the same triangles."""
+    square = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
+    trimesh.Trimesh(square, np.array([[0, 1, 2], [0, 2, 3]]), process=False).export(tmp_path / f"square.{file_format}")
+    raw = {
+        "simulation": {"duration": 1.0, "domain_min": [-5.0] * 3, "domain_max": [5.0] * 3},
+        "material": [MATERIAL],
+        "interaction": [{"materials": ["grain", "grain"], "restitution": 0.5, "friction": 0.5}],
+        "particle_type": [{"name": "a", "diameter": DIAMETER, "material": "grain"}],
+        "wall": [{"name": "square", "material": "grain", "mesh": f"square.{file_format}", "scale": 2.0,
+                  "rotate": [0.0, 0.0, 90.0], "translate": [1.0, 2.0, 3.0]}],
+        "particles": [{"particle_type": "a", "positions": [[0.0, 0.0, 4.0]]}],
+    }
+    mesh = parse_case(raw, source=str(tmp_path / "case.toml")).mesh_walls[0]
+    expected = np.stack([-2.0 * square[:, 1] + 1.0, 2.0 * square[:, 0] + 2.0, 2.0 * square[:, 2] + 3.0], axis=1)
+    found = mesh.vertices[mesh.faces].reshape(-1, 3)
+    # each corner of each triangle is one of the expected corners (welding may renumber them)
+    distance = np.linalg.norm(found[:, None, :] - expected[None, :, :], axis=2).min(axis=1)
+    assert np.all(distance < 1e-15 * 4.0)  # cos 90° = 6e-17 in doubles: round-off of the 4 m coordinates
+    assert len(mesh.faces) == 2
+    assert np.allclose(np.abs(mesh.normals[:, 2]), 1.0, rtol=0.0, atol=1e-15)  # still in a plane z = const

@@ -73,13 +73,29 @@ def final_step(out):
         return int(h5["final"].attrs["step"])
 
 
+# Where the interrupted runs below are resumed to, and the settings they and their reference share.
+RESUMED_END = 0.06  # s
+UNSETTLED = ("--set", "simulation.stop_when_settled=false", "--set", "output.log_interval=0.001", "--no-analysis")
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    """The final state of the same run never interrupted, to RESUMED_END."""
+    out = tmp_path_factory.mktemp("reference") / "run"
+    result = simulate("--case", CASE, "--out", str(out), "--set", f"simulation.duration={RESUMED_END}", *UNSETTLED)
+    assert result.returncode == 0, result.stderr
+    with h5py.File(out / "run.h5", "r") as h5:
+        return {name: h5["final"][name][()] for name in ("id", "position", "velocity", "angular_velocity")}
+
+
 @pytest.mark.skipif(os.name != "posix", reason="signals")
 @pytest.mark.parametrize("stop_signal", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
-def test_ctrl_c_or_sigterm_ends_the_run_with_its_final_state_written(tmp_path, stop_signal):
+def test_ctrl_c_or_sigterm_ends_the_run_with_its_final_state_written(tmp_path, stop_signal, uninterrupted):
+    """The interrupted run keeps its state in /final, and resumed from it ends bit for bit where
+    the uninterrupted run ends (the README's promise)."""
     out = tmp_path / "run"
     process = subprocess.Popen([sys.executable, "-m", "tdem.cli", "simulate", "--case", CASE, "--out", str(out),
-                                "--set", "simulation.duration=5.0", "--set", "simulation.stop_when_settled=false",
-                                "--set", "output.log_interval=0.001"],
+                                "--set", "simulation.duration=5.0", *UNSETTLED],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     log = out / "log.jsonl"
     deadline = time.time() + 300
@@ -93,8 +109,13 @@ def test_ctrl_c_or_sigterm_ends_the_run_with_its_final_state_written(tmp_path, s
         final = h5["final"]
         assert final.attrs["status"] == "interrupted"
         assert final.attrs["complete"]
-        assert 0.0 < final.attrs["time"] < 5.0
+        assert 0.0 < final.attrs["time"] < RESUMED_END
         assert final["position"].shape == (150, 3)
+    resumed = simulate("--resume", str(out), "--set", f"simulation.duration={RESUMED_END}", "--no-analysis")
+    assert resumed.returncode == 0, resumed.stderr
+    with h5py.File(out / "run.h5", "r") as h5:
+        for name, reference in uninterrupted.items():
+            assert np.array_equal(h5["final"][name][()], reference), name
 
 
 def test_the_settling_criterion_ignores_a_few_rattlers_but_waits_for_a_straggler():
