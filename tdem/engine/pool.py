@@ -8,8 +8,9 @@ data in its fields. A Simulation takes a free engine of its physics (:func:`acqu
 large enough, or makes one, and hands it back when it is garbage (:func:`release`): a process
 compiles each kernel once per physics and size class, and Taichi's offline cache keeps the
 compiled kernels for later processes, which make the same fields in the same order.
-(Taichi ndarrays would spare the size classes but were measured 1.3-1.5x slower on the force
-pass: bench/engine_equivalence.py's scenes, the 10k-sphere bed.)
+(Taichi ndarrays would spare the size classes; that engine, commit fc06555, gave the same
+results bit for bit but took 1.3-1.5x the time per step on the 10k-sphere bed of
+bench/throughput.py, run beside the field engine in one process.)
 
 The neighbour list's pair buffers and the triangle candidate list are the exceptions: their
 need grows during a run, so they are kernel arguments, and a grown buffer (a new field in the
@@ -22,8 +23,8 @@ from dataclasses import dataclass, fields
 
 # Smallest size of each capacity: small scenes all share one engine.
 MINIMUM_CAPACITY = 1024
-# Free engines kept per physics; beyond, the smallest is dropped (its fields stay allocated:
-# Taichi frees none while it runs, so the pool stays small).
+# Free engines kept per physics; beyond, the smallest is dropped (Taichi does not free fields
+# while it runs, so few engines are made: each new one is large enough for every scene before).
 FREE_ENGINES_KEPT = 4
 
 
