@@ -5,9 +5,10 @@ coefficients, time step, walls, insertion, dump); refused cases name the key; du
 into a run folder that tdem analyses; the CLI entries.
 
 Run when the ``liggghts`` binary is installed (`.ci/run` installs the Debian package), skipped
-with the reason otherwise: tdem and LIGGGHTS 3.8 on the same case — collisions agree to 1e-6,
-a sphere rolling across a two-triangle mesh and over its edge to 1e-4, and a small pour gives
-the same bed statistics.
+with the reason otherwise: tdem and LIGGGHTS 3.8 on the same case — collisions and rolling
+resistance agree to 1e-13 of the scene's scales (measured: at most 9.4e-15), a sphere rolling
+across a two-triangle mesh and over its edge to 1e-11 (measured: 1.1e-12, the force), and a
+small pour gives the same bed statistics.
 """
 import argparse
 import copy
@@ -324,8 +325,10 @@ def test_cli_entries_export_and_import(tmp_path, capsys):
 # ------------------------------------------------------------------------------------------
 # Steps between compared states.
 COMPARE_EVERY = 5
-CONTACT_RELATIVE_TOLERANCE = 1e-6
-MESH_RELATIVE_TOLERANCE = 1e-4
+# Relative to the scene's length, speed and force scales: what the two codes' round-off allows
+# (measured 9.4e-15 and 1.1e-12 over the compared steps), with a factor of ten to spare.
+CONTACT_RELATIVE_TOLERANCE = 1e-13
+MESH_RELATIVE_TOLERANCE = 1e-11
 
 
 def compare_trajectories(case, deck_dir, extra_columns=()):
