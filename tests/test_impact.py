@@ -35,10 +35,13 @@ def test_elastic_head_on_impact_matches_hertz_theory(target):
     theory = hertz_impact_theory(sim)
     measured = measure_impact(sim)
     assert measured.steps_in_contact > 200
-    assert relative_error(measured.contact_duration, theory["contact_duration"]) < 0.01
-    assert relative_error(measured.max_overlap, theory["max_overlap"]) < 0.01
-    assert relative_error(measured.max_force, theory["max_force"]) < 0.01
-    assert relative_error(measured.kinetic_energy_after, measured.kinetic_energy_before) < 1e-3
+    # at 0.02 T_R the largest overlap and force are within 2.3e-6 of Hertz's closed form and the
+    # energy within 9e-7 (measured); the duration is counted in whole steps (1/283 of it) against
+    # t_c = 2.87 (...)^(1/5), the constant rounded to three figures: 6e-4 measured
+    assert relative_error(measured.contact_duration, theory["contact_duration"]) < 2e-3
+    assert relative_error(measured.max_overlap, theory["max_overlap"]) < 1e-5
+    assert relative_error(measured.max_force, theory["max_force"]) < 1e-5
+    assert relative_error(measured.kinetic_energy_after, measured.kinetic_energy_before) < 1e-5
 
 
 @pytest.mark.parametrize("target", ["sphere", "wall"])
