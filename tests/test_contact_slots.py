@@ -43,25 +43,39 @@ def force_on_first(sim) -> np.ndarray:
 # ------------------------------------------------------------------ Hooke
 @pytest.mark.parametrize("target, restitution", [("sphere", 1.0), ("sphere", 0.5), ("wall", 0.5)])
 def test_hooke_impact_lasts_pi_over_omega_and_rebounds_at_the_restitution(target, restitution):
+    """The linear spring-dashpot's closed form, from the case's own numbers (not the code's):
+    k_n = 16/15 sqrt(R*) Y* (15 m* v_c² / (16 sqrt(R*) Y*))^⅕, γ = −2 β sqrt(m* k_n) with
+    β = ln e / sqrt(ln² e + π²), contact time π / sqrt(k_n/m* − γ²/(4 m*²)), rebound e."""
+    youngs, poisson, density, diameter, characteristic_speed = 7e10, 0.3, 2700.0, 0.01, 1.0  # impact_case's
     sim = Simulation(impact_case(target, speed=1.0, restitution=restitution, rayleigh_fraction=0.02,
-                                 contact={"model": "hooke"}))
+                                 particle=Material(youngs, poisson, density), wall=Material(youngs, poisson, density),
+                                 contact={"model": "hooke", "characteristic_velocity": characteristic_speed}))
     assert sim.slots.compiled[0] == "normal:hooke"
-    table = sim.model.type_pairs if target == "sphere" else sim.model.wall_pairs
-    stiffness, mass = table.hooke_stiffness[0, 0], table.effective_mass[0, 0]
-    damping = hooke_damping(stiffness, table.damping_ratio[0, 0], mass)
+    mass = density * math.pi * diameter ** 3 / 6.0
+    # two equal spheres: R* = r/2, m* = m/2; a sphere on a wall: R* = r, m* = m; equal materials
+    effective_radius, effective_mass = (diameter / 4.0, mass / 2.0) if target == "sphere" else (diameter / 2.0, mass)
+    effective_youngs = youngs / (2.0 * (1.0 - poisson ** 2))
+    stiffness = (16.0 / 15.0 * math.sqrt(effective_radius) * effective_youngs
+                 * (15.0 * effective_mass * characteristic_speed ** 2
+                    / (16.0 * math.sqrt(effective_radius) * effective_youngs)) ** 0.2)
+    beta = math.log(restitution) / math.sqrt(math.log(restitution) ** 2 + math.pi ** 2)
+    damping = -2.0 * beta * math.sqrt(effective_mass * stiffness)
+    expected_duration = math.pi / math.sqrt(stiffness / effective_mass - damping ** 2 / (4.0 * effective_mass ** 2))
     measured = measure_impact(sim)
-    expected_duration = hooke_contact_time(stiffness, damping, mass)
     if target == "wall":
         rebound = measured.velocity_after[0, 2] / -measured.velocity_before[0, 2]
     else:
         rebound = -(measured.velocity_after[1, 0] - measured.velocity_after[0, 0]) / (
             measured.velocity_before[1, 0] - measured.velocity_before[0, 0])
     print(f"\nHooke {target}, e = {restitution}: {measured.steps_in_contact} steps, contact time "
-          f"{100 * (measured.contact_duration / expected_duration - 1):+.3f} %, restitution "
-          f"{100 * (rebound / restitution - 1):+.3f} %")
+          f"{relative_error(measured.contact_duration, expected_duration):.2e}, restitution "
+          f"{relative_error(rebound, restitution):.2e}")
     assert measured.steps_in_contact > 200
-    assert relative_error(measured.contact_duration, expected_duration) < 0.005
-    assert relative_error(rebound, restitution) < 0.005
+    # the duration is counted in whole steps: within one step of it
+    assert relative_error(measured.contact_duration, expected_duration) < 1.0 / measured.steps_in_contact
+    # elastic: 1.4e-5; with the dashpot, which sees the half-step velocities of velocity Verlet
+    # (as LIGGGHTS'), first order in the step: 1.1e-3 and 1.2e-3 at 0.02 T_R (measured)
+    assert relative_error(rebound, restitution) < (1e-4 if restitution == 1.0 else 2e-3)
 
 
 def test_hooke_spring_matches_hertz_overlap_at_the_characteristic_speed():
