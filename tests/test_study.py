@@ -28,7 +28,12 @@ def test_the_stiffness_study_runs_end_to_end_and_writes_its_table_and_plot(tmp_p
     result = json.loads((out / "study.json").read_text())
     stiff, soft = result["rows"]
     assert (stiff["stiffness_scale"], soft["stiffness_scale"]) == (1e-2, 1e-3)
-    assert all(value == 0.0 for value in stiff["deviation"].values())  # the reference
+    # every deviation is the softer run's distance from the stiffest, relative to the stiffest
+    deviations = [(quantity, value) for quantity, value in soft["deviation"].items() if value is not None]
+    assert deviations
+    for quantity, deviation in deviations:
+        reference = stiff["mean"][quantity]
+        assert deviation == abs(soft["mean"][quantity] - reference) / abs(reference), quantity
     assert "CN.all" in result["quantities"] and "packing density.global" in result["quantities"]
     # Hertz: overlap grows as E^(-2/5), so ten times softer spheres overlap about 2.5 times more
     assert soft["max_overlap_ratio"] > 1.5 * stiff["max_overlap_ratio"]
