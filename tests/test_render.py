@@ -145,6 +145,24 @@ def test_frame_has_the_size_is_not_blank_and_repeats_exactly(view):
     assert np.array_equal(image, render_snapshot(data, walls, view=view, size=(240, 136), color_by="speed"))
 
 
+def test_each_view_looks_from_where_it_says():
+    """From above ("top") a sphere over another hides it (the same pixel); from the side it is
+    higher in the picture; "side" looks along y (a step in y moves nothing sideways); and the
+    five views of one scene are five different pictures."""
+    low, high, behind = (0.15, 0.0, 0.02), (0.15, 0.0, 0.14), (0.15, 0.05, 0.02)
+    frame = ParticleFrame.from_data({"position": np.array([low, high, behind]), "radius": np.full(3, 0.01),
+                                     "type": np.zeros(3, dtype=np.int32)})
+    pixels = {name: FrameRenderer([], view=name, size=(200, 200), particle_bounds=frame.bounds(), overlays=False,
+                                  style=FLAT).camera.project(frame.position)
+              for name in ("top", "side")}
+    assert np.allclose(pixels["top"][0], pixels["top"][1], atol=1e-9)  # straight above: one pixel
+    assert pixels["side"][1][1] < pixels["side"][0][1] - 10.0  # higher up, smaller row number
+    assert abs(pixels["side"][2][0] - pixels["side"][0][0]) < 1e-9  # along the line of sight
+    data, walls = _scene()
+    images = [render_snapshot(data, walls, view=name, size=(240, 136)) for name in ("iso", "side", "top", "ramp", "section")]
+    assert all(not np.array_equal(images[i], images[j]) for i in range(5) for j in range(i + 1, 5))
+
+
 def test_section_removes_the_near_half_and_shows_cut_faces():
     frame = ParticleFrame.from_data({"position": np.array([[0.10, -0.05, 0.05], [0.20, 0.05, 0.05], [0.15, 0.0, 0.12]]),
                                      "radius": np.array([0.02, 0.02, 0.02]), "type": np.array([0, 0, 1])})
