@@ -220,6 +220,34 @@ def test_render_video_has_one_frame_per_snapshot(tmp_path):
     assert frames[0].shape[:2] == (66, 100)                      # padded to even for H.264
 
 
+def test_render_all_views_coloured_by_type_into_another_folder(tmp_path):
+    """`--view all` writes every view's frames (each a different picture), `--out` elsewhere."""
+    import imageio.v2 as imageio
+
+    from tdem.render.views import VIEW_NAMES
+
+    run_dir, out = tmp_path / "run", tmp_path / "pictures"
+    _write_run(run_dir, n_snapshots=1)
+    args = _parser().parse_args(["render", str(run_dir), "--view", "all", "--size", "120x80", "--color-by", "type",
+                                 "--out", str(out), "--quiet"])
+    assert args.handler(args) == 0
+    images = {view: imageio.imread(out / view / "000000.png") for view in VIEW_NAMES}
+    assert all(image.shape == (80, 120, 3) for image in images.values())
+    names = list(images)
+    assert all(not np.array_equal(images[a], images[b]) for i, a in enumerate(names) for b in names[i + 1:])
+    assert not (run_dir / "frames").exists()
+
+
+def test_vtk_export_into_another_folder(tmp_path):
+    run_dir, out = tmp_path / "run", tmp_path / "for_paraview"
+    _write_run(run_dir, n_snapshots=2)
+    args = _parser().parse_args(["export", "vtk", str(run_dir), "--out", str(out), "--quiet"])
+    assert args.handler(args) == 0
+    pvd = ElementTree.parse(out / "run.pvd").getroot()
+    assert len([d for d in pvd.iter("DataSet") if d.get("file", "").startswith("particles_")]) == 2
+    assert not (run_dir / "vtk").exists()
+
+
 def _read_vtk_arrays(path):
     """{name: array} of every DataArray of a VTK XML file (binary, UInt64 header), parsed here
     independently of the writer."""

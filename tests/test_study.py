@@ -65,3 +65,13 @@ def test_the_recommended_stiffness_is_the_fastest_within_the_seed_spread_or_the_
         one["seed_spread"] = dict.fromkeys(quantities)
     choice = study.recommend({"quantities": quantities, "rows": rows})
     assert choice["stiffness_scale"] == 0.1 and choice["verdicts"][1]["not_judged"] == ["mean height.small"]
+
+
+def test_the_timestep_study_runs_from_the_command_line(tmp_path, capsys):
+    out = tmp_path / "timestep"
+    assert main(["study", "timestep", "--fractions", "0.1", "0.4", "--out", str(out)]) == 0
+    rows = json.loads((out / "study.json").read_text())["rows"]
+    assert [row["rayleigh_fraction"] for row in rows] == [0.1, 0.4]
+    assert rows[0]["max_overlap"] < rows[1]["max_overlap"]  # the larger step errs more
+    assert (out / "study.md").is_file() and (out / "study.png").stat().st_size > 10_000
+    assert "study.md" in capsys.readouterr().out

@@ -33,9 +33,9 @@ def run(args) -> int:
     from .. import study
 
     if args.study_kind == "timestep":
-        from ..runtime import init_taichi
+        from ..runtime import ensure_taichi
 
-        init_taichi()
+        ensure_taichi()  # the running Taichi when called from Python, else the CPU with defaults
         result = study.timestep_study(args.fractions or study.DEFAULT_FRACTIONS)
         out = Path(args.out)
     else:
