@@ -422,7 +422,8 @@ class Simulation:
             match = saved_keys[by_key][found] == wanted
             history = self.neighbors.pairs.history.to_numpy()
             saved_history = self._saved_history(snapshot, "contact")[by_key][found]
-            history[: len(owner)] = np.where(match[:, None], saved_history, 0.0)
+            _, position, owned = self.neighbors.owned_positions(state.count)  # each pair's own slot
+            history[position[owned]] = np.where(match[owned, None], saved_history[owned], 0.0)
             self.neighbors.pairs.history.from_numpy(history)
         for stream, saved in zip(self.inserter.streams if self.inserter else [], resume["streams"]):
             stream.inserted, stream.deficit = saved["inserted"], saved["deficit"]

@@ -8,6 +8,7 @@ says (a free fall under its gravity, exact to round-off, from a state left by ot
 """
 import numpy as np
 
+from tdem.engine import pool
 from tdem.simulation import Simulation
 from tdem.verification import Material, lattice_bed_case
 
@@ -23,7 +24,7 @@ def compiled_instances(engine) -> int:
 
 def test_a_thousand_scenes_in_one_process_reuse_a_few_engines_and_their_compiled_kernels():
     rng = np.random.default_rng(7)
-    engines, after_first_scenes = {}, None
+    used, after_first_scenes = set(), None
     for scene in range(SCENES):
         diameter = float(rng.uniform(0.002, 0.02))
         case = lattice_bed_case("fcc", columns=int(rng.integers(2, 5)), layers=int(rng.integers(1, 4)),
@@ -38,15 +39,17 @@ def test_a_thousand_scenes_in_one_process_reuse_a_few_engines_and_their_compiled
         sim.state.set_numpy("position_at_rebuild", lifted)
         sim.rebuild_neighbors()
         sim.advance(3)
-        engines[id(sim.engine)] = sim.engine
+        used.add(id(sim.engine))
         if scene == 20:  # by now each kernel was compiled for each way it is launched
-            after_first_scenes = {key: compiled_instances(engine) for key, engine in engines.items()}
+            after_first_scenes = (len(pool.engines()), sum(compiled_instances(engine) for engine in pool.engines()))
         if scene % 97 == 0:  # every particle fell freely: v = g t exactly (velocity Verlet)
             velocity = sim.particles(["velocity"])["velocity"]
             assert np.allclose(velocity, gravity * sim.time, rtol=1e-12, atol=0.0)
         del sim
-    assert len(engines) == 2  # one for the plane-wall scenes, one for the mesh-wall scenes
-    assert {key: compiled_instances(engine) for key, engine in engines.items()} == after_first_scenes
+    # a few engines (plane walls, mesh walls, and what earlier tests of the session left free) ...
+    assert len(used) <= 2 * pool.FREE_ENGINES_KEPT
+    # ... and after the first scenes no engine made and no kernel compiled
+    assert (len(pool.engines()), sum(compiled_instances(engine) for engine in pool.engines())) == after_first_scenes
 
 
 def test_checking_and_exporting_a_case_loads_no_taichi(tmp_path):

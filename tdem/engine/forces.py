@@ -150,6 +150,7 @@ class ForceFunctions:
         position_i, velocity_i, radius_i = state.position[i], state.velocity[i], state.radius[i]
         angular_velocity_i, type_i = state.angular_velocity[i], state.particle_type[i]
         first = neighbors.start[i] + neighbors.lower[i]
+        owned = neighbors.owned_start[i] - first  # + slot: the pair's owned position
         for slot in range(first, neighbors.start[i] + neighbors.count[i]):
             j = neighbors.pair_index[slot]
             separation = position_i - state.position[j]
@@ -175,7 +176,7 @@ class ForceFunctions:
                     overlap, normal, normal_speed, tangential_velocity,
                     angular_velocity_i - angular_velocity_j,
                     self.parameters(tables.type, type_i, state.particle_type[j]),
-                    neighbors.pair_history[slot], time_step)
+                    neighbors.pair_history[owned + slot], time_step)
                 lever_cross_force = normal.cross(tangential_force)
                 force += force_on_i
                 torque -= lever_i * lever_cross_force
@@ -184,14 +185,14 @@ class ForceFunctions:
                 if ti.static(self.rolls):
                     torque += rolling_torque
                     other_torque -= rolling_torque
-                neighbors.pair_result[slot] = ti.Vector([force_on_i[0], force_on_i[1], force_on_i[2],
+                neighbors.pair_result[owned + slot] = ti.Vector([force_on_i[0], force_on_i[1], force_on_i[2],
                                                 other_torque[0], other_torque[1], other_torque[2], overlap])
             else:
                 if ti.static(self.cohesive):  # pass two adds every slot
-                    neighbors.pair_result[slot] = ti.Vector([0.0] * PAIR_RESULT_SIZE, dt=f64)
+                    neighbors.pair_result[owned + slot] = ti.Vector([0.0] * PAIR_RESULT_SIZE, dt=f64)
                 else:  # apart: only the overlap is read
-                    neighbors.pair_result[slot][PAIR_RESULT_SIZE - 1] = 0.0
-            neighbors.pair_history[slot] = new_history
+                    neighbors.pair_result[owned + slot][PAIR_RESULT_SIZE - 1] = 0.0
+            neighbors.pair_history[owned + slot] = new_history
         state.force[i] = force
         state.torque[i] = torque
         state.overlap_ratio[i] = worst_overlap
@@ -209,7 +210,7 @@ class ForceFunctions:
         worst_overlap = state.overlap_ratio[p]  # pass one left the overlap itself there
         first = neighbors.start[p]
         for slot in range(first, first + neighbors.lower[p]):
-            result = neighbors.pair_result[neighbors.pair_mirror[slot]]
+            result = neighbors.pair_result[neighbors.pair_mirror[slot - neighbors.owned_start[p]]]
             overlap = result[PAIR_RESULT_SIZE - 1]
             if ti.static(self.cohesive):  # cohesion: a pair apart may pull (its slot holds 0 if not)
                 force -= ti.Vector([result[0], result[1], result[2]])

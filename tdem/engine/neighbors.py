@@ -35,20 +35,23 @@ PAIR_RESULT_SIZE = 7
 
 # What the force pass reads of the list.
 NeighborArrays = namedtuple("NeighborArrays", (
-    "start", "count", "lower", "pair_index", "pair_history", "pair_mirror", "pair_result",
+    "start", "count", "lower", "owned_start", "pair_index", "pair_history", "pair_mirror", "pair_result",
     "triangle_start", "triangle_count", "triangle_index"))
 # The list's per-particle rows and the rebuild's own fields (an engine's ``rows``).
 RowFields = namedtuple("RowFields", (
-    "start", "count", "lower", "old_start", "old_count", "triangle_start", "triangle_count", "cell_of",
-    "order", "cell_count", "cell_start", "cell_fill", "cell_triangle_start", "cell_triangle_index"))
+    "start", "count", "lower", "owned_count", "owned_start", "old_start", "old_count", "old_lower", "old_owned_start",
+    "triangle_start", "triangle_count", "cell_of", "order", "cell_count", "cell_start", "cell_fill",
+    "cell_triangle_start", "cell_triangle_index"))
 
 
 def row_fields(particles: int, cells: int, cell_triangle_entries: int) -> RowFields:
     """Zeroed rows for ``particles`` particles and ``cells`` grid cells (two more buckets)."""
     per_particle = lambda extra=0: new_field(ti.i32, particles + extra)  # noqa: E731
     per_cell = lambda: new_field(ti.i32, cells + 2)  # noqa: E731
-    return RowFields(start=per_particle(1), count=per_particle(), lower=per_particle(), old_start=per_particle(1),
-                     old_count=per_particle(), triangle_start=per_particle(1), triangle_count=per_particle(),
+    return RowFields(start=per_particle(1), count=per_particle(), lower=per_particle(), owned_count=per_particle(),
+                     owned_start=per_particle(1), old_start=per_particle(1), old_count=per_particle(),
+                     old_lower=per_particle(), old_owned_start=per_particle(1),
+                     triangle_start=per_particle(1), triangle_count=per_particle(),
                      cell_of=per_particle(), order=per_particle(), cell_count=per_cell(), cell_start=per_cell(),
                      cell_fill=per_cell(), cell_triangle_start=per_cell(),
                      cell_triangle_index=new_field(ti.i32, cell_triangle_entries))
@@ -56,19 +59,23 @@ def row_fields(particles: int, cells: int, cell_triangle_entries: int) -> RowFie
 
 @ti.data_oriented
 class PairList:
-    """The slots of the neighbour list's rows: the neighbour in each slot and, in the owner's
-    slots (smaller particle id), the pair's tangential history (m) and, after pass one of a
-    force pass, what the other particle takes from the pair: ``result`` = (force on the owner,
-    N; contact torque on the other particle, N·m; overlap, m, 0 when apart), one 7-vector so
-    that one memory access brings it. ``mirror`` gives, for each slot, the slot of the same pair
-    in the neighbour's row. A new, larger PairList replaces a full one (kernels recompile)."""
+    """The slots of the neighbour list's rows (``size`` of them: each pair twice) and what only
+    one side of a pair needs, for the pairs alone (half as many): ``index``, the neighbour in
+    each slot; for the owned part of each row (the neighbours with larger ids), at its owned
+    position ``owned_start[p] + k``, the pair's tangential history (m) and, after pass one of a
+    force pass, what the other particle takes from it: ``result`` = (force on the owner, N;
+    contact torque on the other particle, N·m; overlap, m, 0 when apart), one 7-vector so that
+    one memory access brings it; for the other part (neighbours with smaller ids), at
+    ``start[p] − owned_start[p] + k``, ``mirror``: the owned position of the same pair in the
+    owner's row. A new, larger PairList replaces a full one (kernels recompile)."""
 
     def __init__(self, size: int, force_buffers: bool = True, history_size: int = 3):
         self.size = size
         self.history_size = history_size
+        pairs = size // 2 + 1
         self.index = new_field(ti.i32, size)
-        self.history = new_field(f64, size, history_size)
-        buffer_size = size if force_buffers else 1
+        self.history = new_field(f64, pairs, history_size)
+        buffer_size = pairs if force_buffers else 1
         self.mirror = new_field(ti.i32, buffer_size)
         self.result = new_field(f64, buffer_size, PAIR_RESULT_SIZE)
 
@@ -166,12 +173,12 @@ class NeighborKernels:
     @ti.kernel
     def walk_pairs(self, n: ti.i32, pairs: ti.template(), old_pairs: ti.template(), write: ti.template(),
                    serial: ti.template()):
-        """Visit every pair within r_i + r_j + skin: count them per particle, or (``write``)
-        store them from ``start[s]`` on, each with its history carried over from the old list
-        (found through the reordering ``order``; only the owner's slot holds one), and sort
-        each row by particle id, so that a particle sums its contact forces in the same order
-        whatever the memory order and whenever the list was rebuilt (a resumed run repeats the
-        original bit for bit)."""
+        """Visit every pair within r_i + r_j + skin: count them per particle (all, and those
+        with smaller ids), or (``write``) store them from ``start[s]`` on, sort each row by
+        particle id, so that a particle sums its contact forces in the same order whatever the
+        memory order and whenever the list was rebuilt (a resumed run repeats the original bit
+        for bit), and carry each owned pair's history over from the old list (found through the
+        reordering ``order``, in the old row's owned part)."""
         rows, scene, state = ti.static(self.engine.rows, self.engine.scene, self.engine.state)
         position, radius, particle_id = ti.static(state.position, state.radius, state.particle_id)
         index, history = ti.static(pairs.index, pairs.history)
@@ -182,9 +189,9 @@ class NeighborKernels:
         for s in range(n):
             home = cell_coordinates(scene, position[s])
             found = 0
+            below = 0
             slot = start[s]
-            old_first = rows.old_start[order[s]]
-            old_last = old_first + rows.old_count[order[s]]
+            own_id = particle_id[s]
             for offset in ti.grouped(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
                 cell = home + offset
                 if in_grid(scene, cell):
@@ -193,53 +200,57 @@ class NeighborKernels:
                         cutoff = radius[s] + radius[t] + skin
                         if t != s and (position[t] - position[s]).norm_sqr() < cutoff * cutoff:
                             found += 1
+                            if particle_id[t] < own_id:
+                                below += 1
                             if ti.static(write):
                                 index[slot] = t
-                                carried = ti.Vector([0.0] * self.history_size, dt=f64)
-                                if particle_id[t] > particle_id[s]:  # s owns the pair's history
-                                    for m in range(old_first, old_last):
-                                        if old_index[m] == order[t]:
-                                            carried = old_history[m]
-                                            break
-                                history[slot] = carried
                                 slot += 1
             if ti.static(write):
                 first = start[s]
                 for k in range(first + 1, slot):  # insertion sort: rows are short
-                    moving_index, moving_history = index[k], history[k]
+                    moving_index = index[k]
                     moving_id = particle_id[moving_index]
                     m = k - 1
                     while m >= first:  # (Taichi's `and` does not short-circuit: no index[first − 1])
                         if particle_id[index[m]] <= moving_id:
                             break
                         index[m + 1] = index[m]
-                        history[m + 1] = history[m]
                         m -= 1
                     index[m + 1] = moving_index
-                    history[m + 1] = moving_history
-                own_id = particle_id[s]
-                below = 0
-                for k in range(first, slot):
-                    if particle_id[index[k]] < own_id:
-                        below += 1
-                rows.lower[s] = below
-            if ti.static(not write):
+                # the owned part (ids above s's): each pair's history from the old list
+                old_row = order[s]
+                old_first = rows.old_start[old_row] + rows.old_lower[old_row]
+                old_last = rows.old_start[old_row] + rows.old_count[old_row]
+                old_owned = rows.old_owned_start[old_row] - old_first
+                owned = rows.owned_start[s] - (first + below)
+                for k in range(first + below, slot):
+                    carried = ti.Vector([0.0] * self.history_size, dt=f64)
+                    for m in range(old_first, old_last):
+                        if old_index[m] == order[index[k]]:
+                            carried = old_history[old_owned + m]
+                            break
+                    history[owned + k] = carried
+            else:
                 rows.count[s] = found
+                rows.lower[s] = below
+                rows.owned_count[s] = found - below
 
     @ti.kernel
     def link_mirrors(self, n: ti.i32, pairs: ti.template(), serial: ti.template()):
-        """mirror[slot of q in row p] = slot of p in row q, for the neighbours q that own the
-        pair (the first ``lower[p]`` slots; p sits in the owned part of q's row; rows are
-        short: a linear search)."""
+        """For the neighbours q of p that own the pair (the first ``lower[p]`` slots of p's
+        row), the owned position of the pair in q's row (p sits in the owned part of q's row;
+        rows are short: a linear search)."""
         rows = ti.static(self.engine.rows)
-        start, count, lower = ti.static(rows.start, rows.count, rows.lower)
+        start, count, lower, owned_start = ti.static(rows.start, rows.count, rows.lower, rows.owned_start)
         ti.loop_config(serialize=serial)
         for p in range(n):
             for slot in range(start[p], start[p] + lower[p]):
                 q = pairs.index[slot]
-                for other in range(start[q] + lower[q], start[q] + count[q]):
+                first_owned = start[q] + lower[q]
+                for other in range(first_owned, start[q] + count[q]):
                     if pairs.index[other] == p:
-                        pairs.mirror[slot] = other
+                        # p's lower slots are mirrors start[p] − owned_start[p] + k = slot − owned_start[p]
+                        pairs.mirror[slot - owned_start[p]] = owned_start[q] + (other - first_owned)
                         break
 
     @ti.kernel
@@ -280,20 +291,26 @@ class NeighborKernels:
     def save_old(self, n: ti.i32, listed: ti.i32, total: ti.i32, pairs: ti.template(), old_pairs: ti.template(),
                  serial: ti.template()):
         """Keep the list for the next rebuild's history carry-over: the rows of the ``listed``
-        particles of the last rebuild, and empty rows for particles inserted since (their slots
-        hold stale rows of particles that have left)."""
+        particles of the last rebuild (``total`` slots, half as many pairs), and empty rows for
+        particles inserted since (their slots hold stale rows of particles that have left)."""
         rows = ti.static(self.engine.rows)
         ti.loop_config(serialize=serial)
         for s in range(n):
             if s < listed:
                 rows.old_start[s] = rows.start[s]
                 rows.old_count[s] = rows.count[s]
+                rows.old_lower[s] = rows.lower[s]
+                rows.old_owned_start[s] = rows.owned_start[s]
             else:
                 rows.old_start[s] = 0
                 rows.old_count[s] = 0
+                rows.old_lower[s] = 0
+                rows.old_owned_start[s] = 0
         ti.loop_config(serialize=serial)
         for k in range(total):
             old_pairs.index[k] = pairs.index[k]
+        ti.loop_config(serialize=serial)
+        for k in range(total // 2):
             old_pairs.history[k] = pairs.history[k]
 
     @ti.kernel
@@ -310,6 +327,8 @@ class NeighborKernels:
         for s in range(n):
             rows.old_start[s] = 0
             rows.old_count[s] = 0
+            rows.old_lower[s] = 0
+            rows.old_owned_start[s] = 0
 
 
 def bin_triangles(corners: np.ndarray, origin, dims, cell_size: float, margin: float):
@@ -412,6 +431,7 @@ class NeighborList:
         state.count = n_inside
         kernels.walk_pairs(n_inside, engine.pairs, engine.old_pairs, False, serial)
         total = kernels.prefix_sum(self.count, self.start, n_inside)
+        kernels.prefix_sum(self.rows.owned_count, self.rows.owned_start, n_inside)
         if total > engine.pairs.size:  # a larger buffer (its kernels compile once more)
             engine.pairs = PairList(int(max(total, engine.pairs.size) * GROWTH_FACTOR), history_size=self.history_size)
             self.grown += 1
@@ -431,15 +451,26 @@ class NeighborList:
         kernels.remember_positions(n_inside, serial)
         return removed
 
+    def owned_positions(self, n: int):
+        """For every slot of the current list (memory order): the row's particle, and the
+        position of the pair's history (the owned part's own, the other part's through its
+        mirror), as NumPy arrays."""
+        start = self.start.to_numpy()[: n + 1]
+        total = int(start[-1])
+        row = np.repeat(np.arange(n), np.diff(start))
+        within = np.arange(total) - start[row]  # the slot's place in its row
+        lower = self.lower.to_numpy()[:n][row]
+        owned_start = self.rows.owned_start.to_numpy()[:n][row]
+        in_lower_part = within < lower
+        position = owned_start + within - lower
+        mirror = self.pairs.mirror.to_numpy()
+        position[in_lower_part] = mirror[(start[row] - owned_start + within)[in_lower_part]]
+        return row, position, ~in_lower_part
+
     def pairs_numpy(self, n: int):
         """(row's particle, neighbour, the pair's tangential history) for every slot of the
         current list, in memory slots; a slot whose neighbour owns the pair shows the owner's
         history (through its mirror)."""
-        start = self.start.to_numpy()[: n + 1]
-        total = int(start[-1])
-        row = np.repeat(np.arange(n), np.diff(start))
-        all_history = self.pairs.history.to_numpy()
-        history = all_history[:total].copy()
-        in_lower_part = np.arange(total) - start[row] < self.lower.to_numpy()[row]
-        history[in_lower_part] = all_history[self.pairs.mirror.to_numpy()[:total][in_lower_part]]
-        return row, self.pairs.index.to_numpy()[:total], history
+        row, position, _ = self.owned_positions(n)
+        total = len(row)
+        return row, self.pairs.index.to_numpy()[:total], self.pairs.history.to_numpy()[position]

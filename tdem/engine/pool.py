@@ -19,6 +19,7 @@ same engine) compiles the kernels that read it once more.
 from __future__ import annotations
 
 import threading
+import weakref
 from dataclasses import dataclass, fields
 
 # Smallest size of each capacity: small scenes all share one engine.
@@ -64,6 +65,7 @@ _free: dict[tuple, list] = {}
 # scenes seen, so that later scenes find it big enough (few engines, few compilations)
 _largest: dict[tuple, Capacity] = {}
 _lock = threading.Lock()
+_made = weakref.WeakSet()  # every engine of this process still alive (in use or free)
 
 
 def acquire(key: tuple, need: Capacity):
@@ -81,7 +83,14 @@ def acquire(key: tuple, need: Capacity):
         if key in _largest:
             capacity = capacity.covering(_largest[key])
         _largest[key] = capacity
-    return Engine(key, capacity)
+        engine = Engine(key, capacity)
+        _made.add(engine)
+    return engine
+
+
+def engines() -> list:
+    """Every engine of this process still alive, in use or free (for diagnostics and tests)."""
+    return list(_made)
 
 
 def release(engine):
