@@ -660,8 +660,9 @@ def _mesh_walls(file, where, entry, kind):
     return meshes
 
 
-# Memory a particle takes in tdem's fields (B): its state (~0.3 kB) and the initial room of
-# its neighbour-list row (16 slots of index, history, mirror and result: ~1.4 kB), rounded up.
+# Memory a particle takes in tdem's fields (B): its state and the permutation's scratch copy of
+# it (~0.6 kB) and the initial room of its neighbour-list row (16 slots, 8 pairs of history,
+# mirror and result, and the previous list's copy: ~1 kB), rounded up.
 MEMORY_PER_PARTICLE_BYTES = 2048
 # Taichi indexes fields with 32-bit integers; a pair list of 16 slots per particle must fit.
 MAX_PARTICLES_BY_INDEX = (2**31 - 1) // 16
