@@ -1,26 +1,24 @@
-"""A run: the scene's state plus an ordered list of operations, each on its own interval.
+"""A scene ready to step: the wiring of a validated case into an engine (state, neighbour list,
+walls, contact forces, integrator, insertion) and the stepping between insertions.
 
 Every step: integrate (kick + drift) → neighbour rebuild when a particle moved more than half
 the skin (this also removes particles that left the domain and re-sorts the rest by cell) →
-contact forces. Between chunks of steps: log line, progress, snapshot, settling check. No Python
-runs per particle; per step the host launches two kernels and reads one flag.
+contact forces. No Python runs per particle; per step the host launches one kernel and reads one
+flag. The rest of a run lives beside it: the outer loop and its schedule (:mod:`tdem.run_loop`),
+checkpointing (:mod:`tdem.checkpoint`) and the diagnoses of what went wrong
+(:mod:`tdem.diagnostics`).
 """
 from __future__ import annotations
 
-import datetime
-import json
 import math
-import signal
-import sys
-import threading
 import time as _time
 import weakref
 from pathlib import Path
 
 import numpy as np
 
-from .case import CaseSpec, resolved_toml
-from .model import Model, build_model, fastest_possible_speed
+from .case import CaseSpec
+from .model import Model, build_model
 from .io.run_folder import latest_state, read_snapshot  # noqa: F401  (part of the API here)
 from .runtime import ensure_taichi, on_gpu
 
@@ -32,25 +30,11 @@ from .runtime import ensure_taichi, on_gpu
 # the rest had come to rest) is waited for.
 SETTLED_SPEED = 0.01  # m/s
 SETTLED_FRACTION = 0.995
-SETTLED_MAX_SPEED = 0.1  # m/s
-# Log lines per run when output.log_interval = "auto".
-DEFAULT_LOG_LINES = 100
-# Size (width, height in px) of the frames written during a run (output.frame_interval).
-IN_RUN_FRAME_SIZE = (1280, 720)
-# Points at which the particle count still to come is sampled for the time-left estimate.
-PROJECTION_SAMPLES = 64
-# Longest chunk of steps between two checks of Ctrl-C / SIGTERM and of the progress line.
-MAX_STEPS_PER_CHUNK = 2000
-# Below this many particles a run uses one thread and many steps per kernel launch: a parallel
+SETTLED_MAX_SPEED = 0.1  # Below this many particles a run uses one thread and many steps per kernel launch: a parallel
 # kernel launch costs ~80 µs on the 2-core reference machine, more than the work it splits.
 SERIAL_BELOW_PARTICLES = 1000
 # On a GPU one thread is far slower than a CPU core: only tiny scenes take the serial path there.
 SERIAL_BELOW_PARTICLES_GPU = 64
-# A leaked particle that moved more than this fraction of its radius per step may have jumped a
-# wall between two steps (the diagnosis then blames the step).
-TUNNELLING_TRAVEL_RATIO = 0.5
-# Leak warnings printed per run; later leaks are counted in the log only.
-MAX_LEAK_WARNINGS = 5
 
 
 class Simulation:
@@ -265,506 +249,45 @@ class Simulation:
         return np.any(self.model.plane_distances(self.state.position.to_numpy()[:count]) < 0.0, axis=1)
 
     def describe_leak(self) -> str:
-        """Where the latest leaked particle went and the likely cause."""
-        model = self.model
-        behind = np.nonzero(self.behind_plane_walls())[0]
-        if len(behind):
-            data = self.particles(["position", "velocity", "particle_id"])
-            index = int(behind[0])
-            position = data["position"][index]
-            wall = model.wall_names[int(np.argmin(self.model.plane_distances(position[None])[0]))]
-            where = (f"particle id {int(data['particle_id'][index])} lies behind plane wall {wall!r} at "
-                     f"{np.array2string(position, precision=4)} m")
-            speed = float(np.linalg.norm(data["velocity"][index]))
-            radius = float(self.state.radius.to_numpy()[index])
-        else:
-            record = self.removed[-1]
-            position, velocity = np.asarray(record["position"]), np.asarray(record["velocity"])
-            low, high = np.asarray(model.domain_min), np.asarray(model.domain_max)
-            faces = [f"{'xyz'[axis]} {'min' if position[axis] < low[axis] else 'max'}" for axis in range(3)
-                     if position[axis] < low[axis] or position[axis] > high[axis]]
-            where = (f"particle id {record['id']} left the domain through its {' and '.join(faces) or 'edge'} "
-                     f"face at {np.array2string(position, precision=4)} m, t = {record['time']:.6g} s")
-            speed = float(np.linalg.norm(velocity))
-            radius = float(model.type_radius.min())
-        travel = speed * self.time_step
-        cause = (f"moving {speed:.3g} m/s it travels {travel:.3g} m per step, {100 * travel / radius:.3g} % of "
-                 "its radius; ")
-        if travel > TUNNELLING_TRAVEL_RATIO * radius:
-            cause += "fast enough to pass through a wall between two steps: lower the time step"
-        else:
-            cause += ("too slow to jump a wall, so either a wall let it through (too soft for the impact: "
-                      "raise the stiffness; or a gap in the geometry) or the domain ends where a particle "
-                      "may go (enlarge simulation.domain_min / domain_max)")
-        return f"{where}; {cause}"
+        """Where the latest leaked particle went and the likely cause (:mod:`tdem.diagnostics`)."""
+        from .diagnostics import describe_leak
+
+        return describe_leak(self)
 
     def deepest_contact(self, index: int) -> str:
-        """What particle ``index`` (memory order) overlaps most: another particle, a plane wall
-        or a mesh wall, with the overlap (m)."""
-        from .insertion import closest_points_on_triangles_grid
+        """What particle ``index`` (memory order) overlaps most, with the overlap (m)."""
+        from .diagnostics import deepest_contact
 
-        model, count = self.model, self.state.count
-        position = self.state.position.to_numpy()[:count]
-        radius = self.state.radius.to_numpy()[:count]
-        ids = self.state.particle_id.to_numpy()[:count]
-        centre, own = position[index], radius[index]
-        candidates = []
-        gap = np.linalg.norm(position - centre, axis=1) - radius - own
-        gap[index] = np.inf
-        other = int(np.argmin(gap))
-        if np.isfinite(gap[other]):
-            candidates.append((-gap[other], f"particle id {int(ids[other])}"))
-        for distance, name in zip(self.model.plane_distances(centre[None])[0], model.wall_names):
-            candidates.append((own - float(distance), f"plane wall {name!r}"))
-        for mesh in self.case.mesh_walls:
-            closest = closest_points_on_triangles_grid(centre[None], mesh.vertices[mesh.faces])[0]
-            candidates.append((own - float(np.linalg.norm(closest - centre, axis=1).min()), f"mesh wall {mesh.name!r}"))
-        overlap, partner = max(candidates) if candidates else (0.0, "nothing")
-        return f"{partner} (overlap {overlap:.3g} m)"
+        return deepest_contact(self, index)
 
     def is_settled(self) -> bool:
         """The settling criterion (:func:`settled`) on the current state."""
         return settled(*self.settling())
 
     def snapshot_data(self) -> dict:
-        """The state in the run.h5 snapshot layout, sorted by particle id, with the contact
-        histories (for resuming) as extra datasets."""
-        data = self.state.to_numpy()
-        order = np.argsort(data["particle_id"], kind="stable")
-        owner, neighbour, history = self.neighbors.pairs_numpy(self.state.count)
-        ids = data["particle_id"]
-        keep = ids[owner] < ids[neighbour]  # each pair once
-        in_contact = np.any(history[keep] != 0.0, axis=1)
-        pair_ids = np.stack([ids[owner][keep], ids[neighbour][keep]], axis=1)[in_contact]
-        wall_history = self.state.wall_history.to_numpy()[: self.state.count, : self.model.n_plane_walls]
-        extra = {
-            "contact_pair_id": pair_ids.astype(np.int64).reshape(-1, 2),
-            **self._history_datasets("contact", history[keep][in_contact].reshape(-1, self.slots.history_size)),
-            **self._history_datasets("wall", wall_history[order]),
-            "force": data["force"][order],
-            "torque": data["torque"][order],
-        }
-        if self.triangles.n:
-            extra["mesh_triangle"] = self.state.mesh_triangle.to_numpy()[: self.state.count][order]
-            extra["mesh_contact_point"] = self.state.mesh_point.to_numpy()[: self.state.count][order]
-            extra.update(self._history_datasets(
-                "mesh", self.state.mesh_history.to_numpy()[: self.state.count][order]))
-        resume = {"next_id": int(self.state.next_id), "streams": []}
-        for stream in (self.inserter.streams if self.inserter else []):
-            resume["streams"].append({"inserted": stream.inserted, "deficit": stream.deficit,
-                                      "retry_after": stream.retry_after,
-                                      "failed_attempts": stream.failed_attempts,
-                                      "rng": stream.rng.bit_generator.state})
-        return {
-            "id": ids[order].astype(np.int64),
-            "type": data["particle_type"][order].astype(np.int32),
-            "radius": data["radius"][order],
-            "position": data["position"][order],
-            "velocity": data["velocity"][order],
-            "angular_velocity": data["angular_velocity"][order],
-            "extra": extra,
-            "attrs": {"resume_state": json.dumps(resume)},
-        }
+        """The state in the run.h5 snapshot layout with every contact history (:mod:`tdem.checkpoint`)."""
+        from .checkpoint import snapshot_data
 
-    def _history_datasets(self, prefix: str, history: np.ndarray) -> dict:
-        """Contact histories as snapshot datasets, one per part (``<prefix>_tangential_displacement``,
-        m, and with EPSD ``<prefix>_rolling_torque``, N·m)."""
-        return {f"{prefix}_{name}": history[..., first:end] for name, first, end in self.slots.history_parts}
-
-    def _saved_history(self, snapshot: dict, prefix: str):
-        """The parts of :meth:`_history_datasets` joined again (None if the snapshot has none);
-        a part the snapshot lacks (written without EPSD) is zero."""
-        first_name = f"{prefix}_{self.slots.history_parts[0][0]}"
-        if first_name not in snapshot:
-            return None
-        base = np.asarray(snapshot[first_name])
-        parts = [np.asarray(snapshot[f"{prefix}_{name}"]) if f"{prefix}_{name}" in snapshot
-                 else np.zeros(base.shape[:-1] + (end - first,)) for name, first, end in self.slots.history_parts]
-        return np.concatenate(parts, axis=-1)
+        return snapshot_data(self)
 
     def restore(self, snapshot: dict):
-        """Continue from a snapshot of :meth:`snapshot_data` (as :func:`read_snapshot` gives it):
-        particles, forces, every contact history, the insertion streams and their random
-        state, the step count. Forces are not recomputed (that would advance the springs)."""
-        model, state = self.model, self.state
-        ids = np.asarray(snapshot["id"], dtype=np.int64)
-        types = np.asarray(snapshot["type"], dtype=np.int32)
-        resume = json.loads(snapshot["resume_state"])
-        state.count = 0
-        state.add(types, snapshot["position"], snapshot["velocity"], snapshot["angular_velocity"],
-                  model.type_radius[types], model.type_mass[types])
-        state.set_numpy("particle_id", ids)
-        state.next_id = resume["next_id"]
-        self._rebuild(first=True)
-        memory_ids = state.particle_id.to_numpy()[: state.count]
-        saved_row = np.searchsorted(ids, memory_ids)  # snapshot row of each memory slot
-        for name, field_name in (("force", "force"), ("torque", "torque")):
-            state.set_numpy(field_name, np.asarray(snapshot[name])[saved_row])
-        for saved_all, target in ((self._saved_history(snapshot, "wall"), state.wall_history),
-                                  (snapshot.get("mesh_triangle"), state.mesh_triangle),
-                                  (snapshot.get("mesh_contact_point"), state.mesh_point),
-                                  (self._saved_history(snapshot, "mesh"), state.mesh_history)):
-            if saved_all is not None and np.size(saved_all):
-                values = target.to_numpy()
-                saved = np.asarray(saved_all)[saved_row]
-                values[: state.count, : saved.shape[1]] = saved
-                target.from_numpy(values)
-        owner, neighbour, _ = self.neighbors.pairs_numpy(state.count)
-        low = np.minimum(memory_ids[owner], memory_ids[neighbour])
-        high = np.maximum(memory_ids[owner], memory_ids[neighbour])
-        pairs = np.asarray(snapshot["contact_pair_id"], dtype=np.int64).reshape(-1, 2)
-        if len(pairs) and len(owner):
-            key_bits = np.int64(1) << 32
-            saved_keys = pairs[:, 0] * key_bits + pairs[:, 1]
-            by_key = np.argsort(saved_keys)
-            wanted = low * key_bits + high
-            found = np.clip(np.searchsorted(saved_keys[by_key], wanted), 0, len(saved_keys) - 1)
-            match = saved_keys[by_key][found] == wanted
-            history = self.neighbors.pairs.history.to_numpy()
-            saved_history = self._saved_history(snapshot, "contact")[by_key][found]
-            _, position, owned = self.neighbors.owned_positions(state.count)  # each pair's own slot
-            history[position[owned]] = np.where(match[owned, None], saved_history[owned], 0.0)
-            self.neighbors.pairs.history.from_numpy(history)
-        for stream, saved in zip(self.inserter.streams if self.inserter else [], resume["streams"]):
-            stream.inserted, stream.deficit = saved["inserted"], saved["deficit"]
-            stream.retry_after, stream.failed_attempts = saved["retry_after"], saved["failed_attempts"]
-            stream.rng.bit_generator.state = saved["rng"]
-        self.step_count = int(snapshot["step"])
+        """Continue from a snapshot of :meth:`snapshot_data` (:func:`tdem.checkpoint.restore`)."""
+        from .checkpoint import restore
+
+        restore(self, snapshot)
 
     # ------------------------------------------------------------------ a whole run
     def run(self, out_dir: str | Path | None = None, progress: bool = True) -> Path:
         """Run to ``simulation.duration`` (or until settled), writing the run folder."""
-        return _Run(self, out_dir, progress).execute()
+        from .run_loop import Run
 
-
-class _Run:
-    """The outer loop of :meth:`Simulation.run`: schedule, writers, signals, guard."""
-
-    def __init__(self, sim: Simulation, out_dir, progress: bool, resuming: bool = False):
-        from .io.run_folder import RunWriter
-
-        self.sim = sim
-        case = sim.case
-        if out_dir is None:
-            stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
-            out_dir = Path("runs") / f"{case.name}-{stamp}"
-        self.out_dir = Path(out_dir)
-        model = sim.model
-        self.resuming = resuming
-        dt = sim.time_step
-        self.total_steps = max(1, int(math.ceil(case.simulation["duration"] / dt - 1e-9)))
-        snapshot_interval = case.output["snapshot_interval"]
-        self.snapshot_every = max(1, int(round(snapshot_interval / dt))) if snapshot_interval > 0 else 0
-        n_snapshots = (self.total_steps // self.snapshot_every if self.snapshot_every else 0) + 2  # + first, final
-        _check_disk_space(self.out_dir, n_snapshots, sim.state.capacity)
-        if resuming:
-            self.writer = RunWriter.append(self.out_dir)
-        else:
-            self.writer = RunWriter(self.out_dir, case.name, resolved_toml(case), model.type_names,
-                                    2.0 * model.type_radius, model.type_density,
-                                    {mesh.name: (mesh.vertices, mesh.faces) for mesh in case.mesh_walls})
-            # what the kernels were compiled with, e.g. "normal:hertz, tangential:history:rescale"
-            self.writer.h5.attrs["contact_slots"] = ", ".join(sim.slots.compiled)
-            self.writer.h5.attrs["cohesion_reach_m"] = float(sim.slots.reach)
-        frame_interval = case.output["frame_interval"]
-        self.frame_every = max(1, int(round(frame_interval / dt))) if frame_interval > 0 else 0
-        self.frames = None  # the in-run frame writer, made at the first frame
-        log_interval = case.output["log_interval"]
-        if log_interval == "auto":
-            self.log_every = max(1, self.total_steps // DEFAULT_LOG_LINES)
-        else:
-            self.log_every = max(1, int(round(log_interval / dt)))
-        self.progress = progress
-        self.last_logged_step = sim.step_count
-        self.work_done = 0  # particle-steps since this process started the run (for time left)
-        self.stop_reason = None
-        self.last_good = None
-        # speeds beyond this mean energy is being created (simulation.max_speed_ratio)
-        self.speed_limit = case.simulation["max_speed_ratio"] * fastest_possible_speed(case)
-        self.leaks_reported = 0
-        self.leak_warnings = 0
-        self.inserted_at_last_log: dict[int, int] = {}  # per insertion stream
-        self.blocked_streams: set[int] = set()  # streams warned about
-
-    def _request_stop(self, signum, frame):
-        self.stop_reason = f"interrupted by {signal.Signals(signum).name}"
-
-    def _log(self, wall_start):
-        sim = self.sim
-        energy = sim.kinetic_energy()
-        record = {
-            "time": sim.time, "step": sim.step_count, "particles": sim.n_particles,
-            "kinetic_energy": energy, "max_overlap_ratio": sim.max_overlap_ratio(),
-            "removed": len(sim.removed), "wall_seconds": _time.perf_counter() - wall_start,
-            "rebuilds": sim.neighbors.rebuilds,
-        }
-        record["slow_fraction"], record["max_speed"] = sim.settling()
-        record["leaked"] = len(sim.removed) + int(sim.behind_plane_walls().sum())
-        if sim.inserter is not None:
-            record["inserted"] = sum(stream.inserted for stream in sim.inserter.streams)
-            record["insertion_deficit"] = sim.inserter.deficit
-            self._warn_about_blocked_streams(record["time"])
-        self.writer.log_line(record)
-        self.work_done += record["particles"] * (record["step"] - self.last_logged_step)
-        self.last_logged_step = record["step"]
-        return record
-
-    def _warn_about_blocked_streams(self, time: float):
-        """Once per insertion stream: a warning when it placed none of the particles it owed over
-        a whole log interval — its region is full or blocked by a wall (the run goes on trying)."""
-        for index, stream in enumerate(self.sim.inserter.streams):
-            before = self.inserted_at_last_log.get(index)
-            self.inserted_at_last_log[index] = stream.inserted
-            if stream.deficit and before == stream.inserted and index not in self.blocked_streams:
-                self.blocked_streams.add(index)
-                print(f"warning: insertion stream #{index + 1} ({self.sim.model.type_names[stream.type_index]}) "
-                      f"placed none of the {stream.deficit} particles it owes by t = {time:.6g} s: its region "
-                      "is full or blocked by a wall. The run goes on trying; enlarge [[insertion]].region "
-                      "or lower its rate", file=sys.stderr, flush=True)
-
-    def _projected_particles(self, time: float) -> int:
-        """Particles expected in the domain at ``time`` (s): those there now plus what the
-        insertion streams still owe by then (removals are not foreseen)."""
-        sim = self.sim
-        if sim.inserter is None:
-            return sim.n_particles
-        return sim.n_particles + sum(max(0, stream.owed(time) - stream.inserted)
-                                     for stream in sim.inserter.streams)
-
-    def _seconds_left(self, record) -> float:
-        """Wall time to ``duration``: the cost so far per particle-step times the particle-steps
-        still to come (the streams' schedule included), so a pour that is still filling up does
-        not look shorter than it is."""
-        if self.work_done <= 0 or record["wall_seconds"] <= 0:
-            return float("nan")
-        seconds_per_particle_step = record["wall_seconds"] / self.work_done
-        dt = self.sim.time_step
-        steps_left = self.total_steps - record["step"]
-        samples = min(steps_left, PROJECTION_SAMPLES)
-        if samples <= 0:
-            return 0.0
-        work_left = sum(max(self._projected_particles(record["time"] + (k + 0.5) * steps_left / samples * dt), 1)
-                        for k in range(samples)) * steps_left / samples
-        return seconds_per_particle_step * work_left
-
-    def _print_progress(self, record):
-        if not self.progress:
-            return
-        left = self._seconds_left(record)
-        bound = "<=" if self.sim.case.simulation["stop_when_settled"] else "~"
-        duration = self.sim.case.simulation["duration"]
-        line = (f"t = {record['time']:.4g} / {duration:.4g} s  step {record['step']}  "
-                f"particles {record['particles']}  KE {record['kinetic_energy']:.3e} J  "
-                f"max overlap {100 * record['max_overlap_ratio']:.3f} % d  "
-                f"wall {record['wall_seconds']:.1f} s  left {bound} {_format_seconds(left)}")
-        print(line, file=sys.stderr, flush=True)
-
-    def execute(self) -> Path:
-        sim, writer = self.sim, self.writer
-        handlers = {}
-        if threading.current_thread() is threading.main_thread():
-            for signum in (signal.SIGINT, signal.SIGTERM):
-                handlers[signum] = signal.signal(signum, self._request_stop)
-        wall_start = _time.perf_counter()
-        status = "failed"  # unless the loop below ends normally
-        try:
-            if self.snapshot_every and not self.resuming:
-                writer.snapshot(sim.time, sim.step_count, sim.snapshot_data())
-            self.last_good = (sim.time, sim.step_count, sim.snapshot_data())
-            self._print_progress(self._log(wall_start))
-            status = self._loop(wall_start)
-        except OSError as error:  # a full disk or a vanished folder: keep what is written
-            status = "write failed"
-            self.stop_reason = (f"writing the run folder {self.out_dir} failed ({error}); the snapshots "
-                                "written before are intact: free space (or fix the folder) and go on with "
-                                f"`tdem simulate --resume {self.out_dir}`")
-        finally:
-            # an unstable run keeps its last good state; any other end keeps the current one
-            final = self.last_good if status == "unstable" else (sim.time, sim.step_count, sim.snapshot_data())
-            try:
-                writer.final(*final, {"status": status, "removed": len(sim.removed),
-                                      "neighbor_rebuilds": sim.neighbors.rebuilds,
-                                      "insertion_deficit": sim.inserter.deficit if sim.inserter else 0,
-                                      "leaked": self.leaks_reported, **sim.start_up_seconds()})
-                if sim.removed:
-                    writer.log_line({"removed_particles": sim.removed})
-            except OSError:
-                if status != "write failed":
-                    raise
-            finally:
-                writer.close()
-                for signum, handler in handlers.items():
-                    signal.signal(signum, handler)
-        if self.progress:
-            print(f"{status}: {sim.step_count} steps, t = {sim.time:.4g} s, {sim.n_particles} particles, "
-                  f"{len(sim.removed)} removed, {sim.neighbors.rebuilds} neighbour rebuilds, "
-                  f"wall {_time.perf_counter() - wall_start:.1f} s -> {self.out_dir}", file=sys.stderr)
-            start_up = sim.start_up_seconds()
-            print(f"start-up: set-up {start_up['setup_seconds']:.1f} s, first step "
-                  f"{start_up.get('first_step_seconds', 0.0):.1f} s (mostly compiling kernels; Taichi's "
-                  "offline cache in ~/.cache/taichi makes the next start of this scene faster)",
-                  file=sys.stderr)
-        if status == "unstable":
-            raise RuntimeError(self.stop_reason)
-        if status == "write failed":
-            raise OSError(self.stop_reason)
-        return self.out_dir
-
-    def _loop(self, wall_start) -> str:
-        """Step to the end; returns the status: completed, settled, interrupted or unstable."""
-        sim, writer = self.sim, self.writer
-        while sim.step_count < self.total_steps:
-            if self.stop_reason is not None:
-                return "interrupted"
-            # every boundary is a multiple of its interval, so a resumed run splits the steps
-            # exactly as the original did
-            targets = [self.total_steps, (sim.step_count // MAX_STEPS_PER_CHUNK + 1) * MAX_STEPS_PER_CHUNK,
-                       (sim.step_count // self.log_every + 1) * self.log_every]
-            for every in (self.snapshot_every, self.frame_every):
-                if every:
-                    targets.append((sim.step_count // every + 1) * every)
-            sim.advance(min(targets) - sim.step_count)
-            if sim.step_count % self.log_every == 0 or sim.step_count == self.total_steps:
-                record = self._log(wall_start)
-                problem = self._instability(record) or self._leak(record)
-                if problem:
-                    self.stop_reason = problem
-                    return "unstable"
-                self.last_good = (sim.time, sim.step_count, sim.snapshot_data())
-                self._print_progress(record)
-                if (sim.case.simulation["stop_when_settled"]
-                        and (sim.inserter is None or sim.inserter.finished)
-                        and settled(record["slow_fraction"], record["max_speed"])):
-                    return "settled"
-            if self.snapshot_every and sim.step_count % self.snapshot_every == 0:
-                writer.snapshot(sim.time, sim.step_count, sim.snapshot_data())
-            if self.frame_every and sim.step_count % self.frame_every == 0:
-                self._write_frame()
-        return "completed"
-
-    def _leak(self, record) -> str | None:
-        """Particles that left the domain or lie behind a plane wall: a warning the first time
-        their number grows (a diagnosis of the first), and with ``simulation.leaks = "error"``
-        the reason to stop; None otherwise."""
-        if record["leaked"] <= self.leaks_reported:
-            return None
-        self.leaks_reported = record["leaked"]
-        message = f"{record['leaked']} particles leaked by t = {record['time']:.6g} s: {self.sim.describe_leak()}"
-        if self.sim.case.simulation["leaks"] == "error":
-            return message + ' (simulation.leaks = "error" stops the run)'
-        self.leak_warnings += 1
-        if self.leak_warnings <= MAX_LEAK_WARNINGS:
-            more = ("; further leaks are only counted (log.jsonl: leaked)"
-                    if self.leak_warnings == MAX_LEAK_WARNINGS else "")
-            print(f"warning: {message}{more}", file=sys.stderr, flush=True)
-        return None
-
-    def _instability(self, record) -> str | None:
-        """A diagnosis when the state has gone wrong — a non-finite value, an overlap beyond
-        ``simulation.max_overlap_ratio`` of a diameter, or a speed beyond
-        ``simulation.max_speed_ratio`` times the fastest the scene allows — naming the particle,
-        its contact and what to change; None when the state is sound."""
-        sim = self.sim
-        limit = sim.case.simulation["max_overlap_ratio"]
-        finite = math.isfinite(record["kinetic_energy"]) and math.isfinite(record["max_overlap_ratio"])
-        if finite and record["max_overlap_ratio"] <= limit and record["max_speed"] <= self.speed_limit:
-            return None
-        data = sim.particles(["position", "velocity", "overlap_ratio", "particle_id", "particle_type"])
-        speed = np.linalg.norm(data["velocity"], axis=1)
-        if finite and record["max_overlap_ratio"] > limit:
-            culprit = int(np.argmax(data["overlap_ratio"]))
-            what = (f"an overlap of {100 * data['overlap_ratio'][culprit]:.3g} % of a diameter (limit "
-                    f"simulation.max_overlap_ratio = {limit:g}) with {sim.deepest_contact(culprit)}")
-        elif finite:
-            culprit = int(np.argmax(speed))
-            what = (f"a speed of {speed[culprit]:.3g} m/s, more than simulation.max_speed_ratio = "
-                    f"{sim.case.simulation['max_speed_ratio']:g} times the fastest that gravity and the "
-                    f"initial and inserted speeds allow ({self.speed_limit / sim.case.simulation['max_speed_ratio']:.3g}"
-                    " m/s): energy is being created")
-        else:
-            broken = ~np.all(np.isfinite(np.concatenate([data["position"], data["velocity"]], axis=1)), axis=1)
-            culprit = int(np.argmax(broken | ~np.isfinite(data["overlap_ratio"])))
-            what = f"non-finite positions or velocities ({int(broken.sum())} particles)"
-        step = sim.model.step
-        timing = (f"the step is {sim.time_step:.3g} s = {step.rayleigh_fraction:.3g} T_R and an impact at "
-                  f"{step.max_impact_speed:.3g} m/s lasts {step.steps_per_contact:.1f} steps")
-        if step.warnings():
-            cause = f"likely cause: {timing}, too few; lower simulation.rayleigh_fraction (or time_step)"
-        else:
-            cause = (f"{timing}, enough, so the likely cause is particles too soft for their load or speed: "
-                     "raise the Young's moduli or simulation.stiffness_scale")
-        return (f"numerical instability at t = {sim.time:.6g} s: {what}, first at particle id "
-                f"{int(data['particle_id'][culprit])} ({sim.model.type_names[data['particle_type'][culprit]]}) "
-                f"at {np.array2string(data['position'][culprit], precision=4)} m moving "
-                f"{float(np.linalg.norm(data['velocity'][culprit])):.3g} m/s; {cause}. The last good state "
-                "is in /final; `tdem simulate --resume RUN_DIR --set KEY=VALUE` goes on from the last "
-                "complete snapshot with changed settings.")
-
-    def _write_frame(self):
-        """``output.frame_interval``: a PNG of the scene (view ``iso``) in ``frames/iso/``,
-        named by step, rendered from the state in memory (no snapshot needed)."""
-        import imageio.v3 as imageio
-
-        from .render.frames import FrameRenderer
-        from .render.scene import ParticleFrame, TypeTable, WallMesh, plane_in_box
-
-        sim = self.sim
-        if self.frames is None:
-            case, model = sim.case, sim.model
-            low, high = case.simulation["domain_min"], case.simulation["domain_max"]
-            walls = [WallMesh(mesh.name, mesh.vertices, mesh.faces) for mesh in case.mesh_walls]
-            walls += [cut for cut in (plane_in_box(wall.point, wall.normal, low, high) for wall in case.plane_walls)
-                      if cut is not None]
-            renderer = FrameRenderer(walls, view="iso", size=IN_RUN_FRAME_SIZE,
-                                     types=TypeTable(tuple(model.type_names), tuple(2.0 * model.type_radius)),
-                                     particle_bounds=(np.asarray(low), np.asarray(high)), title=case.name)
-            folder = self.out_dir / "frames" / "iso"
-            folder.mkdir(parents=True, exist_ok=True)
-            self.frames = (renderer, folder)
-        renderer, folder = self.frames
-        data = sim.particles(["position", "radius", "velocity", "particle_type", "particle_id"])
-        data = {"position": data["position"], "radius": data["radius"], "velocity": data["velocity"],
-                "type": data["particle_type"], "id": data["particle_id"], "time": sim.time, "step": sim.step_count}
-        imageio.imwrite(folder / f"{sim.step_count:09d}.png", renderer.render(ParticleFrame.from_data(data)))
-
-
-# Bytes a particle takes in one snapshot (id, type, radius, position, velocity, angular velocity
-# and the contact histories of a resumable state, ~20 doubles), rounded up, and a margin.
-SNAPSHOT_BYTES_PER_PARTICLE = 256
-DISK_MARGIN_BYTES = 50e6
-
-
-def _check_disk_space(out_dir: Path, n_snapshots: int, n_particles: int):
-    """Refuse to start a run whose snapshots cannot fit on the disk of ``out_dir``."""
-    import shutil
-
-    folder = Path(out_dir).absolute()
-    while not folder.exists():
-        folder = folder.parent
-    if not folder.is_dir():
-        raise OSError(f"cannot make the run folder {out_dir}: {folder} is a file")
-    need = n_snapshots * n_particles * SNAPSHOT_BYTES_PER_PARTICLE + DISK_MARGIN_BYTES
-    free = shutil.disk_usage(folder).free
-    if need > free:
-        raise OSError(f"the run needs about {need / 1e9:.3g} GB for {n_snapshots} snapshots of up to "
-                      f"{n_particles} particles, and {folder} has {free / 1e9:.3g} GB free: free space, "
-                      "choose another --out, or raise output.snapshot_interval")
+        return Run(self, out_dir, progress).execute()
 
 
 def settled(slow_fraction: float, fastest: float) -> bool:
     """At least :data:`SETTLED_FRACTION` of the particles slower than :data:`SETTLED_SPEED`
     (``slow_fraction``) and none faster than :data:`SETTLED_MAX_SPEED` (``fastest``, m/s)."""
     return slow_fraction >= SETTLED_FRACTION and fastest < SETTLED_MAX_SPEED
-
-
-def _format_seconds(seconds: float) -> str:
-    if not math.isfinite(seconds):
-        return "?"
-    if seconds < 90:
-        return f"{seconds:.0f} s"
-    if seconds < 5400:
-        return f"{seconds / 60:.1f} min"
-    return f"{seconds / 3600:.1f} h"
 
 
 def resume(run_dir: str | Path, overrides: dict | None = None, progress: bool = True) -> Path:
@@ -777,7 +300,9 @@ def resume(run_dir: str | Path, overrides: dict | None = None, progress: bool = 
     case = load_case(run_dir / "case.toml", overrides=overrides)
     sim = Simulation(case)
     sim.restore(latest_state(run_dir))
-    return _Run(sim, run_dir, progress, resuming=True).execute()
+    from .run_loop import Run
+
+    return Run(sim, run_dir, progress, resuming=True).execute()
 
 
 def simulate(case: CaseSpec, out_dir=None, progress: bool = True) -> Path:

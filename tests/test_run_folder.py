@@ -146,7 +146,7 @@ def test_frame_interval_writes_frames_during_the_run(tmp_path):
     renderer's default in-run size, not blank."""
     import imageio.v3 as imageio
 
-    from tdem.simulation import IN_RUN_FRAME_SIZE
+    from tdem.run_loop import IN_RUN_FRAME_SIZE
 
     out = tmp_path / "run"
     result = simulate("--case", CASE, "--out", str(out), "--set", "simulation.duration=0.02",

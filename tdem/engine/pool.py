@@ -64,7 +64,9 @@ _free: dict[tuple, list] = {}
 # per physics, every size an engine was made for: a new engine is made large enough for all
 # scenes seen, so that later scenes find it big enough (few engines, few compilations)
 _largest: dict[tuple, Capacity] = {}
-_lock = threading.Lock()
+# re-entrant: a Simulation collected while the lock is held (garbage collection runs anywhere,
+# e.g. while an engine's fields are made) hands its engine back from inside
+_lock = threading.RLock()
 _made = weakref.WeakSet()  # every engine of this process still alive (in use or free)
 
 
@@ -83,8 +85,8 @@ def acquire(key: tuple, need: Capacity):
         if key in _largest:
             capacity = capacity.covering(_largest[key])
         _largest[key] = capacity
-        engine = Engine(key, capacity)
-        _made.add(engine)
+    engine = Engine(key, capacity)
+    _made.add(engine)
     return engine
 
 

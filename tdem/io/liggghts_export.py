@@ -29,7 +29,8 @@ from .. import __version__
 from ..case import CaseError, CaseSpec
 from ..insertion import MAX_ATTEMPTS_PER_PARTICLE  # fix insert `maxattempt`: the same tries as tdem
 from ..model import build_model
-from ..simulation import DEFAULT_LOG_LINES, SETTLED_FRACTION, SETTLED_MAX_SPEED, SETTLED_SPEED
+from ..run_loop import DEFAULT_LOG_LINES
+from ..simulation import SETTLED_FRACTION, SETTLED_MAX_SPEED, SETTLED_SPEED
 
 __all__ = ["DUMP_COLUMNS", "DECK_NAME", "LiggghtsDeck", "LiggghtsExportError", "LiggghtsExportWarning",
            "export_liggghts", "liggghts_deck", "write_deck"]

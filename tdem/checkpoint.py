@@ -1,0 +1,114 @@
+"""Checkpointing: a Simulation's state in the run.h5 snapshot layout with every contact history,
+and the restore that continues from it bit for bit (particles, forces, histories, insertion
+streams and their random state, the step count)."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+def snapshot_data(sim) -> dict:
+    """The state in the run.h5 snapshot layout, sorted by particle id, with the contact
+    histories (for resuming) as extra datasets."""
+    data = sim.state.to_numpy()
+    order = np.argsort(data["particle_id"], kind="stable")
+    owner, neighbour, history = sim.neighbors.pairs_numpy(sim.state.count)
+    ids = data["particle_id"]
+    keep = ids[owner] < ids[neighbour]  # each pair once
+    in_contact = np.any(history[keep] != 0.0, axis=1)
+    pair_ids = np.stack([ids[owner][keep], ids[neighbour][keep]], axis=1)[in_contact]
+    wall_history = sim.state.wall_history.to_numpy()[: sim.state.count, : sim.model.n_plane_walls]
+    extra = {
+        "contact_pair_id": pair_ids.astype(np.int64).reshape(-1, 2),
+        **_history_datasets(sim, "contact", history[keep][in_contact].reshape(-1, sim.slots.history_size)),
+        **_history_datasets(sim, "wall", wall_history[order]),
+        "force": data["force"][order],
+        "torque": data["torque"][order],
+    }
+    if sim.triangles.n:
+        extra["mesh_triangle"] = sim.state.mesh_triangle.to_numpy()[: sim.state.count][order]
+        extra["mesh_contact_point"] = sim.state.mesh_point.to_numpy()[: sim.state.count][order]
+        extra.update(_history_datasets(sim, 
+            "mesh", sim.state.mesh_history.to_numpy()[: sim.state.count][order]))
+    resume = {"next_id": int(sim.state.next_id), "streams": []}
+    for stream in (sim.inserter.streams if sim.inserter else []):
+        resume["streams"].append({"inserted": stream.inserted, "deficit": stream.deficit,
+                                  "retry_after": stream.retry_after,
+                                  "failed_attempts": stream.failed_attempts,
+                                  "rng": stream.rng.bit_generator.state})
+    return {
+        "id": ids[order].astype(np.int64),
+        "type": data["particle_type"][order].astype(np.int32),
+        "radius": data["radius"][order],
+        "position": data["position"][order],
+        "velocity": data["velocity"][order],
+        "angular_velocity": data["angular_velocity"][order],
+        "extra": extra,
+        "attrs": {"resume_state": json.dumps(resume)},
+    }
+
+def _history_datasets(sim, prefix: str, history: np.ndarray) -> dict:
+    """Contact histories as snapshot datasets, one per part (``<prefix>_tangential_displacement``,
+    m, and with EPSD ``<prefix>_rolling_torque``, N·m)."""
+    return {f"{prefix}_{name}": history[..., first:end] for name, first, end in sim.slots.history_parts}
+
+def _saved_history(sim, snapshot: dict, prefix: str):
+    """The parts of :meth:`_history_datasets` joined again (None if the snapshot has none);
+    a part the snapshot lacks (written without EPSD) is zero."""
+    first_name = f"{prefix}_{sim.slots.history_parts[0][0]}"
+    if first_name not in snapshot:
+        return None
+    base = np.asarray(snapshot[first_name])
+    parts = [np.asarray(snapshot[f"{prefix}_{name}"]) if f"{prefix}_{name}" in snapshot
+             else np.zeros(base.shape[:-1] + (end - first,)) for name, first, end in sim.slots.history_parts]
+    return np.concatenate(parts, axis=-1)
+
+def restore(sim, snapshot: dict):
+    """Continue from a snapshot of :meth:`snapshot_data` (as :func:`read_snapshot` gives it):
+    particles, forces, every contact history, the insertion streams and their random
+    state, the step count. Forces are not recomputed (that would advance the springs)."""
+    model, state = sim.model, sim.state
+    ids = np.asarray(snapshot["id"], dtype=np.int64)
+    types = np.asarray(snapshot["type"], dtype=np.int32)
+    resume = json.loads(snapshot["resume_state"])
+    state.count = 0
+    state.add(types, snapshot["position"], snapshot["velocity"], snapshot["angular_velocity"],
+              model.type_radius[types], model.type_mass[types])
+    state.set_numpy("particle_id", ids)
+    state.next_id = resume["next_id"]
+    sim._rebuild(first=True)
+    memory_ids = state.particle_id.to_numpy()[: state.count]
+    saved_row = np.searchsorted(ids, memory_ids)  # snapshot row of each memory slot
+    for name, field_name in (("force", "force"), ("torque", "torque")):
+        state.set_numpy(field_name, np.asarray(snapshot[name])[saved_row])
+    for saved_all, target in ((_saved_history(sim, snapshot, "wall"), state.wall_history),
+                              (snapshot.get("mesh_triangle"), state.mesh_triangle),
+                              (snapshot.get("mesh_contact_point"), state.mesh_point),
+                              (_saved_history(sim, snapshot, "mesh"), state.mesh_history)):
+        if saved_all is not None and np.size(saved_all):
+            values = target.to_numpy()
+            saved = np.asarray(saved_all)[saved_row]
+            values[: state.count, : saved.shape[1]] = saved
+            target.from_numpy(values)
+    owner, neighbour, _ = sim.neighbors.pairs_numpy(state.count)
+    low = np.minimum(memory_ids[owner], memory_ids[neighbour])
+    high = np.maximum(memory_ids[owner], memory_ids[neighbour])
+    pairs = np.asarray(snapshot["contact_pair_id"], dtype=np.int64).reshape(-1, 2)
+    if len(pairs) and len(owner):
+        key_bits = np.int64(1) << 32
+        saved_keys = pairs[:, 0] * key_bits + pairs[:, 1]
+        by_key = np.argsort(saved_keys)
+        wanted = low * key_bits + high
+        found = np.clip(np.searchsorted(saved_keys[by_key], wanted), 0, len(saved_keys) - 1)
+        match = saved_keys[by_key][found] == wanted
+        history = sim.neighbors.pairs.history.to_numpy()
+        saved_history = _saved_history(sim, snapshot, "contact")[by_key][found]
+        _, position, owned = sim.neighbors.owned_positions(state.count)  # each pair's own slot
+        history[position[owned]] = np.where(match[owned, None], saved_history[owned], 0.0)
+        sim.neighbors.pairs.history.from_numpy(history)
+    for stream, saved in zip(sim.inserter.streams if sim.inserter else [], resume["streams"]):
+        stream.inserted, stream.deficit = saved["inserted"], saved["deficit"]
+        stream.retry_after, stream.failed_attempts = saved["retry_after"], saved["failed_attempts"]
+        stream.rng.bit_generator.state = saved["rng"]
+    sim.step_count = int(snapshot["step"])
+

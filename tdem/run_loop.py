@@ -1,0 +1,316 @@
+"""The outer loop of a run (:meth:`tdem.simulation.Simulation.run`): the schedule of log lines,
+progress, snapshots, frames and the settling check between chunks of steps, the run folder's
+writer, Ctrl-C and SIGTERM, the guard against instability and leaks."""
+from __future__ import annotations
+
+import datetime
+import math
+import signal
+import sys
+import threading
+import time as _time
+from pathlib import Path
+
+import numpy as np
+
+from .case import resolved_toml
+from .diagnostics import instability
+from .model import fastest_possible_speed
+from .simulation import Simulation, settled
+
+# m/s
+# Log lines per run when output.log_interval = "auto".
+DEFAULT_LOG_LINES = 100
+# Size (width, height in px) of the frames written during a run (output.frame_interval).
+IN_RUN_FRAME_SIZE = (1280, 720)
+# Points at which the particle count still to come is sampled for the time-left estimate.
+PROJECTION_SAMPLES = 64
+# Longest chunk of steps between two checks of Ctrl-C / SIGTERM and of the progress line.
+MAX_STEPS_PER_CHUNK = 2000
+# Leak warnings printed per run; later leaks are counted in the log only.
+MAX_LEAK_WARNINGS = 5
+
+
+class Run:
+    """The outer loop of :meth:`Simulation.run`: schedule, writers, signals, guard."""
+
+    def __init__(self, sim: Simulation, out_dir, progress: bool, resuming: bool = False):
+        from .io.run_folder import RunWriter
+
+        self.sim = sim
+        case = sim.case
+        if out_dir is None:
+            stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+            out_dir = Path("runs") / f"{case.name}-{stamp}"
+        self.out_dir = Path(out_dir)
+        model = sim.model
+        self.resuming = resuming
+        dt = sim.time_step
+        self.total_steps = max(1, int(math.ceil(case.simulation["duration"] / dt - 1e-9)))
+        snapshot_interval = case.output["snapshot_interval"]
+        self.snapshot_every = max(1, int(round(snapshot_interval / dt))) if snapshot_interval > 0 else 0
+        n_snapshots = (self.total_steps // self.snapshot_every if self.snapshot_every else 0) + 2  # + first, final
+        _check_disk_space(self.out_dir, n_snapshots, sim.state.capacity)
+        if resuming:
+            self.writer = RunWriter.append(self.out_dir)
+        else:
+            self.writer = RunWriter(self.out_dir, case.name, resolved_toml(case), model.type_names,
+                                    2.0 * model.type_radius, model.type_density,
+                                    {mesh.name: (mesh.vertices, mesh.faces) for mesh in case.mesh_walls})
+            # what the kernels were compiled with, e.g. "normal:hertz, tangential:history:rescale"
+            self.writer.h5.attrs["contact_slots"] = ", ".join(sim.slots.compiled)
+            self.writer.h5.attrs["cohesion_reach_m"] = float(sim.slots.reach)
+        frame_interval = case.output["frame_interval"]
+        self.frame_every = max(1, int(round(frame_interval / dt))) if frame_interval > 0 else 0
+        self.frames = None  # the in-run frame writer, made at the first frame
+        log_interval = case.output["log_interval"]
+        if log_interval == "auto":
+            self.log_every = max(1, self.total_steps // DEFAULT_LOG_LINES)
+        else:
+            self.log_every = max(1, int(round(log_interval / dt)))
+        self.progress = progress
+        self.last_logged_step = sim.step_count
+        self.work_done = 0  # particle-steps since this process started the run (for time left)
+        self.stop_reason = None
+        self.last_good = None
+        # speeds beyond this mean energy is being created (simulation.max_speed_ratio)
+        self.speed_limit = case.simulation["max_speed_ratio"] * fastest_possible_speed(case)
+        self.leaks_reported = 0
+        self.leak_warnings = 0
+        self.inserted_at_last_log: dict[int, int] = {}  # per insertion stream
+        self.blocked_streams: set[int] = set()  # streams warned about
+
+    def _request_stop(self, signum, frame):
+        self.stop_reason = f"interrupted by {signal.Signals(signum).name}"
+
+    def _log(self, wall_start):
+        sim = self.sim
+        energy = sim.kinetic_energy()
+        record = {
+            "time": sim.time, "step": sim.step_count, "particles": sim.n_particles,
+            "kinetic_energy": energy, "max_overlap_ratio": sim.max_overlap_ratio(),
+            "removed": len(sim.removed), "wall_seconds": _time.perf_counter() - wall_start,
+            "rebuilds": sim.neighbors.rebuilds,
+        }
+        record["slow_fraction"], record["max_speed"] = sim.settling()
+        record["leaked"] = len(sim.removed) + int(sim.behind_plane_walls().sum())
+        if sim.inserter is not None:
+            record["inserted"] = sum(stream.inserted for stream in sim.inserter.streams)
+            record["insertion_deficit"] = sim.inserter.deficit
+            self._warn_about_blocked_streams(record["time"])
+        self.writer.log_line(record)
+        self.work_done += record["particles"] * (record["step"] - self.last_logged_step)
+        self.last_logged_step = record["step"]
+        return record
+
+    def _warn_about_blocked_streams(self, time: float):
+        """Once per insertion stream: a warning when it placed none of the particles it owed over
+        a whole log interval — its region is full or blocked by a wall (the run goes on trying)."""
+        for index, stream in enumerate(self.sim.inserter.streams):
+            before = self.inserted_at_last_log.get(index)
+            self.inserted_at_last_log[index] = stream.inserted
+            if stream.deficit and before == stream.inserted and index not in self.blocked_streams:
+                self.blocked_streams.add(index)
+                print(f"warning: insertion stream #{index + 1} ({self.sim.model.type_names[stream.type_index]}) "
+                      f"placed none of the {stream.deficit} particles it owes by t = {time:.6g} s: its region "
+                      "is full or blocked by a wall. The run goes on trying; enlarge [[insertion]].region "
+                      "or lower its rate", file=sys.stderr, flush=True)
+
+    def _projected_particles(self, time: float) -> int:
+        """Particles expected in the domain at ``time`` (s): those there now plus what the
+        insertion streams still owe by then (removals are not foreseen)."""
+        sim = self.sim
+        if sim.inserter is None:
+            return sim.n_particles
+        return sim.n_particles + sum(max(0, stream.owed(time) - stream.inserted)
+                                     for stream in sim.inserter.streams)
+
+    def _seconds_left(self, record) -> float:
+        """Wall time to ``duration``: the cost so far per particle-step times the particle-steps
+        still to come (the streams' schedule included), so a pour that is still filling up does
+        not look shorter than it is."""
+        if self.work_done <= 0 or record["wall_seconds"] <= 0:
+            return float("nan")
+        seconds_per_particle_step = record["wall_seconds"] / self.work_done
+        dt = self.sim.time_step
+        steps_left = self.total_steps - record["step"]
+        samples = min(steps_left, PROJECTION_SAMPLES)
+        if samples <= 0:
+            return 0.0
+        work_left = sum(max(self._projected_particles(record["time"] + (k + 0.5) * steps_left / samples * dt), 1)
+                        for k in range(samples)) * steps_left / samples
+        return seconds_per_particle_step * work_left
+
+    def _print_progress(self, record):
+        if not self.progress:
+            return
+        left = self._seconds_left(record)
+        bound = "<=" if self.sim.case.simulation["stop_when_settled"] else "~"
+        duration = self.sim.case.simulation["duration"]
+        line = (f"t = {record['time']:.4g} / {duration:.4g} s  step {record['step']}  "
+                f"particles {record['particles']}  KE {record['kinetic_energy']:.3e} J  "
+                f"max overlap {100 * record['max_overlap_ratio']:.3f} % d  "
+                f"wall {record['wall_seconds']:.1f} s  left {bound} {_format_seconds(left)}")
+        print(line, file=sys.stderr, flush=True)
+
+    def execute(self) -> Path:
+        sim, writer = self.sim, self.writer
+        handlers = {}
+        if threading.current_thread() is threading.main_thread():
+            for signum in (signal.SIGINT, signal.SIGTERM):
+                handlers[signum] = signal.signal(signum, self._request_stop)
+        wall_start = _time.perf_counter()
+        status = "failed"  # unless the loop below ends normally
+        try:
+            if self.snapshot_every and not self.resuming:
+                writer.snapshot(sim.time, sim.step_count, sim.snapshot_data())
+            self.last_good = (sim.time, sim.step_count, sim.snapshot_data())
+            self._print_progress(self._log(wall_start))
+            status = self._loop(wall_start)
+        except OSError as error:  # a full disk or a vanished folder: keep what is written
+            status = "write failed"
+            self.stop_reason = (f"writing the run folder {self.out_dir} failed ({error}); the snapshots "
+                                "written before are intact: free space (or fix the folder) and go on with "
+                                f"`tdem simulate --resume {self.out_dir}`")
+        finally:
+            # an unstable run keeps its last good state; any other end keeps the current one
+            final = self.last_good if status == "unstable" else (sim.time, sim.step_count, sim.snapshot_data())
+            try:
+                writer.final(*final, {"status": status, "removed": len(sim.removed),
+                                      "neighbor_rebuilds": sim.neighbors.rebuilds,
+                                      "insertion_deficit": sim.inserter.deficit if sim.inserter else 0,
+                                      "leaked": self.leaks_reported, **sim.start_up_seconds()})
+                if sim.removed:
+                    writer.log_line({"removed_particles": sim.removed})
+            except OSError:
+                if status != "write failed":
+                    raise
+            finally:
+                writer.close()
+                for signum, handler in handlers.items():
+                    signal.signal(signum, handler)
+        if self.progress:
+            print(f"{status}: {sim.step_count} steps, t = {sim.time:.4g} s, {sim.n_particles} particles, "
+                  f"{len(sim.removed)} removed, {sim.neighbors.rebuilds} neighbour rebuilds, "
+                  f"wall {_time.perf_counter() - wall_start:.1f} s -> {self.out_dir}", file=sys.stderr)
+            start_up = sim.start_up_seconds()
+            print(f"start-up: set-up {start_up['setup_seconds']:.1f} s, first step "
+                  f"{start_up.get('first_step_seconds', 0.0):.1f} s (mostly compiling kernels; Taichi's "
+                  "offline cache in ~/.cache/taichi makes the next start of this scene faster)",
+                  file=sys.stderr)
+        if status == "unstable":
+            raise RuntimeError(self.stop_reason)
+        if status == "write failed":
+            raise OSError(self.stop_reason)
+        return self.out_dir
+
+    def _loop(self, wall_start) -> str:
+        """Step to the end; returns the status: completed, settled, interrupted or unstable."""
+        sim, writer = self.sim, self.writer
+        while sim.step_count < self.total_steps:
+            if self.stop_reason is not None:
+                return "interrupted"
+            # every boundary is a multiple of its interval, so a resumed run splits the steps
+            # exactly as the original did
+            targets = [self.total_steps, (sim.step_count // MAX_STEPS_PER_CHUNK + 1) * MAX_STEPS_PER_CHUNK,
+                       (sim.step_count // self.log_every + 1) * self.log_every]
+            for every in (self.snapshot_every, self.frame_every):
+                if every:
+                    targets.append((sim.step_count // every + 1) * every)
+            sim.advance(min(targets) - sim.step_count)
+            if sim.step_count % self.log_every == 0 or sim.step_count == self.total_steps:
+                record = self._log(wall_start)
+                problem = instability(self.sim, record, self.speed_limit) or self._leak(record)
+                if problem:
+                    self.stop_reason = problem
+                    return "unstable"
+                self.last_good = (sim.time, sim.step_count, sim.snapshot_data())
+                self._print_progress(record)
+                if (sim.case.simulation["stop_when_settled"]
+                        and (sim.inserter is None or sim.inserter.finished)
+                        and settled(record["slow_fraction"], record["max_speed"])):
+                    return "settled"
+            if self.snapshot_every and sim.step_count % self.snapshot_every == 0:
+                writer.snapshot(sim.time, sim.step_count, sim.snapshot_data())
+            if self.frame_every and sim.step_count % self.frame_every == 0:
+                self._write_frame()
+        return "completed"
+
+    def _leak(self, record) -> str | None:
+        """Particles that left the domain or lie behind a plane wall: a warning the first time
+        their number grows (a diagnosis of the first), and with ``simulation.leaks = "error"``
+        the reason to stop; None otherwise."""
+        if record["leaked"] <= self.leaks_reported:
+            return None
+        self.leaks_reported = record["leaked"]
+        message = f"{record['leaked']} particles leaked by t = {record['time']:.6g} s: {self.sim.describe_leak()}"
+        if self.sim.case.simulation["leaks"] == "error":
+            return message + ' (simulation.leaks = "error" stops the run)'
+        self.leak_warnings += 1
+        if self.leak_warnings <= MAX_LEAK_WARNINGS:
+            more = ("; further leaks are only counted (log.jsonl: leaked)"
+                    if self.leak_warnings == MAX_LEAK_WARNINGS else "")
+            print(f"warning: {message}{more}", file=sys.stderr, flush=True)
+        return None
+
+    def _write_frame(self):
+        """``output.frame_interval``: a PNG of the scene (view ``iso``) in ``frames/iso/``,
+        named by step, rendered from the state in memory (no snapshot needed)."""
+        import imageio.v3 as imageio
+
+        from .render.frames import FrameRenderer
+        from .render.scene import ParticleFrame, TypeTable, WallMesh, plane_in_box
+
+        sim = self.sim
+        if self.frames is None:
+            case, model = sim.case, sim.model
+            low, high = case.simulation["domain_min"], case.simulation["domain_max"]
+            walls = [WallMesh(mesh.name, mesh.vertices, mesh.faces) for mesh in case.mesh_walls]
+            walls += [cut for cut in (plane_in_box(wall.point, wall.normal, low, high) for wall in case.plane_walls)
+                      if cut is not None]
+            renderer = FrameRenderer(walls, view="iso", size=IN_RUN_FRAME_SIZE,
+                                     types=TypeTable(tuple(model.type_names), tuple(2.0 * model.type_radius)),
+                                     particle_bounds=(np.asarray(low), np.asarray(high)), title=case.name)
+            folder = self.out_dir / "frames" / "iso"
+            folder.mkdir(parents=True, exist_ok=True)
+            self.frames = (renderer, folder)
+        renderer, folder = self.frames
+        data = sim.particles(["position", "radius", "velocity", "particle_type", "particle_id"])
+        data = {"position": data["position"], "radius": data["radius"], "velocity": data["velocity"],
+                "type": data["particle_type"], "id": data["particle_id"], "time": sim.time, "step": sim.step_count}
+        imageio.imwrite(folder / f"{sim.step_count:09d}.png", renderer.render(ParticleFrame.from_data(data)))
+
+
+# Bytes a particle takes in one snapshot (id, type, radius, position, velocity, angular velocity
+# and the contact histories of a resumable state, ~20 doubles), rounded up, and a margin.
+SNAPSHOT_BYTES_PER_PARTICLE = 256
+DISK_MARGIN_BYTES = 50e6
+
+
+def _check_disk_space(out_dir: Path, n_snapshots: int, n_particles: int):
+    """Refuse to start a run whose snapshots cannot fit on the disk of ``out_dir``."""
+    import shutil
+
+    folder = Path(out_dir).absolute()
+    while not folder.exists():
+        folder = folder.parent
+    if not folder.is_dir():
+        raise OSError(f"cannot make the run folder {out_dir}: {folder} is a file")
+    need = n_snapshots * n_particles * SNAPSHOT_BYTES_PER_PARTICLE + DISK_MARGIN_BYTES
+    free = shutil.disk_usage(folder).free
+    if need > free:
+        raise OSError(f"the run needs about {need / 1e9:.3g} GB for {n_snapshots} snapshots of up to "
+                      f"{n_particles} particles, and {folder} has {free / 1e9:.3g} GB free: free space, "
+                      "choose another --out, or raise output.snapshot_interval")
+
+
+def _format_seconds(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "?"
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
