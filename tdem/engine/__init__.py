@@ -1,9 +1,8 @@
 """The engine: particle state, neighbour list, walls, the force pass and the integrator.
 
-Every kernel here is compiled once per process for each choice of what it contains (the contact
-slots, whether the scene has mesh walls, one thread or many) and fed the scene as data: arrays
-(Taichi ndarrays, any size) and run-time scalars. Two Simulations of different scenes with the
-same physics so share their compiled kernels, and Taichi's offline cache (``~/.cache/taichi``)
-keeps them for later processes. The engine imports nothing from the command line or the
-renderer.
+An :class:`~tdem.engine.engine.Engine` holds every field a scene needs, sized for a class of
+scenes, and the kernels compiled for them; scenes of the same physics share engines
+(:mod:`tdem.engine.pool`) and reach the kernels as data — scene scalars, walls, parameter
+tables — so a process compiles each kernel a few times, not once per scene. The engine imports
+nothing from the command line or the renderer.
 """
