@@ -127,6 +127,15 @@ def inside_domain(scene: ti.template(), position):
     return inside
 
 
+@ti.func
+def _forget_old_row(rows: ti.template(), s):
+    """Particle s had no row in the previous list (nothing to carry over)."""
+    rows.old_start[s] = 0
+    rows.old_count[s] = 0
+    rows.old_lower[s] = 0
+    rows.old_owned_start[s] = 0
+
+
 @ti.data_oriented
 class NeighborKernels:
     """The rebuild's kernels for an engine's rows (``engine.rows``) and scene scalars; the pair
@@ -302,10 +311,7 @@ class NeighborKernels:
                 rows.old_lower[s] = rows.lower[s]
                 rows.old_owned_start[s] = rows.owned_start[s]
             else:
-                rows.old_start[s] = 0
-                rows.old_count[s] = 0
-                rows.old_lower[s] = 0
-                rows.old_owned_start[s] = 0
+                _forget_old_row(rows, s)
         ti.loop_config(serialize=serial)
         for k in range(total):
             old_pairs.index[k] = pairs.index[k]
@@ -325,10 +331,7 @@ class NeighborKernels:
         rows = ti.static(self.engine.rows)
         ti.loop_config(serialize=serial)
         for s in range(n):
-            rows.old_start[s] = 0
-            rows.old_count[s] = 0
-            rows.old_lower[s] = 0
-            rows.old_owned_start[s] = 0
+            _forget_old_row(rows, s)
 
 
 def bin_triangles(corners: np.ndarray, origin, dims, cell_size: float, margin: float):
