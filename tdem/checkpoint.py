@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 
+
 def snapshot_data(sim) -> dict:
     """The state in the run.h5 snapshot layout, sorted by particle id, with the contact
     histories (for resuming) as extra datasets."""
@@ -28,8 +29,8 @@ def snapshot_data(sim) -> dict:
     if sim.triangles.n:
         extra["mesh_triangle"] = sim.state.mesh_triangle.to_numpy()[: sim.state.count][order]
         extra["mesh_contact_point"] = sim.state.mesh_point.to_numpy()[: sim.state.count][order]
-        extra.update(_history_datasets(sim, 
-            "mesh", sim.state.mesh_history.to_numpy()[: sim.state.count][order]))
+        extra.update(_history_datasets(sim, "mesh",
+                                       sim.state.mesh_history.to_numpy()[: sim.state.count][order]))
     resume = {"next_id": int(sim.state.next_id), "streams": []}
     for stream in (sim.inserter.streams if sim.inserter else []):
         resume["streams"].append({"inserted": stream.inserted, "deficit": stream.deficit,
@@ -47,10 +48,12 @@ def snapshot_data(sim) -> dict:
         "attrs": {"resume_state": json.dumps(resume)},
     }
 
+
 def _history_datasets(sim, prefix: str, history: np.ndarray) -> dict:
     """Contact histories as snapshot datasets, one per part (``<prefix>_tangential_displacement``,
     m, and with EPSD ``<prefix>_rolling_torque``, N·m)."""
     return {f"{prefix}_{name}": history[..., first:end] for name, first, end in sim.slots.history_parts}
+
 
 def _saved_history(sim, snapshot: dict, prefix: str):
     """The parts of :meth:`_history_datasets` joined again (None if the snapshot has none);
@@ -62,6 +65,7 @@ def _saved_history(sim, snapshot: dict, prefix: str):
     parts = [np.asarray(snapshot[f"{prefix}_{name}"]) if f"{prefix}_{name}" in snapshot
              else np.zeros(base.shape[:-1] + (end - first,)) for name, first, end in sim.slots.history_parts]
     return np.concatenate(parts, axis=-1)
+
 
 def restore(sim, snapshot: dict):
     """Continue from a snapshot of :meth:`snapshot_data` (as :func:`read_snapshot` gives it):
@@ -90,7 +94,9 @@ def restore(sim, snapshot: dict):
             saved = np.asarray(saved_all)[saved_row]
             values[: state.count, : saved.shape[1]] = saved
             target.from_numpy(values)
-    owner, neighbour, _ = sim.neighbors.pairs_numpy(state.count)
+    # every slot of the new list: its row, the pair's owned position, whether the row owns it
+    owner, position, owned = sim.neighbors.owned_positions(state.count)
+    neighbour = sim.neighbors.pairs.index.to_numpy()[: len(owner)]
     low = np.minimum(memory_ids[owner], memory_ids[neighbour])
     high = np.maximum(memory_ids[owner], memory_ids[neighbour])
     pairs = np.asarray(snapshot["contact_pair_id"], dtype=np.int64).reshape(-1, 2)
@@ -103,7 +109,6 @@ def restore(sim, snapshot: dict):
         match = saved_keys[by_key][found] == wanted
         history = sim.neighbors.pairs.history.to_numpy()
         saved_history = _saved_history(sim, snapshot, "contact")[by_key][found]
-        _, position, owned = sim.neighbors.owned_positions(state.count)  # each pair's own slot
         history[position[owned]] = np.where(match[owned, None], saved_history[owned], 0.0)
         sim.neighbors.pairs.history.from_numpy(history)
     for stream, saved in zip(sim.inserter.streams if sim.inserter else [], resume["streams"]):

@@ -44,6 +44,7 @@ def describe_leak(sim) -> str:
                   "may go (enlarge simulation.domain_min / domain_max)")
     return f"{where}; {cause}"
 
+
 def deepest_contact(sim, index: int) -> str:
     """What particle ``index`` (memory order) overlaps most: another particle, a plane wall
     or a mesh wall, with the overlap (m)."""

@@ -12,16 +12,7 @@ import taichi as ti
 
 from tdem.contact import ContactSlots
 from tdem.contact.laws import make_contact_law
-
-
-class _Row(tuple):
-    """(names, row vector) in Taichi scope: ``row.name`` is the name's entry."""
-
-    def __getattr__(self, name):
-        from taichi.lang import impl
-
-        names, values = self
-        return impl.subscript(None, values, names.index(name))
+from tdem.engine.views import TableRow  # how the engine hands the law its parameters
 
 
 @functools.lru_cache(maxsize=None)
@@ -38,7 +29,7 @@ def _kernel(slots: ContactSlots):
                  new_history: ti.types.ndarray()):
         for k in range(overlap.shape[0]):
             row = ti.Vector([parameters[k, c] for c in ti.static(range(len(names)))], dt=ti.f64)
-            pair = ti.static(_Row((names, row)))
+            pair = ti.static(TableRow((names, row)))
             n = ti.Vector([normal[k, 0], normal[k, 1], normal[k, 2]], dt=ti.f64)
             v_t = ti.Vector([tangential_velocity[k, 0], tangential_velocity[k, 1], tangential_velocity[k, 2]], dt=ti.f64)
             w = ti.Vector([spin[k, 0], spin[k, 1], spin[k, 2]], dt=ti.f64)

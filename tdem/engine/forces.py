@@ -62,7 +62,6 @@ class ContactForces:
                  engine):
         self.slots = slots
         self.engine = engine
-        self.functions = engine.forces
         self.type_table = parameter_table(slots, type_pairs)
         self.wall_table = parameter_table(slots, wall_pairs)
         self.names = slots.parameter_names
