@@ -10,25 +10,20 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 __all__ = ["add_export_target", "add_import_command", "command_export_liggghts", "command_import_liggghts"]
 
 
 def _load_case(args):
-    from ..case import load_case, parse_override
-    from ..case import case_path_for_model
+    """The case of ``CASE``/``--case PATH`` or ``--model NAME`` (exactly one), read as every
+    command reads it (:func:`tdem.cli.common.load_from_args`)."""
+    from .common import load_from_args
 
-    overrides = dict(parse_override(text) for text in (getattr(args, "set", None) or []))
     if getattr(args, "case", None) and getattr(args, "model", None):
         raise ValueError("give a case file or --model NAME, not both")
-    if getattr(args, "case", None):
-        path = Path(args.case)
-    elif getattr(args, "model", None):
-        path = case_path_for_model(args.model)
-    else:
+    if not getattr(args, "case", None) and not getattr(args, "model", None):
         raise ValueError("give a case file (CASE / --case PATH) or --model NAME")
-    return load_case(path, overrides=overrides, quick=getattr(args, "quick", False))
+    return load_from_args(args)
 
 
 def command_export_liggghts(args) -> int:
