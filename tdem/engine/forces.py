@@ -20,7 +20,7 @@ import taichi as ti
 from ..contact import ContactSlots, pair_parameters
 from ..contact.laws import make_contact_law
 from ..mesh import FACE, SAME_POINT_FRACTION
-from .neighbors import PAIR_RESULT_SIZE
+from .neighbors import PAIR_RESULT_SIZE, plane_bit
 from .views import TableRow, write_rows
 from .walls import PlaneWalls, TriangleWalls, closest_on, contains, feature_vertices, owns, signed_distance
 
@@ -220,16 +220,19 @@ class ForceFunctions:
                 torque += ti.Vector([result[3], result[4], result[5]])
                 worst_overlap = ti.max(worst_overlap, overlap)
         reach = scene.reach
+        near = neighbors.plane_mask[p]  # the planes within reach until the next rebuild
         for wall in range(scene.n_planes):
-            overlap = own_radius - signed_distance(planes, wall, state.position[p])
-            new_history = ti.Vector([0.0] * self.history_size, dt=f64)
-            if overlap > -reach:
-                wall_force, wall_torque, new_history = self.wall_contact(
-                    state, tables, p, planes.normal[wall], overlap, wall, state.wall_history[p, wall], time_step)
-                force += wall_force
-                torque += wall_torque
-                worst_overlap = ti.max(worst_overlap, overlap)
-            state.wall_history[p, wall] = new_history
+            if near & plane_bit(wall):
+                overlap = own_radius - signed_distance(planes, wall, state.position[p])
+                new_history = ti.Vector([0.0] * self.history_size, dt=f64)
+                if overlap > -reach:
+                    wall_force, wall_torque, new_history = self.wall_contact(
+                        state, tables, p, planes.normal[wall], overlap, wall, state.wall_history[p, wall],
+                        time_step)
+                    force += wall_force
+                    torque += wall_torque
+                    worst_overlap = ti.max(worst_overlap, overlap)
+                state.wall_history[p, wall] = new_history
         if ti.static(self.has_mesh):
             # nothing to do (and nothing to rewrite) for a particle with no candidate triangle and
             # no mesh contact (its slots fill from the first: an empty first slot means none)

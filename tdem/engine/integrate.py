@@ -74,7 +74,8 @@ class StepKernels:
         """
         state, rows, scene = ti.static(self.engine.state, self.engine.rows, self.engine.scene)
         neighbors = ti.static(NeighborArrays(rows.start, rows.count, rows.lower, rows.owned_start, pairs.index,
-                                             pairs.history, pairs.mirror, pairs.result, rows.triangle_start,
+                                             pairs.history, pairs.mirror, pairs.result, rows.plane_mask,
+                                             rows.triangle_start,
                                              rows.triangle_count, triangle_index))
         planes, triangles = ti.static(self.engine.planes, self.engine.triangles)
         tables, flags = ti.static(self.engine.tables, self.engine.flags)

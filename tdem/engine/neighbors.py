@@ -22,7 +22,7 @@ import numpy as np
 import taichi as ti
 
 from .views import new_field, write_rows
-from .walls import closest_on
+from .walls import closest_on, signed_distance
 
 f64 = ti.f64
 # Upper bound on the number of grid cells; beyond it the cells are made larger (memory bound).
@@ -32,15 +32,18 @@ INITIAL_PAIRS_PER_PARTICLE = 16
 GROWTH_FACTOR = 1.5
 # force on the owner (3), torque on the other particle (3), overlap (1)
 PAIR_RESULT_SIZE = 7
+# The plane walls near a particle, as the bits of one i32 (``plane_mask``): bit k for plane k
+# below the last bit, the last bit for "some plane from it on" (those are then all visited).
+PLANE_MASK_LAST_BIT = 30
 
 # What the force pass reads of the list.
 NeighborArrays = namedtuple("NeighborArrays", (
     "start", "count", "lower", "owned_start", "pair_index", "pair_history", "pair_mirror", "pair_result",
-    "triangle_start", "triangle_count", "triangle_index"))
+    "plane_mask", "triangle_start", "triangle_count", "triangle_index"))
 # The list's per-particle rows and the rebuild's own fields (an engine's ``rows``).
 RowFields = namedtuple("RowFields", (
     "start", "count", "lower", "owned_count", "owned_start", "old_start", "old_count", "old_lower", "old_owned_start",
-    "triangle_start", "triangle_count", "cell_of", "order", "cell_count", "cell_start", "cell_fill",
+    "plane_mask", "triangle_start", "triangle_count", "cell_of", "order", "cell_count", "cell_start", "cell_fill",
     "cell_triangle_start", "cell_triangle_index"))
 
 
@@ -50,7 +53,7 @@ def row_fields(particles: int, cells: int, cell_triangle_entries: int) -> RowFie
     per_cell = lambda: new_field(ti.i32, cells + 2)  # noqa: E731
     return RowFields(start=per_particle(1), count=per_particle(), lower=per_particle(), owned_count=per_particle(),
                      owned_start=per_particle(1), old_start=per_particle(1), old_count=per_particle(),
-                     old_lower=per_particle(), old_owned_start=per_particle(1),
+                     old_lower=per_particle(), old_owned_start=per_particle(1), plane_mask=per_particle(),
                      triangle_start=per_particle(1), triangle_count=per_particle(),
                      cell_of=per_particle(), order=per_particle(), cell_count=per_cell(), cell_start=per_cell(),
                      cell_fill=per_cell(), cell_triangle_start=per_cell(),
@@ -125,6 +128,12 @@ def inside_domain(scene: ti.template(), position):
         if position[axis] < low[axis] or position[axis] > high[axis]:
             inside = False
     return inside
+
+
+@ti.func
+def plane_bit(wall):
+    """The bit of ``plane_mask`` that stands for plane ``wall``."""
+    return 1 << ti.min(wall, PLANE_MASK_LAST_BIT)
 
 
 @ti.func
@@ -243,6 +252,23 @@ class NeighborKernels:
                 rows.count[s] = found
                 rows.lower[s] = below
                 rows.owned_count[s] = found - below
+                self.near_planes(s)
+
+    @ti.func
+    def near_planes(self, s):
+        """Mark in ``plane_mask[s]`` the plane walls within r + skin of particle s: until the
+        next rebuild it moves less than half the skin, so the others cannot touch it (their
+        contact histories are zero; zeroed here too, so that a far wall never keeps one)."""
+        rows, scene, state = ti.static(self.engine.rows, self.engine.scene, self.engine.state)
+        planes = ti.static(self.engine.planes)
+        mask = 0
+        for wall in range(scene.n_planes):
+            if signed_distance(planes, wall, state.position[s]) < state.radius[s] + scene.skin:
+                mask |= plane_bit(wall)
+        for wall in range(scene.n_planes):
+            if mask & plane_bit(wall) == 0:
+                state.wall_history[s, wall] = ti.Vector([0.0] * self.history_size, dt=f64)
+        rows.plane_mask[s] = mask
 
     @ti.kernel
     def link_mirrors(self, n: ti.i32, pairs: ti.template(), serial: ti.template()):
