@@ -9,20 +9,27 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import trimesh
 
 from .primitives import welded_mesh
+
+
+def stl_text(vertices: np.ndarray, faces: np.ndarray) -> str:
+    """ASCII STL of the triangles ``faces`` (T, 3 vertex indices) of ``vertices`` (V, 3; m),
+    every coordinate as it reads back exactly."""
+    return trimesh.Trimesh(np.asarray(vertices, float), np.asarray(faces), process=False).export(
+        file_type="stl_ascii")
 
 
 def write_stl(mesh: trimesh.Trimesh, path: str | Path, ascii: bool = True) -> Path:
     """Write ``mesh`` to ``path`` as STL (ASCII unless ``ascii`` is False); returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    data = mesh.export(file_type="stl_ascii" if ascii else "stl")
-    if isinstance(data, str):
-        path.write_text(data)
+    if ascii:
+        path.write_text(stl_text(mesh.vertices, mesh.faces))
     else:
-        path.write_bytes(data)
+        path.write_bytes(mesh.export(file_type="stl"))
     return path
 
 

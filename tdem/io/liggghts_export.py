@@ -27,6 +27,7 @@ import numpy as np
 
 from .. import __version__
 from ..case import CaseError, CaseSpec
+from ..geometry.stl import stl_text
 from ..insertion import MAX_ATTEMPTS_PER_PARTICLE  # fix insert `maxattempt`: the same tries as tdem
 from ..model import build_model
 from ..run_loop import DEFAULT_LOG_LINES
@@ -123,23 +124,6 @@ def _seeds(case_seed: int, count: int) -> list[int]:
             seeds.append(candidate)
         candidate += 1
     return seeds
-
-
-def _stl_text(name: str, vertices: np.ndarray, faces: np.ndarray) -> str:
-    """ASCII STL (LIGGGHTS reads only ASCII) with coordinates that read back exactly."""
-    corners = vertices[faces]
-    normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    lines = [f"solid {name}"]
-    for normal, triangle in zip(normals, corners):
-        lines.append("  facet normal " + " ".join(_number(c) for c in normal))
-        lines.append("    outer loop")
-        for corner in triangle:
-            lines.append("      vertex " + " ".join(_number(c) for c in corner))
-        lines.append("    endloop")
-        lines.append("  endfacet")
-    lines.append(f"endsolid {name}")
-    return "\n".join(lines) + "\n"
 
 
 def _check_supported(case: CaseSpec) -> list[str]:
@@ -348,7 +332,7 @@ def _wall_lines(case: CaseSpec, wall_type_of: dict, ids: _UniqueIds) -> tuple[li
     for mesh in case.mesh_walls:
         mesh_id = ids("mesh_", mesh.name)
         file_name = f"{MESH_FOLDER}/{mesh_id[len('mesh_'):]}.stl"
-        meshes[file_name] = _stl_text(mesh.name, mesh.vertices, mesh.faces)
+        meshes[file_name] = stl_text(mesh.vertices, mesh.faces)  # LIGGGHTS reads ASCII STL only
         precision = _mesh_precision(mesh)
         extra = f" precision {_number(precision)}" if precision is not None else ""
         lines.append(f"fix             {mesh_id} all mesh/surface file {file_name} type "
