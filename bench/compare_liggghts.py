@@ -13,7 +13,7 @@ as ns per particle-step and the ratio tdem / LIGGGHTS (< 1: tdem is faster).
 Scenes (beds "at rest": the lattice positions are handed to both codes unsettled; the fcc bed
 only sags elastically by ~1e-7 m in the warm-up; no dumps in either code):
 
-  a  fcc bed of monosized spheres (tdem.verification.lattice_bed_case: d = 10 mm, E = 60 GPa,
+  a  fcc bed of monosized spheres (tests/scenes.py: lattice_bed_case, d = 10 mm, E = 60 GPa,
      nu = 0.25, e = 0.3, mu = 0.5, rho = 2500 kg/m^3, dt = 0.2 T_R), box of five plane walls
   b  the same bed in the same box given as a triangle mesh (lattice_bed_case(walls="mesh"))
   c  binary bed, size ratio 4: the fcc bed of d = 10 mm spheres with D = 40 mm spheres embedded on
@@ -49,6 +49,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))  # tests/scenes.py: the shared scenes
 
 STEPS = 1000
 WARMUP_STEPS = 300
@@ -89,7 +90,7 @@ def _fcc_shape(size: int) -> tuple[int, int]:
 def _binary_case(size: int):
     """The fcc bed of small spheres with large (SIZE_RATIO x) spheres embedded (see the docstring)."""
     from tdem.case import parse_case
-    from tdem.verification import _base, _material
+    from tdem.verification import case_dict, material_entry
 
     grain, wall = _materials()
     d, big = DIAMETER, SIZE_RATIO * DIAMETER
@@ -110,9 +111,9 @@ def _binary_case(size: int):
     planes = [("floor", (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)),
               ("x_min", (low, 0.0, 0.0), (1.0, 0.0, 0.0)), ("x_max", (high, 0.0, 0.0), (-1.0, 0.0, 0.0)),
               ("y_min", (0.0, low, 0.0), (0.0, 1.0, 0.0)), ("y_max", (0.0, high, 0.0), (0.0, -1.0, 0.0))]
-    raw = _base(1.0, 0.2, (0.0, 0.0, -9.81),
+    raw = case_dict(1.0, 0.2, (0.0, 0.0, -9.81),
                 ([low - d, low - d, -d], [high + d, high + d, top + d]),
-                [_material("grain", grain), _material("wall", wall)],
+                [material_entry("grain", grain), material_entry("wall", wall)],
                 [{"materials": ["grain", "grain"], "restitution": 0.3, "friction": 0.5},
                  {"materials": ["grain", "wall"], "restitution": 0.3, "friction": 0.5}],
                 [{"name": "small", "diameter": d, "material": "grain"},
@@ -128,7 +129,7 @@ def _binary_case(size: int):
 def _binary_positions(columns: int, layers: int, d: float, big: float):
     from scipy.spatial import cKDTree
 
-    from tdem.verification import lattice_positions
+    from scenes import lattice_positions
 
     r, R = 0.5 * d, 0.5 * big
     small = lattice_positions("fcc", columns, layers, d)
@@ -159,7 +160,7 @@ def _binary_positions(columns: int, layers: int, d: float, big: float):
 
 
 def build_case(scene: str, size: int):
-    from tdem.verification import lattice_bed_case
+    from scenes import lattice_bed_case
 
     if scene in ("a", "b"):
         grain, wall = _materials()

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))  # tests/scenes.py: the shared scenes
 QUANTITIES = ("position", "velocity", "angular_velocity", "force", "torque")
 
 
@@ -34,7 +35,8 @@ def _state(sim) -> dict:
 
 
 def _bed(walls: str, columns: int = 7):
-    from tdem.verification import Material, lattice_bed_case
+    from tdem.verification import Material
+    from scenes import lattice_bed_case
 
     return lattice_bed_case("fcc", columns=columns, layers=12, diameter=0.01, particle=Material(6e10, 0.25, 2500.0),
                             wall=Material(6e10, 0.25, 2500.0), restitution=0.3, friction=0.5,

@@ -1,6 +1,6 @@
 """The seam test of the mesh contact rule in tdem and in LIGGGHTS 3.8, side by side.
 
-Nine elastic, frictionless bounces (tdem.verification.ridge_bounce_case): a sphere (d = 20 mm,
+Nine elastic, frictionless bounces (tests/scenes.py: ridge_bounce_case): a sphere (d = 20 mm,
 E = 700 MPa on a 7 GPa wall) falls at 1 m/s along a face normal onto a convex ridge of 7.5°, 30°
 and 90°, 0.5 mm beside it on either face (it must leave along that face's normal), or onto the
 ridge itself (it must leave along its incoming direction). The same deck runs in LIGGGHTS
@@ -21,12 +21,13 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/scenes.py
 
 from tdem.io.liggghts_dump import read_dump_frames  # noqa: E402
 from tdem.io.liggghts_export import DECK_NAME, write_deck  # noqa: E402
 from tdem.runtime import init_taichi  # noqa: E402
 from tdem.simulation import Simulation  # noqa: E402
-from tdem.verification import exit_errors, ridge_bounce_case  # noqa: E402
+from scenes import exit_errors, ridge_bounce_case  # noqa: E402
 
 
 def liggghts_velocities(case, folder: Path) -> np.ndarray:

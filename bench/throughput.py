@@ -15,6 +15,9 @@ import json
 import subprocess
 import sys
 import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/scenes.py: the shared scenes
 
 STEPS = 2000
 WARMUP_STEPS = 300
@@ -27,7 +30,8 @@ def measure(size: int, threads: int, steps: int, walls: str, arch: str = "cpu") 
 
     init_taichi(arch=arch, threads=threads if arch == "cpu" else None)
     from tdem.simulation import Simulation
-    from tdem.verification import Material, lattice_bed_case
+    from tdem.verification import Material
+    from scenes import lattice_bed_case
 
     columns, layers = BEDS[size]
     case = lattice_bed_case("fcc", columns=columns, layers=layers, diameter=0.01,

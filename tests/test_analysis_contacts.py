@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from tdem.analysis._testing import box_mesh, cscl, fcc, simple_cubic
-from tdem.analysis.benchmark import rock_salt_bed
+from lattices import box_mesh, cscl, fcc, simple_cubic
+from lattices import rock_salt_bed
 from tdem.analysis.contacts import (contact_pairs, contact_pairs_brute_force, contacts_per_particle,
                                     coordination_numbers, wall_contacts)
 from tdem.analysis.runfile import MeshWall, Packing, PlaneWall

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from tdem.analysis._testing import fcc, simple_cubic
+from lattices import fcc, simple_cubic
 from tdem.analysis.density import packing_density, vertical_profiles
 from tdem.analysis.intersections import (disc_rectangle_area, spherical_cap_volume, sphere_box_volume,
                                          sphere_cylinder_volume, surface_fraction_in_box,

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from tdem.analysis._testing import fcc
+from lattices import fcc
 from tdem.analysis.rdf import radial_distribution, rdf_peaks, type_rdfs
 from tdem.analysis.regions import BoxRegion, CylinderRegion
 from tdem.analysis.runfile import Packing

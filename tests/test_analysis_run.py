@@ -3,12 +3,13 @@ container, whose every quantity is known."""
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from tdem.analysis import analyze_run, compare_runs
-from tdem.analysis._testing import MODEL_A_CASE_TOML, box_mesh, simple_cubic, write_run
+from lattices import MODEL_A_CASE_TOML, box_mesh, simple_cubic, write_run
 
 D_LARGE, D_SMALL = 0.02, 0.005  # m
 LAYERS = 8
@@ -102,8 +103,10 @@ def test_analysis_does_not_import_taichi():
 
 
 def test_benchmark_bed_is_analysed_end_to_end(tmp_path, capsys):
-    """The timing script on a small bed: a run folder of exactly the asked-for spheres, analysed."""
-    from tdem.analysis.benchmark import main
+    """The timing script (bench/analysis_speed.py) on a small bed: a run folder of exactly the
+    asked-for spheres, analysed."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+    from analysis_speed import main
 
     assert main(["--particles", "12000", "--out", str(tmp_path)]) == 0
     assert "whole analyze_run" in capsys.readouterr().out

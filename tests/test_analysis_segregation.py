@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from tdem.analysis._testing import simple_cubic
+from lattices import simple_cubic
 from tdem.analysis.density import vertical_profiles
 from tdem.analysis.regions import BoxRegion
 from tdem.analysis.runfile import Packing

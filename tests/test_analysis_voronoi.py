@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
-from tdem.analysis._testing import cscl, fcc
+from lattices import cscl, fcc
 from tdem.analysis.regions import BoxRegion, CylinderRegion
 from tdem.analysis.runfile import Packing
 from tdem.analysis.voronoi import cell_volume_histogram, local_packing_density, radical_cells

@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 from tdem.case import CaseError
-from tdem.contact import VACUUM_PERMITTIVITY, ContactSlots, cohesion_force_numpy, hooke_contact_time, \
-    hooke_damping, pair_parameters
+from tdem.contact import VACUUM_PERMITTIVITY, ContactSlots, cohesion_force_numpy, pair_parameters
 from tdem.model import hertz_max_overlap
 from tdem.simulation import Simulation
-from tdem.verification import Material, fine_powder_pour_case, impact_case, incline_case, measure_impact
+from tdem.verification import Material, impact_case, incline_case, measure_impact
+from scenes import fine_powder_pour_case
 
 GRAVITY = 9.81  # m/s², incline_case's
 HAMAKER = 1e-19  # J
@@ -410,7 +410,7 @@ def test_the_epsd_rolling_springs_survive_a_snapshot_and_restore():
     """EPSD's rolling spring torque is contact history (pairs and walls): a run restored from a
     snapshot continues bit-identically to the run that wrote it."""
     from tdem.case import parse_case
-    from tdem.verification import lattice_bed_case
+    from scenes import lattice_bed_case
 
     bed = lattice_bed_case("fcc", columns=3, layers=3, particle=SOFT_GRAIN, wall=SOFT_GRAIN)
     raw = dict(bed.resolved)

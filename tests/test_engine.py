@@ -10,7 +10,8 @@ import numpy as np
 
 from tdem.engine import pool
 from tdem.simulation import Simulation
-from tdem.verification import Material, lattice_bed_case
+from tdem.verification import Material
+from scenes import lattice_bed_case
 
 SCENES = 1000
 

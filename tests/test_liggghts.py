@@ -242,7 +242,7 @@ def fcc_dump_columns(case, displacement=0.0):
 
 def test_dumps_import_into_a_run_folder_that_analyses_like_tdems(tmp_path):
     from tdem.analysis import analyze_run
-    from tdem.verification import lattice_bed_case
+    from scenes import lattice_bed_case
 
     case = lattice_bed_case("fcc", columns=5, layers=6, duration=0.01)
     dt = build_model(case).step.time_step
@@ -270,7 +270,7 @@ def test_dumps_import_into_a_run_folder_that_analyses_like_tdems(tmp_path):
 
 
 def test_dumps_of_another_case_are_refused(tmp_path):
-    from tdem.verification import lattice_bed_case
+    from scenes import lattice_bed_case
 
     case = lattice_bed_case("fcc", columns=3, layers=2)
     columns = fcc_dump_columns(case)
@@ -309,7 +309,7 @@ def test_cli_entries_export_and_import(tmp_path, capsys):
     args = parser.parse_args(["export", "liggghts", "--model", "F", "--out", str(tmp_path / "deck_F")])
     assert args.handler(args) == 0 and (tmp_path / "deck_F" / "meshes" / "thesis_container.stl").is_file()
 
-    from tdem.verification import lattice_bed_case
+    from scenes import lattice_bed_case
     case = lattice_bed_case("fcc", columns=3, layers=2)
     case_file = tmp_path / "bed.toml"
     from tdem.case import resolved_toml

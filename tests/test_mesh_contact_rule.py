@@ -15,7 +15,7 @@ import trimesh
 from tdem.case import parse_case
 from tdem.mesh import mesh_contacts
 from tdem.simulation import Simulation
-from tdem.verification import RIDGE_ANGLES, exit_errors, ridge_bounce_case, ridge_mesh
+from scenes import RIDGE_ANGLES, exit_errors, ridge_bounce_case, ridge_mesh
 
 RADIUS = 0.01  # m
 GRAVITY = 9.81  # m/s²
@@ -67,7 +67,7 @@ def mesh_slots(sim):
 
 
 def test_a_sphere_bouncing_beside_or_on_a_convex_ridge_leaves_along_the_closest_features_normal(tmp_path):
-    """Nine bounces in one scene (tdem.verification.ridge_bounce_case): at 7.5°, 30° and 90°,
+    """Nine bounces in one scene (tests/scenes.py: ridge_bounce_case): at 7.5°, 30° and 90°,
     0.5 mm beside the ridge on either face (exit along that face's normal), and on the ridge
     itself from a direction inside the ridge's own region (exit along that direction)."""
     case, expected = ridge_bounce_case(tmp_path)

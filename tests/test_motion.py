@@ -7,7 +7,8 @@ import pytest
 
 from tdem.case import parse_case
 from tdem.simulation import Simulation
-from tdem.verification import Material, incline_case, lattice_bed_case
+from tdem.verification import Material, incline_case
+from scenes import lattice_bed_case
 
 G = 9.81  # m/s²
 

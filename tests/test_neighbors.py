@@ -8,7 +8,7 @@ import tdem.simulation as simulation_module
 from tdem.case import parse_case
 from tdem.engine.neighbors import INITIAL_PAIRS_PER_PARTICLE
 from tdem.simulation import Simulation
-from tdem.verification import lattice_bed_case
+from scenes import lattice_bed_case
 
 
 def random_binary_gas(n_small=600, n_large=12, small=0.005, large=0.02, box=0.12, seed=3, skin=None):

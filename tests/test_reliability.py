@@ -20,7 +20,7 @@ import trimesh
 from tdem.case import parse_case
 from tdem.cli import main
 from tdem.simulation import Simulation
-from tdem.verification import Material, impact_case, incline_case, measure_impact
+from tdem.verification import impact_case, incline_case, measure_impact
 
 GRAVITY = 9.81  # m/s²
 

@@ -122,7 +122,7 @@ def test_the_settling_criterion_ignores_a_few_rattlers_but_waits_for_a_straggler
     """A bed at rest is settled; two slow rattlers (0.4 % of 510 spheres at 0.05 m/s) do not
     keep it going; one sphere still falling at 1 m/s does."""
     from tdem.simulation import SETTLED_FRACTION, SETTLED_MAX_SPEED, SETTLED_SPEED, Simulation
-    from tdem.verification import lattice_bed_case
+    from scenes import lattice_bed_case
 
     sim = Simulation(lattice_bed_case("fcc", columns=7, layers=12))
     n = sim.n_particles
@@ -166,7 +166,8 @@ def test_a_runaway_overlap_stops_the_run_with_a_diagnosis_and_the_last_good_stat
     names the particle and what to change, and keeps the last good state in /final."""
     from tdem.case import parse_case
     from tdem.simulation import Simulation
-    from tdem.verification import Material, lattice_bed_case
+    from tdem.verification import Material
+    from scenes import lattice_bed_case
 
     soft = Material(youngs_modulus=2.0e3)
     bed = lattice_bed_case("fcc", columns=3, layers=4, particle=soft, wall=soft, duration=0.5)
