@@ -22,6 +22,8 @@ else:  # pragma: no cover
 import numpy as np
 import tomli_w
 
+from .contact import registry
+
 __all__ = ["CaseError", "CaseSpec", "load_case", "parse_case", "resolved_toml"]
 
 
@@ -106,10 +108,8 @@ OUTPUT_KEYS = {
 }
 CONTACT_KEYS = {
     # the normal slot: Hertz (with Mindlin's tangential spring) or the linear spring-dashpot
-    "model": Key(("hertz_mindlin", "hooke"), "hertz_mindlin"),
-    "tangential": Key(("history", "none"), "history"),
-    "rolling": Key(("none", "cdt", "epsd"), "none"),
-    "cohesion": Key(("none", "van_der_waals", "electrostatic", "capillary"), "none"),
+    **{registry.CASE_KEY[slot]: Key(registry.case_values(slot), registry.case_values(slot)[0])
+       for slot in registry.SLOTS},
     # m/s: the impact speed that sets Hooke's spring (its overlap matches Hertz's there); auto =
     # the scene's largest expected impact speed (simulation.max_impact_speed)
     "characteristic_velocity": Key("float", "auto", _positive, also_str=("auto",)),
@@ -561,32 +561,21 @@ def parse_case(raw: dict, source: str = "<case>", overrides: dict[str, Any] | No
     )
 
 
-# What each optional slot reads, and the [contact] value that turns it on.
-SLOT_PARAMETERS = (
-    ("rolling", ("cdt", "epsd"), "[[interaction]]", ("rolling_friction",)),
-    ("rolling", ("epsd",), "[[interaction]]", ("rolling_viscous_damping",)),
-    ("cohesion", ("van_der_waals",), "[[interaction]]", ("hamaker_constant",)),
-    ("cohesion", ("capillary",), "[[interaction]]", ("surface_tension", "liquid_bridge_volume")),
-    ("cohesion", ("electrostatic",), "[[particle_type]]", ("charge",)),
-    ("cohesion", ("electrostatic",), "[[wall]]", ("conducting",)),
-)
-
-
 def _check_contact_slots(file, contact, interactions, types, walls):
     """A parameter of a slot the case leaves out would be ignored: refuse it, naming the
     [contact] key that turns the slot on; a capillary pair needs both a liquid and a volume;
     Coulomb's force has no range of its own, so electrostatics needs an explicit cutoff."""
-    tables = {"[[interaction]]": interactions, "[[particle_type]]": types, "[[wall]]": walls}
-    for slot, turned_on_by, table, keys in SLOT_PARAMETERS:
-        if contact[slot] in turned_on_by:
+    tables = {registry.INTERACTION: interactions, registry.PARTICLE_TYPE: types, registry.WALL: walls}
+    for slot, turned_on_by, table, key in registry.ignored_keys():
+        case_key = registry.CASE_KEY[slot]
+        if contact[case_key] in turned_on_by:
             continue
         for where, entry in tables[table]:
-            for key in keys:
-                if entry.get(key, 0.0) != 0.0:
-                    choices = " or ".join(f'"{value}"' for value in turned_on_by)
-                    raise CaseError(file, f"{where}.{key}",
-                                    f"is {entry[key]!r}, but [contact].{slot} = \"{contact[slot]}\" would ignore "
-                                    f"it: set [contact].{slot} = {choices}, or remove the key")
+            if entry.get(key, 0.0) != 0.0:
+                choices = " or ".join(f'"{value}"' for value in turned_on_by)
+                raise CaseError(file, f"{where}.{key}",
+                                f"is {entry[key]!r}, but [contact].{case_key} = \"{contact[case_key]}\" would ignore "
+                                f"it: set [contact].{case_key} = {choices}, or remove the key")
     if contact["cohesion"] == "electrostatic" and contact["cohesion_range"] == "auto":
         raise CaseError(file, "[contact].cohesion_range",
                         "Coulomb's force between charges falls off as 1/r² and has no range of its own: give "

@@ -14,6 +14,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .case import CaseSpec
+from .contact import registry
 from .contact import (ContactSlots, ROLLING_INERTIA_FACTOR, VACUUM_PERMITTIVITY, cohesion_force_numpy, hooke_contact_time,
                       hooke_damping, hooke_stiffness, pair_parameters)
 
@@ -227,14 +228,10 @@ def contact_slots(case: CaseSpec, type_pairs: PairTable, wall_pairs: PairTable) 
     contact = case.contact
     def used(name):
         return bool(np.any(getattr(type_pairs, name) != 0) or np.any(getattr(wall_pairs, name) != 0))
-    rolling = contact["rolling"] if used("rolling_friction") else "none"
-    cohesion = contact["cohesion"]
-    needs = {"none": None, "van_der_waals": "hamaker_constant", "electrostatic": "coulomb_constant",
-             "capillary": "liquid_bridge_volume"}[cohesion]
-    if needs is not None and not used(needs):
-        cohesion = "none"
-    slots = ContactSlots(normal="hertz" if contact["model"] == "hertz_mindlin" else "hooke",
-                         tangential=contact["tangential"], rolling=rolling,
+    chosen = {slot: registry.from_case_value(slot, contact[registry.CASE_KEY[slot]]) for slot in registry.SLOTS}
+    rolling, cohesion = (chosen[slot].name if chosen[slot].used_if is None or used(chosen[slot].used_if) else "none"
+                         for slot in ("rolling", "cohesion"))
+    slots = ContactSlots(normal=chosen["normal"].name, tangential=chosen["tangential"].name, rolling=rolling,
                          limit_force=contact["limit_force"], tangential_damping=contact["tangential_damping"],
                          history_rotation=contact["history_rotation"])
     if cohesion == "none":

@@ -386,6 +386,30 @@ def test_each_slot_reads_only_its_own_parameters():
     assert sim.neighbors.skin == pytest.approx(sim.model.skin + sim.slots.reach)
 
 
+def test_every_registered_choice_is_complete():
+    """The contact registry's entries are the whole story of a slot choice: the case accepts
+    exactly its case values, every case key it names exists in its table, every parameter it
+    reads is computed, and its history parts sit after the tangential spring in slot order."""
+    from tdem import case as case_module
+    from tdem.contact import registry
+    from tdem.model import build_model
+
+    tables = {registry.INTERACTION: case_module.INTERACTION_KEYS, registry.PARTICLE_TYPE:
+              case_module.PARTICLE_TYPE_KEYS, registry.WALL: case_module.WALL_KEYS}
+    table = build_model(impact_case("wall")).type_pairs
+    for slot in registry.SLOTS:
+        key = case_module.CONTACT_KEYS[registry.CASE_KEY[slot]]
+        assert key.kind == registry.case_values(slot) and key.default == registry.case_values(slot)[0]
+        for entry in registry.choices(slot):
+            assert all(name in tables[where] for where, name in entry.case_keys), entry
+            slots = ContactSlots(**{slot: entry.name}, reach=1.0 if slot == "cohesion" and entry.name != "none"
+                                 else 0.0)
+            assert set(entry.parameters) <= set(pair_parameters(slots, table)), entry
+            columns = [column for part in slots.history_parts for column in range(part[1], part[2])]
+            assert columns == list(range(slots.history_size))
+            assert slots.history_size == 3 + sum(size for _, size in entry.history)
+
+
 @pytest.mark.parametrize("contact, extra, key", [
     ({}, {"rolling_friction": 0.1}, "rolling_friction"),
     ({"rolling": "cdt"}, {"rolling_friction": 0.1, "rolling_viscous_damping": 0.3}, "rolling_viscous_damping"),

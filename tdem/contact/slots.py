@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import registry
+
 # γ = −2 sqrt(5/6) β sqrt(S m*): the factor of LIGGGHTS' Hertz damping (Tsuji et al. 1992 form).
 SQRT_FIVE_SIXTHS = math.sqrt(5.0 / 6.0)
 # The permittivity of free space ε_0, F/m (CODATA 2018).
@@ -18,15 +20,15 @@ ROLLING_INERTIA_FACTOR = 1.4
 WILLETT_LINEAR = 1.05
 WILLETT_QUADRATIC = 2.5
 
-NORMAL_MODELS = ("hertz", "hooke")
-TANGENTIAL_MODELS = ("history", "none")
-ROLLING_MODELS = ("none", "cdt", "epsd")
-COHESION_MODELS = ("none", "van_der_waals", "electrostatic", "capillary")
+NORMAL_MODELS = tuple(entry.name for entry in registry.choices("normal"))
+TANGENTIAL_MODELS = tuple(entry.name for entry in registry.choices("tangential"))
+ROLLING_MODELS = tuple(entry.name for entry in registry.choices("rolling"))
+COHESION_MODELS = tuple(entry.name for entry in registry.choices("cohesion"))
 HISTORY_ROTATIONS = ("rescale", "project")
-# Components of the contact history: the tangential spring ξ_t (m), with EPSD its rolling
-# spring torque (N·m), with capillary bridges whether the bridge has formed (1) or not (0).
-# Name → (first, last + 1) column; the bridge flag follows whatever comes before it.
-TANGENTIAL_HISTORY = ("tangential_displacement", 0, 3)
+# Components of the contact history (name, first column, end column): the tangential spring
+# ξ_t (m) first, then what the chosen slots add (:mod:`tdem.contact.registry`): with EPSD the
+# rolling spring torque (N·m), with capillary bridges whether the bridge has formed (1) or not.
+TANGENTIAL_HISTORY = (registry.TANGENTIAL_SPRING[0], 0, registry.TANGENTIAL_SPRING[1])
 ROLLING_HISTORY = ("rolling_torque", 3, 6)
 LIQUID_BRIDGE_HISTORY = "liquid_bridge"
 
@@ -60,13 +62,17 @@ class ContactSlots:
     reach: float = 0.0
 
     def __post_init__(self):
-        for value, allowed in ((self.normal, NORMAL_MODELS), (self.tangential, TANGENTIAL_MODELS),
-                               (self.rolling, ROLLING_MODELS), (self.cohesion, COHESION_MODELS),
-                               (self.history_rotation, HISTORY_ROTATIONS)):
-            if value not in allowed:
-                raise ValueError(f"unknown contact slot {value!r} (allowed: {allowed})")
+        for slot in registry.SLOTS:
+            registry.choice(slot, getattr(self, slot))  # raises naming the allowed choices
+        if self.history_rotation not in HISTORY_ROTATIONS:
+            raise ValueError(f"unknown history rotation {self.history_rotation!r} (allowed: {HISTORY_ROTATIONS})")
         if (self.reach > 0.0) != (self.cohesion != "none"):
             raise ValueError("a cohesion slot needs a reach > 0 m, and only a cohesion slot has one")
+
+    @property
+    def choices(self) -> tuple:
+        """The registry entries of the four slots (normal, tangential, rolling, cohesion)."""
+        return tuple(registry.choice(slot, getattr(self, slot)) for slot in registry.SLOTS)
 
     @property
     def compiled(self) -> tuple[str, ...]:
@@ -82,11 +88,13 @@ class ContactSlots:
 
     @property
     def history_parts(self) -> tuple[tuple[str, int, int], ...]:
-        """What each contact remembers: (name, first column, end column)."""
-        parts = [TANGENTIAL_HISTORY] + ([ROLLING_HISTORY] if self.rolling == "epsd" else [])
-        if self.cohesion == "capillary":
-            end = parts[-1][2]
-            parts.append((LIQUID_BRIDGE_HISTORY, end, end + 1))
+        """What each contact remembers: (name, first column, end column) — the tangential spring,
+        then what each chosen slot adds, in slot order."""
+        parts = [TANGENTIAL_HISTORY]
+        for entry in self.choices:
+            for name, size in entry.history:
+                end = parts[-1][2]
+                parts.append((name, end, end + size))
         return tuple(parts)
 
     @property
@@ -98,16 +106,9 @@ class ContactSlots:
     @property
     def parameter_names(self) -> tuple[str, ...]:
         """The pair parameters the compiled law reads (the members of its parameter struct)."""
-        names = ["effective_radius", "normal_stiffness", "normal_damping"]
-        if self.tangential == "history":
-            names += ["tangential_stiffness", "tangential_damping", "friction"]
-        if self.rolling != "none":
-            names.append("rolling_friction")
-        if self.rolling == "epsd":
-            names.append("rolling_damping")
-        names += {"none": [], "van_der_waals": ["hamaker_constant", "minimum_separation"],
-                  "electrostatic": ["coulomb_constant", "contact_distance"],
-                  "capillary": ["capillary_force", "bridge_scale", "rupture_distance"]}[self.cohesion]
+        names = []
+        for entry in self.choices:
+            names += [name for name in entry.parameters if name not in names]
         return tuple(names)
 
 

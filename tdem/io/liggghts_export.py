@@ -27,6 +27,7 @@ import numpy as np
 
 from .. import __version__
 from ..case import CaseError, CaseSpec
+from ..contact import registry
 from ..geometry.stl import stl_text
 from ..insertion import MAX_ATTEMPTS_PER_PARTICLE  # fix insert `maxattempt`: the same tries as tdem
 from ..model import build_model
@@ -207,9 +208,9 @@ def _model_keywords(case: CaseSpec) -> tuple[str, str]:
     """(`model hertz|hooke tangential ... [rolling_friction cdt|epsd]`, the model options) shared
     by pair_style and wall/gran."""
     contact = case.contact
-    tangential = "history" if contact["tangential"] == "history" else "off"
-    normal = "hertz" if contact["model"] == "hertz_mindlin" else "hooke"
-    rolling = f" rolling_friction {contact['rolling']}" if contact["rolling"] != "none" else ""
+    normal, tangential, rolling = (registry.from_case_value(slot, contact[registry.CASE_KEY[slot]]).liggghts
+                                   for slot in ("normal", "tangential", "rolling"))
+    rolling = f" rolling_friction {rolling}" if rolling is not None else ""
     options = []
     if contact["limit_force"]:
         options.append("limitForce on")
