@@ -96,7 +96,12 @@ def main():
     group.add_argument("--write", type=Path, help="folder to write the final states into")
     group.add_argument("--compare", type=Path, help="folder of states written before")
     parser.add_argument("--scenes", nargs="+", help="only these scenes (default: all)")
+    parser.add_argument("--threads", type=int, default=None,
+                        help="CPU threads (1: every scene on the single-thread path; default all cores)")
     args = parser.parse_args()
+    from tdem.runtime import init_taichi
+
+    init_taichi(threads=args.threads)
     results = run_all(args.scenes)
     if args.write:
         args.write.mkdir(parents=True, exist_ok=True)

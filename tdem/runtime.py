@@ -60,6 +60,16 @@ def on_gpu() -> bool:
     return _started is not None and _started["arch"] == "gpu"
 
 
+def on_one_cpu_thread() -> bool:
+    """Whether Taichi runs on the CPU with one thread (``--threads 1``, or a one-core machine):
+    then a parallel kernel launch only adds its cost."""
+    if _started is None or _started["arch"] != "cpu":
+        return False
+    import taichi as ti
+
+    return ti.lang.impl.current_cfg().cpu_max_num_threads == 1
+
+
 def ensure_taichi() -> dict:
     """Start Taichi on the CPU unless it was started already."""
     return _started if _started is not None else init_taichi()

@@ -20,7 +20,7 @@ import numpy as np
 from .case import CaseSpec
 from .model import Model, build_model
 from .io.run_folder import latest_state, read_snapshot  # noqa: F401  (part of the API here)
-from .runtime import ensure_taichi, on_gpu
+from .runtime import ensure_taichi, on_gpu, on_one_cpu_thread
 
 # Settling criterion (stop_when_settled): the bed counts as settled when at least
 # SETTLED_FRACTION of the particles move slower than SETTLED_SPEED and none faster than
@@ -30,9 +30,14 @@ from .runtime import ensure_taichi, on_gpu
 # the rest had come to rest) is waited for.
 SETTLED_SPEED = 0.01  # m/s
 SETTLED_FRACTION = 0.995
-SETTLED_MAX_SPEED = 0.1  # Below this many particles a run uses one thread and many steps per kernel launch: a parallel
+SETTLED_MAX_SPEED = 0.1  # m/s
+# Below this many particles a run uses one thread and many steps per kernel launch: a parallel
 # kernel launch costs ~80 µs on the 2-core reference machine, more than the work it splits.
+# With one CPU thread every scene does.
 SERIAL_BELOW_PARTICLES = 1000
+# At most this many particle-steps per single-thread launch (about a second): Ctrl-C and SIGTERM
+# are handled between launches.
+SERIAL_PARTICLE_STEPS_PER_LAUNCH = 2_000_000
 # On a GPU one thread is far slower than a CPU core: only tiny scenes take the serial path there.
 SERIAL_BELOW_PARTICLES_GPU = 64
 
@@ -134,8 +139,10 @@ class Simulation:
 
     @property
     def serial(self) -> bool:
-        """Small scenes run on one thread, many steps per kernel launch."""
-        return self.state.count < (SERIAL_BELOW_PARTICLES_GPU if on_gpu() else SERIAL_BELOW_PARTICLES)
+        """Small scenes, and every scene on one CPU thread, run on one thread, many steps per
+        kernel launch."""
+        return on_one_cpu_thread() or self.state.count < (SERIAL_BELOW_PARTICLES_GPU if on_gpu()
+                                                          else SERIAL_BELOW_PARTICLES)
 
     def _compute_forces(self, spring_time_step: float | None = None):
         """The force pass; the springs advance by ``spring_time_step`` (s; default the step)."""
@@ -179,7 +186,8 @@ class Simulation:
                     compile_start = _time.perf_counter()
                     stepper.serial_steps(state.count, 0, fraction)
                     self.first_step_seconds = _time.perf_counter() - compile_start
-                result = stepper.serial_steps(state.count, remaining, fraction)
+                launch_steps = min(remaining, max(1, SERIAL_PARTICLE_STEPS_PER_LAUNCH // max(state.count, 1)))
+                result = stepper.serial_steps(state.count, launch_steps, fraction)
                 done, rebuild = abs(result), result < 0
             else:
                 done = 1
