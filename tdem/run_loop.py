@@ -1,6 +1,8 @@
-"""The outer loop of a run (:meth:`tdem.simulation.Simulation.run`): the schedule of log lines,
-progress, snapshots, frames and the settling check between chunks of steps, the run folder's
-writer, Ctrl-C and SIGTERM, the guard against instability and leaks."""
+"""The outer loop of a run (:meth:`tdem.simulation.Simulation.run`): operations scheduled every
+so many steps (a log line with progress, the guard against instability and leaks and the
+settling check; a snapshot; a frame; a look at Ctrl-C and SIGTERM) between chunks of stepping,
+and the run folder's writer. Insertion is the stepping's own (:meth:`Simulation.advance` stops at
+each insertion time)."""
 from __future__ import annotations
 
 import datetime
@@ -9,7 +11,9 @@ import signal
 import sys
 import threading
 import time as _time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -18,7 +22,6 @@ from .diagnostics import instability
 from .model import fastest_possible_speed
 from .simulation import Simulation, settled
 
-# m/s
 # Log lines per run when output.log_interval = "auto".
 DEFAULT_LOG_LINES = 100
 # Size (width, height in px) of the frames written during a run (output.frame_interval).
@@ -29,6 +32,25 @@ PROJECTION_SAMPLES = 64
 MAX_STEPS_PER_CHUNK = 2000
 # Leak warnings printed per run; later leaks are counted in the log only.
 MAX_LEAK_WARNINGS = 5
+
+
+@dataclass(frozen=True)
+class Operation:
+    """What a run does every ``every`` steps (0: never; ``at_end``: also after the last step):
+    ``action()`` returns the status that ends the run ("settled", "unstable"), or None."""
+
+    name: str
+    every: int
+    action: Callable[[], "str | None"]
+    at_end: bool = False
+
+    def next_step(self, step: int) -> float:
+        """The first step after ``step`` at which it is due (a multiple of ``every``, so that a
+        resumed run splits the steps exactly as the original did)."""
+        return (step // self.every + 1) * self.every if self.every else math.inf
+
+    def due(self, step: int, last_step: int) -> bool:
+        return bool(self.every) and (step % self.every == 0 or (self.at_end and step == last_step))
 
 
 class Run:
@@ -204,37 +226,50 @@ class Run:
             raise OSError(self.stop_reason)
         return self.out_dir
 
+    def operations(self, wall_start) -> tuple[Operation, ...]:
+        """The run's schedule, in the order operations due at the same step are done."""
+        return (Operation("log, guard and settling check", self.log_every, lambda: self._check(wall_start),
+                          at_end=True),
+                Operation("snapshot", self.snapshot_every, self._snapshot),
+                Operation("frame", self.frame_every, self._write_frame),
+                # a look at Ctrl-C / SIGTERM (the loop's own test) at least this often
+                Operation("signals", MAX_STEPS_PER_CHUNK, lambda: None))
+
     def _loop(self, wall_start) -> str:
         """Step to the end; returns the status: completed, settled, interrupted or unstable."""
-        sim, writer = self.sim, self.writer
+        sim = self.sim
+        operations = self.operations(wall_start)
         while sim.step_count < self.total_steps:
             if self.stop_reason is not None:
                 return "interrupted"
-            # every boundary is a multiple of its interval, so a resumed run splits the steps
-            # exactly as the original did
-            targets = [self.total_steps, (sim.step_count // MAX_STEPS_PER_CHUNK + 1) * MAX_STEPS_PER_CHUNK,
-                       (sim.step_count // self.log_every + 1) * self.log_every]
-            for every in (self.snapshot_every, self.frame_every):
-                if every:
-                    targets.append((sim.step_count // every + 1) * every)
-            sim.advance(min(targets) - sim.step_count)
-            if sim.step_count % self.log_every == 0 or sim.step_count == self.total_steps:
-                record = self._log(wall_start)
-                problem = instability(self.sim, record, self.speed_limit) or self._leak(record)
-                if problem:
-                    self.stop_reason = problem
-                    return "unstable"
-                self.last_good = (sim.time, sim.step_count, sim.snapshot_data())
-                self._print_progress(record)
-                if (sim.case.simulation["stop_when_settled"]
-                        and (sim.inserter is None or sim.inserter.finished)
-                        and settled(record["slow_fraction"], record["max_speed"])):
-                    return "settled"
-            if self.snapshot_every and sim.step_count % self.snapshot_every == 0:
-                writer.snapshot(sim.time, sim.step_count, sim.snapshot_data())
-            if self.frame_every and sim.step_count % self.frame_every == 0:
-                self._write_frame()
+            target = min([self.total_steps] + [operation.next_step(sim.step_count) for operation in operations])
+            sim.advance(int(target) - sim.step_count)
+            for operation in operations:
+                if operation.due(sim.step_count, self.total_steps):
+                    status = operation.action()
+                    if status is not None:
+                        return status
         return "completed"
+
+    def _check(self, wall_start) -> str | None:
+        """A log line and the progress line; "unstable" on a diagnosis (kept in stop_reason),
+        "settled" when the bed has settled and stopping then is asked for."""
+        sim = self.sim
+        record = self._log(wall_start)
+        problem = instability(sim, record, self.speed_limit) or self._leak(record)
+        if problem:
+            self.stop_reason = problem
+            return "unstable"
+        self.last_good = (sim.time, sim.step_count, sim.snapshot_data())
+        self._print_progress(record)
+        if (sim.case.simulation["stop_when_settled"] and (sim.inserter is None or sim.inserter.finished)
+                and settled(record["slow_fraction"], record["max_speed"])):
+            return "settled"
+        return None
+
+    def _snapshot(self) -> None:
+        sim = self.sim
+        self.writer.snapshot(sim.time, sim.step_count, sim.snapshot_data())
 
     def _leak(self, record) -> str | None:
         """Particles that left the domain or lie behind a plane wall: a warning the first time
@@ -253,7 +288,7 @@ class Run:
             print(f"warning: {message}{more}", file=sys.stderr, flush=True)
         return None
 
-    def _write_frame(self):
+    def _write_frame(self) -> None:
         """``output.frame_interval``: a PNG of the scene (view ``iso``) in ``frames/iso/``,
         named by step, rendered from the state in memory (no snapshot needed)."""
         import imageio.v3 as imageio
