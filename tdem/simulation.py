@@ -207,7 +207,7 @@ class Simulation:
                 f"a particle touched more than {len(state.mesh_triangle.to_numpy()[0])} mesh "
                 "triangles at once (distinct local minima of the distance) at "
                 f"t = {self.time:.6g} s; contacts would be lost, so the run stops. Coarsen the "
-                "mesh or raise tdem.engine.forces.MESH_CONTACT_SLOTS")
+                "mesh or raise tdem.engine.forces.MESH_CONTACTS_PER_PARTICLE")
 
     def start_up_seconds(self) -> dict:
         """Wall time of building this simulation and of its first step (s): mostly compiling

@@ -2,7 +2,7 @@
 kernels compiled for them (see :mod:`tdem.engine.pool` for why and how engines are shared)."""
 import taichi as ti
 
-from .forces import MESH_CONTACT_SLOTS, N_FLAGS, force_functions
+from .forces import MESH_CONTACTS_PER_PARTICLE, N_FLAGS, force_functions
 from .integrate import StepKernels, Tables
 from .neighbors import INITIAL_PAIRS_PER_PARTICLE, NeighborKernels, PairList, row_fields
 from .scene_data import SCENE_INT, SCENE_REAL, SceneView
@@ -27,9 +27,9 @@ class Engine:
         self.history_size = self.forces.history_size
         has_mesh = key[-1]
         particles = capacity.particles
-        mesh_slots = MESH_CONTACT_SLOTS if has_mesh else 1
-        self.state = particle_fields(particles, capacity.planes, mesh_slots, self.history_size)
-        self.scratch = particle_fields(particles, capacity.planes, mesh_slots, self.history_size)
+        mesh_contacts = MESH_CONTACTS_PER_PARTICLE if has_mesh else 1
+        self.state = particle_fields(particles, capacity.planes, mesh_contacts, self.history_size)
+        self.scratch = particle_fields(particles, capacity.planes, mesh_contacts, self.history_size)
         self.rows = row_fields(particles, capacity.cells, capacity.cell_triangle_entries)
         self.pairs = PairList(INITIAL_PAIRS_PER_PARTICLE * particles, history_size=self.history_size)
         self.old_pairs = PairList(self.pairs.size, force_buffers=False, history_size=self.history_size)

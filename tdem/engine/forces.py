@@ -1,7 +1,7 @@
 """The contact pass: forces and torques of all contacts, in two passes without atomics.
 
 Pass one evaluates each particle pair once, by the particle with the smaller id (the pair's
-owner, "i"), and leaves the result in the pair's slot of the neighbour list. Pass two has every
+owner, "i"), and leaves the result in the pair's entry of the neighbour list. Pass two has every
 particle sum its row in row order (the same order for any thread count and memory order, so
 runs are deterministic), then its plane walls and its mesh triangles (compiled only when the
 scene has some).
@@ -27,13 +27,13 @@ from .walls import PlaneWalls, TriangleWalls, closest_on, contains, feature_vert
 f64 = ti.f64
 
 # Mesh contacts one particle can hold at once (a sphere in a concave corner of a box has 3).
-MESH_CONTACT_SLOTS = 6
+MESH_CONTACTS_PER_PARTICLE = 6
 # A contact whose closest point moved less than this multiple of the particle's own step
 # (|v| dt) since the last step is the same contact, also when it moved onto a neighbouring
 # triangle (the closest point of a convex piece of surface moves at most as far as the centre).
 CONTACT_POINT_TRAVEL_FACTOR = 2.0
 # Entries of the flag array the stepping kernels write: a particle moved more than half the
-# skin (rebuild first); mesh contacts that found no free slot (must stay 0; checked by the host).
+# skin (rebuild first); mesh contacts that found no free place (must stay 0; checked by the host).
 MOVED_TOO_FAR = 0
 MESH_OVERFLOW = 1
 N_FLAGS = 2
@@ -73,7 +73,7 @@ class ContactForces:
         engine.flags.fill(0)
 
     def mesh_overflow(self) -> int:
-        """Mesh contacts that found no free slot since the engine was taken (must stay 0)."""
+        """Mesh contacts that found no free place since the engine was taken (must stay 0)."""
         return int(self.engine.flags.to_numpy()[MESH_OVERFLOW])
 
 
@@ -141,7 +141,7 @@ class ForceFunctions:
                     scene: ti.template(), i, time_step):
         """Pass one of the force pass: evaluate the pairs that particle ``i`` owns (neighbours
         with larger ids: the end of its row), update their tangential histories, leave in each
-        pair's slot what the other particle takes from it, and store i's own sum of them in
+        pair's entry what the other particle takes from it, and store i's own sum of them in
         ``state.force``/``state.torque`` (pass two adds the rest)."""
         force = ti.Vector([0.0, 0.0, 0.0], dt=f64)
         torque = ti.Vector([0.0, 0.0, 0.0], dt=f64)
@@ -149,9 +149,9 @@ class ForceFunctions:
         position_i, velocity_i, radius_i = state.position[i], state.velocity[i], state.radius[i]
         angular_velocity_i, type_i = state.angular_velocity[i], state.particle_type[i]
         first = neighbors.start[i] + neighbors.lower[i]
-        owned = neighbors.owned_start[i] - first  # + slot: the pair's owned position
-        for slot in range(first, neighbors.start[i] + neighbors.count[i]):
-            j = neighbors.pair_index[slot]
+        owned = neighbors.owned_start[i] - first  # + entry: the pair's owned position
+        for entry in range(first, neighbors.start[i] + neighbors.count[i]):
+            j = neighbors.pair_index[entry]
             separation = position_i - state.position[j]
             radius_sum = radius_i + state.radius[j]
             distance_squared = separation.norm_sqr()
@@ -175,7 +175,7 @@ class ForceFunctions:
                     overlap, normal, normal_speed, tangential_velocity,
                     angular_velocity_i - angular_velocity_j,
                     self.parameters(tables.type, type_i, state.particle_type[j]),
-                    neighbors.pair_history[owned + slot], time_step)
+                    neighbors.pair_history[owned + entry], time_step)
                 lever_cross_force = normal.cross(tangential_force)
                 force += force_on_i
                 torque -= lever_i * lever_cross_force
@@ -184,14 +184,14 @@ class ForceFunctions:
                 if ti.static(self.rolls):
                     torque += rolling_torque
                     other_torque -= rolling_torque
-                neighbors.pair_result[owned + slot] = ti.Vector([force_on_i[0], force_on_i[1], force_on_i[2],
+                neighbors.pair_result[owned + entry] = ti.Vector([force_on_i[0], force_on_i[1], force_on_i[2],
                                                 other_torque[0], other_torque[1], other_torque[2], overlap])
             else:
-                if ti.static(self.cohesive):  # pass two adds every slot
-                    neighbors.pair_result[owned + slot] = ti.Vector([0.0] * PAIR_RESULT_SIZE, dt=f64)
+                if ti.static(self.cohesive):  # pass two adds every entry
+                    neighbors.pair_result[owned + entry] = ti.Vector([0.0] * PAIR_RESULT_SIZE, dt=f64)
                 else:  # apart: only the overlap is read
-                    neighbors.pair_result[owned + slot][PAIR_RESULT_SIZE - 1] = 0.0
-            neighbors.pair_history[owned + slot] = new_history
+                    neighbors.pair_result[owned + entry][PAIR_RESULT_SIZE - 1] = 0.0
+            neighbors.pair_history[owned + entry] = new_history
         state.force[i] = force
         state.torque[i] = torque
         state.overlap_ratio[i] = worst_overlap
@@ -201,17 +201,17 @@ class ForceFunctions:
                triangles: ti.template(), tables: ti.template(), scene: ti.template(), flags: ti.template(), p,
                time_step):
         """Pass two of the force pass: add to particle ``p``'s own pairs (pass one) the pairs
-        its neighbours own, in row order (through the mirror slots), then its wall and mesh
+        its neighbours own, in row order (through the mirror entries), then its wall and mesh
         contacts."""
         force = state.force[p]
         torque = state.torque[p]
         own_radius = state.radius[p]
         worst_overlap = state.overlap_ratio[p]  # pass one left the overlap itself there
         first = neighbors.start[p]
-        for slot in range(first, first + neighbors.lower[p]):
-            result = neighbors.pair_result[neighbors.pair_mirror[slot - neighbors.owned_start[p]]]
+        for entry in range(first, first + neighbors.lower[p]):
+            result = neighbors.pair_result[neighbors.pair_mirror[entry - neighbors.owned_start[p]]]
             overlap = result[PAIR_RESULT_SIZE - 1]
-            if ti.static(self.cohesive):  # cohesion: a pair apart may pull (its slot holds 0 if not)
+            if ti.static(self.cohesive):  # cohesion: a pair apart may pull (its entry holds 0 if not)
                 force -= ti.Vector([result[0], result[1], result[2]])
                 torque += ti.Vector([result[3], result[4], result[5]])
                 worst_overlap = ti.max(worst_overlap, overlap)
@@ -235,7 +235,7 @@ class ForceFunctions:
                 state.wall_history[p, wall] = new_history
         if ti.static(self.has_mesh):
             # nothing to do (and nothing to rewrite) for a particle with no candidate triangle and
-            # no mesh contact (its slots fill from the first: an empty first slot means none)
+            # no mesh contact (its places fill from the first: an empty first entry means none)
             if neighbors.triangle_count[p] > 0 or state.mesh_triangle[p, 0] >= 0:
                 mesh_force, mesh_torque, mesh_overlap = self.mesh_contacts(state, neighbors, triangles, tables,
                                                                            scene, flags, p, time_step)
@@ -276,12 +276,12 @@ class ForceFunctions:
         its triangle or while its point moves continuously onto a neighbouring one (less than
         CONTACT_POINT_TRAVEL_FACTOR times the particle's step |v| dt): a sphere sliding or
         rolling across a seam, flat or not, keeps its tangential spring."""
-        slots = ti.static(MESH_CONTACT_SLOTS)
+        room = ti.static(MESH_CONTACTS_PER_PARTICLE)
         position = state.position[p]
         radius = state.radius[p]
-        found_triangle = ti.Vector([-1] * slots, dt=ti.i32)
-        found_overlap = ti.Vector([0.0] * slots, dt=f64)
-        found_point = ti.Matrix([[0.0, 0.0, 0.0] for _ in range(slots)], dt=f64)
+        found_triangle = ti.Vector([-1] * room, dt=ti.i32)
+        found_overlap = ti.Vector([0.0] * room, dt=f64)
+        found_point = ti.Matrix([[0.0, 0.0, 0.0] for _ in range(room)], dt=f64)
         n_found = 0
         same_point = SAME_POINT_FRACTION * radius
         interacting = radius
@@ -301,18 +301,18 @@ class ForceFunctions:
                 if keep:
                     overlap = radius - ti.sqrt(distance_squared)
                     duplicate = -1
-                    for k in ti.static(range(slots)):
+                    for k in ti.static(range(room)):
                         if k < n_found:
                             existing = ti.Vector([found_point[k, 0], found_point[k, 1], found_point[k, 2]])
                             if (existing - point).norm() <= same_point:
                                 duplicate = k
-                    if duplicate < 0 and n_found >= slots:
+                    if duplicate < 0 and n_found >= room:
                         ti.atomic_add(flags[MESH_OVERFLOW], 1)
                     target = duplicate
                     if duplicate < 0:
                         target = n_found
                         n_found += 1
-                    for k in ti.static(range(slots)):
+                    for k in ti.static(range(room)):
                         if k == target and (duplicate < 0 or overlap > found_overlap[k]):
                             found_triangle[k] = t
                             found_overlap[k] = overlap
@@ -321,33 +321,33 @@ class ForceFunctions:
         # each contact's history: the old contact on the same triangle, else the nearest old
         # contact point within this step's travel that no other contact continues
         travel = CONTACT_POINT_TRAVEL_FACTOR * state.velocity[p].norm() * time_step + same_point
-        previous_slot = ti.Vector([-1] * slots, dt=ti.i32)
-        taken = ti.Vector([0] * slots, dt=ti.i32)
-        for k in ti.static(range(slots)):
-            for m in ti.static(range(slots)):
-                if k < n_found and previous_slot[k] < 0 and taken[m] == 0 \
+        continued = ti.Vector([-1] * room, dt=ti.i32)
+        taken = ti.Vector([0] * room, dt=ti.i32)
+        for k in ti.static(range(room)):
+            for m in ti.static(range(room)):
+                if k < n_found and continued[k] < 0 and taken[m] == 0 \
                         and state.mesh_triangle[p, m] == found_triangle[k]:
-                    previous_slot[k] = m
+                    continued[k] = m
                     taken[m] = 1
-        for k in ti.static(range(slots)):
-            if k < n_found and previous_slot[k] < 0:
+        for k in ti.static(range(room)):
+            if k < n_found and continued[k] < 0:
                 point = ti.Vector([found_point[k, 0], found_point[k, 1], found_point[k, 2]])
                 nearest = travel * travel
-                for m in ti.static(range(slots)):
+                for m in ti.static(range(room)):
                     if taken[m] == 0 and state.mesh_triangle[p, m] >= 0:
                         moved_squared = (point - state.mesh_point[p, m]).norm_sqr()
                         if moved_squared <= nearest:
                             nearest = moved_squared
-                            previous_slot[k] = m
-                for m in ti.static(range(slots)):
-                    if previous_slot[k] == m:
+                            continued[k] = m
+                for m in ti.static(range(room)):
+                    if continued[k] == m:
                         taken[m] = 1
         force = ti.Vector([0.0, 0.0, 0.0], dt=f64)
         torque = ti.Vector([0.0, 0.0, 0.0], dt=f64)
         worst_overlap = 0.0
         history_size = ti.static(self.history_size)
-        new_history = ti.Matrix([[0.0] * history_size for _ in range(slots)], dt=f64)
-        for k in ti.static(range(slots)):
+        new_history = ti.Matrix([[0.0] * history_size for _ in range(room)], dt=f64)
+        for k in ti.static(range(room)):
             if k < n_found:
                 t = found_triangle[k]
                 point = ti.Vector([found_point[k, 0], found_point[k, 1], found_point[k, 2]])
@@ -359,8 +359,8 @@ class ForceFunctions:
                 elif normal.dot(offset) < 0.0:
                     normal = -normal
                 previous = ti.Vector([0.0] * history_size, dt=f64)
-                for m in ti.static(range(slots)):
-                    if previous_slot[k] == m:
+                for m in ti.static(range(room)):
+                    if continued[k] == m:
                         previous = state.mesh_history[p, m]
                 contact_force, contact_torque, history = self.wall_contact(
                     state, tables, p, normal, found_overlap[k], triangles.wall[t], previous, time_step)
@@ -369,7 +369,7 @@ class ForceFunctions:
                 worst_overlap = ti.max(worst_overlap, found_overlap[k])
                 for column in ti.static(range(history_size)):
                     new_history[k, column] = history[column]
-        for k in ti.static(range(slots)):
+        for k in ti.static(range(room)):
             state.mesh_triangle[p, k] = found_triangle[k]
             state.mesh_point[p, k] = ti.Vector([found_point[k, 0], found_point[k, 1], found_point[k, 2]])
             state.mesh_history[p, k] = ti.Vector([new_history[k, column] for column in range(history_size)])

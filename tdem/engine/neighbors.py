@@ -1,9 +1,9 @@
 """Broad phase: a uniform cell grid and a Verlet neighbour list with a skin.
 
 The list is *full* (each pair appears in both particles' rows, each row sorted by particle id)
-and stored compressed (``start[i]``, ``count[i]``, slots ``start[i] + k`` of a :class:`PairList`).
-A pair belongs to the particle with the smaller id, its *owner*: the owner's slot holds the
-pair's tangential history and, each step, the pair's force; the other particle's slot points to
+and stored compressed (``start[i]``, ``count[i]``, entries ``start[i] + k`` of a :class:`PairList`).
+A pair belongs to the particle with the smaller id, its *owner*: the owner's entry holds the
+pair's tangential history and, each step, the pair's force; the other particle's entry points to
 it (``mirror``). The force pass so evaluates every pair once and then gathers each particle's
 force from its row, in row order: no atomics, and the same sums for any thread count. The
 histories are handed over from the old list to the new one at every rebuild (matched by
@@ -62,9 +62,9 @@ def row_fields(particles: int, cells: int, cell_triangle_entries: int) -> RowFie
 
 @ti.data_oriented
 class PairList:
-    """The slots of the neighbour list's rows (``size`` of them: each pair twice) and what only
+    """The entries of the neighbour list's rows (``size`` of them: each pair twice) and what only
     one side of a pair needs, for the pairs alone (half as many): ``index``, the neighbour in
-    each slot; for the owned part of each row (the neighbours with larger ids), at its owned
+    each entry; for the owned part of each row (the neighbours with larger ids), at its owned
     position ``owned_start[p] + k``, the pair's tangential history (m) and, after pass one of a
     force pass, what the other particle takes from it: ``result`` = (force on the owner, N;
     contact torque on the other particle, N·m; overlap, m, 0 when apart), one 7-vector so that
@@ -208,7 +208,7 @@ class NeighborKernels:
             home = cell_coordinates(scene, position[s])
             found = 0
             below = 0
-            slot = start[s]
+            entry = start[s]
             own_id = particle_id[s]
             for offset in ti.grouped(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
                 cell = home + offset
@@ -221,11 +221,11 @@ class NeighborKernels:
                             if particle_id[t] < own_id:
                                 below += 1
                             if ti.static(write):
-                                index[slot] = t
-                                slot += 1
+                                index[entry] = t
+                                entry += 1
             if ti.static(write):
                 first = start[s]
-                for k in range(first + 1, slot):  # insertion sort: rows are short
+                for k in range(first + 1, entry):  # insertion sort: rows are short
                     moving_index = index[k]
                     moving_id = particle_id[moving_index]
                     m = k - 1
@@ -241,7 +241,7 @@ class NeighborKernels:
                 old_last = rows.old_start[old_row] + rows.old_count[old_row]
                 old_owned = rows.old_owned_start[old_row] - old_first
                 owned = rows.owned_start[s] - (first + below)
-                for k in range(first + below, slot):
+                for k in range(first + below, entry):
                     carried = ti.Vector([0.0] * self.history_size, dt=f64)
                     for m in range(old_first, old_last):
                         if old_index[m] == order[index[k]]:
@@ -272,20 +272,20 @@ class NeighborKernels:
 
     @ti.kernel
     def link_mirrors(self, n: ti.i32, pairs: ti.template(), serial: ti.template()):
-        """For the neighbours q of p that own the pair (the first ``lower[p]`` slots of p's
+        """For the neighbours q of p that own the pair (the first ``lower[p]`` entries of p's
         row), the owned position of the pair in q's row (p sits in the owned part of q's row;
         rows are short: a linear search)."""
         rows = ti.static(self.engine.rows)
         start, count, lower, owned_start = ti.static(rows.start, rows.count, rows.lower, rows.owned_start)
         ti.loop_config(serialize=serial)
         for p in range(n):
-            for slot in range(start[p], start[p] + lower[p]):
-                q = pairs.index[slot]
+            for entry in range(start[p], start[p] + lower[p]):
+                q = pairs.index[entry]
                 first_owned = start[q] + lower[q]
                 for other in range(first_owned, start[q] + count[q]):
                     if pairs.index[other] == p:
-                        # p's lower slots are mirrors start[p] − owned_start[p] + k = slot − owned_start[p]
-                        pairs.mirror[slot - owned_start[p]] = owned_start[q] + (other - first_owned)
+                        # p's lower entries are mirrors start[p] − owned_start[p] + k = entry − owned_start[p]
+                        pairs.mirror[entry - owned_start[p]] = owned_start[q] + (other - first_owned)
                         break
 
     @ti.kernel
@@ -326,8 +326,8 @@ class NeighborKernels:
     def save_old(self, n: ti.i32, listed: ti.i32, total: ti.i32, pairs: ti.template(), old_pairs: ti.template(),
                  serial: ti.template()):
         """Keep the list for the next rebuild's history carry-over: the rows of the ``listed``
-        particles of the last rebuild (``total`` slots, half as many pairs), and empty rows for
-        particles inserted since (their slots hold stale rows of particles that have left)."""
+        particles of the last rebuild (``total`` entries, half as many pairs), and empty rows for
+        particles inserted since (their entries hold stale rows of particles that have left)."""
         rows = ti.static(self.engine.rows)
         ti.loop_config(serialize=serial)
         for s in range(n):
@@ -435,7 +435,7 @@ class NeighborList:
     # ------------------------------------------------------------------ host side
     def rebuild(self, state, first: bool = False, triangles=None, serial: bool = False) -> np.ndarray:
         """Remove particles outside the domain, sort the rest into cell order, rebuild the
-        list and carry the tangential histories over. Returns the old slots of the removed
+        list and carry the tangential histories over. Returns the old entries of the removed
         particles' data as a dict of NumPy arrays (id, position, velocity), possibly empty.
         ``serial`` runs every loop on one thread (small scenes: cheaper than a parallel launch)."""
         kernels, engine = self.kernels, self.engine
@@ -481,13 +481,13 @@ class NeighborList:
         return removed
 
     def owned_positions(self, n: int):
-        """For every slot of the current list (memory order): the row's particle, and the
+        """For every entry of the current list (memory order): the row's particle, and the
         position of the pair's history (the owned part's own, the other part's through its
         mirror), as NumPy arrays."""
         start = self.start.to_numpy()[: n + 1]
         total = int(start[-1])
         row = np.repeat(np.arange(n), np.diff(start))
-        within = np.arange(total) - start[row]  # the slot's place in its row
+        within = np.arange(total) - start[row]  # the entry's place in its row
         lower = self.lower.to_numpy()[:n][row]
         owned_start = self.rows.owned_start.to_numpy()[:n][row]
         in_lower_part = within < lower
@@ -497,8 +497,8 @@ class NeighborList:
         return row, position, ~in_lower_part
 
     def pairs_numpy(self, n: int):
-        """(row's particle, neighbour, the pair's tangential history) for every slot of the
-        current list, in memory slots; a slot whose neighbour owns the pair shows the owner's
+        """(row's particle, neighbour, the pair's tangential history) for every entry of the
+        current list, in memory entries; a entry whose neighbour owns the pair shows the owner's
         history (through its mirror)."""
         row, position, _ = self.owned_positions(n)
         total = len(row)

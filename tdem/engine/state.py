@@ -27,18 +27,18 @@ SCALAR_ARRAYS = ("radius", "inverse_mass", "inverse_inertia", "particle_type", "
 
 
 @ti.func
-def _copy_particle(target: ti.template(), slot, source: ti.template(), source_slot, n_planes):
-    """Row ``slot`` of every field of ``target`` = row ``source_slot`` of ``source`` (of the
+def _copy_particle(target: ti.template(), row, source: ti.template(), source_row, n_planes):
+    """Row ``row`` of every field of ``target`` = row ``source_row`` of ``source`` (of the
     plane-wall histories the first ``n_planes``)."""
     for k in ti.static(range(len(source))):
         if ti.static(len(source[k].shape) == 1):
-            target[k][slot] = source[k][source_slot]
+            target[k][row] = source[k][source_row]
         elif ti.static(ParticleArrays._fields[k] == "wall_history"):
             for column in range(n_planes):
-                target[k][slot, column] = source[k][source_slot, column]
+                target[k][row, column] = source[k][source_row, column]
         else:
             for column in ti.static(range(source[k].shape[1])):
-                target[k][slot, column] = source[k][source_slot, column]
+                target[k][row, column] = source[k][source_row, column]
 
 
 @ti.data_oriented
@@ -58,26 +58,26 @@ class StateKernels:
         """Write rows [start, start + n_new) from host arrays: no force, no contact history."""
         state = ti.static(self.engine.state)
         for k in range(n_new):
-            slot = start + k
+            row = start + k
             for axis in ti.static(range(3)):
-                state.position[slot][axis] = new_position[k, axis]
-                state.position_at_rebuild[slot][axis] = new_position[k, axis]
-                state.velocity[slot][axis] = new_velocity[k, axis]
-                state.angular_velocity[slot][axis] = new_angular_velocity[k, axis]
-            state.force[slot] = ti.Vector([0.0, 0.0, 0.0], dt=f64)
-            state.torque[slot] = ti.Vector([0.0, 0.0, 0.0], dt=f64)
-            state.radius[slot] = new_radius[k]
-            state.inverse_mass[slot] = new_inverse_mass[k]
-            state.inverse_inertia[slot] = new_inverse_inertia[k]
-            state.particle_type[slot] = new_type[k]
-            state.particle_id[slot] = new_id[k]
-            state.overlap_ratio[slot] = 0.0
+                state.position[row][axis] = new_position[k, axis]
+                state.position_at_rebuild[row][axis] = new_position[k, axis]
+                state.velocity[row][axis] = new_velocity[k, axis]
+                state.angular_velocity[row][axis] = new_angular_velocity[k, axis]
+            state.force[row] = ti.Vector([0.0, 0.0, 0.0], dt=f64)
+            state.torque[row] = ti.Vector([0.0, 0.0, 0.0], dt=f64)
+            state.radius[row] = new_radius[k]
+            state.inverse_mass[row] = new_inverse_mass[k]
+            state.inverse_inertia[row] = new_inverse_inertia[k]
+            state.particle_type[row] = new_type[k]
+            state.particle_id[row] = new_id[k]
+            state.overlap_ratio[row] = 0.0
             for wall in ti.static(range(state.wall_history.shape[1])):
-                state.wall_history[slot, wall] = ti.Vector([0.0] * self.history_size, dt=f64)
+                state.wall_history[row, wall] = ti.Vector([0.0] * self.history_size, dt=f64)
             for m in ti.static(range(state.mesh_triangle.shape[1])):
-                state.mesh_triangle[slot, m] = -1
-                state.mesh_point[slot, m] = ti.Vector([0.0, 0.0, 0.0], dt=f64)
-                state.mesh_history[slot, m] = ti.Vector([0.0] * self.history_size, dt=f64)
+                state.mesh_triangle[row, m] = -1
+                state.mesh_point[row, m] = ti.Vector([0.0, 0.0, 0.0], dt=f64)
+                state.mesh_history[row, m] = ti.Vector([0.0] * self.history_size, dt=f64)
 
     @ti.kernel
     def permute(self, n: ti.i32, n_planes: ti.i32, serial: ti.template()):
@@ -87,11 +87,11 @@ class StateKernels:
         arrays, scratch = ti.static(self.engine.state, self.engine.scratch)
         order = ti.static(self.engine.rows.order)
         ti.loop_config(serialize=serial)
-        for slot in range(n):
-            _copy_particle(scratch, slot, arrays, order[slot], n_planes)
+        for row in range(n):
+            _copy_particle(scratch, row, arrays, order[row], n_planes)
         ti.loop_config(serialize=serial)
-        for slot in range(n):
-            _copy_particle(arrays, slot, scratch, slot, n_planes)
+        for row in range(n):
+            _copy_particle(arrays, row, scratch, row, n_planes)
 
     @ti.kernel
     def kinetic_energy(self, n: ti.i32) -> f64:
@@ -106,7 +106,7 @@ class StateKernels:
         return energy
 
 
-def particle_fields(capacity: int, wall_slots: int, mesh_slots: int, history_size: int) -> ParticleArrays:
+def particle_fields(capacity: int, n_walls: int, mesh_contacts: int, history_size: int) -> ParticleArrays:
     """Zeroed per-particle fields for ``capacity`` particles."""
     vector = lambda: new_field(f64, capacity, 3)  # noqa: E731
     return ParticleArrays(
@@ -117,13 +117,13 @@ def particle_fields(capacity: int, wall_slots: int, mesh_slots: int, history_siz
         particle_id=new_field(ti.i64, capacity),
         # largest overlap / own diameter over this particle's contacts, refreshed every step
         overlap_ratio=new_field(f64, capacity),
-        wall_history=new_field(f64, (capacity, wall_slots), history_size),
-        # triangle-mesh contacts of each particle: the triangle (−1: free slot), the contact
+        wall_history=new_field(f64, (capacity, n_walls), history_size),
+        # triangle-mesh contacts of each particle: the triangle (−1: free row), the contact
         # point on the surface (m; a contact moving to a neighbouring triangle is recognised by
         # it) and the history
-        mesh_triangle=new_field(ti.i32, (capacity, mesh_slots)),
-        mesh_point=new_field(f64, (capacity, mesh_slots), 3),
-        mesh_history=new_field(f64, (capacity, mesh_slots), history_size))
+        mesh_triangle=new_field(ti.i32, (capacity, mesh_contacts)),
+        mesh_point=new_field(f64, (capacity, mesh_contacts), 3),
+        mesh_history=new_field(f64, (capacity, mesh_contacts), history_size))
 
 
 class ParticleState:
@@ -180,7 +180,7 @@ class ParticleState:
         target.from_numpy(full)
 
     def permute(self, n: int, serial: bool = False):
-        """Reorder particles so that new slot s holds old particle ``order[s]`` (the neighbour
+        """Reorder particles so that new row s holds old particle ``order[s]`` (the neighbour
         list's order); keep n (``serial``: on one thread)."""
         self.kernels.permute(n, self.n_plane_walls, serial)
         self.count = n
