@@ -180,9 +180,9 @@ def build_case(scene: str, size: int):
 def schedule(scene: str, case, steps: int) -> tuple[int, int]:
     """(warm-up steps, timed steps)."""
     if scene == "d":
-        from tdem.model import build_model
+        from tdem.scene import build_scene
 
-        total = max(2, int(math.ceil(case.simulation["duration"] / build_model(case).step.time_step - 1e-9)))
+        total = max(2, int(math.ceil(case.simulation["duration"] / build_scene(case).step.time_step - 1e-9)))
         return 1, total - 1
     return WARMUP_STEPS, steps
 
@@ -225,14 +225,14 @@ def write_liggghts(scene: str, case, steps: int, folder: Path) -> Path:
     ``create_atoms`` + ``set`` per particle is slow for 50 000), no dumps, thermo only at the
     ends, and ``run WARMUP`` + ``run STEPS``."""
     from tdem.io import liggghts_export as lx
-    from tdem.model import build_model
+    from tdem.scene import build_scene
 
     lx._check_supported(case)
-    model = build_model(case)
+    scene = build_scene(case)
     warmup, timed = schedule(scene, case, steps)
     materials, _, particle_type_of, wall_type_of = lx._atom_types(case)
     youngs = [case.material(name).youngs_modulus * case.simulation["stiffness_scale"] for name in materials]
-    setup = lx._setup_lines(case, model, len(materials), youngs)
+    setup = lx._setup_lines(case, scene, len(materials), youngs)
     folder.mkdir(parents=True, exist_ok=True)
     if case.particles:
         low, high = case.simulation["domain_min"], case.simulation["domain_max"]
@@ -254,8 +254,8 @@ def write_liggghts(scene: str, case, steps: int, folder: Path) -> Path:
     for relative, text in meshes.items():
         (folder / relative).parent.mkdir(parents=True, exist_ok=True)
         (folder / relative).write_text(text, encoding="ascii")
-    insertion_lines, _, _ = lx._insertion_lines(case, particle_type_of, model.step.time_step)
-    lines = (setup + lx._material_lines(case, materials, youngs, model.step.time_step) + wall_lines
+    insertion_lines, _, _ = lx._insertion_lines(case, particle_type_of, scene.step.time_step)
+    lines = (setup + lx._material_lines(case, materials, youngs, scene.step.time_step) + wall_lines
              + insertion_lines
              + ["", "fix             integrate all nve/sphere",
                 "thermo_style    custom step atoms ke",

@@ -18,7 +18,7 @@ def snapshot_data(sim) -> dict:
     keep = ids[owner] < ids[neighbour]  # each pair once
     in_contact = np.any(history[keep] != 0.0, axis=1)
     pair_ids = np.stack([ids[owner][keep], ids[neighbour][keep]], axis=1)[in_contact]
-    wall_history = sim.state.wall_history.to_numpy()[: sim.state.count, : sim.model.n_plane_walls]
+    wall_history = sim.state.wall_history.to_numpy()[: sim.state.count, : sim.scene.n_plane_walls]
     extra = {
         "contact_pair_id": pair_ids.astype(np.int64).reshape(-1, 2),
         **_history_datasets(sim, "contact", history[keep][in_contact].reshape(-1, sim.slots.history_size)),
@@ -71,13 +71,13 @@ def restore(sim, snapshot: dict):
     """Continue from a snapshot of :meth:`snapshot_data` (as :func:`read_snapshot` gives it):
     particles, forces, every contact history, the insertion streams and their random
     state, the step count. Forces are not recomputed (that would advance the springs)."""
-    model, state = sim.model, sim.state
+    scene, state = sim.scene, sim.state
     ids = np.asarray(snapshot["id"], dtype=np.int64)
     types = np.asarray(snapshot["type"], dtype=np.int32)
     resume = json.loads(snapshot["resume_state"])
     state.count = 0
     state.add(types, snapshot["position"], snapshot["velocity"], snapshot["angular_velocity"],
-              model.type_radius[types], model.type_mass[types])
+              scene.type_radius[types], scene.type_mass[types])
     state.set_numpy("particle_id", ids)
     state.next_id = resume["next_id"]
     sim._rebuild(first=True)

@@ -12,13 +12,13 @@ TUNNELLING_TRAVEL_RATIO = 0.5
 
 def describe_leak(sim) -> str:
     """Where the latest leaked particle went and the likely cause."""
-    model = sim.model
+    scene = sim.scene
     behind = np.nonzero(sim.behind_plane_walls())[0]
     if len(behind):
         data = sim.particles(["position", "velocity", "particle_id"])
         index = int(behind[0])
         position = data["position"][index]
-        wall = model.wall_names[int(np.argmin(sim.model.plane_distances(position[None])[0]))]
+        wall = scene.wall_names[int(np.argmin(sim.scene.plane_distances(position[None])[0]))]
         where = (f"particle id {int(data['particle_id'][index])} lies behind plane wall {wall!r} at "
                  f"{np.array2string(position, precision=4)} m")
         speed = float(np.linalg.norm(data["velocity"][index]))
@@ -26,13 +26,13 @@ def describe_leak(sim) -> str:
     else:
         record = sim.removed[-1]
         position, velocity = np.asarray(record["position"]), np.asarray(record["velocity"])
-        low, high = np.asarray(model.domain_min), np.asarray(model.domain_max)
+        low, high = np.asarray(scene.domain_min), np.asarray(scene.domain_max)
         faces = [f"{'xyz'[axis]} {'min' if position[axis] < low[axis] else 'max'}" for axis in range(3)
                  if position[axis] < low[axis] or position[axis] > high[axis]]
         where = (f"particle id {record['id']} left the domain through its {' and '.join(faces) or 'edge'} "
                  f"face at {np.array2string(position, precision=4)} m, t = {record['time']:.6g} s")
         speed = float(np.linalg.norm(velocity))
-        radius = float(model.type_radius.min())
+        radius = float(scene.type_radius.min())
     travel = speed * sim.time_step
     cause = (f"moving {speed:.3g} m/s it travels {travel:.3g} m per step, {100 * travel / radius:.3g} % of "
              "its radius; ")
@@ -50,7 +50,7 @@ def deepest_contact(sim, index: int) -> str:
     or a mesh wall, with the overlap (m)."""
     from .insertion import closest_points_on_triangles_grid
 
-    model, count = sim.model, sim.state.count
+    scene, count = sim.scene, sim.state.count
     position = sim.state.position.to_numpy()[:count]
     radius = sim.state.radius.to_numpy()[:count]
     ids = sim.state.particle_id.to_numpy()[:count]
@@ -61,7 +61,7 @@ def deepest_contact(sim, index: int) -> str:
     other = int(np.argmin(gap))
     if np.isfinite(gap[other]):
         candidates.append((-gap[other], f"particle id {int(ids[other])}"))
-    for distance, name in zip(sim.model.plane_distances(centre[None])[0], model.wall_names):
+    for distance, name in zip(sim.scene.plane_distances(centre[None])[0], scene.wall_names):
         candidates.append((own - float(distance), f"plane wall {name!r}"))
     for mesh in sim.case.mesh_walls:
         closest = closest_points_on_triangles_grid(centre[None], mesh.vertices[mesh.faces])[0]
@@ -95,7 +95,7 @@ def instability(sim, record, speed_limit: float) -> str | None:
         broken = ~np.all(np.isfinite(np.concatenate([data["position"], data["velocity"]], axis=1)), axis=1)
         culprit = int(np.argmax(broken | ~np.isfinite(data["overlap_ratio"])))
         what = f"non-finite positions or velocities ({int(broken.sum())} particles)"
-    step = sim.model.step
+    step = sim.scene.step
     timing = (f"the step is {sim.time_step:.3g} s = {step.rayleigh_fraction:.3g} T_R and an impact at "
               f"{step.max_impact_speed:.3g} m/s lasts {step.steps_per_contact:.1f} steps")
     if step.warnings():
@@ -104,7 +104,7 @@ def instability(sim, record, speed_limit: float) -> str | None:
         cause = (f"{timing}, enough, so the likely cause is particles too soft for their load or speed: "
                  "raise the Young's moduli or simulation.stiffness_scale")
     return (f"numerical instability at t = {sim.time:.6g} s: {what}, first at particle id "
-            f"{int(data['particle_id'][culprit])} ({sim.model.type_names[data['particle_type'][culprit]]}) "
+            f"{int(data['particle_id'][culprit])} ({sim.scene.type_names[data['particle_type'][culprit]]}) "
             f"at {np.array2string(data['position'][culprit], precision=4)} m moving "
             f"{float(np.linalg.norm(data['velocity'][culprit])):.3g} m/s; {cause}. The last good state "
             "is in /final; `tdem simulate --resume RUN_DIR --set KEY=VALUE` goes on from the last "

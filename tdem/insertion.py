@@ -83,16 +83,16 @@ def closest_points_on_triangles_grid(points, corners):
 class Inserter:
     """All insertion streams of a scene; places particles for :class:`tdem.simulation.Simulation`."""
 
-    def __init__(self, model, triangle_corners: np.ndarray | None):
-        case = model.case
+    def __init__(self, scene, triangle_corners: np.ndarray | None):
+        case = scene.case
         seed = case.simulation["seed"]
         self.streams = []
         for index, insertion in enumerate(case.insertions):
-            type_index = model.type_names.index(insertion.particle_type)
-            self.streams.append(Stream(type_index, float(model.type_radius[type_index]), insertion.region,
+            type_index = scene.type_names.index(insertion.particle_type)
+            self.streams.append(Stream(type_index, float(scene.type_radius[type_index]), insertion.region,
                                        insertion.rate, insertion.count, np.asarray(insertion.velocity, float),
                                        insertion.start, np.random.default_rng([seed, index])))
-        self.model = model
+        self.scene = scene
         self.triangle_corners = triangle_corners if triangle_corners is not None else np.zeros((0, 3, 3))
 
     @property
@@ -118,8 +118,8 @@ class Inserter:
             pairs = cKDTree(centres).sparse_distance_matrix(tree, radius + tree_radii.max(), output_type="ndarray")
             touching = pairs["v"] < radius + tree_radii[pairs["j"]]
             clear[pairs["i"][touching]] = False
-        if self.model.n_plane_walls:
-            clear &= np.all(self.model.plane_distances(centres) >= radius, axis=1)
+        if self.scene.n_plane_walls:
+            clear &= np.all(self.scene.plane_distances(centres) >= radius, axis=1)
         if len(nearby_triangles):
             # a sphere touches the mesh iff its closest surface point (always one of its mesh
             # contacts, tdem.mesh.mesh_contacts) is nearer than its radius

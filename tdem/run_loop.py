@@ -19,7 +19,7 @@ import numpy as np
 
 from .case import resolved_toml
 from .diagnostics import instability
-from .model import fastest_possible_speed
+from .scene import fastest_possible_speed
 from .simulation import Simulation, settled
 
 # Log lines per run when output.log_interval = "auto".
@@ -65,7 +65,7 @@ class Run:
             stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
             out_dir = Path("runs") / f"{case.name}-{stamp}"
         self.out_dir = Path(out_dir)
-        model = sim.model
+        scene = sim.scene
         self.resuming = resuming
         dt = sim.time_step
         self.total_steps = max(1, int(math.ceil(case.simulation["duration"] / dt - 1e-9)))
@@ -76,8 +76,8 @@ class Run:
         if resuming:
             self.writer = RunWriter.append(self.out_dir)
         else:
-            self.writer = RunWriter(self.out_dir, case.name, resolved_toml(case), model.type_names,
-                                    2.0 * model.type_radius, model.type_density,
+            self.writer = RunWriter(self.out_dir, case.name, resolved_toml(case), scene.type_names,
+                                    2.0 * scene.type_radius, scene.type_density,
                                     {mesh.name: (mesh.vertices, mesh.faces) for mesh in case.mesh_walls})
             # what the kernels were compiled with, e.g. "normal:hertz, tangential:history:rescale"
             self.writer.h5.attrs["contact_slots"] = ", ".join(sim.slots.compiled)
@@ -133,7 +133,7 @@ class Run:
             self.inserted_at_last_log[index] = stream.inserted
             if stream.deficit and before == stream.inserted and index not in self.blocked_streams:
                 self.blocked_streams.add(index)
-                print(f"warning: insertion stream #{index + 1} ({self.sim.model.type_names[stream.type_index]}) "
+                print(f"warning: insertion stream #{index + 1} ({self.sim.scene.type_names[stream.type_index]}) "
                       f"placed none of the {stream.deficit} particles it owes by t = {time:.6g} s: its region "
                       "is full or blocked by a wall. The run goes on trying; enlarge [[insertion]].region "
                       "or lower its rate", file=sys.stderr, flush=True)
@@ -298,13 +298,13 @@ class Run:
 
         sim = self.sim
         if self.frames is None:
-            case, model = sim.case, sim.model
+            case, scene = sim.case, sim.scene
             low, high = case.simulation["domain_min"], case.simulation["domain_max"]
             walls = [WallMesh(mesh.name, mesh.vertices, mesh.faces) for mesh in case.mesh_walls]
             walls += [cut for cut in (plane_in_box(wall.point, wall.normal, low, high) for wall in case.plane_walls)
                       if cut is not None]
             renderer = FrameRenderer(walls, view="iso", size=IN_RUN_FRAME_SIZE,
-                                     types=TypeTable(tuple(model.type_names), tuple(2.0 * model.type_radius)),
+                                     types=TypeTable(tuple(scene.type_names), tuple(2.0 * scene.type_radius)),
                                      particle_bounds=(np.asarray(low), np.asarray(high)), title=case.name)
             folder = self.out_dir / "frames" / "iso"
             folder.mkdir(parents=True, exist_ok=True)

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .case import CaseSpec
-from .model import Model, build_model
+from .scene import Scene, build_scene
 from .io.run_folder import latest_state, read_snapshot  # noqa: F401  (part of the API here)
 from .runtime import ensure_taichi, on_gpu, on_one_cpu_thread
 
@@ -63,43 +63,43 @@ class Simulation:
         from .insertion import Inserter
 
         self.case = case
-        self.model: Model = build_model(case)
-        model = self.model
-        self.slots = model.slots
-        self.time_step = model.step.time_step
-        n_initial = len(model.initial_position)
+        self.scene: Scene = build_scene(case)
+        scene = self.scene
+        self.slots = scene.slots
+        self.time_step = scene.step.time_step
+        n_initial = len(scene.initial_position)
         capacity = max(n_initial + sum(insertion.count for insertion in case.insertions), 1)
         # pairs are listed out to the reach of any cohesion plus the motion skin
-        skin = model.skin + self.slots.reach
-        max_radius = float(model.type_radius.max())
-        cell_size, dims = cell_grid(model.domain_min, model.domain_max, max_radius, skin)
-        self.walls = PlaneWalls(model.wall_points, model.wall_normals)
-        self.triangles = TriangleWalls(case.mesh_walls, first_wall_index=model.n_plane_walls)
-        bins = (bin_triangles(self.triangles.corners, model.domain_min, dims, cell_size, max_radius + skin)
+        skin = scene.skin + self.slots.reach
+        max_radius = float(scene.type_radius.max())
+        cell_size, dims = cell_grid(scene.domain_min, scene.domain_max, max_radius, skin)
+        self.walls = PlaneWalls(scene.wall_points, scene.wall_normals)
+        self.triangles = TriangleWalls(case.mesh_walls, first_wall_index=scene.n_plane_walls)
+        bins = (bin_triangles(self.triangles.corners, scene.domain_min, dims, cell_size, max_radius + skin)
                 if self.triangles.n else None)
         need = pool.Capacity(particles=capacity, cells=int(np.prod(dims)), triangles=max(self.triangles.n, 1),
                              cell_triangle_entries=len(bins[1]) if bins else 1,
-                             planes=max(model.n_plane_walls, 1),
-                             wall_kinds=max(model.wall_pairs.effective_radius.shape[0], 1),
-                             particle_kinds=max(len(model.type_radius), 1))
+                             planes=max(scene.n_plane_walls, 1),
+                             wall_kinds=max(scene.wall_pairs.effective_radius.shape[0], 1),
+                             particle_kinds=max(len(scene.type_radius), 1))
         # the fields and compiled kernels of an earlier scene of the same physics, if one is free
         self.engine = engine = pool.acquire(compile_key(self.slots, self.triangles.n > 0), need)
         weakref.finalize(self, pool.release, engine)
-        real, integer = scene_values(self.time_step, model.gravity, model.skin, self.slots.reach, model.domain_min,
-                                     cell_size, model.domain_max, dims, model.n_plane_walls)
+        real, integer = scene_values(self.time_step, scene.gravity, scene.skin, self.slots.reach, scene.domain_min,
+                                     cell_size, scene.domain_max, dims, scene.n_plane_walls)
         engine.scene_real.from_numpy(real)
         engine.scene_int.from_numpy(integer)
-        self.state = ParticleState(engine, capacity, model.n_plane_walls)
+        self.state = ParticleState(engine, capacity, scene.n_plane_walls)
         if n_initial:
-            radius = model.type_radius[model.initial_type]
-            mass = model.type_mass[model.initial_type]
-            self.state.add(model.initial_type, model.initial_position, model.initial_velocity,
-                           model.initial_angular_velocity, radius, mass)
-        self.neighbors = NeighborList(engine, capacity, model.domain_min, model.domain_max, cell_size, dims, skin, bins,
+            radius = scene.type_radius[scene.initial_type]
+            mass = scene.type_mass[scene.initial_type]
+            self.state.add(scene.initial_type, scene.initial_position, scene.initial_velocity,
+                           scene.initial_angular_velocity, radius, mass)
+        self.neighbors = NeighborList(engine, capacity, scene.domain_min, scene.domain_max, cell_size, dims, skin, bins,
                                       self.triangles.n)
-        self.forces = ContactForces(self.slots, model.type_pairs, model.wall_pairs, self.walls, self.triangles, engine)
+        self.forces = ContactForces(self.slots, scene.type_pairs, scene.wall_pairs, self.walls, self.triangles, engine)
         self.stepper = Stepper(engine, self.neighbors)
-        self.inserter = Inserter(model, self.triangles.corners if self.triangles.n else None) \
+        self.inserter = Inserter(scene, self.triangles.corners if self.triangles.n else None) \
             if case.insertions else None
         self.step_count = 0
         self.removed: list[dict] = []  # one record per particle that left the domain
@@ -169,9 +169,9 @@ class Simulation:
         data = self.state.to_numpy(["position", "radius"])
         types, positions, velocities = self.inserter.place(self.time, data["position"], data["radius"])
         if len(types):
-            model = self.model
+            scene = self.scene
             self.state.add(types, positions, velocities, np.zeros_like(positions),
-                           model.type_radius[types], model.type_mass[types])
+                           scene.type_radius[types], scene.type_mass[types])
             self._rebuild()
 
     def _advance_steps(self, n_steps: int):
@@ -252,9 +252,9 @@ class Simulation:
     def behind_plane_walls(self) -> np.ndarray:
         """Per particle (memory order), whether its centre lies behind a plane wall — through it."""
         count = self.state.count
-        if not count or not self.model.n_plane_walls:
+        if not count or not self.scene.n_plane_walls:
             return np.zeros(count, dtype=bool)
-        return np.any(self.model.plane_distances(self.state.position.to_numpy()[:count]) < 0.0, axis=1)
+        return np.any(self.scene.plane_distances(self.state.position.to_numpy()[:count]) < 0.0, axis=1)
 
     def describe_leak(self) -> str:
         """Where the latest leaked particle went and the likely cause (:mod:`tdem.diagnostics`)."""

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .case import CaseSpec, parse_case
-from .model import rayleigh_time
+from .scene import rayleigh_time
 
 # Impacts start this many steps before the first touch.
 APPROACH_STEPS = 3
@@ -187,20 +187,20 @@ def measure_impact(sim, max_steps: int = 1_000_000) -> ImpactResult:
 def hertz_impact_theory(sim) -> dict:
     """Elastic Hertz head-on impact of the scene's particles at their initial relative normal
     speed: contact duration (s), maximum overlap (m), maximum force (N)."""
-    from .model import hertz_contact_time, hertz_max_overlap
+    from .scene import hertz_contact_time, hertz_max_overlap
 
-    model = sim.model
-    radii = model.type_radius[model.initial_type]
-    masses = model.type_mass[model.initial_type]
+    scene = sim.scene
+    radii = scene.type_radius[scene.initial_type]
+    masses = scene.type_mass[scene.initial_type]
     if len(radii) == 2:
         radius = radii[0] * radii[1] / (radii[0] + radii[1])
         mass = masses[0] * masses[1] / (masses[0] + masses[1])
-        speed = float(np.linalg.norm(model.initial_velocity[0] - model.initial_velocity[1]))
-        youngs = model.type_pairs.effective_youngs[model.initial_type[0], model.initial_type[1]]
+        speed = float(np.linalg.norm(scene.initial_velocity[0] - scene.initial_velocity[1]))
+        youngs = scene.type_pairs.effective_youngs[scene.initial_type[0], scene.initial_type[1]]
     else:
         radius, mass = radii[0], masses[0]
-        speed = float(abs(model.initial_velocity[0][2]))
-        youngs = model.wall_pairs.effective_youngs[0, model.initial_type[0]]
+        speed = float(abs(scene.initial_velocity[0][2]))
+        youngs = scene.wall_pairs.effective_youngs[0, scene.initial_type[0]]
     overlap = hertz_max_overlap(mass, radius, youngs, speed)
     return {"contact_duration": hertz_contact_time(mass, radius, youngs, speed),
             "max_overlap": overlap,

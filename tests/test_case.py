@@ -122,11 +122,11 @@ def test_tdem_check_prints_the_time_step_and_fails_cleanly_on_a_bad_case(tmp_pat
 
 def test_an_unsafe_time_step_is_warned_about():
     case = parse_case(VALID, overrides={"simulation.rayleigh_fraction": 0.5})
-    from tdem.model import build_model
+    from tdem.scene import build_scene
 
-    warnings = build_model(case).step.warnings()
+    warnings = build_scene(case).step.warnings()
     assert any("exceeds 0.3 T_R" in warning for warning in warnings)
-    assert not build_model(parse_case(VALID)).step.warnings()
+    assert not build_scene(parse_case(VALID)).step.warnings()
 
 
 def test_the_version_is_printed():

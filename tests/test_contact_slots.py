@@ -14,7 +14,7 @@ import pytest
 
 from tdem.case import CaseError
 from tdem.contact import VACUUM_PERMITTIVITY, ContactSlots, cohesion_force_numpy, pair_parameters
-from tdem.model import hertz_max_overlap
+from tdem.scene import hertz_max_overlap
 from tdem.simulation import Simulation
 from tdem.verification import Material, impact_case, incline_case, measure_impact
 from scenes import fine_powder_pour_case
@@ -84,7 +84,7 @@ def test_hooke_spring_matches_hertz_overlap_at_the_characteristic_speed():
     the linear spring's v sqrt(m*/k_n) = δ_H exactly."""
     speed = 0.7
     sim = Simulation(impact_case("wall", speed=1.0, contact={"model": "hooke", "characteristic_velocity": speed}))
-    table = sim.model.wall_pairs
+    table = sim.scene.wall_pairs
     hertz = hertz_max_overlap(table.effective_mass[0, 0], table.effective_radius[0, 0],
                               table.effective_youngs[0, 0], speed)
     linear = speed * math.sqrt(table.effective_mass[0, 0] / table.hooke_stiffness[0, 0])
@@ -371,7 +371,7 @@ def test_a_scene_without_rolling_or_cohesion_compiles_neither():
     assert read == {"effective_radius", "normal_stiffness", "normal_damping", "tangential_stiffness",
                     "tangential_damping", "friction"}
     assert sim.slots.reach == 0.0 and sim.slots.history_size == 3
-    assert sim.neighbors.skin == sim.model.skin  # no cohesion range in the cut-off
+    assert sim.neighbors.skin == sim.scene.skin  # no cohesion range in the cut-off
 
 
 def test_each_slot_reads_only_its_own_parameters():
@@ -383,7 +383,7 @@ def test_each_slot_reads_only_its_own_parameters():
     assert set(sim.forces.names) >= {"rolling_friction", "rolling_damping", "hamaker_constant"}
     assert "coulomb_constant" not in sim.forces.names
     assert sim.slots.history_size == 6  # EPSD's rolling spring torque beside the tangential spring
-    assert sim.neighbors.skin == pytest.approx(sim.model.skin + sim.slots.reach)
+    assert sim.neighbors.skin == pytest.approx(sim.scene.skin + sim.slots.reach)
 
 
 def test_every_registered_choice_is_complete():
@@ -392,11 +392,11 @@ def test_every_registered_choice_is_complete():
     reads is computed, and its history parts sit after the tangential spring in slot order."""
     from tdem import case as case_module
     from tdem.contact import registry
-    from tdem.model import build_model
+    from tdem.scene import build_scene
 
     tables = {registry.INTERACTION: case_module.INTERACTION_KEYS, registry.PARTICLE_TYPE:
               case_module.PARTICLE_TYPE_KEYS, registry.WALL: case_module.WALL_KEYS}
-    table = build_model(impact_case("wall")).type_pairs
+    table = build_scene(impact_case("wall")).type_pairs
     for slot in registry.SLOTS:
         key = case_module.CONTACT_KEYS[registry.CASE_KEY[slot]]
         assert key.kind == registry.case_values(slot) and key.default == registry.case_values(slot)[0]
@@ -544,7 +544,7 @@ def test_the_set_up_force_pass_does_not_advance_the_springs():
     sphere pressed 1 µm into a plane and sliding along it at 0.1 m/s starts with the dashpot's
     tangential force −γ_t v_t alone, and an unstretched spring."""
     sim = Simulation(impact_case("wall", speed=0.1, angle_deg=90.0, gap=-1e-6, restitution=0.5, friction=0.5))
-    parameters = {name: values[0, 0] for name, values in pair_parameters(sim.slots, sim.model.wall_pairs).items()}
+    parameters = {name: values[0, 0] for name, values in pair_parameters(sim.slots, sim.scene.wall_pairs).items()}
     overlap = 1e-6
     damping = parameters["tangential_damping"] * (parameters["effective_radius"] * overlap) ** 0.25
     force = force_on_first(sim)

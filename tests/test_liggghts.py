@@ -29,7 +29,7 @@ from tdem.io.liggghts_dump import DumpError, read_dump_frames
 from tdem.io.liggghts_export import (DECK_NAME, DUMP_COLUMNS, LiggghtsExportError, LiggghtsExportWarning,
                                   export_liggghts, liggghts_deck, write_deck)
 from tdem.io.liggghts_import import LiggghtsImportError, import_liggghts
-from tdem.model import build_model, hertz_contact_time
+from tdem.scene import build_scene, hertz_contact_time
 from tdem.verification import impact_case, incline_case
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
@@ -103,7 +103,7 @@ def write_dump(path: Path, frames):
 # ------------------------------------------------------------------------------------------
 def test_model_F_deck_holds_the_case_physics(tmp_path):
     case = load_case(CASES / "model_F.toml")
-    model = build_model(case)
+    scene = build_scene(case)
     deck_path, deck = write_deck(case, tmp_path / "deck")
     text = deck_path.read_text()
     scale = case.simulation["stiffness_scale"]
@@ -125,9 +125,9 @@ def test_model_F_deck_holds_the_case_physics(tmp_path):
                 interaction = case.interaction(type_materials[a], type_materials[b])
                 assert restitution[a, b] == interaction.restitution and friction[a, b] == interaction.friction
     assert command(text, "pair_style") == [["pair_style", "gran", "model", "hertz", "tangential", "history"]]
-    assert float(command(text, "timestep")[0][1]) == model.step.time_step
-    assert float(command(text, "neighbor")[0][1]) == model.skin
-    assert deck.dump_every == round(case.output["snapshot_interval"] / model.step.time_step)
+    assert float(command(text, "timestep")[0][1]) == scene.step.time_step
+    assert float(command(text, "neighbor")[0][1]) == scene.skin
+    assert deck.dump_every == round(case.output["snapshot_interval"] / scene.step.time_step)
     # every mesh wall as an STL that reads back to the same triangles, all in one wall/gran
     surfaces = fix_of_style(text, "mesh/surface")
     assert len(surfaces) == len(case.mesh_walls) == 5
@@ -245,7 +245,7 @@ def test_dumps_import_into_a_run_folder_that_analyses_like_tdems(tmp_path):
     from scenes import lattice_bed_case
 
     case = lattice_bed_case("fcc", columns=5, layers=6, duration=0.01)
-    dt = build_model(case).step.time_step
+    dt = build_scene(case).step.time_step
     n_steps = math.ceil(case.simulation["duration"] / dt - 1e-9)
     # two steps in one file, the last in another (as periodic + final dumps), given as a pattern
     write_dump(tmp_path / "particles_a.dump", [(0, fcc_dump_columns(case, 1e-3)), (100, fcc_dump_columns(case, 5e-4))])
@@ -302,7 +302,7 @@ def test_cli_entries_export_and_import(tmp_path, capsys):
                               "--set", "simulation.duration=0.01"])
     assert args.handler(args) == 0
     text = (tmp_path / "deck" / DECK_NAME).read_text()
-    dt = build_model(load_case(CASES / "zhang2001.toml")).step.time_step
+    dt = build_scene(load_case(CASES / "zhang2001.toml")).step.time_step
     assert "# Time step" in text and f"{math.ceil(0.01 / dt - 1e-9)} steps" in text
     assert "history_rotation" in capsys.readouterr().err
 
@@ -342,7 +342,7 @@ def compare_trajectories(case, deck_dir, extra_columns=()):
     sim = Simulation(case)
     differences = {"position": 0.0, "velocity": 0.0, "angular_velocity": 0.0, "force": 0.0}
     states = []
-    masses = sim.model.type_mass
+    masses = sim.scene.type_mass
     for frame in frames:
         sim.advance(frame.step - sim.step_count)
         ours = sim.particles(["position", "velocity", "angular_velocity", "force", "particle_id", "particle_type"])
@@ -367,7 +367,7 @@ def oblique_pair_case(angle_deg=35.0, speed=1.0):
     raw = copy.deepcopy(base.resolved)
     first, second = raw["particles"]
     radii = [0.5 * t["diameter"] for t in raw["particle_type"]]
-    dt = build_model(base).step.time_step
+    dt = build_scene(base).step.time_step
     angle, tilt = math.radians(angle_deg), math.radians(20.0)
     direction = np.array([math.cos(angle), math.sin(angle) * math.cos(tilt), math.sin(angle) * math.sin(tilt)])
     separation = sum(radii) + 3 * speed * dt * math.cos(angle)
@@ -380,16 +380,16 @@ def oblique_pair_case(angle_deg=35.0, speed=1.0):
 
 def contact_steps(case) -> int:
     """1.5 Hertz contact times of the scene's first contact, in steps (covers the whole contact)."""
-    model = build_model(case)
-    speed = float(np.linalg.norm(model.initial_velocity[0] - (model.initial_velocity[1]
-                                                              if len(model.initial_velocity) > 1 else 0.0)))
-    radius, mass = model.type_radius[model.initial_type], model.type_mass[model.initial_type]
+    scene = build_scene(case)
+    speed = float(np.linalg.norm(scene.initial_velocity[0] - (scene.initial_velocity[1]
+                                                              if len(scene.initial_velocity) > 1 else 0.0)))
+    radius, mass = scene.type_radius[scene.initial_type], scene.type_mass[scene.initial_type]
     if len(radius) == 2:
         r_eff, m_eff = radius.prod() / radius.sum(), mass.prod() / mass.sum()
-        youngs = model.type_pairs.effective_youngs[tuple(model.initial_type)]
+        youngs = scene.type_pairs.effective_youngs[tuple(scene.initial_type)]
     else:
-        r_eff, m_eff, youngs = radius[0], mass[0], model.wall_pairs.effective_youngs[0, 0]
-    return int(1.5 * hertz_contact_time(m_eff, r_eff, youngs, speed) / model.step.time_step) + 10
+        r_eff, m_eff, youngs = radius[0], mass[0], scene.wall_pairs.effective_youngs[0, 0]
+    return int(1.5 * hertz_contact_time(m_eff, r_eff, youngs, speed) / scene.step.time_step) + 10
 
 
 COLLISIONS = {
@@ -413,13 +413,13 @@ COLLISIONS = {
 @pytest.mark.parametrize("scene", list(COLLISIONS))
 def test_collisions_agree_with_liggghts(scene, tmp_path):
     base = COLLISIONS[scene]()
-    dt = build_model(base).step.time_step
+    dt = build_scene(base).step.time_step
     case = with_overrides(base, simulation__duration=contact_steps(base) * dt,
                           output__snapshot_interval=COMPARE_EVERY * dt)
     differences, states = compare_trajectories(case, tmp_path / "deck")
-    model = build_model(case)
-    speed = float(np.abs(model.initial_velocity).max()) * (2.0 if len(model.initial_velocity) == 2 else 1.0)
-    diameter = 2.0 * float(model.type_radius.min())
+    tables = build_scene(case)
+    speed = float(np.abs(tables.initial_velocity).max()) * (2.0 if len(tables.initial_velocity) == 2 else 1.0)
+    diameter = 2.0 * float(tables.type_radius.min())
     relative = {"position": differences["position"] / diameter, "velocity": differences["velocity"] / speed,
                 "angular_velocity": differences["angular_velocity"] * 0.5 * diameter / speed}
     print(f"\n{scene}: {len(states)} states over {states[-1][0]} steps, largest relative differences "
@@ -447,7 +447,7 @@ def test_rolling_resistance_agrees_with_liggghts(rolling, tmp_path):
     base = incline_case(0.0, friction=0.5, restitution=0.5, contact={"rolling": rolling, "history_rotation": "project"},
                         interaction=interaction, velocity=(speed, 0.0, 0.0),
                         angular_velocity=(0.0, speed / radius, 0.0))
-    dt = build_model(base).step.time_step
+    dt = build_scene(base).step.time_step
     case = with_overrides(base, simulation__duration=ROLLING_STEPS * dt, output__snapshot_interval=COMPARE_EVERY * dt)
     differences, states = compare_trajectories(case, tmp_path / "deck")
     relative = {"position": differences["position"] / (2 * radius), "velocity": differences["velocity"] / speed,
@@ -486,15 +486,15 @@ def mesh_roll_case(speed=0.3, diameter=0.01, plate_end=0.02):
 @needs_liggghts
 def test_rolling_across_a_mesh_seam_and_over_its_edge_agrees_with_liggghts(tmp_path):
     base = mesh_roll_case()
-    dt = build_model(base).step.time_step
+    dt = build_scene(base).step.time_step
     case = with_overrides(base, output__snapshot_interval=COMPARE_EVERY * dt)
     mesh = case.mesh_walls[0]
     assert mesh.n_faces == 2
     differences, states = compare_trajectories(case, tmp_path / "deck", extra_columns=("fx", "fy", "fz"))
-    model = build_model(case)
-    radius = float(model.type_radius[0])
-    speed = float(np.linalg.norm(model.initial_velocity[0]))
-    weight = float(model.type_mass[0] * 9.81)
+    scene = build_scene(case)
+    radius = float(scene.type_radius[0])
+    speed = float(np.linalg.norm(scene.initial_velocity[0]))
+    weight = float(scene.type_mass[0] * 9.81)
     relative = {"position": differences["position"] / (2 * radius), "velocity": differences["velocity"] / speed,
                 "angular_velocity": differences["angular_velocity"] * radius / speed,
                 "force": differences["force"] / weight}

@@ -56,7 +56,7 @@ def by_id(sim, name):
     return data[name][np.argsort(data["particle_id"])]
 
 
-def mesh_contacts(sim):
+def contacts_held(sim):
     """Per particle (by id): its contacts' triangles, points and spring lengths."""
     order = np.argsort(sim.particles(["particle_id"])["particle_id"])
     count = sim.n_particles
@@ -73,7 +73,7 @@ def test_a_sphere_bouncing_beside_or_on_a_convex_ridge_leaves_along_the_closest_
     case, expected = ridge_bounce_case(tmp_path)
     sim = Simulation(case)
     sim.advance(int(round(case.simulation["duration"] / sim.time_step)))
-    assert np.all(mesh_contacts(sim)[0] < 0)  # every bounce is over
+    assert np.all(contacts_held(sim)[0] < 0)  # every bounce is over
     for angle, place, speed_error, off_deg in exit_errors(by_id(sim, "velocity"), expected):
         print(f"{angle:5.1f}° {place}: |v| − 1 = {speed_error:+.2e} m/s, {off_deg:.1e}° off")
         assert off_deg < EXIT_ANGLE_TOLERANCE_DEG, (angle, place, off_deg)
@@ -116,7 +116,7 @@ def test_rolling_over_a_convex_seam_keeps_one_contact_its_force_and_its_spring(t
     history = []
     for _ in range(int(0.08 / sim.time_step)):
         sim.advance(1)
-        triangle, _, spring = mesh_contacts(sim)
+        triangle, _, spring = contacts_held(sim)
         history.append((by_id(sim, "force"), by_id(sim, "position"), triangle, spring))
     for index in range(2):
         force = np.array([h[0][index] for h in history])
@@ -235,7 +235,7 @@ def test_an_elastic_sphere_bouncing_on_a_faceted_dome_keeps_its_energy(tmp_path)
     touching = np.zeros(len(offsets), dtype=bool)
     for _ in range(int(0.25 / sim.time_step) // 20):
         sim.advance(20)
-        now = np.any(mesh_contacts(sim)[0] >= 0, axis=1)
+        now = np.any(contacts_held(sim)[0] >= 0, axis=1)
         impacts += now & ~touching
         touching = now
     change = np.abs(energy() - start) / start
@@ -256,7 +256,7 @@ def test_a_sphere_resting_in_an_inner_corner_feels_both_faces(tmp_path):
     start = [0.0, 0.0, RADIUS / np.cos(faces_at)]
     sim = simulation([write_mesh(tmp_path, "vee", vertices, faces)], [start], friction=0.0)
     sim.advance(int(0.05 / sim.time_step))
-    triangle, point, _ = mesh_contacts(sim)
+    triangle, point, _ = contacts_held(sim)
     assert np.count_nonzero(triangle[0] >= 0) == 2
     centre = by_id(sim, "position")[0]
     load = MASS * GRAVITY / (2 * np.cos(faces_at))

@@ -134,7 +134,7 @@ def test_a_stiff_bed_at_the_automatic_step_stays_at_rest():
                                       wall=Material(7e12, 0.3, 7800.0),
                                       restitution=0.15, friction=0.2))
     assert sim.n_particles >= 500
-    assert sim.model.step.rayleigh_fraction == pytest.approx(0.2)
+    assert sim.scene.step.rayleigh_fraction == pytest.approx(0.2)
     start = sim.particles(["position", "particle_id"])
     sim.advance(5000)
     energies = [sim.kinetic_energy()]

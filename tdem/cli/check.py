@@ -16,32 +16,32 @@ def add_command(commands):
 
 
 def run(args) -> int:
-    from ..model import build_model
+    from ..scene import build_scene
 
     if (args.case is None) == (args.model is None):
         raise ValueError("tdem check: give a case file PATH or --model NAME (one of them)")
     case = load_from_args(args)
-    model = build_model(case)
-    step = model.step
+    scene = build_scene(case)
+    step = scene.step
     print(f"case: {case.name} ({case.source})")
-    counts = {name: 0 for name in model.type_names}
-    for type_index in model.initial_type:
-        counts[model.type_names[type_index]] += 1
+    counts = {name: 0 for name in scene.type_names}
+    for type_index in scene.initial_type:
+        counts[scene.type_names[type_index]] += 1
     for insertion in case.insertions:
         counts[insertion.particle_type] += insertion.count
     print("particles: " + ", ".join(f"{name} {count}" for name, count in counts.items())
           + f" (total {sum(counts.values())})")
     for name, rayleigh in step.rayleigh_times.items():
         print(f"Rayleigh time T_R[{name}]: {rayleigh:.4g} s")
-    law = "Hertz" if model.slots.normal == "hertz" else "Hooke"
+    law = "Hertz" if scene.slots.normal == "hertz" else "Hooke"
     print(f"{law} contact time at {step.max_impact_speed:.3g} m/s: {step.hertz_time_min:.4g} s ({step.hertz_pair})")
     mode = f"auto, {case.simulation['rayleigh_fraction']} T_R" if step.automatic else "given"
     print(f"time step: {step.time_step:.4g} s ({mode}); dt/T_R = {step.rayleigh_fraction:.3f}; "
           f"{step.steps_per_contact:.1f} steps per {law} contact")
-    print("contact slots compiled: " + ", ".join(model.slots.compiled)
-          + (f"; cohesion reaches {model.slots.reach:.4g} m beyond contact" if model.slots.reach else ""))
-    if model.slots.cohesion == "electrostatic":
-        print(f"warning: Coulomb's force is cut off {model.slots.reach:.4g} m beyond contact "
+    print("contact slots compiled: " + ", ".join(scene.slots.compiled)
+          + (f"; cohesion reaches {scene.slots.reach:.4g} m beyond contact" if scene.slots.reach else ""))
+    if scene.slots.cohesion == "electrostatic":
+        print(f"warning: Coulomb's force is cut off {scene.slots.reach:.4g} m beyond contact "
               "([contact].cohesion_range): a truncated long-range force is an approximation "
               "(the charges beyond it are not felt); widen the range to check that it does not matter")
     n_steps = math.ceil(case.simulation["duration"] / step.time_step)
@@ -49,7 +49,7 @@ def run(args) -> int:
           f"({n_steps * max(sum(counts.values()), 1):.3g} particle-steps)")
     if case.simulation["stiffness_scale"] != 1.0:
         print(f"stiffness_scale: Young's moduli multiplied by {case.simulation['stiffness_scale']}")
-    print(f"plane walls: {len(case.plane_walls)}; neighbour skin {model.skin:.4g} m")
+    print(f"plane walls: {len(case.plane_walls)}; neighbour skin {scene.skin:.4g} m")
     if case.mesh_walls:
         print("mesh walls: " + ", ".join(f"{mesh.name} ({mesh.n_faces} triangles, {mesh.open_edges} open edges)"
                                          for mesh in case.mesh_walls))

@@ -43,7 +43,7 @@ def run(args) -> int:
     case = load_from_args(args)
     init_taichi(arch=args.arch, threads=args.threads)
     simulation = Simulation(case)
-    for warning in simulation.model.step.warnings():
+    for warning in simulation.scene.step.warnings():
         print(f"warning: {warning}", file=sys.stderr)
     run_dir = simulation.run(args.out, progress=not args.quiet)
     if not args.no_analysis:

@@ -139,7 +139,7 @@ def hooke_contact_time(stiffness, damping, effective_mass):
 
 
 def pair_parameters(slots: ContactSlots, table) -> dict[str, np.ndarray]:
-    """The law's parameters per pair [a, b], from a :class:`tdem.model.PairTable`: exactly the
+    """The law's parameters per pair [a, b], from a :class:`tdem.scene.PairTable`: exactly the
     members of ``slots.parameter_names``, in SI (Hertz stiffnesses per sqrt(R* δ), Pa, and
     dampings per (R* δ)^¼; Hooke's in N/m and N·s/m)."""
     values = {"effective_radius": table.effective_radius, "friction": table.friction}

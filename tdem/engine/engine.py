@@ -5,7 +5,7 @@ import taichi as ti
 from .forces import MESH_CONTACTS_PER_PARTICLE, N_FLAGS, force_functions
 from .integrate import StepKernels, Tables
 from .neighbors import INITIAL_PAIRS_PER_PARTICLE, NeighborKernels, PairList, row_fields
-from .scene_data import SCENE_INT, SCENE_REAL, SceneView
+from .scene_data import SCENE_INT, SCENE_REAL, SceneScalars
 from .state import StateKernels, particle_fields
 from .views import new_field
 from .walls import plane_fields, triangle_fields
@@ -41,7 +41,7 @@ class Engine:
                              new_field(ti.f64, (capacity.wall_kinds, capacity.particle_kinds), names))
         self.scene_real = new_field(ti.f64, SCENE_REAL.size)
         self.scene_int = new_field(ti.i32, SCENE_INT.size)
-        self.scene = SceneView((self.scene_real, self.scene_int))
+        self.scalars = SceneScalars((self.scene_real, self.scene_int))
         self.flags = new_field(ti.i32, N_FLAGS)
         self.state_kernels = StateKernels(self)
         self.neighbor_kernels = NeighborKernels(self)

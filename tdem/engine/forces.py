@@ -138,7 +138,7 @@ class ForceFunctions:
 
     @ti.func
     def owned_pairs(self, state: ti.template(), neighbors: ti.template(), tables: ti.template(),
-                    scene: ti.template(), i, time_step):
+                    scalars: ti.template(), i, time_step):
         """Pass one of the force pass: evaluate the pairs that particle ``i`` owns (neighbours
         with larger ids: the end of its row), update their tangential histories, leave in each
         pair's entry what the other particle takes from it, and store i's own sum of them in
@@ -158,7 +158,7 @@ class ForceFunctions:
             new_history = ti.Vector([0.0] * self.history_size, dt=f64)
             interacting = radius_sum
             if ti.static(self.cohesive):  # cohesion reaches beyond contact
-                interacting = radius_sum + scene.reach
+                interacting = radius_sum + scalars.reach
             if distance_squared < interacting * interacting:
                 distance = ti.sqrt(distance_squared)
                 normal = separation * (1.0 / distance)
@@ -198,7 +198,7 @@ class ForceFunctions:
 
     @ti.func
     def gather(self, state: ti.template(), neighbors: ti.template(), planes: ti.template(),
-               triangles: ti.template(), tables: ti.template(), scene: ti.template(), flags: ti.template(), p,
+               triangles: ti.template(), tables: ti.template(), scalars: ti.template(), flags: ti.template(), p,
                time_step):
         """Pass two of the force pass: add to particle ``p``'s own pairs (pass one) the pairs
         its neighbours own, in row order (through the mirror entries), then its wall and mesh
@@ -219,9 +219,9 @@ class ForceFunctions:
                 force -= ti.Vector([result[0], result[1], result[2]])
                 torque += ti.Vector([result[3], result[4], result[5]])
                 worst_overlap = ti.max(worst_overlap, overlap)
-        reach = scene.reach
+        reach = scalars.reach
         near = neighbors.plane_mask[p]  # the planes within reach until the next rebuild
-        for wall in range(scene.n_planes):
+        for wall in range(scalars.n_planes):
             if near & plane_bit(wall):
                 overlap = own_radius - signed_distance(planes, wall, state.position[p])
                 new_history = ti.Vector([0.0] * self.history_size, dt=f64)
@@ -238,7 +238,7 @@ class ForceFunctions:
             # no mesh contact (its places fill from the first: an empty first entry means none)
             if neighbors.triangle_count[p] > 0 or state.mesh_triangle[p, 0] >= 0:
                 mesh_force, mesh_torque, mesh_overlap = self.mesh_contacts(state, neighbors, triangles, tables,
-                                                                           scene, flags, p, time_step)
+                                                                           scalars, flags, p, time_step)
                 force += mesh_force
                 torque += mesh_torque
                 worst_overlap = ti.max(worst_overlap, mesh_overlap)
@@ -266,7 +266,7 @@ class ForceFunctions:
 
     @ti.func
     def mesh_contacts(self, state: ti.template(), neighbors: ti.template(), triangles: ti.template(),
-                      tables: ti.template(), scene: ti.template(), flags: ti.template(), p, time_step):
+                      tables: ti.template(), scalars: ti.template(), flags: ti.template(), p, time_step):
         """Contacts of particle p with its candidate triangles: one per local minimum of the
         distance from its centre to the surface (tdem.mesh's module docstring).
 
@@ -286,7 +286,7 @@ class ForceFunctions:
         same_point = SAME_POINT_FRACTION * radius
         interacting = radius
         if ti.static(self.cohesive):  # cohesion reaches beyond contact
-            interacting = radius + scene.reach
+            interacting = radius + scalars.reach
         first = neighbors.triangle_start[p]
         end = first + neighbors.triangle_count[p]
         for entry in range(first, end):

@@ -30,20 +30,20 @@ SERIAL_STEPS = 2
 
 
 @ti.func
-def kick_particle(state: ti.template(), scene: ti.template(), i, fraction):
+def kick_particle(state: ti.template(), scalars: ti.template(), i, fraction):
     """v += fraction·dt·(F/m + g); ω += fraction·dt·T/I."""
-    duration = fraction * scene.time_step
-    state.velocity[i] += duration * (state.force[i] * state.inverse_mass[i] + scene.gravity)
+    duration = fraction * scalars.time_step
+    state.velocity[i] += duration * (state.force[i] * state.inverse_mass[i] + scalars.gravity)
     state.angular_velocity[i] += duration * state.torque[i] * state.inverse_inertia[i]
 
 
 @ti.func
-def kick_drift_particle(state: ti.template(), scene: ti.template(), i, fraction):
+def kick_drift_particle(state: ti.template(), scalars: ti.template(), i, fraction):
     """Kick, then x += dt·v; returns 1 if the particle moved more than half the skin."""
-    kick_particle(state, scene, i, fraction)
-    state.position[i] += scene.time_step * state.velocity[i]
+    kick_particle(state, scalars, i, fraction)
+    state.position[i] += scalars.time_step * state.velocity[i]
     moved = 0
-    if (state.position[i] - state.position_at_rebuild[i]).norm_sqr() > scene.half_skin_squared:
+    if (state.position[i] - state.position_at_rebuild[i]).norm_sqr() > scalars.half_skin_squared:
         moved = 1
     return moved
 
@@ -72,7 +72,7 @@ class StepKernels:
           step in which a particle moved more than half the skin, *before* that step's forces,
           and returns −(steps done); otherwise returns the steps done.
         """
-        state, rows, scene = ti.static(self.engine.state, self.engine.rows, self.engine.scene)
+        state, rows, scalars = ti.static(self.engine.state, self.engine.rows, self.engine.scalars)
         neighbors = ti.static(NeighborArrays(rows.start, rows.count, rows.lower, rows.owned_start, pairs.index,
                                              pairs.history, pairs.mirror, pairs.result, rows.plane_mask,
                                              rows.triangle_start,
@@ -83,25 +83,25 @@ class StepKernels:
         if ti.static(mode == FORCES_ONLY):
             ti.loop_config(serialize=serial)
             for p in range(n):
-                self.forces.owned_pairs(state, neighbors, tables, scene, p, spring_time_step)
+                self.forces.owned_pairs(state, neighbors, tables, scalars, p, spring_time_step)
             ti.loop_config(serialize=serial)
             for p in range(n):
-                self.forces.gather(state, neighbors, planes, triangles, tables, scene, flags, p, spring_time_step)
+                self.forces.gather(state, neighbors, planes, triangles, tables, scalars, flags, p, spring_time_step)
         elif ti.static(mode == PARALLEL_STEP):
-            time_step = scene.time_step
+            time_step = scalars.time_step
             flags[MOVED_TOO_FAR] = 0
             for i in range(n):
-                if kick_drift_particle(state, scene, i, first_fraction):
+                if kick_drift_particle(state, scalars, i, first_fraction):
                     flags[MOVED_TOO_FAR] = 1
             for p in range(n):
                 if flags[MOVED_TOO_FAR] == 0:
-                    self.forces.owned_pairs(state, neighbors, tables, scene, p, time_step)
+                    self.forces.owned_pairs(state, neighbors, tables, scalars, p, time_step)
             for p in range(n):
                 if flags[MOVED_TOO_FAR] == 0:
-                    self.forces.gather(state, neighbors, planes, triangles, tables, scene, flags, p, time_step)
+                    self.forces.gather(state, neighbors, planes, triangles, tables, scalars, flags, p, time_step)
             result = flags[MOVED_TOO_FAR]
         else:
-            time_step = scene.time_step
+            time_step = scalars.time_step
             done = 0
             rebuild = 0
             fraction = first_fraction
@@ -109,16 +109,16 @@ class StepKernels:
             for _ in range(n_steps):
                 moved = 0
                 for i in range(n):
-                    moved |= kick_drift_particle(state, scene, i, fraction)
+                    moved |= kick_drift_particle(state, scalars, i, fraction)
                 done += 1
                 fraction = 1.0
                 if moved:
                     rebuild = 1
                     break
                 for p in range(n):
-                    self.forces.owned_pairs(state, neighbors, tables, scene, p, time_step)
+                    self.forces.owned_pairs(state, neighbors, tables, scalars, p, time_step)
                 for p in range(n):
-                    self.forces.gather(state, neighbors, planes, triangles, tables, scene, flags, p, time_step)
+                    self.forces.gather(state, neighbors, planes, triangles, tables, scalars, flags, p, time_step)
             result = done
             if rebuild:
                 result = -done
@@ -127,10 +127,10 @@ class StepKernels:
     @ti.kernel
     def kick(self, n: ti.i32, fraction: f64, serial: ti.template()):
         """Kick of particles [0, n) (completes a step)."""
-        state, scene = ti.static(self.engine.state, self.engine.scene)
+        state, scalars = ti.static(self.engine.state, self.engine.scalars)
         ti.loop_config(serialize=serial)
         for i in range(n):
-            kick_particle(state, scene, i, fraction)
+            kick_particle(state, scalars, i, fraction)
 
 
 class Stepper:

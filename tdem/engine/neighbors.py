@@ -97,23 +97,23 @@ def cell_grid(domain_min, domain_max, max_radius: float, skin: float):
 
 
 @ti.func
-def cell_coordinates(scene: ti.template(), position):
-    relative = (position - scene.origin) / scene.cell_size
-    dims = scene.dims
+def cell_coordinates(scalars: ti.template(), position):
+    relative = (position - scalars.origin) / scalars.cell_size
+    dims = scalars.dims
     return ti.Vector([ti.min(ti.max(ti.cast(ti.floor(relative[axis]), ti.i32), 0), dims[axis] - 1)
                       for axis in ti.static(range(3))])
 
 
 @ti.func
-def linear_cell(scene: ti.template(), coordinates):
-    dims = scene.dims
+def linear_cell(scalars: ti.template(), coordinates):
+    dims = scalars.dims
     return (coordinates[2] * dims[1] + coordinates[1]) * dims[0] + coordinates[0]
 
 
 @ti.func
-def in_grid(scene: ti.template(), cell):
+def in_grid(scalars: ti.template(), cell):
     inside = True
-    dims = scene.dims
+    dims = scalars.dims
     for axis in ti.static(range(3)):
         if cell[axis] < 0 or cell[axis] >= dims[axis]:
             inside = False
@@ -121,9 +121,9 @@ def in_grid(scene: ti.template(), cell):
 
 
 @ti.func
-def inside_domain(scene: ti.template(), position):
+def inside_domain(scalars: ti.template(), position):
     inside = True
-    low, high = scene.origin, scene.domain_max
+    low, high = scalars.origin, scalars.domain_max
     for axis in ti.static(range(3)):
         if position[axis] < low[axis] or position[axis] > high[axis]:
             inside = False
@@ -156,24 +156,24 @@ class NeighborKernels:
 
     @ti.kernel
     def bin(self, n: ti.i32, serial: ti.template()):
-        rows, scene, state = ti.static(self.engine.rows, self.engine.scene, self.engine.state)
-        n_cells = scene.n_cells
+        rows, scalars, state = ti.static(self.engine.rows, self.engine.scalars, self.engine.state)
+        n_cells = scalars.n_cells
         ti.loop_config(serialize=serial)
         for c in range(n_cells + 1):
             rows.cell_count[c] = 0
         ti.loop_config(serialize=serial)
         for i in range(n):
             cell = n_cells
-            if inside_domain(scene, state.position[i]):
-                cell = linear_cell(scene, cell_coordinates(scene, state.position[i]))
+            if inside_domain(scalars, state.position[i]):
+                cell = linear_cell(scalars, cell_coordinates(scalars, state.position[i]))
             rows.cell_of[i] = cell
             ti.atomic_add(rows.cell_count[cell], 1)
 
     @ti.kernel
     def place(self, n: ti.i32) -> ti.i32:
         """Counting sort by cell, serial so that the order is the same for any thread count."""
-        rows, scene = ti.static(self.engine.rows, self.engine.scene)
-        n_cells = scene.n_cells
+        rows, scalars = ti.static(self.engine.rows, self.engine.scalars)
+        n_cells = scalars.n_cells
         running = 0
         ti.loop_config(serialize=True)
         for c in range(n_cells + 1):
@@ -197,23 +197,23 @@ class NeighborKernels:
         memory order and whenever the list was rebuilt (a resumed run repeats the original bit
         for bit), and carry each owned pair's history over from the old list (found through the
         reordering ``order``, in the old row's owned part)."""
-        rows, scene, state = ti.static(self.engine.rows, self.engine.scene, self.engine.state)
+        rows, scalars, state = ti.static(self.engine.rows, self.engine.scalars, self.engine.state)
         position, radius, particle_id = ti.static(state.position, state.radius, state.particle_id)
         index, history = ti.static(pairs.index, pairs.history)
         old_index, old_history = ti.static(old_pairs.index, old_pairs.history)
         start, order = ti.static(rows.start, rows.order)
-        skin = scene.skin
+        skin = scalars.skin
         ti.loop_config(serialize=serial)
         for s in range(n):
-            home = cell_coordinates(scene, position[s])
+            home = cell_coordinates(scalars, position[s])
             found = 0
             below = 0
             entry = start[s]
             own_id = particle_id[s]
             for offset in ti.grouped(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
                 cell = home + offset
-                if in_grid(scene, cell):
-                    c = linear_cell(scene, cell)
+                if in_grid(scalars, cell):
+                    c = linear_cell(scalars, cell)
                     for t in range(rows.cell_start[c], rows.cell_start[c + 1]):
                         cutoff = radius[s] + radius[t] + skin
                         if t != s and (position[t] - position[s]).norm_sqr() < cutoff * cutoff:
@@ -259,13 +259,13 @@ class NeighborKernels:
         """Mark in ``plane_mask[s]`` the plane walls within r + skin of particle s: until the
         next rebuild it moves less than half the skin, so the others cannot touch it (their
         contact histories are zero; zeroed here too, so that a far wall never keeps one)."""
-        rows, scene, state = ti.static(self.engine.rows, self.engine.scene, self.engine.state)
+        rows, scalars, state = ti.static(self.engine.rows, self.engine.scalars, self.engine.state)
         planes = ti.static(self.engine.planes)
         mask = 0
-        for wall in range(scene.n_planes):
-            if signed_distance(planes, wall, state.position[s]) < state.radius[s] + scene.skin:
+        for wall in range(scalars.n_planes):
+            if signed_distance(planes, wall, state.position[s]) < state.radius[s] + scalars.skin:
                 mask |= plane_bit(wall)
-        for wall in range(scene.n_planes):
+        for wall in range(scalars.n_planes):
             if mask & plane_bit(wall) == 0:
                 state.wall_history[s, wall] = ti.Vector([0.0] * self.history_size, dt=f64)
         rows.plane_mask[s] = mask
@@ -292,13 +292,13 @@ class NeighborKernels:
     def walk_triangles(self, n: ti.i32, triangle_index: ti.template(), write: ti.template(), serial: ti.template()):
         """Visit the triangles within r + skin of each particle (among those binned into its
         cell): count them, or (``write``) store them from ``triangle_start[s]`` on."""
-        rows, scene, state = ti.static(self.engine.rows, self.engine.scene, self.engine.state)
+        rows, scalars, state = ti.static(self.engine.rows, self.engine.scalars, self.engine.state)
         triangles = ti.static(self.engine.triangles)
         position, radius = ti.static(state.position, state.radius)
-        skin = scene.skin
+        skin = scalars.skin
         ti.loop_config(serialize=serial)
         for s in range(n):
-            c = linear_cell(scene, cell_coordinates(scene, position[s]))
+            c = linear_cell(scalars, cell_coordinates(scalars, position[s]))
             found = 0
             for entry in range(rows.cell_triangle_start[c], rows.cell_triangle_start[c + 1]):
                 t = rows.cell_triangle_index[entry]

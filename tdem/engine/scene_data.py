@@ -1,7 +1,7 @@
 """The scene's scalars as run-time data: one small f64 field and one i32 field of an engine.
 
-Kernels read them through the engine's :class:`SceneView` (``scene.time_step``,
-``scene.dims``), so a new time step, gravity, skin or cell grid needs no new compilation.
+Kernels read them through the engine's :class:`SceneScalars` (``scalars.time_step``,
+``scalars.dims``), so a new time step, gravity, skin or cell grid needs no new compilation.
 """
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ def scene_values(time_step: float, gravity, motion_skin: float, reach: float, or
     return real, integer
 
 
-class SceneView(tuple):
+class SceneScalars(tuple):
     """(real field, integer field) inside a kernel: ``view.name`` reads the named column."""
 
     def __getattr__(self, name):

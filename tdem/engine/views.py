@@ -4,7 +4,7 @@ The engine's fields live in an :class:`tdem.engine.pool.Engine` and reach the Ta
 as named tuples (``state.position[i]``), built inside each kernel with ``ti.static``.
 :class:`Columns` names the entries of a short field (the scene's scalars: time step, gravity,
 grid) and :class:`TableRow` those of a contact parameter table's row, so that a kernel reads
-``scene.time_step`` or ``pair.friction`` from run-time data instead of a constant compiled in.
+``scalars.time_step`` or ``pair.friction`` from run-time data instead of a constant compiled in.
 """
 from __future__ import annotations
 

@@ -30,7 +30,7 @@ from ..case import CaseError, CaseSpec
 from ..contact import registry
 from ..geometry.stl import stl_text
 from ..insertion import MAX_ATTEMPTS_PER_PARTICLE  # fix insert `maxattempt`: the same tries as tdem
-from ..model import build_model
+from ..scene import build_scene
 from ..run_loop import DEFAULT_LOG_LINES
 from ..simulation import SETTLED_FRACTION, SETTLED_MAX_SPEED, SETTLED_SPEED
 
@@ -256,7 +256,7 @@ class _Schedule:
         return cls(time_step, n_steps, dump_every, min(log_every, n_steps))
 
 
-def _setup_lines(case: CaseSpec, model, n_types: int, youngs: list[float]) -> list[str]:
+def _setup_lines(case: CaseSpec, scene, n_types: int, youngs: list[float]) -> list[str]:
     low, high = case.simulation["domain_min"], case.simulation["domain_max"]
     lines = [
         "atom_style      granular",
@@ -275,7 +275,7 @@ def _setup_lines(case: CaseSpec, model, n_types: int, youngs: list[float]) -> li
         f"region          domain block {_number(low[0])} {_number(high[0])} {_number(low[1])} "
         f"{_number(high[1])} {_number(low[2])} {_number(high[2])} units box",
         f"create_box      {n_types} domain",
-        f"neighbor        {_number(model.skin)} bin     # tdem's neighbour skin, m",
+        f"neighbor        {_number(scene.skin)} bin     # tdem's neighbour skin, m",
         "neigh_modify    delay 0",
     ]
 
@@ -296,7 +296,7 @@ def _material_lines(case: CaseSpec, materials: list[str], youngs: list[float], t
     if case.contact["model"] == "hooke":
         speed = case.contact["characteristic_velocity"]
         if speed == "auto":
-            from ..model import expected_impact_speed
+            from ..scene import expected_impact_speed
             speed = expected_impact_speed(case)
         lines.append(f"fix             m5 all property/global characteristicVelocity scalar {_number(speed)}")
     if case.contact["rolling"] != "none":
@@ -473,7 +473,7 @@ def _run_lines(case: CaseSpec, schedule: _Schedule, columns: tuple[str, ...], in
     return lines
 
 
-def _header(case: CaseSpec, model, schedule: _Schedule, found: list[str], described: dict) -> list[str]:
+def _header(case: CaseSpec, scene, schedule: _Schedule, found: list[str], described: dict) -> list[str]:
     simulation = case.simulation
     until = ", or until settled" if simulation["stop_when_settled"] else ""
     header = [
@@ -483,7 +483,7 @@ def _header(case: CaseSpec, model, schedule: _Schedule, found: list[str], descri
         f"# Dumps: {DUMP_FOLDER}/{DUMP_PATTERN} every {schedule.dump_every} steps and {DUMP_FOLDER}/{FINAL_DUMP}; "
         "read them back with",
         f"#   tdem import liggghts {DUMP_FOLDER}/*.dump --case CASE.toml --out RUN_DIR",
-        f"# Time step {_number(schedule.time_step)} s ({model.step.rayleigh_fraction:.3g} T_R; `tdem check` prints "
+        f"# Time step {_number(schedule.time_step)} s ({scene.step.rayleigh_fraction:.3g} T_R; `tdem check` prints "
         f"the Rayleigh and Hertz times), {schedule.n_steps} steps ({simulation['duration']} s{until}).",
     ]
     if simulation["stiffness_scale"] != 1.0:
@@ -500,21 +500,21 @@ def liggghts_deck(case: CaseSpec, extra_dump_columns: tuple[str, ...] = ()) -> L
     after :data:`DUMP_COLUMNS`. Raises :class:`LiggghtsExportError` for what cannot be
     expressed."""
     found = _check_supported(case)
-    model = build_model(case)
-    schedule = _Schedule.of(case, model.step.time_step)
+    scene = build_scene(case)
+    schedule = _Schedule.of(case, scene.step.time_step)
     materials, described, particle_type_of, wall_type_of = _atom_types(case)
     youngs = [case.material(name).youngs_modulus * case.simulation["stiffness_scale"] for name in materials]
     wall_lines, meshes = _wall_lines(case, wall_type_of, _UniqueIds())
     insertion_lines, insertion_warnings, insertion_end_step = _insertion_lines(case, particle_type_of,
                                                                                schedule.time_step)
     found += insertion_warnings
-    lines = (_setup_lines(case, model, len(materials), youngs)
+    lines = (_setup_lines(case, scene, len(materials), youngs)
              + _material_lines(case, materials, youngs, schedule.time_step)
              + wall_lines
              + _particle_lines(case, particle_type_of)
              + insertion_lines
              + _run_lines(case, schedule, DUMP_COLUMNS + tuple(extra_dump_columns), insertion_end_step))
-    text = "\n".join(_header(case, model, schedule, found, described) + lines) + "\n"
+    text = "\n".join(_header(case, scene, schedule, found, described) + lines) + "\n"
     return LiggghtsDeck(text, meshes, tuple(found), schedule.time_step, schedule.n_steps, schedule.dump_every,
                         described)
 

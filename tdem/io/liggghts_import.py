@@ -22,7 +22,7 @@ import numpy as np
 from ..case import CaseSpec, resolved_toml
 from .liggghts_dump import DumpError, DumpFrame, read_dump_frames
 from .liggghts_export import DUMP_COLUMNS
-from ..model import build_model
+from ..scene import build_scene
 from .run_folder import RunWriter
 
 __all__ = ["LiggghtsImportError", "import_liggghts", "frame_snapshot"]
@@ -113,13 +113,13 @@ def import_liggghts(dump_files, case: CaseSpec, out_dir, progress=None) -> Path:
     ``case``; returns ``out_dir``. ``dump_files``: paths (or patterns) of ``dump custom`` files.
     ``progress``: a text stream for one line per snapshot, or None."""
     frames = read_dump_frames(_expand(dump_files))
-    model = build_model(case)
-    dt = model.step.time_step
+    scene = build_scene(case)
+    dt = scene.step.time_step
     n_steps = max(1, int(math.ceil(case.simulation["duration"] / dt - 1e-9)))
-    snapshots = [frame_snapshot(frame, case, model.type_radius) for frame in frames]
+    snapshots = [frame_snapshot(frame, case, scene.type_radius) for frame in frames]
     out_dir = Path(out_dir)
-    writer = RunWriter(out_dir, case.name, resolved_toml(case), model.type_names, 2.0 * model.type_radius,
-                       model.type_density, {mesh.name: (mesh.vertices, mesh.faces) for mesh in case.mesh_walls})
+    writer = RunWriter(out_dir, case.name, resolved_toml(case), scene.type_names, 2.0 * scene.type_radius,
+                       scene.type_density, {mesh.name: (mesh.vertices, mesh.faces) for mesh in case.mesh_walls})
     try:
         seen_ids: set = set()
         removed = 0
@@ -130,7 +130,7 @@ def import_liggghts(dump_files, case: CaseSpec, out_dir, progress=None) -> Path:
             removed += len(seen_ids - ids)
             seen_ids = ids
             writer.log_line({"time": time, "step": frame.step, "particles": len(data["id"]),
-                             "kinetic_energy": _kinetic_energy(data, model.type_density),
+                             "kinetic_energy": _kinetic_energy(data, scene.type_density),
                              "max_overlap_ratio": _max_overlap_ratio(data), "removed": removed,
                              "wall_seconds": None, "source": SOURCE, "dump": frame.source})
             if progress is not None:

@@ -1,6 +1,6 @@
-"""The static model of a scene: user parameters converted once into what the kernels use.
+"""A scene as the solver sees it: a validated case converted once into what the kernels use.
 
-CaseSpec (E, ν, e, μ per material, SI) → :class:`Model` with dense pair tables
+CaseSpec (E, ν, e, μ per material, SI) → :class:`Scene` with dense pair tables
 (effective Young's and shear moduli Y*, G*, damping ratio β, friction μ) per pair of particle
 types and per (wall, particle type), the time step from the Rayleigh and Hertz times, and the
 initial particles. Formulas are those of LIGGGHTS ``pair_style gran model hertz tangential
@@ -136,7 +136,7 @@ class TimeStep:
 
 
 @dataclass(frozen=True)
-class Model:
+class Scene:
     """Everything static about a scene. Arrays are NumPy; the solver copies them to fields."""
 
     case: CaseSpec
@@ -298,7 +298,7 @@ def fastest_possible_speed(case: CaseSpec) -> float:
     return max(max(speeds), 1e-3)
 
 
-def build_model(case: CaseSpec) -> Model:
+def build_scene(case: CaseSpec) -> Scene:
     """Convert a validated case into the static model (pair tables, time step, particles)."""
     scale = case.simulation["stiffness_scale"]
     type_names = tuple(kind.name for kind in case.particle_types)
@@ -365,7 +365,7 @@ def build_model(case: CaseSpec) -> Model:
     def as_vectors(values):
         return np.asarray(values, dtype=np.float64).reshape(-1, 3)
 
-    return Model(
+    return Scene(
         case=case,
         type_names=type_names,
         type_radius=type_radius,
