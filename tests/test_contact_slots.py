@@ -305,7 +305,7 @@ def test_capillary_bridge_holds_two_spheres_unless_they_carry_more_than_its_ener
     diameter = 0.002
     sim_probe = Simulation(impact_case("sphere", speed=0.0, gap=TOUCHING_GAP, diameter=diameter,
                                        contact={"cohesion": "capillary"}, interaction=CAPILLARY))
-    slots, table = sim_probe.slots, sim_probe.model.type_pairs
+    slots, table = sim_probe.slots, sim_probe.scene.type_pairs
     parameters = {name: values[0, 0] for name, values in pair_parameters(slots, table).items()}
     gaps = np.linspace(0.0, slots.reach, 20001)[:-1]  # the force is 0 at the rupture distance itself
     forces = cohesion_force_numpy(slots, parameters, gaps)

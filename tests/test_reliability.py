@@ -50,7 +50,7 @@ def test_energy_created_by_a_far_too_long_step_trips_the_speed_guard(tmp_path):
     contact throws them apart at ~12 m/s, and once apart no overlap is left to see. The speed
     guard (3× the fastest the inputs allow, here 0.5 m/s) stops the run and blames the step."""
     case = impact_case("sphere", speed=1.0, restitution=1.0)
-    hertz_time = Simulation(case).model.step.hertz_time_min
+    hertz_time = Simulation(case).scene.step.hertz_time_min
     raw = dict(case.resolved)
     raw["simulation"] = dict(raw["simulation"], time_step=hertz_time, duration=200 * hertz_time)
     raw["output"] = {"log_interval": 20 * hertz_time}
