@@ -683,33 +683,66 @@ def _check_particle_memory(file, insertions, n_explicit: int):
 def _check_explicit_particles(file, blocks, diameters, simulation):
     """Explicit particles must lie inside the domain and must not overlap each other."""
     import numpy as np
-    from scipy.spatial import cKDTree
 
-    positions, radii, labels = [], [], []
-    for where, entry in blocks:
-        radius = 0.5 * diameters[entry["particle_type"]]
-        for index, position in enumerate(entry["positions"]):
-            positions.append(position)
-            radii.append(radius)
-            labels.append(f"{where}.positions[{index}]")
-    if not positions:
+    blocks = [(where, entry) for where, entry in blocks if len(entry["positions"])]
+    if not blocks:
         return
-    positions = np.asarray(positions)
-    radii = np.asarray(radii)
+    positions = np.concatenate([np.asarray(entry["positions"], dtype=float).reshape(-1, 3) for _, entry in blocks])
+    radii = np.concatenate([np.full(len(entry["positions"]), 0.5 * diameters[entry["particle_type"]])
+                            for _, entry in blocks])
+    block_start = np.cumsum([0] + [len(entry["positions"]) for _, entry in blocks])
+
+    def label(index):
+        block = int(np.searchsorted(block_start, index, side="right")) - 1
+        return f"{blocks[block][0]}.positions[{index - block_start[block]}]"
+
     low, high = np.asarray(simulation["domain_min"]), np.asarray(simulation["domain_max"])
     outside = np.nonzero(np.any((positions < low) | (positions > high), axis=1))[0]
     if outside.size:
         index = outside[0]
-        raise CaseError(file, labels[index],
+        raise CaseError(file, label(index),
                         f"particle at {positions[index].tolist()} lies outside the domain "
                         f"([simulation].domain_min {low.tolist()} to domain_max {high.tolist()})")
-    tree = cKDTree(positions)
-    for i, j in sorted(tree.query_pairs(2.0 * radii.max())):
-        gap = np.linalg.norm(positions[i] - positions[j]) - (radii[i] + radii[j])
-        if gap < -1e-12 * (radii[i] + radii[j]):
-            raise CaseError(file, labels[j], f"overlaps {labels[i]} by {-gap:.6g} m (their "
-                            f"[[particle_type]] diameters: {2 * radii[j]:g} and {2 * radii[i]:g} m); "
-                            "explicit particles must not overlap")
+    first, second = _pairs_within(positions, 2.0 * radii.max())
+    contact = radii[first] + radii[second]
+    gap = np.linalg.norm(positions[first] - positions[second], axis=1) - contact
+    overlapping = np.nonzero(gap < -1e-12 * contact)[0]
+    if overlapping.size:
+        k = overlapping[0]
+        i, j = int(first[k]), int(second[k])
+        raise CaseError(file, label(j), f"overlaps {label(i)} by {-gap[k]:.6g} m (their "
+                        f"[[particle_type]] diameters: {2 * radii[j]:g} and {2 * radii[i]:g} m); "
+                        "explicit particles must not overlap")
+
+
+def _pairs_within(positions, reach: float):
+    """Every pair (i < j, sorted by i then j) of ``positions`` (N, 3; m) closer than ``reach`` (m)
+    is among the returned index arrays (a few more may be): particles binned into cells of edge
+    ``reach``, each cell's pairs with itself and its 26 neighbours. NumPy only (SciPy's import
+    alone takes longer than this for 10⁵ particles)."""
+    import numpy as np
+
+    cells = np.floor((positions - positions.min(axis=0)) / reach).astype(np.int64) + 1
+    size = cells.max(axis=0) + 2
+    key = (cells[:, 2] * size[1] + cells[:, 1]) * size[0] + cells[:, 0]
+    order = np.argsort(key, kind="stable")
+    sorted_key = key[order]
+    firsts, seconds = [], []
+    for dz in (-1, 0, 1):
+        for dy in (-1, 0, 1):
+            for dx in (-1, 0, 1):
+                wanted = key + (dz * size[1] + dy) * size[0] + dx
+                left = np.searchsorted(sorted_key, wanted, side="left")
+                count = np.searchsorted(sorted_key, wanted, side="right") - left
+                owner = np.repeat(np.arange(len(key)), count)
+                within = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+                other = order[np.repeat(left, count) + within]
+                keep = owner < other
+                firsts.append(owner[keep])
+                seconds.append(other[keep])
+    first, second = np.concatenate(firsts), np.concatenate(seconds)
+    sorted_pairs = np.lexsort((second, first))
+    return first[sorted_pairs], second[sorted_pairs]
 
 
 def _deep_copy(value):

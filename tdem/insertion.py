@@ -12,7 +12,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .mesh import closest_points_on_triangles
 
@@ -113,6 +112,8 @@ class Inserter:
     def _clear(self, centres, radius, tree, tree_radii, nearby_triangles) -> np.ndarray:
         """Which candidate centres (C, 3) keep a sphere of ``radius`` (m) off the particles
         already in the scene and off every wall."""
+        from scipy.spatial import cKDTree
+
         clear = np.ones(len(centres), dtype=bool)
         if tree is not None:
             pairs = cKDTree(centres).sparse_distance_matrix(tree, radius + tree_radii.max(), output_type="ndarray")
@@ -131,6 +132,8 @@ class Inserter:
         """Particles due by ``time`` (s) that fit: returns (type, position, velocity) arrays.
         Candidates are tested in batches against the scene and the walls at once; the ones that
         pass are then accepted in order unless they touch one accepted before them."""
+        from scipy.spatial import cKDTree  # here: SciPy takes 0.6 s to import, and scenes without insertion need none
+
         placed_types, placed_positions, placed_velocities, placed_radii = [], [], [], []
         for stream in self.streams:
             wanted = stream.owed(time) - stream.inserted

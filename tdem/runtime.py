@@ -34,6 +34,8 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = Fal
                    log_level=ti.WARN, kernel_profiler=kernel_profiler)
     if threads:
         options["cpu_max_num_threads"] = int(threads)
+    if not debug:
+        _lighter_source_positions()
     ti.init(**options)
     if arch == "gpu" and ti.lang.impl.current_cfg().arch != ti.cuda:
         ti.reset()
@@ -41,6 +43,23 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = Fal
                            "run with --arch cpu")
     _started = wanted
     return _started
+
+
+def _lighter_source_positions():
+    """Taichi's front end, which runs for every kernel of a process also when the compiled code
+    then comes from the offline cache, formats a source excerpt with a marker line (TextWrapper)
+    for every statement it translates: 0.66 s of a 10k-sphere bed's 4.3 s start-up. Keep the
+    file and line of Taichi's messages, drop the excerpt (``debug=True`` keeps Taichi's own)."""
+    from taichi.lang.ast import ast_transformer_utils
+
+    context = getattr(ast_transformer_utils, "ASTTransformerContext", None)
+    if context is None or not hasattr(context, "get_pos_info"):  # another Taichi: leave it
+        return
+
+    def get_pos_info(self, node):
+        return f'File "{self.file}", line {node.lineno + self.lineno_offset}, in {self.func.func.__name__}:\n'
+
+    context.get_pos_info = get_pos_info
 
 
 def _check_cuda_driver():

@@ -60,7 +60,6 @@ class Simulation:
         from .engine.scene_data import scene_values
         from .engine.state import ParticleState
         from .engine.walls import PlaneWalls, TriangleWalls
-        from .insertion import Inserter
 
         self.case = case
         self.scene: Scene = build_scene(case)
@@ -99,8 +98,11 @@ class Simulation:
                                       self.triangles.n)
         self.forces = ContactForces(self.slots, scene.type_pairs, scene.wall_pairs, self.walls, self.triangles, engine)
         self.stepper = Stepper(engine, self.neighbors)
-        self.inserter = Inserter(scene, self.triangles.corners if self.triangles.n else None) \
-            if case.insertions else None
+        self.inserter = None
+        if case.insertions:
+            from .insertion import Inserter
+
+            self.inserter = Inserter(scene, self.triangles.corners if self.triangles.n else None)
         self.step_count = 0
         self.removed: list[dict] = []  # one record per particle that left the domain
         self._rebuild(first=True)

@@ -3,6 +3,7 @@ import copy
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from tdem.case import CaseError, load_case, parse_case, parse_override, resolved_toml, tomllib
@@ -138,3 +139,19 @@ def test_the_version_is_printed():
     result = subprocess.run([sys.executable, "-m", "tdem.cli", "--version"], capture_output=True, text=True)
     assert result.returncode == 0
     assert result.stdout.strip() == f"tdem {tdem.__version__}"
+
+
+def test_the_explicit_particle_overlap_search_finds_every_close_pair_brute_force_does():
+    """The NumPy cell search behind the overlap refusal against all N² distances."""
+    from tdem.case import _pairs_within
+
+    rng = np.random.default_rng(7)
+    for n, reach in [(400, 0.08), (300, 0.3), (2, 2.0), (1, 0.1)]:
+        positions = rng.random((n, 3)) * [1.0, 0.5, 2.0]
+        first, second = _pairs_within(positions, reach)
+        close = np.linalg.norm(positions[first] - positions[second], axis=1) < reach
+        found = set(zip(first[close].tolist(), second[close].tolist()))
+        distance = np.linalg.norm(positions[:, None] - positions[None], axis=-1)
+        expected = {(i, j) for i in range(n) for j in range(i + 1, n) if distance[i, j] < reach}
+        assert found == expected
+        assert np.all(first < second) and np.all(np.diff(first) >= 0)
