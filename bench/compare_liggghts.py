@@ -228,11 +228,11 @@ def write_liggghts(scene: str, case, steps: int, folder: Path) -> Path:
     from tdem.scene import build_scene
 
     lx._check_supported(case)
-    scene = build_scene(case)
+    tables = build_scene(case)
     warmup, timed = schedule(scene, case, steps)
     materials, _, particle_type_of, wall_type_of = lx._atom_types(case)
     youngs = [case.material(name).youngs_modulus * case.simulation["stiffness_scale"] for name in materials]
-    setup = lx._setup_lines(case, scene, len(materials), youngs)
+    setup = lx._setup_lines(case, tables, len(materials), youngs)
     folder.mkdir(parents=True, exist_ok=True)
     if case.particles:
         low, high = case.simulation["domain_min"], case.simulation["domain_max"]
@@ -254,8 +254,8 @@ def write_liggghts(scene: str, case, steps: int, folder: Path) -> Path:
     for relative, text in meshes.items():
         (folder / relative).parent.mkdir(parents=True, exist_ok=True)
         (folder / relative).write_text(text, encoding="ascii")
-    insertion_lines, _, _ = lx._insertion_lines(case, particle_type_of, scene.step.time_step)
-    lines = (setup + lx._material_lines(case, materials, youngs, scene.step.time_step) + wall_lines
+    insertion_lines, _, _ = lx._insertion_lines(case, particle_type_of, tables.step.time_step)
+    lines = (setup + lx._material_lines(case, materials, youngs, tables.step.time_step) + wall_lines
              + insertion_lines
              + ["", "fix             integrate all nve/sphere",
                 "thermo_style    custom step atoms ke",
