@@ -154,8 +154,51 @@ class NeighborKernels:
         self.engine = engine
         self.history_size = engine.history_size
 
+    # A rebuild on one thread in three launches (a dozen launches' Python cost, ~1 ms, was most
+    # of a small scene's rebuild): sort; permute and count; write. The host reads the particles
+    # that left between the first two and grows the buffers between the last two.
+    @ti.kernel
+    def sort_on_one_thread(self, n: ti.i32, listed: ti.i32, total: ti.i32, pairs: ti.template(),
+                           old_pairs: ti.template()) -> ti.i32:
+        """Keep the old list (``listed`` rows, ``total`` entries; 0 and 0 forgets it), bin
+        particles [0, n) into cells and sort them by cell; returns those inside the domain."""
+        self._save_old(n, listed, total, pairs, old_pairs, True)
+        self._bin(n, True)
+        return self._place(n)
+
+    @ti.kernel
+    def count_on_one_thread(self, n: ti.i32, n_inside: ti.i32, n_planes: ti.i32, pairs: ti.template(),
+                            old_pairs: ti.template(), with_triangles: ti.template()) -> ti.types.vector(2, ti.i32):
+        """Reorder the particles into cell order, count every row (and the triangle
+        candidates) and place the rows; returns (list entries, triangle entries)."""
+        rows = ti.static(self.engine.rows)
+        self.engine.state_kernels.permute_rows(n, n_planes, True)
+        self._walk_pairs(n_inside, pairs, old_pairs, False, True)
+        total = self._prefix_sum(rows.count, rows.start, n_inside)
+        self._prefix_sum(rows.owned_count, rows.owned_start, n_inside)
+        entries = 0
+        if ti.static(with_triangles):
+            self._walk_triangles(n_inside, self.engine.triangle_index, False, True)
+            entries = self._prefix_sum(rows.triangle_count, rows.triangle_start, n_inside)
+        return ti.Vector([total, entries])
+
+    @ti.kernel
+    def write_on_one_thread(self, n_inside: ti.i32, pairs: ti.template(), old_pairs: ti.template(),
+                            triangle_index: ti.template(), with_triangles: ti.template()):
+        """Fill the rows (histories carried over), link the mirrors, list the triangle
+        candidates, remember where the particles were."""
+        self._walk_pairs(n_inside, pairs, old_pairs, True, True)
+        self._link_mirrors(n_inside, pairs, True)
+        if ti.static(with_triangles):
+            self._walk_triangles(n_inside, triangle_index, True, True)
+        self._remember_positions(n_inside, True)
+
     @ti.kernel
     def bin(self, n: ti.i32, serial: ti.template()):
+        self._bin(n, serial)
+
+    @ti.func
+    def _bin(self, n: ti.i32, serial: ti.template()):
         rows, scalars, state = ti.static(self.engine.rows, self.engine.scalars, self.engine.state)
         n_cells = scalars.n_cells
         ti.loop_config(serialize=serial)
@@ -171,6 +214,10 @@ class NeighborKernels:
 
     @ti.kernel
     def place(self, n: ti.i32) -> ti.i32:
+        return self._place(n)
+
+    @ti.func
+    def _place(self, n: ti.i32):
         """Counting sort by cell, serial so that the order is the same for any thread count."""
         rows, scalars = ti.static(self.engine.rows, self.engine.scalars)
         n_cells = scalars.n_cells
@@ -190,6 +237,11 @@ class NeighborKernels:
 
     @ti.kernel
     def walk_pairs(self, n: ti.i32, pairs: ti.template(), old_pairs: ti.template(), write: ti.template(),
+                   serial: ti.template()):
+        self._walk_pairs(n, pairs, old_pairs, write, serial)
+
+    @ti.func
+    def _walk_pairs(self, n: ti.i32, pairs: ti.template(), old_pairs: ti.template(), write: ti.template(),
                    serial: ti.template()):
         """Visit every pair within r_i + r_j + skin: count them per particle (all, and those
         with smaller ids), or (``write``) store them from ``start[s]`` on, sort each row by
@@ -272,6 +324,10 @@ class NeighborKernels:
 
     @ti.kernel
     def link_mirrors(self, n: ti.i32, pairs: ti.template(), serial: ti.template()):
+        self._link_mirrors(n, pairs, serial)
+
+    @ti.func
+    def _link_mirrors(self, n: ti.i32, pairs: ti.template(), serial: ti.template()):
         """For the neighbours q of p that own the pair (the first ``lower[p]`` entries of p's
         row), the owned position of the pair in q's row (p sits in the owned part of q's row;
         rows are short: a linear search)."""
@@ -290,6 +346,10 @@ class NeighborKernels:
 
     @ti.kernel
     def walk_triangles(self, n: ti.i32, triangle_index: ti.template(), write: ti.template(), serial: ti.template()):
+        self._walk_triangles(n, triangle_index, write, serial)
+
+    @ti.func
+    def _walk_triangles(self, n: ti.i32, triangle_index: ti.template(), write: ti.template(), serial: ti.template()):
         """Visit the triangles within r + skin of each particle (among those binned into its
         cell): count them, or (``write``) store them from ``triangle_start[s]`` on."""
         rows, scalars, state = ti.static(self.engine.rows, self.engine.scalars, self.engine.state)
@@ -313,6 +373,10 @@ class NeighborKernels:
 
     @ti.kernel
     def prefix_sum(self, count: ti.template(), start: ti.template(), n: ti.i32) -> ti.i32:
+        return self._prefix_sum(count, start, n)
+
+    @ti.func
+    def _prefix_sum(self, count: ti.template(), start: ti.template(), n: ti.i32):
         """start[s] = count[0] + … + count[s − 1], serially (deterministic); returns the total."""
         running = 0
         ti.loop_config(serialize=True)
@@ -324,6 +388,11 @@ class NeighborKernels:
 
     @ti.kernel
     def save_old(self, n: ti.i32, listed: ti.i32, total: ti.i32, pairs: ti.template(), old_pairs: ti.template(),
+                 serial: ti.template()):
+        self._save_old(n, listed, total, pairs, old_pairs, serial)
+
+    @ti.func
+    def _save_old(self, n: ti.i32, listed: ti.i32, total: ti.i32, pairs: ti.template(), old_pairs: ti.template(),
                  serial: ti.template()):
         """Keep the list for the next rebuild's history carry-over: the rows of the ``listed``
         particles of the last rebuild (``total`` entries, half as many pairs), and empty rows for
@@ -347,6 +416,10 @@ class NeighborKernels:
 
     @ti.kernel
     def remember_positions(self, n: ti.i32, serial: ti.template()):
+        self._remember_positions(n, serial)
+
+    @ti.func
+    def _remember_positions(self, n: ti.i32, serial: ti.template()):
         state = ti.static(self.engine.state)
         ti.loop_config(serialize=serial)
         for s in range(n):
@@ -354,6 +427,10 @@ class NeighborKernels:
 
     @ti.kernel
     def clear_old(self, n: ti.i32, serial: ti.template()):
+        self._clear_old(n, serial)
+
+    @ti.func
+    def _clear_old(self, n: ti.i32, serial: ti.template()):
         rows = ti.static(self.engine.rows)
         ti.loop_config(serialize=serial)
         for s in range(n):
@@ -438,6 +515,8 @@ class NeighborList:
         list and carry the tangential histories over. Returns the old entries of the removed
         particles' data as a dict of NumPy arrays (id, position, velocity), possibly empty.
         ``serial`` runs every loop on one thread (small scenes: cheaper than a parallel launch)."""
+        if serial:
+            return self._rebuild_on_one_thread(state, first, triangles is not None and self.n_triangles > 0)
         kernels, engine = self.kernels, self.engine
         n = state.count
         if first:
@@ -448,22 +527,13 @@ class NeighborList:
             kernels.save_old(n, self.listed, self.total_pairs, engine.pairs, engine.old_pairs, serial)
         kernels.bin(n, serial)
         n_inside = kernels.place(n)
-        removed = None
-        if n_inside < n:
-            leaving = self.order.to_numpy()[n_inside:n]
-            removed = {
-                "id": state.particle_id.to_numpy()[leaving],
-                "position": state.position.to_numpy()[leaving],
-                "velocity": state.velocity.to_numpy()[leaving],
-            }
+        removed = self._leaving(state, n, n_inside)
         state.permute(n, serial)
         state.count = n_inside
         kernels.walk_pairs(n_inside, engine.pairs, engine.old_pairs, False, serial)
         total = kernels.prefix_sum(self.count, self.start, n_inside)
         kernels.prefix_sum(self.rows.owned_count, self.rows.owned_start, n_inside)
-        if total > engine.pairs.size:  # a larger buffer (its kernels compile once more)
-            engine.pairs = PairList(int(max(total, engine.pairs.size) * GROWTH_FACTOR), history_size=self.history_size)
-            self.grown += 1
+        self._grow(total, 0)
         kernels.walk_pairs(n_inside, engine.pairs, engine.old_pairs, True, serial)
         kernels.link_mirrors(n_inside, engine.pairs, serial)
         self.total_pairs = total
@@ -471,14 +541,53 @@ class NeighborList:
         if triangles is not None and self.n_triangles:
             kernels.walk_triangles(n_inside, engine.triangle_index, False, serial)
             entries = kernels.prefix_sum(self.triangle_count, self.triangle_start, n_inside)
-            if entries > engine.triangle_index.shape[0]:
-                engine.triangle_index = new_field(ti.i32, int(entries * GROWTH_FACTOR))
-                self.grown += 1
+            self._grow(total, entries)
             kernels.walk_triangles(n_inside, engine.triangle_index, True, serial)
             self.total_triangle_entries = entries
         self.rebuilds += 1
         kernels.remember_positions(n_inside, serial)
         return removed
+
+    def _rebuild_on_one_thread(self, state, first: bool, with_triangles: bool):
+        """:meth:`rebuild` on one thread in three launches (the same steps in the same order)."""
+        kernels, engine = self.kernels, self.engine
+        n = state.count
+        if not first and engine.old_pairs.size < self.total_pairs:
+            engine.old_pairs = PairList(engine.pairs.size, force_buffers=False, history_size=self.history_size)
+        listed, total = (0, 0) if first else (self.listed, self.total_pairs)
+        n_inside = kernels.sort_on_one_thread(n, listed, total, engine.pairs, engine.old_pairs)
+        removed = self._leaving(state, n, n_inside)
+        total, entries = (int(value) for value in kernels.count_on_one_thread(
+            n, n_inside, state.n_plane_walls, engine.pairs, engine.old_pairs, with_triangles))
+        state.count = n_inside
+        self._grow(total, entries)
+        kernels.write_on_one_thread(n_inside, engine.pairs, engine.old_pairs, engine.triangle_index, with_triangles)
+        self.total_pairs = total
+        self.listed = n_inside
+        if with_triangles:
+            self.total_triangle_entries = entries
+        self.rebuilds += 1
+        return removed
+
+    def _leaving(self, state, n: int, n_inside: int):
+        """The particles beyond the first ``n_inside`` of the cell order (outside the domain):
+        their ids, positions and velocities before the reordering, or None."""
+        if n_inside == n:
+            return None
+        leaving = self.order.to_numpy()[n_inside:n]
+        return {"id": state.particle_id.to_numpy()[leaving], "position": state.position.to_numpy()[leaving],
+                "velocity": state.velocity.to_numpy()[leaving]}
+
+    def _grow(self, total: int, triangle_entries: int):
+        """Larger pair and triangle buffers when the new list needs them (kernels compile once
+        more for them; the engine keeps them for its next scene)."""
+        engine = self.engine
+        if total > engine.pairs.size:
+            engine.pairs = PairList(int(max(total, engine.pairs.size) * GROWTH_FACTOR), history_size=self.history_size)
+            self.grown += 1
+        if triangle_entries > engine.triangle_index.shape[0]:
+            engine.triangle_index = new_field(ti.i32, int(triangle_entries * GROWTH_FACTOR))
+            self.grown += 1
 
     def owned_positions(self, n: int):
         """For every entry of the current list (memory order): the row's particle, and the

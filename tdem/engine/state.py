@@ -81,6 +81,10 @@ class StateKernels:
 
     @ti.kernel
     def permute(self, n: ti.i32, n_planes: ti.i32, serial: ti.template()):
+        self.permute_rows(n, n_planes, serial)
+
+    @ti.func
+    def permute_rows(self, n: ti.i32, n_planes: ti.i32, serial: ti.template()):
         """Every per-particle field gathered through the neighbour list's ``order`` into its
         scratch twin, then copied back: two loops in one launch (of the plane-wall histories
         the first ``n_planes``)."""
