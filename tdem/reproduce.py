@@ -104,14 +104,23 @@ def _analyse(run_dir: Path) -> None:
 
 def reproduce_one(model: str, seed: int, out_dir: Path, quick: bool, overrides: dict,
                   progress: bool = True) -> RunOutcome:
-    """Run (or skip, or resume) one model with one seed; analyse it."""
+    """Run (or skip, or resume) one model with one seed; analyse it. The run folder's lock is
+    held meanwhile: a folder another live process is running is waited for, not run twice."""
     from .case import load_case
     from .case import case_path_for_model  # the same lookup as `tdem simulate --model`
-    from .simulation import Simulation, resume
+    from .io.run_folder import RunLock
 
     case = load_case(case_path_for_model(model), overrides={**overrides, SEED_KEY: seed}, quick=quick)
     run_dir = Path(out_dir) / f"{case.name}-seed{seed}"
-    state = run_state(run_dir)
+    if run_state(run_dir) == "finished" and _same_configuration(case, run_dir):
+        return _finish(model, seed, run_dir, case, "finished", progress)  # no lock to read a finished run
+    with RunLock(run_dir, say=lambda line: _say(progress, line)):
+        return _finish(model, seed, run_dir, case, run_state(run_dir), progress)
+
+
+def _finish(model: str, seed: int, run_dir: Path, case, state: str, progress: bool) -> RunOutcome:
+    from .simulation import Simulation, resume
+
     if state != "new" and not _same_configuration(case, run_dir):
         return RunOutcome(model, seed, run_dir, "failed",
                           f"{run_dir} holds a run of another configuration (its case.toml differs); "
@@ -135,30 +144,54 @@ def reproduce_one(model: str, seed: int, out_dir: Path, quick: bool, overrides: 
     return RunOutcome(model, seed, run_dir, action)
 
 
+def run_on_worker(model: str, seed: int, out_dir: str, quick: bool, overrides: dict, threads: int | None,
+                  arch: str) -> tuple[RunOutcome, float, str]:
+    """:func:`reproduce_one` as a Dask task: Taichi started in the worker's process (once, with
+    ``threads``), no progress lines of its own; returns (outcome, wall seconds, a summary)."""
+    import time
+
+    from .runtime import init_taichi
+
+    init_taichi(arch=arch, threads=threads)
+    start = time.perf_counter()
+    outcome = reproduce_one(model, seed, Path(out_dir), quick, overrides, progress=False)
+    return outcome, time.perf_counter() - start, outcome.action + (f" ({outcome.message})" if outcome.message else "")
+
+
 def _say(progress: bool, line: str) -> None:
     if progress:
         print(line, file=sys.stderr, flush=True)
 
 
 def reproduce(models=THESIS_MODELS, seeds: int = 1, quick: bool = False, out_dir: str | Path = DEFAULT_OUT,
-              overrides: dict | None = None, progress: bool = True) -> dict:
+              overrides: dict | None = None, progress: bool = True, cluster=None, arch: str = "cpu") -> dict:
     """Run every model for seeds 1..``seeds`` under ``out_dir``, then compare the finished runs
-    with the thesis. Returns {"runs": [RunOutcome], "comparison": path of compare.md or None,
-    "markdown": its text}."""
+    with the thesis. ``cluster``: a :class:`tdem.distribute.ClusterSpec` (None or one local worker:
+    the runs one after another in this process, whose Taichi must be started). Returns
+    {"runs": [RunOutcome], "comparison": path of compare.md or None, "markdown": its text}."""
     from .analysis import compare_runs
 
     if seeds < 1:
         raise ValueError(f"--seeds must be at least 1, got {seeds}")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    outcomes = []
-    for model in models:
-        for seed in range(1, seeds + 1):
-            outcomes.append(reproduce_one(model, seed, out_dir, quick, dict(overrides or {}), progress))
+    overrides = dict(overrides or {})
+    jobs = [(model, seed) for model in models for seed in range(1, seeds + 1)]
+    if cluster is None or cluster.in_process:
+        outcomes = []
+        for model, seed in jobs:
+            outcomes.append(reproduce_one(model, seed, out_dir, quick, overrides, progress))
             if outcomes[-1].action == "interrupted":
                 break
-        if outcomes and outcomes[-1].action == "interrupted":
-            break
+    else:
+        from .distribute import dask_client, run_all
+
+        say = lambda line: _say(progress, line)  # noqa: E731
+        with dask_client(cluster, say) as client:
+            outcomes = run_all(client, run_on_worker,
+                               [(model, seed, str(out_dir.resolve()), quick, overrides, cluster.run_threads, arch)
+                                for model, seed in jobs],
+                               [f"model {model}, seed {seed}" for model, seed in jobs], say)
     for outcome in outcomes:
         if not outcome.usable:
             _say(progress, f"model {outcome.model}, seed {outcome.seed}: {outcome.action}: {outcome.message}")

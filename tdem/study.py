@@ -146,12 +146,22 @@ def run_scene(case_args: list[str], scale: float, seed: int, out: Path, threads:
         command += ["--threads", str(threads)]
     timing = out / "study_wall_seconds.txt"
     if not timing.exists():
-        start = time.perf_counter()
-        done = subprocess.run(command, capture_output=True, text=True)
-        if done.returncode:
-            raise RuntimeError(f"{' '.join(command)} failed:\n{done.stderr[-2000:]}")
-        timing.write_text(f"{time.perf_counter() - start}\n")
+        from .io.run_folder import RunLock
+
+        with RunLock(out):  # not run twice at once by two workers (or two studies)
+            if not timing.exists():
+                start = time.perf_counter()
+                done = subprocess.run(command, capture_output=True, text=True)
+                if done.returncode:
+                    raise RuntimeError(f"{' '.join(command)} failed:\n{done.stderr[-2000:]}")
+                timing.write_text(f"{time.perf_counter() - start}\n")
     return read_run(out, scale, seed)
+
+
+def run_scene_task(case_args: list[str], scale: float, seed: int, out: str, threads: int | None):
+    """:func:`run_scene` as a Dask task: (its row, wall seconds, a summary)."""
+    row = run_scene(case_args, scale, seed, Path(out), threads)
+    return row, row["wall_seconds"], f"{row['steps']} steps, largest overlap {100 * row['max_overlap_ratio']:.3f} % d"
 
 
 def read_run(out: Path, scale: float, seed: int) -> dict:
@@ -186,16 +196,27 @@ def finished_runs(out: Path, name: str) -> list[dict]:
 
 
 def stiffness_study(case_args: list[str], name: str, scales=DEFAULT_SCALES, seeds=(1,),
-                    out: Path = Path("runs/study"), threads: int | None = None, collect: bool = False) -> dict:
+                    out: Path = Path("runs/study"), threads: int | None = None, collect: bool = False,
+                    cluster=None, progress: bool = True) -> dict:
     """Run the scene at every scale and seed (``collect``: run nothing, take the finished runs
-    in ``out``); per scale, the mean over its seeds of each quantity, its deviation from the
-    stiffest scale (relative) and the seed spread (relative standard deviation at that scale,
-    when it has several seeds)."""
+    in ``out``; ``cluster``: a :class:`tdem.distribute.ClusterSpec` to run them on, then
+    ``threads`` is its threads per run); per scale, the mean over its seeds of each quantity, its
+    deviation from the stiffest scale (relative) and the seed spread (relative standard
+    deviation at that scale, when it has several seeds)."""
+    jobs = [(float(scale), seed) for scale in scales for seed in seeds]
     if collect:
         runs = finished_runs(out, name)
+    elif cluster is None or cluster.in_process:
+        runs = [run_scene(case_args, scale, seed, _run_folder(out, name, scale, seed), threads) for scale, seed in jobs]
     else:
-        runs = [run_scene(case_args, float(scale), seed, _run_folder(out, name, float(scale), seed), threads)
-                for scale in scales for seed in seeds]
+        from .distribute import dask_client, run_all, say_on_stderr
+
+        say = say_on_stderr(progress)
+        with dask_client(cluster, say) as client:
+            runs = run_all(client, run_scene_task,
+                           [(case_args, scale, seed, str(_run_folder(out, name, scale, seed).resolve()),
+                             cluster.run_threads) for scale, seed in jobs],
+                           [f"{name} stiffness_scale {scale:g}, seed {seed}" for scale, seed in jobs], say)
     scales = sorted({run["stiffness_scale"] for run in runs}, reverse=True)  # stiffest first
     seeds = sorted({run["seed"] for run in runs})
     names = sorted(set.intersection(*(set(run["values"]) for run in runs)))

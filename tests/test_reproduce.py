@@ -13,7 +13,7 @@ from tdem.reproduce import parse_models, run_state
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = ["--quick", "--set", "simulation.duration=0.05", "--set", "simulation.stop_when_settled=false",
-        "--threads", "1", "--quiet"]
+        "--workers", "1", "--threads-per-run", "1", "--quiet"]
 
 
 def reproduce(out, *arguments):

@@ -25,3 +25,30 @@ def case_arguments(sub, allow_model=True):
                      help="a small version of the scene: a tenth of every insertion's particles "
                           "(same rates), about a minute for a thesis scene")
     return source
+
+
+def cluster_arguments(sub):
+    """Where a study's runs go (tdem.distribute): local Dask workers, a running scheduler, or a
+    batch cluster."""
+    group = sub.add_argument_group("where the runs go (Dask; see the README's 'Beyond one machine')")
+    group.add_argument("--workers", type=int, default=None, metavar="N",
+                       help="local worker processes, one run each at a time (default: as many as fit the "
+                       "cores with --threads-per-run; 1: the runs one after another in this process)")
+    group.add_argument("--threads-per-run", "--threads", dest="threads_per_run", type=int, default=None,
+                       metavar="T", help="Taichi threads of each run (default 1; every core with --workers 1)")
+    group.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="a running Dask scheduler and its workers")
+    group.add_argument("--cluster", choices=("slurm", "pbs"), help="start the workers as batch jobs (dask-jobqueue)")
+    group.add_argument("--cluster-config", metavar="FILE",
+                       help="TOML file whose [cluster] table sets the jobs (jobs, walltime, memory, queue, ...)")
+
+
+def cluster_spec(args):
+    """The :class:`tdem.distribute.ClusterSpec` of :func:`cluster_arguments`' options."""
+    from pathlib import Path
+
+    from ..distribute import ClusterSpec, read_cluster_config
+
+    if args.cluster_config:
+        read_cluster_config(args.cluster_config)  # refused before anything starts
+    return ClusterSpec(workers=args.workers, threads_per_run=args.threads_per_run, scheduler=args.scheduler,
+                       cluster=args.cluster, cluster_config=Path(args.cluster_config) if args.cluster_config else None)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from ..case import parse_override
+from .common import cluster_arguments, cluster_spec
 
 
 def add_command(commands):
@@ -13,9 +14,9 @@ def add_command(commands):
     reproduce.add_argument("--out", default="runs/reproduce", metavar="DIR",
                            help="one run folder per model and seed, and compare.md (default runs/reproduce)")
     reproduce.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a case key in every run")
-    reproduce.add_argument("--threads", type=int, default=None, help="CPU threads (default: all cores)")
     reproduce.add_argument("--arch", choices=("cpu", "gpu"), default="cpu", help="Taichi backend")
     reproduce.add_argument("--quiet", action="store_true", help="no progress lines")
+    cluster_arguments(reproduce)
     reproduce.set_defaults(handler=run)
 
 
@@ -25,9 +26,11 @@ def run(args) -> int:
 
     models = parse_models(args.models)
     overrides = dict(parse_override(text) for text in (args.set or []))
-    init_taichi(arch=args.arch, threads=args.threads)
+    cluster = cluster_spec(args)
+    if cluster.in_process:
+        init_taichi(arch=args.arch, threads=cluster.run_threads)
     result = reproduce(models, seeds=args.seeds, quick=args.quick, out_dir=args.out, overrides=overrides,
-                       progress=not args.quiet)
+                       progress=not args.quiet, cluster=cluster, arch=args.arch)
     for outcome in result["runs"]:
         print(f"{outcome.run_dir}: {outcome.action}" + (f" ({outcome.message})" if outcome.message else ""))
     if result["comparison"] is not None:
