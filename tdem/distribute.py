@@ -166,9 +166,10 @@ def _has_dashboard(client) -> bool:
 
 def run_all(client, task, argument_lists, labels, say) -> list:
     """Submit ``task(*arguments)`` for every entry of ``argument_lists`` and gather the results
-    in their order; one line per finished task (its label, what ``describe`` says, wall time)
-    with the study's time left (mean wall time of the finished runs × those still to come /
-    the workers)."""
+    in their order. A task returns (result, wall seconds, summary, whether it computed); one line
+    per finished task (its label, summary, wall time) with the study's time left: the mean wall
+    time of the tasks that computed (not those that found their run done) × those still to come
+    / the workers."""
     from dask.distributed import as_completed
 
     futures = {client.submit(task, *arguments, pure=False, key=f"tdem-{label}-{os.getpid()}-{time.time_ns()}"):
@@ -177,15 +178,20 @@ def run_all(client, task, argument_lists, labels, say) -> list:
     walls = []
     for done, future in enumerate(as_completed(futures), start=1):
         index = futures[future]
-        result, wall_seconds, summary = future.result()
+        result, wall_seconds, summary, computed = future.result()
         results[index] = result
-        if wall_seconds > 1.0:
+        if computed:
             walls.append(wall_seconds)
         remaining = len(futures) - done
         workers = max(1, len(client.scheduler_info().get("workers", {})))
-        left = (sum(walls) / len(walls)) * math.ceil(remaining / workers) if walls and remaining else 0.0
+        if not remaining:
+            left = "none"
+        elif walls:
+            left = "~ " + _duration((sum(walls) / len(walls)) * math.ceil(remaining / workers))
+        else:
+            left = "? (no run has finished yet)"
         say(f"{labels[index]}: {summary}, wall {_duration(wall_seconds)} ({done} of {len(futures)} done; "
-            f"study left ~ {_duration(left)})")
+            f"study left {left})")
     return results
 
 

@@ -145,9 +145,10 @@ def _finish(model: str, seed: int, run_dir: Path, case, state: str, progress: bo
 
 
 def run_on_worker(model: str, seed: int, out_dir: str, quick: bool, overrides: dict, threads: int | None,
-                  arch: str) -> tuple[RunOutcome, float, str]:
+                  arch: str) -> tuple[RunOutcome, float, str, bool]:
     """:func:`reproduce_one` as a Dask task: Taichi started in the worker's process (once, with
-    ``threads``), no progress lines of its own; returns (outcome, wall seconds, a summary)."""
+    ``threads``), no progress lines of its own; returns (outcome, wall seconds, a summary,
+    whether it ran or resumed a run)."""
     import time
 
     from .runtime import init_taichi
@@ -155,7 +156,8 @@ def run_on_worker(model: str, seed: int, out_dir: str, quick: bool, overrides: d
     init_taichi(arch=arch, threads=threads)
     start = time.perf_counter()
     outcome = reproduce_one(model, seed, Path(out_dir), quick, overrides, progress=False)
-    return outcome, time.perf_counter() - start, outcome.action + (f" ({outcome.message})" if outcome.message else "")
+    return (outcome, time.perf_counter() - start, outcome.action + (f" ({outcome.message})" if outcome.message else ""),
+            outcome.action in ("ran", "resumed"))
 
 
 def _say(progress: bool, line: str) -> None:

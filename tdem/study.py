@@ -159,9 +159,11 @@ def run_scene(case_args: list[str], scale: float, seed: int, out: Path, threads:
 
 
 def run_scene_task(case_args: list[str], scale: float, seed: int, out: str, threads: int | None):
-    """:func:`run_scene` as a Dask task: (its row, wall seconds, a summary)."""
+    """:func:`run_scene` as a Dask task: (its row, wall seconds, a summary, whether it ran)."""
+    ran = not (Path(out) / "study_wall_seconds.txt").exists()
     row = run_scene(case_args, scale, seed, Path(out), threads)
-    return row, row["wall_seconds"], f"{row['steps']} steps, largest overlap {100 * row['max_overlap_ratio']:.3f} % d"
+    summary = f"{row['steps']} steps, largest overlap {100 * row['max_overlap_ratio']:.3f} % d"
+    return row, row["wall_seconds"], summary if ran else f"done before ({summary})", ran
 
 
 def read_run(out: Path, scale: float, seed: int) -> dict:
