@@ -202,3 +202,37 @@ def reproduce(models=THESIS_MODELS, seeds: int = 1, quick: bool = False, out_dir
         return {"runs": outcomes, "comparison": None, "markdown": ""}
     markdown = compare_runs(usable, out_dir=out_dir)
     return {"runs": outcomes, "comparison": out_dir / "compare.md", "markdown": markdown}
+
+
+# What a published study keeps of each run folder: enough for `tdem compare` to rebuild the
+# comparison (the resolved case and the analysis) and for a reader to look at the bed.
+PUBLISHED_FILES = ("case.toml", "analysis.json", "report.md")
+PUBLISHED_STUDY_FILES = ("compare.md", "compare.json")
+
+
+def publish(result: dict, target: str | Path) -> Path:
+    """A compact copy of a study (:func:`reproduce`'s ``result``) in ``target``: per usable run
+    ``<run folder name>/`` with :data:`PUBLISHED_FILES` and ``final.npz``
+    (:func:`tdem.io.run_folder.write_compact_final`), and the comparison rebuilt from those
+    copies alone (``compare.md``, ``compare.json``, ``plots/``), as ``tdem compare
+    TARGET/*/`` rebuilds it."""
+    import shutil
+
+    from .analysis import compare_runs
+    from .io.run_folder import write_compact_final
+
+    target = Path(target)
+    copies = []
+    for outcome in result["runs"]:
+        if not outcome.usable:
+            continue
+        copy = target / outcome.run_dir.name
+        copy.mkdir(parents=True, exist_ok=True)
+        for name in PUBLISHED_FILES:
+            if (outcome.run_dir / name).is_file():
+                shutil.copy2(outcome.run_dir / name, copy / name)
+        write_compact_final(outcome.run_dir, copy / "final.npz")
+        copies.append(copy)
+    if copies:
+        compare_runs(copies, out_dir=target)
+    return target

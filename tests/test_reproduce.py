@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import h5py
+import numpy as np
 import pytest
 
 from tdem.reproduce import parse_models, run_state
@@ -64,11 +65,30 @@ def test_reproduce_runs_skips_resumes_and_compares(tmp_path):
     untouched = runs["A"].joinpath("run.h5").stat().st_mtime_ns
     with h5py.File(runs["B"] / "run.h5", "a") as h5:
         h5["final"].attrs["status"] = "interrupted"
-    second = reproduce(out, "--models", "A,B", *TINY)
+    published = tmp_path / "published"
+    second = reproduce(out, "--models", "A,B", *TINY, "--publish", str(published))
     assert second.returncode == 0, second.stderr
     assert f"{runs['A']}: skipped" in second.stdout and f"{runs['B']}: resumed" in second.stdout
     assert runs["A"].joinpath("run.h5").stat().st_mtime_ns == untouched
     assert final_status(runs["B"]) == "completed"
+
+    # the published copy holds no run.h5, and `tdem compare` rebuilds the same comparison from it
+    for model, run_dir in runs.items():
+        copy = published / run_dir.name
+        assert sorted(p.name for p in copy.iterdir()) == ["analysis.json", "case.toml", "final.npz", "report.md"]
+        state = np.load(copy / "final.npz")
+        with h5py.File(run_dir / "run.h5", "r") as h5:
+            assert np.array_equal(state["position"], h5["final/position"][...])
+            assert np.array_equal(state["type"], h5["final/type"][...])
+    rebuilt = subprocess.run([sys.executable, "-m", "tdem.cli", "compare", *(str(published / r.name) for r in runs.values()),
+                              "--out", str(tmp_path / "rebuilt")], capture_output=True, text=True, cwd=REPO)
+    assert rebuilt.returncode == 0, rebuilt.stderr
+    study = json.loads((out / "compare.json").read_text())
+    for comparison in (json.loads((published / "compare.json").read_text()),
+                       json.loads((tmp_path / "rebuilt" / "compare.json").read_text())):
+        assert [(g["label"], g["seeds"]) for g in comparison["groups"]] == [(g["label"], g["seeds"])
+                                                                           for g in study["groups"]]
+        assert comparison["quantities"] == study["quantities"] and comparison["conclusions"] == study["conclusions"]
 
     # another configuration in the same folders is refused, nothing overwritten
     third = reproduce(out, "--models", "A", *TINY, "--set", "simulation.duration=0.06")

@@ -16,6 +16,9 @@ def add_command(commands):
     reproduce.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a case key in every run")
     reproduce.add_argument("--arch", choices=("cpu", "gpu"), default="cpu", help="Taichi backend")
     reproduce.add_argument("--quiet", action="store_true", help="no progress lines")
+    reproduce.add_argument("--publish", metavar="DIR", help="afterwards, a compact copy of the study in DIR: "
+                           "each run's case, analysis and final state, and the comparison rebuilt from them "
+                           "(what docs/reproduce/ holds)")
     cluster_arguments(reproduce)
     reproduce.set_defaults(handler=run)
 
@@ -35,4 +38,8 @@ def run(args) -> int:
         print(f"{outcome.run_dir}: {outcome.action}" + (f" ({outcome.message})" if outcome.message else ""))
     if result["comparison"] is not None:
         print(f"comparison: {result['comparison']}")
+    if args.publish:
+        from ..reproduce import publish
+
+        print(f"published: {publish(result, args.publish)}")
     return 0 if all(outcome.usable for outcome in result["runs"]) else 1

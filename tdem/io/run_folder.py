@@ -188,6 +188,23 @@ class RunFile:
         return [group for group in groups if group.attrs.get("complete")]
 
 
+# What a compact final state keeps of /final (ids, types, radii m, positions m): enough to
+# render the bed or analyse it again, a few hundred kB per thesis scene.
+COMPACT_FIELDS = ("id", "type", "radius", "position")
+
+
+def write_compact_final(run_dir: str | Path, path: str | Path) -> Path:
+    """``/final``'s :data:`COMPACT_FIELDS` as a compressed NumPy file (``numpy.load(path)``), with
+    its time (s), step and status."""
+    with RunFile(run_dir) as run:
+        final = run.read("final", datasets=COMPACT_FIELDS)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(path, **{name: final[name] for name in COMPACT_FIELDS}, time=float(final["time"]),
+                        step=int(final["step"]), status=str(final.get("status", "")))
+    return path
+
+
 def read_snapshot(run_dir: str | Path, which: str = "final") -> dict:
     """Read ``/final`` or ``/snapshots/<index>`` of a run folder into NumPy arrays (SI), with
     ``time`` and ``step``."""
