@@ -1,0 +1,144 @@
+"""The thesis' scenes in LIGGGHTS 3.8 beside tdem's study (issue 20, part 3): the same case
+exported, run to a settled bed with several insertion seeds, imported and analysed by the same
+code, and each reported quantity compared — a difference counts as real only beyond both codes'
+seed spread (tdem.analysis.compare's rule: the means differ by more than two standard errors of
+the pooled spread).
+
+    python bench/liggghts_study.py --models A F --seeds 1 2 --tdem runs/study --out runs/liggghts_study
+    python bench/liggghts_study.py --models A --seeds 1 2 --quick --set simulation.duration=0.3 ...  # smoke
+
+For each model and seed, in ``OUT/model_X-seedK/``: ``deck/`` (``tdem export liggghts`` of the
+case with ``simulation.seed = K``), LIGGGHTS run there (skipped when ``deck/post/final.dump``
+exists: the script resumes a study by skipping what is done), ``run/`` (``tdem import liggghts``)
+and its ``analysis.json``. tdem's side is the study folder given with ``--tdem`` (``tdem
+reproduce --out``: ``model_X-seedK/analysis.json``, the same settings). Writes ``OUT/side_by_side.md``
+and ``.json``; ``--ranks N`` runs LIGGGHTS under ``mpirun -np N``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def liggghts_run(model: str, seed: int, out: Path, quick: bool, overrides: dict, ranks: int) -> Path:
+    """Export, run (unless done) and import one model and seed; returns the imported run folder."""
+    from tdem.analysis import analyze_run
+    from tdem.case import case_path_for_model, load_case
+    from tdem.io.liggghts_export import DECK_NAME, write_deck
+    from tdem.io.liggghts_import import import_liggghts
+
+    case = load_case(case_path_for_model(model), overrides={**overrides, "simulation.seed": seed}, quick=quick)
+    folder = out / f"{case.name}-seed{seed}"
+    deck = folder / "deck"
+    if not (deck / "post" / "final.dump").is_file():
+        write_deck(case, deck)
+        launcher = (["mpirun", "--allow-run-as-root", "-np", str(ranks)] if ranks > 1 else []) + [
+            shutil.which("liggghts") or "liggghts", "-in", DECK_NAME, "-log", "log.liggghts"]
+        start = time.perf_counter()
+        with open(deck / "screen.txt", "w") as screen:  # LIGGGHTS 3.8 crashes with -screen none and an STL
+            done = subprocess.run(launcher, cwd=deck, stdout=screen, stderr=subprocess.STDOUT)
+        if done.returncode:
+            raise RuntimeError(f"LIGGGHTS failed on {deck}: {(deck / 'screen.txt').read_text()[-1500:]}")
+        (folder / "liggghts_wall_seconds.txt").write_text(f"{time.perf_counter() - start}\n")
+    run = folder / "run"
+    if not (run / "analysis.json").is_file():
+        if run.exists():
+            shutil.rmtree(run)
+        import_liggghts([deck / "post" / "*.dump"], case, run)
+        analyze_run(run)
+    return run
+
+
+def quantities(analysis: dict) -> dict:
+    """What is compared: the stiffness study's reported quantities and the small spheres' Lacey index."""
+    from tdem.study import reported_quantities
+
+    values = reported_quantities(analysis)
+    values["Lacey index (small)"] = analysis.get("segregation", {}).get("lacey", {}).get("index")
+    return {key: value for key, value in values.items() if value is not None}
+
+
+def side_by_side(tdem_runs: dict, liggghts_runs: dict) -> dict:
+    """Per model and quantity: each code's values, mean and sd, and whether they differ."""
+    import numpy as np
+
+    from tdem.analysis.compare import difference_is_real, pooled_spread
+
+    table = {}
+    for model in liggghts_runs:
+        ours = [quantities(json.loads((run / "analysis.json").read_text())) for run in tdem_runs.get(model, [])]
+        theirs = [quantities(json.loads((run / "analysis.json").read_text())) for run in liggghts_runs[model]]
+        names = sorted(set.intersection(*(set(values) for values in ours + theirs))) if ours else []
+        rows = {}
+        for name in names:
+            a = [values[name] for values in ours]
+            b = [values[name] for values in theirs]
+            rows[name] = {"tdem": a, "liggghts": b, "tdem_mean": float(np.mean(a)), "liggghts_mean": float(np.mean(b)),
+                          "tdem_sd": float(np.std(a, ddof=1)) if len(a) > 1 else None,
+                          "liggghts_sd": float(np.std(b, ddof=1)) if len(b) > 1 else None,
+                          "real": difference_is_real(a, b, pooled_spread([a, b]))}
+        table[model] = rows
+    return table
+
+
+def markdown(table: dict) -> str:
+    def number(value):
+        return "–" if value is None else f"{value:.4g}"
+
+    lines = ["# tdem beside LIGGGHTS 3.8 on the thesis' scenes", "",
+             "Means ± sd over the seeds; 'differs' only beyond both codes' seed spread (two standard errors "
+             "of the pooled spread); 'undetermined' with one seed per code.", ""]
+    for model, rows in table.items():
+        lines += [f"## Model {model}", "", "| quantity | tdem | LIGGGHTS | verdict |", "|---|---:|---:|---|"]
+        for name, row in rows.items():
+            verdict = {True: "differs", False: "same within the spread", None: "undetermined"}[row["real"]]
+            lines.append(f"| {name} | {number(row['tdem_mean'])} ± {number(row['tdem_sd'])} "
+                         f"({len(row['tdem'])}) | {number(row['liggghts_mean'])} ± {number(row['liggghts_sd'])} "
+                         f"({len(row['liggghts'])}) | {verdict} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    from tdem.case import parse_override
+
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--models", nargs="+", default=["A", "F"])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--tdem", type=Path, required=True, help="tdem's study folder (tdem reproduce --out)")
+    parser.add_argument("--out", type=Path, default=Path("runs/liggghts_study"))
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    parser.add_argument("--ranks", type=int, default=1, help="LIGGGHTS MPI ranks")
+    args = parser.parse_args(argv)
+    overrides = dict(parse_override(text) for text in args.set)
+    liggghts_runs, tdem_runs = {}, {}
+    for model in args.models:
+        for seed in args.seeds:
+            run = liggghts_run(model, seed, args.out, args.quick, overrides, args.ranks)
+            liggghts_runs.setdefault(model, []).append(run)
+            print(f"model {model}, seed {seed}: LIGGGHTS bed analysed in {run}", flush=True)
+            name = run.parent.name  # the same folder name as tdem reproduce's
+            if (args.tdem / name / "analysis.json").is_file():
+                tdem_runs.setdefault(model, []).append(args.tdem / name)
+            else:
+                print(f"  no tdem run {args.tdem / name} (run tdem reproduce with the same settings)", flush=True)
+    table = side_by_side(tdem_runs, liggghts_runs)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "side_by_side.json").write_text(json.dumps(table, indent=1))
+    text = markdown(table)
+    (args.out / "side_by_side.md").write_text(text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
