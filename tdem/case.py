@@ -85,6 +85,8 @@ SIMULATION_KEYS = {
     "duration": Key("float", _REQUIRED, _positive),
     "time_step": Key("float", "auto", _positive, also_str=("auto",)),
     "rayleigh_fraction": Key("float", 0.2, _in_interval(0.0, 1.0, True, False)),
+    # an explicit time_step beyond one Rayleigh time is refused unless this says it is meant
+    "accept_time_step_beyond_rayleigh_time": Key("bool", False),
     "stiffness_scale": Key("float", 1.0, _positive),
     "gravity": Key("vec3", [0.0, 0.0, -9.81]),
     "seed": Key("int", 1),
@@ -805,6 +807,9 @@ def load_case(path: str | Path, overrides: dict[str, Any] | None = None, quick: 
         text = path.read_text(encoding="utf-8")
     except OSError as error:
         raise CaseError(file, "(file)", f"cannot read the case file: {error.strerror}") from None
+    except UnicodeDecodeError as error:
+        raise CaseError(file, "(file)", f"not a text file: byte 0x{error.object[error.start]:02x} at offset "
+                        f"{error.start} is not UTF-8 (a case file is TOML text; is this the right file?)") from None
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:

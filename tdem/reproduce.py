@@ -82,15 +82,20 @@ def run_state(run_dir: Path) -> str:
 
 
 def _same_configuration(case, run_dir: Path) -> bool:
-    """Whether the run folder's resolved case is the one this reproduction would run."""
+    """Whether the run folder's resolved case is the one this reproduction would run: its
+    ``case.toml`` read through today's schema (keys added since it was written take their
+    defaults, so a newer tdem keeps its own earlier runs), resolved, against this case's."""
     from .analysis.runfile import read_case
-    from .case import resolved_toml
+    from .case import CaseError, load_case, resolved_toml, tomllib
 
-    if sys.version_info >= (3, 11):
-        import tomllib
-    else:  # pragma: no cover
-        import tomli as tomllib
-    return tomllib.loads(resolved_toml(case)) == read_case(run_dir)
+    wanted = tomllib.loads(resolved_toml(case))
+    stored = Path(run_dir) / "case.toml"
+    if stored.is_file():
+        try:
+            return tomllib.loads(resolved_toml(load_case(stored))) == wanted
+        except CaseError:  # not a case today's tdem takes: compare the text as stored
+            pass
+    return read_case(run_dir) == wanted
 
 
 def _analyse(run_dir: Path) -> None:

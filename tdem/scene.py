@@ -13,7 +13,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .case import CaseSpec
+from .case import CaseError, CaseSpec
 from .contact import registry
 from .contact import (ContactSlots, ROLLING_INERTIA_FACTOR, VACUUM_PERMITTIVITY, cohesion_force_numpy, hooke_contact_time,
                       hooke_damping, hooke_stiffness, pair_parameters)
@@ -349,6 +349,13 @@ def build_scene(case: CaseSpec) -> Scene:
         time_step = case.simulation["time_step"]
     step = TimeStep(time_step, rayleigh, rayleigh_min, hertz_min, hertz_pair, speed,
                     case.simulation["time_step"] == "auto")
+    if step.rayleigh_fraction > 1.0 and not case.simulation["accept_time_step_beyond_rayleigh_time"]:
+        raise CaseError(case.source, "[simulation].time_step",
+                        f"{time_step:.6g} s is {step.rayleigh_fraction:.3g} Rayleigh times (T_R = {rayleigh_min:.3g} s): "
+                        "a run at this step is unstable. Use at most "
+                        f"{MAX_SAFE_RAYLEIGH_FRACTION} T_R ({MAX_SAFE_RAYLEIGH_FRACTION * rayleigh_min:.3g} s), or "
+                        "time_step = \"auto\"; set [simulation].accept_time_step_beyond_rayleigh_time = true "
+                        "if it is meant (e.g. to see an instability)")
 
     skin = case.simulation["neighbor_skin"]
     if skin == "auto":

@@ -2,11 +2,14 @@
 import copy
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from tdem.case import CaseError, load_case, parse_case, parse_override, resolved_toml, tomllib
+
+CASES = Path(__file__).resolve().parents[1] / "cases"
 
 VALID = {
     "simulation": {"duration": 0.1, "domain_min": [-0.1, -0.1, -0.1], "domain_max": [0.1, 0.1, 0.1]},
@@ -155,3 +158,29 @@ def test_the_explicit_particle_overlap_search_finds_every_close_pair_brute_force
         expected = {(i, j) for i in range(n) for j in range(i + 1, n) if distance[i, j] < reach}
         assert found == expected
         assert np.all(first < second) and np.all(np.diff(first) >= 0)
+
+
+def test_a_binary_file_given_as_a_case_is_refused_naming_the_file(tmp_path):
+    path = tmp_path / "bed.h5"
+    path.write_bytes(b"\x89HDF\r\n\x1a\n" + bytes(range(256)))
+    with pytest.raises(CaseError) as error:
+        load_case(path)
+    assert error.value.file == str(path) and "not a text file" in error.value.reason
+    done = subprocess.run([sys.executable, "-m", "tdem.cli", "check", str(path)], capture_output=True, text=True)
+    assert done.returncode == 1 and str(path) in done.stderr and "utf-8' codec" not in done.stderr
+
+
+def test_a_step_beyond_one_rayleigh_time_is_refused_unless_meant():
+    from tdem.scene import build_scene
+
+    case = load_case(CASES / "examples" / "box_drop.toml", overrides={"simulation.time_step": 0.01})
+    with pytest.raises(CaseError) as error:
+        build_scene(case)
+    assert error.value.key == "[simulation].time_step" and "Rayleigh times" in error.value.reason
+    assert "accept_time_step_beyond_rayleigh_time" in error.value.reason
+    meant = load_case(CASES / "examples" / "box_drop.toml", overrides={
+        "simulation.time_step": 0.01, "simulation.accept_time_step_beyond_rayleigh_time": True})
+    assert build_scene(meant).step.rayleigh_fraction > 1.0
+    done = subprocess.run([sys.executable, "-m", "tdem.cli", "check", "--set", "simulation.time_step=0.01",
+                           str(CASES / "examples" / "box_drop.toml")], capture_output=True, text=True)
+    assert done.returncode == 1 and "[simulation].time_step" in done.stderr

@@ -52,7 +52,8 @@ def test_energy_created_by_a_far_too_long_step_trips_the_speed_guard(tmp_path):
     case = impact_case("sphere", speed=1.0, restitution=1.0)
     hertz_time = Simulation(case).scene.step.hertz_time_min
     raw = dict(case.resolved)
-    raw["simulation"] = dict(raw["simulation"], time_step=hertz_time, duration=200 * hertz_time)
+    raw["simulation"] = dict(raw["simulation"], time_step=hertz_time, duration=200 * hertz_time,
+                             accept_time_step_beyond_rayleigh_time=True)
     raw["output"] = {"log_interval": 20 * hertz_time}
     sim = Simulation(parse_case(raw))
     with pytest.raises(RuntimeError) as stopped:
@@ -85,7 +86,8 @@ def test_a_particle_that_leaves_the_domain_is_reported_and_can_stop_the_run(tmp_
 def test_a_sphere_that_jumps_a_thin_plate_is_diagnosed_as_tunnelling(tmp_path):
     """20 m/s at a 1 ms step: 20 mm per step, twice the diameter, across a plate of zero
     thickness. It comes out below, leaves the domain, and the diagnosis blames the step."""
-    raw = falling_sphere_case(leaks="error", gravity=[0.0, 0.0, 0.0], time_step=1e-3, duration=0.02)
+    raw = falling_sphere_case(leaks="error", gravity=[0.0, 0.0, 0.0], time_step=1e-3, duration=0.02,
+                              accept_time_step_beyond_rayleigh_time=True)
     raw["particles"][0] = {"particle_type": "bead", "positions": [[0.0, 0.0, 0.08]], "velocities": [[0, 0, -20.0]]}
     raw["output"] = {"log_interval": 0.005}
     raw["wall"] = [{"name": "plate", "material": "grain", "builder": "plate", "builder_params": {
