@@ -30,6 +30,8 @@ IN_RUN_FRAME_SIZE = (1280, 720)
 PROJECTION_SAMPLES = 64
 # Longest chunk of steps between two checks of Ctrl-C / SIGTERM and of the progress line.
 MAX_STEPS_PER_CHUNK = 2000
+# The live progress line needs a terminal at least this wide; narrower (or none): plain lines.
+MIN_PROGRESS_COLUMNS = 60
 # Leak warnings printed per run; later leaks are counted in the log only.
 MAX_LEAK_WARNINGS = 5
 
@@ -51,6 +53,46 @@ class Operation:
 
     def due(self, step: int, last_step: int) -> bool:
         return bool(self.every) and (step % self.every == 0 or (self.at_end and step == last_step))
+
+
+class RunCost:
+    """Wall time of a run as a per-step cost (launches, host work) plus a per-particle-step cost,
+    fitted by least squares (both ≥ 0) to the log intervals so far: a pour's early intervals
+    with few particles measure the first, its later ones the second. Seconds."""
+
+    def __init__(self):
+        self.intervals: list[tuple[float, float, float]] = []  # (steps, particle-steps, wall s)
+
+    def add(self, steps: int, particle_steps: int, wall_seconds: float):
+        if steps > 0 and wall_seconds > 0.0:
+            self.intervals.append((float(steps), float(particle_steps), float(wall_seconds)))
+
+    def rates(self) -> tuple[float, float] | None:
+        """(s per step, s per particle-step), None before the first interval."""
+        if not self.intervals:
+            return None
+        steps, work, wall = (np.array(column) for column in zip(*self.intervals))
+        # weights 1 / wall: each interval's relative error counts alike
+        w = 1.0 / wall
+        a11, a12, a22 = np.sum(w * steps * steps), np.sum(w * steps * work), np.sum(w * work * work)
+        b1, b2 = np.sum(w * steps * wall), np.sum(w * work * wall)
+        determinant = a11 * a22 - a12 * a12
+        if determinant > 1e-9 * a11 * a22:
+            per_step, per_particle_step = (b1 * a22 - b2 * a12) / determinant, (a11 * b2 - a12 * b1) / determinant
+            if per_step >= 0.0 and per_particle_step >= 0.0:
+                return float(per_step), float(per_particle_step)
+        # one of the two is not measurable yet (or came out negative): the other alone
+        only_work = b2 / a22 if a22 > 0 else math.inf
+        only_steps = b1 / a11
+        residual_work = np.sum(w * (wall - only_work * work) ** 2) if a22 > 0 else math.inf
+        residual_steps = np.sum(w * (wall - only_steps * steps) ** 2)
+        return (0.0, float(only_work)) if residual_work <= residual_steps else (float(only_steps), 0.0)
+
+    def seconds(self, steps: float, particle_steps: float) -> float:
+        rates = self.rates()
+        if rates is None:
+            return float("nan")
+        return rates[0] * steps + rates[1] * particle_steps
 
 
 class Run:
@@ -92,7 +134,9 @@ class Run:
             self.log_every = max(1, int(round(log_interval / dt)))
         self.progress = progress
         self.last_logged_step = sim.step_count
-        self.work_done = 0  # particle-steps since this process started the run (for time left)
+        self.last_logged_wall = 0.0
+        self.cost = RunCost()  # wall time per step and per particle-step, measured (for time left)
+        self.bar = None  # the live progress line on a terminal
         self.stop_reason = None
         self.last_good = None
         # speeds beyond this mean energy is being created (simulation.max_speed_ratio)
@@ -121,8 +165,9 @@ class Run:
             record["insertion_deficit"] = sim.inserter.deficit
             self._warn_about_blocked_streams(record["time"])
         self.writer.log_line(record)
-        self.work_done += record["particles"] * (record["step"] - self.last_logged_step)
-        self.last_logged_step = record["step"]
+        steps = record["step"] - self.last_logged_step
+        self.cost.add(steps, record["particles"] * steps, record["wall_seconds"] - self.last_logged_wall)
+        self.last_logged_step, self.last_logged_wall = record["step"], record["wall_seconds"]
         return record
 
     def _warn_about_blocked_streams(self, time: float):
@@ -148,12 +193,10 @@ class Run:
                                      for stream in sim.inserter.streams)
 
     def _seconds_left(self, record) -> float:
-        """Wall time to ``duration``: the cost so far per particle-step times the particle-steps
-        still to come (the streams' schedule included), so a pour that is still filling up does
-        not look shorter than it is."""
-        if self.work_done <= 0 or record["wall_seconds"] <= 0:
-            return float("nan")
-        seconds_per_particle_step = record["wall_seconds"] / self.work_done
+        """Wall time to ``duration``: the measured cost per step and per particle-step
+        (:class:`RunCost`) applied to the steps and particle-steps still to come — the particle
+        count following the insertion streams' schedule, so a pour that is filling up is
+        neither taken for its cheap first steps nor for its costly last ones."""
         dt = self.sim.time_step
         steps_left = self.total_steps - record["step"]
         samples = min(steps_left, PROJECTION_SAMPLES)
@@ -161,7 +204,7 @@ class Run:
             return 0.0
         work_left = sum(max(self._projected_particles(record["time"] + (k + 0.5) * steps_left / samples * dt), 1)
                         for k in range(samples)) * steps_left / samples
-        return seconds_per_particle_step * work_left
+        return self.cost.seconds(steps_left, work_left)
 
     def _print_progress(self, record):
         if not self.progress:
@@ -169,11 +212,21 @@ class Run:
         left = self._seconds_left(record)
         bound = "<=" if self.sim.case.simulation["stop_when_settled"] else "~"
         duration = self.sim.case.simulation["duration"]
-        line = (f"t = {record['time']:.4g} / {duration:.4g} s  step {record['step']}  "
-                f"particles {record['particles']}  KE {record['kinetic_energy']:.3e} J  "
-                f"max overlap {100 * record['max_overlap_ratio']:.3f} % d  "
-                f"wall {record['wall_seconds']:.1f} s  left {bound} {_format_seconds(left)}")
-        print(line, file=sys.stderr, flush=True)
+        quantities = (f"particles {record['particles']}  KE {record['kinetic_energy']:.3e} J  "
+                      f"max overlap {100 * record['max_overlap_ratio']:.3f} % d")
+        left_text = f"left {bound} {_format_seconds(left)}"
+        if self.bar is None and _terminal_columns() >= MIN_PROGRESS_COLUMNS:
+            # a terminal: one live line (tqdm); logs and pipes get the plain lines below
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=self.total_steps, initial=record["step"], unit="step", file=sys.stderr,
+                            dynamic_ncols=True, bar_format="{percentage:3.0f}% |{bar:16}| t = {desc}")
+        if self.bar is not None:
+            self.bar.n = record["step"]
+            self.bar.set_description_str(f"{record['time']:.4g} / {duration:.4g} s  {quantities}  {left_text}")
+            return
+        print(f"t = {record['time']:.4g} / {duration:.4g} s  step {record['step']}  {quantities}  "
+              f"wall {record['wall_seconds']:.1f} s  {left_text}", file=sys.stderr, flush=True)
 
     def execute(self) -> Path:
         sim, writer = self.sim, self.writer
@@ -209,6 +262,8 @@ class Run:
                     raise
             finally:
                 writer.close()
+                if self.bar is not None:
+                    self.bar.close()
                 for signum, handler in handlers.items():
                     signal.signal(signum, handler)
         if self.progress:
@@ -337,6 +392,16 @@ def _check_disk_space(out_dir: Path, n_snapshots: int, n_particles: int):
         raise OSError(f"the run needs about {need / 1e9:.3g} GB for {n_snapshots} snapshots of up to "
                       f"{n_particles} particles, and {folder} has {free / 1e9:.3g} GB free: free space, "
                       "choose another --out, or raise output.snapshot_interval")
+
+
+def _terminal_columns() -> int:
+    """Columns of the terminal stderr writes to; 0 for a file, a pipe or a terminal of unknown size."""
+    import os
+
+    try:
+        return os.get_terminal_size(sys.stderr.fileno()).columns if sys.stderr.isatty() else 0
+    except (OSError, ValueError, AttributeError):
+        return 0
 
 
 def _format_seconds(seconds: float) -> str:

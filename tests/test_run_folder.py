@@ -204,3 +204,31 @@ def test_reading_a_run_that_is_still_being_written_says_so(tmp_path):
     assert result.returncode == 1
     assert "open for writing by a running simulation" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_the_time_left_of_a_pour_follows_its_cost_per_step_and_per_particle_step():
+    """A pour filling from 0 to 5000 particles over its first fifth, at 0.1 ms per step plus
+    300 ns per particle-step: three log intervals of the filling give both costs, and so the rest
+    of the run's wall time, exactly (noise-free intervals; a cost per particle-step alone, as
+    measured while the bed is small, would be off several-fold)."""
+    from tdem.run_loop import RunCost
+
+    per_step, per_particle_step = 1e-4, 3e-7
+    total_steps, interval, fill_steps, final_count = 1_000_000, 10_000, 200_000, 5000
+
+    def particles(step):
+        return final_count * min(step / fill_steps, 1.0)
+
+    cost = RunCost()
+    for start in range(0, 3 * interval, interval):
+        work = sum(particles(step) for step in range(start, start + interval, 100)) * 100
+        cost.add(interval, work, per_step * interval + per_particle_step * work)
+    assert cost.rates() == pytest.approx((per_step, per_particle_step), rel=1e-9)
+    steps_left = total_steps - 3 * interval
+    work_left = sum(particles(step) for step in range(3 * interval, total_steps, 100)) * 100
+    truth = per_step * steps_left + per_particle_step * work_left
+    assert cost.seconds(steps_left, work_left) == pytest.approx(truth, rel=1e-9)
+    # one interval at a constant count cannot tell the two apart: the one that fits is taken
+    constant = RunCost()
+    constant.add(interval, 100 * interval, 2.0)
+    assert constant.seconds(interval, 100 * interval) == pytest.approx(2.0)
