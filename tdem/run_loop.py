@@ -55,6 +55,10 @@ class Operation:
         return bool(self.every) and (step % self.every == 0 or (self.at_end and step == last_step))
 
 
+# At least this share of a log interval's wall time is taken to be its particles' (time left).
+MIN_PARTICLE_SHARE = 0.5
+
+
 class RunCost:
     """Wall time of a run as a per-step cost (launches, host work) plus a per-particle-step cost,
     fitted by least squares (both ≥ 0) to the log intervals so far: a pour's early intervals
@@ -89,10 +93,20 @@ class RunCost:
         return (0.0, float(only_work)) if residual_work <= residual_steps else (float(only_steps), 0.0)
 
     def seconds(self, steps: float, particle_steps: float) -> float:
+        """Wall time of ``steps`` steps holding ``particle_steps`` particle-steps: the fitted cost
+        per step, and per particle-step the largest of the fitted one, the latest interval's
+        (a pour's contacts, and so its cost per particle, grow as the bed forms) and
+        :data:`MIN_PARTICLE_SHARE` of the latest interval's whole cost per particle-step (while a
+        scene is small, per-step costs hide what its particles will cost)."""
         rates = self.rates()
         if rates is None:
             return float("nan")
-        return rates[0] * steps + rates[1] * particle_steps
+        per_step, per_particle_step = rates
+        steps_last, work_last, wall_last = self.intervals[-1]
+        if work_last > 0:
+            per_particle_step = max(per_particle_step, (wall_last - per_step * steps_last) / work_last,
+                                    MIN_PARTICLE_SHARE * wall_last / work_last)
+        return per_step * steps + per_particle_step * particle_steps
 
 
 class Run:
@@ -166,7 +180,10 @@ class Run:
             self._warn_about_blocked_streams(record["time"])
         self.writer.log_line(record)
         steps = record["step"] - self.last_logged_step
-        self.cost.add(steps, record["particles"] * steps, record["wall_seconds"] - self.last_logged_wall)
+        wall = record["wall_seconds"] - self.last_logged_wall
+        if not self.cost.intervals and sim.first_step_seconds:  # the first step compiled the kernels
+            wall -= sim.first_step_seconds
+        self.cost.add(steps, record["particles"] * steps, wall)
         self.last_logged_step, self.last_logged_wall = record["step"], record["wall_seconds"]
         return record
 
