@@ -85,6 +85,9 @@ SIMULATION_KEYS = {
     "duration": Key("float", _REQUIRED, _positive),
     "time_step": Key("float", "auto", _positive, also_str=("auto",)),
     "rayleigh_fraction": Key("float", 0.2, _in_interval(0.0, 1.0, True, False)),
+    # explicit particles may overlap each other or a wall by up to this fraction of the smaller
+    # diameter (a bed settled elsewhere: E = 60 GPa leaves ~0.04 %); deeper overlaps are refused
+    "max_initial_overlap_ratio": Key("float", 0.01, _in_interval(0.0, 0.25, True, True)),
     # an explicit time_step beyond one Rayleigh time is refused unless this says it is meant
     "accept_time_step_beyond_rayleigh_time": Key("bool", False),
     "stiffness_scale": Key("float", 1.0, _positive),
@@ -526,7 +529,7 @@ def parse_case(raw: dict, source: str = "<case>", overrides: dict[str, Any] | No
 
     _check_contact_slots(file, contact, interactions, types, walls)
     diameters = {entry["name"]: entry["diameter"] for _, entry in types}
-    _check_explicit_particles(file, particle_blocks, diameters, simulation)
+    _check_explicit_particles(file, particle_blocks, diameters, simulation, plane_walls, mesh_walls)
     _check_particle_memory(file, insertions, sum(len(entry["positions"]) for _, entry in particle_blocks))
 
     name = simulation["name"] or Path(source).stem
@@ -682,13 +685,30 @@ def _check_particle_memory(file, insertions, n_explicit: int):
                     f"(at most {limit} particles): lower the counts")
 
 
-def _check_explicit_particles(file, blocks, diameters, simulation):
-    """Explicit particles must lie inside the domain and must not overlap each other."""
+@dataclass(frozen=True)
+class InitialOverlaps:
+    """The overlaps among explicit particles and between them and the walls, deepest first:
+    ``depth`` (m), ``ratio`` (depth / the smaller diameter), ``first`` (particle index),
+    ``second`` (particle index, or −1 − wall index: walls are numbered planes first, then
+    meshes)."""
+
+    depth: Any
+    ratio: Any
+    first: Any
+    second: Any
+
+    def __len__(self):
+        return len(self.depth)
+
+
+def explicit_particles(blocks, diameters):
+    """(positions (N, 3) m, radii (N,) m, label of particle k) of ``[[particles]]`` blocks
+    ((where, entry) pairs)."""
     import numpy as np
 
     blocks = [(where, entry) for where, entry in blocks if len(entry["positions"])]
     if not blocks:
-        return
+        return np.zeros((0, 3)), np.zeros(0), lambda index: ""
     positions = np.concatenate([np.asarray(entry["positions"], dtype=float).reshape(-1, 3) for _, entry in blocks])
     radii = np.concatenate([np.full(len(entry["positions"]), 0.5 * diameters[entry["particle_type"]])
                             for _, entry in blocks])
@@ -698,6 +718,56 @@ def _check_explicit_particles(file, blocks, diameters, simulation):
         block = int(np.searchsorted(block_start, index, side="right")) - 1
         return f"{blocks[block][0]}.positions[{index - block_start[block]}]"
 
+    return positions, radii, label
+
+
+def initial_overlaps(positions, radii, plane_walls, mesh_walls) -> InitialOverlaps:
+    """Every overlap of the spheres (``positions`` m, ``radii`` m) with each other and with the
+    walls (:class:`PlaneWall`, :class:`tdem.mesh.WallMesh`)."""
+    import numpy as np
+
+    depth, first, second, smaller = [], [], [], []
+    if len(positions) > 1:
+        a, b = _pairs_within(positions, 2.0 * radii.max())
+        pair_depth = radii[a] + radii[b] - np.linalg.norm(positions[a] - positions[b], axis=1)
+        touching = pair_depth > 0.0
+        depth.append(pair_depth[touching])
+        first.append(a[touching])
+        second.append(b[touching])
+        smaller.append(2.0 * np.minimum(radii[a], radii[b])[touching])
+    for wall, plane in enumerate(plane_walls):
+        wall_depth = radii - (positions - np.asarray(plane.point)) @ np.asarray(plane.normal)
+        touching = np.nonzero(wall_depth > 0.0)[0]
+        depth.append(wall_depth[touching])
+        first.append(touching)
+        second.append(np.full(len(touching), -1 - wall))
+        smaller.append(2.0 * radii[touching])
+    if mesh_walls and len(positions):
+        from .mesh import mesh_contacts
+
+        for index, mesh in enumerate(mesh_walls):
+            contacts = mesh_contacts(positions, radii, mesh.vertices, mesh.faces)
+            depth.append(radii[contacts.particle] - contacts.distance)
+            first.append(contacts.particle)
+            second.append(np.full(len(contacts.particle), -1 - len(plane_walls) - index))
+            smaller.append(2.0 * radii[contacts.particle])
+    if not depth:
+        empty = np.zeros(0)
+        return InitialOverlaps(empty, empty, empty.astype(int), empty.astype(int))
+    depth, first, second, smaller = (np.concatenate(values) for values in (depth, first, second, smaller))
+    order = np.argsort(-depth, kind="stable")
+    return InitialOverlaps(depth[order], depth[order] / smaller[order], first[order].astype(int),
+                           second[order].astype(int))
+
+
+def _check_explicit_particles(file, blocks, diameters, simulation, plane_walls=(), mesh_walls=()):
+    """Explicit particles must lie inside the domain, and overlap each other and the walls by at
+    most ``[simulation].max_initial_overlap_ratio`` of the smaller diameter."""
+    import numpy as np
+
+    positions, radii, label = explicit_particles(blocks, diameters)
+    if not len(positions):
+        return
     low, high = np.asarray(simulation["domain_min"]), np.asarray(simulation["domain_max"])
     outside = np.nonzero(np.any((positions < low) | (positions > high), axis=1))[0]
     if outside.size:
@@ -705,16 +775,21 @@ def _check_explicit_particles(file, blocks, diameters, simulation):
         raise CaseError(file, label(index),
                         f"particle at {positions[index].tolist()} lies outside the domain "
                         f"([simulation].domain_min {low.tolist()} to domain_max {high.tolist()})")
-    first, second = _pairs_within(positions, 2.0 * radii.max())
-    contact = radii[first] + radii[second]
-    gap = np.linalg.norm(positions[first] - positions[second], axis=1) - contact
-    overlapping = np.nonzero(gap < -1e-12 * contact)[0]
-    if overlapping.size:
-        k = overlapping[0]
-        i, j = int(first[k]), int(second[k])
-        raise CaseError(file, label(j), f"overlaps {label(i)} by {-gap[k]:.6g} m (their "
-                        f"[[particle_type]] diameters: {2 * radii[j]:g} and {2 * radii[i]:g} m); "
-                        "explicit particles must not overlap")
+    overlaps = initial_overlaps(positions, radii, plane_walls, mesh_walls)
+    limit = simulation["max_initial_overlap_ratio"]
+    # the round-off of positions written in decimal is no overlap
+    too_deep = np.nonzero((overlaps.ratio > limit) & (overlaps.depth > 1e-12 * radii.max()))[0]
+    if too_deep.size:
+        k = too_deep[0]
+        i, other = int(overlaps.first[k]), int(overlaps.second[k])
+        walls = [wall.name for wall in plane_walls] + [mesh.name for mesh in mesh_walls]
+        what = label(other) if other >= 0 else f"[[wall]] {walls[-1 - other]!r}"
+        key = label(max(i, other)) if other >= 0 else label(i)
+        partner = label(min(i, other)) if other >= 0 else what
+        raise CaseError(file, key, f"overlaps {partner} by {overlaps.depth[k]:.6g} m, {100 * overlaps.ratio[k]:.3g} % "
+                        f"of the smaller diameter: more than [simulation].max_initial_overlap_ratio = {limit:g} "
+                        "allows (a settled bed's overlaps are taken up to it); explicit particles must not "
+                        "overlap more")
 
 
 def _pairs_within(positions, reach: float):

@@ -184,3 +184,20 @@ def test_a_step_beyond_one_rayleigh_time_is_refused_unless_meant():
     done = subprocess.run([sys.executable, "-m", "tdem.cli", "check", "--set", "simulation.time_step=0.01",
                            str(CASES / "examples" / "box_drop.toml")], capture_output=True, text=True)
     assert done.returncode == 1 and "[simulation].time_step" in done.stderr
+
+
+@pytest.mark.parametrize("where, place", [
+    ("a sphere", [0.02 - 0.01 * (1.0 - 0.004), 0.0, 0.01]),  # beside positions[1]
+    ("the floor", [0.05, 0.0, 0.005 * (1.0 - 2 * 0.004)]),  # radius 5 mm above the plane z = 0
+])
+def test_explicit_particles_may_overlap_as_a_settled_bed_does_and_no_more(where, place):
+    """0.4 % of d taken (a bed settled elsewhere), twice the bound refused naming the key; both
+    against a sphere and against a wall."""
+    case = parse_case(mutated(lambda raw: raw["particles"][0]["positions"].append(place)), source="bed.toml")
+    assert case.n_explicit_particles == 3
+    deeper = mutated(lambda raw: (raw["particles"][0]["positions"].append(place),
+                                  raw["simulation"].update(max_initial_overlap_ratio=0.002)))
+    error = refusal(deeper)
+    assert error.key == "[[particles]] #1.positions[2]"
+    assert "0.4 % of the smaller diameter" in error.reason and "max_initial_overlap_ratio = 0.002" in error.reason
+    assert ("floor" in error.reason) == (where == "the floor")

@@ -574,3 +574,50 @@ def test_a_small_pour_gives_the_same_bed_as_liggghts(tmp_path):
     print(f"  means: packing density {density}, mean CN {coordination}")
     assert abs(density["tdem"] / density["liggghts"] - 1.0) < POUR_DENSITY_TOLERANCE
     assert abs(coordination["tdem"] / coordination["liggghts"] - 1.0) < POUR_COORDINATION_TOLERANCE
+
+
+def test_a_bed_settled_in_liggghts_starts_a_tdem_run_and_stays_at_rest(tmp_path):
+    """The pour settled by LIGGGHTS, imported, and given to tdem as the start of a run
+    (`tdem simulate --start-from`): its contact overlaps (a settled bed's, below 1 % of d) are
+    taken, `tdem check` reports them, and the bed stays where it was."""
+    import sys
+
+    from tdem.case import initial_overlaps, resolved_toml
+    from tdem.io.run_folder import case_from_final
+
+    case = pour_case(1)
+    deck_dir = tmp_path / "deck"
+    write_deck(case, deck_dir)
+    run_liggghts(deck_dir)
+    imported = import_liggghts([deck_dir / "post" / "*.dump"], case, tmp_path / "imported")
+    start = case_from_final(case, imported)
+    positions = np.concatenate([np.asarray(block.positions) for block in start.particles])
+    overlaps = initial_overlaps(positions, np.full(len(positions), 0.004), start.plane_walls, start.mesh_walls)
+    assert len(positions) == 400 and len(overlaps) > 100  # a settled bed: contacts everywhere
+    assert 0.0 < overlaps.ratio[0] < 0.01
+    case_file = tmp_path / "pour.toml"
+    case_file.write_text(resolved_toml(case))
+    checked = subprocess.run([sys.executable, "-m", "tdem.cli", "check", str(case_file), "--set",
+                              "simulation.max_initial_overlap_ratio=0.01"], capture_output=True, text=True)
+    assert checked.returncode == 0, checked.stderr
+    done = subprocess.run([sys.executable, "-m", "tdem.cli", "simulate", "--case", str(case_file), "--start-from",
+                           str(imported), "--set", "simulation.duration=0.02", "--set",
+                           "simulation.stop_when_settled=false", "--out", str(tmp_path / "continued"), "--no-analysis",
+                           "--quiet", "--threads", "1"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    with h5py.File(tmp_path / "continued" / "run.h5", "r") as h5:
+        final = h5["final"]
+        assert final.attrs["status"] == "completed" and len(final["id"]) == 400
+        moved = np.linalg.norm(final["position"][...][np.argsort(final["id"][...])] - positions, axis=1)
+    # at rest as a settled bed is (tdem's settling criterion, which the LIGGGHTS deck applies):
+    # nearly every sphere moved less than a hundredth of a diameter, none faster than the cap
+    from tdem.simulation import SETTLED_FRACTION, SETTLED_MAX_SPEED
+
+    assert np.mean(moved < 0.01 * 0.008) >= SETTLED_FRACTION
+    assert moved.max() < SETTLED_MAX_SPEED * 0.02
+    # deeper than the bound: refused with today's message, the key named
+    tight = subprocess.run([sys.executable, "-m", "tdem.cli", "simulate", "--case", str(case_file), "--start-from",
+                            str(imported), "--set", f"simulation.max_initial_overlap_ratio={overlaps.ratio[0] / 2}",
+                            "--out", str(tmp_path / "refused")], capture_output=True, text=True)
+    assert tight.returncode == 1 and "max_initial_overlap_ratio" in tight.stderr
+    assert not (tmp_path / "refused").exists()

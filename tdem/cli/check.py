@@ -50,6 +50,16 @@ def run(args) -> int:
     if case.simulation["stiffness_scale"] != 1.0:
         print(f"stiffness_scale: Young's moduli multiplied by {case.simulation['stiffness_scale']}")
     print(f"plane walls: {len(case.plane_walls)}; neighbour skin {scene.skin:.4g} m")
+    if len(scene.initial_position):
+        from ..case import initial_overlaps
+
+        overlaps = initial_overlaps(scene.initial_position, scene.type_radius[scene.initial_type], case.plane_walls,
+                                    case.mesh_walls)
+        largest = (f"; the largest {overlaps.depth[0]:.3g} m, {100 * overlaps.ratio[0]:.3g} % of the smaller "
+                   "diameter" if len(overlaps) else "")
+        walls = int((overlaps.second < 0).sum())
+        print(f"explicit particles overlapping: {len(overlaps) - walls} pairs, {walls} with walls{largest} "
+              f"(taken up to [simulation].max_initial_overlap_ratio = {case.simulation['max_initial_overlap_ratio']:g})")
     if case.mesh_walls:
         print("mesh walls: " + ", ".join(f"{mesh.name} ({mesh.n_faces} triangles, {mesh.open_edges} open edges)"
                                          for mesh in case.mesh_walls))

@@ -13,6 +13,9 @@ def add_command(commands):
     source = case_arguments(simulate)
     source.add_argument("--resume", metavar="RUN_DIR",
                         help="continue a run from its last complete state (--set may lengthen it)")
+    simulate.add_argument("--start-from", metavar="RUN_DIR",
+                          help="start from RUN_DIR's final particles (a tdem run, or a LIGGGHTS bed brought in "
+                          "with `tdem import liggghts`) instead of the case's [[particles]] and [[insertion]]")
     simulate.add_argument("--out", metavar="DIR", help="run folder (default runs/<case>-<time>)")
     simulate.add_argument("--threads", type=int, default=None, help="CPU threads (default: all cores)")
     simulate.add_argument("--arch", choices=("cpu", "gpu"), default="cpu", help="Taichi backend")
@@ -26,6 +29,8 @@ def run(args) -> int:
     from ..runtime import init_taichi
     from ..simulation import Simulation
 
+    if args.resume and args.start_from:
+        raise ValueError("--start-from does not combine with --resume: a resumed run goes on from its own state")
     if args.resume:
         from ..simulation import resume
 
@@ -41,6 +46,10 @@ def run(args) -> int:
         print(run_dir)
         return 0
     case = load_from_args(args)
+    if args.start_from:
+        from ..io.run_folder import case_from_final
+
+        case = case_from_final(case, args.start_from)
     init_taichi(arch=args.arch, threads=args.threads)
     simulation = Simulation(case)
     for warning in simulation.scene.step.warnings():

@@ -345,3 +345,36 @@ class RunLock:
             stale.unlink(missing_ok=True)
         except FileNotFoundError:
             pass
+
+
+def case_from_final(case, run_dir: str | Path):
+    """``case`` (a :class:`tdem.case.CaseSpec`) with its ``[[particles]]`` and ``[[insertion]]``
+    replaced by ``run_dir``'s final particles — positions (m), velocities (m/s), angular
+    velocities (rad/s), types matched by name and diameter: a run that starts from a bed
+    settled before, by tdem or by LIGGGHTS (``tdem import liggghts``)."""
+    import copy
+
+    from ..case import CaseError, parse_case
+
+    with RunFile(run_dir) as run:
+        names, diameters = run.type_names(), run.type_diameters()
+        final = run.read("final", datasets=("type", "position", "velocity", "angular_velocity"))
+    raw = copy.deepcopy(case.resolved)
+    raw.pop("insertion", None)
+    case_diameters = {entry["name"]: entry["diameter"] for entry in raw["particle_type"]}
+    blocks = []
+    for index, name in enumerate(names):
+        chosen = final["type"] == index
+        if not np.any(chosen):
+            continue
+        if name not in case_diameters:
+            raise CaseError(case.source, "--start-from", f"{run_dir} holds particles of type {name!r}, and the case "
+                            f"has no [[particle_type]] of that name (it has {', '.join(case_diameters)})")
+        if not np.isclose(case_diameters[name], diameters[index], rtol=1e-9, atol=0.0):
+            raise CaseError(case.source, "--start-from", f"type {name!r} has diameter {diameters[index]:g} m in "
+                            f"{run_dir} and {case_diameters[name]:g} m in the case")
+        blocks.append({"particle_type": name, "positions": final["position"][chosen].tolist(),
+                       "velocities": final["velocity"][chosen].tolist(),
+                       "angular_velocities": final["angular_velocity"][chosen].tolist()})
+    raw["particles"] = blocks
+    return parse_case(raw, source=case.source)
