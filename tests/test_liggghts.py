@@ -208,6 +208,7 @@ def test_what_liggghts_cannot_express_is_refused_naming_the_key():
     base = impact_case("wall", contact={"history_rotation": "project"})
     tilted = copy.deepcopy(base.resolved)
     tilted["wall"][0]["plane"]["normal"] = [0.0, 0.6, 0.8]
+    tilted["wall"][0]["plane"]["point"] = [0.0, 0.0, -0.05]  # tilted below the spheres, touching none
     with pytest.raises(LiggghtsExportError, match=r"plane\.normal.*not along x, y or z"):
         liggghts_deck(parse_case(tilted, source="<tilted>"))
     cohesive = copy.deepcopy(base.resolved)

@@ -171,7 +171,8 @@ def test_a_pour_into_a_mesh_box_stays_inside_it():
     """216 spheres fall 4 cm into an open-top mesh box (soft spheres for a quick run): none
     ends below the floor or outside the walls."""
     low, high = -0.03, 0.03
-    positions = [[-0.025 + 0.01 * i + 0.001 * (j % 2), -0.025 + 0.01 * j, 0.03 + 0.011 * k]
+    # six touching spheres fill the box's width; every other row 1 mm higher
+    positions = [[-0.025 + 0.01 * i, -0.025 + 0.01 * j, 0.03 + 0.011 * k + 0.001 * (j % 2)]
                  for i in range(6) for j in range(6) for k in range(6)]
     soft = dict(MATERIAL, youngs_modulus=5e7)
     sim = scene([{"name": "box", "material": "grain", "builder": "box",

@@ -138,14 +138,17 @@ def test_rolling_over_a_convex_seam_keeps_one_contact_its_force_and_its_spring(t
         assert spring_step[changes].max() <= spring_step[~changes].max()
 
 
-def plane_walls_of(vertices, faces, within_deg=180.0):
-    """One infinite plane per distinct face plane of a mesh (each face's side up or inward),
-    for the faces whose normal is within ``within_deg`` of vertical (those a sphere can reach)."""
+def plane_walls_of(vertices, faces, within_deg=180.0, inside=None):
+    """One infinite plane per distinct face plane of a mesh, its normal towards ``inside`` (a
+    point the surface encloses) or, without one, as the face's winding gives it, for the faces
+    whose normal is then within ``within_deg`` of vertical (those a sphere can reach)."""
     walls, seen = [], []
     for face in faces:
         a, b, c = (np.asarray(vertices[k], float) for k in face)
         normal = np.cross(b - a, c - a)
         normal /= np.linalg.norm(normal)
+        if inside is not None and normal @ (np.asarray(inside, float) - a) < 0.0:
+            normal = -normal
         if normal[2] < np.cos(np.radians(within_deg)):
             continue
         if not any(abs(normal @ n - 1) < 1e-12 and abs((a - p) @ n) < 1e-12 for n, p in seen):
@@ -187,12 +190,16 @@ def test_rolling_across_concave_seams_is_rolling_on_their_planes(tmp_path, surfa
         start = (apothem - RADIUS) * np.array([np.sin(tilt), 0, -np.cos(tilt)])
         duration = 0.3
     on_mesh = simulation([write_mesh(tmp_path, "surface", vertices, faces)], [start])
-    on_planes = simulation(plane_walls_of(vertices, faces, within_deg=45.0), [start])  # it swings ±25°
+    # it swings ±25°; the trough's planes face its axis
+    on_planes = simulation(plane_walls_of(vertices, faces, within_deg=45.0,
+                                          inside=None if surface.startswith("concave") else (0.0, 0.0, 0.0)),
+                           [start])
     steps = int(duration / on_mesh.time_step)
     largest_gap = 0.0
     for _ in range(50):
         on_mesh.advance(steps // 50)
         on_planes.advance(steps // 50)
+        assert on_mesh.n_particles == on_planes.n_particles == 1  # nothing thrown out: a real comparison
         largest_gap = max(largest_gap, np.linalg.norm(by_id(on_mesh, "position") - by_id(on_planes, "position")))
         velocity_gap = np.linalg.norm(by_id(on_mesh, "velocity") - by_id(on_planes, "velocity"))
         assert velocity_gap < 1e-9, velocity_gap
