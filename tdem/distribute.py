@@ -20,7 +20,9 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import sys
+import threading
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -147,6 +149,7 @@ def dask_client(spec: ClusterSpec, say):
                                memory_limit=0, dashboard_address=":0")
         client = Client(cluster)
         where = f"{spec.local_workers} local workers"
+    previous = _sigterm_as_interrupt()
     try:
         link = client.dashboard_link if _has_dashboard(client) else "none"
         say(f"dask: {where} ({spec.run_threads or 'all'} thread(s) per run); dashboard {link}")
@@ -155,6 +158,20 @@ def dask_client(spec: ClusterSpec, say):
         client.close()
         if cluster is not None:
             cluster.close()
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _sigterm_as_interrupt():
+    """While a study runs on Dask, SIGTERM ends it like Ctrl-C (KeyboardInterrupt in this, the
+    client's, process); returns the handler it replaced (None off the main thread)."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt(signal.Signals(signum).name)
+
+    return signal.signal(signal.SIGTERM, interrupt)
 
 
 def _has_dashboard(client) -> bool:
@@ -176,6 +193,17 @@ def run_all(client, task, argument_lists, labels, say) -> list:
                index for index, (arguments, label) in enumerate(zip(argument_lists, labels))}
     results = [None] * len(futures)
     walls = []
+    try:
+        _gather(client, futures, results, walls, labels, say, as_completed)
+    except KeyboardInterrupt:
+        say("interrupted: the study stops (a run still in progress ends with its worker, finished or cut off "
+            "after its last complete snapshot); run the same command again to go on")
+        client.cancel(list(futures))
+        raise
+    return results
+
+
+def _gather(client, futures, results, walls, labels, say, as_completed):
     for done, future in enumerate(as_completed(futures), start=1):
         index = futures[future]
         result, wall_seconds, summary, computed = future.result()
@@ -192,7 +220,6 @@ def run_all(client, task, argument_lists, labels, say) -> list:
             left = "? (no run has finished yet)"
         say(f"{labels[index]}: {summary}, wall {_duration(wall_seconds)} ({done} of {len(futures)} done; "
             f"study left {left})")
-    return results
 
 
 def _duration(seconds: float) -> str:

@@ -169,3 +169,26 @@ def test_a_slurm_cluster_asks_for_what_the_config_says(tmp_path):
     for expected in ("#SBATCH -p normal", "#SBATCH -A granular", "#SBATCH -t 01:30:00", "--nthreads 1",
                      "#SBATCH --cpus-per-task=2"):
         assert expected in script, script
+
+
+def test_a_study_on_dask_stopped_by_sigterm_says_so_and_the_same_command_finishes_it(tmp_path):
+    """SIGTERM (like Ctrl-C) to the study's own process while a run is in progress: exit status
+    130 and one line saying what happens, no traceback; the same command then ends the study
+    (the run finished by its worker on the way out, or resumed)."""
+    out = tmp_path / "study"
+    settings = ["--models", "A", "--quick", "--set", "simulation.duration=0.15", "--set",
+                "simulation.stop_when_settled=false", "--set", "output.snapshot_interval=0.005", "--workers", "2"]
+    study = subprocess.Popen([sys.executable, "-m", "tdem.cli", "reproduce", "--out", str(out), *settings],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
+    run_dir = out / "model_A_quick-seed1"
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and study.poll() is None and _snapshots(run_dir) < 2:
+        time.sleep(0.2)
+    study.send_signal(signal.SIGTERM)
+    _, stderr = study.communicate(timeout=120)
+    assert study.returncode == 130, stderr[-2000:]
+    assert "interrupted: the study stops" in stderr and "Traceback" not in stderr, stderr[-2000:]
+    again = reproduce(out, *settings)
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert any(f"{run_dir}: {action}" in again.stdout for action in ("skipped", "resumed", "ran"))
+    assert final_state(run_dir)[0] == "completed"
