@@ -66,11 +66,19 @@ class InsertionBox:
     box_max: tuple[float, float, float]
 
 
-def container_mesh() -> trimesh.Trimesh:
-    """The thesis container: open-top box, upstream wall 300 mm, the other walls 400 mm."""
+#: The container's inner length along the flow (x), m.
+CONTAINER_LENGTH_M = CONTAINER_X_MAX_M - CONTAINER_X_MIN_M
+
+
+def container_mesh(length: float = CONTAINER_LENGTH_M) -> trimesh.Trimesh:
+    """The thesis container: open-top box, upstream wall 300 mm, the other walls 400 mm;
+    ``length`` (m, along x from the upstream wall) moves the far wall (the quick variants:
+    ``docs/guide/thesis-scenes.md``)."""
+    if not length > 0.0:
+        raise ValueError(f"container_length must be > 0 m, got {length!r}")
     return open_top_box(
         CONTAINER_X_MIN_M,
-        CONTAINER_X_MAX_M,
+        CONTAINER_X_MIN_M + length,
         -CONTAINER_HALF_WIDTH_M,
         CONTAINER_HALF_WIDTH_M,
         wall_heights={
@@ -101,11 +109,13 @@ def model_disruptor_mesh(
     return disruptor_mesh(elements, ramp)
 
 
-def model_meshes(model: str, semicircle_segments: int = SEMICIRCLE_MIN_SEGMENTS) -> dict[str, trimesh.Trimesh]:
-    """The walls of ``model`` (A–F) by name: ``container``, ``ramp_floor``, ``ramp_side_walls``,
-    ``ramp_back_wall`` and, for B–F, ``disruptors``."""
+def model_meshes(model: str, semicircle_segments: int = SEMICIRCLE_MIN_SEGMENTS,
+                 container_length: float = CONTAINER_LENGTH_M) -> dict[str, trimesh.Trimesh]:
+    """The walls of ``model`` (A–F) by name: ``container`` (inner length ``container_length`` m
+    along the flow), ``ramp_floor``, ``ramp_side_walls``, ``ramp_back_wall`` and, for B–F,
+    ``disruptors``."""
     meshes = {
-        "container": container_mesh(),
+        "container": container_mesh(container_length),
         "ramp_floor": ramp_floor_mesh(THESIS_RAMP),
         "ramp_side_walls": ramp_side_walls_mesh(THESIS_RAMP),
         "ramp_back_wall": ramp_back_wall_mesh(THESIS_RAMP),
@@ -157,6 +167,17 @@ def disruptor_complexity_mm(model: str, semicircle_segments: int = SEMICIRCLE_MI
     return 1e3 * floor_length_of_plate_mesh(mesh, THESIS_RAMP)
 
 
+def builder_wall_complexity_mm(builder: str, builder_params: dict | None = None) -> float | None:
+    """Disruptor complexity (mm) of a case's ``builder = "model_X"`` wall with its
+    ``builder_params`` (only the semicircle's segments change the disruptors, the container's
+    length does not); None for any other builder."""
+    if not builder.startswith("model_"):
+        return None
+    params = builder_params or {}
+    segments = params.get("semicircle_segments", SEMICIRCLE_MIN_SEGMENTS)
+    return disruptor_complexity_mm(builder[len("model_"):], semicircle_segments=segments)
+
+
 def insertion_boxes(ramp: Ramp = THESIS_RAMP) -> dict[str, InsertionBox]:
     """The two insertion slabs (m) by particle type (``large``, ``small``): s ∈ [20, 100] mm of
     the ramp projected onto x (x ∈ [−299.09, −229.81] mm), z ∈ [570, 600] mm."""
@@ -184,10 +205,12 @@ __all__ = [
     "MODEL_NAMES",
     "THESIS_COMPLEXITY_MM",
     "InsertionBox",
+    "CONTAINER_LENGTH_M",
     "container_mesh",
     "model_meshes",
     "model_disruptor_mesh",
     "disruptor_complexity_mm",
+    "builder_wall_complexity_mm",
     "insertion_boxes",
     "model_summary",
     "model_A",

@@ -65,8 +65,9 @@ def _polyline_plate(
 
 
 def _model_builder(model: str) -> Callable[..., dict[str, trimesh.Trimesh]]:
-    def build(semicircle_segments: int = SEMICIRCLE_MIN_SEGMENTS) -> dict[str, trimesh.Trimesh]:
-        return models.model_meshes(model, semicircle_segments=semicircle_segments)
+    def build(semicircle_segments: int = SEMICIRCLE_MIN_SEGMENTS,
+              container_length: float = models.CONTAINER_LENGTH_M) -> dict[str, trimesh.Trimesh]:
+        return models.model_meshes(model, semicircle_segments, container_length)
 
     build.__name__ = f"model_{model}"
     return build

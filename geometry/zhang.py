@@ -28,11 +28,15 @@ ZHANG_DEFAULT_SEGMENTS = 64
 
 
 def zhang2001_container_mesh(
-    segments: int = ZHANG_DEFAULT_SEGMENTS, max_aspect_ratio: float | None = DEFAULT_MAX_ASPECT_RATIO
+    segments: int = ZHANG_DEFAULT_SEGMENTS, max_aspect_ratio: float | None = DEFAULT_MAX_ASPECT_RATIO,
+    diameter: float = ZHANG_CONTAINER_DIAMETER_M,
 ) -> trimesh.Trimesh:
-    """The open-top cylindrical container with its floor, normals facing inside."""
+    """The open-top cylindrical container (``diameter`` m; the quick variant's is smaller) with
+    its floor, normals facing inside."""
+    if not diameter > 0.0:
+        raise ValueError(f"diameter must be > 0 m, got {diameter!r}")
     mesh = vertical_cylinder(
-        radius=ZHANG_CONTAINER_DIAMETER_M / 2,
+        radius=diameter / 2,
         height=ZHANG_CONTAINER_HEIGHT_M,
         segments=segments,
         base_center=(0.0, 0.0, 0.0),
@@ -46,10 +50,11 @@ def zhang2001_container_mesh(
 
 
 def zhang2001_meshes(
-    segments: int = ZHANG_DEFAULT_SEGMENTS, max_aspect_ratio: float | None = DEFAULT_MAX_ASPECT_RATIO
+    segments: int = ZHANG_DEFAULT_SEGMENTS, max_aspect_ratio: float | None = DEFAULT_MAX_ASPECT_RATIO,
+    diameter: float = ZHANG_CONTAINER_DIAMETER_M,
 ) -> dict[str, trimesh.Trimesh]:
-    """The walls of the Zhang (2001) scene by name: just ``container``."""
-    return {"container": zhang2001_container_mesh(segments, max_aspect_ratio)}
+    """The walls of the Zhang (2001) scene by name: just ``container`` (``diameter`` m)."""
+    return {"container": zhang2001_container_mesh(segments, max_aspect_ratio, diameter)}
 
 
 def zhang2001_insertion_region() -> dict[str, object]:

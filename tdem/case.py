@@ -393,32 +393,48 @@ def _unique_names(file, entries, what):
     return seen
 
 
-# The quick preset (``tdem simulate --quick``): the same scene with a tenth of the particles of
-# every insertion stream, at the same rates, so the pour lasts a tenth as long; for trying a scene
-# out and for tests. Everything else (materials, geometry, time step) is the case's own.
-QUICK_PARTICLE_FRACTION = 0.1
+# The quick preset (``--quick``): a small version of the scene, for a first look, tests and quick
+# studies. A case file says what its quick variant is in a ``[quick]`` table: the fraction of every
+# insertion stream's count (at the same rates, so the pour is as much shorter) and ``set``, dotted
+# keys and values applied like ``--set`` (a thesis scene shrinks its container in proportion, so
+# that the bed is as deep as the full one: docs/guide/thesis-scenes.md). A case without a
+# ``[quick]`` table gets a tenth of each stream and nothing else.
+QUICK_KEYS = {
+    "particle_fraction": Key("float", 0.1, _in_interval(0.0, 1.0, True, False)),
+    "set": Key("table", {}),  # dotted key -> value, as --set
+}
+QUICK_NAME_SUFFIX = "_quick"
 
 
-def _apply_quick_preset(raw: dict) -> None:
+def _take_quick_variant(file: str, raw: dict) -> dict[str, Any]:
+    """The case's ``[quick]`` table, validated and removed from ``raw`` (it describes a variant of
+    the case, not the case)."""
+    return _table(file, "[quick]", raw.pop("quick", {}), QUICK_KEYS)
+
+
+def _apply_quick_preset(file: str, raw: dict, variant: dict[str, Any]) -> None:
     simulation = raw.get("simulation")
     if isinstance(simulation, dict) and isinstance(simulation.get("name"), str):
-        simulation["name"] += "_quick"
+        simulation["name"] += QUICK_NAME_SUFFIX
     for entry in raw.get("insertion", []):
         count = entry.get("count") if isinstance(entry, dict) else None
         if isinstance(count, int) and not isinstance(count, bool) and count > 0:
-            entry["count"] = max(1, round(count * QUICK_PARTICLE_FRACTION))
+            entry["count"] = max(1, round(count * variant["particle_fraction"]))
+    for dotted, value in variant["set"].items():
+        _apply_override(file, raw, dotted, value, where=f"[quick].set.{dotted}")
 
 
 def parse_case(raw: dict, source: str = "<case>", overrides: dict[str, Any] | None = None,
                quick: bool = False) -> CaseSpec:
     """Validate a case given as a dict (as TOML parses it). ``overrides`` maps dotted keys
     (``simulation.duration``, ``material.grain.youngs_modulus`` or ``material[0].density``)
-    to values, applied before validation and after the quick preset (``quick=True``: a tenth of
-    every insertion's count, see :data:`QUICK_PARTICLE_FRACTION`)."""
+    to values, applied before validation and after the quick preset (``quick=True``: the case's
+    ``[quick]`` variant, see :data:`QUICK_KEYS`)."""
     file = source
     raw = _deep_copy(raw)
+    quick_variant = _take_quick_variant(file, raw)
     if quick:
-        _apply_quick_preset(raw)
+        _apply_quick_preset(file, raw, quick_variant)
     for dotted, value in (overrides or {}).items():
         _apply_override(file, raw, dotted, value)
     for key in raw:
@@ -843,14 +859,16 @@ def parse_override(text: str) -> tuple[str, Any]:
     return key, value
 
 
-def _apply_override(file, raw, dotted, value):
+def _apply_override(file, raw, dotted, value, where=None):
     parts = dotted.split(".")
     head, rest = parts[0], parts[1:]
     index = None
+    where = where or f"--set {dotted}"
     if "[" in head and head.endswith("]"):
         head, index_text = head[:-1].split("[", 1)
+        if not index_text.isdigit():
+            raise CaseError(file, where, f"expected {head}[<index>] with a whole number")
         index = int(index_text)
-    where = f"--set {dotted}"
     if head in TOP_LEVEL_TABLES:
         if len(rest) != 1:
             raise CaseError(file, where, f"expected {head}.<key>")

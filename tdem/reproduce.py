@@ -82,20 +82,12 @@ def run_state(run_dir: Path) -> str:
 
 
 def _same_configuration(case, run_dir: Path) -> bool:
-    """Whether the run folder's resolved case is the one this reproduction would run: its
-    ``case.toml`` read through today's schema (keys added since it was written take their
-    defaults, so a newer tdem keeps its own earlier runs), resolved, against this case's."""
-    from .analysis.runfile import read_case
-    from .case import CaseError, load_case, resolved_toml, tomllib
+    """Whether the run folder's resolved case is the one this reproduction would run (read
+    through today's schema: :func:`tdem.analysis.runfile.read_case_resolved`)."""
+    from .analysis.runfile import read_case_resolved
+    from .case import resolved_toml, tomllib
 
-    wanted = tomllib.loads(resolved_toml(case))
-    stored = Path(run_dir) / "case.toml"
-    if stored.is_file():
-        try:
-            return tomllib.loads(resolved_toml(load_case(stored))) == wanted
-        except CaseError:  # not a case today's tdem takes: compare the text as stored
-            pass
-    return read_case(run_dir) == wanted
+    return read_case_resolved(run_dir) == tomllib.loads(resolved_toml(case))
 
 
 def _analyse(run_dir: Path) -> None:

@@ -129,3 +129,19 @@ def test_tdem_analyze_reports_a_bed_too_thin_for_a_control_region(tmp_path):
     assert result.returncode == 0, result.stderr
     assert "no packing density" in result.stdout
     assert json.loads((run_dir / "analysis.json").read_text())["packing_density"]["global"] is None
+
+
+def test_a_quick_bed_is_measured_in_its_own_shorter_container(tmp_path):
+    """A run of a quick variant holds its container (half as long: x ∈ [0, 0.15] m); the
+    control region and the tessellation domain are that container, not the full scene's: the
+    same simple cubic lattice filling it has φ = π/6 (the full 0.3 m container would give half)."""
+    run_dir = tmp_path / "model_A_quick-run"
+    large = simple_cubic(D_LARGE, (7, 10, LAYERS), origin=(0.005 + D_LARGE / 2, -0.1 + D_LARGE / 2, D_LARGE / 2))
+    walls = {"thesis.container": box_mesh((0.005, -0.1, 0.0), (0.145, 0.1, 0.4))}
+    write_run(run_dir, large, D_LARGE / 2, 0, ["large"], [D_LARGE], case_name="model_A_quick",
+              case_toml=MODEL_A_CASE_TOML.replace('"model_A"', '"model_A_quick"'), walls=walls, time_s=3.0)
+    a = analyze_run(run_dir)
+    assert a["packing_density"]["global"] == pytest.approx(np.pi / 6, rel=1e-9)
+    assert a["packing_density"]["control_volume_m3"] == pytest.approx(0.14 * 0.2 * (LAYERS - 2) * D_LARGE, rel=1e-12)
+    assert a["local_packing_density"]["large"] == pytest.approx(np.pi / 6, rel=1e-9)
+    assert "x∈[0.005, 0.145] m" in a["packing_density"]["control_region"]

@@ -5,10 +5,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import h5py
 import numpy as np
 import pytest
 
-from tdem.case import load_case, parse_case, tomllib
+from tdem.analysis import compute_analysis, read_run
+from tdem.analysis.regions import scene_container
+from tdem.case import CaseError, load_case, parse_case, tomllib
 from tdem.simulation import Simulation
 
 CASES = sorted(Path("cases").rglob("*.toml"))
@@ -30,14 +33,64 @@ def test_tdem_check_reports_each_models_disruptor_complexity(model):
     assert "particles: large 1400, small 4200 (total 5600)" in result.stdout
 
 
-@pytest.mark.parametrize("path", [Path("cases/model_F.toml"), Path("cases/zhang2001.toml")], ids=lambda p: p.stem)
-def test_the_quick_preset_pours_a_tenth_of_each_stream_at_the_same_rate(path):
-    full, quick = load_case(path), load_case(path, quick=True)
+def _floor_area(case) -> float:
+    """Floor area (m²) of a thesis scene's container, measured on the case's container mesh."""
+    container = scene_container(case.name, case.mesh_walls)
+    bottom, top = container.z_range
+    return container.volume / (top - bottom)
+
+
+def _solids_volume(case) -> float:
+    """Volume (m³) of every sphere the case pours."""
+    diameter = {kind.name: kind.diameter for kind in case.particle_types}
+    return sum(stream.count * np.pi / 6.0 * diameter[stream.particle_type] ** 3 for stream in case.insertions)
+
+
+@pytest.mark.parametrize("model", sorted(THESIS_COMPLEXITY_MM))
+def test_a_quick_model_pours_the_same_streams_for_less_time_into_a_shorter_container(model):
+    """The quick Models A–F: the same two streams (rates, openings, velocity: the same flow over
+    the disruptors) for 0.3 of the time into a container half as long, so that the bed, in
+    solids per floor area, is 0.6 times as deep as the full one; the large:small count ratio
+    (1:3) and everything else are the case's own."""
+    full, quick = load_case(f"cases/model_{model}.toml"), load_case(f"cases/model_{model}.toml", quick=True)
     assert quick.name == full.name + "_quick"
-    for stream, small in zip(full.insertions, quick.insertions):
-        assert small.count == round(stream.count / 10)
-        assert small.rate == stream.rate and small.region == stream.region
+    for stream, short in zip(full.insertions, quick.insertions, strict=True):
+        assert short.count == round(0.3 * stream.count)
+        assert (short.rate, short.region, short.velocity) == (stream.rate, stream.region, stream.velocity)
+    assert quick.insertions[1].count == 3 * quick.insertions[0].count
+    depth_ratio = (_solids_volume(quick) / _floor_area(quick)) / (_solids_volume(full) / _floor_area(full))
+    assert depth_ratio == pytest.approx(0.6, rel=1e-12)
+    assert _floor_area(quick) == pytest.approx(0.150 * 0.200, rel=1e-12)
     assert quick.materials == full.materials and quick.simulation["time_step"] == full.simulation["time_step"]
+    assert [w.name for w in quick.mesh_walls] == [w.name for w in full.mesh_walls]
+
+
+def test_the_quick_zhang_pour_keeps_the_depth_and_the_pour_per_floor_area_in_a_narrower_cylinder():
+    """The quick Zhang (2001) pour: a cylinder of 12 d instead of 24 d with a quarter of the
+    spheres poured at a quarter of the rate from an opening still 0.8 of the container: the bed
+    is as deep, it rises as fast (spheres per floor area per second) and the drop is the same."""
+    full, quick = load_case("cases/zhang2001.toml"), load_case("cases/zhang2001.toml", quick=True)
+    (stream,), (short,) = full.insertions, quick.insertions
+    area_ratio = _floor_area(quick) / _floor_area(full)
+    assert area_ratio == pytest.approx(0.25, rel=1e-12)
+    assert _solids_volume(quick) / _solids_volume(full) == pytest.approx(area_ratio, rel=1e-12)
+    assert short.rate / _floor_area(quick) == pytest.approx(stream.rate / _floor_area(full), rel=1e-12)
+    container = scene_container(quick.name, quick.mesh_walls)
+    assert short.region["radius"] / container.radius == pytest.approx(0.8, rel=1e-12)
+    assert short.region["axis_point"] == stream.region["axis_point"] and short.velocity == stream.velocity
+
+
+def test_a_case_without_a_quick_table_gets_a_tenth_of_each_stream_and_a_bad_one_is_refused():
+    raw = tomllib.loads(Path("cases/zhang2001.toml").read_text())
+    raw.pop("quick")
+    quick = parse_case(raw, source="plain.toml", quick=True)
+    assert quick.insertions[0].count == 500 and quick.insertions[0].rate == 3000.0
+    raw["quick"] = {"particle_fraction": 0.0}
+    with pytest.raises(CaseError, match=r"plain.toml: \[quick\].particle_fraction: must be in \(0.0, 1.0\]"):
+        parse_case(raw, source="plain.toml")
+    raw["quick"] = {"set": {"wall.nowhere.builder_params": {}}}
+    with pytest.raises(CaseError, match=r"plain.toml: \[quick\].set.wall.nowhere.builder_params: no \[\[wall\]\] named"):
+        parse_case(raw, source="plain.toml", quick=True)
 
 
 def test_model_F_starts_pouring_from_the_command_line(tmp_path):
@@ -48,7 +101,6 @@ def test_model_F_starts_pouring_from_the_command_line(tmp_path):
                                     "--set", "simulation.duration=0.1",
                                     "--set", "output.snapshot_interval=0"], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
-    import h5py
 
     with h5py.File(out / "run.h5", "r") as h5:
         final = h5["final"]
@@ -88,29 +140,36 @@ def test_spheres_roll_down_the_model_F_ramp_and_stay_above_its_floor():
     assert np.all(data["velocity"][:, 0] > 0.1)  # running downstream
 
 
-def test_the_quick_model_F_pour_ends_settled_with_every_particle_in_the_container(tmp_path):
-    """`tdem simulate --model F --quick` end to end: 140 large and 420 small spheres poured from
-    the two openings run down the disrupted ramp and come to rest inside the container
-    (x ∈ [0, 300] mm, y ∈ [−100, 100] mm, above the floor); none is lost or still owed, and the
-    run stops by itself on the settling criterion long before its 8 s bound. At
-    stiffness_scale = 2e-4 (the former default, 2.2 times fewer steps than the shipped 1e-3) to keep
-    the suite short: this checks the pipeline; the study checks what the stiffness changes."""
-    import h5py
-
+def test_the_quick_model_F_pour_forms_a_settled_bed_of_several_layers_in_its_container(tmp_path):
+    """`tdem simulate --model F --quick` end to end: 420 large and 1260 small spheres poured from
+    the two openings run down the disrupted ramp and come to rest inside the quick container
+    (x ∈ [0, 150] mm, y ∈ [−100, 100] mm, above the floor); none is lost or still owed, the run
+    stops by itself on the settling criterion long before its 8 s bound, and what lies there is
+    a bed, not a layer: more than four large diameters deep, the large spheres touching
+    more than six others on average (a single layer on the floor: CN ≈ 0.1) and the small ones
+    lower than the large ones (they percolate). At stiffness_scale = 2e-4 (2.2 times fewer steps
+    than the shipped 1e-3) to keep the suite short: this checks the pipeline and the bed; the
+    study checks what the stiffness changes."""
     out = tmp_path / "run"
     result = subprocess.run(TDEM + ["simulate", "--model", "F", "--quick", "--out", str(out), "--no-analysis",
                                     "--set", "output.snapshot_interval=0",
                                     "--set", "simulation.stiffness_scale=2e-4"], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
+    run = read_run(out)
     with h5py.File(out / "run.h5", "r") as h5:
-        final = h5["final"]
-        assert final.attrs["status"] == "settled"
-        assert final.attrs["time"] < 8.0
-        assert final.attrs["removed"] == 0 and final.attrs["insertion_deficit"] == 0
-        types, position, radius = final["type"][()], final["position"][()], final["radius"][()]
-    assert np.count_nonzero(types == 0) == 140 and np.count_nonzero(types == 1) == 420
-    x, y, z = position.T
-    clearance = 0.9 * radius  # a resting sphere presses a little into the (softened) walls
-    assert np.all((x > clearance) & (x < 0.3 - clearance)), "a particle outside the container in x"
+        final = dict(h5["final"].attrs)
+    assert final["status"] == "settled" and final["time"] < 8.0
+    assert final["removed"] == 0 and final["insertion_deficit"] == 0
+    packing = run.packing
+    large, small = packing.mask_of("large"), packing.mask_of("small")
+    assert large.sum() == 420 and small.sum() == 1260
+    x, y, z = packing.position.T
+    clearance = 0.9 * packing.radius  # a resting sphere presses a little into the (softened) walls
+    assert np.all((x > clearance) & (x < 0.15 - clearance)), "a particle outside the container in x"
     assert np.all(np.abs(y) < 0.1 - clearance), "a particle outside the container in y"
     assert np.all(z > clearance), "a particle in or under the floor"
+    analysis = compute_analysis(run, voronoi=False)
+    assert analysis["coordination"]["large"] > 6.0 and analysis["coordination"]["all"] > 3.5
+    heights = analysis["mean_vertical_position_m"]
+    assert heights["small"] < heights["large"]
+    assert analysis["bed_surface_m"] > 4 * 0.020  # more than four large diameters deep

@@ -11,9 +11,7 @@ import numpy as np
 from . import contacts as cn
 from .density import packing_density, vertical_profiles
 from .rdf import RDF_RANGE_DIAMETERS, THESIS_BIN_WIDTH_DIAMETERS, type_rdfs
-from .regions import (THESIS_CONTAINER_FLOOR_Z_M, THESIS_CONTAINER_MAX_XY_M, THESIS_CONTAINER_MIN_XY_M,
-                      ZHANG_CYLINDER_RADIUS_M, ZHANG_FLOOR_Z_M, BoxRegion, CylinderRegion, Region,
-                      bed_surface_height, default_control_region, particle_extent_box)
+from .regions import Region, bed_surface_height, default_control_region, particle_extent_box, scene_container
 from .runfile import Run, read_run
 from .segregation import lacey_index, mean_vertical_position
 from .voronoi import local_packing_density
@@ -30,15 +28,12 @@ def default_tessellation_domain(case_name: str, run: Run, boundary: str = "exclu
     higher and stay inside the container walls, yet be many times a bulk cell (the thesis removed
     such cells with a 0.001 m³ cut, 4.4.2); with the lid every cell reaching above the surface is a
     boundary cell."""
-    name = case_name.lower()
     packing = run.packing
     top = (bed_surface_height(packing) if boundary == "exclude"
            else float((packing.position[:, 2] + packing.radius).max()))
-    if name.startswith("model_"):
-        return BoxRegion((*THESIS_CONTAINER_MIN_XY_M, THESIS_CONTAINER_FLOOR_Z_M),
-                         (*THESIS_CONTAINER_MAX_XY_M, top))
-    if name.startswith("zhang"):
-        return CylinderRegion((0.0, 0.0), ZHANG_CYLINDER_RADIUS_M, ZHANG_FLOOR_Z_M, top)
+    container = scene_container(case_name, run.mesh_walls)
+    if container is not None:
+        return container.with_z(container.z_range[0], top)
     extent = particle_extent_box(packing)
     return extent.with_z(extent.lo[2], top)
 
@@ -86,7 +81,8 @@ def compute_analysis(run: Run, contact_tolerance: float = 0.0, include_wall_cont
             packing, zhang_pairs, tolerance=cn.ZHANG2001_CONTACT_TOLERANCE)
 
     if control_region is None:
-        control_region, why = default_control_region(run.case_name, packing)
+        control_region, why = default_control_region(run.case_name, packing,
+                                                     scene_container(run.case_name, run.mesh_walls))
     else:
         why = "given by the caller"
     result["bed_surface_m"] = bed_surface_height(packing)

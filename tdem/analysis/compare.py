@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from .report import fmt, markdown_table
-from .runfile import read_case
+from .runfile import read_case_resolved
 from .thesis import MODEL_QUANTITIES, load_thesis_tables, lookup, size_aliases, thesis_model_key
 
 REAL_STANDARD_ERRORS = 2.0  # a trend or difference is real beyond this many standard errors (≈ 95 %)
@@ -91,13 +91,12 @@ def load_analysis(run_dir: Path, recompute: bool = False) -> dict:
 def case_complexity_mm(case: dict) -> float | None:
     """Total disruptor length (mm) of a case's ``builder = "model_X"`` walls, measured on their
     meshes (tdem.geometry.models); None when the case has no such wall."""
-    builders = [wall for wall in case.get("wall", []) or [] if str(wall.get("builder", "")).startswith("model_")]
-    if not builders:
-        return None
-    from tdem.geometry.models import disruptor_complexity_mm
+    from tdem.geometry.models import builder_wall_complexity_mm
 
-    return float(sum(disruptor_complexity_mm(wall["builder"][len("model_"):], **(wall.get("builder_params") or {}))
-                     for wall in builders))
+    lengths = [builder_wall_complexity_mm(str(wall.get("builder") or ""), wall.get("builder_params"))
+               for wall in case.get("wall", []) or []]
+    lengths = [length for length in lengths if length is not None]
+    return float(sum(lengths)) if lengths else None
 
 
 def _case_without_seed(case: dict) -> str:
@@ -117,7 +116,7 @@ def group_runs(run_dirs, recompute: bool = False, thesis_tables: dict | None = N
         if run_dir.resolve() in seen:
             continue
         seen.add(run_dir.resolve())
-        case = read_case(run_dir)
+        case = read_case_resolved(run_dir)
         analysis = load_analysis(run_dir, recompute)
         by_case.setdefault(_case_without_seed(case), []).append((run_dir, case, analysis))
     groups = []

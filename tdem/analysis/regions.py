@@ -10,13 +10,18 @@ import numpy as np
 from . import intersections as cut
 from .runfile import Packing
 
-# Container interior of the binary Models A–F (shared/spec/models.md, reconstructed geometry R).
+# The thesis scenes' containers as shipped, for a run folder that holds no container wall (a run
+# holding one is measured on it: see scene_container). Binary Models A–F (shared/spec/models.md,
+# reconstructed geometry R):
 THESIS_CONTAINER_MIN_XY_M = (0.0, -0.100)
 THESIS_CONTAINER_MAX_XY_M = (0.300, 0.100)
 THESIS_CONTAINER_FLOOR_Z_M = 0.0
+THESIS_CONTAINER_HEIGHT_M = 0.400
 # Zhang et al. (2001) pour: cylinder of diameter 24 d = 0.240 m, axis through the origin, floor z = 0.
 ZHANG_CYLINDER_RADIUS_M = 0.120
 ZHANG_FLOOR_Z_M = 0.0
+ZHANG_CYLINDER_HEIGHT_M = 0.400
+CONTAINER_WALL_NAME = "container"  # a thesis builder's container mesh: "<wall name>.container"
 ZHANG_SECTION_MARGIN_DIAMETERS = 3.0  # thesis 3.2.1: "three sphere diameters away from the bottom and top"
 # Binary models: control region top = bed surface less this many of the largest diameters (our choice).
 BED_SURFACE_MARGIN_DIAMETERS = 2.0
@@ -129,27 +134,60 @@ def particle_extent_box(packing: Packing) -> BoxRegion:
     return BoxRegion(tuple(map(float, lo)), tuple(map(float, hi)))
 
 
-def default_control_region(case_name: str, packing: Packing) -> tuple[Region, str]:
+def _thesis_scene(case_name: str) -> str | None:
+    name = case_name.lower()
+    return "zhang" if name.startswith("zhang") else "model" if name.startswith("model_") else None
+
+
+def scene_container(case_name: str, mesh_walls=()) -> Region | None:
+    """The container interior (floor to rim) of a thesis scene: measured on the run's container
+    mesh when it holds one (so that a quick variant's smaller container is the one measured),
+    else the shipped container; None for any other case. ``mesh_walls``: the run's
+    :class:`~tdem.analysis.runfile.MeshWall` s."""
+    scene = _thesis_scene(case_name)
+    if scene is None:
+        return None
+    mesh = next((m for m in mesh_walls if m.name.split(".")[-1] == CONTAINER_WALL_NAME), None)
+    if mesh is None:
+        if scene == "zhang":
+            return CylinderRegion((0.0, 0.0), ZHANG_CYLINDER_RADIUS_M, ZHANG_FLOOR_Z_M,
+                                  ZHANG_FLOOR_Z_M + ZHANG_CYLINDER_HEIGHT_M)
+        return BoxRegion((*THESIS_CONTAINER_MIN_XY_M, THESIS_CONTAINER_FLOOR_Z_M),
+                         (*THESIS_CONTAINER_MAX_XY_M, THESIS_CONTAINER_FLOOR_Z_M + THESIS_CONTAINER_HEIGHT_M))
+    lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+    if scene == "zhang":
+        axis = (lo[:2] + hi[:2]) / 2.0
+        radius = float(np.linalg.norm(mesh.vertices[:, :2] - axis, axis=1).max())
+        return CylinderRegion((float(axis[0]), float(axis[1])), radius, float(lo[2]), float(hi[2]))
+    return BoxRegion(tuple(map(float, lo)), tuple(map(float, hi)))
+
+
+def default_control_region(case_name: str, packing: Packing,
+                           container: Region | None = None) -> tuple[Region, str]:
     """The control region for the global packing density, and a sentence saying how it was chosen.
 
-    - ``model_A`` … ``model_F``: the container interior x∈[0, 0.3], y∈[−0.1, 0.1] m from the floor
-      to the bed surface less 2 largest diameters.
-    - ``zhang2001``: the container cylinder (radius 0.12 m) between 3 d above the floor and 3 d below
-      the bed surface (thesis 3.2.1).
+    - ``model_A`` … ``model_F``: the container interior (shipped: x∈[0, 0.3], y∈[−0.1, 0.1] m) from
+      the floor to the bed surface less 2 largest diameters.
+    - ``zhang2001``: the container cylinder (shipped: radius 0.12 m) between 3 d above the floor
+      and 3 d below the bed surface (thesis 3.2.1).
+
+    ``container``: the scene's container interior (:func:`scene_container`; the shipped one if
+    not given).
     - any other case: the box spanned by the particles in x and y, from the lowest particle bottom to
       the bed surface less 2 largest diameters.
     """
     d_max = 2.0 * float(packing.radius.max())
     surface = bed_surface_height(packing)
-    name = case_name.lower()
-    if name.startswith("zhang"):
+    scene = _thesis_scene(case_name)
+    container = container or scene_container(case_name)
+    if scene == "zhang":
         margin = ZHANG_SECTION_MARGIN_DIAMETERS * d_max
-        region = CylinderRegion((0.0, 0.0), ZHANG_CYLINDER_RADIUS_M, ZHANG_FLOOR_Z_M + margin, surface - margin)
+        region = container.with_z(container.z_range[0] + margin, surface - margin)
         why = (f"Zhang (2001) section: container cylinder, more than 3 d = {margin:.4g} m from the floor and "
                f"from the bed surface at {surface:.4g} m")
-    elif name.startswith("model_"):
+    elif scene == "model":
         top = surface - BED_SURFACE_MARGIN_DIAMETERS * d_max
-        region = BoxRegion((*THESIS_CONTAINER_MIN_XY_M, THESIS_CONTAINER_FLOOR_Z_M), (*THESIS_CONTAINER_MAX_XY_M, top))
+        region = container.with_z(container.z_range[0], top)
         why = (f"container interior from the floor to the bed surface ({surface:.4g} m) less "
                f"{BED_SURFACE_MARGIN_DIAMETERS:g} largest diameters")
     else:

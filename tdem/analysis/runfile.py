@@ -118,6 +118,21 @@ def read_case(run_dir: str | Path) -> dict:
     return tomllib.loads(text) if text.strip() else {}
 
 
+def read_case_resolved(run_dir: str | Path) -> dict:
+    """The run folder's case read through today's schema and resolved (keys added since the run
+    was written take their defaults, so runs of one case made by different tdem versions compare
+    equal), as a dict; the case as stored when today's tdem does not take it."""
+    from ..case import CaseError, load_case, resolved_toml
+
+    stored = Path(run_dir) / "case.toml"
+    if stored.is_file():
+        try:
+            return tomllib.loads(resolved_toml(load_case(stored)))
+        except CaseError:
+            pass
+    return read_case(run_dir)
+
+
 def read_run(run_dir: str | Path, snapshot: str = "final") -> Run:
     """Read ``RUN_DIR/run.h5``: the ``/final`` group (or ``/snapshots/<snapshot>``), types, walls, case."""
     with RunFile(run_dir) as run:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from ..case import QUICK_NAME_SUFFIX
+
 PACKAGED_THESIS_TABLES = Path(__file__).with_name("thesis_tables.json")
 
 # thesis key -> (label, path in analysis.json with "large"/"small" standing for the largest/smallest type)
@@ -34,15 +36,12 @@ def load_thesis_tables(path: str | Path | None = None) -> dict:
         return json.load(f)
 
 
-QUICK_SUFFIX = "_quick"  # the quick preset's case name: model_A_quick (tdem.case)
-
-
 def thesis_model_key(case_name: str) -> str | None:
     """"model_A" (or its quick preset "model_A_quick") -> "A", "zhang2001" -> "zhang2001",
     anything else -> None."""
     name = case_name.strip()
-    if name.lower().endswith(QUICK_SUFFIX):
-        name = name[: -len(QUICK_SUFFIX)]
+    if name.lower().endswith(QUICK_NAME_SUFFIX):
+        name = name[: -len(QUICK_NAME_SUFFIX)]
     if name.lower().startswith("model_") and len(name) == 7 and name[-1].upper() in "ABCDEF":
         return name[-1].upper()
     if name.lower().startswith("zhang"):

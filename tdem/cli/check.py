@@ -69,12 +69,10 @@ def run(args) -> int:
         print("mesh walls: " + ", ".join(f"{mesh.name} ({mesh.n_faces} triangles, {mesh.open_edges} open edges)"
                                          for mesh in case.mesh_walls))
     for wall in case.resolved["wall"]:
-        builder = wall.get("builder", "")
-        if builder.startswith("model_"):
-            from ..geometry.models import disruptor_complexity_mm
+        from ..geometry.models import builder_wall_complexity_mm
 
-            params = wall.get("builder_params") or {}
-            complexity = disruptor_complexity_mm(builder[len("model_"):], **params)
+        complexity = builder_wall_complexity_mm(wall.get("builder") or "", wall.get("builder_params"))
+        if complexity is not None:
             print(f"disruptor complexity: {complexity:.1f} mm")
     for warning in step.warnings():
         print(f"warning: {warning}")

@@ -22,8 +22,8 @@ def case_arguments(sub, allow_model=True):
     sub.add_argument("--set", action="append", metavar="KEY=VALUE",
                      help="override one case key, e.g. simulation.duration=0.5 (repeatable)")
     sub.add_argument("--quick", action="store_true",
-                     help="a small version of the scene: a tenth of every insertion's particles "
-                          "(same rates), about a minute for a thesis scene")
+                     help="the case's quick variant ([quick]; else a tenth of every insertion's "
+                          "particles at the same rates): a thesis scene's forms a real bed in a few minutes")
     return source
 
 

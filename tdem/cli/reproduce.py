@@ -10,7 +10,7 @@ def add_command(commands):
                                     "resuming interrupted ones), then compare them with the thesis (chapter 4)")
     reproduce.add_argument("--models", default="A-F", metavar="LIST", help="e.g. A-F (default), A,C,E or A-C,F")
     reproduce.add_argument("--seeds", type=int, default=1, metavar="N", help="runs per model, seeds 1..N (default 1)")
-    reproduce.add_argument("--quick", action="store_true", help="the quick preset of each model (a tenth of the particles)")
+    reproduce.add_argument("--quick", action="store_true", help="the quick variant of each model (a real bed in a few minutes; guide: thesis scenes)")
     reproduce.add_argument("--out", default="runs/reproduce", metavar="DIR",
                            help="one run folder per model and seed, and compare.md (default runs/reproduce)")
     reproduce.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a case key in every run")
