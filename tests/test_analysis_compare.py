@@ -19,6 +19,7 @@ CN_SLOPE_PER_MM = 0.002
 WITHIN_SPREAD_SLOPE_PER_MM = 1e-6  # a trend far below its standard error (≈ 5e-5 per mm here)
 Z_SLOPE_PER_MM = -5e-5
 Z_SPREAD_FRACTION = 0.01  # heights scatter by 1e-4 m
+LACEY_SLOPE_PER_MM = 0.001  # mixing improves with complexity, far beyond the spread
 
 
 def synthetic_values(c, offset):
@@ -27,7 +28,7 @@ def synthetic_values(c, offset):
             "cn_small": 2.7 + WITHIN_SPREAD_SLOPE_PER_MM * c + offset, "cn_large_large": 4.6 + offset,
             "cn_small_small": 2.3 + WITHIN_SPREAD_SLOPE_PER_MM * c + offset,
             "mean_z_small_m": 0.136 + Z_SLOPE_PER_MM * c + Z_SPREAD_FRACTION * offset,
-            "phi": 0.62 + offset, "lpd_all": 0.39 + offset}
+            "phi": 0.62 + offset, "lpd_all": 0.39 + offset, "lacey": 0.3 + LACEY_SLOPE_PER_MM * c + offset}
 
 
 def write_synthetic_run(run_dir, model, seed, offset, duration=8.0):
@@ -47,6 +48,7 @@ def write_synthetic_run(run_dir, model, seed, offset, duration=8.0):
         "local_packing_density": {"all": v["lpd_all"], "large": 0.59, "small": 0.33,
                                   "mean_cell_volume_m3": 2e-6},
         "rdf": {"large": {"peaks": {"split_second_peak": model != "F"}}},
+        "segregation": {"lacey": {"type": "small", "index": v["lacey"]}},
     }
     (run_dir / "analysis.json").write_text(json.dumps(analysis))
     return run_dir
@@ -111,6 +113,12 @@ def test_comparison_tables_and_verdicts(seeded_runs, tmp_path):
     assert verdicts[("4", "cn_small_small")]["verdict"] == "agrees"
     assert verdicts[("5", "mean_z_small_m")]["verdict"] == "agrees"
     assert verdicts[("6", "rdf_large_split_second_peak")]["verdict"] == "partly: 15 of 18 runs"
+    # beyond the thesis' conclusions: mixing rises with complexity, the packing density does not move
+    questions = {q["quantity"]: q for q in data["open_questions"]}
+    assert questions["lacey_small"]["ours"]["slope_per_mm"] == pytest.approx(LACEY_SLOPE_PER_MM)
+    assert questions["lacey_small"]["verdict"] == "rises"
+    assert questions["global_packing_density"]["verdict"] == "no change beyond the spread"
+    assert "## Beyond the thesis' conclusions" in markdown
     # Table 2 in the thesis' shape: models as columns, "ours ± sd (thesis)", † beyond the spread
     table2 = markdown.split("## Table 2")[1].split("##")[0]
     assert "A (0)" in table2.replace("model_", "") and "F (147.1)" in table2.replace("model_", "")

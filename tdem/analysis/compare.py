@@ -36,6 +36,7 @@ REFERENCE_MODEL = "A"  # differences between models are marked against the model
 # ratios to the reference model, ours and the thesis' alike.
 RATIO_QUANTITIES = ("control_volume", "mean_radical_cell_volume")
 QUANTITY_PATHS = {key: path for key, _, path in MODEL_QUANTITIES}
+QUANTITY_PATHS["lacey_small"] = ("segregation", "lacey", "index")  # no thesis value: beyond its tables
 
 # The thesis' tables, as (title, quantity keys, models as columns?)
 THESIS_TABLES = (
@@ -55,6 +56,14 @@ TREND_CONCLUSIONS = (
     ("4", "cn_large_large", "does not rise", "the partial CN large–large does not increase with complexity"),
     ("4", "cn_small_small", "does not rise", "the partial CN small–small does not increase with complexity"),
     ("5", "mean_z_small_m", "falls", "the mean height of the small particles decreases with complexity"),
+)
+
+# The rest of the thesis' question (does disruptor complexity change packing and segregation?),
+# which its conclusions leave open: (quantity, wording); the verdict says whether it changes.
+OPEN_QUESTIONS = (
+    ("lacey_small", "mixing: the Lacey index of the small particles (0 segregated, 1 random) changes with complexity"),
+    ("global_packing_density", "the global packing density changes with complexity"),
+    ("local_pd_large", "the local packing density of the large particles changes with complexity"),
 )
 
 
@@ -249,10 +258,20 @@ def build_comparison(groups: list[RunGroup], tables: dict) -> dict:
                             "verdict": verdict})
     conclusions.append(_split_peak_conclusion(thesis_groups))
     conclusions.append(_cn_density_conclusion(thesis_groups))
+    questions = []
+    for quantity, wording in OPEN_QUESTIONS:
+        ours = trend([g.complexity_mm for g in trend_groups], [g.values(quantity) for g in trend_groups])
+        verdict = (f"undetermined: several variants of model {', '.join(ambiguous)}" if ambiguous
+                   else "undetermined: fewer than two complexities" if ours["slope_per_mm"] is None
+                   else "undetermined: no model was run twice, so there is no spread" if ours["real"] is None
+                   else ("rises" if ours["slope_per_mm"] > 0 else "falls") if ours["real"]
+                   else "no change beyond the spread")
+        questions.append({"quantity": quantity, "wording": wording, "ours": ours, "verdict": verdict})
     return {"groups": [{"label": g.label, "case_name": g.case_name, "thesis_model": g.thesis_key,
                         "complexity_mm": g.complexity_mm, "seeds": list(g.seeds),
                         "run_dirs": [str(p) for p in g.run_dirs]} for g in groups],
-            "quantities": quantities, "conclusions": conclusions, "ambiguous_models": ambiguous,
+            "quantities": quantities, "conclusions": conclusions, "open_questions": questions,
+            "ambiguous_models": ambiguous,
             "rule": {"real_standard_errors": REAL_STANDARD_ERRORS,
                      "correlation_significance": CORRELATION_SIGNIFICANCE}}
 
@@ -358,6 +377,11 @@ def render_markdown(comparison: dict, plot_names: list[str] | None = None) -> st
                 detail = f"{ours['runs_with_split_peak']} of {ours['n_runs']} runs"
             rows.append([c["number"], c["wording"], detail, f"**{c['verdict']}**"])
         out += [markdown_table(["#", "thesis (chapter 5)", "ours", "verdict"], rows), ""]
+        out += ["## Beyond the thesis' conclusions", ""]
+        rows = [[q["wording"], f"change over the range {fmt(q['ours']['change_over_range'])}, spread σ "
+                 f"{fmt(q['ours']['spread'])}, {q['ours']['n_runs']} runs", f"**{q['verdict']}**"]
+                for q in comparison["open_questions"]]
+        out += [markdown_table(["question", "ours", "verdict"], rows), ""]
     others = [g for g in groups if not g["thesis_model"]]
     if others:
         keys = [k for k, _, _ in MODEL_QUANTITIES if k not in RATIO_QUANTITIES]

@@ -57,11 +57,14 @@ def size_aliases(type_diameters: dict[str, float]) -> dict[str, str]:
     return {"large": ordered[-1], "small": ordered[0]}
 
 
-def lookup(analysis: dict, path: tuple[str, str], aliases: dict[str, str]):
-    """A value of ``analysis`` by (section, key), "large"/"small" translated to type names."""
-    section, key = path
-    parts = [aliases.get(p, p) for p in key.split("-")]
-    value = analysis.get(section, {}).get("-".join(parts))
+def lookup(analysis: dict, path: tuple[str, ...], aliases: dict[str, str]):
+    """A value of ``analysis`` by (section, …, key), "large"/"small" in the key translated to
+    type names."""
+    *sections, key = path
+    table = analysis
+    for section in sections:
+        table = table.get(section, {}) if isinstance(table, dict) else {}
+    value = table.get("-".join(aliases.get(p, p) for p in key.split("-"))) if isinstance(table, dict) else None
     return value if isinstance(value, (int, float)) else None
 
 
