@@ -12,7 +12,8 @@ case with ``simulation.seed = K``), LIGGGHTS run there (skipped when ``deck/post
 exists: the script resumes a study by skipping what is done), ``run/`` (``tdem import liggghts``)
 and its ``analysis.json``. tdem's side is the study folder given with ``--tdem`` (``tdem
 reproduce --out``: ``model_X-seedK/analysis.json``, the same settings). Writes ``OUT/side_by_side.md``
-and ``.json``; ``--ranks N`` runs LIGGGHTS under ``mpirun -np N``.
+and ``.json`` (tdem's side: every seed of the same case in ``--tdem``); ``--ranks N`` runs
+LIGGGHTS under ``mpirun -np N``; ``--publish DIR`` keeps a compact copy (docs/reproduce/liggghts).
 """
 from __future__ import annotations
 
@@ -118,6 +119,8 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     parser.add_argument("--ranks", type=int, default=1, help="LIGGGHTS MPI ranks")
+    parser.add_argument("--publish", type=Path, metavar="DIR", help="afterwards, a compact copy in DIR "
+                        "(side_by_side.*, each LIGGGHTS run's analysis.json, deck input and final.npz)")
     args = parser.parse_args(argv)
     overrides = dict(parse_override(text) for text in args.set)
     liggghts_runs, tdem_runs = {}, {}
@@ -126,18 +129,39 @@ def main(argv=None) -> int:
             run = liggghts_run(model, seed, args.out, args.quick, overrides, args.ranks)
             liggghts_runs.setdefault(model, []).append(run)
             print(f"model {model}, seed {seed}: LIGGGHTS bed analysed in {run}", flush=True)
-            name = run.parent.name  # the same folder name as tdem reproduce's
-            if (args.tdem / name / "analysis.json").is_file():
-                tdem_runs.setdefault(model, []).append(args.tdem / name)
-            else:
-                print(f"  no tdem run {args.tdem / name} (run tdem reproduce with the same settings)", flush=True)
+        # tdem's side: every seed of the same case in its study (the same folder names as reproduce's)
+        case_name = liggghts_runs[model][0].parent.name.rsplit("-seed", 1)[0]
+        tdem_runs[model] = sorted(run.parent for run in args.tdem.glob(f"{case_name}-seed*/analysis.json"))
+        if not tdem_runs[model]:
+            print(f"  no tdem run {args.tdem}/{case_name}-seed* (run tdem reproduce with the same settings)", flush=True)
     table = side_by_side(tdem_runs, liggghts_runs)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "side_by_side.json").write_text(json.dumps(table, indent=1))
     text = markdown(table)
     (args.out / "side_by_side.md").write_text(text)
     print(text)
+    if args.publish:
+        publish(args.out, args.publish, [run for runs in liggghts_runs.values() for run in runs])
     return 0
+
+
+def publish(out: Path, target: Path, runs: list[Path]) -> None:
+    """A compact copy in ``target``: side_by_side.md/.json, and per LIGGGHTS run its analysis,
+    the deck's input and the settled bed (``final.npz``), as ``tdem reproduce --publish`` keeps
+    tdem's runs."""
+    from tdem.io.run_folder import write_compact_final
+
+    target.mkdir(parents=True, exist_ok=True)
+    for name in ("side_by_side.md", "side_by_side.json"):
+        shutil.copy2(out / name, target / name)
+    for run in runs:
+        copy = target / run.parent.name
+        copy.mkdir(parents=True, exist_ok=True)
+        for source, name in ((run / "analysis.json", "analysis.json"), (run.parent / "deck" / "in.tdem", "in.tdem"),
+                             (run.parent / "liggghts_wall_seconds.txt", "liggghts_wall_seconds.txt")):
+            if source.is_file():
+                shutil.copy2(source, copy / name)
+        write_compact_final(run, copy / "final.npz")
 
 
 if __name__ == "__main__":
