@@ -425,17 +425,6 @@ class NeighborKernels:
         for s in range(n):
             state.position_at_rebuild[s] = state.position[s]
 
-    @ti.kernel
-    def clear_old(self, n: ti.i32, serial: ti.template()):
-        self._clear_old(n, serial)
-
-    @ti.func
-    def _clear_old(self, n: ti.i32, serial: ti.template()):
-        rows = ti.static(self.engine.rows)
-        ti.loop_config(serialize=serial)
-        for s in range(n):
-            _forget_old_row(rows, s)
-
 
 def bin_triangles(corners: np.ndarray, origin, dims, cell_size: float, margin: float):
     """The triangles (T, 3, 3) binned into every cell whose particles may come within
@@ -519,8 +508,8 @@ class NeighborList:
             return self._rebuild_on_one_thread(state, first, triangles is not None and self.n_triangles > 0)
         kernels, engine = self.kernels, self.engine
         n = state.count
-        if first:
-            kernels.clear_old(n, serial)
+        if first:  # nothing listed yet: every particle's old row is empty
+            kernels.save_old(n, 0, 0, engine.pairs, engine.old_pairs, serial)
         else:
             if engine.old_pairs.size < self.total_pairs:
                 engine.old_pairs = PairList(engine.pairs.size, force_buffers=False, history_size=self.history_size)
