@@ -396,8 +396,8 @@ def _unique_names(file, entries, what):
 # The quick preset (``--quick``): a small version of the scene, for a first look, tests and quick
 # studies. A case file says what its quick variant is in a ``[quick]`` table: the fraction of every
 # insertion stream's count (at the same rates, so the pour is as much shorter) and ``set``, dotted
-# keys and values applied like ``--set`` (a thesis scene shrinks its container in proportion, so
-# that the bed is as deep as the full one: docs/guide/thesis-scenes.md). A case without a
+# keys and values applied like ``--set`` (a thesis scene shrinks its container with it, so that
+# its bed is still several layers deep: docs/guide/thesis-scenes.md). A case without a
 # ``[quick]`` table gets a tenth of each stream and nothing else.
 QUICK_KEYS = {
     "particle_fraction": Key("float", 0.1, _in_interval(0.0, 1.0, True, False)),

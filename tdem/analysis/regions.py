@@ -170,11 +170,11 @@ def default_control_region(case_name: str, packing: Packing,
       the floor to the bed surface less 2 largest diameters.
     - ``zhang2001``: the container cylinder (shipped: radius 0.12 m) between 3 d above the floor
       and 3 d below the bed surface (thesis 3.2.1).
-
-    ``container``: the scene's container interior (:func:`scene_container`; the shipped one if
-    not given).
     - any other case: the box spanned by the particles in x and y, from the lowest particle bottom to
       the bed surface less 2 largest diameters.
+
+    ``container``: the thesis scene's container interior (:func:`scene_container`; the shipped
+    one if not given).
     """
     d_max = 2.0 * float(packing.radius.max())
     surface = bed_surface_height(packing)
