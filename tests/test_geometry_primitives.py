@@ -188,7 +188,7 @@ def test_registry_rejects_unknown_builders_and_parameters_with_the_reason():
         build_scene_meshes("box", x_min=0.0)
     with pytest.raises(ValueError, match="24"):
         build_scene_meshes("model_C", semicircle_segments=8)
-    assert builder_parameters("model_F") == {"semicircle_segments": 24}
+    assert builder_parameters("model_F") == {"semicircle_segments": 24, "container_length": 0.3}
 
 
 # --- STL ------------------------------------------------------------------------------------

@@ -41,7 +41,7 @@ def _anchors(markdown: str) -> set[str]:
 
 def test_every_link_of_the_readme_and_the_guide_leads_somewhere():
     broken = []
-    for page in [REPO / "README.md", *sorted(GUIDE.glob("*.md"))]:
+    for page in [REPO / "README.md", *sorted(GUIDE.glob("*.md")), REPO / "docs" / "reproduce" / "README.md"]:
         text = page.read_text(encoding="utf-8")
         for target in LINK.findall(text):
             if target.startswith(("http://", "https://", "mailto:")):
