@@ -29,8 +29,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 
-def liggghts_run(model: str, seed: int, out: Path, quick: bool, overrides: dict, ranks: int) -> Path:
-    """Export, run (unless done) and import one model and seed; returns the imported run folder."""
+def liggghts_run(model: str, seed: int, out: Path, quick: bool, overrides: dict, ranks: int,
+                 run_liggghts: bool = True) -> Path | None:
+    """Export, run (unless done) and import one model and seed; returns the imported run folder,
+    or None when LIGGGHTS has not settled this bed and ``run_liggghts`` is false."""
     from tdem.analysis import analyze_run
     from tdem.case import case_path_for_model, load_case
     from tdem.io.liggghts_export import DECK_NAME, write_deck
@@ -40,6 +42,8 @@ def liggghts_run(model: str, seed: int, out: Path, quick: bool, overrides: dict,
     folder = out / f"{case.name}-seed{seed}"
     deck = folder / "deck"
     if not (deck / "post" / "final.dump").is_file():
+        if not run_liggghts:
+            return None
         write_deck(case, deck)
         launcher = (["mpirun", "--allow-run-as-root", "-np", str(ranks)] if ranks > 1 else []) + [
             shutil.which("liggghts") or "liggghts", "-in", DECK_NAME, "-log", "log.liggghts"]
@@ -119,6 +123,8 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     parser.add_argument("--ranks", type=int, default=1, help="LIGGGHTS MPI ranks")
+    parser.add_argument("--no-run", action="store_true", help="start no LIGGGHTS run: compare the beds "
+                        "LIGGGHTS has settled so far (those of a study still running beside are left out)")
     parser.add_argument("--publish", type=Path, metavar="DIR", help="afterwards, a compact copy in DIR "
                         "(side_by_side.*, each LIGGGHTS run's analysis.json, deck input and final.npz)")
     args = parser.parse_args(argv)
@@ -126,9 +132,14 @@ def main(argv=None) -> int:
     liggghts_runs, tdem_runs = {}, {}
     for model in args.models:
         for seed in args.seeds:
-            run = liggghts_run(model, seed, args.out, args.quick, overrides, args.ranks)
+            run = liggghts_run(model, seed, args.out, args.quick, overrides, args.ranks, not args.no_run)
+            if run is None:
+                print(f"model {model}, seed {seed}: no settled LIGGGHTS bed yet (--no-run): left out", flush=True)
+                continue
             liggghts_runs.setdefault(model, []).append(run)
             print(f"model {model}, seed {seed}: LIGGGHTS bed analysed in {run}", flush=True)
+        if model not in liggghts_runs:
+            continue
         # tdem's side: every seed of the same case in its study (the same folder names as reproduce's)
         case_name = liggghts_runs[model][0].parent.name.rsplit("-seed", 1)[0]
         tdem_runs[model] = sorted(run.parent for run in args.tdem.glob(f"{case_name}-seed*/analysis.json"))
