@@ -56,6 +56,8 @@ def test_every_link_of_the_readme_and_the_guide_leads_somewhere():
 
 
 def test_the_readme_fits_on_a_few_screens_and_opens_with_its_two_commands():
+    """A front page, not a manual: the two commands, what tdem is, the thesis' question answered
+    with its tables, a tour and the guide's links (the 57 kB README of old held everything)."""
     readme = (REPO / "README.md").read_text(encoding="utf-8")
-    assert len(readme) < 8000
+    assert len(readme) < 11000
     assert readme.index("# run the main job") < readme.index("# run the tests") < readme.index("## The user guide")
