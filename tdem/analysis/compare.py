@@ -199,14 +199,22 @@ def trend(complexities: list[float], samples: list[list[float]]) -> dict:
 NOT_CONFIRMED = "not confirmed: within the spread"
 
 
-def _verdict(claim: str, ours: dict) -> str:
+def _verdict(claim: str, ours: dict, ambiguous: list[str]) -> str:
     """Our verdict on a claim ("rises", "falls", "does not rise") from a :func:`trend`: "agrees",
     "disagrees" (a real trend against the claim), "not confirmed" (no real trend where the claim
-    sees one) or "undetermined" (no spread to judge by)."""
+    sees one) or "undetermined" (variants of a model, fewer than two complexities, no spread to
+    judge by). The claim "changes" (an open question) gets "rises", "falls" or "no change beyond
+    the spread"."""
+    if ambiguous:
+        return f"undetermined: several variants of model {', '.join(ambiguous)}"
+    if ours["slope_per_mm"] is None:
+        return "undetermined: fewer than two complexities"
     if ours["real"] is None:
         return "undetermined: no model was run twice, so there is no spread"
     rises = ours["real"] and ours["slope_per_mm"] > 0
     falls = ours["real"] and ours["slope_per_mm"] < 0
+    if claim == "changes":
+        return "rises" if rises else "falls" if falls else "no change beyond the spread"
     if claim == "does not rise":
         return "disagrees" if rises else "agrees"
     if (claim == "rises" and rises) or (claim == "falls" and falls):
@@ -250,9 +258,7 @@ def build_comparison(groups: list[RunGroup], tables: dict) -> dict:
         ours = trend(complexities, [g.values(quantity) for g in trend_groups])
         thesis_line = trend([tables["models"][g.thesis_key]["complexity_mm"] for g in trend_groups],
                             [[tables["models"][g.thesis_key][quantity]] for g in trend_groups])
-        verdict = (f"undetermined: several variants of model {', '.join(ambiguous)}" if ambiguous
-                   else "undetermined: fewer than two complexities" if ours["slope_per_mm"] is None
-                   else _verdict(claim, ours))
+        verdict = _verdict(claim, ours, ambiguous)
         conclusions.append({"number": number, "quantity": quantity, "claim": claim, "wording": wording,
                             "ours": ours, "thesis_change_over_range": thesis_line["change_over_range"],
                             "verdict": verdict})
@@ -261,12 +267,8 @@ def build_comparison(groups: list[RunGroup], tables: dict) -> dict:
     questions = []
     for quantity, wording in OPEN_QUESTIONS:
         ours = trend([g.complexity_mm for g in trend_groups], [g.values(quantity) for g in trend_groups])
-        verdict = (f"undetermined: several variants of model {', '.join(ambiguous)}" if ambiguous
-                   else "undetermined: fewer than two complexities" if ours["slope_per_mm"] is None
-                   else "undetermined: no model was run twice, so there is no spread" if ours["real"] is None
-                   else ("rises" if ours["slope_per_mm"] > 0 else "falls") if ours["real"]
-                   else "no change beyond the spread")
-        questions.append({"quantity": quantity, "wording": wording, "ours": ours, "verdict": verdict})
+        questions.append({"quantity": quantity, "wording": wording, "ours": ours,
+                          "verdict": _verdict("changes", ours, ambiguous)})
     return {"groups": [{"label": g.label, "case_name": g.case_name, "thesis_model": g.thesis_key,
                         "complexity_mm": g.complexity_mm, "seeds": list(g.seeds),
                         "run_dirs": [str(p) for p in g.run_dirs]} for g in groups],
