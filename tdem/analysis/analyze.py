@@ -19,7 +19,8 @@ from .voronoi import local_packing_density
 PROFILE_SLAB_DIAMETERS = 1.0  # vertical profile slab thickness, in largest diameters
 
 
-def default_tessellation_domain(case_name: str, run: Run, boundary: str = "exclude") -> Region:
+def default_tessellation_domain(case_name: str, run: Run, boundary: str = "exclude",
+                                container: Region | None = None) -> Region:
     """Container of the radical tessellation: the container interior of the thesis scenes (else the
     box spanned by the particles), from the floor up to the bed surface ("exclude") or up to the
     highest particle top ("clip", so that the clipped cells hold every particle).
@@ -27,11 +28,12 @@ def default_tessellation_domain(case_name: str, run: Run, boundary: str = "exclu
     The lid at the bed surface matters: a top-surface cell can be closed by a neighbour lying a little
     higher and stay inside the container walls, yet be many times a bulk cell (the thesis removed
     such cells with a 0.001 m³ cut, 4.4.2); with the lid every cell reaching above the surface is a
-    boundary cell."""
+    boundary cell. ``container``: the scene's container interior if already known
+    (:func:`.regions.scene_container`)."""
     packing = run.packing
     top = (bed_surface_height(packing) if boundary == "exclude"
            else float((packing.position[:, 2] + packing.radius).max()))
-    container = scene_container(case_name, run.mesh_walls)
+    container = container or scene_container(case_name, run.mesh_walls)
     if container is not None:
         return container.with_z(container.z_range[0], top)
     extent = particle_extent_box(packing)
@@ -80,9 +82,9 @@ def compute_analysis(run: Run, contact_tolerance: float = 0.0, include_wall_cont
         result["coordination_zhang_tolerance"] = cn.coordination_numbers(
             packing, zhang_pairs, tolerance=cn.ZHANG2001_CONTACT_TOLERANCE)
 
+    container = scene_container(run.case_name, run.mesh_walls)  # None for cases other than the thesis'
     if control_region is None:
-        control_region, why = default_control_region(run.case_name, packing,
-                                                     scene_container(run.case_name, run.mesh_walls))
+        control_region, why = default_control_region(run.case_name, packing, container)
     else:
         why = "given by the caller"
     result["bed_surface_m"] = bed_surface_height(packing)
@@ -90,7 +92,7 @@ def compute_analysis(run: Run, contact_tolerance: float = 0.0, include_wall_cont
                                  "control_volume_m3": control_region.volume,
                                  "control_region": control_region.describe(), "control_region_choice": why}
     if voronoi:
-        domain = tessellation_domain or default_tessellation_domain(run.case_name, run, voronoi_boundary)
+        domain = tessellation_domain or default_tessellation_domain(run.case_name, run, voronoi_boundary, container)
         result["local_packing_density"] = local_packing_density(packing, domain, voronoi_boundary)["summary"]
     result["mean_vertical_position_m"] = mean_vertical_position(packing)
     slab = PROFILE_SLAB_DIAMETERS * 2.0 * float(packing.radius.max())
