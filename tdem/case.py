@@ -170,6 +170,12 @@ WALL_KEYS = {
     "conducting": Key("bool", False),
 }
 PLANE_KEYS = {"point": Key("vec3"), "normal": Key("vec3", _REQUIRED, _nonzero_vector)}
+# What a stream does with a particle that finds no room in its crowded region
+# (tdem.insertion): "make_up" places it as soon as there is room, so the stream keeps its rate
+# as far as the region allows; "skip" leaves it out and goes on at the stated rate until `count`
+# are in, so the stream lasts longer (LIGGGHTS' fix insert: each event's particles that fail
+# are not inserted later).
+INSERTION_SHORTFALL_RULES = ("make_up", "skip")
 INSERTION_KEYS = {
     "particle_type": Key("str"),
     "region": Key("table"),
@@ -177,6 +183,7 @@ INSERTION_KEYS = {
     "count": Key("int", _REQUIRED, _positive),
     "velocity": Key("vec3", [0.0, 0.0, 0.0]),
     "start": Key("float", 0.0, _non_negative),
+    "shortfall": Key(INSERTION_SHORTFALL_RULES, "make_up"),
 }
 BOX_REGION_KEYS = {"box_min": Key("vec3"), "box_max": Key("vec3")}
 CYLINDER_REGION_KEYS = {"axis_point": Key("vec3"), "radius": Key("float", _REQUIRED, _positive),
@@ -332,6 +339,7 @@ class Insertion:
     count: int
     velocity: tuple[float, float, float]  # m/s
     start: float  # s
+    shortfall: str = "make_up"  # INSERTION_SHORTFALL_RULES
 
 
 @dataclass(frozen=True)
@@ -573,7 +581,8 @@ def parse_case(raw: dict, source: str = "<case>", overrides: dict[str, Any] | No
         plane_walls=tuple(plane_walls),
         mesh_walls=tuple(mesh_walls),
         insertions=tuple(Insertion(e["particle_type"], e["region"], e["rate"], e["count"],
-                                   tuple(e["velocity"]), e["start"]) for _, e in insertions),
+                                   tuple(e["velocity"]), e["start"], e["shortfall"])
+                           for _, e in insertions),
         particles=tuple(ExplicitParticles(e["particle_type"], tuple(map(tuple, e["positions"])),
                                           tuple(map(tuple, e["velocities"])),
                                           tuple(map(tuple, e["angular_velocities"])))

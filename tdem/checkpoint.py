@@ -33,7 +33,7 @@ def snapshot_data(sim) -> dict:
                                        sim.state.mesh_history.to_numpy()[: sim.state.count][order]))
     resume = {"next_id": int(sim.state.next_id), "streams": []}
     for stream in (sim.inserter.streams if sim.inserter else []):
-        resume["streams"].append({"inserted": stream.inserted, "deficit": stream.deficit,
+        resume["streams"].append({"inserted": stream.inserted, "deficit": stream.deficit, "skipped": stream.skipped,
                                   "retry_after": stream.retry_after,
                                   "failed_attempts": stream.failed_attempts,
                                   "rng": stream.rng.bit_generator.state})
@@ -112,7 +112,7 @@ def restore(sim, snapshot: dict):
         history[position[owned]] = np.where(match[owned, None], saved_history[owned], 0.0)
         sim.neighbors.pairs.history.from_numpy(history)
     for stream, saved in zip(sim.inserter.streams if sim.inserter else [], resume["streams"]):
-        stream.inserted, stream.deficit = saved["inserted"], saved["deficit"]
+        stream.inserted, stream.deficit, stream.skipped = saved["inserted"], saved["deficit"], saved.get("skipped", 0)
         stream.retry_after, stream.failed_attempts = saved["retry_after"], saved["failed_attempts"]
         stream.rng.bit_generator.state = saved["rng"]
     sim.step_count = int(snapshot["step"])

@@ -1,10 +1,18 @@
 """Rate-based insertion: particles placed at seeded random positions inside a region, never
 overlapping existing particles, each other or walls (host side, NumPy/SciPy).
 
-A stream owes min(count, ⌊rate · (t − start)⌋) particles at time t. Each particle gets at most
+A stream falls due one particle every 1/rate from its start. Each particle gets at most
 :data:`MAX_ATTEMPTS_PER_PARTICLE` random positions; when one of them finds no room, the region is
-crowded and what is still owed is a *deficit* that carries over to the next insertion and is
-reported, never dropped.
+crowded, and the ``[[insertion]]`` block's ``shortfall`` rule says what happens to the particles
+that were due:
+
+- ``"make_up"`` (tdem's default): they are a *deficit*, placed as soon as there is room (the next
+  try one period later) and reported; the stream owes min(count, ⌊rate · (t − start)⌋) particles
+  at time t and keeps its rate as far as the region allows.
+- ``"skip"`` (LIGGGHTS' ``fix insert``: an event's particles that fail are not inserted later):
+  they are left out, the stream goes on at its stated rate until ``count`` are in, and so lasts
+  longer. In a region too small for the rate the two deliver the stream at different rates, and
+  the order in which the sizes arrive downstream differs (docs/reproduce/README.md).
 """
 from __future__ import annotations
 
@@ -34,22 +42,25 @@ class Stream:
     velocity: np.ndarray  # m/s
     start: float  # s
     rng: np.random.Generator
+    make_up: bool = True  # shortfall rule: True "make_up", False "skip"
     inserted: int = 0
-    deficit: int = 0  # owed but not placed at the last attempt
+    deficit: int = 0  # owed but not placed at the last attempt ("make_up")
+    skipped: int = 0  # fell due, found no room and left out for good ("skip")
     failed_attempts: int = field(default=0)
     retry_after: float = 0.0  # s: after a deficit, the next attempt waits one period 1/rate
 
     def owed(self, time: float) -> int:
-        """Particles this stream should have inserted by ``time`` (s)."""
+        """Particles this stream should have inserted by ``time`` (s): those fallen due, less
+        the ones skipped, at most ``count``."""
         if time < self.start:
             return 0
-        return min(self.count, int(math.floor(self.rate * (time - self.start) + 1e-9)))
+        return min(self.count, int(math.floor(self.rate * (time - self.start) + 1e-9)) - self.skipped)
 
     def next_time(self) -> float:
         """When the next particle falls due (s); inf when the stream is complete."""
         if self.inserted >= self.count:
             return math.inf
-        return max(self.start + (self.inserted + 1) / self.rate, self.retry_after)
+        return max(self.start + (self.inserted + self.skipped + 1) / self.rate, self.retry_after)
 
     def candidates(self, number: int) -> np.ndarray:
         """Random centres that keep the whole sphere inside the region where it is wide enough
@@ -90,7 +101,8 @@ class Inserter:
             type_index = scene.type_names.index(insertion.particle_type)
             self.streams.append(Stream(type_index, float(scene.type_radius[type_index]), insertion.region,
                                        insertion.rate, insertion.count, np.asarray(insertion.velocity, float),
-                                       insertion.start, np.random.default_rng([seed, index])))
+                                       insertion.start, np.random.default_rng([seed, index]),
+                                       make_up=insertion.shortfall == "make_up"))
         self.scene = scene
         self.triangle_corners = triangle_corners if triangle_corners is not None else np.zeros((0, 3, 3))
 
@@ -170,9 +182,12 @@ class Inserter:
                     if placed_now == wanted:
                         break
             stream.inserted += placed_now
-            stream.deficit = wanted - placed_now
-            if stream.deficit:
-                stream.retry_after = time + 1.0 / stream.rate
+            if stream.make_up:
+                stream.deficit = wanted - placed_now
+                if stream.deficit:
+                    stream.retry_after = time + 1.0 / stream.rate
+            else:
+                stream.skipped += wanted - placed_now
             stream.failed_attempts += attempts - placed_now
         as_array = lambda values, shape: np.asarray(values, dtype=np.float64).reshape(shape)
         return (np.asarray(placed_types, dtype=np.int32), as_array(placed_positions, (-1, 3)),

@@ -193,10 +193,12 @@ class Run:
         for index, stream in enumerate(self.sim.inserter.streams):
             before = self.inserted_at_last_log.get(index)
             self.inserted_at_last_log[index] = stream.inserted
-            if stream.deficit and before == stream.inserted and index not in self.blocked_streams:
+            short = stream.deficit or stream.skipped  # owed now, or left out ("skip")
+            if short and before == stream.inserted and index not in self.blocked_streams:
                 self.blocked_streams.add(index)
                 print(f"warning: insertion stream #{index + 1} ({self.sim.scene.type_names[stream.type_index]}) "
-                      f"placed none of the {stream.deficit} particles it owes by t = {time:.6g} s: its region "
+                      f"placed none of its particles over the last log interval to t = {time:.6g} s "
+                      f"({stream.deficit} owed, {stream.skipped} skipped): its region "
                       "is full or blocked by a wall. The run goes on trying; enlarge [[insertion]].region "
                       "or lower its rate", file=sys.stderr, flush=True)
 

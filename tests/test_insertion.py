@@ -1,5 +1,6 @@
 """Rate-based insertion: the count follows rate × time, nothing overlaps, the same seed gives
-the same particles, and a crowded region reports its deficit instead of dropping it."""
+the same particles, and a crowded region either makes up its deficit (tdem's rule) or skips what
+finds no room and runs longer (LIGGGHTS' rule)."""
 import numpy as np
 import pytest
 
@@ -10,7 +11,7 @@ DIAMETER = 0.01
 
 
 def insertion_scene(region, rate=1000.0, count=60, seed=1, gravity=(0.0, 0.0, 0.0), velocity=(0.0, 0.0, 0.0),
-                    walls=None, diameters=(DIAMETER,)):
+                    walls=None, diameters=(DIAMETER,), shortfall="make_up"):
     raw = {
         "simulation": {"duration": 1.0, "gravity": list(gravity), "seed": seed,
                        "domain_min": [-0.2, -0.2, -0.2], "domain_max": [0.2, 0.2, 0.2]},
@@ -19,7 +20,7 @@ def insertion_scene(region, rate=1000.0, count=60, seed=1, gravity=(0.0, 0.0, 0.
         "particle_type": [{"name": f"t{k}", "diameter": d, "material": "grain"} for k, d in enumerate(diameters)],
         "wall": walls or [],
         "insertion": [{"particle_type": f"t{k}", "region": region, "rate": rate, "count": count,
-                       "velocity": list(velocity)} for k in range(len(diameters))],
+                       "velocity": list(velocity), "shortfall": shortfall} for k in range(len(diameters))],
     }
     return Simulation(parse_case(raw))
 
@@ -80,6 +81,53 @@ def test_a_crowded_region_reports_its_deficit():
     assert stream.deficit > 0
     assert stream.inserted + stream.deficit == stream.owed(sim.time)
     assert not sim.inserter.finished
+
+
+CROWDED_CUBE = {"box_min": [0.0, 0.0, 0.0], "box_max": [0.025, 0.025, 0.025]}  # a few 10 mm spheres at once
+
+
+def pour_until_complete(shortfall):
+    """A 2000 /s stream of 10 mm spheres falling out of the crowded 25 mm cube at 1 m/s: the
+    stream's state at every step until its 40 particles are in (time s, inserted, deficit, skipped)."""
+    sim = insertion_scene(CROWDED_CUBE, rate=2000.0, count=40, gravity=(0.0, 0.0, -9.81),
+                          velocity=(0.0, 0.0, -1.0), shortfall=shortfall)
+    stream, history = sim.inserter.streams[0], []
+    while not sim.inserter.finished:
+        sim.advance(1)
+        history.append((sim.time, stream.inserted, stream.deficit, stream.skipped))
+    return sim, history
+
+
+def test_a_skipping_stream_leaves_out_what_finds_no_room_and_runs_longer():
+    """LIGGGHTS' rule: every particle that falls due is placed or left out at once (nothing is
+    owed), so the stream keeps its stated rate and ends (count + skipped) / rate after its start."""
+    sim, history = pour_until_complete("skip")
+    rate, stream = 2000.0, sim.inserter.streams[0]
+    for time, inserted, deficit, skipped in history:
+        assert deficit == 0
+        assert inserted + skipped == int(np.floor(rate * time + 1e-9))
+    assert stream.skipped > 0 and sim.n_particles == 40
+    finished_at = history[-1][0]
+    assert abs(finished_at - (40 + stream.skipped) / rate) <= sim.time_step
+
+
+def test_making_up_a_deficit_delivers_a_crowded_stream_sooner_than_skipping():
+    """tdem's rule on the same stream: nothing is left out, what was due and not placed is owed
+    (inserted + deficit is what had fallen due at the last try), so the 40 particles are in before
+    the skipping stream has them all."""
+    made_up, history = pour_until_complete("make_up")
+    for time, inserted, deficit, skipped in history:
+        assert skipped == 0 and inserted + deficit <= min(40, int(np.floor(2000.0 * time + 1e-9)))
+    assert max(deficit for _, _, deficit, _ in history) > 0  # the cube was crowded
+    _, skipping = pour_until_complete("skip")
+    assert history[-1][0] < skipping[-1][0]
+
+
+def test_a_shortfall_rule_it_does_not_know_is_refused_by_name():
+    from tdem.case import CaseError
+
+    with pytest.raises(CaseError, match=r"\[\[insertion\]\] #1\.shortfall: must be one of .make_up., .skip., got .later."):
+        insertion_scene(BOX, shortfall="later")
 
 
 def test_a_resumed_run_repeats_the_uninterrupted_one_bit_for_bit(tmp_path):

@@ -415,9 +415,11 @@ def _insertion_lines(case: CaseSpec, particle_type_of: dict, time_step: float):
             f"maxattempt {MAX_ATTEMPTS_PER_PARTICLE} verbose no vel constant "
             + " ".join(map(_number, insertion.velocity)) + f" region insertion_{stream}",
         ]
-    if case.insertions:
-        found.append("LIGGGHTS drops a particle it cannot place in its region within maxattempt tries (tdem "
-                     "retries it one period later); compare the inserted counts in the LIGGGHTS log")
+    if any(insertion.shortfall == "make_up" for insertion in case.insertions):
+        found.append("LIGGGHTS skips a particle it cannot place in its region within maxattempt tries and "
+                     "goes on at the stated rate, so a crowded stream lasts longer; this case's streams make "
+                     "it up as soon as there is room ([[insertion]].shortfall = \"make_up\"): set "
+                     "shortfall = \"skip\" for LIGGGHTS' rule")
     return lines, found, end_step
 
 
