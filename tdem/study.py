@@ -178,19 +178,48 @@ def read_run(out: Path, scale: float, seed: int) -> dict:
             "values": reported_quantities(analysis)}
 
 
+def read_study_run(folder: Path) -> dict:
+    """A run of a seeded study (``tdem reproduce --out``, or the compact copy ``--publish``
+    keeps: ``case.toml``, ``analysis.json``, ``final.npz``) as :func:`read_run` gives a stiffness
+    study's own: its scale and seed from its case, its steps from its final state, and its wall
+    time and largest overlap where the folder still has them (else None)."""
+    import tomllib
+
+    case = tomllib.loads((folder / "case.toml").read_text())
+    scale, seed = float(case["simulation"]["stiffness_scale"]), int(case["simulation"]["seed"])
+    if (folder / "log.jsonl").is_file() and (folder / "study_wall_seconds.txt").is_file():
+        return read_run(folder, scale, seed)
+    analysis = json.loads((folder / "analysis.json").read_text())
+    if (folder / "final.npz").is_file():
+        steps = int(np.load(folder / "final.npz")["step"])
+    else:
+        from .io.run_folder import RunFile
+
+        with RunFile(folder) as run:
+            steps = int(run.read("final", datasets=())["step"])
+    return {"stiffness_scale": scale, "seed": seed, "wall_seconds": None, "steps": steps,
+            "max_overlap_ratio": None, "values": reported_quantities(analysis)}
+
+
 def _run_folder(out: Path, name: str, scale: float, seed: int) -> Path:
     return out / f"{name}-s{scale:g}-seed{seed}"
 
 
-def finished_runs(out: Path, name: str) -> list[dict]:
+def finished_runs(out: Path, name: str, seeded_studies=()) -> list[dict]:
     """Every finished run of the scene in ``out`` (as :func:`read_run` gives them), whatever
-    the scales and seeds: for a study whose runs were started separately (or on other machines)."""
+    the scales and seeds: for a study whose runs were started separately (or on other machines);
+    and every analysed run of the scene in each of ``seeded_studies`` (``tdem reproduce`` folders
+    or their published copies, :func:`read_study_run`): the shipped setting's seeds, run once."""
     pattern = re.compile(rf"^{re.escape(name)}-s(.+)-seed(\d+)$")
     runs = []
     for folder in sorted(Path(out).iterdir() if Path(out).is_dir() else []):
         match = pattern.match(folder.name)
         if match and (folder / "study_wall_seconds.txt").exists():
             runs.append(read_run(folder, float(match.group(1)), int(match.group(2))))
+    for study_dir in seeded_studies:
+        for folder in sorted(Path(study_dir).glob(f"{name}-seed*")):
+            if (folder / "analysis.json").is_file() and (folder / "case.toml").is_file():
+                runs.append(read_study_run(folder))
     if not runs:
         raise ValueError(f"no finished runs of {name} in {out} (folders {name}-s<scale>-seed<seed> "
                          "with study_wall_seconds.txt)")
@@ -199,15 +228,16 @@ def finished_runs(out: Path, name: str) -> list[dict]:
 
 def stiffness_study(case_args: list[str], name: str, scales=DEFAULT_SCALES, seeds=(1,),
                     out: Path = Path("runs/study"), threads: int | None = None, collect: bool = False,
-                    cluster=None, progress: bool = True) -> dict:
+                    cluster=None, progress: bool = True, seeded_studies=()) -> dict:
     """Run the scene at every scale and seed (``collect``: run nothing, take the finished runs
     in ``out``; ``cluster``: a :class:`tdem.distribute.ClusterSpec` to run them on, then
     ``threads`` is its threads per run); per scale, the mean over its seeds of each quantity, its
     deviation from the stiffest scale (relative) and the seed spread (relative standard
-    deviation at that scale, when it has several seeds)."""
+    deviation at that scale, when it has several seeds). ``seeded_studies`` (with ``collect``):
+    folders of seeded studies whose runs of the scene join the study (:func:`finished_runs`)."""
     jobs = [(float(scale), seed) for scale in scales for seed in seeds]
     if collect:
-        runs = finished_runs(out, name)
+        runs = finished_runs(out, name, seeded_studies)
     elif cluster is None or cluster.in_process:
         runs = [run_scene(case_args, scale, seed, _run_folder(out, name, scale, seed), threads) for scale, seed in jobs]
     else:
@@ -226,9 +256,9 @@ def stiffness_study(case_args: list[str], name: str, scales=DEFAULT_SCALES, seed
     for scale in scales:
         mine = [run for run in runs if run["stiffness_scale"] == scale]
         row = {"stiffness_scale": scale, "seeds": [run["seed"] for run in mine],
-               "wall_seconds": float(np.mean([run["wall_seconds"] for run in mine])),
+               "wall_seconds": _mean_known(run["wall_seconds"] for run in mine),
                "steps": int(np.mean([run["steps"] for run in mine])),
-               "max_overlap_ratio": max(run["max_overlap_ratio"] for run in mine),
+               "max_overlap_ratio": _max_known(run["max_overlap_ratio"] for run in mine),
                "mean": {}, "seed_spread": {}}
         for quantity in names:
             values = np.array([run["values"][quantity] for run in mine])
@@ -244,6 +274,17 @@ def stiffness_study(case_args: list[str], name: str, scales=DEFAULT_SCALES, seed
               "reference_scale": scales[0]}
     result["recommendation"] = recommend(result)
     return result
+
+
+def _mean_known(values):
+    """The mean of the values that are known (None when none is: runs of a published study)."""
+    known = [value for value in values if value is not None]
+    return float(np.mean(known)) if known else None
+
+
+def _max_known(values):
+    known = [value for value in values if value is not None]
+    return max(known) if known else None
 
 
 # Tolerances of the choice of defaults (issue 9): a deviation within the seed spread is no
@@ -281,7 +322,12 @@ def recommend(study: dict) -> dict:
         verdicts.append({"stiffness_scale": row["stiffness_scale"], "wall_seconds": row["wall_seconds"],
                          "within": not failing, "beyond": failing, "not_judged": unjudged})
     acceptable = [verdict for verdict in verdicts if verdict["within"]]
-    fastest = min(acceptable, key=lambda verdict: verdict["wall_seconds"])
+    # the cost: wall time where every row has one, else the steps (a scene's cost per step does
+    # not depend on its stiffness)
+    cost = "wall_seconds" if all(row["wall_seconds"] is not None for row in rows) else "steps"
+    for verdict, row in zip(verdicts, rows):
+        verdict["steps"] = row.get("steps")
+    fastest = min(acceptable, key=lambda verdict: verdict[cost])
     return {"stiffness_scale": fastest["stiffness_scale"], "verdicts": verdicts}
 
 
@@ -306,9 +352,10 @@ def markdown(study: dict) -> str:
         for row in study["rows"]:
             cells = [f"{row['mean'][q]:.4g}: {_percent(row['deviation'][q])} ({_percent(row['seed_spread'][q])})"
                      for q in quantities]
+            wall = "—" if row["wall_seconds"] is None else f"{row['wall_seconds']:.1f}"
+            overlap = "—" if row["max_overlap_ratio"] is None else f"{100 * row['max_overlap_ratio']:.3g} %"
             lines.append(f"{row['stiffness_scale']:g} | {' '.join(map(str, row['seeds']))} | {row['steps']} | "
-                         f"{row['wall_seconds']:.1f} | "
-                         f"{100 * row['max_overlap_ratio']:.3g} % | " + " | ".join(cells))
+                         f"{wall} | {overlap} | " + " | ".join(cells))
         title = (f"Stiffness study of {study['scene']}: each quantity's mean over the seeds, "
                  f"its deviation from stiffness_scale = {study['reference_scale']:g} and the seed spread "
                  "(relative standard deviation between seeds at that scale)")
@@ -326,7 +373,9 @@ def _recommendation_text(recommendation: dict) -> str:
         state = "within" if verdict["within"] else "beyond in " + ", ".join(verdict["beyond"])
         unjudged = f"; not judged (one seed, no tolerance): {', '.join(verdict['not_judged'])}" \
             if verdict["not_judged"] else ""
-        lines.append(f"- {verdict['stiffness_scale']:g} ({verdict['wall_seconds']:.0f} s): {state}{unjudged}")
+        cost = (f"{verdict['wall_seconds']:.0f} s" if verdict["wall_seconds"] is not None
+                else f"{verdict['steps']} steps")
+        lines.append(f"- {verdict['stiffness_scale']:g} ({cost}): {state}{unjudged}")
     return "\n".join(lines) + "\n"
 
 
@@ -343,7 +392,9 @@ def plot(study: dict, path: Path):
     import matplotlib.pyplot as plt
 
     rows = study["rows"]
-    wall = np.array([row["wall_seconds"] for row in rows])
+    # the cost axis: wall time, or steps where a row has no wall time (a published study's runs)
+    by_steps = any(row["wall_seconds"] is None for row in rows)
+    wall = np.array([row["steps"] if by_steps else row["wall_seconds"] for row in rows], dtype=float)
     stiffness = study["kind"] == "stiffness"
     curves = {}
     for quantity in study["quantities"]:
@@ -373,7 +424,7 @@ def plot(study: dict, path: Path):
     axes.set_xscale("log")
     axes.set_yscale("log")
     axes.set_ylim(bottom=foot)
-    axes.set_xlabel("wall time (s)")
+    axes.set_xlabel("steps" if by_steps else "wall time (s)")
     axes.set_ylabel(f"relative deviation from stiffness_scale = {study['reference_scale']:g}" if stiffness
                     else "relative error")
     axes.set_title(f"stiffness: {study['scene']} (bands: seed spread)" if stiffness else "time step (dt / T_R)")

@@ -43,6 +43,20 @@ def test_the_stiffness_study_runs_end_to_end_and_writes_its_table_and_plot(tmp_p
     assert (out / "study.png").stat().st_size > 10_000
     assert "study.md" in capsys.readouterr().out
 
+    # the softer run as a seeded study's run (tdem reproduce writes no study timing) joins a
+    # study collected from the stiffer one: the same means and deviations, the cost in steps
+    seeded = tmp_path / "seeded"
+    seeded.mkdir()
+    (out / "box_drop_quick-s0.001-seed1").rename(seeded / "box_drop_quick-seed1")
+    (seeded / "box_drop_quick-seed1" / "study_wall_seconds.txt").unlink()
+    assert main(["study", "stiffness", "--case", str(BOX_DROP), "--quick", "--collect", "--out", str(out),
+                 "--seeded-study", str(seeded)]) == 0
+    joined = json.loads((out / "study.json").read_text())
+    assert [row["mean"] for row in joined["rows"]] == [row["mean"] for row in result["rows"]]
+    assert [row["deviation"] for row in joined["rows"]] == [row["deviation"] for row in result["rows"]]
+    assert joined["rows"][1]["wall_seconds"] is None and joined["rows"][1]["steps"] == soft["steps"]
+    assert "steps)" in (out / "study.md").read_text()
+
 
 def test_the_recommended_stiffness_is_the_fastest_within_the_seed_spread_or_the_tolerances():
     def row(scale, wall, deviation, spread):

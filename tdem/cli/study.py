@@ -25,6 +25,10 @@ def add_command(commands):
     stiffness.add_argument("--collect", action="store_true",
                            help="run nothing: build the study from every finished run of the scene in --out "
                            "(runs started separately, e.g. one scale per machine)")
+    stiffness.add_argument("--seeded-study", metavar="DIR", action="append", default=[],
+                           help="with --collect: the scene's runs in a seeded study (tdem reproduce --out, or "
+                           "its --publish copy) join the study at the stiffness their cases give, e.g. the "
+                           "shipped setting's seeds (repeatable)")
     cluster_arguments(stiffness)
     stiffness.set_defaults(handler=run)
 
@@ -39,6 +43,8 @@ def run(args) -> int:
         result = study.timestep_study(args.fractions or study.DEFAULT_FRACTIONS)
         out = Path(args.out)
     else:
+        if args.seeded_study and not args.collect:
+            raise ValueError("tdem study stiffness: --seeded-study joins finished runs and needs --collect")
         case = load_from_args(args)  # validate before anything runs
         case_args = ["--case", args.case] if args.case else ["--model", args.model]
         case_args += ["--quick"] if args.quick else []
@@ -47,7 +53,8 @@ def run(args) -> int:
         out = Path(args.out or f"runs/study-{case.name}")
         cluster = cluster_spec(args)
         result = study.stiffness_study(case_args, case.name, args.scales or study.DEFAULT_SCALES,
-                                       args.seeds, out, cluster.run_threads, collect=args.collect, cluster=cluster)
+                                       args.seeds, out, cluster.run_threads, collect=args.collect, cluster=cluster,
+                                       seeded_studies=args.seeded_study)
     study.write(result, out)
     print(study.markdown(result))
     print(f"study: {out}/study.md, study.json, study.png")
