@@ -35,6 +35,7 @@ def snapshot_data(sim) -> dict:
     for stream in (sim.inserter.streams if sim.inserter else []):
         resume["streams"].append({"inserted": stream.inserted, "deficit": stream.deficit, "skipped": stream.skipped,
                                   "retry_after": stream.retry_after,
+                                  "completed_at": stream.completed_at,
                                   "failed_attempts": stream.failed_attempts,
                                   "rng": stream.rng.bit_generator.state})
     return {
@@ -114,6 +115,7 @@ def restore(sim, snapshot: dict):
     for stream, saved in zip(sim.inserter.streams if sim.inserter else [], resume["streams"]):
         stream.inserted, stream.deficit, stream.skipped = saved["inserted"], saved["deficit"], saved.get("skipped", 0)
         stream.retry_after, stream.failed_attempts = saved["retry_after"], saved["failed_attempts"]
+        stream.completed_at = saved.get("completed_at")
         stream.rng.bit_generator.state = saved["rng"]
     sim.step_count = int(snapshot["step"])
 

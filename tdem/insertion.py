@@ -48,6 +48,14 @@ class Stream:
     skipped: int = 0  # fell due, found no room and left out for good ("skip")
     failed_attempts: int = field(default=0)
     retry_after: float = 0.0  # s: after a deficit, the next attempt waits one period 1/rate
+    completed_at: float | None = None  # s: when the last particle was placed
+
+    def delivered_rate(self) -> float | None:
+        """Particles/s the stream delivered from its start to its last particle (None until it
+        is complete): its stated rate unless its region was crowded."""
+        if self.completed_at is None or self.completed_at <= self.start:
+            return None
+        return self.count / (self.completed_at - self.start)
 
     def owed(self, time: float) -> int:
         """Particles this stream should have inserted by ``time`` (s): those fallen due, less
@@ -182,6 +190,8 @@ class Inserter:
                     if placed_now == wanted:
                         break
             stream.inserted += placed_now
+            if stream.inserted >= stream.count and placed_now:
+                stream.completed_at = time
             if stream.make_up:
                 stream.deficit = wanted - placed_now
                 if stream.deficit:

@@ -34,6 +34,9 @@ MAX_STEPS_PER_CHUNK = 2000
 MIN_PROGRESS_COLUMNS = 60
 # Leak warnings printed per run; later leaks are counted in the log only.
 MAX_LEAK_WARNINGS = 5
+# A stream that needed more than this factor of count / rate delivered less than its stated rate
+# (a schedule's rounding is one period in hundreds).
+SLOW_STREAM_TOLERANCE = 1.02
 
 
 @dataclass(frozen=True)
@@ -187,6 +190,19 @@ class Run:
         self.last_logged_step, self.last_logged_wall = record["step"], record["wall_seconds"]
         return record
 
+    def _report_slow_streams(self):
+        """After the run: each stream that took longer than its count and stated rate allow (a
+        crowded region), with the rate it delivered — which sets the order the sizes arrive in."""
+        for index, stream in enumerate(self.sim.inserter.streams if self.sim.inserter else ()):
+            delivered = stream.delivered_rate()
+            if delivered is not None and delivered < stream.rate / SLOW_STREAM_TOLERANCE:
+                rule = "made up as room came" if stream.make_up else "skipped"
+                print(f"note: insertion stream #{index + 1} ({self.sim.scene.type_names[stream.type_index]}) "
+                      f"delivered {delivered:.4g} /s of its stated {stream.rate:.4g} /s: its region is crowded "
+                      f"(what found no room was {rule}: [[insertion]].shortfall; the guide's "
+                      "'Insertion'); enlarge the region or give a larger insertion speed for the stated rate",
+                      file=sys.stderr)
+
     def _warn_about_blocked_streams(self, time: float):
         """Once per insertion stream: a warning when it placed none of the particles it owed over
         a whole log interval — its region is full or blocked by a wall (the run goes on trying)."""
@@ -289,6 +305,7 @@ class Run:
             print(f"{status}: {sim.step_count} steps, t = {sim.time:.4g} s, {sim.n_particles} particles, "
                   f"{len(sim.removed)} removed, {sim.neighbors.rebuilds} neighbour rebuilds, "
                   f"wall {_time.perf_counter() - wall_start:.1f} s -> {self.out_dir}", file=sys.stderr)
+            self._report_slow_streams()
             start_up = sim.start_up_seconds()
             print(f"start-up: set-up {start_up['setup_seconds']:.1f} s, first step "
                   f"{start_up.get('first_step_seconds', 0.0):.1f} s (mostly compiling kernels; Taichi's "

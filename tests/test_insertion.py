@@ -37,6 +37,8 @@ def test_the_inserted_count_follows_rate_times_time(region):
         expected = min(60, int(1000.0 * sim.time))
         assert abs(sim.n_particles - expected) <= 1
     assert sim.n_particles == 60 and sim.inserter.finished and sim.inserter.deficit == 0
+    # room for all: the stream delivered its stated rate (its last particle one time step late at most)
+    assert sim.inserter.streams[0].delivered_rate() == pytest.approx(1000.0, rel=sim.time_step / 0.06)
 
 
 def test_inserted_particles_overlap_nothing_and_stay_inside_the_region():
@@ -109,6 +111,7 @@ def test_a_skipping_stream_leaves_out_what_finds_no_room_and_runs_longer():
     assert stream.skipped > 0 and sim.n_particles == 40
     finished_at = history[-1][0]
     assert abs(finished_at - (40 + stream.skipped) / rate) <= sim.time_step
+    assert stream.completed_at == finished_at and stream.delivered_rate() == 40 / finished_at < rate / 2
 
 
 def test_making_up_a_deficit_delivers_a_crowded_stream_sooner_than_skipping():
@@ -121,6 +124,14 @@ def test_making_up_a_deficit_delivers_a_crowded_stream_sooner_than_skipping():
     assert max(deficit for _, _, deficit, _ in history) > 0  # the cube was crowded
     _, skipping = pour_until_complete("skip")
     assert history[-1][0] < skipping[-1][0]
+
+
+def test_a_run_says_when_a_stream_fell_short_of_its_stated_rate(tmp_path, capsys):
+    sim = insertion_scene(CROWDED_CUBE, rate=2000.0, count=40, gravity=(0.0, 0.0, -9.81), velocity=(0.0, 0.0, -1.0))
+    sim.case.simulation["duration"] = 0.1
+    sim.run(tmp_path / "run", progress=True)
+    delivered = sim.inserter.streams[0].delivered_rate()
+    assert f"delivered {delivered:.4g} /s of its stated 2000 /s" in capsys.readouterr().err
 
 
 def test_a_shortfall_rule_it_does_not_know_is_refused_by_name():
