@@ -160,7 +160,7 @@ class Run:
         self.speed_limit = case.simulation["max_speed_ratio"] * fastest_possible_speed(case)
         self.leaks_reported = 0
         self.leak_warnings = 0
-        self.inserted_at_last_log: dict[int, int] = {}  # per insertion stream
+        self.inserted_at_last_log: dict[int, tuple[int, int]] = {}  # per stream: (inserted, skipped)
         self.blocked_streams: set[int] = set()  # streams warned about
 
     def _request_stop(self, signum, frame):
@@ -208,13 +208,15 @@ class Run:
         a whole log interval — its region is full or blocked by a wall (the run goes on trying)."""
         for index, stream in enumerate(self.sim.inserter.streams):
             before = self.inserted_at_last_log.get(index)
-            self.inserted_at_last_log[index] = stream.inserted
-            short = stream.deficit or stream.skipped  # owed now, or left out ("skip")
-            if short and before == stream.inserted and index not in self.blocked_streams:
+            self.inserted_at_last_log[index] = (stream.inserted, stream.skipped)
+            # owed now ("make_up"), or more left out since the last log line ("skip")
+            short = stream.deficit or (before is not None and stream.skipped > before[1])
+            if short and before is not None and before[0] == stream.inserted and index not in self.blocked_streams:
                 self.blocked_streams.add(index)
                 print(f"warning: insertion stream #{index + 1} ({self.sim.scene.type_names[stream.type_index]}) "
-                      f"placed none of its particles over the last log interval to t = {time:.6g} s "
-                      f"({stream.deficit} owed, {stream.skipped} skipped): its region "
+                      + (f"placed none of the {stream.deficit} particles it owes by t = {time:.6g} s" if stream.make_up
+                         else f"placed none of its particles over the last log interval to t = {time:.6g} s "
+                         f"({stream.skipped} skipped so far)") + ": its region "
                       "is full or blocked by a wall. The run goes on trying; enlarge [[insertion]].region "
                       "or lower its rate", file=sys.stderr, flush=True)
 

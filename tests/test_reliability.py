@@ -99,7 +99,8 @@ def test_a_sphere_that_jumps_a_thin_plate_is_diagnosed_as_tunnelling(tmp_path):
     assert "fast enough to pass through a wall between two steps: lower the time step" in str(stopped.value)
 
 
-def test_an_insertion_region_with_no_room_is_reported_and_the_run_still_ends(tmp_path, capsys):
+@pytest.mark.parametrize("shortfall", ["make_up", "skip"])
+def test_an_insertion_region_with_no_room_is_reported_and_the_run_still_ends(tmp_path, capsys, shortfall):
     raw = falling_sphere_case(duration=0.05, gravity=[0.0, 0.0, 0.0])
     raw["wall"] = [{"name": "floor", "material": "grain", "plane": {"point": [0, 0, 0], "normal": [0, 0, 1]}},
                    {"name": "blocker", "material": "grain", "builder": "plate", "builder_params": {
@@ -107,12 +108,17 @@ def test_an_insertion_region_with_no_room_is_reported_and_the_run_still_ends(tmp
                                    [-0.05, 0.05, 0.05]]}}]
     # a 4 mm thick region cut through by the plate: no 10 mm sphere fits anywhere in it
     raw["insertion"] = [{"particle_type": "bead", "rate": 1000.0, "count": 10,
-                         "region": {"box_min": [-0.04, -0.04, 0.048], "box_max": [0.04, 0.04, 0.052]}}]
+                         "region": {"box_min": [-0.04, -0.04, 0.048], "box_max": [0.04, 0.04, 0.052]},
+                         "shortfall": shortfall}]
     sim = Simulation(parse_case(raw))
     sim.run(tmp_path / "run", progress=False)
-    assert "placed none of the" in capsys.readouterr().err
+    assert ("placed none of the" if shortfall == "make_up" else "skipped so far") in capsys.readouterr().err
     records = run_records(tmp_path / "run")
-    assert records[-1]["time"] >= 0.05 and records[-1]["insertion_deficit"] == 10  # ran to the end
+    # ran to the end: owing all ten, or having left out every one that fell due (1000 /s)
+    assert records[-1]["time"] >= 0.05
+    fell_due = int(1000.0 * sim.time + 1e-9)
+    assert (records[-1]["insertion_deficit"], sim.inserter.streams[0].skipped) == (
+        (10, 0) if shortfall == "make_up" else (0, fell_due))
     assert sim.n_particles == 1
 
 
