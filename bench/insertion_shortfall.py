@@ -8,7 +8,8 @@ sphere as it falls due. tdem's default makes the shortfall up as soon as there i
 script runs the quick Model A with each tdem rule and in LIGGGHTS 3.8 (the same deck, through
 ``bench/liggghts_study.py``), several seeds each, and prints each group's mean ± sd of the small
 and large spheres' mean height, CN and Lacey index, with how many large spheres were in at the
-nominal end of insertion (count / rate). Runs already there are reused.
+nominal end of insertion (count / rate); also tdem with LIGGGHTS' tangential-history rule on
+top (``history_rotation = "project"``). Runs already there are reused.
 
     python bench/insertion_shortfall.py --seeds 1 2 3 --out runs/shortfall [--set contact.history_rotation=project]
 """
@@ -75,11 +76,15 @@ def main(argv=None) -> int:
     large = next(insertion for insertion in case.insertions if insertion.particle_type == "large")
     nominal_end_s = large.start + large.count / large.rate
     overrides = dict(parse_override(text) for text in args.set)
-    groups = {"tdem make_up (shipped)": [], "tdem skip (LIGGGHTS' rule)": [], "LIGGGHTS 3.8": []}
+    groups = {"tdem make_up (shipped)": [], "tdem skip (LIGGGHTS' rule)": [],
+              "tdem skip + project (LIGGGHTS' history rule too)": [], "LIGGGHTS 3.8": []}
     for seed in args.seeds:
         groups["tdem make_up (shipped)"].append(tdem_run(args.out / f"make_up-seed{seed}", seed, args.set))
         groups["tdem skip (LIGGGHTS' rule)"].append(
             tdem_run(args.out / f"skip-seed{seed}", seed, args.set + SKIP_BOTH_STREAMS))
+        groups["tdem skip + project (LIGGGHTS' history rule too)"].append(
+            tdem_run(args.out / f"skip_project-seed{seed}", seed,
+                     args.set + SKIP_BOTH_STREAMS + ["contact.history_rotation=project"]))
         groups["LIGGGHTS 3.8"].append(liggghts_run(MODEL, seed, args.out / "liggghts", True, overrides, 1))
     table = {group: [quantities(run, nominal_end_s) for run in runs] for group, runs in groups.items()}
     names = list(table["LIGGGHTS 3.8"][0])
