@@ -7,8 +7,9 @@ into a run folder that tdem analyses; the CLI entries.
 Run when the ``liggghts`` binary is installed (`.ci/run` installs the Debian package), skipped
 with the reason otherwise: tdem and LIGGGHTS 3.8 on the same case — collisions and rolling
 resistance agree to 1e-13 of the scene's scales (measured: at most 9.4e-15), a sphere rolling
-across a two-triangle mesh and over its edge to 1e-11 (measured: 1.1e-12, the force), and a
-small pour gives the same bed statistics.
+across a two-triangle mesh and over its edge to 1e-11 (measured: 1.1e-12, the force), a
+small pour gives the same bed statistics, and a crowded insertion stream with LIGGGHTS' shortfall
+rule fills as LIGGGHTS' does.
 """
 import argparse
 import copy
@@ -160,6 +161,10 @@ def test_model_F_deck_holds_the_case_physics(tmp_path):
     # tdem's default history rotation is not LIGGGHTS': said in the header and returned
     assert any("history_rotation" in warning for warning in deck.warnings)
     assert "# WARNING: contact.history_rotation" in text
+    # and so is its insertion rule, until the case asks for LIGGGHTS' own
+    assert any("shortfall" in warning for warning in deck.warnings)
+    skipping = with_overrides(case, **{"insertion[0]__shortfall": "skip", "insertion[1]__shortfall": "skip"})
+    assert not any("shortfall" in warning for warning in liggghts_deck(skipping).warnings)
 
 
 def test_zhang_deck_inserts_into_a_cylinder_and_shares_the_glass_type(tmp_path):
@@ -575,6 +580,61 @@ def test_a_small_pour_gives_the_same_bed_as_liggghts(tmp_path):
     print(f"  means: packing density {density}, mean CN {coordination}")
     assert abs(density["tdem"] / density["liggghts"] - 1.0) < POUR_DENSITY_TOLERANCE
     assert abs(coordination["tdem"] / coordination["liggghts"] - 1.0) < POUR_COORDINATION_TOLERANCE
+
+
+def crowded_opening_case(seed, shortfall):
+    """20 mm spheres falling at 1 m/s out of the thesis' large-sphere opening (69 x 55 x 30 mm)
+    at its 350 /s: a stream too dense to place every sphere as it falls due."""
+    raw = {
+        "simulation": {"name": "opening", "duration": 0.25, "seed": seed, "gravity": [0.0, 0.0, -9.81],
+                       "domain_min": [-0.1, -0.1, -1.2], "domain_max": [0.2, 0.2, 0.2]},
+        "output": {"snapshot_interval": 0.05},
+        "material": [{"name": "grain", "youngs_modulus": 1e8, "poisson_ratio": 0.3, "density": 2700.0}],
+        "interaction": [{"materials": ["grain", "grain"], "restitution": 0.5, "friction": 0.5}],
+        "particle_type": [{"name": "large", "diameter": 0.02, "material": "grain"}],
+        "insertion": [{"particle_type": "large", "rate": 350.0, "count": 100, "velocity": [0.0, 0.0, -1.0],
+                       "region": {"box_min": [0.0, 0.0, 0.1], "box_max": [0.06928, 0.055, 0.13]},
+                       "shortfall": shortfall}],
+    }
+    return parse_case(raw)
+
+
+# LIGGGHTS' stream and tdem's with its rule: mean counts over the seeds at each snapshot from
+# 0.15 s on, relative (measured: 0 to 1.8 %; one sphere in 57 is 1.8 %)
+SKIP_TOLERANCE = 0.025
+# at least this much more delivered with tdem's rule from 0.15 s on (measured 7 %)
+MAKE_UP_GAIN = 0.05
+
+
+@needs_liggghts
+def test_a_crowded_stream_skipping_like_liggghts_delivers_as_liggghts_does(tmp_path):
+    """The shortfall rule against LIGGGHTS' fix insert/rate/region: with "skip" tdem's crowded
+    stream has as many spheres in at every snapshot as LIGGGHTS' (three seeds); with "make_up"
+    it has more, which is why its large spheres arrive sooner in the thesis' scenes."""
+    from tdem.simulation import Simulation
+
+    def in_scene(run_dir):
+        with h5py.File(run_dir / "run.h5") as h5:
+            snapshots = h5["snapshots"]
+            return [len(snapshots[name]["type"]) for name in sorted(snapshots)]
+
+    counts = {"make_up": [], "skip": [], "liggghts": []}
+    for seed in POUR_SEEDS:
+        for rule in ("make_up", "skip"):
+            counts[rule].append(in_scene(Simulation(crowded_opening_case(seed, rule)).run(
+                tmp_path / f"{rule}_{seed}", progress=False)))
+        deck_dir = tmp_path / f"deck_{seed}"
+        write_deck(crowded_opening_case(seed, "skip"), deck_dir)
+        run_liggghts(deck_dir)
+        counts["liggghts"].append(in_scene(import_liggghts([deck_dir / "post" / "*.dump"],
+                                                           crowded_opening_case(seed, "skip"), tmp_path / f"l_{seed}")))
+    n = min(len(rows) for rows in counts["skip"] + counts["liggghts"])
+    mean = {code: np.mean([row[:n] for row in rows], axis=0) for code, rows in counts.items()}
+    print("\nspheres in at each 0.05 s:", {code: values.tolist() for code, values in mean.items()})
+    later = slice(3, n)  # from 0.15 s on
+    assert np.all(mean["liggghts"][later] < 350.0 * 0.05 * np.arange(n)[later])  # crowded: behind the schedule
+    assert np.all(np.abs(mean["skip"][later] / mean["liggghts"][later] - 1.0) <= SKIP_TOLERANCE)
+    assert np.all(mean["make_up"][later] / mean["liggghts"][later] - 1.0 >= MAKE_UP_GAIN)
 
 
 def test_a_bed_settled_in_liggghts_starts_a_tdem_run_and_stays_at_rest(tmp_path):
