@@ -167,38 +167,38 @@ def run_scene_task(case_args: list[str], scale: float, seed: int, out: str, thre
 
 
 def read_run(out: Path, scale: float, seed: int) -> dict:
-    """What the study takes from a finished run folder (see :func:`run_scene`)."""
+    """What the study takes from a finished run folder (see :func:`run_scene`): its wall time,
+    steps, largest overlap and reported quantities. A folder a stiffness study did not make (a
+    seeded study's run, or its published copy without ``log.jsonl``) has no wall time (None),
+    its steps from its final state and its largest overlap only with its log (else None)."""
     timing = out / "study_wall_seconds.txt"
     analysis = json.loads((out / "analysis.json").read_text())
-    records = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()
-               if line.startswith('{"time"')]
-    return {"stiffness_scale": scale, "seed": seed, "wall_seconds": float(timing.read_text()),
-            "steps": int(records[-1]["step"]),
-            "max_overlap_ratio": max(record["max_overlap_ratio"] for record in records),
+    log = out / "log.jsonl"
+    records = [json.loads(line) for line in log.read_text().splitlines()
+               if line.startswith('{"time"')] if log.is_file() else []
+    if records:
+        steps = int(records[-1]["step"])
+    elif (out / "final.npz").is_file():
+        steps = int(np.load(out / "final.npz")["step"])
+    else:
+        from .io.run_folder import RunFile
+
+        with RunFile(out) as run:
+            steps = int(run.read("final", datasets=())["step"])
+    return {"stiffness_scale": scale, "seed": seed,
+            "wall_seconds": float(timing.read_text()) if timing.is_file() else None, "steps": steps,
+            "max_overlap_ratio": max(record["max_overlap_ratio"] for record in records) if records else None,
             "values": reported_quantities(analysis)}
 
 
 def read_study_run(folder: Path) -> dict:
     """A run of a seeded study (``tdem reproduce --out``, or the compact copy ``--publish``
-    keeps: ``case.toml``, ``analysis.json``, ``final.npz``) as :func:`read_run` gives a stiffness
-    study's own: its scale and seed from its case, its steps from its final state, and its wall
-    time and largest overlap where the folder still has them (else None)."""
+    keeps: ``case.toml``, ``analysis.json``, ``final.npz``) as :func:`read_run` reads it, its
+    stiffness scale and seed taken from its case."""
     import tomllib
 
     case = tomllib.loads((folder / "case.toml").read_text())
-    scale, seed = float(case["simulation"]["stiffness_scale"]), int(case["simulation"]["seed"])
-    if (folder / "log.jsonl").is_file() and (folder / "study_wall_seconds.txt").is_file():
-        return read_run(folder, scale, seed)
-    analysis = json.loads((folder / "analysis.json").read_text())
-    if (folder / "final.npz").is_file():
-        steps = int(np.load(folder / "final.npz")["step"])
-    else:
-        from .io.run_folder import RunFile
-
-        with RunFile(folder) as run:
-            steps = int(run.read("final", datasets=())["step"])
-    return {"stiffness_scale": scale, "seed": seed, "wall_seconds": None, "steps": steps,
-            "max_overlap_ratio": None, "values": reported_quantities(analysis)}
+    return read_run(folder, float(case["simulation"]["stiffness_scale"]), int(case["simulation"]["seed"]))
 
 
 def _run_folder(out: Path, name: str, scale: float, seed: int) -> Path:

@@ -55,6 +55,7 @@ def test_the_stiffness_study_runs_end_to_end_and_writes_its_table_and_plot(tmp_p
     assert [row["mean"] for row in joined["rows"]] == [row["mean"] for row in result["rows"]]
     assert [row["deviation"] for row in joined["rows"]] == [row["deviation"] for row in result["rows"]]
     assert joined["rows"][1]["wall_seconds"] is None and joined["rows"][1]["steps"] == soft["steps"]
+    assert joined["rows"][1]["max_overlap_ratio"] == soft["max_overlap_ratio"]  # from the run's log
     assert "steps)" in (out / "study.md").read_text()
 
 
