@@ -62,6 +62,15 @@ def liggghts_run(model: str, seed: int, out: Path, quick: bool, overrides: dict,
     return run
 
 
+def published_run(published: Path, model: str, seed: int, quick: bool, overrides: dict) -> Path | None:
+    """The folder of a published LIGGGHTS run of this model and seed (its analysis.json), or None."""
+    from tdem.case import case_path_for_model, load_case
+
+    case = load_case(case_path_for_model(model), overrides={**overrides, "simulation.seed": seed}, quick=quick)
+    folder = published / f"{case.name}-seed{seed}"
+    return folder if (folder / "analysis.json").is_file() else None
+
+
 def quantities(analysis: dict) -> dict:
     """What is compared: the stiffness study's reported quantities and the small spheres' Lacey index."""
     from tdem.study import reported_quantities
@@ -123,6 +132,9 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     parser.add_argument("--ranks", type=int, default=1, help="LIGGGHTS MPI ranks")
+    parser.add_argument("--liggghts-published", type=Path, metavar="DIR",
+                        help="LIGGGHTS' side from a published copy (DIR/model_X-seedK/analysis.json, e.g. "
+                        "docs/reproduce/liggghts) instead of runs: to set other tdem runs beside them")
     parser.add_argument("--no-run", action="store_true", help="start no LIGGGHTS run: compare the beds "
                         "LIGGGHTS has settled so far (those of a study still running beside are left out)")
     parser.add_argument("--publish", type=Path, metavar="DIR", help="afterwards, a compact copy in DIR "
@@ -132,7 +144,10 @@ def main(argv=None) -> int:
     liggghts_runs, tdem_runs = {}, {}
     for model in args.models:
         for seed in args.seeds:
-            run = liggghts_run(model, seed, args.out, args.quick, overrides, args.ranks, not args.no_run)
+            if args.liggghts_published:
+                run = published_run(args.liggghts_published, model, seed, args.quick, overrides)
+            else:
+                run = liggghts_run(model, seed, args.out, args.quick, overrides, args.ranks, not args.no_run)
             if run is None:
                 print(f"model {model}, seed {seed}: no settled LIGGGHTS bed yet (--no-run): left out", flush=True)
                 continue
@@ -141,7 +156,8 @@ def main(argv=None) -> int:
         if model not in liggghts_runs:
             continue
         # tdem's side: every seed of the same case in its study (the same folder names as reproduce's)
-        case_name = liggghts_runs[model][0].parent.name.rsplit("-seed", 1)[0]
+        first = liggghts_runs[model][0]  # OUT/model_X-seedK/run, or a published model_X-seedK
+        case_name = (first.parent if first.name == "run" else first).name.rsplit("-seed", 1)[0]
         tdem_runs[model] = sorted(run.parent for run in args.tdem.glob(f"{case_name}-seed*/analysis.json"))
         if not tdem_runs[model]:
             print(f"  no tdem run {args.tdem}/{case_name}-seed* (run tdem reproduce with the same settings)", flush=True)
@@ -151,7 +167,7 @@ def main(argv=None) -> int:
     text = markdown(table)
     (args.out / "side_by_side.md").write_text(text)
     print(text)
-    if args.publish:
+    if args.publish and not args.liggghts_published:
         publish(args.out, args.publish, [run for runs in liggghts_runs.values() for run in runs])
     return 0
 
