@@ -328,7 +328,7 @@ def recommend(study: dict) -> dict:
     for verdict, row in zip(verdicts, rows):
         verdict["steps"] = row.get("steps")
     fastest = min(acceptable, key=lambda verdict: verdict[cost])
-    return {"stiffness_scale": fastest["stiffness_scale"], "verdicts": verdicts}
+    return {"stiffness_scale": fastest["stiffness_scale"], "cost": cost, "verdicts": verdicts}
 
 
 # ----------------------------------------------------------------------------- output
@@ -373,7 +373,7 @@ def _recommendation_text(recommendation: dict) -> str:
         state = "within" if verdict["within"] else "beyond in " + ", ".join(verdict["beyond"])
         unjudged = f"; not judged (one seed, no tolerance): {', '.join(verdict['not_judged'])}" \
             if verdict["not_judged"] else ""
-        cost = (f"{verdict['wall_seconds']:.0f} s" if verdict["wall_seconds"] is not None
+        cost = (f"{verdict['wall_seconds']:.0f} s" if recommendation.get("cost", "wall_seconds") == "wall_seconds"
                 else f"{verdict['steps']} steps")
         lines.append(f"- {verdict['stiffness_scale']:g} ({cost}): {state}{unjudged}")
     return "\n".join(lines) + "\n"
