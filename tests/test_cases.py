@@ -148,8 +148,8 @@ def test_the_quick_model_F_pour_forms_a_settled_bed_of_several_layers_in_its_con
     a bed, not a layer: more than four large diameters deep, the large spheres touching
     more than six others on average (a single layer on the floor: CN ≈ 0.1) and the small ones
     lower than the large ones (they percolate). At stiffness_scale = 2e-4 (2.2 times fewer steps
-    than the shipped 1e-3) to keep the suite short: this checks the pipeline and the bed; the
-    study checks what the stiffness changes."""
+    than the quick variant's 1e-3) to keep the suite short: this checks the pipeline and the bed;
+    the stiffness study checks what the stiffness changes."""
     out = tmp_path / "run"
     result = subprocess.run(TDEM + ["simulate", "--model", "F", "--quick", "--out", str(out), "--no-analysis",
                                     "--set", "output.snapshot_interval=0",

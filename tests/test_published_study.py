@@ -1,13 +1,16 @@
 """The published study (docs/reproduce) rebuilds from its own copies: `tdem compare` on the
 committed run folders (case.toml, analysis.json) gives the committed comparison, every number
-and verdict of it, and each committed bed is the one its analysis describes."""
+and verdict of it, and each committed bed is the one its analysis describes; so do the stiffness
+certifications (docs/study/*_certify), whose recommendation is the shipped setting."""
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from tdem.analysis import compare_runs
+from tdem.case import case_path_for_model, load_case
 
 PUBLISHED = Path(__file__).resolve().parents[1] / "docs" / "reproduce"
 RUNS = sorted(PUBLISHED.glob("model_*-seed*"))
@@ -37,3 +40,25 @@ def test_each_published_bed_is_the_one_its_analysis_describes(run):
     large = bed["radius"] == bed["radius"].max()
     assert np.mean(bed["position"][large, 2]) == pytest.approx(analysis["mean_vertical_position_m"]["large"],
                                                                 rel=1e-12)
+
+
+# The stiffness certification (docs/study/*_certify): each stiffer run's compact copy (analysis,
+# log, wall time, case) and, for Model F, the published study's seeds at the former 1e-3.
+CERTIFICATIONS = {"F_certify": (["--model", "F"], [PUBLISHED]), "zhang_certify": (["--model", "zhang2001"], [])}
+
+
+@pytest.mark.parametrize("folder", sorted(CERTIFICATIONS))
+def test_the_published_stiffness_certification_rebuilds_from_its_runs(folder, tmp_path):
+    from tdem.cli import main
+
+    published = PUBLISHED.parent / "study" / folder
+    scene, seeded = CERTIFICATIONS[folder]
+    copy = tmp_path / folder
+    shutil.copytree(published, copy, ignore=shutil.ignore_patterns("study.*"))
+    assert main(["study", "stiffness", *scene, "--collect", "--out", str(copy),
+                 *[argument for study in seeded for argument in ("--seeded-study", str(study))]]) == 0
+    rebuilt = json.loads((copy / "study.json").read_text())
+    assert rebuilt == json.loads((published / "study.json").read_text())
+    # the shipped setting is the one the certification recommends
+    shipped = load_case(case_path_for_model(scene[1])).simulation["stiffness_scale"]
+    assert rebuilt["recommendation"]["stiffness_scale"] == shipped
