@@ -44,7 +44,8 @@ def test_each_published_bed_is_the_one_its_analysis_describes(run):
 
 # The stiffness certification (docs/study/*_certify): each stiffer run's compact copy (analysis,
 # log, wall time, case) and, for Model F, the published study's seeds at the former 1e-3.
-CERTIFICATIONS = {"F_certify": (["--model", "F"], [PUBLISHED]), "zhang_certify": (["--model", "zhang2001"], [])}
+CERTIFICATIONS = {"F_certify": (["--model", "F"], [PUBLISHED]), "A_certify": (["--model", "A"], [PUBLISHED]),
+                  "zhang_certify": (["--model", "zhang2001"], [])}
 
 
 @pytest.mark.parametrize("folder", sorted(CERTIFICATIONS))
