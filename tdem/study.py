@@ -320,13 +320,12 @@ def recommend(study: dict) -> dict:
             elif deviation > allowed:
                 failing.append(quantity)
         verdicts.append({"stiffness_scale": row["stiffness_scale"], "wall_seconds": row["wall_seconds"],
-                         "within": not failing, "beyond": failing, "not_judged": unjudged})
+                         "steps": row.get("steps"), "within": not failing, "beyond": failing,
+                         "not_judged": unjudged})
     acceptable = [verdict for verdict in verdicts if verdict["within"]]
     # the cost: wall time where every row has one, else the steps (a scene's cost per step does
     # not depend on its stiffness)
     cost = "wall_seconds" if all(row["wall_seconds"] is not None for row in rows) else "steps"
-    for verdict, row in zip(verdicts, rows):
-        verdict["steps"] = row.get("steps")
     fastest = min(acceptable, key=lambda verdict: verdict[cost])
     return {"stiffness_scale": fastest["stiffness_scale"], "cost": cost, "verdicts": verdicts}
 
@@ -392,8 +391,8 @@ def plot(study: dict, path: Path):
     import matplotlib.pyplot as plt
 
     rows = study["rows"]
-    # the cost axis: wall time, or steps where a row has no wall time (a published study's runs)
-    by_steps = any(row["wall_seconds"] is None for row in rows)
+    # the cost axis: the one the recommendation was chosen by (steps where a row has no wall time)
+    by_steps = study.get("recommendation", {}).get("cost") == "steps"
     wall = np.array([row["steps"] if by_steps else row["wall_seconds"] for row in rows], dtype=float)
     stiffness = study["kind"] == "stiffness"
     curves = {}
