@@ -13,7 +13,12 @@ exists: the script resumes a study by skipping what is done), ``run/`` (``tdem i
 and its ``analysis.json``. tdem's side is the study folder given with ``--tdem`` (``tdem
 reproduce --out``: ``model_X-seedK/analysis.json``, the same settings). Writes ``OUT/side_by_side.md``
 and ``.json`` (tdem's side: every seed of the same case in ``--tdem``); ``--ranks N`` runs
-LIGGGHTS under ``mpirun -np N``; ``--publish DIR`` keeps a compact copy (docs/reproduce/liggghts).
+LIGGGHTS under ``mpirun -np N``; ``--publish DIR`` keeps a compact copy (docs/reproduce/liggghts);
+``--liggghts-published DIR`` reads the runs a compact copy has and runs only the others, so a
+published comparison gains a seed without its run folders:
+
+    python bench/liggghts_study.py --models A F --seeds 1 2 --tdem docs/reproduce --out runs/liggghts_study \
+        --set simulation.stiffness_scale=1e-3 --liggghts-published docs/reproduce/liggghts --publish docs/reproduce/liggghts
 """
 from __future__ import annotations
 
@@ -134,7 +139,8 @@ def main(argv=None) -> int:
     parser.add_argument("--ranks", type=int, default=1, help="LIGGGHTS MPI ranks")
     parser.add_argument("--liggghts-published", type=Path, metavar="DIR",
                         help="LIGGGHTS' side from a published copy (DIR/model_X-seedK/analysis.json, e.g. "
-                        "docs/reproduce/liggghts) instead of runs: to set other tdem runs beside them")
+                        "docs/reproduce/liggghts) where it has the model and seed, run where it has not: "
+                        "to set other tdem runs beside them, or to add a seed to a published comparison")
     parser.add_argument("--no-run", action="store_true", help="start no LIGGGHTS run: compare the beds "
                         "LIGGGHTS has settled so far (those of a study still running beside are left out)")
     parser.add_argument("--publish", type=Path, metavar="DIR", help="afterwards, a compact copy in DIR "
@@ -144,9 +150,9 @@ def main(argv=None) -> int:
     liggghts_runs, tdem_runs = {}, {}
     for model in args.models:
         for seed in args.seeds:
-            if args.liggghts_published:
-                run = published_run(args.liggghts_published, model, seed, args.quick, overrides)
-            else:
+            run = (published_run(args.liggghts_published, model, seed, args.quick, overrides)
+                   if args.liggghts_published else None)
+            if run is None:
                 run = liggghts_run(model, seed, args.out, args.quick, overrides, args.ranks, not args.no_run)
             if run is None:
                 print(f"model {model}, seed {seed}: no settled LIGGGHTS bed yet (--no-run): left out", flush=True)
@@ -167,14 +173,15 @@ def main(argv=None) -> int:
     text = markdown(table)
     (args.out / "side_by_side.md").write_text(text)
     print(text)
-    if args.publish and not args.liggghts_published:
-        publish(args.out, args.publish, [run for runs in liggghts_runs.values() for run in runs])
+    if args.publish:
+        publish(args.out, args.publish, [run for runs in liggghts_runs.values() for run in runs if run.name == "run"])
     return 0
 
 
 def publish(out: Path, target: Path, runs: list[Path]) -> None:
-    """A compact copy in ``target``: side_by_side.md/.json, and per LIGGGHTS run its analysis,
-    the deck's input and the settled bed (``final.npz``), as ``tdem reproduce --publish`` keeps
+    """A compact copy in ``target``: side_by_side.md/.json, and per LIGGGHTS run folder of
+    ``out`` (``runs``; those read from a published copy are there already) its analysis, the
+    deck's input and the settled bed (``final.npz``), as ``tdem reproduce --publish`` keeps
     tdem's runs."""
     from tdem.io.run_folder import write_compact_final
 

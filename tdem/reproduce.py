@@ -210,9 +210,12 @@ PUBLISHED_STUDY_FILES = ("compare.md", "compare.json")
 def publish(result: dict, target: str | Path) -> Path:
     """A compact copy of a study (:func:`reproduce`'s ``result``) in ``target``: per usable run
     ``<run folder name>/`` with :data:`PUBLISHED_FILES` and ``final.npz``
-    (:func:`tdem.io.run_folder.write_compact_final`), and the comparison rebuilt from those
-    copies alone (``compare.md``, ``compare.json``, ``plots/``), as ``tdem compare
-    TARGET/*/`` rebuilds it."""
+    (:func:`tdem.io.run_folder.write_compact_final`), and the comparison rebuilt from the copies
+    alone (``compare.md``, ``compare.json``, ``summary.md``, ``plots/``), as ``tdem compare
+    TARGET/*/`` rebuilds it. Copies already in ``target`` (a study published in parts, by several
+    sessions or machines) stay and join the comparison; a run of the same folder name replaces
+    its copy. Runs of another configuration of a model form a group of their own there, and the
+    verdicts then say "undetermined" rather than mix them."""
     import shutil
 
     from .analysis import compare_runs
@@ -230,6 +233,8 @@ def publish(result: dict, target: str | Path) -> Path:
                 shutil.copy2(outcome.run_dir / name, copy / name)
         write_compact_final(outcome.run_dir, copy / "final.npz")
         copies.append(copy)
-    if copies:
-        compare_runs(copies, out_dir=target)
+    earlier = [folder for folder in sorted(target.glob("*-seed*"))
+               if folder not in copies and all((folder / name).is_file() for name in ("case.toml", "analysis.json"))]
+    if copies or earlier:
+        compare_runs(copies + earlier, out_dir=target)
     return target

@@ -28,6 +28,11 @@ def test_the_published_comparison_rebuilds_from_the_published_runs(tmp_path):
     rebuilt = _without_paths(json.loads((tmp_path / "compare.json").read_text()))
     committed = _without_paths(json.loads((PUBLISHED / "compare.json").read_text()))
     assert rebuilt == committed
+    # and the README shows its verdicts and tables as the comparison writes them
+    summary = (tmp_path / "summary.md").read_text()
+    assert summary == (PUBLISHED / "summary.md").read_text()
+    readme = (PUBLISHED.parents[1] / "README.md").read_text()
+    assert [line for line in summary.splitlines() if line not in readme] == []
 
 
 @pytest.mark.parametrize("run", RUNS, ids=lambda run: run.name)

@@ -89,6 +89,12 @@ def test_reproduce_runs_skips_resumes_and_compares(tmp_path):
         assert [(g["label"], g["seeds"]) for g in comparison["groups"]] == [(g["label"], g["seeds"])
                                                                            for g in study["groups"]]
         assert comparison["quantities"] == study["quantities"] and comparison["conclusions"] == study["conclusions"]
+    assert "| A (0.0) | 1 |" in (published / "summary.md").read_text()  # the README's short form
+
+    # a study published in parts: B alone published again keeps A's earlier copy in the comparison
+    from tdem.reproduce import RunOutcome, publish
+    publish({"runs": [RunOutcome("B", 1, runs["B"], "skipped")]}, published)
+    assert json.loads((published / "compare.json").read_text())["quantities"] == study["quantities"]
 
     # another configuration in the same folders is refused, nothing overwritten
     third = reproduce(out, "--models", "A", *TINY, "--set", "simulation.duration=0.06")

@@ -396,11 +396,73 @@ def render_markdown(comparison: dict, plot_names: list[str] | None = None) -> st
     return "\n".join(out)
 
 
+# The short form of the comparison that the README shows: (quantity, column, scale to the shown
+# unit, decimals), the thesis' tables in one.
+SUMMARY_COLUMNS = (
+    ("cn_all", "CN all", 1.0, 2), ("cn_large", "CN large", 1.0, 2), ("cn_small", "CN small", 1.0, 2),
+    ("cn_large_large", "CN L–L", 1.0, 2), ("cn_small_small", "CN S–S", 1.0, 2),
+    ("mean_z_small_m", "z̄ small (mm)", 1e3, 1), ("global_packing_density", "φ global", 1.0, 3),
+    ("local_pd_large", "local φ L", 1.0, 3), ("local_pd_small", "local φ S", 1.0, 3),
+)
+TREND_DIGITS = 3  # significant digits of a change over the complexity range in the summary
+SPREAD_DIGITS = 2  # ... and of the spread σ beside it
+
+
+def render_summary(comparison: dict) -> str:
+    """The comparison's verdicts and the thesis' Tables 2, 3, 4 and 13–14 in one table per model,
+    as the README shows them (``summary.md``): each conclusion's change from the least to the most
+    complex model (the least-squares line's) with the seed spread σ beside the thesis' own change."""
+    groups = [g for g in comparison["groups"] if g["thesis_model"]]
+    quantities = comparison["quantities"]
+
+    def change(ours: dict) -> str:
+        if ours["change_over_range"] is None:
+            return "—"
+        spread = f" (σ {ours['spread']:.{SPREAD_DIGITS}g})" if ours["spread"] is not None else ""
+        return f"{ours['change_over_range']:+.{TREND_DIGITS}g}{spread}"
+
+    rows = []
+    for c in comparison["conclusions"]:
+        ours = c["ours"]
+        if "change_over_range" in ours:
+            thesis = c["thesis_change_over_range"]
+            detail = change(ours) + (f"; thesis {thesis:+.{TREND_DIGITS}g}" if thesis is not None else "")
+        elif "pearson_r" in ours:
+            detail = (f"Pearson r {fmt(ours['pearson_r'], 2)}, p {fmt(ours['p_value'], 2)} ({ours['n_runs']} runs)"
+                      if ours["pearson_r"] is not None else f"{ours['n_runs']} runs")
+        else:
+            detail = f"{ours['runs_with_split_peak']} of {ours['n_runs']} runs"
+        rows.append([f"{c['number']}. {c['wording']}", detail, f"**{c['verdict']}**"])
+    rows += [[f"(open) {q['wording']}", change(q["ours"]), f"**{q['verdict']}**"]
+             for q in comparison["open_questions"]]
+    ends = [g for g in groups if g["complexity_mm"] is not None]
+    span = (f"{min(ends, key=lambda g: g['complexity_mm'])['thesis_model']} → "
+            f"{max(ends, key=lambda g: g['complexity_mm'])['thesis_model']}" if ends else "")
+    out = [markdown_table(["the thesis concludes", f"tdem, {span} (seed spread σ)", "verdict"], rows), ""]
+
+    def cell(row: dict, scale: float, decimals: int) -> str:
+        if row["mean"] is None:
+            return "—"
+        text = f"{row['mean'] * scale:.{decimals}f}"
+        if row["sd"] is not None:
+            text += f" ± {row['sd'] * scale:.{decimals}f}"
+        if row.get("differs_from_reference"):
+            text += " †"
+        return text + (f" ({row['thesis'] * scale:.{decimals}f})" if row["thesis"] is not None else "")
+
+    table = [[f"{g['thesis_model']} ({g['complexity_mm']:.1f})", len(g["run_dirs"]),
+              *[cell(quantities[key]["groups"][g["label"]], scale, decimals)
+                for key, _, scale, decimals in SUMMARY_COLUMNS]] for g in groups]
+    out += [markdown_table(["model (mm)", "runs", *[column for _, column, _, _ in SUMMARY_COLUMNS]], table), ""]
+    return "\n".join(out)
+
+
 def compare_runs(run_dirs, thesis_tables: str | Path | None = None, recompute: bool = False,
                  out_dir: str | Path | None = None) -> str:
     """The comparison as Markdown. Runs without ``analysis.json`` (or all with ``recompute``) are
-    analysed first. With ``out_dir``: also writes ``compare.md``, ``compare.json`` and
-    ``plots/compare_<quantity>.png`` (each quantity against disruptor complexity) there."""
+    analysed first. With ``out_dir``: also writes ``compare.md``, ``compare.json``,
+    ``summary.md`` (:func:`render_summary`) and ``plots/compare_<quantity>.png`` (each quantity
+    against disruptor complexity) there."""
     tables = load_thesis_tables(thesis_tables)
     groups = group_runs(run_dirs, recompute, tables)
     comparison = build_comparison(groups, tables)
@@ -414,6 +476,7 @@ def compare_runs(run_dirs, thesis_tables: str | Path | None = None, recompute: b
     markdown = render_markdown(comparison, plot_names)
     if out_dir is not None:
         (out_dir / "compare.md").write_text(markdown, encoding="utf-8")
+        (out_dir / "summary.md").write_text(render_summary(comparison), encoding="utf-8")
         from .analyze import _finite
 
         (out_dir / "compare.json").write_text(json.dumps(_finite(comparison), indent=1, allow_nan=False),

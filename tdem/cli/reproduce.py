@@ -18,7 +18,7 @@ def add_command(commands):
     reproduce.add_argument("--quiet", action="store_true", help="no progress lines")
     reproduce.add_argument("--publish", metavar="DIR", help="afterwards, a compact copy of the study in DIR: "
                            "each run's case, analysis and final state, and the comparison rebuilt from them "
-                           "(what docs/reproduce/ holds)")
+                           "(what docs/reproduce/ holds); runs published there before join the comparison")
     cluster_arguments(reproduce)
     reproduce.set_defaults(handler=run)
 
