@@ -25,6 +25,7 @@ def snapshot_data(sim) -> dict:
         **_history_datasets(sim, "wall", wall_history[order]),
         "force": data["force"][order],
         "torque": data["torque"][order],
+        "overlap_ratio": sim.state.overlap_ratio.to_numpy()[: sim.state.count][order],  # for the log
     }
     if sim.triangles.n:
         extra["mesh_triangle"] = sim.state.mesh_triangle.to_numpy()[: sim.state.count][order]
@@ -71,7 +72,8 @@ def _saved_history(sim, snapshot: dict, prefix: str):
 def restore(sim, snapshot: dict):
     """Continue from a snapshot of :meth:`snapshot_data` (as :func:`read_snapshot` gives it):
     particles, forces, every contact history, the insertion streams and their random
-    state, the step count. Forces are not recomputed (that would advance the springs)."""
+    state, the step count. Forces (and each particle's deepest overlap, which the log reports)
+    are not recomputed (that would advance the springs)."""
     scene, state = sim.scene, sim.state
     ids = np.asarray(snapshot["id"], dtype=np.int64)
     types = np.asarray(snapshot["type"], dtype=np.int32)
@@ -84,8 +86,9 @@ def restore(sim, snapshot: dict):
     sim._rebuild(first=True)
     memory_ids = state.particle_id.to_numpy()[: state.count]
     saved_row = np.searchsorted(ids, memory_ids)  # snapshot row of each memory slot
-    for name, field_name in (("force", "force"), ("torque", "torque")):
-        state.set_numpy(field_name, np.asarray(snapshot[name])[saved_row])
+    for name in ("force", "torque", "overlap_ratio"):
+        if name in snapshot:  # a snapshot written before overlap_ratio was kept lacks it
+            state.set_numpy(name, np.asarray(snapshot[name])[saved_row])
     for saved_all, target in ((_saved_history(sim, snapshot, "wall"), state.wall_history),
                               (snapshot.get("mesh_triangle"), state.mesh_triangle),
                               (snapshot.get("mesh_contact_point"), state.mesh_point),

@@ -1,6 +1,8 @@
 """Rate-based insertion: the count follows rate × time, nothing overlaps, the same seed gives
 the same particles, and a crowded region either makes up its deficit (tdem's rule) or skips what
 finds no room and runs longer (LIGGGHTS' rule)."""
+import json
+
 import numpy as np
 import pytest
 
@@ -177,3 +179,14 @@ def test_a_resumed_run_repeats_the_uninterrupted_one_bit_for_bit(tmp_path):
                + np.count_nonzero(np.any(whole["wall_tangential_displacement"] != 0, axis=(1, 2)))
                + np.count_nonzero(np.any(whole["mesh_tangential_displacement"] != 0, axis=(1, 2))))
     assert springs > 10  # friction at work: histories were carried over
+    # the resumed run's first log line reports the state it resumed as the whole run logged it there
+    logs = {name: [json.loads(line) for line in (tmp_path / name / "log.jsonl").read_text().splitlines()]
+            for name in ("whole", "parts")}
+    stop_step = 3 * round(0.02 / time_step)
+    resumed = [r for r in logs["parts"] if r.get("step") == stop_step][-1]
+    uninterrupted = [r for r in logs["whole"] if r.get("step") == stop_step]
+    assert len(uninterrupted) == 1 and resumed["max_overlap_ratio"] > 0
+    for name in ("max_overlap_ratio", "particles", "slow_fraction", "max_speed"):
+        assert resumed[name] == uninterrupted[0][name], name
+    # a sum over the particles in memory order, which the resume's neighbour rebuild changes
+    assert resumed["kinetic_energy"] == pytest.approx(uninterrupted[0]["kinetic_energy"], rel=1e-13)
