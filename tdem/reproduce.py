@@ -115,6 +115,15 @@ def reproduce_one(model: str, seed: int, out_dir: Path, quick: bool, overrides: 
         return _finish(model, seed, run_dir, case, run_state(run_dir), progress)
 
 
+def _check_cases(jobs, quick: bool, overrides: dict) -> None:
+    """Every run's case loaded before any runs: a bad override or case file stops the study with
+    its one-line :class:`tdem.case.CaseError` before a worker starts (not in the middle of one)."""
+    from .case import case_path_for_model, load_case
+
+    for model, seed in jobs:
+        load_case(case_path_for_model(model), overrides={**overrides, SEED_KEY: seed}, quick=quick)
+
+
 def _finish(model: str, seed: int, run_dir: Path, case, state: str, progress: bool) -> RunOutcome:
     from .simulation import Simulation, resume
 
@@ -176,6 +185,7 @@ def reproduce(models=THESIS_MODELS, seeds: int = 1, quick: bool = False, out_dir
     out_dir.mkdir(parents=True, exist_ok=True)
     overrides = dict(overrides or {})
     jobs = [(model, seed) for model in models for seed in range(1, seeds + 1)]
+    _check_cases(jobs, quick, overrides)
     if cluster is None or cluster.in_process:
         outcomes = []
         for model, seed in jobs:

@@ -43,6 +43,15 @@ def test_run_state_of_missing_and_cut_off_folders(tmp_path):
     assert run_state(tmp_path / "cut") == "new"
 
 
+def test_a_bad_override_stops_the_study_before_any_run(tmp_path):
+    done = reproduce(tmp_path / "study", "--models", "A,B", "--seeds", "2", "--quick", "--set",
+                     "simulation.duraton=0.05", "--workers", "2")
+    assert done.returncode == 1 and done.stdout == ""  # no worker started, no Taichi
+    [line] = done.stderr.splitlines()
+    assert line.startswith("error: ") and "model_A.toml: [simulation].duraton: unknown key" in line
+    assert not any((tmp_path / "study").glob("*-seed*"))
+
+
 def test_reproduce_runs_skips_resumes_and_compares(tmp_path):
     out = tmp_path / "study"
     first = reproduce(out, "--models", "A,B", *TINY)
