@@ -37,6 +37,9 @@ MAX_LEAK_WARNINGS = 5
 # A stream that needed more than this factor of count / rate delivered less than its stated rate
 # (a schedule's rounding is one period in hundreds).
 SLOW_STREAM_TOLERANCE = 1.02
+# A first step faster than this (s) ran kernels compiled before in the same process (a study's
+# second run); loading them from Taichi's offline cache alone takes longer.
+COMPILED_FIRST_STEP_SECONDS = 0.1
 
 
 @dataclass(frozen=True)
@@ -309,9 +312,11 @@ class Run:
                   f"wall {_time.perf_counter() - wall_start:.1f} s -> {self.out_dir}", file=sys.stderr)
             self._report_slow_streams()
             start_up = sim.start_up_seconds()
-            print(f"start-up: set-up {start_up['setup_seconds']:.1f} s, first step "
-                  f"{start_up.get('first_step_seconds', 0.0):.1f} s (mostly compiling kernels; Taichi's "
-                  "offline cache in ~/.cache/taichi makes the next start of this scene faster)",
+            first_step = start_up.get("first_step_seconds", 0.0)
+            why = ("mostly compiling kernels; Taichi's offline cache in ~/.cache/taichi makes the next "
+                   "start of this scene faster" if first_step > COMPILED_FIRST_STEP_SECONDS
+                   else "the kernels were compiled earlier in this process")
+            print(f"start-up: set-up {start_up['setup_seconds']:.1f} s, first step {first_step:.1f} s ({why})",
                   file=sys.stderr)
         if status == "unstable":
             raise RuntimeError(self.stop_reason)
