@@ -214,7 +214,6 @@ def reproduce(models=THESIS_MODELS, seeds: int = 1, quick: bool = False, out_dir
 # What a published study keeps of each run folder: enough for `tdem compare` to rebuild the
 # comparison (the resolved case and the analysis) and for a reader to look at the bed.
 PUBLISHED_FILES = ("case.toml", "analysis.json", "report.md")
-PUBLISHED_STUDY_FILES = ("compare.md", "compare.json")
 
 
 def publish(result: dict, target: str | Path) -> Path:
