@@ -1,7 +1,7 @@
 """The published studies (docs/reproduce at the former stiffness, docs/reproduce/stiffness_1e-2
 at the shipped one) rebuild from their own copies: `tdem compare` on the committed run folders
 (case.toml, analysis.json) gives the committed comparison, every number and verdict of it, the
-README shows its summary as written, and each committed bed is the one its analysis describes;
+README (and docs/reproduce) show its summary as written, and each committed bed is the one its analysis describes;
 so do the stiffness certifications (docs/study/*_certify), whose recommendation is the shipped
 setting."""
 import json
@@ -12,13 +12,16 @@ import numpy as np
 import pytest
 
 from tdem.analysis import compare_runs
-from tdem.case import case_path_for_model, load_case
+from tdem.case import case_path_for_model, load_case, tomllib
 
 PUBLISHED = Path(__file__).resolve().parents[1] / "docs" / "reproduce"
 # Each published study and the runs it must hold: every model at the former stiffness_scale 1e-3,
 # and the study at the shipped 1e-2 as far as it has been run (published in parts).
-STUDIES = {"stiffness_1e-3": (PUBLISHED, 18)}
-RUNS = sorted(run for folder, _ in STUDIES.values() for run in folder.glob("model_*-seed*"))
+# (folder, runs at least, the stiffness_scale of each)
+STUDIES = {"stiffness_1e-3": (PUBLISHED, 18, 1e-3), "stiffness_1e-2": (PUBLISHED / "stiffness_1e-2", 6, 1e-2)}
+RUNS = sorted(run for folder, _, _ in STUDIES.values() for run in folder.glob("model_*-seed*"))
+# Where each study's verdicts are shown as its summary.md writes them (its per-model table: the README)
+SHOWN_VERDICTS = {"stiffness_1e-2": "README.md", "stiffness_1e-3": "docs/reproduce/README.md"}
 
 
 def _without_paths(comparison: dict) -> dict:
@@ -29,9 +32,11 @@ def _without_paths(comparison: dict) -> dict:
 
 @pytest.mark.parametrize("study", sorted(STUDIES))
 def test_the_published_comparison_rebuilds_from_the_published_runs(study, tmp_path):
-    folder, least_runs = STUDIES[study]
+    folder, least_runs, stiffness_scale = STUDIES[study]
     runs = sorted(folder.glob("model_*-seed*"))
     assert len(runs) >= least_runs, "three seeds of each model run so far"
+    assert {tomllib.loads((run / "case.toml").read_text())["simulation"]["stiffness_scale"] for run in runs} == {
+        stiffness_scale}
     compare_runs(runs, out_dir=tmp_path)
     rebuilt = _without_paths(json.loads((tmp_path / "compare.json").read_text()))
     committed = _without_paths(json.loads((folder / "compare.json").read_text()))
@@ -39,8 +44,10 @@ def test_the_published_comparison_rebuilds_from_the_published_runs(study, tmp_pa
     # and the README shows its verdicts and tables as the comparison writes them
     summary = (tmp_path / "summary.md").read_text()
     assert summary == (folder / "summary.md").read_text()
-    readme = (PUBLISHED.parents[1] / "README.md").read_text()
-    assert [line for line in summary.splitlines() if line not in readme] == []
+    verdicts, models = summary.split("\n\n")[:2]
+    for table, page in ((verdicts, SHOWN_VERDICTS[study]), (models, "README.md")):
+        text = (PUBLISHED.parents[1] / page).read_text()
+        assert [line for line in table.splitlines() if line not in text] == [], page
 
 
 @pytest.mark.parametrize("run", RUNS, ids=lambda run: f"{run.parent.name}/{run.name}")
@@ -76,6 +83,8 @@ def test_the_published_stiffness_certification_rebuilds_from_its_runs(folder, tm
     # the shipped setting is the one the certification recommends
     shipped = load_case(case_path_for_model(scene[1])).simulation["stiffness_scale"]
     assert rebuilt["recommendation"]["stiffness_scale"] == shipped
+    if folder != "zhang_certify":  # and the study at the shipped stiffness is published
+        assert STUDIES["stiffness_1e-2"][2] == shipped
 
 
 # tdem beside LIGGGHTS 3.8 (docs/reproduce/liggghts): each published side-by-side table, rebuilt by
