@@ -1,9 +1,9 @@
 """The published studies (docs/reproduce at the former stiffness, docs/reproduce/stiffness_1e-2
 at the shipped one) rebuild from their own copies: `tdem compare` on the committed run folders
 (case.toml, analysis.json) gives the committed comparison, every number and verdict of it, the
-README (and docs/reproduce) show its summary as written, and each committed bed is the one its analysis describes;
-so do the stiffness certifications (docs/study/*_certify), whose recommendation is the shipped
-setting."""
+README (and docs/reproduce) show its summary as written, and each committed bed is the one its
+analysis describes; so do the stiffness certifications (docs/study/*_certify), whose
+recommendation is the shipped setting, and the tables beside LIGGGHTS."""
 import json
 import shutil
 from pathlib import Path
