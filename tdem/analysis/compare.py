@@ -322,16 +322,22 @@ def _cn_density_conclusion(groups: list[RunGroup]) -> dict:
 
 
 # ------------------------------------------------------------------ markdown
-def _cell(row: dict, ratio: bool = False) -> str:
+def _spread_text(sd: float) -> str:
+    return f"{sd:.2g}"
+
+
+def _cell(row: dict, ratio: bool = False, number=fmt, spread=_spread_text) -> str:
+    """One group's value: mean ± sd, † where it differs from Model A, the thesis' value in
+    parentheses; ``number`` writes the mean and the thesis' value, ``spread`` the sd."""
     mean, sd = (row.get("ratio"), None) if ratio else (row["mean"], row["sd"])
     if mean is None:
         text = "—"
     else:
-        text = fmt(mean) + (f" ± {sd:.2g}" if sd is not None else "")
+        text = number(mean) + (f" ± {spread(sd)}" if sd is not None else "")
     if row.get("differs_from_reference"):
         text += " †"
     thesis = row.get("thesis_ratio") if ratio else row.get("thesis")
-    return f"{text} ({fmt(thesis)})" if thesis is not None else text
+    return f"{text} ({number(thesis)})" if thesis is not None else text
 
 
 def render_markdown(comparison: dict, plot_names: list[str] | None = None) -> str:
@@ -441,14 +447,8 @@ def render_summary(comparison: dict) -> str:
     out = [markdown_table(["the thesis concludes", f"tdem, {span} (seed spread σ)", "verdict"], rows), ""]
 
     def cell(row: dict, scale: float, decimals: int) -> str:
-        if row["mean"] is None:
-            return "—"
-        text = f"{row['mean'] * scale:.{decimals}f}"
-        if row["sd"] is not None:
-            text += f" ± {row['sd'] * scale:.{decimals}f}"
-        if row.get("differs_from_reference"):
-            text += " †"
-        return text + (f" ({row['thesis'] * scale:.{decimals}f})" if row["thesis"] is not None else "")
+        number = lambda value: f"{value * scale:.{decimals}f}"  # noqa: E731
+        return _cell(row, number=number, spread=number)
 
     table = [[f"{g['thesis_model']} ({g['complexity_mm']:.1f})", len(g["run_dirs"]),
               *[cell(quantities[key]["groups"][g["label"]], scale, decimals)
