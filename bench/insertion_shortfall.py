@@ -61,9 +61,29 @@ def quantities(run_dir: Path, nominal_end_s: float) -> dict:
             f"large spheres in at {nominal_end_s:g} s": large_spheres_in_by(run_dir, nominal_end_s)}
 
 
+def markdown(table: dict) -> str:
+    """The table of ``table`` (group -> one dict of quantities per seed): each group's mean ± sd,
+    marked where it differs from LIGGGHTS' beyond both codes' seed spread."""
+    from liggghts_study import compared
+
+    names = list(table["LIGGGHTS 3.8"][0])
+    lines = [f"| quick Model A | " + " | ".join(f"{group} ({len(runs)})" for group, runs in table.items()) + " |",
+             "|---|" + "---:|" * len(table)]
+    for name in names:
+        theirs = [values[name] for values in table["LIGGGHTS 3.8"]]
+        cells = []
+        for group, runs in table.items():
+            spread = compared([values[name] for values in runs], theirs)
+            cell = f"{spread['tdem_mean']:.4g}" + ("" if spread["tdem_sd"] is None else f" ± {spread['tdem_sd']:.2g}")
+            cells.append(cell + (" *" if group != "LIGGGHTS 3.8" and spread["real"] else ""))
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines += ["", "\\* differs from LIGGGHTS beyond both codes' seed spread (two standard errors of the pooled "
+              "spread, tdem.analysis.compare)"]
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None) -> int:
     from liggghts_study import liggghts_run
-    from tdem.analysis.compare import difference_is_real, pooled_spread
     from tdem.case import case_path_for_model, load_case, parse_override
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -87,22 +107,7 @@ def main(argv=None) -> int:
                      args.set + SKIP_BOTH_STREAMS + ["contact.history_rotation=project"]))
         groups["LIGGGHTS 3.8"].append(liggghts_run(MODEL, seed, args.out / "liggghts", True, overrides, 1))
     table = {group: [quantities(run, nominal_end_s) for run in runs] for group, runs in groups.items()}
-    names = list(table["LIGGGHTS 3.8"][0])
-    lines = [f"| quick Model A | " + " | ".join(f"{group} ({len(rows)})" for group, rows in table.items()) + " |",
-             "|---|" + "---:|" * len(table)]
-    for name in names:
-        theirs = [row[name] for row in table["LIGGGHTS 3.8"]]
-        cells = []
-        for group, rows in table.items():
-            values = np.array([row[name] for row in rows], dtype=float)
-            cell = f"{values.mean():.4g} ± {values.std(ddof=1):.2g}" if len(values) > 1 else f"{values[0]:.4g}"
-            if group != "LIGGGHTS 3.8" and difference_is_real(list(values), theirs, pooled_spread([list(values), theirs])):
-                cell += " *"
-            cells.append(cell)
-        lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    lines += ["", "\\* differs from LIGGGHTS beyond both codes' seed spread (two standard errors of the pooled "
-              "spread, tdem.analysis.compare)"]
-    text = "\n".join(lines) + "\n"
+    text = markdown(table)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "shortfall.md").write_text(text)
     (args.out / "shortfall.json").write_text(json.dumps(table, indent=1))

@@ -85,26 +85,28 @@ def quantities(analysis: dict) -> dict:
     return {key: value for key, value in values.items() if value is not None}
 
 
-def side_by_side(tdem_runs: dict, liggghts_runs: dict) -> dict:
-    """Per model and quantity: each code's values, mean and sd, and whether they differ."""
+def compared(ours: list, theirs: list) -> dict:
+    """One quantity over the seeds of each code: the values, each code's mean and sd (None with one
+    seed) and whether they differ beyond both codes' seed spread (None: undetermined)."""
     import numpy as np
 
     from tdem.analysis.compare import difference_is_real, pooled_spread
 
+    return {"tdem": ours, "liggghts": theirs, "tdem_mean": float(np.mean(ours)), "liggghts_mean": float(np.mean(theirs)),
+            "tdem_sd": float(np.std(ours, ddof=1)) if len(ours) > 1 else None,
+            "liggghts_sd": float(np.std(theirs, ddof=1)) if len(theirs) > 1 else None,
+            "real": difference_is_real(ours, theirs, pooled_spread([ours, theirs]))}
+
+
+def side_by_side(tdem_runs: dict, liggghts_runs: dict) -> dict:
+    """Per model and quantity: each code's values, mean and sd, and whether they differ."""
     table = {}
     for model in liggghts_runs:
         ours = [quantities(json.loads((run / "analysis.json").read_text())) for run in tdem_runs.get(model, [])]
         theirs = [quantities(json.loads((run / "analysis.json").read_text())) for run in liggghts_runs[model]]
         names = sorted(set.intersection(*(set(values) for values in ours + theirs))) if ours else []
-        rows = {}
-        for name in names:
-            a = [values[name] for values in ours]
-            b = [values[name] for values in theirs]
-            rows[name] = {"tdem": a, "liggghts": b, "tdem_mean": float(np.mean(a)), "liggghts_mean": float(np.mean(b)),
-                          "tdem_sd": float(np.std(a, ddof=1)) if len(a) > 1 else None,
-                          "liggghts_sd": float(np.std(b, ddof=1)) if len(b) > 1 else None,
-                          "real": difference_is_real(a, b, pooled_spread([a, b]))}
-        table[model] = rows
+        table[model] = {name: compared([values[name] for values in ours], [values[name] for values in theirs])
+                        for name in names}
     return table
 
 
@@ -127,7 +129,7 @@ def markdown(table: dict) -> str:
 
 
 def main(argv=None) -> int:
-    from tdem.case import parse_override
+    from tdem.case import case_path_for_model, load_case, parse_override
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--models", nargs="+", default=["A", "F"])
@@ -147,13 +149,15 @@ def main(argv=None) -> int:
                         "(side_by_side.*, each LIGGGHTS run's analysis.json, deck input and final.npz)")
     args = parser.parse_args(argv)
     overrides = dict(parse_override(text) for text in args.set)
-    liggghts_runs, tdem_runs = {}, {}
+    liggghts_runs, tdem_runs, run_here = {}, {}, []
     for model in args.models:
         for seed in args.seeds:
             run = (published_run(args.liggghts_published, model, seed, args.quick, overrides)
                    if args.liggghts_published else None)
             if run is None:
                 run = liggghts_run(model, seed, args.out, args.quick, overrides, args.ranks, not args.no_run)
+                if run is not None:
+                    run_here.append(run)
             if run is None:
                 print(f"model {model}, seed {seed}: no settled LIGGGHTS bed yet (--no-run): left out", flush=True)
                 continue
@@ -162,8 +166,7 @@ def main(argv=None) -> int:
         if model not in liggghts_runs:
             continue
         # tdem's side: every seed of the same case in its study (the same folder names as reproduce's)
-        first = liggghts_runs[model][0]  # OUT/model_X-seedK/run, or a published model_X-seedK
-        case_name = (first.parent if first.name == "run" else first).name.rsplit("-seed", 1)[0]
+        case_name = load_case(case_path_for_model(model), overrides=overrides, quick=args.quick).name
         tdem_runs[model] = sorted(run.parent for run in args.tdem.glob(f"{case_name}-seed*/analysis.json"))
         if not tdem_runs[model]:
             print(f"  no tdem run {args.tdem}/{case_name}-seed* (run tdem reproduce with the same settings)", flush=True)
@@ -174,13 +177,13 @@ def main(argv=None) -> int:
     (args.out / "side_by_side.md").write_text(text)
     print(text)
     if args.publish:
-        publish(args.out, args.publish, [run for runs in liggghts_runs.values() for run in runs if run.name == "run"])
+        publish(args.out, args.publish, run_here)
     return 0
 
 
 def publish(out: Path, target: Path, runs: list[Path]) -> None:
     """A compact copy in ``target``: side_by_side.md/.json, and per LIGGGHTS run folder of
-    ``out`` (``runs``; those read from a published copy are there already) its analysis, the
+    ``out`` run here (``runs``; those read from a published copy are there already) its analysis, the
     deck's input and the settled bed (``final.npz``), as ``tdem reproduce --publish`` keeps
     tdem's runs."""
     from tdem.io.run_folder import write_compact_final

@@ -107,3 +107,17 @@ def test_the_published_liggghts_comparison_rebuilds_from_the_published_runs(tabl
                            {model: runs(LIGGGHTS, model) for model in committed})
     assert json.loads(json.dumps(rebuilt)) == committed
     assert all(len(row["liggghts"]) >= 2 for rows in committed.values() for row in rows.values())
+
+
+def test_the_published_shortfall_table_marks_what_the_spread_rule_marks():
+    """The quick Model A under both insertion rules beside LIGGGHTS (liggghts/shortfall): the
+    table's means, spreads and 'differs' marks are bench/insertion_shortfall.py's own from the
+    published per-seed values."""
+    import sys
+
+    sys.path.insert(0, str(PUBLISHED.parents[1] / "bench"))
+    from insertion_shortfall import markdown
+
+    per_seed = json.loads((LIGGGHTS / "shortfall" / "shortfall.json").read_text())
+    assert markdown(per_seed) == (LIGGGHTS / "shortfall" / "shortfall.md").read_text()
+    assert all(len(runs) == 3 for runs in per_seed.values())
