@@ -30,7 +30,7 @@ def case_arguments(sub, allow_model=True):
 def cluster_arguments(sub):
     """Where a study's runs go (tdem.distribute): local Dask workers, a running scheduler, or a
     batch cluster."""
-    group = sub.add_argument_group("where the runs go (Dask; see the README's 'Beyond one machine')")
+    group = sub.add_argument_group("where the runs go (Dask; see docs/guide/beyond-one-machine.md)")
     group.add_argument("--workers", type=int, default=None, metavar="N",
                        help="local worker processes, one run each at a time (default: as many as fit the "
                        "cores with --threads-per-run; 1: the runs one after another in this process)")
