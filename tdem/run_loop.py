@@ -19,7 +19,7 @@ import numpy as np
 
 from .case import resolved_toml
 from .diagnostics import instability
-from .scene import fastest_possible_speed
+from .scene import fastest_possible_speed, steps_for_duration
 from .simulation import Simulation, settled
 
 # Log lines per run when output.log_interval = "auto".
@@ -130,7 +130,7 @@ class Run:
         scene = sim.scene
         self.resuming = resuming
         dt = sim.time_step
-        self.total_steps = max(1, int(math.ceil(case.simulation["duration"] / dt - 1e-9)))
+        self.total_steps = steps_for_duration(case.simulation["duration"], dt)
         snapshot_interval = case.output["snapshot_interval"]
         self.snapshot_every = max(1, int(round(snapshot_interval / dt))) if snapshot_interval > 0 else 0
         n_snapshots = (self.total_steps // self.snapshot_every if self.snapshot_every else 0) + 2  # + first, final

@@ -38,6 +38,21 @@ DEFAULT_SKIN_FRACTION = 0.5
 # value at contact (van der Waals: 31.6 minimum separations).
 COHESION_CUTOFF_FRACTION = 1e-3
 
+# A time that a whole number of steps reaches up to floating-point rounding (0.3 s at dt 0.1 s is
+# 2.9999999999999996 steps) is reached by that step, not by the next.
+STEP_ROUNDING = 1e-9  # steps
+
+
+def steps_to_reach(time_s: float, time_step_s: float) -> int:
+    """The number of steps of ``time_step_s`` (s) after which ``time_s`` (s) is reached: the
+    first whole number of steps at or past it, up to rounding (``STEP_ROUNDING``)."""
+    return math.ceil(time_s / time_step_s - STEP_ROUNDING)
+
+
+def steps_for_duration(duration_s: float, time_step_s: float) -> int:
+    """The steps of a run of ``duration_s`` (s): at least one."""
+    return max(1, steps_to_reach(duration_s, time_step_s))
+
 
 def effective_youngs_modulus(youngs_a, poisson_a, youngs_b, poisson_b):
     """Y* = 1 / ((1 − νa²)/Ya + (1 − νb²)/Yb), Pa."""

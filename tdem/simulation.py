@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .case import CaseSpec
-from .scene import Scene, build_scene
+from .scene import Scene, build_scene, steps_to_reach
 from .io.run_folder import latest_state, read_snapshot  # noqa: F401  (part of the API here)
 from .runtime import ensure_taichi, on_gpu, on_one_cpu_thread
 
@@ -159,7 +159,7 @@ class Simulation:
             stop = end
             due_time = self.inserter.next_time() if self.inserter is not None else math.inf
             if math.isfinite(due_time):
-                due = math.ceil(due_time / self.time_step - 1e-9)
+                due = steps_to_reach(due_time, self.time_step)
                 stop = min(end, max(due, self.step_count + 1))
             self._advance_steps(stop - self.step_count)
             if math.isfinite(due_time) and self.time >= due_time - 1e-12:

@@ -124,6 +124,23 @@ def test_tdem_check_prints_the_time_step_and_fails_cleanly_on_a_bad_case(tmp_pat
     assert len(result.stderr.strip().splitlines()) == 1
 
 
+def test_tdem_check_counts_the_steps_the_run_takes(tmp_path):
+    """0.001 s at dt = 1 µs is 1000 steps, though 0.001 / 1e-6 = 1000.0000000000001 in floating point:
+    the check's count is the run's."""
+    settings = ["--set", "simulation.time_step=1e-6", "--set", "simulation.duration=0.001",
+                "--set", "simulation.stop_when_settled=false"]
+    checked = subprocess.run([sys.executable, "-m", "tdem.cli", "check", "cases/examples/box_drop.toml", *settings],
+                             capture_output=True, text=True)
+    assert "steps for duration 0.001 s: 1000 " in checked.stdout, checked.stdout
+    ran = subprocess.run([sys.executable, "-m", "tdem.cli", "simulate", "--case", "cases/examples/box_drop.toml",
+                          *settings, "--quiet", "--no-analysis", "--out", str(tmp_path / "run")],
+                         capture_output=True, text=True)
+    assert ran.returncode == 0, ran.stderr
+    from tdem.io.run_folder import read_snapshot
+
+    assert int(read_snapshot(tmp_path / "run")["step"]) == 1000  # the final state
+
+
 def test_an_unsafe_time_step_is_warned_about():
     case = parse_case(VALID, overrides={"simulation.rayleigh_fraction": 0.5})
     from tdem.scene import build_scene

@@ -1,8 +1,6 @@
 """``tdem check``: validate a case and print its time step, cost and compiled physics (no Taichi)."""
 from __future__ import annotations
 
-import math
-
 from .common import load_from_args
 
 
@@ -17,7 +15,7 @@ def add_command(commands):
 
 
 def run(args) -> int:
-    from ..scene import build_scene
+    from ..scene import build_scene, steps_for_duration
 
     if args.case_option is not None:
         if args.case is not None:
@@ -49,7 +47,7 @@ def run(args) -> int:
         print(f"warning: Coulomb's force is cut off {scene.slots.reach:.4g} m beyond contact "
               "([contact].cohesion_range): a truncated long-range force is an approximation "
               "(the charges beyond it are not felt); widen the range to check that it does not matter")
-    n_steps = math.ceil(case.simulation["duration"] / step.time_step)
+    n_steps = steps_for_duration(case.simulation["duration"], step.time_step)
     print(f"steps for duration {case.simulation['duration']} s: {n_steps} "
           f"({n_steps * max(sum(counts.values()), 1):.3g} particle-steps)")
     if case.simulation["stiffness_scale"] != 1.0:

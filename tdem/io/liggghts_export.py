@@ -30,7 +30,7 @@ from ..case import CaseError, CaseSpec
 from ..contact import registry
 from ..geometry.stl import stl_text
 from ..insertion import MAX_ATTEMPTS_PER_PARTICLE  # fix insert `maxattempt`: the same tries as tdem
-from ..scene import build_scene
+from ..scene import build_scene, steps_for_duration, steps_to_reach
 from ..run_loop import DEFAULT_LOG_LINES
 from ..simulation import SETTLED_FRACTION, SETTLED_MAX_SPEED, SETTLED_SPEED
 
@@ -246,7 +246,7 @@ class _Schedule:
 
     @classmethod
     def of(cls, case: CaseSpec, time_step: float) -> "_Schedule":
-        n_steps = max(1, int(math.ceil(case.simulation["duration"] / time_step - 1e-9)))
+        n_steps = steps_for_duration(case.simulation["duration"], time_step)
         interval = case.output["snapshot_interval"]
         dump_every = max(1, int(round(interval / time_step))) if interval > 0 else n_steps
         if case.output["log_interval"] == "auto":
@@ -395,7 +395,7 @@ def _insertion_lines(case: CaseSpec, particle_type_of: dict, time_step: float):
                          "puts the centres on its mid-plane, LIGGGHTS (all_in no) anywhere in it")
         # one particle per insertion event, as tdem inserts each particle when it falls due
         insert_every = max(1, int(math.floor(1.0 / (insertion.rate * time_step))))
-        start_step = max(1, int(math.ceil(insertion.start / time_step - 1e-9)))
+        start_step = max(1, steps_to_reach(insertion.start, time_step))
         per_event = insertion.rate * insert_every * time_step
         end_step = max(end_step, start_step + int(insertion.count / per_event) * insert_every)  # fix_insert.cpp
         template, distribution, inserter = next(seeds), next(seeds), next(seeds)

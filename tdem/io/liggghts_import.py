@@ -22,7 +22,7 @@ import numpy as np
 from ..case import CaseSpec, resolved_toml
 from .liggghts_dump import DumpError, DumpFrame, read_dump_frames
 from .liggghts_export import DUMP_COLUMNS
-from ..scene import build_scene
+from ..scene import build_scene, steps_for_duration
 from .run_folder import RunWriter
 
 __all__ = ["LiggghtsImportError", "import_liggghts", "frame_snapshot"]
@@ -115,7 +115,7 @@ def import_liggghts(dump_files, case: CaseSpec, out_dir, progress=None) -> Path:
     frames = read_dump_frames(_expand(dump_files))
     scene = build_scene(case)
     dt = scene.step.time_step
-    n_steps = max(1, int(math.ceil(case.simulation["duration"] / dt - 1e-9)))
+    n_steps = steps_for_duration(case.simulation["duration"], dt)
     snapshots = [frame_snapshot(frame, case, scene.type_radius) for frame in frames]
     out_dir = Path(out_dir)
     writer = RunWriter(out_dir, case.name, resolved_toml(case), scene.type_names, 2.0 * scene.type_radius,
