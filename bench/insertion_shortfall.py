@@ -67,7 +67,7 @@ def markdown(table: dict) -> str:
     from liggghts_study import compared
 
     names = list(table["LIGGGHTS 3.8"][0])
-    lines = [f"| quick Model A | " + " | ".join(f"{group} ({len(runs)})" for group, runs in table.items()) + " |",
+    lines = ["| quick Model A | " + " | ".join(f"{group} ({len(runs)})" for group, runs in table.items()) + " |",
              "|---|" + "---:|" * len(table)]
     for name in names:
         theirs = [values[name] for values in table["LIGGGHTS 3.8"]]

@@ -61,11 +61,6 @@ class Ramp:
         return self.width / 2.0
 
     @property
-    def downslope_direction(self) -> np.ndarray:
-        """Unit vector along the floor in the direction of increasing s."""
-        return np.array([math.cos(self.slope_rad), 0.0, -math.sin(self.slope_rad)])
-
-    @property
     def floor_normal(self) -> np.ndarray:
         """Unit normal of the floor, pointing up (to the side the particles are on)."""
         return np.array([math.sin(self.slope_rad), 0.0, math.cos(self.slope_rad)])

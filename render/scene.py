@@ -210,10 +210,6 @@ class RunScene:
                         speed_max = max(speed_max, float(np.linalg.norm(group["velocity"][()], axis=1).max()))
         return ((lo, hi) if np.all(np.isfinite(lo)) else None), speed_max
 
-    def particle_bounds(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """Bounds (m) of every particle over every snapshot (positions ± radii)."""
-        return self.survey()[0]
-
 
 def _plane_walls(case_text: str) -> list:
     """The plane walls of a resolved case text, cut to its simulation domain."""

@@ -52,14 +52,15 @@ def snapshot_data(sim) -> dict:
 
 
 def _history_datasets(sim, prefix: str, history: np.ndarray) -> dict:
-    """Contact histories as snapshot datasets, one per part (``<prefix>_tangential_displacement``,
-    m, and with EPSD ``<prefix>_rolling_torque``, N·m)."""
+    """Contact histories as snapshot datasets, one per part of ``ContactSlots.history_parts``
+    (``<prefix>_tangential_displacement``, m; with EPSD ``<prefix>_rolling_torque``, N·m; with
+    capillary bridges ``<prefix>_liquid_bridge``, 1 formed or 0)."""
     return {f"{prefix}_{name}": history[..., first:end] for name, first, end in sim.slots.history_parts}
 
 
 def _saved_history(sim, snapshot: dict, prefix: str):
     """The parts of :meth:`_history_datasets` joined again (None if the snapshot has none);
-    a part the snapshot lacks (written without EPSD) is zero."""
+    a part the snapshot lacks (written without that slot) is zero."""
     first_name = f"{prefix}_{sim.slots.history_parts[0][0]}"
     if first_name not in snapshot:
         return None

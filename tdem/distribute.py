@@ -204,6 +204,8 @@ def run_all(client, task, argument_lists, labels, say) -> list:
 
 
 def _gather(client, futures, results, walls, labels, say, as_completed):
+    from .run_loop import format_seconds
+
     for done, future in enumerate(as_completed(futures), start=1):
         index = futures[future]
         result, wall_seconds, summary, computed = future.result()
@@ -215,19 +217,11 @@ def _gather(client, futures, results, walls, labels, say, as_completed):
         if not remaining:
             left = "none"
         elif walls:
-            left = "~ " + _duration((sum(walls) / len(walls)) * math.ceil(remaining / workers))
+            left = "~ " + format_seconds((sum(walls) / len(walls)) * math.ceil(remaining / workers))
         else:
             left = "? (no run has finished yet)"
-        say(f"{labels[index]}: {summary}, wall {_duration(wall_seconds)} ({done} of {len(futures)} done; "
+        say(f"{labels[index]}: {summary}, wall {format_seconds(wall_seconds)} ({done} of {len(futures)} done; "
             f"study left {left})")
-
-
-def _duration(seconds: float) -> str:
-    if seconds < 90:
-        return f"{seconds:.0f} s"
-    if seconds < 5400:
-        return f"{seconds / 60:.1f} min"
-    return f"{seconds / 3600:.1f} h"
 
 
 def say_on_stderr(progress: bool):

@@ -7,7 +7,7 @@ owned by exactly one triangle, the lowest-numbered one), so that a sphere touchi
 or vertex gets one contact, not one per triangle. Walls are two-sided (zero-thickness plates
 work); open edges are fine.
 
-The contact rule (the kernels' ``ContactForces.mesh_contacts`` and :func:`mesh_contacts` here):
+The contact rule (the kernels' ``ForceFunctions.mesh_contacts`` and :func:`mesh_contacts` here):
 a sphere's contacts with a mesh are the local minima of the distance from its centre to the
 surface. Every candidate triangle's closest point is one of its face, edges or vertices
 (Ericson 2005, §5.1.5). A face point is a local minimum. An edge or vertex point is one only if

@@ -254,7 +254,7 @@ class Run:
         duration = self.sim.case.simulation["duration"]
         quantities = (f"particles {record['particles']}  KE {record['kinetic_energy']:.3e} J  "
                       f"max overlap {100 * record['max_overlap_ratio']:.3f} % d")
-        left_text = f"left {bound} {_format_seconds(left)}"
+        left_text = f"left {bound} {format_seconds(left)}"
         if self.bar is None and _terminal_columns() >= MIN_PROGRESS_COLUMNS:
             # a terminal: one live line (tqdm); logs and pipes get the plain lines below
             from tqdm import tqdm
@@ -447,7 +447,8 @@ def _terminal_columns() -> int:
         return 0
 
 
-def _format_seconds(seconds: float) -> str:
+def format_seconds(seconds: float) -> str:
+    """A wall time for a person: seconds, minutes or hours (``?`` when not known)."""
     if not math.isfinite(seconds):
         return "?"
     if seconds < 90:

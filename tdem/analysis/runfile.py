@@ -41,10 +41,6 @@ class Packing:
         ids = set(np.unique(self.type_id).tolist())
         return tuple(name for i, name in enumerate(self.type_names) if i in ids)
 
-    def subset(self, mask: np.ndarray) -> "Packing":
-        return Packing(self.position[mask], self.radius[mask], self.type_id[mask],
-                       self.type_names, self.type_diameter)
-
 
 @dataclass(frozen=True)
 class PlaneWall:
@@ -76,10 +72,6 @@ class Run:
     mesh_walls: tuple[MeshWall, ...] = ()
     time_s: float | None = None
     type_density: np.ndarray = field(default_factory=lambda: np.zeros(0))
-
-
-def _as_str(value) -> str:
-    return value.decode() if isinstance(value, bytes) else str(value)
 
 
 def read_packing(group: h5py.Group, type_names, type_diameter) -> Packing:

@@ -1,11 +1,12 @@
 """Contact laws: which physics a scene compiles (its slots), their parameters, and the laws.
 
 A law reads no fields: overlap, normal, relative velocities and spins, the pair's parameters
-(a Taichi struct holding only what the chosen slots read) and the incoming contact history go
+(one row of the pair's parameter table, holding only what the chosen slots read:
+:class:`tdem.engine.views.TableRow`) and the incoming contact history go
 in; force, tangential force, rolling torque and the new history come out. :func:`make_contact_law`
 composes the slots of a :class:`ContactSlots` with ``ti.static``, so physics that a scene does not
 use is never compiled into its kernels, and :func:`pair_parameters` converts the user's
-parameters, once, into exactly the struct members those slots read.
+parameters, once, into exactly the parameters those slots read.
 
 Conventions (LIGGGHTS ``surface_model_default.h``, ``normal_model_hertz.h``,
 ``tangential_model_history.h``): the unit normal ``normal`` points from j to i; ``overlap`` is
@@ -50,8 +51,8 @@ The slots, with their equations (all SI):
 """
 # The slots and their parameters in NumPy (no Taichi: `tdem check` and `tdem export` load none);
 # the Taichi law itself is tdem.contact.laws.make_contact_law.
-from .slots import (COHESION_MODELS, EPSD_STIFFNESS_FACTOR, HISTORY_ROTATIONS, LIQUID_BRIDGE_HISTORY,  # noqa: F401
-                    NORMAL_MODELS, ROLLING_HISTORY, ROLLING_INERTIA_FACTOR, ROLLING_MODELS, SQRT_FIVE_SIXTHS,
+from .slots import (COHESION_MODELS, EPSD_STIFFNESS_FACTOR, HISTORY_ROTATIONS,  # noqa: F401
+                    NORMAL_MODELS, ROLLING_INERTIA_FACTOR, ROLLING_MODELS, SQRT_FIVE_SIXTHS,
                     TANGENTIAL_HISTORY, TANGENTIAL_MODELS, VACUUM_PERMITTIVITY, WILLETT_LINEAR, WILLETT_QUADRATIC,
                     ContactSlots, capillary_rupture_distance, cohesion_force_numpy, damping_per_root,
                     hooke_contact_time, hooke_damping, hooke_stiffness, pair_parameters)

@@ -25,12 +25,10 @@ TANGENTIAL_MODELS = tuple(entry.name for entry in registry.choices("tangential")
 ROLLING_MODELS = tuple(entry.name for entry in registry.choices("rolling"))
 COHESION_MODELS = tuple(entry.name for entry in registry.choices("cohesion"))
 HISTORY_ROTATIONS = ("rescale", "project")
-# Components of the contact history (name, first column, end column): the tangential spring
-# ξ_t (m) first, then what the chosen slots add (:mod:`tdem.contact.registry`): with EPSD the
-# rolling spring torque (N·m), with capillary bridges whether the bridge has formed (1) or not.
+# The first component of every contact history (name, first column, end column): the tangential
+# spring ξ_t (m); what the chosen slots add follows it (ContactSlots.history_parts: with EPSD the
+# rolling spring torque, N·m, with capillary bridges whether the bridge has formed, 1, or not, 0).
 TANGENTIAL_HISTORY = (registry.TANGENTIAL_SPRING[0], 0, registry.TANGENTIAL_SPRING[1])
-ROLLING_HISTORY = ("rolling_torque", 3, 6)
-LIQUID_BRIDGE_HISTORY = "liquid_bridge"
 
 
 @dataclass(frozen=True)
@@ -105,7 +103,7 @@ class ContactSlots:
 
     @property
     def parameter_names(self) -> tuple[str, ...]:
-        """The pair parameters the compiled law reads (the members of its parameter struct)."""
+        """The pair parameters the compiled law reads (the columns of its parameter table)."""
         names = []
         for entry in self.choices:
             names += [name for name in entry.parameters if name not in names]

@@ -499,10 +499,10 @@ class NeighborList:
         return self.engine.triangle_index
 
     # ------------------------------------------------------------------ host side
-    def rebuild(self, state, first: bool = False, triangles=None, serial: bool = False) -> np.ndarray:
+    def rebuild(self, state, first: bool = False, triangles=None, serial: bool = False) -> dict | None:
         """Remove particles outside the domain, sort the rest into cell order, rebuild the
-        list and carry the tangential histories over. Returns the old entries of the removed
-        particles' data as a dict of NumPy arrays (id, position, velocity), possibly empty.
+        list and carry the tangential histories over. Returns the removed particles' last id,
+        position and velocity as a dict of NumPy arrays, or None when none left.
         ``serial`` runs every loop on one thread (small scenes: cheaper than a parallel launch)."""
         if serial:
             return self._rebuild_on_one_thread(state, first, triangles is not None and self.n_triangles > 0)

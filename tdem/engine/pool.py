@@ -35,8 +35,8 @@ def _power_of_two(value: int) -> int:
 
 @dataclass(frozen=True)
 class Capacity:
-    """The sizes an engine's fields are made for (counts, each at least MINIMUM_CAPACITY or,
-    for the small ones, a power of two at least the need)."""
+    """The sizes an engine's fields are made for: counts, rounded up to powers of two (the large
+    ones at least MINIMUM_CAPACITY), so that scenes of similar size share an engine."""
 
     particles: int
     cells: int
