@@ -136,7 +136,7 @@ class Run:
         n_snapshots = (self.total_steps // self.snapshot_every if self.snapshot_every else 0) + 2  # + first, final
         _check_disk_space(self.out_dir, n_snapshots, sim.state.capacity)
         if resuming:
-            self.writer = RunWriter.append(self.out_dir)
+            self.writer = RunWriter.append(self.out_dir, resolved_toml(case))
         else:
             self.writer = RunWriter(self.out_dir, case.name, resolved_toml(case), scene.type_names,
                                     2.0 * scene.type_radius, scene.type_density,

@@ -303,7 +303,8 @@ def settled(slow_fraction: float, fastest: float) -> bool:
 def resume(run_dir: str | Path, overrides: dict | None = None, progress: bool = True) -> Path:
     """Continue a run from its last complete state (``/final`` of an interrupted run, else the
     latest complete snapshot), with ``overrides`` (e.g. a longer ``simulation.duration``)
-    applied to its resolved ``case.toml``; snapshots and log lines are appended."""
+    applied to its resolved ``case.toml``, which then holds them; snapshots and log lines are
+    appended."""
     from .case import load_case
 
     run_dir = Path(run_dir)

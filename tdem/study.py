@@ -171,18 +171,16 @@ def read_run(out: Path, scale: float, seed: int) -> dict:
     steps, largest overlap and reported quantities. A folder a stiffness study did not make (a
     seeded study's run, or its published copy without ``log.jsonl``) has no wall time (None),
     its steps from its final state and its largest overlap only with its log (else None)."""
+    from .io.run_folder import RunFile, read_compact_final, read_json, read_log
+
     timing = out / "study_wall_seconds.txt"
-    analysis = json.loads((out / "analysis.json").read_text())
-    log = out / "log.jsonl"
-    records = [json.loads(line) for line in log.read_text().splitlines()
-               if line.startswith('{"time"')] if log.is_file() else []
+    analysis = read_json(out / "analysis.json")
+    records = read_log(out) if (out / "log.jsonl").is_file() else []
     if records:
         steps = int(records[-1]["step"])
     elif (out / "final.npz").is_file():
-        steps = int(np.load(out / "final.npz")["step"])
+        steps = int(read_compact_final(out / "final.npz")["step"])
     else:
-        from .io.run_folder import RunFile
-
         with RunFile(out) as run:
             steps = int(run.read("final", datasets=())["step"])
     return {"stiffness_scale": scale, "seed": seed,
@@ -195,10 +193,14 @@ def read_study_run(folder: Path) -> dict:
     """A run of a seeded study (``tdem reproduce --out``, or the compact copy ``--publish``
     keeps: ``case.toml``, ``analysis.json``, ``final.npz``) as :func:`read_run` reads it, its
     stiffness scale and seed taken from its case."""
-    import tomllib
+    from .io.run_folder import read_toml
 
-    case = tomllib.loads((folder / "case.toml").read_text())
-    return read_run(folder, float(case["simulation"]["stiffness_scale"]), int(case["simulation"]["seed"]))
+    simulation = read_toml(folder / "case.toml").get("simulation", {})
+    missing = [key for key in ("stiffness_scale", "seed") if key not in simulation]
+    if missing:
+        raise ValueError(f"{folder / 'case.toml'}: [simulation].{missing[0]} is missing (a run folder's "
+                         "case.toml is the resolved case, with every key)")
+    return read_run(folder, float(simulation["stiffness_scale"]), int(simulation["seed"]))
 
 
 def _run_folder(out: Path, name: str, scale: float, seed: int) -> Path:

@@ -1,7 +1,6 @@
 """Rate-based insertion: the count follows rate × time, nothing overlaps, the same seed gives
 the same particles, and a crowded region either makes up its deficit (tdem's rule) or skips what
 finds no room and runs longer (LIGGGHTS' rule)."""
-import json
 
 import numpy as np
 import pytest
@@ -147,6 +146,7 @@ def test_a_resumed_run_repeats_the_uninterrupted_one_bit_for_bit(tmp_path):
     """Two sizes poured into a mesh box on a plane floor: a run stopped after three snapshot
     intervals and resumed (particles, forces, every contact history, the insertion streams and
     their random state) ends exactly where the uninterrupted run ends."""
+    from tdem.io.run_folder import read_log
     from tdem.simulation import read_snapshot, resume
 
     raw = {
@@ -180,8 +180,7 @@ def test_a_resumed_run_repeats_the_uninterrupted_one_bit_for_bit(tmp_path):
                + np.count_nonzero(np.any(whole["mesh_tangential_displacement"] != 0, axis=(1, 2))))
     assert springs > 10  # friction at work: histories were carried over
     # the resumed run's first log line reports the state it resumed as the whole run logged it there
-    logs = {name: [json.loads(line) for line in (tmp_path / name / "log.jsonl").read_text().splitlines()]
-            for name in ("whole", "parts")}
+    logs = {name: read_log(tmp_path / name) for name in ("whole", "parts")}
     stop_step = 3 * round(0.02 / time_step)
     resumed = [r for r in logs["parts"] if r.get("step") == stop_step][-1]
     uninterrupted = [r for r in logs["whole"] if r.get("step") == stop_step]

@@ -26,8 +26,9 @@ GRAVITY = 9.81  # m/s²
 
 
 def run_records(run_dir):
-    return [json.loads(line) for line in (run_dir / "log.jsonl").read_text().splitlines()
-            if line.startswith('{"time"')]
+    from tdem.io.run_folder import read_log
+
+    return read_log(run_dir)
 
 
 def falling_sphere_case(**simulation):

@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -232,3 +233,57 @@ def test_the_time_left_of_a_pour_follows_its_cost_per_step_and_per_particle_step
     constant = RunCost()
     constant.add(interval, 100 * interval, 2.0)
     assert constant.seconds(interval, 100 * interval) == pytest.approx(2.0)
+
+
+@pytest.mark.parametrize("garbled, reason", [("analysis.json", "not valid JSON"), ("case.toml", "not valid TOML")])
+def test_a_garbled_file_in_a_published_run_is_named_in_one_line(tmp_path, garbled, reason):
+    """`tdem compare` on a copy of a published run whose analysis.json or case.toml was cut
+    short: exit 1 and one line naming the file, no traceback."""
+    import shutil
+
+    run = tmp_path / "model_A-seed1"
+    shutil.copytree(Path(__file__).parents[1] / "docs" / "reproduce" / "stiffness_1e-2" / "model_A-seed1", run)
+    (run / garbled).write_text((run / garbled).read_text()[:200])
+    done = subprocess.run([sys.executable, "-m", "tdem.cli", "compare", str(run)], capture_output=True, text=True)
+    assert done.returncode == 1 and "Traceback" not in done.stderr
+    assert done.stderr.strip().splitlines() == [line for line in done.stderr.strip().splitlines()
+                                                if str(run / garbled) in line and reason in line]
+
+
+def test_the_log_reader_returns_the_progress_records_and_names_a_broken_line(tmp_path):
+    from tdem.io.run_folder import read_log
+
+    records = [{"time": 0.001 * k, "step": 100 * k, "kinetic_energy": 1.0 / (k + 1)} for k in range(3)]
+    lines = [json.dumps(records[0]), json.dumps({"removed_particles": [{"id": 7}]})] + [json.dumps(r) for r in records[1:]]
+    (tmp_path / "log.jsonl").write_text("\n".join(lines) + "\n")
+    assert read_log(tmp_path) == records
+    (tmp_path / "log.jsonl").write_text("\n".join(lines + ['{"time": 0.0']) + "\n")
+    with pytest.raises(ValueError, match=r"log.jsonl, line 5: not a JSON record"):
+        read_log(tmp_path)
+
+
+def test_a_run_resumed_with_a_longer_duration_says_so_in_its_case(tmp_path):
+    """The folder's case describes the run it holds: after `--resume --set simulation.duration=…`
+    case.toml and /case carry the new duration, /case keeps the one the run started with, and
+    the log marks the change."""
+    from tdem.case import tomllib
+    from tdem.io.run_folder import RunFile, read_log
+
+    out = tmp_path / "run"
+    first = simulate("--case", CASE, "--set", "simulation.duration=0.004", "--out", str(out), "--threads", "1",
+                     "--quiet", "--no-analysis")
+    assert first.returncode == 0, first.stderr
+    more = simulate("--resume", str(out), "--set", "simulation.duration=0.008", "--threads", "1", "--quiet",
+                    "--no-analysis")
+    assert more.returncode == 0, more.stderr
+    assert tomllib.loads((out / "case.toml").read_text())["simulation"]["duration"] == 0.008
+    with RunFile(out) as run:
+        assert tomllib.loads(run.case_toml())["simulation"]["duration"] == 0.008
+        at_start = tomllib.loads(run.h5["case"].attrs["toml_at_start"])
+        assert at_start["simulation"]["duration"] == 0.004
+        final = run.read("final", datasets=())
+        time_step = final["time"] / final["step"]
+        assert 0.008 - 1e-12 <= final["time"] < 0.008 + time_step  # the step that reaches the new end
+    lines = [json.loads(line) for line in (out / "log.jsonl").read_text().splitlines()]
+    assert lines.count({"case_changed_on_resume": True}) == 1
+    assert read_log(out)[-1]["step"] == final["step"]

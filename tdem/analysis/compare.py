@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from .report import fmt, markdown_table
+from ..io.run_folder import read_json
 from .runfile import read_case_resolved
 from .thesis import MODEL_QUANTITIES, load_thesis_tables, lookup, size_aliases, thesis_model_key
 
@@ -94,7 +95,7 @@ def load_analysis(run_dir: Path, recompute: bool = False) -> dict:
     if recompute or not path.exists():
         from .analyze import analyze_run
         return analyze_run(run_dir)
-    return json.loads(path.read_text(encoding="utf-8"))
+    return read_json(path)
 
 
 def case_complexity_mm(case: dict) -> float | None:

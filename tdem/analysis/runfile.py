@@ -11,7 +11,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from ..io.run_folder import RunFile
+from ..io.run_folder import RunFile, read_toml
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -104,7 +104,7 @@ def read_case(run_dir: str | Path) -> dict:
     in ``run.h5``'s ``/case`` (without reading any particles)."""
     run_dir = Path(run_dir)
     if (run_dir / "case.toml").is_file():
-        return tomllib.loads((run_dir / "case.toml").read_text(encoding="utf-8"))
+        return read_toml(run_dir / "case.toml")
     with RunFile(run_dir) as run:
         text = run.case_toml()
     return tomllib.loads(text) if text.strip() else {}

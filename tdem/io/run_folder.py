@@ -48,13 +48,28 @@ class RunWriter:
         self.log = open(self.run_dir / "log.jsonl", "w", encoding="utf-8")
 
     @classmethod
-    def append(cls, run_dir: Path) -> "RunWriter":
-        """Reopen an existing run folder to go on writing snapshots and log lines."""
+    def append(cls, run_dir: Path, case_toml: str | None = None) -> "RunWriter":
+        """Reopen an existing run folder to go on writing snapshots and log lines. ``case_toml``:
+        the resolved case the run goes on with; where it differs from the stored one (a resume
+        with overrides, e.g. a longer duration) it becomes the folder's case (``case.toml`` and
+        ``/case``), the case the run started with is kept in ``/case`` as ``toml_at_start``, and
+        the log says so."""
+        from ..case import tomllib  # tomli before Python 3.11
+
         writer = cls.__new__(cls)
         writer.run_dir = Path(run_dir)
         writer.h5 = h5py.File(writer.run_dir / "run.h5", "a")
         writer.n_snapshots = len(writer.h5["snapshots"])
         writer.log = open(writer.run_dir / "log.jsonl", "a", encoding="utf-8")
+        stored = _text(writer.h5["case"].attrs.get("toml", ""))
+        if case_toml is not None and tomllib.loads(case_toml) != (tomllib.loads(stored) if stored.strip() else {}):
+            case = writer.h5["case"]
+            if "toml_at_start" not in case.attrs:
+                case.attrs["toml_at_start"] = stored
+            case.attrs["toml"] = case_toml
+            (writer.run_dir / "case.toml").write_text(case_toml, encoding="utf-8")
+            writer.h5.flush()
+            writer.log_line({"case_changed_on_resume": True})
         return writer
 
     def _write_group(self, group, time, step, data):
@@ -203,6 +218,50 @@ def write_compact_final(run_dir: str | Path, path: str | Path) -> Path:
     np.savez_compressed(path, **{name: final[name] for name in COMPACT_FIELDS}, time=float(final["time"]),
                         step=int(final["step"]), status=str(final.get("status", "")))
     return path
+
+
+def read_compact_final(path: str | Path) -> dict:
+    """A file :func:`write_compact_final` wrote, as a dict of NumPy arrays (``time`` s, ``step``,
+    ``status`` among them)."""
+    with np.load(path) as data:
+        return {name: data[name] for name in data.files}
+
+
+def read_log(run_dir: str | Path) -> list[dict]:
+    """``log.jsonl``'s progress records (time, step, kinetic energy, overlap, wall time, ...), in
+    order; the other lines (removed particles) are left out. A line that is not JSON is a
+    ValueError naming the file and line."""
+    path = Path(run_dir) / "log.jsonl"
+    records = []
+    for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+        try:
+            record = json.loads(line)
+        except ValueError as error:
+            raise ValueError(f"{path}, line {number}: not a JSON record ({error})") from None
+        if "time" in record and "step" in record:
+            records.append(record)
+    return records
+
+
+def read_json(path: str | Path) -> dict:
+    """A JSON file of a run or a study (``analysis.json``, ``compare.json``, ...) as a dict; one
+    that is not JSON is a ValueError naming it."""
+    try:
+        return json.loads(Path(path).read_text(encoding="utf-8"))
+    except ValueError as error:
+        raise ValueError(f"{path}: not valid JSON ({error}); write it again (e.g. `tdem analyze` for "
+                         "analysis.json)") from None
+
+
+def read_toml(path: str | Path) -> dict:
+    """A run folder's ``case.toml`` (or another TOML file) as a dict; one that is not TOML is a
+    ValueError naming it."""
+    from ..case import tomllib  # tomli before Python 3.11
+
+    try:
+        return tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as error:
+        raise ValueError(f"{path}: not valid TOML ({error})") from None
 
 
 def read_snapshot(run_dir: str | Path, which: str = "final") -> dict:
