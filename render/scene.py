@@ -13,11 +13,6 @@ from pathlib import Path
 
 import numpy as np
 
-try:
-    import tomllib
-except ModuleNotFoundError:        # Python 3.10
-    import tomli as tomllib
-
 #: Two triangles whose normals differ by more than this meet at a drawn (feature) edge (rad).
 FEATURE_EDGE_ANGLE_RAD = math.radians(20.0)
 
@@ -153,6 +148,7 @@ class RunScene:
 
     @classmethod
     def open(cls, run_dir) -> RunScene:
+        from tdem.analysis.runfile import read_case
         from tdem.io.run_folder import RunFile
 
         run_dir = Path(run_dir)
@@ -163,9 +159,8 @@ class RunScene:
             types = TypeTable(tuple(names), tuple(float(d) for d in run.type_diameters())) if names else TypeTable()
             walls = [WallMesh(name, vertices, faces) for name, (vertices, faces) in run.walls().items()]
             names = run.snapshot_names()
-            case_text = run.case_toml()
             case_name = run.case_name(run_dir.name)
-        walls.extend(_plane_walls(case_text))
+        walls.extend(_plane_walls(read_case(run_dir)))
         return cls(run_dir=run_dir, types=types, walls=walls, snapshot_names=names, case_name=case_name)
 
     def read(self, name: str) -> ParticleFrame:
@@ -211,25 +206,19 @@ class RunScene:
         return ((lo, hi) if np.all(np.isfinite(lo)) else None), speed_max
 
 
-def _plane_walls(case_text: str) -> list:
-    """The plane walls of a resolved case text, cut to its simulation domain."""
-    if not case_text:
-        return []
-    try:
-        case = tomllib.loads(case_text)
-    except tomllib.TOMLDecodeError:
-        return []
+def _plane_walls(case: dict) -> list:
+    """The plane walls of a run folder's case (as :func:`tdem.analysis.runfile.read_case` reads
+    it), cut to its simulation domain."""
+    from tdem.analysis.runfile import plane_walls_from_case
+
     simulation = case.get("simulation", {})
     if "domain_min" not in simulation or "domain_max" not in simulation:
         return []
     walls = []
-    for wall in case.get("wall", []):
-        plane = wall.get("plane")
-        if not plane:
-            continue
-        polygon = plane_in_box(plane["point"], plane["normal"], simulation["domain_min"], simulation["domain_max"])
+    for wall in plane_walls_from_case(case):
+        polygon = plane_in_box(wall.point, wall.normal, simulation["domain_min"], simulation["domain_max"])
         if polygon is not None:
-            walls.append(WallMesh(str(wall.get("name", "plane")), polygon.vertices, polygon.faces))
+            walls.append(WallMesh(wall.name, polygon.vertices, polygon.faces))
     return walls
 
 
