@@ -73,6 +73,10 @@ RECENT_HITS = 4
 SEAM_TOLERANCE = 1e-7
 #: AO sample offsets on the unit circle (8 directions, alternating full and half radius).
 AO_SAMPLES = 8
+#: A sample nearer the eye than the pixel by this range of depths (in AO radii) occludes it: less is
+#: the same surface, more a distant object in front; the occlusion fades out linearly to the far end.
+AO_NEAREST_OCCLUDER = 0.05
+AO_FARTHEST_OCCLUDER = 4.0
 
 
 @dataclass(frozen=True)
@@ -359,8 +363,8 @@ def _shade_spheres(cam: ti.types.ndarray(dtype=ti.f64, ndim=1),
                 sample_column = ti.min(ti.max(column + ti.cast(ti.round(reach * ti.cos(angle)), ti.i32), 0), width - 1)
                 sample_t = ti.cast(_key_depth(keys[sample_row, sample_column]), ti.f64)
                 closer = t - sample_t
-                if closer > 0.05 * ao_radius and closer < 4.0 * ao_radius:
-                    occlusion += 1.0 - closer / (4.0 * ao_radius)
+                if closer > AO_NEAREST_OCCLUDER * ao_radius and closer < AO_FARTHEST_OCCLUDER * ao_radius:
+                    occlusion += 1.0 - closer / (AO_FARTHEST_OCCLUDER * ao_radius)
             ambient_occlusion = 1.0 - style[STYLE_AO_STRENGTH] * occlusion / AO_SAMPLES
             lambert = ti.max(normal.dot(light), 0.0)
             reflected = 2.0 * normal.dot(light) * normal - light

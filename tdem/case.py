@@ -80,6 +80,8 @@ def _nonzero_vector(value):
     return None if any(component != 0.0 for component in value) else "must not be the zero vector"
 
 
+STANDARD_GRAVITY = 9.81  # m/s²: the default [simulation].gravity, downward along z
+
 SIMULATION_KEYS = {
     "name": Key("str", None),
     "duration": Key("float", _REQUIRED, _positive),
@@ -91,7 +93,7 @@ SIMULATION_KEYS = {
     # an explicit time_step beyond one Rayleigh time is refused unless this says it is meant
     "accept_time_step_beyond_rayleigh_time": Key("bool", False),
     "stiffness_scale": Key("float", 1.0, _positive),
-    "gravity": Key("vec3", [0.0, 0.0, -9.81]),
+    "gravity": Key("vec3", [0.0, 0.0, -STANDARD_GRAVITY]),
     "seed": Key("int", 1),
     "domain_min": Key("vec3"),
     "domain_max": Key("vec3"),

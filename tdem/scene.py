@@ -37,6 +37,12 @@ DEFAULT_SKIN_FRACTION = 0.5
 # cohesion_range = "auto": the gap where the cohesive force has fallen to this fraction of its
 # value at contact (van der Waals: 31.6 minimum separations).
 COHESION_CUTOFF_FRACTION = 1e-3
+# Log-scale bisections of that reach: 60 halve the ratio high/low to within 1 + 1e-18 of 1, below
+# double precision.
+COHESION_REACH_BISECTIONS = 60
+# A scene where nothing moves (no gravity, every particle at rest) still needs an impact speed
+# for its Hertz contact time: this one, m/s.
+RESTING_SCENE_IMPACT_SPEED = 1e-3
 
 # A time that a whole number of steps reaches up to floating-point rounding (0.3 s at dt 0.1 s is
 # 2.9999999999999996 steps) is reached by that step, not by the next.
@@ -277,7 +283,7 @@ def cohesion_reach(slots: ContactSlots, table: PairTable) -> float:
         low, high = float(pair["minimum_separation"]), float(pair["minimum_separation"])
         while cohesion_force_numpy(slots, pair, high) > COHESION_CUTOFF_FRACTION * at_contact:
             low, high = high, high * 2.0
-        for _ in range(60):
+        for _ in range(COHESION_REACH_BISECTIONS):
             middle = math.sqrt(low * high)
             if cohesion_force_numpy(slots, pair, middle) > COHESION_CUTOFF_FRACTION * at_contact:
                 low = middle
@@ -310,7 +316,7 @@ def fastest_possible_speed(case: CaseSpec) -> float:
         extent = np.asarray(simulation["domain_max"]) - np.asarray(simulation["domain_min"])
         fall_height = float(abs(extent @ gravity) / g)
         return math.sqrt(max(speeds) ** 2 + 2.0 * g * fall_height)
-    return max(max(speeds), 1e-3)
+    return max(max(speeds), RESTING_SCENE_IMPACT_SPEED)
 
 
 def build_scene(case: CaseSpec) -> Scene:

@@ -25,6 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .case import STANDARD_GRAVITY
+
 DEFAULT_FRACTIONS = (0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
 DEFAULT_SCALES = (1.0, 1e-1, 1e-2, 1e-3, 1e-4)
 # the verification scenes of the time-step study
@@ -36,7 +38,6 @@ WALL_IMPACT = {"diameter": 0.02, "speed": 5.0, "restitution": 0.5}  # damped imp
 OBLIQUE = {"diameter": 0.01, "speed": 2.0, "angle_deg": 70.0, "restitution": 0.5, "friction": 0.3,
            "contact": {"tangential_damping": False, "limit_force": True}}
 INCLINE = {"angle_deg": 20.0, "friction": 0.5, "settle_s": 0.01, "measure_s": 0.05}
-GRAVITY = 9.81  # m/s², the verification scenes' gravity
 
 
 def relative_error(measured: float, expected: float) -> float:
@@ -98,7 +99,7 @@ def timestep_row(fraction: float) -> dict:
     _, acceleration = timed(lambda: incline_case(incline["angle_deg"], incline["friction"],
                                                  rayleigh_fraction=fraction), roll)
     row["rolling_acceleration"] = relative_error(
-        acceleration, 5.0 / 7.0 * GRAVITY * math.sin(math.radians(incline["angle_deg"])))
+        acceleration, 5.0 / 7.0 * STANDARD_GRAVITY * math.sin(math.radians(incline["angle_deg"])))
     return row
 
 

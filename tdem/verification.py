@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .case import CaseSpec, parse_case
+from .case import STANDARD_GRAVITY, CaseSpec, parse_case
 from .scene import rayleigh_time
 
 # Impacts start this many steps before the first touch.
@@ -108,7 +108,7 @@ def incline_case(angle_deg: float, friction: float, diameter: float = 0.01,
     incline of that angle, descending toward +x. ``contact``/``interaction``: more [contact]
     and [[interaction]] keys; ``velocity`` (m/s), ``angular_velocity`` (rad/s): its start."""
     angle = math.radians(angle_deg)
-    g = 9.81
+    g = STANDARD_GRAVITY
     radius = 0.5 * diameter
     raw = case_dict(1.0, rayleigh_fraction, (g * math.sin(angle), 0.0, -g * math.cos(angle)),
                 ([-0.1, -0.1, -0.1], [10.0, 0.1, 0.1]),

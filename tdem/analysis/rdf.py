@@ -25,6 +25,12 @@ from .runfile import Packing
 THESIS_BIN_WIDTH_DIAMETERS = 0.02  # thesis 3.2.1: "Δr was set to 0.02" (of a diameter)
 RDF_RANGE_DIAMETERS = 5.0
 EDGE_CORRECTIONS = ("shell", "guard", "none")
+# Where rdf_peaks looks, in diameters: the contact peak between these, and the two parts of the
+# split second peak of a dense monosized packing ("the second peak splits into two peaks which
+# develop at √3 d and 2 d", the thesis on the RDF) in windows that meet at 1.88 d, between the two.
+CONTACT_PEAK_WINDOW_DIAMETERS = (0.5, 1.5)
+SQRT3_PEAK_WINDOW_DIAMETERS = (1.55, 1.88)
+TWO_D_PEAK_WINDOW_DIAMETERS = (1.88, 2.2)
 _COARSE_RADII = 64  # shell fractions are smooth in r: evaluate on this many radii and interpolate
 _CHUNK = 4096  # references per call of the shell-fraction geometry (bounds its temporary arrays)
 
@@ -83,10 +89,11 @@ def radial_distribution(ref_positions: np.ndarray, nbr_positions: np.ndarray, re
 
 
 def rdf_peaks(r_m, g, diameter_m: float) -> dict:
-    """Positions (m) of the first peak (the first local maximum with g > 1 from 0.5 d up to 1.5 d:
-    the contact peak) and of the two parts of a split second
-    peak: local maxima near √3 d (in [1.55, 1.88] d) and near 2 d (in [1.88, 2.2] d), present only
-    when each is a maximum inside its window and the minimum between them is below both."""
+    """Positions (m) of the first peak (the first local maximum with g > 1 in
+    CONTACT_PEAK_WINDOW_DIAMETERS: the contact peak) and of the two parts of a split second peak:
+    local maxima near √3 d (SQRT3_PEAK_WINDOW_DIAMETERS) and near 2 d (TWO_D_PEAK_WINDOW_DIAMETERS),
+    present only when each is a maximum inside its window, a bin at least lies between them and the
+    minimum there is below both."""
     r, g = np.asarray(r_m, float), np.nan_to_num(np.asarray(g, float))
     x = r / diameter_m
 
@@ -99,11 +106,12 @@ def rdf_peaks(r_m, g, diameter_m: float) -> dict:
         return int(k) if interior else None
 
     first = None
-    for k in np.nonzero((x >= 0.5) & (x <= 1.5))[0]:
+    contact_lo, contact_hi = CONTACT_PEAK_WINDOW_DIAMETERS
+    for k in np.nonzero((x >= contact_lo) & (x <= contact_hi))[0]:
         if g[k] > 1 and g[k] >= g[k - 1] and (k + 1 == len(g) or g[k] > g[k + 1]):
             first = int(k)
             break
-    near_sqrt3, near_2 = window_max(1.55, 1.88), window_max(1.88, 2.2)
+    near_sqrt3, near_2 = window_max(*SQRT3_PEAK_WINDOW_DIAMETERS), window_max(*TWO_D_PEAK_WINDOW_DIAMETERS)
     split = near_sqrt3 is not None and near_2 is not None and near_2 > near_sqrt3 + 1
     if split:
         dip = g[near_sqrt3 + 1:near_2].min()

@@ -27,6 +27,10 @@ ZHANG_SECTION_MARGIN_DIAMETERS = 3.0  # thesis 3.2.1: "three sphere diameters aw
 BED_SURFACE_MARGIN_DIAMETERS = 2.0
 # Bed surface: median over xy columns (side = this many largest diameters) of the highest particle top.
 SURFACE_COLUMN_DIAMETERS = 2.0
+# Gauss–Legendre nodes per slice interval when a shell of the RDF's edge correction crosses an
+# edge or corner of the region: its fraction inside to 2e-4 (8 nodes: 4e-4, 24: 4e-5; largest
+# error over 2000 shells at a box corner against 64 nodes).
+SHELL_FRACTION_NODES = 12
 
 
 @dataclass(frozen=True)
@@ -55,7 +59,7 @@ class BoxRegion:
         return cut.sphere_box_volume(centre, radius, self.lo, self.hi)
 
     def surface_fraction_inside(self, centre, shell_radius) -> np.ndarray:
-        return cut.surface_fraction_in_box(centre, shell_radius, self.lo, self.hi, nodes=12)
+        return cut.surface_fraction_in_box(centre, shell_radius, self.lo, self.hi, nodes=SHELL_FRACTION_NODES)
 
     def with_z(self, z0: float, z1: float) -> "BoxRegion":
         return BoxRegion((self.lo[0], self.lo[1], z0), (self.hi[0], self.hi[1], z1))
@@ -96,7 +100,7 @@ class CylinderRegion:
 
     def surface_fraction_inside(self, centre, shell_radius) -> np.ndarray:
         return cut.surface_fraction_in_cylinder(centre, shell_radius, self.axis_xy, self.radius,
-                                                self.z0, self.z1, nodes=12)
+                                                self.z0, self.z1, nodes=SHELL_FRACTION_NODES)
 
     def with_z(self, z0: float, z1: float) -> "CylinderRegion":
         return CylinderRegion(self.axis_xy, self.radius, z0, z1)

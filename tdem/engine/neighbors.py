@@ -27,6 +27,7 @@ from .walls import closest_on, signed_distance
 f64 = ti.f64
 # Upper bound on the number of grid cells; beyond it the cells are made larger (memory bound).
 MAX_GRID_CELLS = 1 << 24
+CELL_GROWTH_FACTOR = 1.25  # each try at fewer cells makes them this much larger
 # Initial room in the pair list, per particle; the list grows by GROWTH_FACTOR when needed.
 INITIAL_PAIRS_PER_PARTICLE = 16
 GROWTH_FACTOR = 1.5
@@ -91,7 +92,7 @@ def cell_grid(domain_min, domain_max, max_radius: float, skin: float):
     # counted in floats: a domain of any size must not overflow an integer cast
     cell_size = max(cell_size, float(np.max(extent)) / MAX_GRID_CELLS)
     while float(np.prod(np.maximum(np.ceil(extent / cell_size), 1.0))) > MAX_GRID_CELLS:
-        cell_size *= 1.25
+        cell_size *= CELL_GROWTH_FACTOR
     dims = np.maximum(np.ceil(extent / cell_size), 1.0).astype(int)
     return float(cell_size), tuple(int(d) for d in dims)
 
