@@ -156,7 +156,7 @@ def run_scene(case_args: list[str], scale: float, seed: int, out: Path, threads:
                 if done.returncode:
                     raise RuntimeError(f"{' '.join(command)} failed:\n{done.stderr[-2000:]}")
                 timing.write_text(f"{time.perf_counter() - start}\n")
-    return read_run(out, scale, seed)
+    return study_row(out, scale, seed)
 
 
 def run_scene_task(case_args: list[str], scale: float, seed: int, out: str, threads: int | None):
@@ -167,7 +167,7 @@ def run_scene_task(case_args: list[str], scale: float, seed: int, out: str, thre
     return row, row["wall_seconds"], summary if ran else f"done before ({summary})", ran
 
 
-def read_run(out: Path, scale: float, seed: int) -> dict:
+def study_row(out: Path, scale: float, seed: int) -> dict:
     """What the study takes from a finished run folder (see :func:`run_scene`): its wall time,
     steps, largest overlap and reported quantities. A folder a stiffness study did not make (a
     seeded study's run, or its published copy without ``log.jsonl``) has no wall time (None),
@@ -192,7 +192,7 @@ def read_run(out: Path, scale: float, seed: int) -> dict:
 
 def read_study_run(folder: Path) -> dict:
     """A run of a seeded study (``tdem reproduce --out``, or the compact copy ``--publish``
-    keeps: ``case.toml``, ``analysis.json``, ``final.npz``) as :func:`read_run` reads it, its
+    keeps: ``case.toml``, ``analysis.json``, ``final.npz``) as :func:`study_row` reads it, its
     stiffness scale and seed taken from its case."""
     from .io.run_folder import read_toml
 
@@ -201,7 +201,7 @@ def read_study_run(folder: Path) -> dict:
     if missing:
         raise ValueError(f"{folder / 'case.toml'}: [simulation].{missing[0]} is missing (a run folder's "
                          "case.toml is the resolved case, with every key)")
-    return read_run(folder, float(simulation["stiffness_scale"]), int(simulation["seed"]))
+    return study_row(folder, float(simulation["stiffness_scale"]), int(simulation["seed"]))
 
 
 def _run_folder(out: Path, name: str, scale: float, seed: int) -> Path:
@@ -209,7 +209,7 @@ def _run_folder(out: Path, name: str, scale: float, seed: int) -> Path:
 
 
 def finished_runs(out: Path, name: str, seeded_studies=()) -> list[dict]:
-    """Every finished run of the scene in ``out`` (as :func:`read_run` gives them), whatever
+    """Every finished run of the scene in ``out`` (as :func:`study_row` gives them), whatever
     the scales and seeds: for a study whose runs were started separately (or on other machines);
     and every analysed run of the scene in each of ``seeded_studies`` (``tdem reproduce`` folders
     or their published copies, :func:`read_study_run`): the shipped setting's seeds, run once."""
@@ -218,7 +218,7 @@ def finished_runs(out: Path, name: str, seeded_studies=()) -> list[dict]:
     for folder in sorted(Path(out).iterdir() if Path(out).is_dir() else []):
         match = pattern.match(folder.name)
         if match and (folder / "study_wall_seconds.txt").exists():
-            runs.append(read_run(folder, float(match.group(1)), int(match.group(2))))
+            runs.append(study_row(folder, float(match.group(1)), int(match.group(2))))
     for study_dir in seeded_studies:
         for folder in sorted(Path(study_dir).glob(f"{name}-seed*")):
             if (folder / "analysis.json").is_file() and (folder / "case.toml").is_file():
