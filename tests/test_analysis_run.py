@@ -145,3 +145,20 @@ def test_a_quick_bed_is_measured_in_its_own_shorter_container(tmp_path):
     assert a["packing_density"]["control_volume_m3"] == pytest.approx(0.14 * 0.2 * (LAYERS - 2) * D_LARGE, rel=1e-12)
     assert a["local_packing_density"]["large"] == pytest.approx(np.pi / 6, rel=1e-9)
     assert "x∈[0.005, 0.145] m" in a["packing_density"]["control_region"]
+
+
+def test_particles_that_left_the_domain_are_reported_beside_the_counts(sc_bed, tmp_path):
+    """A sphere thrown out of the scene (a run's log.jsonl, `removed_particles`) is named in
+    analysis.json and report.md: the counts are of the particles left in the bed."""
+    import shutil
+
+    run_dir = tmp_path / "run"
+    shutil.copytree(sc_bed[0], run_dir)
+    thrown = {"id": 9, "time": 3.8, "position": [0.4005, 0.1224, 0.2165], "velocity": [1.4, 0.2, -2.3]}
+    (run_dir / "log.jsonl").write_text(json.dumps({"time": 0.0, "step": 0}) + "\n"
+                                       + json.dumps({"removed_particles": [thrown]}) + "\n")
+    analysis = analyze_run(run_dir, plots=False)
+    assert analysis["left_domain"] == {"count": 1, "time_s": [3.8], "position_m": [thrown["position"]]}
+    assert analysis["n_particles"] == sc_bed[1]["n_particles"]
+    report = (run_dir / "report.md").read_text()
+    assert "1 particle(s) left the simulation domain during the run" in report and "t = 3.8 s" in report

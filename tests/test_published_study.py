@@ -18,7 +18,7 @@ PUBLISHED = Path(__file__).resolve().parents[1] / "docs" / "reproduce"
 # Each published study and the runs it must hold: every model at the former stiffness_scale 1e-3,
 # and the study at the shipped 1e-2 as far as it has been run (published in parts).
 # (folder, runs at least, the stiffness_scale of each)
-STUDIES = {"stiffness_1e-3": (PUBLISHED, 18, 1e-3), "stiffness_1e-2": (PUBLISHED / "stiffness_1e-2", 8, 1e-2)}
+STUDIES = {"stiffness_1e-3": (PUBLISHED, 18, 1e-3), "stiffness_1e-2": (PUBLISHED / "stiffness_1e-2", 10, 1e-2)}
 RUNS = sorted(run for folder, _, _ in STUDIES.values() for run in folder.glob("model_*-seed*"))
 # Where each study's verdicts are shown as its summary.md writes them (its per-model table: the README)
 SHOWN_VERDICTS = {"stiffness_1e-2": "README.md", "stiffness_1e-3": "docs/reproduce/README.md"}
@@ -55,7 +55,10 @@ def test_each_published_bed_is_the_one_its_analysis_describes(run):
     analysis = json.loads((run / "analysis.json").read_text())
     bed = np.load(run / "final.npz")
     assert str(bed["status"]) == "settled"
-    assert len(bed["id"]) == analysis["n_particles"]["all"] == 5600
+    # every sphere poured, less any thrown out of the scene (Model B seed 1 at 1e-2: one small
+    # sphere, kicked over the container on the ramp; its report says so)
+    left = analysis.get("left_domain", {}).get("count", 0)
+    assert len(bed["id"]) == analysis["n_particles"]["all"] == 5600 - left
     assert float(bed["time"]) == pytest.approx(analysis["time_s"], abs=1e-12)
     large = bed["radius"] == bed["radius"].max()
     assert np.mean(bed["position"][large, 2]) == pytest.approx(analysis["mean_vertical_position_m"]["large"],

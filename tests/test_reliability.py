@@ -74,6 +74,10 @@ def test_a_particle_that_leaves_the_domain_is_reported_and_can_stop_the_run(tmp_
     warning = capsys.readouterr().err
     assert "1 particles leaked" in warning and "left the domain through its z min face" in warning
     assert run_records(tmp_path / "report")[-1]["leaked"] == 1
+    from tdem.io.run_folder import read_removed
+
+    (gone,) = read_removed(tmp_path / "report")  # the log keeps where and when it left
+    assert gone["position"][2] < 0.0 and gone["velocity"][2] < 0.0 and 0.0 < gone["time"] < 0.2
     with h5py.File(tmp_path / "report" / "run.h5", "r") as h5:
         assert h5["final"].attrs["leaked"] == 1 and h5["final"].attrs["status"] == "completed"
 

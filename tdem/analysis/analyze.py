@@ -130,6 +130,12 @@ def analyze_run(run_dir: str | Path, contact_tolerance: float = 0.0, *, include_
     run = read_run(run_dir)
     analysis = compute_analysis(run, contact_tolerance, include_wall_contacts, control_region, tessellation_domain,
                                 voronoi_boundary, rdf_edge_correction, rdf_bin_width_diameters, rdf_range_diameters)
+    if (run_dir / "log.jsonl").is_file():  # a run of tdem (not an imported LIGGGHTS one)
+        from ..io.run_folder import read_removed
+
+        left = read_removed(run_dir)
+        analysis["left_domain"] = {"count": len(left), "time_s": [particle["time"] for particle in left],
+                                   "position_m": [particle["position"] for particle in left]}
     if write:
         with open(run_dir / "analysis.json", "w", encoding="utf-8") as f:
             json.dump(analysis, f, indent=1, allow_nan=False)

@@ -42,6 +42,12 @@ def render_report(analysis: dict, plot_names: list[str], thesis_tables: dict | N
             [[n, analysis["n_particles"][n], analysis["type_diameter_m"].get(n),
               analysis["mean_vertical_position_m"].get(n)] for n in names]
             + [["all", analysis["n_particles"]["all"], None, analysis["mean_vertical_position_m"]["all"]]]), ""]
+    left = analysis.get("left_domain", {})
+    if left.get("count"):
+        where = "; ".join(f"t = {time:.3g} s at ({', '.join(f'{x:.3g}' for x in position)}) m"
+                          for time, position in zip(left["time_s"], left["position_m"]))
+        out += [f"{left['count']} particle(s) left the simulation domain during the run and are not counted "
+                f"above ({where}; log.jsonl, `removed_particles`).", ""]
     walls = "included" if coord.get("includes_wall_contacts") else "excluded (reported below)"
     out += ["## Coordination number",
             f"Contact when centre distance ≤ (r_i + r_j)(1 + {coord['contact_tolerance']:g}); wall contacts {walls}.",

@@ -231,15 +231,24 @@ def read_log(run_dir: str | Path) -> list[dict]:
     """``log.jsonl``'s progress records (time, step, kinetic energy, overlap, wall time, ...), in
     order; the other lines (removed particles) are left out. A line that is not JSON is a
     ValueError naming the file and line."""
+    return [record for record in _log_lines(run_dir) if "time" in record and "step" in record]
+
+
+def read_removed(run_dir: str | Path) -> list[dict]:
+    """The particles that left the simulation domain, from ``log.jsonl`` (every part of a resumed
+    run): one dict each with ``id``, ``time`` (s), ``position`` (m) and ``velocity`` (m/s) as
+    they left."""
+    return [particle for record in _log_lines(run_dir) for particle in record.get("removed_particles", [])]
+
+
+def _log_lines(run_dir: str | Path) -> list[dict]:
     path = Path(run_dir) / "log.jsonl"
     records = []
     for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
         try:
-            record = json.loads(line)
+            records.append(json.loads(line))
         except ValueError as error:
             raise ValueError(f"{path}, line {number}: not a JSON record ({error})") from None
-        if "time" in record and "step" in record:
-            records.append(record)
     return records
 
 
