@@ -272,6 +272,7 @@ def test_dumps_import_into_a_run_folder_that_analyses_like_tdems(tmp_path):
     touching = np.count_nonzero(distance <= case.particle_types[0].diameter * (1 + tolerance)) - len(positions)
     assert analysis["n_particles"]["all"] == len(positions)
     assert analysis["coordination"]["all"] == pytest.approx(touching / len(positions), rel=1e-12)
+    assert analysis["left_domain"] == {"count": 0}  # every particle of the first dump is in the last
     assert (run_dir / "report.md").is_file()
 
 

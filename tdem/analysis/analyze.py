@@ -108,6 +108,23 @@ def compute_analysis(run: Run, contact_tolerance: float = 0.0, include_wall_cont
     return _finite(result)
 
 
+def _left_domain(run_dir: Path) -> dict:
+    """``{"left_domain": ...}``: the particles that left the simulation domain during the run —
+    for a tdem run each one's time (s) and position (m) from its log; for a LIGGGHTS run imported
+    (tdem.io.liggghts_import) how many vanished between its dumps; nothing when not known."""
+    from ..io.run_folder import RunFile, read_removed
+
+    with RunFile(run_dir) as run:
+        final = run.read("final", datasets=()) if run.has_final() else {}
+    if "source" in final:
+        return {"left_domain": {"count": int(final.get("removed", 0))}}
+    if not (run_dir / "log.jsonl").is_file():
+        return {}
+    left = read_removed(run_dir)
+    return {"left_domain": {"count": len(left), "time_s": [particle["time"] for particle in left],
+                            "position_m": [particle["position"] for particle in left]}}
+
+
 def analyze_run(run_dir: str | Path, contact_tolerance: float = 0.0, *, include_wall_contacts: bool = False,
                 control_region: Region | None = None, tessellation_domain: Region | None = None,
                 voronoi_boundary: str = "exclude", rdf_edge_correction: str = "shell",
@@ -130,12 +147,7 @@ def analyze_run(run_dir: str | Path, contact_tolerance: float = 0.0, *, include_
     run = read_run(run_dir)
     analysis = compute_analysis(run, contact_tolerance, include_wall_contacts, control_region, tessellation_domain,
                                 voronoi_boundary, rdf_edge_correction, rdf_bin_width_diameters, rdf_range_diameters)
-    if (run_dir / "log.jsonl").is_file():  # a run of tdem (not an imported LIGGGHTS one)
-        from ..io.run_folder import read_removed
-
-        left = read_removed(run_dir)
-        analysis["left_domain"] = {"count": len(left), "time_s": [particle["time"] for particle in left],
-                                   "position_m": [particle["position"] for particle in left]}
+    analysis.update(_left_domain(run_dir))
     if write:
         with open(run_dir / "analysis.json", "w", encoding="utf-8") as f:
             json.dump(analysis, f, indent=1, allow_nan=False)

@@ -92,8 +92,8 @@ def rdf_peaks(r_m, g, diameter_m: float) -> dict:
     """Positions (m) of the first peak (the first local maximum with g > 1 in
     CONTACT_PEAK_WINDOW_DIAMETERS: the contact peak) and of the two parts of a split second peak:
     local maxima near √3 d (SQRT3_PEAK_WINDOW_DIAMETERS) and near 2 d (TWO_D_PEAK_WINDOW_DIAMETERS),
-    present only when each is a maximum inside its window, a bin at least lies between them and the
-    minimum there is below both."""
+    present only when each is a maximum inside its window, at least one bin lies between them and
+    the minimum there is below both."""
     r, g = np.asarray(r_m, float), np.nan_to_num(np.asarray(g, float))
     x = r / diameter_m
 

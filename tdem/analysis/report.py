@@ -45,9 +45,9 @@ def render_report(analysis: dict, plot_names: list[str], thesis_tables: dict | N
     left = analysis.get("left_domain", {})
     if left.get("count"):
         where = "; ".join(f"t = {time:.3g} s at ({', '.join(f'{x:.3g}' for x in position)}) m"
-                          for time, position in zip(left["time_s"], left["position_m"]))
+                          for time, position in zip(left.get("time_s", []), left.get("position_m", [])))
         out += [f"{left['count']} particle(s) left the simulation domain during the run and are not counted "
-                f"above ({where}; log.jsonl, `removed_particles`).", ""]
+                f"above ({where + '; log.jsonl, `removed_particles`' if where else 'between the dumps'}).", ""]
     walls = "included" if coord.get("includes_wall_contacts") else "excluded (reported below)"
     out += ["## Coordination number",
             f"Contact when centre distance ≤ (r_i + r_j)(1 + {coord['contact_tolerance']:g}); wall contacts {walls}.",
