@@ -180,9 +180,9 @@ def build_case(scene: str, size: int):
 def schedule(scene: str, case, steps: int) -> tuple[int, int]:
     """(warm-up steps, timed steps)."""
     if scene == "d":
-        from tdem.scene import build_scene
+        from tdem.scene import build_scene, steps_to_reach
 
-        total = max(2, int(math.ceil(case.simulation["duration"] / build_scene(case).step.time_step - 1e-9)))
+        total = max(2, steps_to_reach(case.simulation["duration"], build_scene(case).step.time_step))
         return 1, total - 1
     return WARMUP_STEPS, steps
 

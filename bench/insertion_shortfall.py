@@ -53,7 +53,9 @@ def large_spheres_in_by(run_dir: Path, time_s: float) -> int:
 
 
 def quantities(run_dir: Path, nominal_end_s: float) -> dict:
-    analysis = json.loads((run_dir / "analysis.json").read_text())
+    from tdem.io.run_folder import read_json
+
+    analysis = read_json(run_dir / "analysis.json")
     height, cn = analysis["mean_vertical_position_m"], analysis["coordination"]
     return {"mean height small (mm)": 1e3 * height["small"], "mean height large (mm)": 1e3 * height["large"],
             "CN all": cn["all"], "CN large": cn["large"], "CN small": cn["small"],

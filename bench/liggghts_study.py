@@ -100,10 +100,12 @@ def compared(ours: list, theirs: list) -> dict:
 
 def side_by_side(tdem_runs: dict, liggghts_runs: dict) -> dict:
     """Per model and quantity: each code's values, mean and sd, and whether they differ."""
+    from tdem.io.run_folder import read_json
+
     table = {}
     for model in liggghts_runs:
-        ours = [quantities(json.loads((run / "analysis.json").read_text())) for run in tdem_runs.get(model, [])]
-        theirs = [quantities(json.loads((run / "analysis.json").read_text())) for run in liggghts_runs[model]]
+        ours = [quantities(read_json(run / "analysis.json")) for run in tdem_runs.get(model, [])]
+        theirs = [quantities(read_json(run / "analysis.json")) for run in liggghts_runs[model]]
         names = sorted(set.intersection(*(set(values) for values in ours + theirs))) if ours else []
         table[model] = {name: compared([values[name] for values in ours], [values[name] for values in theirs])
                         for name in names}

@@ -18,6 +18,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from tdem.io.run_folder import read_json  # noqa: E402
 from tdem.study import reported_quantities  # noqa: E402
 
 
@@ -32,7 +33,7 @@ def main():
     rows = {row["stiffness_scale"]: row for row in study["rows"]}
     before = rows[args.scale]
     spread_row = rows[args.spread_scale if args.spread_scale is not None else args.scale]
-    after = reported_quantities(json.loads((args.run_dir / "analysis.json").read_text()))
+    after = reported_quantities(read_json(args.run_dir / "analysis.json"))
     print(f"| quantity | before ({args.before}, scale {args.scale:g}, seed {before['seeds']}) | after "
           f"({args.run_dir.name}) | change | seed spread (scale {spread_row['stiffness_scale']:g}, "
           f"seeds {spread_row['seeds']}) |")

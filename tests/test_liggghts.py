@@ -30,7 +30,7 @@ from tdem.io.liggghts_dump import DumpError, read_dump_frames
 from tdem.io.liggghts_export import (DECK_NAME, DUMP_COLUMNS, LiggghtsExportError, LiggghtsExportWarning,
                                   export_liggghts, liggghts_deck, write_deck)
 from tdem.io.liggghts_import import LiggghtsImportError, import_liggghts
-from tdem.scene import build_scene, hertz_contact_time
+from tdem.scene import build_scene, hertz_contact_time, steps_for_duration
 from tdem.verification import impact_case, incline_case
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
@@ -252,7 +252,7 @@ def test_dumps_import_into_a_run_folder_that_analyses_like_tdems(tmp_path):
 
     case = lattice_bed_case("fcc", columns=5, layers=6, duration=0.01)
     dt = build_scene(case).step.time_step
-    n_steps = math.ceil(case.simulation["duration"] / dt - 1e-9)
+    n_steps = steps_for_duration(case.simulation["duration"], dt)
     # two steps in one file, the last in another (as periodic + final dumps), given as a pattern
     write_dump(tmp_path / "particles_a.dump", [(0, fcc_dump_columns(case, 1e-3)), (100, fcc_dump_columns(case, 5e-4))])
     write_dump(tmp_path / "particles_b.dump", [(n_steps, fcc_dump_columns(case))])
@@ -310,7 +310,7 @@ def test_cli_entries_export_and_import(tmp_path, capsys):
     assert args.handler(args) == 0
     text = (tmp_path / "deck" / DECK_NAME).read_text()
     dt = build_scene(load_case(CASES / "zhang2001.toml")).step.time_step
-    assert "# Time step" in text and f"{math.ceil(0.01 / dt - 1e-9)} steps" in text
+    assert "# Time step" in text and f"{steps_for_duration(0.01, dt)} steps" in text
     assert "history_rotation" in capsys.readouterr().err
 
     args = parser.parse_args(["export", "liggghts", "--model", "F", "--out", str(tmp_path / "deck_F")])
