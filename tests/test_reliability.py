@@ -19,6 +19,7 @@ import trimesh
 
 from tdem.case import parse_case
 from tdem.cli import main
+from tdem.io.run_folder import SNAPSHOT_FIELDS, RunFile, RunWriter, latest_state, needs_rebuild, read_log, read_removed
 from tdem.simulation import Simulation
 from tdem.verification import impact_case, incline_case, measure_impact
 
@@ -26,8 +27,6 @@ GRAVITY = 9.81  # m/s²
 
 
 def run_records(run_dir):
-    from tdem.io.run_folder import read_log
-
     return read_log(run_dir)
 
 
@@ -74,7 +73,6 @@ def test_a_particle_that_leaves_the_domain_is_reported_and_can_stop_the_run(tmp_
     warning = capsys.readouterr().err
     assert "1 particles leaked" in warning and "left the domain through its z min face" in warning
     assert run_records(tmp_path / "report")[-1]["leaked"] == 1
-    from tdem.io.run_folder import read_removed
 
     (gone,) = read_removed(tmp_path / "report")  # the log keeps where and when it left
     assert gone["position"][2] < 0.0 and gone["velocity"][2] < 0.0 and 0.0 < gone["time"] < 0.2
@@ -136,8 +134,6 @@ def test_an_unusable_output_folder_is_refused_before_the_run_starts(tmp_path):
 
 
 def test_a_disk_that_fills_up_mid_run_stops_it_with_the_written_snapshots_intact(tmp_path, monkeypatch):
-    from tdem.io.run_folder import RunWriter
-
     snapshot = RunWriter.snapshot
     written = []
 
@@ -182,18 +178,54 @@ def test_a_run_killed_mid_write_leaves_a_readable_file_that_resumes(tmp_path):
         time.sleep(0.2)
     process.send_signal(signal.SIGKILL)
     process.wait()
-    with h5py.File(run_dir / "run.h5", "r") as h5:
-        assert "final" not in h5  # nothing ran after the kill
-        complete = [name for name in h5["snapshots"] if h5["snapshots"][name].attrs.get("complete")]
+    with RunFile(run_dir) as run:  # the readers skip what the kill left half-written
+        assert not run.has_final()  # nothing ran after the kill
+        complete = run.complete_groups()
         assert len(complete) >= 5
-        newest = max(complete, key=lambda name: int(h5["snapshots"][name].attrs["step"]))
-        newest_step = int(h5["snapshots"][newest].attrs["step"])
-        newest_time = float(h5["snapshots"][newest].attrs["time"])
+        newest = max(complete, key=lambda group: int(group.attrs["step"]))
+        newest_step, newest_time = int(newest.attrs["step"]), float(newest.attrs["time"])
     status = main(["simulate", "--resume", str(run_dir), "--quiet", "--no-analysis", "--threads", "2",
                    "--set", f"simulation.duration={newest_time + 0.005}"])
     assert status == 0
-    with h5py.File(run_dir / "run.h5", "r") as h5:
+    with h5py.File(run_dir / "run.h5", "r") as h5:  # rebuilt: every name opens, as h5py users expect
+        assert all(h5["snapshots"][name].attrs["complete"] for name in h5["snapshots"])
         assert h5["final"].attrs["status"] == "completed" and h5["final"].attrs["step"] > newest_step
+
+
+def test_a_snapshot_name_left_dangling_by_a_kill_is_skipped_and_dropped_on_resume(tmp_path):
+    """HDF5 is not journaled: kill -9 between two flushes can leave a name in /snapshots whose
+    group was never written ("addr overflow"; seen in CI), here a dangling link, and a group not
+    yet marked complete. Readers skip both; the resume rebuilds run.h5 from the complete
+    snapshots (their data bit for bit), says so in the log, and goes on numbering after them."""
+    writer = RunWriter(tmp_path, "killed", "", ["grain"], [0.01], [2500.0])
+    rng = np.random.default_rng(7)
+    states = [{name: rng.random((4, 3)) if name in ("position", "velocity", "angular_velocity")
+               else np.arange(4) for name in SNAPSHOT_FIELDS} for _ in range(3)]
+    for index, state in enumerate(states):
+        writer.snapshot(0.1 * index, 100 * index, state)
+    writer.h5["snapshots"]["000003"] = h5py.SoftLink("/snapshots/never_written")
+    half = writer.h5["snapshots"].create_group("000004")
+    half.attrs["complete"] = False
+    writer.close()  # what a kill leaves: no /final
+
+    with RunFile(tmp_path) as run:
+        assert run.snapshot_names() == ["000000", "000001", "000002"]
+        assert run.snapshot_names(complete_only=False) == ["000000", "000001", "000002", "000004"]
+    assert latest_state(tmp_path)["step"] == 200
+    assert needs_rebuild(tmp_path / "run.h5")
+
+    writer = RunWriter.append(tmp_path)
+    writer.snapshot(0.3, 300, states[0])
+    writer.close()
+    with h5py.File(tmp_path / "run.h5", "r") as h5:
+        assert list(h5["snapshots"]) == ["000000", "000001", "000002", "000003"]
+        for name, state in zip(list(h5["snapshots"])[:3], states):
+            assert all(np.array_equal(h5["snapshots"][name][field][()], state[field]) for field in SNAPSHOT_FIELDS)
+        assert h5["snapshots/000003"].attrs["step"] == 300
+        assert list(h5["types/name"].asstr()) == ["grain"]
+    log = [json.loads(line) for line in (tmp_path / "log.jsonl").read_text().splitlines()]
+    rebuilt = [record for record in log if "run_file_rebuilt" in record]
+    assert rebuilt == [{"run_file_rebuilt": {"dropped_snapshots": ["000003", "000004"]}}]
 
 
 # ----------------------------------------------------------------------------- extreme cases

@@ -3,13 +3,17 @@
 and every reader (:class:`RunFile`, :func:`read_snapshot`, :func:`latest_state`).
 
 Each snapshot is written into a group, flushed, and only then marked complete (attribute
-``complete = True``), so a run killed mid-write leaves a readable file whose complete
-snapshots can be trusted.
+``complete = True``), so the complete snapshots of a run killed mid-write can be trusted.
+HDF5 is not journaled, though: ``kill -9`` (or a power cut) between two flushes can leave a
+name in ``/snapshots`` whose group was never written (HDF5: "addr overflow"). The readers skip
+such names like incomplete snapshots, and a resume first rebuilds the file from what it can
+read (:func:`rebuild_run_file`), so nothing is appended to damaged metadata.
 """
 from __future__ import annotations
 
 import datetime as _datetime
 import json
+import os
 from pathlib import Path
 
 import h5py
@@ -58,9 +62,12 @@ class RunWriter:
 
         writer = cls.__new__(cls)
         writer.run_dir = Path(run_dir)
+        dropped = rebuild_run_file(writer.run_dir / "run.h5") if needs_rebuild(writer.run_dir / "run.h5") else None
         writer.h5 = h5py.File(writer.run_dir / "run.h5", "a")
-        writer.n_snapshots = len(writer.h5["snapshots"])
+        writer.n_snapshots = 1 + max((int(name) for name in writer.h5["snapshots"]), default=-1)
         writer.log = open(writer.run_dir / "log.jsonl", "a", encoding="utf-8")
+        if dropped is not None:
+            writer.log_line({"run_file_rebuilt": {"dropped_snapshots": dropped}})
         stored = _text(writer.h5["case"].attrs.get("toml", ""))
         if case_toml is not None and tomllib.loads(case_toml) != (tomllib.loads(stored) if stored.strip() else {}):
             case = writer.h5["case"]
@@ -169,10 +176,14 @@ class RunFile:
     def case_name(self, default: str = "") -> str:
         return _text(self.h5.attrs.get("case_name", default))
 
+    def snapshot_groups(self) -> dict:
+        """``/snapshots``' groups that can be opened, by name (in order); a name left dangling by
+        a killed write is left out."""
+        return dict(_openable_snapshots(self.h5)[0])
+
     def snapshot_names(self, complete_only: bool = True) -> list[str]:
-        snapshots = self.h5.get("snapshots", {})
-        return [name for name in sorted(snapshots)
-                if not complete_only or bool(snapshots[name].attrs.get("complete", True))]
+        return [name for name, group in self.snapshot_groups().items()
+                if not complete_only or bool(group.attrs.get("complete", True))]
 
     def has_final(self) -> bool:
         return "final" in self.h5
@@ -197,10 +208,79 @@ class RunFile:
 
     def complete_groups(self) -> list:
         """Every complete snapshot and a complete ``/final`` that is not an unstable run's."""
-        groups = [self.h5["snapshots"][name] for name in self.h5.get("snapshots", {})]
+        groups = list(self.snapshot_groups().values())
         if "final" in self.h5 and self.final_status() != "unstable":
             groups.append(self.h5["final"])
         return [group for group in groups if group.attrs.get("complete")]
+
+
+def _openable_snapshots(h5: h5py.File) -> tuple[list, list[str]]:
+    """``/snapshots``' (name, group) pairs that open, in name order, and the names that do not."""
+    snapshots = h5.get("snapshots", {})
+    try:
+        names = sorted(snapshots)
+    except (KeyError, OSError, RuntimeError) as error:
+        raise OSError(f"{h5.filename}: the list of snapshots cannot be read ({error}); the file is "
+                      "damaged beyond what tdem can mend: run the case again") from None
+    openable, dangling = [], []
+    for name in names:
+        try:
+            openable.append((name, snapshots[name]))
+        except (KeyError, OSError):  # HDF5's "addr overflow": a link to a group never written
+            dangling.append(name)
+    return openable, dangling
+
+
+def needs_rebuild(path: str | Path) -> bool:
+    """Whether ``run.h5`` was left by a writer that did not close it: no ``/final`` (a closed run
+    always writes one, an interrupted run too), or a snapshot that is dangling or incomplete."""
+    with h5py.File(path, "r") as h5:
+        openable, dangling = _openable_snapshots(h5)
+        return ("final" not in h5 or bool(dangling)
+                or not all(group.attrs.get("complete", False) for _, group in openable))
+
+
+def rebuild_run_file(path: str | Path) -> list[str]:
+    """Rewrite ``run.h5`` from what can be read of it (a run killed mid-write): its attributes,
+    case, types and walls, every complete snapshot under its own name and a complete ``/final``,
+    into a new file that then replaces it (``os.replace``: the old one stays until the new one is
+    whole). Returns the names of the snapshots left out (dangling or incomplete). A file whose
+    case, types or walls cannot be read is an OSError naming it."""
+    path = Path(path)
+    rebuilt = path.with_name(path.name + ".rebuilding")
+    dropped = []
+    with h5py.File(path, "r") as old, h5py.File(rebuilt, "w") as new:
+        for key, value in old.attrs.items():
+            new.attrs[key] = value
+        for name in ("case", "types", "walls"):
+            try:
+                old.copy(old[name], new, name=name)
+            except (KeyError, OSError) as error:
+                raise OSError(f"{path}: /{name} cannot be read ({error}); the file is damaged beyond "
+                              "what a resume can mend: run the case again") from None
+        snapshots = new.create_group("snapshots")
+        openable, dropped = _openable_snapshots(old)
+        for name, group in openable:
+            if group.attrs.get("complete", False) and _copied(old, group, snapshots, name):
+                continue
+            dropped.append(name)
+        final = old.get("final") if "final" in old else None
+        if final is not None and final.attrs.get("complete", False):
+            _copied(old, final, new, "final")
+    os.replace(rebuilt, path)
+    return sorted(dropped)
+
+
+def _copied(source: h5py.File, group, destination, name: str) -> bool:
+    """Copy ``group`` to ``destination[name]``; False (and nothing left there) where part of it
+    cannot be read."""
+    try:
+        source.copy(group, destination, name=name)
+        return True
+    except (KeyError, OSError):
+        if name in destination:
+            del destination[name]
+        return False
 
 
 # What a compact final state keeps of /final (ids, types, radii m, positions m): enough to
