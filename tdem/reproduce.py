@@ -1,6 +1,6 @@
 """``tdem reproduce``: the thesis' binary study (chapter 4) in one command.
 
-Every model (A–F by default) is run for every seed 1..N, one run folder per model and seed under
+Every model (A–F by default) is run for every seed 1..N (or the seeds listed), one run folder per model and seed under
 ``out_dir`` (``<case name>-seed<k>``, e.g. ``model_A-seed1`` or ``model_A_quick-seed1``); each run
 is analysed, then the runs are compared with the thesis (``compare.md``, ``compare.json``,
 ``plots/`` in ``out_dir``, see :mod:`tdem.analysis.compare`): the thesis' Tables 2, 3, 4, 13 and 14
@@ -60,6 +60,25 @@ def parse_models(text: str) -> list[str]:
     if not models:
         raise ValueError("--models: no model given")
     return models
+
+
+def parse_seeds(text: str) -> list[int]:
+    """"3" -> seeds 1..3 (N runs per model); a range or list picks seeds: "2-3" -> 2, 3;
+    "4,6" -> 4, 6; "1-2,5" -> 1, 2, 5 (a study grown in parts, or shared between machines)."""
+    text = text.replace(" ", "")
+    try:
+        if text.isdigit():
+            seeds = list(range(1, int(text) + 1))
+        else:
+            seeds = []
+            for part in text.split(","):
+                lo, _, hi = part.partition("-")
+                seeds += [seed for seed in range(int(lo), int(hi or lo) + 1) if seed not in seeds]
+    except ValueError:
+        raise ValueError(f"--seeds: {text!r} is not N, a range (2-3) or a list (4,6) of seeds") from None
+    if not seeds or min(seeds) < 1:
+        raise ValueError(f"--seeds: {text!r} names no seed of 1 or more (N runs seeds 1..N)")
+    return seeds
 
 
 def run_state(run_dir: Path) -> str:
@@ -171,20 +190,22 @@ def _say(progress: bool, line: str) -> None:
         print(line, file=sys.stderr, flush=True)
 
 
-def reproduce(models=THESIS_MODELS, seeds: int = 1, quick: bool = False, out_dir: str | Path = DEFAULT_OUT,
-              overrides: dict | None = None, progress: bool = True, cluster=None, arch: str = "cpu") -> dict:
-    """Run every model for seeds 1..``seeds`` under ``out_dir``, then compare the finished runs
-    with the thesis. ``cluster``: a :class:`tdem.distribute.ClusterSpec` (None or one local worker:
+def reproduce(models=THESIS_MODELS, seeds: int | list[int] = 1, quick: bool = False,
+              out_dir: str | Path = DEFAULT_OUT, overrides: dict | None = None, progress: bool = True,
+              cluster=None, arch: str = "cpu") -> dict:
+    """Run every model for seeds 1..``seeds`` (or the seeds listed) under ``out_dir``, then
+    compare these runs with the thesis. ``cluster``: a :class:`tdem.distribute.ClusterSpec` (None or one local worker:
     the runs one after another in this process, whose Taichi must be started). Returns
     {"runs": [RunOutcome], "comparison": path of compare.md or None, "markdown": its text}."""
     from .analysis import compare_runs
 
-    if seeds < 1:
-        raise ValueError(f"--seeds must be at least 1, got {seeds}")
+    seeds = parse_seeds(str(seeds)) if isinstance(seeds, int) else list(seeds)
+    if not seeds or min(seeds) < 1:
+        raise ValueError(f"--seeds: seeds are 1 or more, got {seeds}")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     overrides = dict(overrides or {})
-    jobs = [(model, seed) for model in models for seed in range(1, seeds + 1)]
+    jobs = [(model, seed) for model in models for seed in seeds]
     _check_cases(jobs, quick, overrides)
     if cluster is None or cluster.in_process:
         outcomes = []

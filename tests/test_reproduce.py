@@ -10,7 +10,7 @@ import h5py
 import numpy as np
 import pytest
 
-from tdem.reproduce import parse_models, run_state
+from tdem.reproduce import parse_models, parse_seeds, run_state
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = ["--quick", "--set", "simulation.duration=0.05", "--set", "simulation.stop_when_settled=false",
@@ -34,6 +34,17 @@ def test_models_are_parsed_from_ranges_and_lists():
     for bad in ("G", "C-A", ""):
         with pytest.raises(ValueError):
             parse_models(bad)
+
+
+def test_seeds_are_a_count_or_the_seeds_of_a_range_or_list():
+    assert parse_seeds("3") == [1, 2, 3]
+    assert parse_seeds("2-3") == [2, 3]
+    assert parse_seeds("4,6") == [4, 6]
+    assert parse_seeds("1-2,5,2") == [1, 2, 5]
+    assert parse_seeds("3-3") == [3]
+    for bad in ("0", "two", "3-1", "-1", "0-2", ""):
+        with pytest.raises(ValueError, match="--seeds"):
+            parse_seeds(bad)
 
 
 def test_run_state_of_missing_and_cut_off_folders(tmp_path):

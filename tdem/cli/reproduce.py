@@ -9,7 +9,8 @@ def add_command(commands):
     reproduce = commands.add_parser("reproduce", help="run every thesis model (skipping finished runs, "
                                     "resuming interrupted ones), then compare them with the thesis (chapter 4)")
     reproduce.add_argument("--models", default="A-F", metavar="LIST", help="e.g. A-F (default), A,C,E or A-C,F")
-    reproduce.add_argument("--seeds", type=int, default=1, metavar="N", help="runs per model, seeds 1..N (default 1)")
+    reproduce.add_argument("--seeds", default="1", metavar="N|LIST", help="runs per model, seeds 1..N (default 1); "
+                           "a range or list runs those seeds, e.g. 2-3 or 4,6 (a study grown in parts)")
     reproduce.add_argument("--quick", action="store_true", help="the quick variant of each model (a real bed in a few minutes; guide: thesis scenes)")
     reproduce.add_argument("--out", default="runs/reproduce", metavar="DIR",
                            help="one run folder per model and seed, and compare.md (default runs/reproduce)")
@@ -24,15 +25,15 @@ def add_command(commands):
 
 
 def run(args) -> int:
-    from ..reproduce import parse_models, reproduce
+    from ..reproduce import parse_models, parse_seeds, reproduce
     from ..runtime import init_taichi
 
-    models = parse_models(args.models)
+    models, seeds = parse_models(args.models), parse_seeds(args.seeds)
     overrides = dict(parse_override(text) for text in (args.set or []))
     cluster = cluster_spec(args)
     if cluster.in_process:
         init_taichi(arch=args.arch, threads=cluster.run_threads)
-    result = reproduce(models, seeds=args.seeds, quick=args.quick, out_dir=args.out, overrides=overrides,
+    result = reproduce(models, seeds=seeds, quick=args.quick, out_dir=args.out, overrides=overrides,
                        progress=not args.quiet, cluster=cluster, arch=args.arch)
     for outcome in result["runs"]:
         print(f"{outcome.run_dir}: {outcome.action}" + (f" ({outcome.message})" if outcome.message else ""))
