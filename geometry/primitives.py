@@ -15,12 +15,12 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import trimesh
 
-#: Vertices closer than this are the same vertex when a mesh is welded (m). Far below any
-#: feature of the scenes (the smallest is a 2 mm semicircle segment) and far above round-off.
-WELD_TOLERANCE_M = 1e-9
+from .mesh_checks import WELD_TOLERANCE_M, degenerate_faces, weld
 
-#: A triangle with less area than this is degenerate (m²); a 1 µm × 1 µm right triangle is 5e-13.
-DEGENERATE_AREA_M2 = 1e-14
+#: A polygon or quad with a point farther than this off its plane is not flat (m).
+PLANARITY_TOLERANCE_M = 1e3 * WELD_TOLERANCE_M
+#: A polyline segment this short or shorter has no length to extrude (m).
+SHORTEST_SEGMENT_M = 1e3 * WELD_TOLERANCE_M
 
 #: Default bound on (panel height / panel width) for extruded plates and cylinder sides: taller
 #: panels are split into bands so the triangles stay far from slivers.
@@ -31,32 +31,16 @@ BOX_WALL_NAMES = ("x_min", "x_max", "y_min", "y_max")
 
 
 def welded_mesh(vertices: np.ndarray, faces: np.ndarray) -> trimesh.Trimesh:
-    """A mesh from vertices and triangles, with coincident vertices merged and checked.
+    """A mesh from vertices and triangles, with coincident vertices merged (:func:`weld`).
 
-    Raises ``ValueError`` if a triangle is degenerate (repeated vertex or zero area).
+    Raises ``ValueError`` if a triangle is degenerate (a repeated vertex or no area).
     """
-    vertices = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
-    faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
-    # Merge vertices that coincide within WELD_TOLERANCE_M (keep the first of each group).
-    keys = np.round(vertices / WELD_TOLERANCE_M).astype(np.int64)
-    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-    inverse = inverse.reshape(-1)
-    order = np.argsort(first)  # keep vertices in their order of first appearance
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
-    merged_vertices = vertices[first[order]]
-    merged_faces = rank[inverse[faces]]
-    repeated = (
-        (merged_faces[:, 0] == merged_faces[:, 1])
-        | (merged_faces[:, 1] == merged_faces[:, 2])
-        | (merged_faces[:, 2] == merged_faces[:, 0])
-    )
-    if repeated.any():
-        raise ValueError(f"{int(repeated.sum())} triangle(s) repeat a vertex")
+    merged_vertices, merged_faces = weld(vertices, faces)
+    degenerate = degenerate_faces(merged_vertices, merged_faces)
+    if degenerate.size:
+        raise ValueError(f"{degenerate.size} degenerate triangle(s) (a repeated vertex or no area), e.g. "
+                         f"corners {merged_vertices[merged_faces[degenerate[0]]].tolist()}")
     mesh = trimesh.Trimesh(vertices=merged_vertices, faces=merged_faces, process=False)
-    small = mesh.area_faces < DEGENERATE_AREA_M2
-    if small.any():
-        raise ValueError(f"{int(small.sum())} triangle(s) with area below {DEGENERATE_AREA_M2} m²")
     mesh.remove_unreferenced_vertices()
     return mesh
 
@@ -94,14 +78,9 @@ def _polygon_normal(points: np.ndarray) -> np.ndarray:
     return normal / length
 
 
-def _fan_is_nondegenerate(points: np.ndarray, apex: int, normal: np.ndarray) -> bool:
+def _fan(points: np.ndarray, apex: int) -> list[tuple[int, int, int]]:
     n = len(points)
-    for k in range(1, n - 1):
-        i, j = (apex + k) % n, (apex + k + 1) % n
-        area2 = np.cross(points[i] - points[apex], points[j] - points[apex]) @ normal
-        if area2 <= 2.0 * DEGENERATE_AREA_M2:
-            return False
-    return True
+    return [(apex, (apex + k) % n, (apex + k + 1) % n) for k in range(1, n - 1)]
 
 
 def convex_polygon_plate(points: Sequence[Sequence[float]]) -> trimesh.Trimesh:
@@ -115,13 +94,12 @@ def convex_polygon_plate(points: Sequence[Sequence[float]]) -> trimesh.Trimesh:
         raise ValueError("a polygon needs at least 3 points")
     normal = _polygon_normal(points)
     off_plane = np.abs((points - points[0]) @ normal)
-    if off_plane.max() > 1e3 * WELD_TOLERANCE_M:
+    if off_plane.max() > PLANARITY_TOLERANCE_M:
         raise ValueError(f"polygon is not planar (a point is {off_plane.max():.3g} m off its plane)")
     n = len(points)
     for apex in range(n):
-        if _fan_is_nondegenerate(points, apex, normal):
-            faces = [(apex, (apex + k) % n, (apex + k + 1) % n) for k in range(1, n - 1)]
-            return welded_mesh(points, faces)
+        if degenerate_faces(points, _fan(points, apex)).size == 0:
+            return welded_mesh(points, _fan(points, apex))
     centre = points.mean(axis=0)
     vertices = np.vstack([points, centre])
     faces = [(n, k, (k + 1) % n) for k in range(n)]
@@ -141,7 +119,7 @@ def quad_plate(
         raise ValueError(f"a quad needs 4 corners of 3 coordinates, got shape {corners.shape}")
     normal = _polygon_normal(corners)
     off_plane = np.abs((corners - corners[0]) @ normal)
-    if off_plane.max() > 1e3 * WELD_TOLERANCE_M:
+    if off_plane.max() > PLANARITY_TOLERANCE_M:
         raise ValueError(f"quad is not planar (a corner is {off_plane.max():.3g} m off its plane)")
     for k in range(4):  # convex: every turn the same way as the polygon normal
         a, b, c = corners[k], corners[(k + 1) % 4], corners[(k + 2) % 4]
@@ -259,7 +237,7 @@ def vertical_extrusion(
     if height <= 0.0:
         raise ValueError("extrusion height must be positive")
     segment_lengths = np.linalg.norm(np.diff(base, axis=0), axis=1)
-    if segment_lengths.min() <= 1e3 * WELD_TOLERANCE_M:
+    if segment_lengths.min() <= SHORTEST_SEGMENT_M:
         raise ValueError("polyline has a zero-length segment")
     bands = _band_count(height, float(segment_lengths.min()), max_aspect_ratio)
     n = len(base)

@@ -163,7 +163,7 @@ WALL_KEYS = {
     "scale": Key("float", 1.0, _positive),  # mesh and builder walls: scale, rotate, translate
     "rotate": Key("vec3", [0.0, 0.0, 0.0]),  # degrees about x, then y, then z
     "translate": Key("vec3", [0.0, 0.0, 0.0]),  # m
-    "weld_tolerance": Key("float", 1e-9, _positive),  # m
+    "weld_tolerance": Key("float", 1e-9, _positive),  # m: geometry.mesh_checks.WELD_TOLERANCE_M (a test keeps them one)
     # degrees: LIGGGHTS' fix mesh/surface curvature, written into exported decks (tdem's own
     # contact rule needs no tolerance: see tdem.mesh)
     "curvature": Key("float", 5.0, _in_interval(0.0, 90.0, False, True)),

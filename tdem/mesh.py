@@ -27,8 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-# Vertices closer than this (m) are welded into one.
-DEFAULT_WELD_TOLERANCE = 1e-9
+from .geometry.mesh_checks import WELD_TOLERANCE_M, degenerate_faces, weld
+
 # LIGGGHTS' fix mesh/surface "curvature" (degrees), written into exported decks: LIGGGHTS merges
 # the contacts of neighbouring triangles whose normals differ by less than this. tdem's own
 # contact rule needs no such tolerance (see the module docstring).
@@ -42,8 +42,6 @@ FEATURE_CORNERS = ((-1, -1), (0, 1), (1, 2), (2, 0), (0, 0), (1, 1), (2, 2))
 # square of their separation), so the tolerance is far above rounding and far below any real
 # pair of contacts (an inner corner's points lie about a radius apart).
 SAME_POINT_FRACTION = 1e-6
-# A triangle whose area is below this fraction of (longest edge)² is degenerate.
-DEGENERATE_AREA_FRACTION = 1e-12
 
 
 class MeshError(ValueError):
@@ -68,48 +66,19 @@ class WallMesh:
         return len(self.faces)
 
 
-def weld(vertices: np.ndarray, faces: np.ndarray, tolerance: float = DEFAULT_WELD_TOLERANCE):
-    """Merge vertices closer than ``tolerance`` (m); returns (vertices, faces) re-indexed."""
-    from scipy.spatial import cKDTree
-
-    vertices = np.asarray(vertices, dtype=np.float64)
-    faces = np.asarray(faces, dtype=np.int64)
-    tree = cKDTree(vertices)
-    representative = np.arange(len(vertices))
-    for i, j in sorted(tree.query_pairs(tolerance)):
-        root_i, root_j = representative[i], representative[j]
-        while representative[root_i] != root_i:
-            root_i = representative[root_i]
-        while representative[root_j] != root_j:
-            root_j = representative[root_j]
-        representative[max(root_i, root_j)] = min(root_i, root_j)
-    for index in range(len(representative)):
-        root = index
-        while representative[root] != root:
-            root = representative[root]
-        representative[index] = root
-    used, inverse = np.unique(representative, return_inverse=True)
-    return vertices[used], inverse[faces]
-
-
 def check_triangles(name: str, vertices: np.ndarray, faces: np.ndarray):
-    """Raise :class:`MeshError` for an empty mesh, non-finite coordinates or degenerate faces."""
+    """Raise :class:`MeshError` for an empty mesh or degenerate faces (the rule of
+    ``geometry.mesh_checks``, which the builders follow too)."""
     if len(faces) == 0:
         raise MeshError(f"mesh {name!r} has no triangles")
-    if not np.all(np.isfinite(vertices)):
-        raise MeshError(f"mesh {name!r} has non-finite vertex coordinates (NaN or inf)")
-    corners = vertices[faces]
-    cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-    area = 0.5 * np.linalg.norm(cross, axis=1)
-    longest = np.max(np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2), axis=1)
-    degenerate = np.nonzero(area <= DEGENERATE_AREA_FRACTION * longest ** 2)[0]
+    degenerate = degenerate_faces(vertices, faces)
     if degenerate.size:
         raise MeshError(f"mesh {name!r} has {degenerate.size} degenerate (zero-area) triangles, "
-                        f"e.g. triangle {degenerate[0]} with corners {corners[degenerate[0]].tolist()}")
+                        f"e.g. triangle {degenerate[0]} with corners {vertices[faces[degenerate[0]]].tolist()}")
 
 
 def wall_mesh(name: str, material: str, vertices, faces,
-              weld_tolerance: float = DEFAULT_WELD_TOLERANCE,
+              weld_tolerance: float = WELD_TOLERANCE_M,
               curvature_deg: float = DEFAULT_CURVATURE_DEG, conducting: bool = False) -> WallMesh:
     """Weld, check and build the contact topology of one wall mesh."""
     finite = np.all(np.isfinite(np.asarray(vertices, dtype=np.float64)), axis=1)

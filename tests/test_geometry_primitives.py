@@ -22,6 +22,7 @@ from tdem.geometry import (
     welded_mesh,
     write_stl,
 )
+from tdem.geometry.mesh_checks import WELD_TOLERANCE_M, weld
 
 
 # --- plates ---------------------------------------------------------------------------------
@@ -69,10 +70,30 @@ def test_welded_mesh_merges_coincident_vertices_and_rejects_degenerate_triangles
     triangles = np.array([[(0, 0, 0), (1, 0, 0), (1, 1, 0)], [(0, 0, 0), (1, 1, 0), (0, 1, 0)]], dtype=float)
     mesh = welded_mesh(triangles.reshape(-1, 3), np.arange(6).reshape(2, 3))
     assert len(mesh.vertices) == 4
-    with pytest.raises(ValueError, match="area"):
+    with pytest.raises(ValueError, match="degenerate"):  # three points on a line
         welded_mesh([(0, 0, 0), (1, 0, 0), (2, 0, 0)], [(0, 1, 2)])
-    with pytest.raises(ValueError, match="repeat"):
+    with pytest.raises(ValueError, match="degenerate"):  # a vertex welded onto another
         welded_mesh([(0, 0, 0), (1, 0, 0), (1e-12, 0, 0)], [(0, 1, 2)])
+
+
+def test_welding_joins_close_vertices_across_any_grid_and_in_chains():
+    """Vertices 0.4 nm apart weld wherever they sit (a rounding grid would split a pair that
+    straddles one of its lines), and a chain of such pairs becomes one vertex; 2 nm stays two.
+    The simulator's walls (tdem.mesh) and a case's default tolerance use this same rule."""
+    from tdem.case import WALL_KEYS
+    from tdem.mesh import wall_mesh
+
+    gap = 0.4 * WELD_TOLERANCE_M
+    straddling = [(0.5 * WELD_TOLERANCE_M - 0.5 * gap, 0, 0), (0.5 * WELD_TOLERANCE_M + 0.5 * gap, 0, 0)]
+    vertices, _ = weld(straddling, np.zeros((0, 3)))
+    assert len(vertices) == 1
+    chain = [(k * gap, 0, 0) for k in range(5)]  # ends 1.6 nm apart, each link 0.4 nm
+    assert len(weld(chain, np.zeros((0, 3)))[0]) == 1
+    assert len(weld([(0, 0, 0), (5 * gap, 0, 0)], np.zeros((0, 3)))[0]) == 2
+    assert WALL_KEYS["weld_tolerance"].default == WELD_TOLERANCE_M
+    square = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (1 + gap, 1, 0)]
+    wall = wall_mesh("square", "steel", square, [(0, 1, 2), (0, 4, 3)])
+    assert len(wall.vertices) == 4 and wall.open_edges == 4  # the two triangles share their diagonal
 
 
 # --- boxes ----------------------------------------------------------------------------------
