@@ -1,28 +1,18 @@
 """``tdem check``: validate a case and print its time step, cost and compiled physics (no Taichi)."""
 from __future__ import annotations
 
-from .common import load_from_args
+from .common import case_arguments, load_from_args
 
 
 def add_command(commands):
     check = commands.add_parser("check", help="validate a case and print its time step and cost")
-    check.add_argument("case", metavar="PATH", nargs="?", help="case file (TOML)")
-    check.add_argument("--case", dest="case_option", metavar="PATH", help="the same, as `tdem simulate` takes it")
-    check.add_argument("--model", metavar="NAME", help="a thesis scene: A..F or zhang2001")
-    check.add_argument("--set", action="append", metavar="KEY=VALUE")
-    check.add_argument("--quick", action="store_true", help="check the quick preset of the case")
+    case_arguments(check, positional=True)
     check.set_defaults(handler=run)
 
 
 def run(args) -> int:
     from ..scene import build_scene, steps_for_duration
 
-    if args.case_option is not None:
-        if args.case is not None:
-            raise ValueError("tdem check: give the case file once (PATH or --case PATH)")
-        args.case = args.case_option
-    if (args.case is None) == (args.model is None):
-        raise ValueError("tdem check: give a case file PATH or --model NAME (one of them)")
     case = load_from_args(args)
     scene = build_scene(case)
     step = scene.step

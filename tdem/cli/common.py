@@ -7,15 +7,27 @@ from ..case import case_path_for_model, load_case, parse_override
 
 
 def load_from_args(args):
-    """The validated case of ``--case PATH`` or ``--model NAME``, ``--set`` and ``--quick``."""
+    """The validated case of ``--case PATH`` (or a positional PATH, where the command takes
+    one) or ``--model NAME``, ``--set`` and ``--quick``."""
+    positional = getattr(args, "case_path", None)
+    given = [source for source in (positional, getattr(args, "case", None), getattr(args, "model", None))
+             if source is not None]
+    if len(given) != 1:
+        raise ValueError("give the case once: a case file PATH, --case PATH or --model NAME" if given else
+                         "give a case: a case file PATH, --case PATH or --model NAME (e.g. --model F)")
+    if positional is not None:
+        args.case = positional
     overrides = dict(parse_override(text) for text in (getattr(args, "set", None) or []))
     path = Path(args.case) if getattr(args, "case", None) else case_path_for_model(args.model)
     return load_case(path, overrides=overrides, quick=getattr(args, "quick", False))
 
 
-def case_arguments(sub, allow_model=True):
-    """``--case PATH`` or ``--model NAME`` (one of them), ``--set KEY=VALUE``, ``--quick``."""
-    source = sub.add_mutually_exclusive_group(required=True)
+def case_arguments(sub, allow_model=True, positional=False):
+    """``--case PATH`` or ``--model NAME`` (one of them), ``--set KEY=VALUE``, ``--quick``; with
+    ``positional`` the case file may be given as a plain PATH too (``tdem check case.toml``)."""
+    if positional:
+        sub.add_argument("case_path", metavar="PATH", nargs="?", help="case file (TOML), as --case PATH")
+    source = sub.add_mutually_exclusive_group(required=not positional)
     source.add_argument("--case", metavar="PATH", help="case file (TOML)")
     if allow_model:
         source.add_argument("--model", metavar="NAME", help="a thesis scene: A..F or zhang2001")

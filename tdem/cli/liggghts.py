@@ -11,26 +11,16 @@ from __future__ import annotations
 import argparse
 import sys
 
+from .common import case_arguments, load_from_args
+
 __all__ = ["add_export_target", "add_import_command", "command_export_liggghts", "command_import_liggghts"]
-
-
-def _load_case(args):
-    """The case of ``CASE``/``--case PATH`` or ``--model NAME`` (exactly one), read as every
-    command reads it (:func:`tdem.cli.common.load_from_args`)."""
-    from .common import load_from_args
-
-    if getattr(args, "case", None) and getattr(args, "model", None):
-        raise ValueError("give a case file or --model NAME, not both")
-    if not getattr(args, "case", None) and not getattr(args, "model", None):
-        raise ValueError("give a case file (CASE / --case PATH) or --model NAME")
-    return load_from_args(args)
 
 
 def command_export_liggghts(args) -> int:
     """``tdem export liggghts CASE|--model NAME --out DIR``: the LIGGGHTS deck and its meshes."""
     from ..io.liggghts_export import write_deck
 
-    case = _load_case(args)
+    case = load_from_args(args)
     deck_path, deck = write_deck(case, args.out)
     for text in deck.warnings:
         print(f"warning: {text}", file=sys.stderr)
@@ -45,21 +35,10 @@ def command_import_liggghts(args) -> int:
     """``tdem import liggghts DUMP_FILES... --case CASE --out RUN_DIR``: a run folder."""
     from ..io.liggghts_import import import_liggghts
 
-    case = _load_case(args)
+    case = load_from_args(args)
     run_dir = import_liggghts(args.dump_files, case, args.out, progress=None if args.quiet else sys.stderr)
     print(f"{run_dir} (analyse it with: tdem analyze {run_dir})")
     return 0
-
-
-def _case_arguments(parser, positional: bool):
-    if positional:
-        parser.add_argument("case", metavar="CASE", nargs="?", help="case file (TOML)")
-    else:
-        parser.add_argument("--case", metavar="PATH", help="case file (TOML) the dumps were made from")
-    parser.add_argument("--model", metavar="NAME", help="a thesis scene instead: A..F or zhang2001")
-    parser.add_argument("--set", action="append", metavar="KEY=VALUE",
-                        help="override one case key, e.g. simulation.duration=0.5 (repeatable)")
-    parser.add_argument("--quick", action="store_true", help="the quick preset of the case")
 
 
 def add_export_target(export_subparsers) -> argparse.ArgumentParser:
@@ -67,7 +46,7 @@ def add_export_target(export_subparsers) -> argparse.ArgumentParser:
     ``add_subparsers`` returned); returns the new parser."""
     parser = export_subparsers.add_parser(
         "liggghts", help="the case as a LIGGGHTS input deck (in.tdem) with STL meshes, for a cluster")
-    _case_arguments(parser, positional=True)
+    case_arguments(parser, positional=True)
     parser.add_argument("--out", metavar="DIR", required=True, help="folder for in.tdem and meshes/")
     parser.set_defaults(handler=command_export_liggghts)
     return parser
@@ -91,7 +70,7 @@ def add_import_command(subparsers) -> argparse.ArgumentParser:
         "liggghts", help="LIGGGHTS dump custom files as a run folder (run.h5) for analyze/render/compare")
     parser.add_argument("dump_files", metavar="DUMP_FILES", nargs="+",
                         help="dump custom files (one per step or many steps each; patterns allowed)")
-    _case_arguments(parser, positional=False)
+    case_arguments(parser)  # the case the dumps were made from
     parser.add_argument("--out", metavar="RUN_DIR", required=True, help="the run folder to write")
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     parser.set_defaults(handler=command_import_liggghts)
