@@ -120,3 +120,10 @@ def test_reproduce_runs_skips_resumes_and_compares(tmp_path):
     third = reproduce(out, "--models", "A", *TINY, "--set", "simulation.duration=0.06")
     assert third.returncode == 1 and "another configuration" in third.stdout
     assert runs["A"].joinpath("run.h5").stat().st_mtime_ns == untouched
+
+    # the study grown by one seed (--seeds 2-2: seed 2 alone), published beside the earlier copies
+    fourth = reproduce(out, "--models", "A", "--seeds", "2-2", *TINY, "--publish", str(published))
+    assert fourth.returncode == 0, fourth.stderr
+    assert f"{out / 'model_A_quick-seed2'}: ran" in fourth.stdout and "seed1" not in fourth.stdout
+    grown = json.loads((published / "compare.json").read_text())
+    assert [(g["label"], sorted(g["seeds"])) for g in grown["groups"]] == [("model_A_quick", [1, 2]), ("model_B_quick", [1])]
