@@ -248,26 +248,34 @@ def rebuild_run_file(path: str | Path) -> list[str]:
     case, types or walls cannot be read is an OSError naming it."""
     path = Path(path)
     rebuilt = path.with_name(path.name + ".rebuilding")
-    dropped = []
-    with h5py.File(path, "r") as old, h5py.File(rebuilt, "w") as new:
-        for key, value in old.attrs.items():
-            new.attrs[key] = value
-        for name in ("case", "types", "walls"):
-            try:
-                old.copy(old[name], new, name=name)
-            except (KeyError, OSError) as error:
-                raise OSError(f"{path}: /{name} cannot be read ({error}); the file is damaged beyond "
-                              "what a resume can mend: run the case again") from None
-        snapshots = new.create_group("snapshots")
-        openable, dropped = _openable_snapshots(old)
-        for name, group in openable:
-            if group.attrs.get("complete", False) and _copied(old, group, snapshots, name):
-                continue
-            dropped.append(name)
-        final = old.get("final") if "final" in old else None
-        if final is not None and final.attrs.get("complete", False):
-            _copied(old, final, new, "final")
+    try:
+        with h5py.File(path, "r") as old, h5py.File(rebuilt, "w") as new:
+            dropped = _copy_readable(path, old, new)
+    except BaseException:
+        rebuilt.unlink(missing_ok=True)  # the damaged file stays as it was
+        raise
     os.replace(rebuilt, path)
+    return dropped
+
+
+def _copy_readable(path: Path, old: h5py.File, new: h5py.File) -> list[str]:
+    """:func:`rebuild_run_file`'s copy from ``old`` into ``new``; the names of the snapshots left out."""
+    for key, value in old.attrs.items():
+        new.attrs[key] = value
+    for name in ("case", "types", "walls"):
+        try:
+            old.copy(old[name], new, name=name)
+        except (KeyError, OSError) as error:
+            raise OSError(f"{path}: /{name} cannot be read ({error}); the file is damaged beyond "
+                          "what a resume can mend: run the case again") from None
+    snapshots = new.create_group("snapshots")
+    openable, dropped = _openable_snapshots(old)
+    for name, group in openable:
+        if not (group.attrs.get("complete", False) and _copied(old, group, snapshots, name)):
+            dropped.append(name)
+    final = old.get("final")
+    if final is not None and final.attrs.get("complete", False):
+        _copied(old, final, new, "final")
     return sorted(dropped)
 
 
