@@ -5,7 +5,7 @@ RunWriter the simulator uses; metadata-heavy for small beds, raw data for large 
 killed with SIGKILL after a random 0.2–1.5 s. Each killed file is opened, its snapshots sorted
 into complete, incomplete and dangling (a name whose group was never written), and a resume
 (``RunWriter.append``: rebuild, then one more snapshot) must leave a file whose every snapshot
-opens. Prints the counts.
+opens. Prints the counts; exits non-zero if a file did not open or resume whole.
 
     python bench/kill_writer.py --kills 40 --particles 1
     python bench/kill_writer.py --kills 30 --particles 5600
@@ -26,7 +26,8 @@ import numpy as np
 from tdem.io.run_folder import SNAPSHOT_FIELDS, RunFile, RunWriter
 
 VECTOR_FIELDS = ("position", "velocity", "angular_velocity")
-KILL_AFTER_S = (0.2, 1.5)  # s after the writer's first log line
+KILL_AFTER_S = (0.2, 1.5)  # s after the writer has made its run folder
+START_TIMEOUT_S = 60.0  # s for the child to start writing
 
 
 def state(particles: int) -> dict:
@@ -59,7 +60,10 @@ def main():
             run_dir = Path(scratch) / f"run{kill}"
             child = subprocess.Popen([sys.executable, __file__, "--child", str(run_dir), "--particles",
                                       str(args.particles)])
+            started = time.monotonic()
             while not (run_dir / "log.jsonl").exists():
+                if child.poll() is not None or time.monotonic() - started > START_TIMEOUT_S:
+                    sys.exit(f"the writer did not start (exit status {child.poll()})")
                 time.sleep(0.01)
             time.sleep(random.uniform(*KILL_AFTER_S))
             child.send_signal(signal.SIGKILL)
@@ -80,6 +84,8 @@ def main():
                 counts["resumed_whole"] += all(h5["snapshots"][name].attrs["complete"] for name in h5["snapshots"])
             shutil.rmtree(run_dir)
     print(counts)
+    if counts["file_unopenable"] or counts["resumed_whole"] != counts["kills"]:
+        sys.exit("a killed run.h5 did not open or did not resume whole")
 
 
 if __name__ == "__main__":

@@ -78,9 +78,14 @@ def _polygon_normal(points: np.ndarray) -> np.ndarray:
     return normal / length
 
 
-def _fan(points: np.ndarray, apex: int) -> list[tuple[int, int, int]]:
+def _sound_fan(points: np.ndarray, apex: int, normal: np.ndarray) -> list[tuple[int, int, int]] | None:
+    """The fan of triangles from corner ``apex``, or None where one of them is degenerate or
+    turns against the polygon's ``normal`` (a corner where the polygon is not convex)."""
     n = len(points)
-    return [(apex, (apex + k) % n, (apex + k + 1) % n) for k in range(1, n - 1)]
+    faces = [(apex, (apex + k) % n, (apex + k + 1) % n) for k in range(1, n - 1)]
+    if degenerate_faces(points, faces).size or np.any(_triangle_normals(points, np.array(faces)) @ normal <= 0.0):
+        return None
+    return faces
 
 
 def convex_polygon_plate(points: Sequence[Sequence[float]]) -> trimesh.Trimesh:
@@ -98,8 +103,9 @@ def convex_polygon_plate(points: Sequence[Sequence[float]]) -> trimesh.Trimesh:
         raise ValueError(f"polygon is not planar (a point is {off_plane.max():.3g} m off its plane)")
     n = len(points)
     for apex in range(n):
-        if degenerate_faces(points, _fan(points, apex)).size == 0:
-            return welded_mesh(points, _fan(points, apex))
+        faces = _sound_fan(points, apex, normal)
+        if faces is not None:
+            return welded_mesh(points, faces)
     centre = points.mean(axis=0)
     vertices = np.vstack([points, centre])
     faces = [(n, k, (k + 1) % n) for k in range(n)]

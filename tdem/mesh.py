@@ -27,8 +27,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .geometry.mesh_checks import WELD_TOLERANCE_M, degenerate_faces, weld
-
 # LIGGGHTS' fix mesh/surface "curvature" (degrees), written into exported decks: LIGGGHTS merges
 # the contacts of neighbouring triangles whose normals differ by less than this. tdem's own
 # contact rule needs no such tolerance (see the module docstring).
@@ -69,6 +67,8 @@ class WallMesh:
 def check_triangles(name: str, vertices: np.ndarray, faces: np.ndarray):
     """Raise :class:`MeshError` for an empty mesh or degenerate faces (the rule of
     ``geometry.mesh_checks``, which the builders follow too)."""
+    from .geometry.mesh_checks import degenerate_faces  # loads trimesh: not at start-up
+
     if len(faces) == 0:
         raise MeshError(f"mesh {name!r} has no triangles")
     degenerate = degenerate_faces(vertices, faces)
@@ -78,14 +78,18 @@ def check_triangles(name: str, vertices: np.ndarray, faces: np.ndarray):
 
 
 def wall_mesh(name: str, material: str, vertices, faces,
-              weld_tolerance: float = WELD_TOLERANCE_M,
+              weld_tolerance: float | None = None,
               curvature_deg: float = DEFAULT_CURVATURE_DEG, conducting: bool = False) -> WallMesh:
-    """Weld, check and build the contact topology of one wall mesh."""
+    """Weld (vertices closer than ``weld_tolerance`` m are one; default
+    ``geometry.mesh_checks.WELD_TOLERANCE_M``), check and build the contact topology of one wall
+    mesh."""
+    from .geometry.mesh_checks import WELD_TOLERANCE_M, weld  # loads trimesh: not at start-up
+
     finite = np.all(np.isfinite(np.asarray(vertices, dtype=np.float64)), axis=1)
     if not np.all(finite):
         raise MeshError(f"mesh {name!r}: vertex {int(np.argmin(finite))} has a non-finite coordinate "
                         f"({int((~finite).sum())} such vertices)")
-    vertices, faces = weld(vertices, faces, weld_tolerance)
+    vertices, faces = weld(vertices, faces, WELD_TOLERANCE_M if weld_tolerance is None else weld_tolerance)
     check_triangles(name, vertices, faces)
     corners = vertices[faces]
     cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])

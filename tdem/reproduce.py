@@ -1,10 +1,11 @@
 """``tdem reproduce``: the thesis' binary study (chapter 4) in one command.
 
-Every model (A–F by default) is run for every seed 1..N (or the seeds listed), one run folder per model and seed under
-``out_dir`` (``<case name>-seed<k>``, e.g. ``model_A-seed1`` or ``model_A_quick-seed1``); each run
-is analysed, then the runs are compared with the thesis (``compare.md``, ``compare.json``,
-``plots/`` in ``out_dir``, see :mod:`tdem.analysis.compare`): the thesis' Tables 2, 3, 4, 13 and 14
-regenerated, with our verdict on each of its conclusions.
+Every model (A–F by default) is run for every seed 1..N (or the seeds listed), one run folder
+per model and seed under ``out_dir`` (``<case name>-seed<k>``, e.g. ``model_A-seed1`` or
+``model_A_quick-seed1``); each run is analysed, then the runs (with the finished runs of other
+seeds of these models already in ``out_dir``) are compared with the thesis (``compare.md``,
+``compare.json``, ``plots/`` in ``out_dir``, see :mod:`tdem.analysis.compare`): the thesis'
+Tables 2, 3, 4, 13 and 14 regenerated, with our verdict on each of its conclusions.
 
 Run again, it picks up where it stopped: a folder whose ``/final`` says ``settled`` or
 ``completed`` is skipped, an interrupted one (``/final`` missing or ``interrupted``/``failed``, a
@@ -14,6 +15,8 @@ another configuration (other overrides) is refused rather than overwritten.
 """
 from __future__ import annotations
 
+import operator
+import re
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -62,23 +65,34 @@ def parse_models(text: str) -> list[str]:
     return models
 
 
-def parse_seeds(text: str) -> list[int]:
+SEEDS_PATTERN = re.compile(r"\d+(-\d+)?(,\d+(-\d+)?)*")
+
+
+def parse_seeds(text) -> list[int]:
     """"3" -> seeds 1..3 (N runs per model); a range or list picks seeds: "2-3" -> 2, 3;
-    "4,6" -> 4, 6; "1-2,5" -> 1, 2, 5 (a study grown in parts, or shared between machines)."""
-    text = text.replace(" ", "")
-    try:
-        if text.isdigit():
-            seeds = list(range(1, int(text) + 1))
-        else:
-            seeds = []
-            for part in text.split(","):
-                lo, _, hi = part.partition("-")
-                seeds += [seed for seed in range(int(lo), int(hi or lo) + 1) if seed not in seeds]
-    except ValueError:
-        raise ValueError(f"--seeds: {text!r} is not N, a range (2-3) or a list (4,6) of seeds") from None
+    "4,6" -> 4, 6; "1-2,5" -> 1, 2, 5 (a study grown in parts, or shared between machines). An
+    int is N; a list of ints is those seeds."""
+    if not isinstance(text, str):
+        try:
+            return parse_seeds(str(operator.index(text)))
+        except TypeError:
+            seeds = [operator.index(seed) for seed in text]
+            if not seeds or min(seeds) < 1:
+                raise ValueError(f"--seeds: seeds are 1 or more, got {seeds}") from None
+            return list(dict.fromkeys(seeds))
+    compact = "".join(text.split())
+    if not SEEDS_PATTERN.fullmatch(compact):
+        raise ValueError(f"--seeds: {text!r} is not N, a range (2-3) or a list (4,6) of seeds")
+    if compact.isdigit():
+        seeds = list(range(1, int(compact) + 1))
+    else:
+        seeds = []
+        for part in compact.split(","):
+            lo, _, hi = part.partition("-")
+            seeds += range(int(lo), int(hi or lo) + 1)
     if not seeds or min(seeds) < 1:
         raise ValueError(f"--seeds: {text!r} names no seed of 1 or more (N runs seeds 1..N)")
-    return seeds
+    return list(dict.fromkeys(seeds))
 
 
 def run_state(run_dir: Path) -> str:
@@ -193,15 +207,14 @@ def _say(progress: bool, line: str) -> None:
 def reproduce(models=THESIS_MODELS, seeds: int | list[int] = 1, quick: bool = False,
               out_dir: str | Path = DEFAULT_OUT, overrides: dict | None = None, progress: bool = True,
               cluster=None, arch: str = "cpu") -> dict:
-    """Run every model for seeds 1..``seeds`` (or the seeds listed) under ``out_dir``, then
-    compare these runs with the thesis. ``cluster``: a :class:`tdem.distribute.ClusterSpec` (None or one local worker:
+    """Run every model for seeds 1..``seeds`` (or the seeds listed: :func:`parse_seeds`) under
+    ``out_dir``, then compare them with the thesis, beside the finished runs of other seeds of
+    the same models already there. ``cluster``: a :class:`tdem.distribute.ClusterSpec` (None or one local worker:
     the runs one after another in this process, whose Taichi must be started). Returns
     {"runs": [RunOutcome], "comparison": path of compare.md or None, "markdown": its text}."""
     from .analysis import compare_runs
 
-    seeds = parse_seeds(str(seeds)) if isinstance(seeds, int) else list(seeds)
-    if not seeds or min(seeds) < 1:
-        raise ValueError(f"--seeds: seeds are 1 or more, got {seeds}")
+    seeds = parse_seeds(seeds)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     overrides = dict(overrides or {})
@@ -228,8 +241,16 @@ def reproduce(models=THESIS_MODELS, seeds: int | list[int] = 1, quick: bool = Fa
     usable = [outcome.run_dir for outcome in outcomes if outcome.usable]
     if not usable:
         return {"runs": outcomes, "comparison": None, "markdown": ""}
-    markdown = compare_runs(usable, out_dir=out_dir)
+    markdown = compare_runs(usable + _other_seeds(outcomes, usable, out_dir), out_dir=out_dir)
     return {"runs": outcomes, "comparison": out_dir / "compare.md", "markdown": markdown}
+
+
+def _other_seeds(outcomes, usable: list[Path], out_dir: Path) -> list[Path]:
+    """The finished, analysed runs in ``out_dir`` of the models of ``outcomes`` whose seeds this
+    call did not ask for (a study grown in parts: ``--seeds 3-3`` beside seeds 1 and 2)."""
+    prefixes = sorted({outcome.run_dir.name.rsplit("-seed", 1)[0] for outcome in outcomes})
+    return [folder for prefix in prefixes for folder in sorted(out_dir.glob(f"{prefix}-seed*"))
+            if folder not in usable and (folder / "analysis.json").is_file() and run_state(folder) == "finished"]
 
 
 # What a published study keeps of each run folder: enough for `tdem compare` to rebuild the

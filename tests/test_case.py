@@ -110,6 +110,17 @@ def test_unreadable_and_malformed_files_are_refused(tmp_path):
         load_case(broken)
 
 
+@pytest.mark.parametrize("command", [["check"], ["export", "liggghts", "--out", "deck"]])
+def test_a_case_given_twice_or_not_at_all_is_one_line_saying_how_to_give_it(command, tmp_path):
+    for source, said in (([], "give a case"), (["cases/examples/box_drop.toml", "--model", "F"], "give the case once"),
+                         (["cases/examples/box_drop.toml", "--case", "cases/model_A.toml"], "give the case once")):
+        arguments = [str(tmp_path / "deck") if argument == "deck" else argument for argument in command + source]
+        done = subprocess.run([sys.executable, "-m", "tdem.cli", *arguments], capture_output=True, text=True,
+                              cwd=Path(__file__).resolve().parents[1])
+        assert done.returncode == 1 and said in done.stderr and "PATH, --case PATH or --model NAME" in done.stderr
+        assert len(done.stderr.strip().splitlines()) == 1 and not (tmp_path / "deck").exists()
+
+
 def test_tdem_check_prints_the_time_step_and_fails_cleanly_on_a_bad_case(tmp_path):
     good = subprocess.run([sys.executable, "-m", "tdem.cli", "check", "cases/examples/box_drop.toml"],
                           capture_output=True, text=True)

@@ -194,9 +194,10 @@ def test_a_run_killed_mid_write_leaves_a_readable_file_that_resumes(tmp_path):
 
 def test_a_snapshot_name_left_dangling_by_a_kill_is_skipped_and_dropped_on_resume(tmp_path):
     """HDF5 is not journaled: kill -9 between two flushes can leave a name in /snapshots whose
-    group was never written ("addr overflow"; seen in CI), here a dangling link, and a group not
-    yet marked complete. Readers skip both; the resume rebuilds run.h5 from the complete
-    snapshots (their data bit for bit), says so in the log, and goes on numbering after them."""
+    group was never written ("addr overflow"; seen in CI), here a dangling link, and groups not
+    marked complete (a /final among them). Readers skip them; the resume rebuilds run.h5 from
+    the complete snapshots (their data bit for bit), names what it dropped in the log, and goes
+    on numbering after them."""
     writer = RunWriter(tmp_path, "killed", "", ["grain"], [0.01], [2500.0])
     rng = np.random.default_rng(7)
     states = [{name: rng.random((4, 3)) if name in ("position", "velocity", "angular_velocity")
@@ -204,13 +205,14 @@ def test_a_snapshot_name_left_dangling_by_a_kill_is_skipped_and_dropped_on_resum
     for index, state in enumerate(states):
         writer.snapshot(0.1 * index, 100 * index, state)
     writer.h5["snapshots"]["000003"] = h5py.SoftLink("/snapshots/never_written")
-    half = writer.h5["snapshots"].create_group("000004")
-    half.attrs["complete"] = False
-    writer.close()  # what a kill leaves: no /final
+    writer.h5["snapshots"].create_group("000004").attrs["complete"] = False
+    writer.h5["snapshots"].create_group("000005")  # killed before its first attribute
+    writer.h5.create_group("final")  # and before /final was marked complete
+    writer.close()
 
     with RunFile(tmp_path) as run:
         assert run.snapshot_names() == ["000000", "000001", "000002"]
-        assert run.snapshot_names(complete_only=False) == ["000000", "000001", "000002", "000004"]
+        assert run.snapshot_names(complete_only=False) == ["000000", "000001", "000002", "000004", "000005"]
     assert latest_state(tmp_path)["step"] == 200
     assert needs_rebuild(tmp_path / "run.h5")
 
@@ -218,14 +220,14 @@ def test_a_snapshot_name_left_dangling_by_a_kill_is_skipped_and_dropped_on_resum
     writer.snapshot(0.3, 300, states[0])
     writer.close()
     with h5py.File(tmp_path / "run.h5", "r") as h5:
-        assert list(h5["snapshots"]) == ["000000", "000001", "000002", "000003"]
+        assert list(h5["snapshots"]) == ["000000", "000001", "000002", "000003"] and "final" not in h5
         for name, state in zip(list(h5["snapshots"])[:3], states):
             assert all(np.array_equal(h5["snapshots"][name][field][()], state[field]) for field in SNAPSHOT_FIELDS)
         assert h5["snapshots/000003"].attrs["step"] == 300
         assert list(h5["types/name"].asstr()) == ["grain"]
     log = [json.loads(line) for line in (tmp_path / "log.jsonl").read_text().splitlines()]
     rebuilt = [record for record in log if "run_file_rebuilt" in record]
-    assert rebuilt == [{"run_file_rebuilt": {"dropped_snapshots": ["000003", "000004"]}}]
+    assert rebuilt == [{"run_file_rebuilt": {"dropped_snapshots": ["000003", "000004", "000005", "final"]}}]
 
 
 # ----------------------------------------------------------------------------- extreme cases

@@ -42,7 +42,8 @@ def test_seeds_are_a_count_or_the_seeds_of_a_range_or_list():
     assert parse_seeds("4,6") == [4, 6]
     assert parse_seeds("1-2,5,2") == [1, 2, 5]
     assert parse_seeds("3-3") == [3]
-    for bad in ("0", "two", "3-1", "-1", "0-2", ""):
+    assert parse_seeds(" 2 - 3 ") == [2, 3] and parse_seeds(3) == [1, 2, 3] and parse_seeds([4, 2]) == [4, 2]
+    for bad in ("0", "two", "3-1", "-1", "0-2", "", "2-", "1,,2", "+3", [0]):
         with pytest.raises(ValueError, match="--seeds"):
             parse_seeds(bad)
 
@@ -127,3 +128,5 @@ def test_reproduce_runs_skips_resumes_and_compares(tmp_path):
     assert f"{out / 'model_A_quick-seed2'}: ran" in fourth.stdout and "seed1" not in fourth.stdout
     grown = json.loads((published / "compare.json").read_text())
     assert [(g["label"], sorted(g["seeds"])) for g in grown["groups"]] == [("model_A_quick", [1, 2]), ("model_B_quick", [1])]
+    here = json.loads((out / "compare.json").read_text())  # the run folder's comparison keeps seed 1 too
+    assert [(g["label"], sorted(g["seeds"])) for g in here["groups"]] == [("model_A_quick", [1, 2])]

@@ -22,6 +22,9 @@ import numpy as np
 from .. import __version__
 
 SNAPSHOT_FIELDS = ("id", "type", "radius", "position", "velocity", "angular_velocity")
+# What h5py raises for metadata a killed writer left half-written, depending on which part it
+# meets first (a link to nowhere: KeyError; a truncated header: OSError, RuntimeError, ValueError).
+DAMAGED = (KeyError, OSError, RuntimeError, ValueError)
 
 
 class RunWriter:
@@ -183,7 +186,7 @@ class RunFile:
 
     def snapshot_names(self, complete_only: bool = True) -> list[str]:
         return [name for name, group in self.snapshot_groups().items()
-                if not complete_only or bool(group.attrs.get("complete", True))]
+                if not complete_only or bool(group.attrs.get("complete", False))]
 
     def has_final(self) -> bool:
         return "final" in self.h5
@@ -219,63 +222,89 @@ def _openable_snapshots(h5: h5py.File) -> tuple[list, list[str]]:
     snapshots = h5.get("snapshots", {})
     try:
         names = sorted(snapshots)
-    except (KeyError, OSError, RuntimeError) as error:
+    except DAMAGED as error:
         raise OSError(f"{h5.filename}: the list of snapshots cannot be read ({error}); the file is "
                       "damaged beyond what tdem can mend: run the case again") from None
     openable, dangling = [], []
     for name in names:
         try:
-            openable.append((name, snapshots[name]))
-        except (KeyError, OSError):  # HDF5's "addr overflow": a link to a group never written
+            group = snapshots[name]
+            group.attrs.get("complete")
+            openable.append((name, group))
+        except DAMAGED:  # HDF5's "addr overflow": a link to a group never written
             dangling.append(name)
     return openable, dangling
 
 
+def _final_state(h5: h5py.File) -> str:
+    """"absent", "complete" or "damaged" (there, but unreadable or not marked complete)."""
+    try:
+        if "final" not in h5:
+            return "absent"
+        return "complete" if h5["final"].attrs.get("complete", False) else "damaged"
+    except DAMAGED:
+        return "damaged"
+
+
 def needs_rebuild(path: str | Path) -> bool:
-    """Whether ``run.h5`` was left by a writer that did not close it: no ``/final`` (a closed run
-    always writes one, an interrupted run too), or a snapshot that is dangling or incomplete."""
-    with h5py.File(path, "r") as h5:
+    """Whether ``run.h5`` was left by a writer that did not close it: no complete ``/final`` (a
+    closed run always writes one, an interrupted run too), or a snapshot that is dangling or
+    incomplete."""
+    with open_run_file(path) as h5:
         openable, dangling = _openable_snapshots(h5)
-        return ("final" not in h5 or bool(dangling)
+        return (_final_state(h5) != "complete" or bool(dangling)
                 or not all(group.attrs.get("complete", False) for _, group in openable))
 
 
 def rebuild_run_file(path: str | Path) -> list[str]:
-    """Rewrite ``run.h5`` from what can be read of it (a run killed mid-write): its attributes,
-    case, types and walls, every complete snapshot under its own name and a complete ``/final``,
-    into a new file that then replaces it (``os.replace``: the old one stays until the new one is
-    whole). Returns the names of the snapshots left out (dangling or incomplete). A file whose
-    case, types or walls cannot be read is an OSError naming it."""
+    """Rewrite ``run.h5`` from what can be read of it (a run killed mid-write): its attributes and
+    every top-level part (case, types, walls, ...), every complete snapshot under its own name
+    and a complete ``/final``, into a new file that then replaces it (written to disk first, then
+    ``os.replace``: the old file stays until the new one is whole). Returns the names of the
+    snapshots left out (dangling or incomplete; ``final`` where it was damaged). A file whose
+    ``/case`` or ``/types`` cannot be read is an OSError naming it."""
     path = Path(path)
     rebuilt = path.with_name(path.name + ".rebuilding")
     try:
-        with h5py.File(path, "r") as old, h5py.File(rebuilt, "w") as new:
+        with open_run_file(path) as old, h5py.File(rebuilt, "w") as new:
             dropped = _copy_readable(path, old, new)
+        with open(rebuilt, "rb") as written:
+            os.fsync(written.fileno())
     except BaseException:
         rebuilt.unlink(missing_ok=True)  # the damaged file stays as it was
         raise
     os.replace(rebuilt, path)
+    folder = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(folder)  # the rename itself on disk
+    finally:
+        os.close(folder)
     return dropped
+
+
+# The parts of run.h5 without which a resumed run cannot go on (the case it runs, its types).
+ESSENTIAL_PARTS = ("case", "types")
 
 
 def _copy_readable(path: Path, old: h5py.File, new: h5py.File) -> list[str]:
     """:func:`rebuild_run_file`'s copy from ``old`` into ``new``; the names of the snapshots left out."""
     for key, value in old.attrs.items():
         new.attrs[key] = value
-    for name in ("case", "types", "walls"):
+    for name in [name for name in old if name not in ("snapshots", "final")]:
         try:
             old.copy(old[name], new, name=name)
-        except (KeyError, OSError) as error:
-            raise OSError(f"{path}: /{name} cannot be read ({error}); the file is damaged beyond "
-                          "what a resume can mend: run the case again") from None
+        except DAMAGED as error:
+            if name in ESSENTIAL_PARTS:
+                raise OSError(f"{path}: /{name} cannot be read ({error}); the file is damaged beyond "
+                              "what a resume can mend: run the case again") from None
     snapshots = new.create_group("snapshots")
     openable, dropped = _openable_snapshots(old)
     for name, group in openable:
         if not (group.attrs.get("complete", False) and _copied(old, group, snapshots, name)):
             dropped.append(name)
-    final = old.get("final")
-    if final is not None and final.attrs.get("complete", False):
-        _copied(old, final, new, "final")
+    final = _final_state(old)
+    if final == "damaged" or (final == "complete" and not _copied(old, old["final"], new, "final")):
+        dropped.append("final")
     return sorted(dropped)
 
 
@@ -285,7 +314,7 @@ def _copied(source: h5py.File, group, destination, name: str) -> bool:
     try:
         source.copy(group, destination, name=name)
         return True
-    except (KeyError, OSError):
+    except DAMAGED:
         if name in destination:
             del destination[name]
         return False
