@@ -274,12 +274,21 @@ def rebuild_run_file(path: str | Path) -> list[str]:
         rebuilt.unlink(missing_ok=True)  # the damaged file stays as it was
         raise
     os.replace(rebuilt, path)
-    folder = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(folder)  # the rename itself on disk
-    finally:
-        os.close(folder)
+    _sync_folder(path.parent)
     return dropped
+
+
+def _sync_folder(folder: Path):
+    """The folder's entries (a rename) on disk; where a folder cannot be opened (Windows) the
+    file system's own order stands."""
+    try:
+        descriptor = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(descriptor)
+    finally:
+        os.close(descriptor)
 
 
 # The parts of run.h5 without which a resumed run cannot go on (the case it runs, its types).
