@@ -241,7 +241,7 @@ def reproduce(models=THESIS_MODELS, seeds: int | list[int] = 1, quick: bool = Fa
     usable = [outcome.run_dir for outcome in outcomes if outcome.usable]
     if not usable:
         return {"runs": outcomes, "comparison": None, "markdown": ""}
-    markdown = compare_runs(usable + _other_seeds(outcomes, usable, out_dir), out_dir=out_dir)
+    markdown = compare_runs(sorted(usable + _other_seeds(outcomes, usable, out_dir)), out_dir=out_dir)
     return {"runs": outcomes, "comparison": out_dir / "compare.md", "markdown": markdown}
 
 
@@ -287,5 +287,5 @@ def publish(result: dict, target: str | Path) -> Path:
     earlier = [folder for folder in sorted(target.glob("*-seed*"))
                if folder not in copies and all((folder / name).is_file() for name in ("case.toml", "analysis.json"))]
     if copies or earlier:
-        compare_runs(copies + earlier, out_dir=target)
+        compare_runs(sorted(copies + earlier), out_dir=target)  # in name order, as `tdem compare TARGET/*/`
     return target
