@@ -204,14 +204,15 @@ def _say(progress: bool, line: str) -> None:
         print(line, file=sys.stderr, flush=True)
 
 
-def reproduce(models=THESIS_MODELS, seeds: int | list[int] = 1, quick: bool = False,
+def reproduce(models=THESIS_MODELS, seeds: int | str | list[int] = 1, quick: bool = False,
               out_dir: str | Path = DEFAULT_OUT, overrides: dict | None = None, progress: bool = True,
               cluster=None, arch: str = "cpu") -> dict:
     """Run every model for seeds 1..``seeds`` (or the seeds listed: :func:`parse_seeds`) under
     ``out_dir``, then compare them with the thesis, beside the finished runs of other seeds of
-    the same models already there. ``cluster``: a :class:`tdem.distribute.ClusterSpec` (None or one local worker:
-    the runs one after another in this process, whose Taichi must be started). Returns
-    {"runs": [RunOutcome], "comparison": path of compare.md or None, "markdown": its text}."""
+    the same models already there. ``cluster``: a :class:`tdem.distribute.ClusterSpec` (None or
+    one local worker: the runs one after another in this process, whose Taichi must be
+    started). Returns {"runs": [RunOutcome], "comparison": path of compare.md or None, "markdown":
+    its text}."""
     from .analysis import compare_runs
 
     seeds = parse_seeds(seeds)
@@ -249,8 +250,10 @@ def _other_seeds(outcomes, usable: list[Path], out_dir: Path) -> list[Path]:
     """The finished, analysed runs in ``out_dir`` of the models of ``outcomes`` whose seeds this
     call did not ask for (a study grown in parts: ``--seeds 3-3`` beside seeds 1 and 2)."""
     prefixes = sorted({outcome.run_dir.name.rsplit("-seed", 1)[0] for outcome in outcomes})
+    ours = {folder.resolve() for folder in usable}  # a worker's run folders are absolute paths
     return [folder for prefix in prefixes for folder in sorted(out_dir.glob(f"{prefix}-seed*"))
-            if folder not in usable and (folder / "analysis.json").is_file() and run_state(folder) == "finished"]
+            if folder.resolve() not in ours and (folder / "analysis.json").is_file()
+            and run_state(folder) == "finished"]
 
 
 # What a published study keeps of each run folder: enough for `tdem compare` to rebuild the

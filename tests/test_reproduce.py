@@ -48,6 +48,22 @@ def test_seeds_are_a_count_or_the_seeds_of_a_range_or_list():
             parse_seeds(bad)
 
 
+def test_a_grown_study_compares_each_finished_run_once_however_its_folder_is_named(tmp_path, monkeypatch):
+    """A Dask worker names its run folder by an absolute path, the output folder may be relative:
+    the other seeds' runs found there are the finished, analysed ones this call did not run."""
+    from tdem.reproduce import RunOutcome, _other_seeds
+
+    monkeypatch.chdir(tmp_path)
+    for seed, status in ((1, "completed"), (2, "settled"), (3, "interrupted")):
+        folder = Path("study") / f"model_A-seed{seed}"
+        folder.mkdir(parents=True)
+        (folder / "analysis.json").write_text("{}")
+        with h5py.File(folder / "run.h5", "w") as h5:
+            h5.create_group("final").attrs["status"] = status
+    ours = tmp_path / "study" / "model_A-seed1"
+    assert _other_seeds([RunOutcome("A", 1, ours, "ran")], [ours], Path("study")) == [Path("study/model_A-seed2")]
+
+
 def test_run_state_of_missing_and_cut_off_folders(tmp_path):
     assert run_state(tmp_path / "nothing") == "new"
     (tmp_path / "cut").mkdir()
