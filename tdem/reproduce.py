@@ -240,18 +240,17 @@ def reproduce(models=THESIS_MODELS, seeds: int | str | list[int] = 1, quick: boo
     usable = [outcome.run_dir for outcome in outcomes if outcome.usable]
     if not usable:
         return {"runs": outcomes, "comparison": None, "markdown": ""}
-    markdown = compare_runs(sorted(usable + _other_seeds(outcomes, usable, out_dir)), out_dir=out_dir)
+    markdown = compare_runs(usable + _other_seeds(outcomes, out_dir), out_dir=out_dir)
     return {"runs": outcomes, "comparison": out_dir / "compare.md", "markdown": markdown}
 
 
-def _other_seeds(outcomes, usable: list[Path], out_dir: Path) -> list[Path]:
-    """The finished, analysed runs in ``out_dir`` of the models of ``outcomes`` whose seeds this
-    call did not ask for (a study grown in parts: ``--seeds 3-3`` beside seeds 1 and 2)."""
+def _other_seeds(outcomes, out_dir: Path) -> list[Path]:
+    """The finished, analysed runs in ``out_dir`` of the models of ``outcomes``, including those
+    of seeds this call did not ask for (a study grown in parts: ``--seeds 3-3`` beside seeds 1
+    and 2); this call's own runs among them are counted once by :func:`tdem.analysis.compare.group_runs`."""
     prefixes = sorted({outcome.run_dir.name.rsplit("-seed", 1)[0] for outcome in outcomes})
-    ours = {folder.resolve() for folder in usable}  # a worker's run folders are absolute paths
-    return [folder for prefix in prefixes for folder in sorted(out_dir.glob(f"{prefix}-seed*"))
-            if folder.resolve() not in ours and (folder / "analysis.json").is_file()
-            and run_state(folder) == "finished"]
+    return [folder for prefix in prefixes for folder in out_dir.glob(f"{prefix}-seed*")
+            if (folder / "analysis.json").is_file() and run_state(folder) == "finished"]
 
 
 # What a published study keeps of each run folder: enough for `tdem compare` to rebuild the
@@ -285,8 +284,8 @@ def publish(result: dict, target: str | Path) -> Path:
                 shutil.copy2(outcome.run_dir / name, copy / name)
         write_compact_final(outcome.run_dir, copy / "final.npz")
         copies.append(copy)
-    earlier = [folder for folder in sorted(target.glob("*-seed*"))
-               if folder not in copies and all((folder / name).is_file() for name in ("case.toml", "analysis.json"))]
+    earlier = [folder for folder in target.glob("*-seed*")
+               if all((folder / name).is_file() for name in ("case.toml", "analysis.json"))]
     if copies or earlier:
-        compare_runs(sorted(copies + earlier), out_dir=target)  # in name order, as `tdem compare TARGET/*/`
+        compare_runs(copies + earlier, out_dir=target)
     return target

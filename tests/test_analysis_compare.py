@@ -87,6 +87,9 @@ def test_runs_of_a_model_with_different_seeds_are_grouped(seeded_runs, tmp_path)
     assert all(len(g.run_dirs) == 3 and sorted(g.seeds) == [1, 2, 3] for g in groups)
     for g in groups:  # complexity measured on the model's meshes: the thesis' numbers
         assert g.complexity_mm == pytest.approx(THESIS["models"][g.thesis_key]["complexity_mm"], abs=0.05)
+    backwards = group_runs([folder.resolve() for folder in reversed(seeded_runs)])  # another order and spelling
+    assert [[d.resolve() for d in g.run_dirs] for g in backwards] == [[d.resolve() for d in g.run_dirs] for g in groups]
+    assert [g.analyses for g in backwards] == [g.analyses for g in groups]  # so the same means, to the bit
     other = write_synthetic_run(tmp_path / "model_A-long", "A", 9, 0.0, duration=20.0)
     labels = sorted(g.label for g in group_runs(seeded_runs[:3] + [other]))
     assert labels == ["model_A #1", "model_A #2"]  # another duration: another group

@@ -50,18 +50,24 @@ def test_seeds_are_a_count_or_the_seeds_of_a_range_or_list():
 
 def test_a_grown_study_compares_each_finished_run_once_however_its_folder_is_named(tmp_path, monkeypatch):
     """A Dask worker names its run folder by an absolute path, the output folder may be relative:
-    the other seeds' runs found there are the finished, analysed ones this call did not run."""
+    the runs found there are the finished, analysed ones, and this call's own run among them is
+    compared once."""
+    from tdem.analysis.compare import group_runs
     from tdem.reproduce import RunOutcome, _other_seeds
 
     monkeypatch.chdir(tmp_path)
     for seed, status in ((1, "completed"), (2, "settled"), (3, "interrupted")):
         folder = Path("study") / f"model_A-seed{seed}"
         folder.mkdir(parents=True)
-        (folder / "analysis.json").write_text("{}")
+        (folder / "analysis.json").write_text('{"case_name": "model_A"}')
+        (folder / "case.toml").write_text(f'[simulation]\nname = "model_A"\nseed = {seed}\n')
         with h5py.File(folder / "run.h5", "w") as h5:
             h5.create_group("final").attrs["status"] = status
     ours = tmp_path / "study" / "model_A-seed1"
-    assert _other_seeds([RunOutcome("A", 1, ours, "ran")], [ours], Path("study")) == [Path("study/model_A-seed2")]
+    found = _other_seeds([RunOutcome("A", 1, ours, "ran")], Path("study"))
+    assert sorted(found) == [Path("study/model_A-seed1"), Path("study/model_A-seed2")]
+    (group,) = group_runs([ours] + found)
+    assert group.seeds == (1, 2)
 
 
 def test_run_state_of_missing_and_cut_off_folders(tmp_path):

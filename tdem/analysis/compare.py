@@ -116,16 +116,17 @@ def _case_without_seed(case: dict) -> str:
 
 
 def group_runs(run_dirs, recompute: bool = False, thesis_tables: dict | None = None) -> list[RunGroup]:
-    """Group run folders by case up to the seed; the same folder given twice counts once.
-    Groups are ordered by complexity, then label."""
+    """Group run folders by case up to the seed; the same folder given twice (even by two
+    spellings of its path) counts once. A group's members are in the order of their resolved
+    paths, so that means and spreads do not change in their last bits with the order the folders
+    were given in. Groups are ordered by complexity, then label."""
     tables = thesis_tables or load_thesis_tables()
     by_case: dict[str, list[tuple[Path, dict, dict]]] = {}
-    seen = set()
-    for run_dir in run_dirs:
-        run_dir = Path(run_dir)
-        if run_dir.resolve() in seen:
-            continue
-        seen.add(run_dir.resolve())
+    given_as: dict[Path, Path] = {}
+    for run_dir in map(Path, run_dirs):
+        given_as.setdefault(run_dir.resolve(), run_dir)
+    for resolved in sorted(given_as):
+        run_dir = given_as[resolved]
         case = read_case_resolved(run_dir)
         analysis = load_analysis(run_dir, recompute)
         by_case.setdefault(_case_without_seed(case), []).append((run_dir, case, analysis))
