@@ -2,7 +2,21 @@
 test fixture; :func:`ensure_taichi` starts the CPU backend with defaults when nobody did."""
 from __future__ import annotations
 
+import os
+import sys
+import time
+from pathlib import Path
+
 _started: dict | None = None
+
+# Taichi 1.7 guards its offline cache's index with a lock file that it creates (O_EXCL) and
+# removes around each read or write of the index, milliseconds at start-up and at exit. A
+# process killed in between (kill -9, the out-of-memory killer, a batch job's wall time) leaves
+# the file behind, and from then on every process fails to take the lock after 0.2 s ("Lock
+# .../ticache.lock failed"), so it reads no cache, compiles every kernel again (about 10 s of a
+# small run's start-up) and saves nothing: a silent slowdown of every later run.
+TAICHI_CACHE_LOCK_NAME = "ticache.lock"  # Taichi's kMetadataLockName
+STALE_TAICHI_CACHE_LOCK_S = 60.0  # far beyond the longest time Taichi holds it (writing the index)
 
 
 def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = False,
@@ -36,6 +50,10 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = Fal
         options["cpu_max_num_threads"] = int(threads)
     if not debug:
         _lighter_source_positions()
+    from taichi.lang import impl
+
+    clear_stale_cache_lock(Path(os.environ.get("TI_OFFLINE_CACHE_FILE_PATH")
+                                or impl.default_cfg().offline_cache_file_path))
     ti.init(**options)
     if arch == "gpu" and ti.lang.impl.current_cfg().arch != ti.cuda:
         ti.reset()
@@ -43,6 +61,32 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = Fal
                            "run with --arch cpu")
     _started = wanted
     return _started
+
+
+def clear_stale_cache_lock(cache_dir: Path, stale_after_s: float = STALE_TAICHI_CACHE_LOCK_S) -> bool:
+    """Remove Taichi's cache lock in ``cache_dir`` when it is older than ``stale_after_s`` seconds
+    (left by a killed process: see :data:`STALE_TAICHI_CACHE_LOCK_S`); say so on stderr. tdem's
+    processes check and remove it one at a time (an advisory lock on a file beside it), so that
+    none removes a lock another has just taken. Returns whether a lock was removed."""
+    lock = Path(cache_dir) / TAICHI_CACHE_LOCK_NAME
+    if not lock.exists():
+        return False
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: leave Taichi's lock to Taichi
+        return False
+    try:
+        with open(lock.with_name(lock.name + ".tdem-check"), "a") as guard:
+            fcntl.flock(guard, fcntl.LOCK_EX)
+            age_s = time.time() - lock.stat().st_mtime
+            if age_s <= stale_after_s:
+                return False
+            lock.unlink()
+    except OSError:  # gone meanwhile, or a cache folder we may not write: Taichi will say so
+        return False
+    print(f"tdem: removed {lock}, left {age_s / 60.0:.0f} min ago by a process that was killed; "
+          "Taichi's compiled kernels load from its cache again", file=sys.stderr, flush=True)
+    return True
 
 
 def _lighter_source_positions():

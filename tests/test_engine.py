@@ -67,3 +67,35 @@ def test_checking_and_exporting_a_case_loads_no_taichi(tmp_path):
              "print('taichi' in sys.modules)\n")
     output = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
     assert output.strip().splitlines()[-1] == "False"
+
+
+def test_a_cache_lock_left_by_a_killed_process_no_longer_costs_every_later_run_its_compiled_kernels(tmp_path):
+    """Taichi's offline cache lock is a bare file; one left by a killed process made every later
+    process read no cache and save none. A process of tdem removes it once it is stale (and only
+    then), so its kernels are saved to the cache again."""
+    import os
+    import subprocess
+    import sys
+    import time
+
+    from tdem.runtime import STALE_TAICHI_CACHE_LOCK_S, TAICHI_CACHE_LOCK_NAME, clear_stale_cache_lock
+
+    fresh = tmp_path / "fresh"
+    fresh.mkdir()
+    (fresh / TAICHI_CACHE_LOCK_NAME).touch()  # a lock a live process holds now: left alone
+    assert not clear_stale_cache_lock(fresh) and (fresh / TAICHI_CACHE_LOCK_NAME).exists()
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    left = cache / TAICHI_CACHE_LOCK_NAME
+    left.touch()
+    killed_at = time.time() - 2 * STALE_TAICHI_CACHE_LOCK_S
+    os.utime(left, (killed_at, killed_at))
+    probe = ("import taichi as ti\nfrom tdem.runtime import init_taichi\ninit_taichi()\n"
+             "x = ti.field(ti.f64, shape=4)\n@ti.kernel\ndef fill():\n    for i in x:\n        x[i] = i\n"
+             "fill()\nassert x.to_numpy().sum() == 6.0\n")
+    (tmp_path / "probe.py").write_text(probe)  # Taichi reads a kernel's source from its file
+    done = subprocess.run([sys.executable, str(tmp_path / "probe.py")], capture_output=True, text=True, timeout=120,
+                          env={**os.environ, "TI_OFFLINE_CACHE_FILE_PATH": str(cache)})
+    assert done.returncode == 0, done.stderr
+    assert f"removed {left}" in done.stderr and "failed" not in done.stderr
+    assert not left.exists() and list(cache.glob("*.tic")), "the kernel was not saved to the cache"
