@@ -137,6 +137,16 @@ def test_a_run_folder_lock_waits_for_a_live_holder_and_takes_over_a_dead_ones(tm
     with RunLock(run_dir) as lock:
         assert lock.holder()["token"] == lock.token
     assert time.monotonic() - started < 5
+    # and so is one whose holder was killed and not yet reaped by its parent (a zombie)
+    killed = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    (run_dir / LOCK_FILE).write_text(f'{{"host": "{socket.gethostname()}", "pid": {killed.pid}, "token": "old"}}')
+    killed.kill()
+    time.sleep(0.5)  # dead, still in the process table
+    started = time.monotonic()
+    with RunLock(run_dir) as lock:
+        assert lock.holder()["token"] == lock.token
+    assert time.monotonic() - started < 5
+    killed.wait()
 
 
 def test_cluster_settings_are_checked_before_anything_starts(tmp_path):

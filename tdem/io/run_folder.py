@@ -498,7 +498,6 @@ class RunLock:
             return None
 
     def is_stale(self, holder: dict) -> bool:
-        import os
         import socket
         import time
 
@@ -510,10 +509,8 @@ class RunLock:
             return True
         if holder.get("host") == socket.gethostname():
             try:
-                os.kill(int(holder["pid"]), 0)
-            except ProcessLookupError:
-                return True
-            except (PermissionError, KeyError, ValueError, TypeError):
+                return _process_is_gone(int(holder["pid"]))
+            except (KeyError, ValueError, TypeError):
                 return False
         return False
 
@@ -539,6 +536,25 @@ class RunLock:
             stale.unlink(missing_ok=True)
         except FileNotFoundError:
             pass
+
+
+def _process_is_gone(pid: int) -> bool:
+    """Whether process ``pid`` of this machine has ended: it does not exist, or it is a zombie
+    (killed, and not yet reaped by its parent: a test's ``Popen``, a batch system's shell) and so
+    runs nothing. Unknown (another user's process) counts as running."""
+    import os
+
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:
+        return False
+    try:  # Linux: the state after the command's closing parenthesis in /proc/PID/stat
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return False
+    return state in ("Z", "X")
 
 
 def case_from_final(case, run_dir: str | Path):
