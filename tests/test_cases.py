@@ -147,13 +147,14 @@ def test_the_quick_model_F_pour_forms_a_settled_bed_of_several_layers_in_its_con
     stops by itself on the settling criterion long before its 8 s bound, and what lies there is
     a bed, not a layer: more than four large diameters deep, the large spheres touching
     more than six others on average (a single layer on the floor: CN ≈ 0.1) and the small ones
-    lower than the large ones (they percolate). At stiffness_scale = 2e-4 (2.2 times fewer steps
-    than the quick variant's 1e-3) to keep the suite short: this checks the pipeline and the bed;
-    the stiffness study checks what the stiffness changes."""
+    lower than the large ones (they percolate). At stiffness_scale = 1e-4 (3.2 times fewer steps
+    than the quick variant's 1e-3, the step going as G^-1/2; overlaps up to 1.5 % of a diameter)
+    to keep the suite short: this checks the pipeline and the bed; the stiffness study checks
+    what the stiffness changes."""
     out = tmp_path / "run"
     result = subprocess.run(TDEM + ["simulate", "--model", "F", "--quick", "--out", str(out), "--no-analysis",
                                     "--set", "output.snapshot_interval=0",
-                                    "--set", "simulation.stiffness_scale=2e-4"], capture_output=True, text=True)
+                                    "--set", "simulation.stiffness_scale=1e-4"], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     run = read_run(out)
     with h5py.File(out / "run.h5", "r") as h5:
