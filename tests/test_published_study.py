@@ -18,7 +18,7 @@ PUBLISHED = Path(__file__).resolve().parents[1] / "docs" / "reproduce"
 # Each published study and the runs it must hold: every model at the former stiffness_scale 1e-3,
 # and the study at the shipped 1e-2 as far as it has been run (published in parts).
 # (folder, runs at least, the stiffness_scale of each)
-STUDIES = {"stiffness_1e-3": (PUBLISHED, 18, 1e-3), "stiffness_1e-2": (PUBLISHED / "stiffness_1e-2", 14, 1e-2)}
+STUDIES = {"stiffness_1e-3": (PUBLISHED, 18, 1e-3), "stiffness_1e-2": (PUBLISHED / "stiffness_1e-2", 15, 1e-2)}
 RUNS = sorted(run for folder, _, _ in STUDIES.values() for run in folder.glob("model_*-seed*"))
 # Where each study's verdicts are shown as its summary.md writes them (its per-model table: the README)
 SHOWN_VERDICTS = {"stiffness_1e-2": "README.md", "stiffness_1e-3": "docs/reproduce/README.md"}
