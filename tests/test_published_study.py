@@ -1,7 +1,7 @@
 """The published studies (docs/reproduce at the former stiffness, docs/reproduce/stiffness_1e-2
 at the shipped one) rebuild from their own copies: `tdem compare` on the committed run folders
 (case.toml, analysis.json) gives the committed comparison, every number and verdict of it, the
-README (and docs/reproduce) show its summary as written, and each committed bed is the one its
+README (or docs/reproduce) shows its summary as written, and each committed bed is the one its
 analysis describes; so do the stiffness certifications (docs/study/*_certify), whose
 recommendation is the shipped setting, and the tables beside LIGGGHTS."""
 import json
@@ -18,10 +18,10 @@ PUBLISHED = Path(__file__).resolve().parents[1] / "docs" / "reproduce"
 # Each published study and the runs it must hold: every model at the former stiffness_scale 1e-3,
 # and the study at the shipped 1e-2 as far as it has been run (published in parts).
 # (folder, runs at least, the stiffness_scale of each)
-STUDIES = {"stiffness_1e-3": (PUBLISHED, 18, 1e-3), "stiffness_1e-2": (PUBLISHED / "stiffness_1e-2", 15, 1e-2)}
+STUDIES = {"stiffness_1e-3": (PUBLISHED, 18, 1e-3), "stiffness_1e-2": (PUBLISHED / "stiffness_1e-2", 16, 1e-2)}
 RUNS = sorted(run for folder, _, _ in STUDIES.values() for run in folder.glob("model_*-seed*"))
-# Where each study's verdicts are shown as its summary.md writes them (its per-model table: the README)
-SHOWN_VERDICTS = {"stiffness_1e-2": "README.md", "stiffness_1e-3": "docs/reproduce/README.md"}
+# Where each study's verdicts and per-model table are shown as its summary.md writes them
+SHOWN_ON = {"stiffness_1e-2": "README.md", "stiffness_1e-3": "docs/reproduce/README.md"}
 
 
 def _without_paths(comparison: dict) -> dict:
@@ -41,13 +41,13 @@ def test_the_published_comparison_rebuilds_from_the_published_runs(study, tmp_pa
     rebuilt = _without_paths(json.loads((tmp_path / "compare.json").read_text()))
     committed = _without_paths(json.loads((folder / "compare.json").read_text()))
     assert rebuilt == committed
-    # and the README shows its verdicts and tables as the comparison writes them
+    # and its page shows its verdicts and tables as the comparison writes them
     summary = (tmp_path / "summary.md").read_text()
     assert summary == (folder / "summary.md").read_text()
     verdicts, models = summary.split("\n\n")[:2]
-    for table, page in ((verdicts, SHOWN_VERDICTS[study]), (models, "README.md")):
-        text = (PUBLISHED.parents[1] / page).read_text()
-        assert [line for line in table.splitlines() if line not in text] == [], page
+    text = (PUBLISHED.parents[1] / SHOWN_ON[study]).read_text()
+    for table in (verdicts, models):
+        assert [line for line in table.splitlines() if line not in text] == [], SHOWN_ON[study]
 
 
 @pytest.mark.parametrize("run", RUNS, ids=lambda run: f"{run.parent.name}/{run.name}")
