@@ -240,11 +240,11 @@ def reproduce(models=THESIS_MODELS, seeds: int | str | list[int] = 1, quick: boo
     usable = [outcome.run_dir for outcome in outcomes if outcome.usable]
     if not usable:
         return {"runs": outcomes, "comparison": None, "markdown": ""}
-    markdown = compare_runs(usable + _other_seeds(outcomes, out_dir), out_dir=out_dir)
+    markdown = compare_runs(usable + _finished_runs_of_models(outcomes, out_dir), out_dir=out_dir)
     return {"runs": outcomes, "comparison": out_dir / "compare.md", "markdown": markdown}
 
 
-def _other_seeds(outcomes, out_dir: Path) -> list[Path]:
+def _finished_runs_of_models(outcomes, out_dir: Path) -> list[Path]:
     """The finished, analysed runs in ``out_dir`` of the models of ``outcomes``, including those
     of seeds this call did not ask for (a study grown in parts: ``--seeds 3-3`` beside seeds 1
     and 2); this call's own runs among them are counted once by :func:`tdem.analysis.compare.group_runs`."""
@@ -273,7 +273,6 @@ def publish(result: dict, target: str | Path) -> Path:
     from .io.run_folder import write_compact_final
 
     target = Path(target)
-    copies = []
     for outcome in result["runs"]:
         if not outcome.usable:
             continue
@@ -283,9 +282,8 @@ def publish(result: dict, target: str | Path) -> Path:
             if (outcome.run_dir / name).is_file():
                 shutil.copy2(outcome.run_dir / name, copy / name)
         write_compact_final(outcome.run_dir, copy / "final.npz")
-        copies.append(copy)
-    earlier = [folder for folder in target.glob("*-seed*")
-               if all((folder / name).is_file() for name in ("case.toml", "analysis.json"))]
-    if copies or earlier:
-        compare_runs(copies + earlier, out_dir=target)
+    published = [folder for folder in target.glob("*-seed*")  # this call's copies and earlier ones
+                 if all((folder / name).is_file() for name in ("case.toml", "analysis.json"))]
+    if published:
+        compare_runs(published, out_dir=target)
     return target

@@ -53,7 +53,7 @@ def test_a_grown_study_compares_each_finished_run_once_however_its_folder_is_nam
     the runs found there are the finished, analysed ones, and this call's own run among them is
     compared once."""
     from tdem.analysis.compare import group_runs
-    from tdem.reproduce import RunOutcome, _other_seeds
+    from tdem.reproduce import RunOutcome, _finished_runs_of_models
 
     monkeypatch.chdir(tmp_path)
     for seed, status in ((1, "completed"), (2, "settled"), (3, "interrupted")):
@@ -64,7 +64,7 @@ def test_a_grown_study_compares_each_finished_run_once_however_its_folder_is_nam
         with h5py.File(folder / "run.h5", "w") as h5:
             h5.create_group("final").attrs["status"] = status
     ours = tmp_path / "study" / "model_A-seed1"
-    found = _other_seeds([RunOutcome("A", 1, ours, "ran")], Path("study"))
+    found = _finished_runs_of_models([RunOutcome("A", 1, ours, "ran")], Path("study"))
     assert sorted(found) == [Path("study/model_A-seed1"), Path("study/model_A-seed2")]
     (group,) = group_runs([ours] + found)
     assert group.seeds == (1, 2)
