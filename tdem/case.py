@@ -94,7 +94,7 @@ SIMULATION_KEYS = {
     "accept_time_step_beyond_rayleigh_time": Key("bool", False),
     "stiffness_scale": Key("float", 1.0, _positive),
     "gravity": Key("vec3", [0.0, 0.0, -STANDARD_GRAVITY]),
-    "seed": Key("int", 1),
+    "seed": Key("int", 1, _non_negative),  # numpy.random.default_rng takes no negative seed
     "domain_min": Key("vec3"),
     "domain_max": Key("vec3"),
     "stop_when_settled": Key("bool", False),

@@ -62,6 +62,7 @@ def test_a_valid_case_resolves_with_defaults_filled_in():
     (lambda raw: raw["material"][0].update(poisson_ratio=0.5), "poisson_ratio", "[0.0, 0.5)"),
     (lambda raw: raw["material"][0].update(poisson_ratio=-0.1), "poisson_ratio", "[0.0, 0.5)"),
     (lambda raw: raw["interaction"][0].update(friction=-0.1), "friction", "must be >= 0"),
+    (lambda raw: raw["simulation"].update(seed=-1), "[simulation].seed", "must be >= 0"),  # found by the fuzz test
     (lambda raw: raw["particle_type"][0].update(material="glass"), "material", "no [[material]] named 'glass'"),
     (lambda raw: raw["wall"][0].update(material="glass"), "material", "no [[material]] named 'glass'"),
     (lambda raw: raw["interaction"][1].update(materials=["steel", "glas"]), "materials", "'glas'"),
