@@ -18,7 +18,7 @@ PUBLISHED = Path(__file__).resolve().parents[1] / "docs" / "reproduce"
 # Each published study and the runs it must hold: every model at the former stiffness_scale 1e-3,
 # and the study at the shipped 1e-2 as far as it has been run (published in parts).
 # (folder, runs at least, the stiffness_scale of each)
-STUDIES = {"stiffness_1e-3": (PUBLISHED, 18, 1e-3), "stiffness_1e-2": (PUBLISHED / "stiffness_1e-2", 16, 1e-2)}
+STUDIES = {"stiffness_1e-3": (PUBLISHED, 18, 1e-3), "stiffness_1e-2": (PUBLISHED / "stiffness_1e-2", 18, 1e-2)}
 RUNS = sorted(run for folder, _, _ in STUDIES.values() for run in folder.glob("model_*-seed*"))
 # Where each study's verdicts and per-model table are shown as its summary.md writes them
 SHOWN_ON = {"stiffness_1e-2": "README.md", "stiffness_1e-3": "docs/reproduce/README.md"}
@@ -34,7 +34,7 @@ def _without_paths(comparison: dict) -> dict:
 def test_the_published_comparison_rebuilds_from_the_published_runs(study, tmp_path):
     folder, least_runs, stiffness_scale = STUDIES[study]
     runs = sorted(folder.glob("model_*-seed*"))
-    assert len(runs) >= least_runs, "three seeds of each model run so far"
+    assert len(runs) >= least_runs, "three seeds of each of the six models"
     assert {tomllib.loads((run / "case.toml").read_text())["simulation"]["stiffness_scale"] for run in runs} == {
         stiffness_scale}
     compare_runs(runs, out_dir=tmp_path)
