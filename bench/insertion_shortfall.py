@@ -9,9 +9,13 @@ script runs the quick Model A with each tdem rule and in LIGGGHTS 3.8 (the same 
 ``bench/liggghts_study.py``), several seeds each, and prints each group's mean ± sd of the small
 and large spheres' mean height, CN and Lacey index, with how many large spheres were in at the
 nominal end of insertion (count / rate); also tdem with LIGGGHTS' tangential-history rule on
-top (``history_rotation = "project"``). Runs already there are reused.
+top (``history_rotation = "project"``). Runs already there are reused; ``--merge FILE`` adds the
+runs of an earlier ``shortfall.json`` (made with other seeds) to each group, so a published table
+gains seeds without its run folders:
 
     python bench/insertion_shortfall.py --seeds 1 2 3 --out runs/shortfall [--set contact.history_rotation=project]
+    python bench/insertion_shortfall.py --seeds 4 5 6 --out runs/shortfall \
+        --merge docs/reproduce/liggghts/shortfall/shortfall.json
 """
 from __future__ import annotations
 
@@ -93,6 +97,8 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, default=Path("runs/shortfall"))
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="also for every run (tdem and LIGGGHTS)")
+    parser.add_argument("--merge", type=Path, metavar="FILE",
+                        help="an earlier shortfall.json whose runs (other seeds) join each group")
     args = parser.parse_args(argv)
     case = load_case(case_path_for_model(MODEL), quick=True)
     large = next(insertion for insertion in case.insertions if insertion.particle_type == "large")
@@ -108,7 +114,9 @@ def main(argv=None) -> int:
             tdem_run(args.out / f"skip_project-seed{seed}", seed,
                      args.set + SKIP_BOTH_STREAMS + ["contact.history_rotation=project"]))
         groups["LIGGGHTS 3.8"].append(liggghts_run(MODEL, seed, args.out / "liggghts", True, overrides, 1))
-    table = {group: [quantities(run, nominal_end_s) for run in runs] for group, runs in groups.items()}
+    earlier = json.loads(args.merge.read_text()) if args.merge else {}
+    table = {group: earlier.get(group, []) + [quantities(run, nominal_end_s) for run in runs]
+             for group, runs in groups.items()}
     text = markdown(table)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "shortfall.md").write_text(text)

@@ -123,4 +123,4 @@ def test_the_published_shortfall_table_marks_what_the_spread_rule_marks():
 
     per_seed = json.loads((LIGGGHTS / "shortfall" / "shortfall.json").read_text())
     assert markdown(per_seed) == (LIGGGHTS / "shortfall" / "shortfall.md").read_text()
-    assert all(len(runs) == 3 for runs in per_seed.values())
+    assert all(len(runs) == 6 for runs in per_seed.values())  # seeds 1-6 of each rule and LIGGGHTS
