@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/
 STEPS = 2000
 WARMUP_STEPS = 300
 # (particles wanted) -> (columns, layers) of the fcc bed
-BEDS = {10000: (23, 20), 50000: (40, 32), 200000: (63, 51)}
+BEDS = {2000: (10, 20), 5000: (16, 20), 10000: (23, 20), 50000: (40, 32), 200000: (63, 51)}
 
 
 def measure(size: int, threads: int, steps: int, walls: str, arch: str = "cpu") -> dict:

@@ -33,8 +33,11 @@ SETTLED_FRACTION = 0.995
 SETTLED_MAX_SPEED = 0.1  # m/s
 # Below this many particles a run uses one thread and many steps per kernel launch: a parallel
 # kernel launch costs ~80 µs on the 2-core reference machine, more than the work it splits.
-# With one CPU thread every scene does.
-SERIAL_BELOW_PARTICLES = 1000
+# Measured there (bench/throughput.py, settled bed, ns per particle-step, one thread / two):
+# 332 / 591 at 1810 particles, 439 / 457 at 4810, 758 / 729 at 10 130; the quick Model F pour
+# (1680) 104 s on the serial path against 236 s with two threads above 1000. With one CPU
+# thread every scene does.
+SERIAL_BELOW_PARTICLES = 3000
 # At most this many particle-steps per single-thread launch (about a second): Ctrl-C and SIGTERM
 # are handled between launches.
 SERIAL_PARTICLE_STEPS_PER_LAUNCH = 2_000_000
