@@ -6,7 +6,7 @@ below and 4 above (4 contacts per particle, counted once per pair) and has 4 mor
 in its layer at zero overlap. After a warm-up (compilation, elastic sag), STEPS steps at 0.2 T_R
 are timed. Each (size, threads) runs in its own process, since Taichi starts once per process.
 
-    python bench/throughput.py                 # 10k, 50k and 200k, 1 and 2 threads
+    python bench/throughput.py                 # 10k, 50k and 200k (--sizes also takes 2000, 5000), 1 and 2 threads
     python bench/throughput.py --sizes 10000 --threads 2 --repeats 3 --walls plane mesh
     python bench/throughput.py --arch gpu --sizes 50000 200000 --threads 1   # CUDA
 """
@@ -56,7 +56,7 @@ def measure(size: int, threads: int, steps: int, walls: str, arch: str = "cpu") 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--sizes", type=int, nargs="+", default=sorted(BEDS), choices=sorted(BEDS))
+    parser.add_argument("--sizes", type=int, nargs="+", default=[10000, 50000, 200000], choices=sorted(BEDS))
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--steps", type=int, default=STEPS)
     parser.add_argument("--repeats", type=int, default=1, help="processes per configuration (median)")
