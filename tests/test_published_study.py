@@ -15,8 +15,8 @@ from tdem.analysis import compare_runs
 from tdem.case import case_path_for_model, load_case, tomllib
 
 PUBLISHED = Path(__file__).resolve().parents[1] / "docs" / "reproduce"
-# Each published study and the runs it must hold: every model at the former stiffness_scale 1e-3,
-# and the study at the shipped 1e-2 as far as it has been run (published in parts).
+# Each published study and the runs it must hold: every model with three seeds, at the former
+# stiffness_scale 1e-3 and at the shipped 1e-2 (the latter published in parts).
 # (folder, runs at least, the stiffness_scale of each)
 STUDIES = {"stiffness_1e-3": (PUBLISHED, 18, 1e-3), "stiffness_1e-2": (PUBLISHED / "stiffness_1e-2", 18, 1e-2)}
 RUNS = sorted(run for folder, _, _ in STUDIES.values() for run in folder.glob("model_*-seed*"))
