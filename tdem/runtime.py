@@ -21,13 +21,18 @@ STALE_TAICHI_CACHE_LOCK_S = 60.0  # far beyond the longest time Taichi holds it 
 
 def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = False,
                 kernel_profiler: bool = False) -> dict:
-    """Start Taichi with 64-bit floats on ``arch`` ("cpu" or "gpu": CUDA). Calling it again with the
-    same settings does nothing; with other settings it raises (Taichi cannot restart safely
-    while fields exist). ``kernel_profiler`` records the time of every kernel (bench/profile.py)."""
+    """Start Taichi with 64-bit floats on ``arch`` ("cpu" or "gpu": CUDA) and ``threads`` CPU
+    threads (None: every core; a number also forces the scenes' way of stepping,
+    :mod:`tdem.stepping_path`). Calling it again with the same settings (the same number of
+    threads, given or not) does nothing; with other settings it raises (Taichi cannot restart
+    safely while fields exist). ``kernel_profiler`` records the time of every kernel
+    (bench/profile.py)."""
     global _started
+    if threads is not None and threads < 1:
+        raise ValueError(f"--threads must be at least 1, got {threads}")
     wanted = {"arch": arch, "threads": threads, "debug": debug, "kernel_profiler": kernel_profiler}
     if _started is not None:
-        if _started != wanted:
+        if not _same_start(_started, wanted):
             raise RuntimeError(f"Taichi is already running with {_started}; cannot switch to {wanted}")
         return _started
     import taichi as ti
@@ -61,6 +66,16 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = Fal
                            "run with --arch cpu")
     _started = wanted
     return _started
+
+
+def _same_start(started: dict, wanted: dict) -> bool:
+    """Whether ``wanted`` asks for the Taichi that ``started`` runs (threads compared as the
+    pool's size: ``threads=None`` on a two-core machine is two)."""
+    def pool(threads):
+        return int(threads) if threads else (os.cpu_count() or 1)
+
+    return all(started[key] == wanted[key] for key in ("arch", "debug", "kernel_profiler")) and (
+        started["arch"] != "cpu" or pool(started["threads"]) == pool(wanted["threads"]))
 
 
 def clear_stale_cache_lock(cache_dir: Path, stale_after_s: float = STALE_TAICHI_CACHE_LOCK_S) -> bool:
@@ -123,14 +138,16 @@ def on_gpu() -> bool:
     return _started is not None and _started["arch"] == "gpu"
 
 
-def on_one_cpu_thread() -> bool:
-    """Whether Taichi runs on the CPU with one thread (``--threads 1``, or a one-core machine):
-    then a parallel kernel launch only adds its cost."""
-    if _started is None or _started["arch"] != "cpu":
-        return False
+def forced_threads() -> int | None:
+    """The thread count that ``--threads`` (``init_taichi(threads=...)``) forced, or None."""
+    return None if _started is None else _started["threads"]
+
+
+def cpu_threads() -> int:
+    """Taichi's CPU threads (``--threads``; by default every core)."""
     import taichi as ti
 
-    return ti.lang.impl.current_cfg().cpu_max_num_threads == 1
+    return int(ti.lang.impl.current_cfg().cpu_max_num_threads)
 
 
 def ensure_taichi() -> dict:

@@ -20,7 +20,8 @@ import numpy as np
 from .case import CaseSpec
 from .scene import Scene, build_scene, steps_to_reach
 from .io.run_folder import latest_state, read_snapshot  # noqa: F401  (part of the API here)
-from .runtime import ensure_taichi, on_gpu, on_one_cpu_thread
+from .runtime import cpu_threads, ensure_taichi, forced_threads, on_gpu
+from .stepping_path import ALL_THREADS, ONE_THREAD, SteppingPath
 
 # Settling criterion (stop_when_settled): the bed counts as settled when at least
 # SETTLED_FRACTION of the particles move slower than SETTLED_SPEED and none faster than
@@ -31,16 +32,9 @@ from .runtime import ensure_taichi, on_gpu, on_one_cpu_thread
 SETTLED_SPEED = 0.01  # m/s
 SETTLED_FRACTION = 0.995
 SETTLED_MAX_SPEED = 0.1  # m/s
-# Below this many particles a run uses one thread and many steps per kernel launch: a parallel
-# kernel launch costs ~80 µs on the 2-core reference machine, more than the work it splits.
-# Measured there (bench/throughput.py, settled bed, ns per particle-step, one thread / two):
-# 332 / 591 at 1810 particles, 439 / 457 at 4810, 758 / 729 at 10 130; the quick Model F pour
-# (1680) 104 s on the serial path against 236 s with two threads above 1000. With one CPU
-# thread every scene does.
-SERIAL_BELOW_PARTICLES = 3000
-# At most this many particle-steps per single-thread launch (about a second): Ctrl-C and SIGTERM
-# are handled between launches.
-SERIAL_PARTICLE_STEPS_PER_LAUNCH = 2_000_000
+# At most this many particle-steps per launch of the multi-step kernels (about a second on one
+# thread): Ctrl-C and SIGTERM are handled between launches.
+PARTICLE_STEPS_PER_LAUNCH = 2_000_000
 # On a GPU one thread is far slower than a CPU core: only tiny scenes take the serial path there.
 SERIAL_BELOW_PARTICLES_GPU = 64
 
@@ -53,7 +47,10 @@ class Simulation:
     >>> sim.particles()["position"]
     """
 
-    def __init__(self, case: CaseSpec):
+    def __init__(self, case: CaseSpec, stepping: str | None = None):
+        """``stepping``: ``"one thread"`` or ``"all threads"`` forces that way of stepping on the
+        CPU; None (the default) takes what ``--threads`` forces, else the faster as measured
+        (:mod:`tdem.stepping_path`)."""
         setup_start = _time.perf_counter()
         ensure_taichi()
         from .engine import pool
@@ -106,6 +103,15 @@ class Simulation:
             from .insertion import Inserter
 
             self.inserter = Inserter(scene, self.triangles.corners if self.triangles.n else None)
+        if stepping is None and not on_gpu():
+            threads = forced_threads()
+            if cpu_threads() == 1 or threads == 1:
+                stepping = ONE_THREAD
+            elif threads is not None:
+                stepping = ALL_THREADS
+        self.stepping = SteppingPath(stepping)
+        self._path = self.stepping.forced or ONE_THREAD  # the way the current stretch steps
+        self._compiled_paths: set[str] = set()
         self.step_count = 0
         self.removed: list[dict] = []  # one record per particle that left the domain
         self._rebuild(first=True)
@@ -144,10 +150,11 @@ class Simulation:
 
     @property
     def serial(self) -> bool:
-        """Small scenes, and every scene on one CPU thread, run on one thread, many steps per
-        kernel launch."""
-        return on_one_cpu_thread() or self.state.count < (SERIAL_BELOW_PARTICLES_GPU if on_gpu()
-                                                          else SERIAL_BELOW_PARTICLES)
+        """Whether the current stretch of steps runs on one thread (:mod:`tdem.stepping_path`;
+        on a GPU: tiny scenes)."""
+        if on_gpu():
+            return self.state.count < SERIAL_BELOW_PARTICLES_GPU
+        return self._path == ONE_THREAD
 
     def _compute_forces(self, spring_time_step: float | None = None):
         """The force pass; the springs advance by ``spring_time_step`` (s; default the step)."""
@@ -186,26 +193,33 @@ class Simulation:
         fraction = 0.5
         remaining = n_steps
         while remaining > 0:
-            if self.serial:
-                if self.first_step_seconds is None:  # compiles the multi-step kernel
-                    compile_start = _time.perf_counter()
-                    stepper.serial_steps(state.count, 0, fraction)
-                    self.first_step_seconds = _time.perf_counter() - compile_start
-                launch_steps = min(remaining, max(1, SERIAL_PARTICLE_STEPS_PER_LAUNCH // max(state.count, 1)))
-                result = stepper.serial_steps(state.count, launch_steps, fraction)
-                done, rebuild = abs(result), result < 0
-            else:
-                done = 1
+            if on_gpu() and not self.serial:  # one parallel step per launch
                 step_start = _time.perf_counter()
-                rebuild = stepper.step(state.count, fraction)
+                done, rebuild = 1, stepper.step(state.count, fraction)
                 if self.first_step_seconds is None:
                     self.first_step_seconds = _time.perf_counter() - step_start
+            else:
+                path = self._path = self.stepping.next(state.count) if not on_gpu() else ONE_THREAD
+                launch = self._launch_function(path)
+                if path not in self._compiled_paths:  # compiles the multi-step kernel
+                    compile_start = _time.perf_counter()
+                    launch(state.count, 0, fraction)
+                    self._compiled_paths.add(path)
+                    if self.first_step_seconds is None:
+                        self.first_step_seconds = _time.perf_counter() - compile_start
+                stretch_start = _time.perf_counter()
+                count = state.count
+                launch_steps = min(remaining, max(1, PARTICLE_STEPS_PER_LAUNCH // max(count, 1)))
+                result = launch(count, launch_steps, fraction)
+                done, rebuild = abs(result), result < 0
             remaining -= done
             self.step_count += done
             fraction = 1.0
             if rebuild:
                 self._rebuild()
                 self._compute_forces()
+            if not on_gpu():
+                self.stepping.record(path, count * done, _time.perf_counter() - stretch_start)
         stepper.kick(state.count, 0.5, self.serial)
         if self.triangles.n and self.forces.mesh_overflow():
             raise RuntimeError(
@@ -213,6 +227,14 @@ class Simulation:
                 "triangles at once (distinct local minima of the distance) at "
                 f"t = {self.time:.6g} s; contacts would be lost, so the run stops. Coarsen the "
                 "mesh or raise tdem.engine.forces.MESH_CONTACTS_PER_PARTICLE")
+
+    def _launch_function(self, path: str):
+        """``launch(n, n_steps, first_fraction)`` of the multi-step kernel for ``path``."""
+        stepper = self.stepper
+        if path == ONE_THREAD:
+            return stepper.serial_steps
+        lanes = cpu_threads()
+        return lambda n, n_steps, first_fraction: stepper.parallel_steps(n, n_steps, first_fraction, lanes)
 
     def start_up_seconds(self) -> dict:
         """Wall time of building this simulation and of its first step (s): mostly compiling

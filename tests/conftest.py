@@ -1,4 +1,5 @@
-"""Taichi starts once per test session, on the CPU with two threads (the CI machine), or on the
+"""Taichi starts once per test session, on the CPU with every core (two on the CI machine; the
+scenes choose their way of stepping by measurement, as a user's do), or on the
 GPU when ``TDEM_TEST_ARCH=gpu`` (``bench/gpu_check.py``). The engine's kernels compile once per
 choice of physics and serve every scene of the session."""
 import os
@@ -11,5 +12,5 @@ def taichi_cpu():
     from tdem.runtime import init_taichi
 
     arch = os.environ.get("TDEM_TEST_ARCH", "cpu")
-    return init_taichi(arch=arch, threads=2 if arch == "cpu" else None)
+    return init_taichi(arch=arch)
 

@@ -4,10 +4,10 @@ paths give the same trajectory."""
 import numpy as np
 import pytest
 
-import tdem.simulation as simulation_module
 from tdem.case import parse_case
 from tdem.engine.neighbors import INITIAL_PAIRS_PER_PARTICLE
 from tdem.simulation import Simulation
+from tdem.stepping_path import ALL_THREADS, ONE_THREAD
 from scenes import lattice_bed_case
 
 
@@ -88,17 +88,16 @@ def test_particles_are_kept_in_cell_order():
     assert np.all(np.diff(linear) >= 0)
 
 
-def test_parallel_kernels_and_the_single_thread_path_agree(monkeypatch):
-    """Each particle gathers its own forces, so the parallel kernels and the one-thread
-    multi-step kernel compute identical trajectories (no atomics, no race on the sums)."""
+def test_parallel_kernels_and_the_single_thread_path_agree():
+    """Each particle gathers its own forces, so the multi-step kernel on every thread and on
+    one thread compute identical trajectories (no atomics, no race on the sums)."""
     case = lattice_bed_case("fcc", columns=5, layers=6, duration=0.01)
-    serial = Simulation(case)
-    assert serial.serial
+    serial = Simulation(case, stepping=ONE_THREAD)
     serial.advance(3000)
-    monkeypatch.setattr(simulation_module, "SERIAL_BELOW_PARTICLES", 0)
-    parallel = Simulation(case)
-    assert not parallel.serial
+    assert serial.serial
+    parallel = Simulation(case, stepping=ALL_THREADS)
     parallel.advance(3000)
+    assert not parallel.serial
     order_s = np.argsort(serial.particles(["particle_id"])["particle_id"])
     order_p = np.argsort(parallel.particles(["particle_id"])["particle_id"])
     for name in ("position", "velocity", "angular_velocity"):

@@ -21,6 +21,7 @@ from tdem.case import parse_case
 from tdem.cli import main
 from tdem.io.run_folder import SNAPSHOT_FIELDS, RunFile, RunWriter, latest_state, needs_rebuild, read_log, read_removed
 from tdem.simulation import Simulation
+from tdem.stepping_path import ALL_THREADS, ONE_THREAD
 from tdem.verification import impact_case, incline_case, measure_impact
 
 GRAVITY = 9.81  # m/s²
@@ -342,20 +343,16 @@ def test_a_sphere_on_a_vertex_shared_by_24_triangles_feels_one_contact(tmp_path,
 
 
 # ----------------------------------------------------------------------------- determinism
-def test_the_same_case_seed_and_threads_give_identical_run_files(tmp_path, monkeypatch):
-    """A small pour with insertion (random positions from the seed) on two threads with the
-    parallel kernels (small scenes would otherwise take the one-thread path), twice: every
-    array of every snapshot is bit-identical."""
-    import tdem.simulation as simulation_module
-
-    monkeypatch.setattr(simulation_module, "SERIAL_BELOW_PARTICLES", 0)
+def test_the_same_case_and_seed_give_identical_run_files_on_one_thread_and_on_all(tmp_path):
+    """A small pour with insertion (random positions from the seed), once on every thread and
+    once on one: every array of every snapshot is bit-identical."""
     raw = falling_sphere_case(duration=0.06, seed=7)
     raw["wall"] = [{"name": "floor", "material": "grain", "plane": {"point": [0, 0, 0], "normal": [0, 0, 1]}}]
     raw["insertion"] = [{"particle_type": "bead", "rate": 2000.0, "count": 60, "velocity": [0, 0, -0.5],
                          "region": {"box_min": [-0.04, -0.04, 0.03], "box_max": [0.04, 0.04, 0.09]}}]
     raw["output"] = {"snapshot_interval": 0.02, "log_interval": 0.01}
-    for name in ("a", "b"):
-        Simulation(parse_case(raw)).run(tmp_path / name, progress=False)
+    for name, stepping in (("a", ALL_THREADS), ("b", ONE_THREAD)):
+        Simulation(parse_case(raw), stepping=stepping).run(tmp_path / name, progress=False)
     with h5py.File(tmp_path / "a" / "run.h5", "r") as a, h5py.File(tmp_path / "b" / "run.h5", "r") as b:
         names = list(a["snapshots"])
         assert names == list(b["snapshots"]) and len(names) >= 3

@@ -13,6 +13,7 @@ the engine's fields.
 """
 
 import functools
+from collections import namedtuple
 
 import numpy as np
 import taichi as ti
@@ -25,6 +26,8 @@ from .views import TableRow, write_rows
 from .walls import PlaneWalls, TriangleWalls, closest_on, contains, feature_vertices, owns, signed_distance
 
 f64 = ti.f64
+# One particle's values, read from the state once by the force pass and handed to the wall laws.
+Particle = namedtuple("Particle", "position velocity angular_velocity radius particle_type")
 
 # Mesh contacts one particle can hold at once (a sphere in a concave corner of a box has 3).
 MESH_CONTACTS_PER_PARTICLE = 6
@@ -118,19 +121,19 @@ class ForceFunctions:
         return ti.static(TableRow((self.names, row)))
 
     @ti.func
-    def wall_contact(self, state: ti.template(), tables: ti.template(), p, normal, overlap, wall, history,
+    def wall_contact(self, tables: ti.template(), particle: ti.template(), normal, overlap, wall, history,
                      time_step):
-        """Force, torque and new history of particle p touching wall ``wall`` (plane or
-        triangle) with ``overlap`` (m; negative: a gap, with cohesion) along ``normal`` (unit,
-        from the wall to the centre)."""
-        lever = state.radius[p] - 0.5 * overlap
-        velocity = state.velocity[p]
-        spin = state.angular_velocity[p]
+        """Force, torque and new history of ``particle`` (a :class:`Particle`, read once by the
+        caller) touching wall ``wall`` (plane or triangle) with ``overlap`` (m; negative: a gap,
+        with cohesion) along ``normal`` (unit, from the wall to the centre)."""
+        lever = particle.radius - 0.5 * overlap
+        velocity = particle.velocity
+        spin = particle.angular_velocity
         normal_speed = velocity.dot(normal)
         tangential_velocity = velocity - normal_speed * normal + normal.cross(lever * spin)
         force, tangential_force, rolling_torque, new_history = self.law(
             overlap, normal, normal_speed, tangential_velocity, spin,
-            self.parameters(tables.wall, wall, state.particle_type[p]), history, time_step)
+            self.parameters(tables.wall, wall, particle.particle_type), history, time_step)
         torque = -lever * normal.cross(tangential_force)
         if ti.static(self.rolls):
             torque += rolling_torque
@@ -152,8 +155,9 @@ class ForceFunctions:
         owned = neighbors.owned_start[i] - first  # + entry: the pair's owned position
         for entry in range(first, neighbors.start[i] + neighbors.count[i]):
             j = neighbors.pair_index[entry]
+            radius_j = state.radius[j]
             separation = position_i - state.position[j]
-            radius_sum = radius_i + state.radius[j]
+            radius_sum = radius_i + radius_j
             distance_squared = separation.norm_sqr()
             new_history = ti.Vector([0.0] * self.history_size, dt=f64)
             interacting = radius_sum
@@ -164,7 +168,7 @@ class ForceFunctions:
                 normal = separation * (1.0 / distance)
                 overlap = radius_sum - distance
                 lever_i = radius_i - 0.5 * overlap
-                lever_j = state.radius[j] - 0.5 * overlap
+                lever_j = radius_j - 0.5 * overlap
                 angular_velocity_j = state.angular_velocity[j]
                 relative_velocity = velocity_i - state.velocity[j]
                 normal_speed = relative_velocity.dot(normal)
@@ -205,11 +209,15 @@ class ForceFunctions:
         contacts."""
         force = state.force[p]
         torque = state.torque[p]
-        own_radius = state.radius[p]
+        # read once into registers (in a parallel loop the compiler may not reuse a field's value)
+        position, velocity, spin = state.position[p], state.velocity[p], state.angular_velocity[p]
+        own_radius, own_type = state.radius[p], state.particle_type[p]
+        particle = ti.static(Particle(position, velocity, spin, own_radius, own_type))
         worst_overlap = state.overlap_ratio[p]  # pass one left the overlap itself there
         first = neighbors.start[p]
+        owned_start = neighbors.owned_start[p]
         for entry in range(first, first + neighbors.lower[p]):
-            result = neighbors.pair_result[neighbors.pair_mirror[entry - neighbors.owned_start[p]]]
+            result = neighbors.pair_result[neighbors.pair_mirror[entry - owned_start]]
             overlap = result[PAIR_RESULT_SIZE - 1]
             if ti.static(self.cohesive):  # cohesion: a pair apart may pull (its entry holds 0 if not)
                 force -= ti.Vector([result[0], result[1], result[2]])
@@ -223,11 +231,11 @@ class ForceFunctions:
         near = neighbors.plane_mask[p]  # the planes within reach until the next rebuild
         for wall in range(scalars.n_planes):
             if near & plane_bit(wall):
-                overlap = own_radius - signed_distance(planes, wall, state.position[p])
+                overlap = own_radius - signed_distance(planes, wall, particle.position)
                 new_history = ti.Vector([0.0] * self.history_size, dt=f64)
                 if overlap > -reach:
                     wall_force, wall_torque, new_history = self.wall_contact(
-                        state, tables, p, planes.normal[wall], overlap, wall, state.wall_history[p, wall],
+                        tables, particle, planes.normal[wall], overlap, wall, state.wall_history[p, wall],
                         time_step)
                     force += wall_force
                     torque += wall_torque
@@ -238,7 +246,7 @@ class ForceFunctions:
             # no mesh contact (its places fill from the first: an empty first entry means none)
             if neighbors.triangle_count[p] > 0 or state.mesh_triangle[p, 0] >= 0:
                 mesh_force, mesh_torque, mesh_overlap = self.mesh_contacts(state, neighbors, triangles, tables,
-                                                                           scalars, flags, p, time_step)
+                                                                           scalars, flags, p, particle, time_step)
                 force += mesh_force
                 torque += mesh_torque
                 worst_overlap = ti.max(worst_overlap, mesh_overlap)
@@ -266,8 +274,9 @@ class ForceFunctions:
 
     @ti.func
     def mesh_contacts(self, state: ti.template(), neighbors: ti.template(), triangles: ti.template(),
-                      tables: ti.template(), scalars: ti.template(), flags: ti.template(), p, time_step):
-        """Contacts of particle p with its candidate triangles: one per local minimum of the
+                      tables: ti.template(), scalars: ti.template(), flags: ti.template(), p, particle: ti.template(),
+                      time_step):
+        """Contacts of particle p (``particle``: its values) with its candidate triangles: one per local minimum of the
         distance from its centre to the surface (tdem.mesh's module docstring).
 
         A face point counts; an edge or vertex point counts once (its owner reports it) and only
@@ -277,8 +286,8 @@ class ForceFunctions:
         CONTACT_POINT_TRAVEL_FACTOR times the particle's step |v| dt): a sphere sliding or
         rolling across a seam, flat or not, keeps its tangential spring."""
         room = ti.static(MESH_CONTACTS_PER_PARTICLE)
-        position = state.position[p]
-        radius = state.radius[p]
+        position = particle.position
+        radius = particle.radius
         found_triangle = ti.Vector([-1] * room, dt=ti.i32)
         found_overlap = ti.Vector([0.0] * room, dt=f64)
         found_point = ti.Matrix([[0.0, 0.0, 0.0] for _ in range(room)], dt=f64)
@@ -320,7 +329,7 @@ class ForceFunctions:
                                 found_point[k, axis] = point[axis]
         # each contact's history: the old contact on the same triangle, else the nearest old
         # contact point within this step's travel that no other contact continues
-        travel = CONTACT_POINT_TRAVEL_FACTOR * state.velocity[p].norm() * time_step + same_point
+        travel = CONTACT_POINT_TRAVEL_FACTOR * particle.velocity.norm() * time_step + same_point
         continued = ti.Vector([-1] * room, dt=ti.i32)
         taken = ti.Vector([0] * room, dt=ti.i32)
         for k in ti.static(range(room)):
@@ -363,7 +372,7 @@ class ForceFunctions:
                     if continued[k] == m:
                         previous = state.mesh_history[p, m]
                 contact_force, contact_torque, history = self.wall_contact(
-                    state, tables, p, normal, found_overlap[k], triangles.wall[t], previous, time_step)
+                    tables, particle, normal, found_overlap[k], triangles.wall[t], previous, time_step)
                 force += contact_force
                 torque += contact_torque
                 worst_overlap = ti.max(worst_overlap, found_overlap[k])

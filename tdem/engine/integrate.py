@@ -3,11 +3,23 @@
 the first of the next are fused into one full kick, so a step is one integration pass and one
 force pass; forces are evaluated with the half-step velocities, as in LIGGGHTS.
 
-The stepping kernel, :meth:`StepKernels.run`, runs the same per-particle functions three ways:
-- parallel, one step per launch (large scenes);
-- on one thread, many steps per launch, for small scenes where a parallel launch (~80 µs here)
-  costs more than the work;
+The stepping kernel, :meth:`StepKernels.run`, runs the same per-particle functions four ways:
+- on every CPU thread, many steps per launch (:data:`PARALLEL_STEPS`, below);
+- parallel, one step per launch (the GPU);
+- on one thread, many steps per launch;
 - the force pass alone (the set-up pass).
+
+Many parallel steps in one launch. Taichi wakes its CPU threads for every parallel loop and puts
+them to sleep after it; on the two-core reference machine that costs about as much as the work
+of a 5000-sphere step (three loops), so two threads stepping one loop at a time are no faster
+than one. The multi-step parallel kernel wakes them once per launch instead: one *lane* per
+thread runs every step's three phases (kick + drift, owned pairs, gather), taking chunks of
+:data:`PARTICLES_PER_CHUNK` particles from a shared counter, and waits at the end of each phase
+until every chunk of it is done (a barrier on a second counter). A lane waits only for chunks
+that another lane has taken and is working on, so the kernel cannot dead-lock when the runtime
+runs the lanes one after another (one thread: the first lane takes every chunk). Each
+particle's arithmetic is the same whichever lane does it, so every way of stepping gives the
+same numbers bit for bit.
 It is an engine's (:mod:`tdem.engine.pool`): compiled once for the engine's fields and physics,
 and fed each scene's scalars as data.
 """
@@ -18,6 +30,7 @@ import taichi as ti
 
 from .forces import MOVED_TOO_FAR
 from .neighbors import NeighborArrays
+from .views import new_field
 
 f64 = ti.f64
 # an engine's two contact parameter tables: particle pairs and (wall, particle type)
@@ -27,23 +40,43 @@ Tables = namedtuple("Tables", "type wall")
 FORCES_ONLY = 0
 PARALLEL_STEP = 1
 SERIAL_STEPS = 2
+PARALLEL_STEPS = 3
+# the phases of a step in the multi-step parallel kernel (compile time)
+KICK_DRIFT = 0
+OWNED_PAIRS = 1
+GATHER = 2
+# Taichi's CPU backend hands a parallel range loop to its threads in tasks of at least this many
+# iterations (Taichi 1.7's cpu_parallel_range_for; measured: a loop of 512 iterations runs on one
+# thread, 1024 on two): lanes this many iterations apart run on different threads.
+CPU_TASK_ITERATIONS = 512
+# Particles a lane takes at a time: small enough to balance a pour whose mesh contacts gather
+# in a few cells, large enough that taking a chunk (one atomic add) costs nothing by comparison.
+PARTICLES_PER_CHUNK = 32
+# the multi-step parallel kernel's counters (StepKernels.barrier): chunks taken (numbered over
+# the whole launch: phase g's C chunks are g·C … (g+1)·C − 1), chunks done, and the steps done
+CHUNKS_TAKEN = 0
+CHUNKS_DONE = 1
+STEPS_DONE = 2
 
 
 @ti.func
 def kick_particle(state: ti.template(), scalars: ti.template(), i, fraction):
-    """v += fraction·dt·(F/m + g); ω += fraction·dt·T/I."""
+    """v += fraction·dt·(F/m + g); ω += fraction·dt·T/I; returns the new v."""
     duration = fraction * scalars.time_step
-    state.velocity[i] += duration * (state.force[i] * state.inverse_mass[i] + scalars.gravity)
+    velocity = state.velocity[i] + duration * (state.force[i] * state.inverse_mass[i] + scalars.gravity)
+    state.velocity[i] = velocity
     state.angular_velocity[i] += duration * state.torque[i] * state.inverse_inertia[i]
+    return velocity
 
 
 @ti.func
 def kick_drift_particle(state: ti.template(), scalars: ti.template(), i, fraction):
     """Kick, then x += dt·v; returns 1 if the particle moved more than half the skin."""
-    kick_particle(state, scalars, i, fraction)
-    state.position[i] += scalars.time_step * state.velocity[i]
+    velocity = kick_particle(state, scalars, i, fraction)
+    position = state.position[i] + scalars.time_step * velocity
+    state.position[i] = position
     moved = 0
-    if (state.position[i] - state.position_at_rebuild[i]).norm_sqr() > scalars.half_skin_squared:
+    if (position - state.position_at_rebuild[i]).norm_sqr() > scalars.half_skin_squared:
         moved = 1
     return moved
 
@@ -56,10 +89,36 @@ class StepKernels:
     def __init__(self, engine):
         self.engine = engine
         self.forces = engine.forces
+        self.barrier = new_field(ti.i32, 3)
+
+    @ti.func
+    def shared_phase(self, phase_kind: ti.template(), phase, claim, n, n_chunks, fraction, time_step,
+                     neighbors: ti.template(), planes: ti.template(), triangles: ti.template(),
+                     tables: ti.template(), flags: ti.template()):
+        """One lane's part of phase number ``phase`` of a multi-step launch: do the chunks it
+        takes (``claim``: the chunk number it holds), then wait until all of the phase's chunks
+        are done. Returns the chunk number it holds for a later phase."""
+        state, scalars, barrier = ti.static(self.engine.state, self.engine.scalars, self.barrier)
+        while claim < (phase + 1) * n_chunks:
+            first = (claim - phase * n_chunks) * PARTICLES_PER_CHUNK
+            for p in range(first, ti.min(first + PARTICLES_PER_CHUNK, n)):
+                if ti.static(phase_kind == KICK_DRIFT):
+                    if kick_drift_particle(state, scalars, p, fraction):
+                        flags[MOVED_TOO_FAR] = 1
+                elif ti.static(phase_kind == OWNED_PAIRS):
+                    self.forces.owned_pairs(state, neighbors, tables, scalars, p, time_step)
+                else:
+                    self.forces.gather(state, neighbors, planes, triangles, tables, scalars, flags, p, time_step)
+            ti.atomic_add(barrier[CHUNKS_DONE], 1)  # an atomic: this chunk's writes are seen first
+            claim = ti.atomic_add(barrier[CHUNKS_TAKEN], 1)
+        # an atomic read, so that the compiler reads the counter anew each time round
+        while ti.atomic_add(barrier[CHUNKS_DONE], 0) < (phase + 1) * n_chunks:
+            pass
+        return claim
 
     @ti.kernel
-    def run(self, n: ti.i32, n_steps: ti.i32, first_fraction: f64, spring_time_step: f64, pairs: ti.template(),
-            triangle_index: ti.template(), mode: ti.template(), serial: ti.template()) -> ti.i32:
+    def run(self, n: ti.i32, n_steps: ti.i32, first_fraction: f64, spring_time_step: f64, n_lanes: ti.i32,
+            pairs: ti.template(), triangle_index: ti.template(), mode: ti.template(), serial: ti.template()) -> ti.i32:
         """Steps of particles [0, n) by ``mode``:
 
         - FORCES_ONLY: the force pass alone, the springs advanced by ``spring_time_step`` (s; 0
@@ -71,6 +130,8 @@ class StepKernels:
         - SERIAL_STEPS: up to ``n_steps`` whole steps on one thread. Stops after the drift of a
           step in which a particle moved more than half the skin, *before* that step's forces,
           and returns −(steps done); otherwise returns the steps done.
+        - PARALLEL_STEPS: the same as SERIAL_STEPS on ``n_lanes`` lanes (one per CPU thread; see
+          the module's docstring).
         """
         state, rows, scalars = ti.static(self.engine.state, self.engine.rows, self.engine.scalars)
         neighbors = ti.static(NeighborArrays(rows.start, rows.count, rows.lower, rows.owned_start, pairs.index,
@@ -100,6 +161,38 @@ class StepKernels:
                 if flags[MOVED_TOO_FAR] == 0:
                     self.forces.gather(state, neighbors, planes, triangles, tables, scalars, flags, p, time_step)
             result = flags[MOVED_TOO_FAR]
+        elif ti.static(mode == PARALLEL_STEPS):
+            barrier = ti.static(self.barrier)
+            barrier[CHUNKS_TAKEN] = 0
+            barrier[CHUNKS_DONE] = 0
+            barrier[STEPS_DONE] = 0
+            flags[MOVED_TOO_FAR] = 0
+            n_chunks = (n + PARTICLES_PER_CHUNK - 1) // PARTICLES_PER_CHUNK
+            for lane in range(n_lanes * CPU_TASK_ITERATIONS):
+                if lane % CPU_TASK_ITERATIONS == 0:
+                    time_step = scalars.time_step
+                    fraction = first_fraction
+                    claim = ti.atomic_add(barrier[CHUNKS_TAKEN], 1)
+                    phase = 0
+                    done = 0
+                    for _ in range(n_steps):
+                        claim = self.shared_phase(KICK_DRIFT, phase, claim, n, n_chunks, fraction, time_step,
+                                                  neighbors, planes, triangles, tables, flags)
+                        phase += 1
+                        done += 1
+                        fraction = 1.0
+                        if flags[MOVED_TOO_FAR]:  # read after the phase's barrier: the same in every lane
+                            break
+                        claim = self.shared_phase(OWNED_PAIRS, phase, claim, n, n_chunks, fraction, time_step,
+                                                  neighbors, planes, triangles, tables, flags)
+                        claim = self.shared_phase(GATHER, phase + 1, claim, n, n_chunks, fraction, time_step,
+                                                  neighbors, planes, triangles, tables, flags)
+                        phase += 2
+                    if lane == 0:
+                        barrier[STEPS_DONE] = done
+            result = barrier[STEPS_DONE]
+            if flags[MOVED_TOO_FAR]:
+                result = -result
         else:
             time_step = scalars.time_step
             done = 0
@@ -144,20 +237,28 @@ class Stepper:
         """The force pass on particles [0, n), springs advanced by ``spring_time_step`` (s)
         (``serial``: on one thread)."""
         neighbors = self.neighbors
-        self.kernels.run(n, 0, 0.0, spring_time_step, neighbors.pairs, neighbors.triangle_index, FORCES_ONLY, serial)
+        self.kernels.run(n, 0, 0.0, spring_time_step, 1, neighbors.pairs, neighbors.triangle_index, FORCES_ONLY,
+                         serial)
 
     def step(self, n: int, fraction: float) -> bool:
         """One parallel step (first kick ``fraction`` of dt); True when the list must be rebuilt
         before the forces."""
         neighbors = self.neighbors
-        return bool(self.kernels.run(n, 1, fraction, 0.0, neighbors.pairs, neighbors.triangle_index, PARALLEL_STEP,
-                                     False))
+        return bool(self.kernels.run(n, 1, fraction, 0.0, 1, neighbors.pairs, neighbors.triangle_index,
+                                     PARALLEL_STEP, False))
 
     def serial_steps(self, n: int, n_steps: int, first_fraction: float) -> int:
         """Up to ``n_steps`` steps on one thread (see :meth:`StepKernels.run`)."""
         neighbors = self.neighbors
-        return self.kernels.run(n, n_steps, first_fraction, 0.0, neighbors.pairs, neighbors.triangle_index,
+        return self.kernels.run(n, n_steps, first_fraction, 0.0, 1, neighbors.pairs, neighbors.triangle_index,
                                 SERIAL_STEPS, False)
+
+    def parallel_steps(self, n: int, n_steps: int, first_fraction: float, n_lanes: int) -> int:
+        """Up to ``n_steps`` steps on ``n_lanes`` CPU threads in one launch, returning as
+        :meth:`serial_steps` does (see :meth:`StepKernels.run`)."""
+        neighbors = self.neighbors
+        return self.kernels.run(n, n_steps, first_fraction, 0.0, n_lanes, neighbors.pairs, neighbors.triangle_index,
+                                PARALLEL_STEPS, False)
 
     def kick(self, n: int, fraction: float, serial: bool):
         """The closing half kick of particles [0, n)."""

@@ -1,0 +1,106 @@
+"""Which way a scene steps on the CPU — on one thread or on all of Taichi's threads — chosen by
+measuring both on the run's own steps.
+
+Both ways compute the same numbers bit for bit (:mod:`tdem.engine.integrate`), so the choice is
+one of speed alone, and which is faster depends on more than the particle count: the cores'
+cost of waking a thread, what else runs on the machine (a second study run, a pytest worker),
+how the work spreads over the particles. So the default does not guess: when a scene reaches a
+new size class (:data:`SIZE_CLASS_FACTOR`), and every :data:`RETRIAL_SECONDS` of wall time, it
+steps :data:`TRIAL_SECONDS` each way and keeps the faster, in nanoseconds per particle-step
+of everything the stepping does (launches, neighbour rebuilds, the forces after them). A trial
+costs at most one slow stretch; the numbers do not depend on it.
+
+``--threads 1`` forces one thread, ``--threads N`` (N ≥ 2) forces N threads; only the default
+(every core, no ``--threads``) chooses.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+ONE_THREAD = "one thread"
+ALL_THREADS = "all threads"
+PATHS = (ONE_THREAD, ALL_THREADS)
+# A trial is due again once the particle count has changed by this factor since the last one.
+SIZE_CLASS_FACTOR = 1.25
+# ... or after this much wall time (s): the machine's load may have changed (another run started).
+RETRIAL_SECONDS = 120.0
+# Stepping time (s) each way in a trial; a launch that is under way when it is reached ends it.
+TRIAL_SECONDS = 0.25
+# Below this many particles one thread is taken without a trial: a lane's share is a few chunks
+# (tdem.engine.integrate.PARTICLES_PER_CHUNK), and the scene costs milliseconds a launch.
+MIN_PARTICLES_FOR_THREADS = 256
+
+
+@dataclass
+class Trial:
+    """Seconds and particle-steps measured each way in the trial under way."""
+
+    seconds: dict = field(default_factory=lambda: {path: 0.0 for path in PATHS})
+    particle_steps: dict = field(default_factory=lambda: {path: 0 for path in PATHS})
+
+    def path(self) -> str | None:
+        """The way still to be measured, or None when both have been."""
+        for path in PATHS:
+            if self.seconds[path] < TRIAL_SECONDS:
+                return path
+        return None
+
+    def ns_per_particle_step(self, path: str) -> float:
+        return 1e9 * self.seconds[path] / max(self.particle_steps[path], 1)
+
+
+class SteppingPath:
+    """The way the next stretch of steps runs (:data:`ONE_THREAD` or :data:`ALL_THREADS`):
+    ``forced`` (one of them), or chosen by measurement when ``forced`` is None.
+
+    >>> choice = SteppingPath(forced=None)
+    >>> path = choice.next(n_particles)        # then step that way and report it:
+    >>> choice.record(path, n_particles * steps, seconds)
+    """
+
+    def __init__(self, forced: str | None, clock=time.perf_counter):
+        if forced is not None and forced not in PATHS:
+            raise ValueError(f"stepping path must be one of {PATHS}, got {forced!r}")
+        self.forced = forced
+        self.clock = clock
+        self.chosen = ONE_THREAD
+        self.trial: Trial | None = None
+        self.trial_particles = 0  # particle count at the last trial (0: none yet)
+        self.trial_end = -float("inf")  # wall time of the last trial's end, s
+        self.history: list[dict] = []  # one record per finished trial
+
+    def next(self, n_particles: int) -> str:
+        """The way to step ``n_particles`` particles now."""
+        if self.forced is not None:
+            return self.forced
+        if n_particles < MIN_PARTICLES_FOR_THREADS:
+            return ONE_THREAD
+        if self.trial is None and self._trial_due(n_particles):
+            self.trial = Trial()
+            self.trial_particles = n_particles
+        if self.trial is not None:
+            return self.trial.path()
+        return self.chosen
+
+    def _trial_due(self, n_particles: int) -> bool:
+        if not self.trial_particles:
+            return True
+        ratio = n_particles / self.trial_particles
+        return (ratio >= SIZE_CLASS_FACTOR or ratio <= 1.0 / SIZE_CLASS_FACTOR
+                or self.clock() - self.trial_end >= RETRIAL_SECONDS)
+
+    def record(self, path: str, particle_steps: int, seconds: float):
+        """``particle_steps`` stepped ``path`` in ``seconds`` (wall)."""
+        trial = self.trial
+        if trial is None or path != trial.path():
+            return
+        trial.seconds[path] += seconds
+        trial.particle_steps[path] += particle_steps
+        if trial.path() is None:
+            cost = {path: trial.ns_per_particle_step(path) for path in PATHS}
+            self.chosen = min(PATHS, key=cost.get)
+            self.history.append({"particles": self.trial_particles, "chosen": self.chosen,
+                                 **{f"ns_per_particle_step_{path.replace(' ', '_')}": cost[path] for path in PATHS}})
+            self.trial = None
+            self.trial_end = self.clock()
