@@ -29,6 +29,8 @@ def main():
     parser.add_argument("--snapshot", default="final", help="snapshot index in --from (default final)")
     parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--threads", type=int, default=None)
+    parser.add_argument("--stepping", choices=["one thread", "all threads"], default=None,
+                        help="force this way of stepping (default: as --threads forces, else measured)")
     args = parser.parse_args()
 
     init_taichi(threads=args.threads, kernel_profiler=True)
@@ -38,7 +40,7 @@ def main():
 
     path = Path(args.case) if args.case else case_path_for_model(args.model)
     case = load_case(path, overrides=dict(parse_override(text) for text in args.set))
-    sim = Simulation(case)
+    sim = Simulation(case, stepping=args.stepping)
     if args.run_dir:
         sim.restore(read_snapshot(args.run_dir, args.snapshot))
     sim.advance(50)  # compile everything before timing
@@ -62,7 +64,9 @@ def main():
     timed(sim.state, "add", "insertion: adding to the state")
     timed(sim, "_rebuild", "neighbour rebuilds (all)")
     timed(sim, "_compute_forces", "force pass after a rebuild")
-    timed(sim.stepper, "step", "steps: kick, drift, forces (launch + kernel)")
+    timed(sim.stepper, "serial_steps", "steps on one thread (launch + kernel)")
+    timed(sim.stepper, "parallel_steps", "steps on every thread (launch + kernel)")
+    timed(sim.stepper, "step", "steps, one per launch (GPU)")
     rebuilds = sim.neighbors.rebuilds
     particles = sim.n_particles
     start = time.perf_counter()
@@ -73,6 +77,8 @@ def main():
           f"in {wall:.2f} s: {1e3 * wall / args.steps:.3f} ms/step, "
           f"{1e9 * wall / (args.steps * max(particles, 1)):.0f} ns/particle-step, "
           f"{sim.neighbors.rebuilds - rebuilds} rebuilds, {sim.neighbors.total_pairs} list entries")
+    for trial in sim.stepping.history:
+        print("  stepping trial:", trial)
     for label, seconds in spent.items():
         print(f"  {label:40s} {seconds:7.3f} s  ({100 * seconds / wall:4.1f} %)")
     ti.profiler.print_kernel_profiler_info()

@@ -176,7 +176,7 @@ class Run:
             "time": sim.time, "step": sim.step_count, "particles": sim.n_particles,
             "kinetic_energy": energy, "max_overlap_ratio": sim.max_overlap_ratio(),
             "removed": len(sim.removed), "wall_seconds": _time.perf_counter() - wall_start,
-            "rebuilds": sim.neighbors.rebuilds,
+            "rebuilds": sim.neighbors.rebuilds, "stepping": sim.stepping_now,
         }
         record["slow_fraction"], record["max_speed"] = sim.settling()
         record["leaked"] = len(sim.removed) + int(sim.behind_plane_walls().sum())

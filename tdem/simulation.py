@@ -111,7 +111,8 @@ class Simulation:
                 stepping = ALL_THREADS
         self.stepping = SteppingPath(stepping)
         self._path = self.stepping.forced or ONE_THREAD  # the way the current stretch steps
-        self._compiled_paths: set[str] = set()
+        self._compiled_paths: set[str] = set()  # whose multi-step kernel is compiled
+        self._warm_paths: set[str] = set()  # whose rebuild and force kernels are compiled too
         self.step_count = 0
         self.removed: list[dict] = []  # one record per particle that left the domain
         self._rebuild(first=True)
@@ -155,6 +156,13 @@ class Simulation:
         if on_gpu():
             return self.state.count < SERIAL_BELOW_PARTICLES_GPU
         return self._path == ONE_THREAD
+
+    @property
+    def stepping_now(self) -> str:
+        """How the latest steps ran: ``"one thread"``, ``"N threads"`` or ``"gpu"``."""
+        if on_gpu():
+            return "gpu"
+        return ONE_THREAD if self.serial else f"{cpu_threads()} threads"
 
     def _compute_forces(self, spring_time_step: float | None = None):
         """The force pass; the springs advance by ``spring_time_step`` (s; default the step)."""
@@ -219,7 +227,11 @@ class Simulation:
                 self._rebuild()
                 self._compute_forces()
             if not on_gpu():
-                self.stepping.record(path, count * done, _time.perf_counter() - stretch_start)
+                # a path's first stretch with a rebuild compiles (or loads) its rebuild kernels
+                if path in self._warm_paths:
+                    self.stepping.record(path, count * done, _time.perf_counter() - stretch_start)
+                elif rebuild:
+                    self._warm_paths.add(path)
         stepper.kick(state.count, 0.5, self.serial)
         if self.triangles.n and self.forces.mesh_overflow():
             raise RuntimeError(

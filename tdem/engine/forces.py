@@ -332,10 +332,11 @@ class ForceFunctions:
         travel = CONTACT_POINT_TRAVEL_FACTOR * particle.velocity.norm() * time_step + same_point
         continued = ti.Vector([-1] * room, dt=ti.i32)
         taken = ti.Vector([0] * room, dt=ti.i32)
+        old_triangle = ti.Vector([state.mesh_triangle[p, m] for m in ti.static(range(room))], dt=ti.i32)
         for k in ti.static(range(room)):
             for m in ti.static(range(room)):
                 if k < n_found and continued[k] < 0 and taken[m] == 0 \
-                        and state.mesh_triangle[p, m] == found_triangle[k]:
+                        and old_triangle[m] == found_triangle[k]:
                     continued[k] = m
                     taken[m] = 1
         for k in ti.static(range(room)):
@@ -343,7 +344,7 @@ class ForceFunctions:
                 point = ti.Vector([found_point[k, 0], found_point[k, 1], found_point[k, 2]])
                 nearest = travel * travel
                 for m in ti.static(range(room)):
-                    if taken[m] == 0 and state.mesh_triangle[p, m] >= 0:
+                    if taken[m] == 0 and old_triangle[m] >= 0:
                         moved_squared = (point - state.mesh_point[p, m]).norm_sqr()
                         if moved_squared <= nearest:
                             nearest = moved_squared
@@ -368,9 +369,8 @@ class ForceFunctions:
                 elif normal.dot(offset) < 0.0:
                     normal = -normal
                 previous = ti.Vector([0.0] * history_size, dt=f64)
-                for m in ti.static(range(room)):
-                    if continued[k] == m:
-                        previous = state.mesh_history[p, m]
+                if continued[k] >= 0:
+                    previous = state.mesh_history[p, continued[k]]
                 contact_force, contact_torque, history = self.wall_contact(
                     tables, particle, normal, found_overlap[k], triangles.wall[t], previous, time_step)
                 force += contact_force

@@ -51,12 +51,15 @@ GATHER = 2
 CPU_TASK_ITERATIONS = 512
 # Particles a lane takes at a time: small enough to balance a pour whose mesh contacts gather
 # in a few cells, large enough that taking a chunk (one atomic add) costs nothing by comparison.
-PARTICLES_PER_CHUNK = 32
+PARTICLES_PER_CHUNK = 64
 # the multi-step parallel kernel's counters (StepKernels.barrier): chunks taken (numbered over
 # the whole launch: phase g's C chunks are g·C … (g+1)·C − 1), chunks done, and the steps done
+# counters, each on a cache line of its own (16 i32 = 64 bytes), so that a lane polling one does
+# not slow down the other lanes taking chunks from the other
+CACHE_LINE_I32 = 16
 CHUNKS_TAKEN = 0
-CHUNKS_DONE = 1
-STEPS_DONE = 2
+CHUNKS_DONE = CACHE_LINE_I32
+STEPS_DONE = 2 * CACHE_LINE_I32
 
 
 @ti.func
@@ -89,16 +92,17 @@ class StepKernels:
     def __init__(self, engine):
         self.engine = engine
         self.forces = engine.forces
-        self.barrier = new_field(ti.i32, 3)
+        self.barrier = new_field(ti.i32, STEPS_DONE + 1)
 
     @ti.func
     def shared_phase(self, phase_kind: ti.template(), phase, claim, n, n_chunks, fraction, time_step,
-                     neighbors: ti.template(), planes: ti.template(), triangles: ti.template(),
-                     tables: ti.template(), flags: ti.template()):
+                     scalars: ti.template(), neighbors: ti.template(), planes: ti.template(),
+                     triangles: ti.template(), tables: ti.template(), flags: ti.template()):
         """One lane's part of phase number ``phase`` of a multi-step launch: do the chunks it
         takes (``claim``: the chunk number it holds), then wait until all of the phase's chunks
         are done. Returns the chunk number it holds for a later phase."""
-        state, scalars, barrier = ti.static(self.engine.state, self.engine.scalars, self.barrier)
+        state, barrier = ti.static(self.engine.state, self.barrier)
+        done = 0
         while claim < (phase + 1) * n_chunks:
             first = (claim - phase * n_chunks) * PARTICLES_PER_CHUNK
             for p in range(first, ti.min(first + PARTICLES_PER_CHUNK, n)):
@@ -109,8 +113,9 @@ class StepKernels:
                     self.forces.owned_pairs(state, neighbors, tables, scalars, p, time_step)
                 else:
                     self.forces.gather(state, neighbors, planes, triangles, tables, scalars, flags, p, time_step)
-            ti.atomic_add(barrier[CHUNKS_DONE], 1)  # an atomic: this chunk's writes are seen first
+            done += 1
             claim = ti.atomic_add(barrier[CHUNKS_TAKEN], 1)
+        ti.atomic_add(barrier[CHUNKS_DONE], done)  # an atomic: the chunks' writes are seen before it
         # an atomic read, so that the compiler reads the counter anew each time round
         while ti.atomic_add(barrier[CHUNKS_DONE], 0) < (phase + 1) * n_chunks:
             pass
@@ -177,16 +182,16 @@ class StepKernels:
                     done = 0
                     for _ in range(n_steps):
                         claim = self.shared_phase(KICK_DRIFT, phase, claim, n, n_chunks, fraction, time_step,
-                                                  neighbors, planes, triangles, tables, flags)
+                                                  scalars, neighbors, planes, triangles, tables, flags)
                         phase += 1
                         done += 1
                         fraction = 1.0
                         if flags[MOVED_TOO_FAR]:  # read after the phase's barrier: the same in every lane
                             break
                         claim = self.shared_phase(OWNED_PAIRS, phase, claim, n, n_chunks, fraction, time_step,
-                                                  neighbors, planes, triangles, tables, flags)
+                                                  scalars, neighbors, planes, triangles, tables, flags)
                         claim = self.shared_phase(GATHER, phase + 1, claim, n, n_chunks, fraction, time_step,
-                                                  neighbors, planes, triangles, tables, flags)
+                                                  scalars, neighbors, planes, triangles, tables, flags)
                         phase += 2
                     if lane == 0:
                         barrier[STEPS_DONE] = done
