@@ -15,6 +15,7 @@ import argparse
 import copy
 import glob
 import math
+import os
 import shlex
 import shutil
 import subprocess
@@ -35,8 +36,13 @@ from tdem.verification import impact_case, incline_case
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
 LIGGGHTS = shutil.which("liggghts")
-needs_liggghts = pytest.mark.skipif(
-    LIGGGHTS is None, reason="LIGGGHTS not installed (apt-get install liggghts): cross-validation skipped")
+NO_LIGGGHTS = "LIGGGHTS not installed (apt-get install liggghts): cross-validation skipped"
+
+
+def needs_liggghts(test):
+    """Mark a test that runs LIGGGHTS (``-m liggghts`` selects them): skipped with the reason
+    where the ``liggghts`` command is missing."""
+    return pytest.mark.liggghts(pytest.mark.skipif(LIGGGHTS is None, reason=NO_LIGGGHTS)(test))
 # Longest a LIGGGHTS run of these small scenes may take, s.
 LIGGGHTS_TIMEOUT = 300
 
@@ -72,7 +78,10 @@ def with_overrides(case, **overrides):
 
 def run_liggghts(deck_dir: Path, processes: int = 1):
     """Run the deck in its folder; fail with the log's tail if LIGGGHTS fails. (LIGGGHTS 3.8
-    crashes reading an STL with ``-screen none``, so the screen output goes to a file.)"""
+    crashes reading an STL with ``-screen none``, so the screen output goes to a file.) Without
+    LIGGGHTS the calling test is skipped with the reason, also if it lacks the mark."""
+    if LIGGGHTS is None:
+        pytest.skip(NO_LIGGGHTS)
     launcher = [LIGGGHTS, "-in", DECK_NAME, "-log", "log.liggghts"]
     with open(deck_dir / "screen.txt", "w") as screen:
         result = subprocess.run(launcher, cwd=deck_dir, stdout=screen, stderr=subprocess.STDOUT,
@@ -638,6 +647,7 @@ def test_a_crowded_stream_skipping_like_liggghts_delivers_as_liggghts_does(tmp_p
     assert np.all(mean["make_up"][later] / mean["liggghts"][later] - 1.0 >= MAKE_UP_GAIN)
 
 
+@needs_liggghts
 def test_a_bed_settled_in_liggghts_starts_a_tdem_run_and_stays_at_rest(tmp_path):
     """The pour settled by LIGGGHTS, imported, and given to tdem as the start of a run
     (`tdem simulate --start-from`): its contact overlaps (a settled bed's, below 1 % of d) are
@@ -683,3 +693,22 @@ def test_a_bed_settled_in_liggghts_starts_a_tdem_run_and_stays_at_rest(tmp_path)
                             "--out", str(tmp_path / "refused")], capture_output=True, text=True)
     assert tight.returncode == 1 and "max_initial_overlap_ratio" in tight.stderr
     assert not (tmp_path / "refused").exists()
+
+
+def test_without_liggghts_its_tests_are_skipped_with_the_reason_and_none_fails(tmp_path):
+    """A newcomer's machine: the tests that need LIGGGHTS, run with no ``liggghts`` on the PATH,
+    are all skipped with the reason (none fails, none errors)."""
+    import sys
+
+    bare_path = os.pathsep.join(folder for folder in os.environ.get("PATH", "").split(os.pathsep)
+                                if folder and not (Path(folder) / "liggghts").exists())
+    result = subprocess.run([sys.executable, "-m", "pytest", "-q", "-rs", "-p", "no:cacheprovider", "-m", "liggghts",
+                             "-o", "addopts=", str(Path(__file__))], capture_output=True, text=True,
+                            env={**os.environ, "PATH": bare_path}, cwd=tmp_path, timeout=300)
+    summary = result.stdout.strip().splitlines()[-1]
+    needing = [line for line in Path(__file__).read_text().splitlines() if line == "@needs_liggghts"]
+    assert result.returncode == 0, result.stdout[-3000:]
+    assert "failed" not in summary and "error" not in summary and "passed" not in summary, summary
+    skipped = int(summary.split(" skipped")[0].split()[-1])
+    assert skipped >= len(needing) >= 6, summary  # parametrized ones count once per case
+    assert result.stdout.count(NO_LIGGGHTS) >= 1
