@@ -9,6 +9,7 @@ from __future__ import annotations
 import sys
 
 # light imports only: the parser is built for every tdem command, Taichi loads in the handlers
+from ..cli.common import at_least_one
 from .camera import DEFAULT_IMAGE_SIZE, parse_size
 from .colors import COLOR_KEYS
 from .video import DEFAULT_FPS
@@ -67,7 +68,7 @@ def add_render_command(subparsers) -> None:
     render.add_argument("--out", metavar="DIR", help="output folder (default RUN_DIR/frames): DIR/<view>/*.png, DIR/<view>.mp4")
     render.add_argument("--fps", type=float, default=DEFAULT_FPS, help=f"video frames per second (default {DEFAULT_FPS:g})")
     render.add_argument("--no-png", action="store_true", help="with --video: write only the MP4")
-    render.add_argument("--threads", type=int, metavar="N", help="CPU threads for the kernels (default: all)")
+    render.add_argument("--threads", type=at_least_one, metavar="N", help="CPU threads for the kernels (default: all)")
     render.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     render.set_defaults(handler=command_render)
 

@@ -158,6 +158,7 @@ class Run:
         self.cost = RunCost()  # wall time per step and per particle-step, measured (for time left)
         self.bar = None  # the live progress line on a terminal
         self.stop_reason = None
+        self.stop_signal = None  # the signal's name when Ctrl-C or SIGTERM ended the run
         self.last_good = None
         # speeds beyond this mean energy is being created (simulation.max_speed_ratio)
         self.speed_limit = case.simulation["max_speed_ratio"] * fastest_possible_speed(case)
@@ -167,7 +168,8 @@ class Run:
         self.blocked_streams: set[int] = set()  # streams warned about
 
     def _request_stop(self, signum, frame):
-        self.stop_reason = f"interrupted by {signal.Signals(signum).name}"
+        self.stop_signal = signal.Signals(signum).name
+        self.stop_reason = f"interrupted by {self.stop_signal}"
 
     def _log(self, wall_start):
         sim = self.sim
@@ -294,7 +296,8 @@ class Run:
                 writer.final(*final, {"status": status, "removed": len(sim.removed),
                                       "neighbor_rebuilds": sim.neighbors.rebuilds,
                                       "insertion_deficit": sim.inserter.deficit if sim.inserter else 0,
-                                      "leaked": self.leaks_reported, **sim.start_up_seconds()})
+                                      "leaked": self.leaks_reported, **sim.start_up_seconds(),
+                                      **({"stopped_by": self.stop_signal} if status == "interrupted" else {})})
                 if sim.removed:
                     writer.log_line({"removed_particles": sim.removed})
             except OSError:

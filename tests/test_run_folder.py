@@ -104,11 +104,12 @@ def test_ctrl_c_or_sigterm_ends_the_run_with_its_final_state_written(tmp_path, s
         time.sleep(0.2)
     process.send_signal(stop_signal)
     _, stderr = process.communicate(timeout=120)
-    assert process.returncode == 0, stderr
-    assert "interrupted" in stderr
+    assert process.returncode == 128 + stop_signal, stderr  # as a shell reports it: 130, 143
+    assert "interrupted" in stderr and "not settled" in stderr
     with h5py.File(out / "run.h5", "r") as h5:
         final = h5["final"]
         assert final.attrs["status"] == "interrupted"
+        assert final.attrs["stopped_by"] == signal.Signals(stop_signal).name
         assert final.attrs["complete"]
         assert 0.0 < final.attrs["time"] < RESUMED_END
         assert final["position"].shape == (150, 3)

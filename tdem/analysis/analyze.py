@@ -109,20 +109,22 @@ def compute_analysis(run: Run, contact_tolerance: float = 0.0, include_wall_cont
 
 
 def _left_domain(run_dir: Path) -> dict:
-    """``{"left_domain": ...}``: the particles that left the simulation domain during the run —
+    """``{"left_domain": ..., "run_status": ...}``: how the run ended (``/final``'s status:
+    settled, completed, interrupted, ...) and the particles that left the simulation domain during the run —
     for a tdem run each one's time (s) and position (m) from its log; for a LIGGGHTS run imported
     (tdem.io.liggghts_import) how many vanished between its dumps; nothing when not known."""
     from ..io.run_folder import RunFile, read_removed
 
     with RunFile(run_dir) as run:
         final = run.read("final", datasets=()) if run.has_final() else {}
+        status = {"run_status": run.final_status()} if run.final_status() else {}
     if "source" in final:
-        return {"left_domain": {"count": int(final.get("removed", 0))}}
+        return {"left_domain": {"count": int(final.get("removed", 0))}, **status}
     if not (run_dir / "log.jsonl").is_file():
         return {}
     left = read_removed(run_dir)
     return {"left_domain": {"count": len(left), "time_s": [particle["time"] for particle in left],
-                            "position_m": [particle["position"] for particle in left]}}
+                            "position_m": [particle["position"] for particle in left]}, **status}
 
 
 def analyze_run(run_dir: str | Path, contact_tolerance: float = 0.0, *, include_wall_contacts: bool = False,

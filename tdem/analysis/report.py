@@ -32,6 +32,9 @@ def render_report(analysis: dict, plot_names: list[str], thesis_tables: dict | N
     out = [f"# Analysis of `{analysis['case_name']}`", ""]
     if analysis.get("time_s") is not None:
         out += [f"Final state at t = {analysis['time_s']:.4g} s.", ""]
+    if analysis.get("run_status") == "interrupted":
+        out += ["**The run was interrupted before its end: the bed is not settled**, and these figures "
+                "describe a packing still forming (`tdem simulate --resume` goes on).", ""]
     if analysis.get("history_rotation"):
         out += [f"Tangential history rule: `history_rotation = \"{analysis['history_rotation']}\"` "
                 + ("(the spring turns with the contact plane, keeping its length: objective under rigid "

@@ -6,6 +6,19 @@ from pathlib import Path
 from ..case import case_path_for_model, load_case, parse_override
 
 
+def at_least_one(text: str) -> int:
+    """An argparse type: a whole number of at least 1 (threads, workers), refused in one line."""
+    import argparse
+
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number of at least 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value} (leave the option out for its default)")
+    return value
+
+
 def load_from_args(args):
     """The validated case of ``--case PATH`` (or a positional PATH, where the command takes
     one) or ``--model NAME``, ``--set`` and ``--quick``."""
@@ -43,10 +56,10 @@ def cluster_arguments(sub):
     """Where a study's runs go (tdem.distribute): local Dask workers, a running scheduler, or a
     batch cluster."""
     group = sub.add_argument_group("where the runs go (Dask; see docs/guide/beyond-one-machine.md)")
-    group.add_argument("--workers", type=int, default=None, metavar="N",
+    group.add_argument("--workers", type=at_least_one, default=None, metavar="N",
                        help="local worker processes, one run each at a time (default: as many as fit the "
                        "cores with --threads-per-run; 1: the runs one after another in this process)")
-    group.add_argument("--threads-per-run", "--threads", dest="threads_per_run", type=int, default=None,
+    group.add_argument("--threads-per-run", "--threads", dest="threads_per_run", type=at_least_one, default=None,
                        metavar="T", help="Taichi threads of each run (default 1; every core with --workers 1)")
     group.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="a running Dask scheduler and its workers")
     group.add_argument("--cluster", choices=("slurm", "pbs"), help="start the workers as batch jobs (dask-jobqueue)")

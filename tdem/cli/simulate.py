@@ -5,7 +5,7 @@ import sys
 from pathlib import Path
 
 from ..case import parse_override
-from .common import case_arguments, load_from_args
+from .common import at_least_one, case_arguments, load_from_args
 
 
 def add_command(commands):
@@ -17,7 +17,9 @@ def add_command(commands):
                           help="start from RUN_DIR's final particles (a tdem run, or a LIGGGHTS bed brought in "
                           "with `tdem import liggghts`) instead of the case's [[particles]] and [[insertion]]")
     simulate.add_argument("--out", metavar="DIR", help="run folder (default runs/<case>-<time>)")
-    simulate.add_argument("--threads", type=int, default=None, help="CPU threads (default: all cores)")
+    simulate.add_argument("--threads", type=at_least_one, default=None, metavar="N",
+                          help="CPU threads, forced (default: every core, stepping on one or on all of them, "
+                          "whichever measures faster)")
     simulate.add_argument("--arch", choices=("cpu", "gpu"), default="cpu", help="Taichi backend")
     simulate.add_argument("--quiet", action="store_true", help="no progress lines")
     simulate.add_argument("--no-analysis", action="store_true",
@@ -41,10 +43,7 @@ def run(args) -> int:
         init_taichi(arch=args.arch, threads=args.threads)
         overrides = dict(parse_override(text) for text in (args.set or []))
         run_dir = resume(args.resume, overrides, progress=not args.quiet)
-        if not args.no_analysis:
-            _analyze_after_run(run_dir, quiet=args.quiet)
-        print(run_dir)
-        return 0
+        return _after_run(run_dir, args)
     case = load_from_args(args)
     if args.start_from:
         from ..io.run_folder import case_from_final
@@ -55,10 +54,27 @@ def run(args) -> int:
     for warning in simulation.scene.step.warnings():
         print(f"warning: {warning}", file=sys.stderr)
     run_dir = simulation.run(args.out, progress=not args.quiet)
+    return _after_run(run_dir, args)
+
+
+def _after_run(run_dir: Path, args) -> int:
+    """The analysis (unless --no-analysis) and the exit status: 0, or for a run that Ctrl-C or
+    SIGTERM ended (its state saved, resumable) 128 + the signal's number, as shells report it
+    (130, 143), so that a script or a batch system can tell it from a finished run."""
+    import signal
+
+    from ..io.run_folder import RunFile
+
+    with RunFile(run_dir) as run:
+        stopped_by, time_s = run.stopped_by(), float(run.group("final").attrs["time"])
+    if stopped_by:
+        print(f"warning: the run was interrupted ({stopped_by}) at t = {time_s:.4g} s, before its end: the bed is "
+              f"not settled{', and the analysis describes that state' if not args.no_analysis else ''}; go on "
+              f"with `tdem simulate --resume {run_dir}`", file=sys.stderr)
     if not args.no_analysis:
         _analyze_after_run(run_dir, quiet=args.quiet)
     print(run_dir)
-    return 0
+    return 128 + signal.Signals[stopped_by].value if stopped_by else 0
 
 
 def _analyze_after_run(run_dir, quiet: bool):

@@ -134,6 +134,9 @@ def open_run_file(path: str | Path) -> h5py.File:
                       f"(or Ctrl-C it: its data are kept), or read a copy of the file") from None
     except FileNotFoundError:
         raise OSError(f"{path} does not exist: is {path.parent} a tdem run folder?") from None
+    except OSError as error:  # HDF5's own words ("file signature not found") name no file
+        raise OSError(f"{path} is not a readable HDF5 file (h5py: {error}); a tdem run folder's run.h5 is "
+                      "written by `tdem simulate` (layout: docs/guide/command-line.md#run-folder)") from None
 
 
 def _text(value) -> str:
@@ -194,6 +197,11 @@ class RunFile:
     def final_status(self) -> str | None:
         return _text(self.h5["final"].attrs["status"]) if "final" in self.h5 and "status" in self.h5["final"].attrs \
             else None
+
+    def stopped_by(self) -> str | None:
+        """The signal that interrupted the run ("SIGINT", "SIGTERM"), or None."""
+        attrs = self.h5["final"].attrs if "final" in self.h5 else {}
+        return _text(attrs["stopped_by"]) if "stopped_by" in attrs else None
 
     def group(self, name: str):
         """``/final`` or ``/snapshots/<name>`` (a 6-digit index; an int is formatted)."""
