@@ -131,6 +131,9 @@ def read_mesh_file(path: Path):
 
     try:
         loaded = trimesh.load(str(path), force="mesh", process=False)
+    except ModuleNotFoundError as error:  # a reader's optional package: say which to install
+        raise MeshError(f"cannot read mesh file {path}: trimesh needs the Python package {error.name!r} for it "
+                        f"(pip install {error.name})") from None
     except Exception as error:  # trimesh raises many kinds; report the file and the reason
         raise MeshError(f"cannot read mesh file {path}: not an STL, OBJ or PLY mesh that trimesh can read "
                         f"({type(error).__name__}: {error})") from None

@@ -192,6 +192,12 @@ def test_bad_meshes_are_refused_naming_the_wall(tmp_path):
     with pytest.raises(CaseError, match="mesh"):
         scene([{"name": "w", "material": "grain", "mesh": "broken.stl"}], [[0, 0, 0.05]],
               source=str(tmp_path / "case.toml"))
+    # a corrupt file (random bytes): its name and a reason a user can act on, not a reader's insides
+    (tmp_path / "corrupt.stl").write_bytes(np.random.default_rng(1).bytes(300))
+    with pytest.raises(CaseError, match=r"corrupt\.stl") as refused:
+        scene([{"name": "w", "material": "grain", "mesh": "corrupt.stl"}], [[0, 0, 0.05]],
+              source=str(tmp_path / "case.toml"))
+    assert "ModuleNotFoundError" not in str(refused.value) and "\n" not in str(refused.value)
     with pytest.raises(CaseError, match="does not exist"):
         scene([{"name": "w", "material": "grain", "mesh": "missing.stl"}], [[0, 0, 0.05]],
               source=str(tmp_path / "case.toml"))
