@@ -319,6 +319,27 @@ def fastest_possible_speed(case: CaseSpec) -> float:
     return max(max(speeds), RESTING_SCENE_IMPACT_SPEED)
 
 
+def _refuse_overflowing_values(case: CaseSpec, type_radius, type_mass, scale: float):
+    """Refuse, naming the key, values so large that a quantity derived from them (a mass, the
+    products m_a·m_b and I_a·I_b of the effective mass and rolling inertia, E*² in the Hertz
+    time) is beyond 64-bit floats: the run would compute with infinities. Units are SI."""
+    for index, kind in enumerate(case.particle_types):
+        mass = float(type_mass[index])
+        inertia = ROLLING_INERTIA_FACTOR * mass * float(type_radius[index]) ** 2
+        if not all(math.isfinite(value) for value in (mass, mass * mass, inertia * inertia)):
+            density = case.material(kind.material).density
+            raise CaseError(case.source, f"[[particle_type]] {kind.name!r}.diameter",
+                            f"{kind.diameter:.6g} m with the density {density:.6g} kg/m³ of material "
+                            f"{kind.material!r} gives a mass (or its square) beyond 64-bit floats; give SI units "
+                            "(m, kg/m³)")
+    for material in case.materials:
+        youngs = material.youngs_modulus * scale
+        if not math.isfinite(youngs * youngs):
+            raise CaseError(case.source, f"[[material]] {material.name!r}.youngs_modulus",
+                            f"{material.youngs_modulus:.6g} Pa (× stiffness_scale {scale:g}) squared is beyond "
+                            "64-bit floats; give it in Pa")
+
+
 def build_scene(case: CaseSpec) -> Scene:
     """Convert a validated case into the static model (pair tables, time step, particles)."""
     scale = case.simulation["stiffness_scale"]
@@ -329,7 +350,9 @@ def build_scene(case: CaseSpec) -> Scene:
                       + [mesh.material for mesh in case.mesh_walls])
     type_radius = np.array([0.5 * kind.diameter for kind in case.particle_types])
     type_density = np.array([case.material(name).density for name in type_materials])
-    type_mass = 4.0 / 3.0 * math.pi * type_radius ** 3 * type_density
+    with np.errstate(over="ignore", invalid="ignore"):  # refused just below, naming the key
+        type_mass = 4.0 / 3.0 * math.pi * type_radius ** 3 * type_density
+    _refuse_overflowing_values(case, type_radius, type_mass, scale)
     type_charge = np.array([kind.charge for kind in case.particle_types])
     speed = expected_impact_speed(case)
     characteristic_speed = (speed if case.contact["characteristic_velocity"] == "auto"

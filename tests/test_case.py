@@ -88,6 +88,28 @@ def test_invalid_case_is_refused_naming_the_key(change, key, reason):
     assert reason in message, message
 
 
+@pytest.mark.parametrize("change, key", [
+    (lambda raw: raw["material"][0].update(density=1e300), ".diameter"),  # a mass beyond floats: the size named
+    (lambda raw: raw["material"][0].update(youngs_modulus=1e200), "youngs_modulus"),  # E² in the Hertz time
+], ids=["density", "youngs modulus"])
+def test_values_whose_derived_quantities_overflow_are_refused_naming_the_key(change, key):
+    """Found by the fuzz test: such values left RuntimeWarnings (overflow in the effective mass,
+    rolling inertia, Hertz time) and a scene of infinities. Refused before anything runs, in one
+    line naming the key, and without a warning."""
+    import warnings
+
+    from tdem.scene import build_scene
+
+    case = parse_case(mutated(change), source="bad.toml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(CaseError) as refused:
+            build_scene(case)
+    message = str(refused.value)
+    assert message.startswith("bad.toml: ") and key in message and "64-bit floats" in message, message
+    assert "\n" not in message
+
+
 def test_overrides_are_validated_like_the_file():
     case = parse_case(VALID, overrides={"simulation.duration": 0.5, "material.grain.density": 2500.0,
                                         "interaction[0].friction": 0.1})
