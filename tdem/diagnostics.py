@@ -88,8 +88,9 @@ def instability(sim, record, speed_limit: float) -> str | None:
     elif finite:
         culprit = int(np.argmax(speed))
         what = (f"a speed of {speed[culprit]:.3g} m/s, more than simulation.max_speed_ratio = "
-                f"{sim.case.simulation['max_speed_ratio']:g} times the fastest that gravity and the "
-                f"initial and inserted speeds allow ({speed_limit / sim.case.simulation['max_speed_ratio']:.3g}"
+                f"{sim.case.simulation['max_speed_ratio']:g} times the fastest that gravity, the "
+                f"initial and inserted speeds{' and the ' + sim.slots.cohesion.replace('_', ' ') + ' forces' if sim.slots.cohesion != 'none' else ''}"
+                f" allow ({speed_limit / sim.case.simulation['max_speed_ratio']:.3g}"
                 " m/s): energy is being created")
     else:
         broken = ~np.all(np.isfinite(np.concatenate([data["position"], data["velocity"]], axis=1)), axis=1)

@@ -161,7 +161,7 @@ class Run:
         self.stop_signal = None  # the signal's name when Ctrl-C or SIGTERM ended the run
         self.last_good = None
         # speeds beyond this mean energy is being created (simulation.max_speed_ratio)
-        self.speed_limit = case.simulation["max_speed_ratio"] * fastest_possible_speed(case)
+        self.speed_limit = case.simulation["max_speed_ratio"] * fastest_possible_speed(case, sim.scene)
         self.leaks_reported = 0
         self.leak_warnings = 0
         self.inserted_at_last_log: dict[int, tuple[int, int]] = {}  # per stream: (inserted, skipped)

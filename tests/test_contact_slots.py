@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from tdem.case import CaseError
+from tdem.case import CaseError, parse_case
 from tdem.contact import VACUUM_PERMITTIVITY, ContactSlots, cohesion_force_numpy, pair_parameters
 from tdem.scene import hertz_max_overlap
 from tdem.simulation import Simulation
@@ -212,6 +212,37 @@ def test_two_charges_move_as_coulombs_law_says(charges, separation):
     assert abs(distance - separation) > 0.005 * separation  # it moved far beyond round-off
     assert relative_error(expected_time, sim.time) < 1e-6
     assert relative_error(abs(velocity[1, 0] - velocity[0, 0]), expected_speed) < 1e-6
+
+
+def test_a_charged_pair_falling_together_runs_to_its_end_under_the_speed_guard(tmp_path):
+    """A +1/−1 nC pair 30 mm apart at rest, no gravity: Coulomb's attraction brings them to
+    within half a millimetre of touching at 20 mm/s each, beyond the 3 mm/s (3 × 1 mm/s) that the
+    speed guard allowed a scene at rest without gravity before it counted such forces. The speed guard counts the energy the compiled-in force can
+    supply (k Q² / r at the closest approach), so the run ends "completed", not "unstable"; its
+    bound stays above the real speed (found by the energy) and within the ratio of that energy
+    to the one actually released."""
+    import h5py
+
+    from tdem.scene import RESTING_SCENE_IMPACT_SPEED, fastest_possible_speed
+
+    charges, separation, closest = (1e-9, -1e-9), 0.03, CHARGED_DIAMETER + 0.0005
+    strength = charges[0] * charges[1] / (4.0 * math.pi * VACUUM_PERMITTIVITY)
+    reduced_mass = 0.5 * CHARGED_DENSITY * math.pi / 6.0 * CHARGED_DIAMETER ** 3
+    case = charged_pair_case(charges, separation)
+    duration = coulomb_separation_time(separation, closest, strength, reduced_mass)
+    raw = dict(case.resolved)
+    raw["simulation"] = dict(raw["simulation"], duration=duration, stop_when_settled=False)
+    raw["output"] = {"log_interval": duration / 50}
+    sim = Simulation(parse_case(raw))
+    sim.run(tmp_path / "run", progress=False)
+    with h5py.File(tmp_path / "run" / "run.h5", "r") as h5:
+        assert h5["final"].attrs["status"] == "completed"
+        speed = np.linalg.norm(h5["final"]["velocity"][()], axis=1)
+    each = 0.5 * math.sqrt(2.0 * abs(strength) / reduced_mass * (1.0 / closest - 1.0 / separation))
+    assert relative_error(speed.max(), each) < 1e-4  # each sphere has half the relative speed
+    assert speed.max() > sim.case.simulation["max_speed_ratio"] * RESTING_SCENE_IMPACT_SPEED  # once stopped
+    bound = fastest_possible_speed(sim.case, sim.scene)
+    assert each < bound < 5.0 * each
 
 
 @pytest.mark.parametrize("wall", ["plane", "mesh"])

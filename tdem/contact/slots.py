@@ -193,3 +193,28 @@ def cohesion_force_numpy(slots: ContactSlots, parameters: dict, gap):
     return np.zeros_like(gap)
 
 
+
+
+def cohesion_work_bound(slots: ContactSlots, parameters: dict, overlap: float) -> np.ndarray:
+    """The most work the cohesion slot's force can do on one pair between any two gaps from
+    ``-overlap`` (m, the deepest overlap a sound run has) out to the slot's reach, J, per pair of
+    :func:`pair_parameters` (arrays): ∫|F| over that range, in closed form for each law (van der
+    Waals saturating below its minimum separation, Coulomb's 1/r², a liquid bridge at most its
+    contact force until it ruptures). It bounds the kinetic energy that the pair's potential can
+    give its particles whatever their initial positions."""
+    reach = slots.reach
+    if slots.cohesion == "van_der_waals":
+        strength = parameters["hamaker_constant"] * parameters["effective_radius"] / 6.0  # F = strength / h²
+        separation = parameters["minimum_separation"]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            saturated = np.where(separation > 0.0, strength / separation ** 2 * (overlap + np.minimum(separation, reach)),
+                                 0.0)
+            beyond = np.where(reach > separation, strength * (1.0 / np.maximum(separation, 1e-300) - 1.0 / reach), 0.0)
+        return np.abs(saturated + beyond)
+    if slots.cohesion == "electrostatic":
+        distance = parameters["contact_distance"]
+        closest = np.maximum(distance - overlap, 0.5 * distance)
+        return np.abs(parameters["coulomb_constant"]) * (1.0 / closest - 1.0 / (distance + reach))
+    if slots.cohesion == "capillary":
+        return np.abs(parameters["capillary_force"]) * (overlap + np.minimum(parameters["rupture_distance"], reach))
+    return np.zeros(np.shape(parameters["effective_radius"]))
