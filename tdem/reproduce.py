@@ -130,29 +130,52 @@ def _analyse(run_dir: Path) -> None:
         analyze_run(run_dir)
 
 
-def reproduce_one(model: str, seed: int, out_dir: Path, quick: bool, overrides: dict,
-                  progress: bool = True) -> RunOutcome:
-    """Run (or skip, or resume) one model with one seed; analyse it. The run folder's lock is
-    held meanwhile: a folder another live process is running is waited for, not run twice."""
-    from .case import load_case
-    from .case import case_path_for_model  # the same lookup as `tdem simulate --model`
+def reproduce_one(model: str, seed: int, out_dir: Path, case_text: str, progress: bool = True) -> RunOutcome:
+    """Run (or skip, or resume) one model with one seed from ``case_text``, its resolved case
+    as the study read it when it started (:func:`study_cases`: a run does not read the working
+    tree's cases/ again, so editing them under a running study changes nothing); analyse it.
+    The run folder's lock is held meanwhile: a folder another live process is running is waited
+    for, not run twice. Any failure is this run's outcome ("failed"), never the study's end."""
+    from .case import parse_case, tomllib
     from .io.run_folder import RunLock
 
-    case = load_case(case_path_for_model(model), overrides={**overrides, SEED_KEY: seed}, quick=quick)
-    run_dir = Path(out_dir) / f"{case.name}-seed{seed}"
-    if run_state(run_dir) == "finished" and _same_configuration(case, run_dir):
-        return _finish(model, seed, run_dir, case, "finished", progress)  # no lock to read a finished run
-    with RunLock(run_dir, say=lambda line: _say(progress, line)):
-        return _finish(model, seed, run_dir, case, run_state(run_dir), progress)
+    run_dir = Path(out_dir) / f"{_case_name(case_text)}-seed{seed}"
+    try:
+        case = parse_case(tomllib.loads(case_text), source=str(run_dir / STUDY_CASE_NAME))
+        if run_state(run_dir) == "finished" and _same_configuration(case, run_dir):
+            return _finish(model, seed, run_dir, case, "finished", progress)  # no lock to read a finished run
+        with RunLock(run_dir, say=lambda line: _say(progress, line)):
+            return _finish(model, seed, run_dir, case, run_state(run_dir), progress)
+    except Exception as error:  # noqa: BLE001 (one run's failure, whatever it is, is reported, not raised)
+        return RunOutcome(model, seed, run_dir, "failed", f"{type(error).__name__}: {error}")
 
 
-def _check_cases(jobs, quick: bool, overrides: dict) -> None:
-    """Every run's case loaded before any runs: a bad override or case file stops the study with
-    its one-line :class:`tdem.case.CaseError` before a worker starts (not in the middle of one)."""
-    from .case import case_path_for_model, load_case
+# The resolved case a study hands each of its runs, written into the run folder when it starts.
+STUDY_CASE_NAME = "study_case.toml"
 
+
+def _case_name(case_text: str) -> str:
+    from .case import tomllib
+
+    return tomllib.loads(case_text)["simulation"]["name"]  # a resolved case names itself
+
+
+def study_cases(jobs, quick: bool, overrides: dict, out_dir: Path) -> list[str]:
+    """Every run's resolved case, read once before any run starts: a bad override or case file
+    stops the study with its one-line :class:`tdem.case.CaseError` before a worker starts (not in
+    the middle of one); each is written into its run folder as :data:`STUDY_CASE_NAME` (the
+    copy the run uses), and returned as text for the workers."""
+    from .case import case_path_for_model, load_case, resolved_toml
+
+    texts = []
     for model, seed in jobs:
-        load_case(case_path_for_model(model), overrides={**overrides, SEED_KEY: seed}, quick=quick)
+        case = load_case(case_path_for_model(model), overrides={**overrides, SEED_KEY: seed}, quick=quick)
+        text = resolved_toml(case)
+        run_dir = Path(out_dir) / f"{case.name}-seed{seed}"
+        run_dir.mkdir(parents=True, exist_ok=True)
+        (run_dir / STUDY_CASE_NAME).write_text(text, encoding="utf-8")
+        texts.append(text)
+    return texts
 
 
 def _finish(model: str, seed: int, run_dir: Path, case, state: str, progress: bool) -> RunOutcome:
@@ -181,7 +204,7 @@ def _finish(model: str, seed: int, run_dir: Path, case, state: str, progress: bo
     return RunOutcome(model, seed, run_dir, action)
 
 
-def run_on_worker(model: str, seed: int, out_dir: str, quick: bool, overrides: dict, threads: int | None,
+def run_on_worker(model: str, seed: int, out_dir: str, case_text: str, threads: int | None,
                   arch: str) -> tuple[RunOutcome, float, str, bool]:
     """:func:`reproduce_one` as a Dask task: Taichi started in the worker's process (once, with
     ``threads``), no progress lines of its own; returns (outcome, wall seconds, a summary,
@@ -192,7 +215,7 @@ def run_on_worker(model: str, seed: int, out_dir: str, quick: bool, overrides: d
 
     init_taichi(arch=arch, threads=threads)
     start = time.perf_counter()
-    outcome = reproduce_one(model, seed, Path(out_dir), quick, overrides, progress=False)
+    outcome = reproduce_one(model, seed, Path(out_dir), case_text, progress=False)
     return (outcome, time.perf_counter() - start, outcome.action + (f" ({outcome.message})" if outcome.message else ""),
             outcome.action in ("ran", "resumed"))
 
@@ -218,11 +241,11 @@ def reproduce(models=THESIS_MODELS, seeds: int | str | list[int] = 1, quick: boo
     out_dir.mkdir(parents=True, exist_ok=True)
     overrides = dict(overrides or {})
     jobs = [(model, seed) for model in models for seed in seeds]
-    _check_cases(jobs, quick, overrides)
+    cases = study_cases(jobs, quick, overrides, out_dir)
     if cluster is None or cluster.in_process:
         outcomes = []
-        for model, seed in jobs:
-            outcomes.append(reproduce_one(model, seed, out_dir, quick, overrides, progress))
+        for (model, seed), case_text in zip(jobs, cases):
+            outcomes.append(reproduce_one(model, seed, out_dir, case_text, progress))
             if outcomes[-1].action == "interrupted":
                 break
     else:
@@ -231,8 +254,8 @@ def reproduce(models=THESIS_MODELS, seeds: int | str | list[int] = 1, quick: boo
         say = lambda line: _say(progress, line)  # noqa: E731
         with dask_client(cluster, say) as client:
             outcomes = run_all(client, run_on_worker,
-                               [(model, seed, str(out_dir.resolve()), quick, overrides, cluster.run_threads, arch)
-                                for model, seed in jobs],
+                               [(model, seed, str(out_dir.resolve()), case_text, cluster.run_threads, arch)
+                                for (model, seed), case_text in zip(jobs, cases)],
                                [f"model {model}, seed {seed}" for model, seed in jobs], say)
     for outcome in outcomes:
         if not outcome.usable:
@@ -241,6 +264,12 @@ def reproduce(models=THESIS_MODELS, seeds: int | str | list[int] = 1, quick: boo
     if not usable:
         return {"runs": outcomes, "comparison": None, "markdown": ""}
     markdown = compare_runs(usable + _finished_runs_of_models(outcomes, out_dir), out_dir=out_dir)
+    left_out = [outcome for outcome in outcomes if not outcome.usable]
+    if left_out:  # the summary says which runs are missing from it, and why
+        markdown += "\n## Runs left out of this comparison\n\n" + "".join(
+            f"- model {outcome.model}, seed {outcome.seed}: {outcome.action}: {outcome.message}\n"
+            for outcome in left_out)
+        (out_dir / "compare.md").write_text(markdown, encoding="utf-8")
     return {"runs": outcomes, "comparison": out_dir / "compare.md", "markdown": markdown}
 
 

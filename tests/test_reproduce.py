@@ -152,3 +152,54 @@ def test_reproduce_runs_skips_resumes_and_compares(tmp_path):
     assert [(g["label"], sorted(g["seeds"])) for g in grown["groups"]] == [("model_A_quick", [1, 2]), ("model_B_quick", [1])]
     here = json.loads((out / "compare.json").read_text())  # the run folder's comparison keeps seed 1 too
     assert [(g["label"], sorted(g["seeds"])) for g in here["groups"]] == [("model_A_quick", [1, 2])]
+
+
+def test_the_seeds_grammar_is_one_for_every_study_command_and_the_old_form_gets_a_note(capsys):
+    """``--seeds`` of ``reproduce`` and ``study``: a count, a range or a list; the old form of
+    ``tdem study`` (numbers apart, ``--seeds 1 2 3``) still works and says how to write it."""
+    import argparse
+
+    from tdem.cli.common import seeds_argument, seeds_from_args
+
+    parser = argparse.ArgumentParser()
+    seeds_argument(parser, "1")
+    assert seeds_from_args(parser.parse_args([])) == [1]
+    assert seeds_from_args(parser.parse_args(["--seeds", "3"])) == [1, 2, 3]
+    assert seeds_from_args(parser.parse_args(["--seeds", "2-4"])) == [2, 3, 4]
+    assert seeds_from_args(parser.parse_args(["--seeds", "1,3,5"])) == [1, 3, 5]
+    assert capsys.readouterr().err == ""
+    assert seeds_from_args(parser.parse_args(["--seeds", "1", "2", "3"])) == [1, 2, 3]
+    note = capsys.readouterr().err.strip()
+    assert note == "note: --seeds 1 2 3 is the old form; write --seeds 1,2,3"
+    with pytest.raises(ValueError, match="--seeds"):
+        seeds_from_args(parser.parse_args(["--seeds", "1", "two"]))
+
+
+def test_a_study_runs_from_the_cases_it_read_at_its_start_and_one_failed_run_stops_no_other(
+        tmp_path, monkeypatch):
+    """Each run's resolved case is written into its folder when the study starts and the run is
+    made from that copy: with the thesis' case files unreadable afterwards (as when cases/ is
+    edited under a running study) the runs still go. A run that fails (here: its folder holds a
+    run of another configuration) is reported in the comparison; the other runs finish."""
+    import tdem.case
+    from tdem.reproduce import STUDY_CASE_NAME, reproduce_one, study_cases
+
+    out = tmp_path / "study"
+    overrides = {"simulation.duration": 0.01, "simulation.stop_when_settled": False}
+    jobs = [("A", 1), ("B", 1)]
+    texts = study_cases(jobs, quick=True, overrides=overrides, out_dir=out)
+    for (model, seed), text in zip(jobs, texts):
+        folder = out / f"model_{model}_quick-seed{seed}"
+        assert (folder / STUDY_CASE_NAME).read_text() == text and "seed = 1" in text
+
+    def unreadable(model):
+        raise tdem.case.CaseError(f"cases/model_{model}.toml", "[simulation]", "edited under a running study")
+
+    monkeypatch.setattr(tdem.case, "case_path_for_model", unreadable)
+    # B's folder already holds a run of another configuration (a different duration)
+    other = texts[1].replace("duration = 0.01", "duration = 0.02")
+    assert reproduce_one("B", 1, out, other, progress=False).action == "ran"
+    outcomes = [reproduce_one(model, seed, out, text, progress=False) for (model, seed), text in zip(jobs, texts)]
+    assert [outcome.action for outcome in outcomes] == ["ran", "failed"]
+    assert "another configuration" in outcomes[1].message
+    assert final_status(out / "model_A_quick-seed1") == "completed"

@@ -77,3 +77,31 @@ def cluster_spec(args):
         read_cluster_config(args.cluster_config)  # refused before anything starts
     return ClusterSpec(workers=args.workers, threads_per_run=args.threads_per_run, scheduler=args.scheduler,
                        cluster=args.cluster, cluster_config=Path(args.cluster_config) if args.cluster_config else None)
+
+
+SEEDS_HELP = ("seeds: a count N (seeds 1..N), a range (2-4) or a list (1,3,5), the same grammar in every "
+              "command")
+
+
+def seeds_argument(sub, default: str):
+    """``--seeds`` as every study command takes it (:func:`tdem.reproduce.parse_seeds`); the old
+    form of ``tdem study``, several numbers (``--seeds 1 2 3``), is still taken, with a note."""
+    sub.add_argument("--seeds", nargs="+", default=[default], metavar="N|RANGE|LIST",
+                     help=f"{SEEDS_HELP} (default {default})")
+
+
+def seeds_from_args(args) -> list[int]:
+    """The seeds of :func:`seeds_argument`."""
+    import sys
+
+    from ..reproduce import parse_seeds
+
+    given = args.seeds
+    if len(given) > 1:
+        listed = ",".join(str(int(text)) for text in given if text.strip().isdigit()) if all(
+            text.strip().isdigit() for text in given) else None
+        if listed is None:
+            raise ValueError(f"--seeds: {' '.join(given)!r} is not N, a range (2-4) or a list (1,3,5) of seeds")
+        print(f"note: --seeds {' '.join(given)} is the old form; write --seeds {listed}", file=sys.stderr)
+        return parse_seeds(listed)
+    return parse_seeds(given[0])

@@ -2,15 +2,14 @@
 from __future__ import annotations
 
 from ..case import parse_override
-from .common import cluster_arguments, cluster_spec
+from .common import cluster_arguments, cluster_spec, seeds_argument, seeds_from_args
 
 
 def add_command(commands):
     reproduce = commands.add_parser("reproduce", help="run every thesis model (skipping finished runs, "
                                     "resuming interrupted ones), then compare them with the thesis (chapter 4)")
     reproduce.add_argument("--models", default="A-F", metavar="LIST", help="e.g. A-F (default), A,C,E or A-C,F")
-    reproduce.add_argument("--seeds", default="1", metavar="N|LIST", help="runs per model, seeds 1..N (default 1); "
-                           "a range or list runs those seeds, e.g. 2-3 or 4,6 (a study grown in parts)")
+    seeds_argument(reproduce, "1")
     reproduce.add_argument("--quick", action="store_true", help="the quick variant of each model (a real bed in a few minutes; guide: thesis scenes)")
     reproduce.add_argument("--out", default="runs/reproduce", metavar="DIR",
                            help="one run folder per model and seed, and compare.md (default runs/reproduce)")
@@ -25,10 +24,10 @@ def add_command(commands):
 
 
 def run(args) -> int:
-    from ..reproduce import parse_models, parse_seeds, reproduce
+    from ..reproduce import parse_models, reproduce
     from ..runtime import init_taichi
 
-    models, seeds = parse_models(args.models), parse_seeds(args.seeds)
+    models, seeds = parse_models(args.models), seeds_from_args(args)
     overrides = dict(parse_override(text) for text in (args.set or []))
     cluster = cluster_spec(args)
     if cluster.in_process:

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .common import case_arguments, cluster_arguments, cluster_spec, load_from_args
+from .common import case_arguments, cluster_arguments, cluster_spec, load_from_args, seeds_argument, seeds_from_args
 
 
 def add_command(commands):
@@ -20,7 +20,7 @@ def add_command(commands):
     case_arguments(stiffness)
     stiffness.add_argument("--scales", type=float, nargs="+", default=None,
                            help="stiffness_scale values (default 1 0.1 0.01 0.001 0.0001)")
-    stiffness.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
+    seeds_argument(stiffness, "3")
     stiffness.add_argument("--out", metavar="DIR", default=None, help="default runs/study-<scene>")
     stiffness.add_argument("--collect", action="store_true",
                            help="run nothing: build the study from every finished run of the scene in --out "
@@ -53,7 +53,7 @@ def run(args) -> int:
         out = Path(args.out or f"runs/study-{case.name}")
         cluster = cluster_spec(args)
         result = study.stiffness_study(case_args, case.name, args.scales or study.DEFAULT_SCALES,
-                                       args.seeds, out, cluster.run_threads, collect=args.collect, cluster=cluster,
+                                       seeds_from_args(args), out, cluster.run_threads, collect=args.collect, cluster=cluster,
                                        seeded_studies=args.seeded_study)
     study.write(result, out)
     print(study.markdown(result))
