@@ -58,9 +58,9 @@ def add_render_command(subparsers) -> None:
     render = subparsers.add_parser("render", help="frames (PNG) and a video (MP4) of a run's snapshots, headless")
     render.add_argument("run_dir", metavar="RUN_DIR")
     render.add_argument("--view", default="iso", choices=VIEW_NAMES + ("all",),
-                        help="iso (whole scene), side (the container from the side), top, ramp "
-                             "(looking down the ramp), section (the bed cut at the container's middle), "
-                             "or all of them (default iso)")
+                        help="iso (the whole scene), side (the whole scene from the side), container (the "
+                             "container alone from the side), top, ramp (looking down the ramp), section (the "
+                             "bed cut at the container's middle), or all of them (default iso)")
     render.add_argument("--color-by", default="type", choices=COLOR_KEYS,
                         help="particle colours: type, speed (m/s), height (m) or cn (contacts); default type")
     render.add_argument("--video", action="store_true", help="also encode the frames as an H.264 MP4")

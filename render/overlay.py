@@ -51,6 +51,30 @@ def format_length(length_m: float) -> str:
     return f"{length_m * 1e3:g} mm"
 
 
+#: Significant digits of a colour bar's span that its end labels show.
+TICK_DIGITS = 3
+#: Beyond this many decimals an end label is written in scientific notation.
+MAX_TICK_DECIMALS = 6
+
+
+def tick_label(value: float, low: float, high: float) -> str:
+    """A colour bar end's label: ``value`` rounded to the resolution of the range [low, high]
+    (:data:`TICK_DIGITS` digits of its span), so that a floor at −4e-5 m beside a top at 0.083 m
+    reads 0, not -3.91e-05."""
+    span = abs(high - low)
+    if not span > 0.0 or not math.isfinite(span):
+        return f"{value:.{TICK_DIGITS}g}"
+    exponent = math.floor(math.log10(span)) - (TICK_DIGITS - 1)
+    rounded = round(value / 10.0 ** exponent) * 10.0 ** exponent
+    if abs(rounded) < 0.5 * 10.0 ** exponent:
+        rounded = 0.0  # no "-0"
+    decimals = max(0, -exponent)
+    if decimals > MAX_TICK_DECIMALS:  # tiny quantities: scientific notation
+        return f"{rounded:.{TICK_DIGITS}g}"
+    text = f"{rounded:.{decimals}f}"
+    return text.rstrip("0").rstrip(".") if "." in text else text
+
+
 def draw_overlays(image: np.ndarray, legend=None, time_s: float | None = None,
                   metres_per_px: float | None = None, title: str = "") -> np.ndarray:
     """A copy of ``image`` (H, W, 3) uint8 with the legend (top right), the time stamp and title
@@ -94,7 +118,7 @@ def _draw_legend(draw, legend, width, height, font, font_px, border):
         title = legend.title + unit
         length = round(height * COLORBAR_LENGTH_FRACTION)
         thickness = max(6, round(height * COLORBAR_THICKNESS_FRACTION))
-        labels = [f"{legend.high:.3g}", f"{legend.low:.3g}"]
+        labels = [tick_label(legend.high, legend.low, legend.high), tick_label(legend.low, legend.low, legend.high)]
         label_width = max(draw.textlength(text, font=font) for text in labels)
         panel_width = max(draw.textlength(title, font=font), thickness + font_px * 0.6 + label_width)
         x0 = width - border - panel_width

@@ -2,13 +2,17 @@
 ``section``, framed on the scene's bounds (walls and particles). Lengths in m, angles in rad.
 
 - ``iso``: the whole scene in perspective from the front right, above.
-- ``side``: the container from the side (looking along +y), orthographic, as the thesis'
-  Figure 32; the container is the wall named ``*container*``, else the particles' bounds.
+- ``side``: the whole scene from the side (looking along +y), orthographic.
+- ``container``: the container alone from the side, as the thesis' Figure 32 (the ramp above
+  it cropped); the container is the wall named ``*container*``, else the particles' bounds.
 - ``top``: the whole scene from above, orthographic (x to the right, y up).
 - ``ramp``: from above the ramp's upper end looking down the ramp (the wall ``*ramp_floor*``,
   its steepest descent), in perspective; ``iso`` when the scene has no ramp.
-- ``section``: the ``side`` view with the near half cut away by the plane y = the container's
-  centre: the spheres cut by it show their cut faces, the inside of the bed is seen.
+- ``section``: the ``container`` view with the near half cut away by the plane y = the
+  container's centre: the spheres cut by it show their cut faces, the inside of the bed is seen.
+
+Every view but ``container``, ``section`` and ``ramp`` (which say what they show) holds every
+wall and particle with a margin.
 """
 from __future__ import annotations
 
@@ -19,7 +23,9 @@ import numpy as np
 
 from .camera import ORTHOGRAPHIC, PERSPECTIVE, Camera
 
-VIEW_NAMES = ("iso", "side", "top", "ramp", "section")
+VIEW_NAMES = ("iso", "side", "container", "top", "ramp", "section")
+#: The views that show one part of the scene (their names say which).
+PART_VIEWS = ("container", "section", "ramp")
 
 #: Free border around the framed bounds, as a fraction of their size.
 FRAME_MARGIN = 0.06
@@ -161,9 +167,12 @@ def view_setup(name: str, walls, particle_bounds, width: int, height: int) -> Vi
         return ViewSetup("iso", camera, scale_depth_m=depth)
     if name == "top":
         return ViewSetup("top", _fit_orthographic((0.0, 0.0, -1.0), (0.0, 1.0, 0.0), lo, hi, width, height, standoff_m))
+    if name == "side":
+        return ViewSetup("side", _fit_orthographic((0.0, 1.0, 0.0), (0.0, 0.0, 1.0), lo, hi, width, height,
+                                                   standoff_m))
     box_lo, box_hi = _container_bounds(walls, particle_bounds, lo, hi)
     camera = _fit_orthographic((0.0, 1.0, 0.0), (0.0, 0.0, 1.0), box_lo, box_hi, width, height, standoff_m)
-    if name == "side":
-        return ViewSetup("side", camera)
+    if name == "container":
+        return ViewSetup("container", camera)
     centre = 0.5 * (np.asarray(box_lo, float) + np.asarray(box_hi, float))
     return ViewSetup("section", camera, clip_point=tuple(centre), clip_normal=(0.0, 1.0, 0.0))

@@ -136,7 +136,7 @@ def _scene(n=200, seed=3):
     return data, walls
 
 
-@pytest.mark.parametrize("view", ["iso", "side", "top", "ramp", "section"])
+@pytest.mark.parametrize("view", ["iso", "side", "container", "top", "ramp", "section"])
 def test_frame_has_the_size_is_not_blank_and_repeats_exactly(view):
     data, walls = _scene()
     image = render_snapshot(data, walls, view=view, size=(240, 136), color_by="speed")
@@ -169,12 +169,12 @@ def test_section_removes_the_near_half_and_shows_cut_faces():
     # no walls: the frame is the particles' bounds, the plane y = 0 their middle
     views = {name: FrameRenderer([], view=name, size=(200, 200),
                                  particle_bounds=frame.bounds(), overlays=False, style=FLAT)
-             for name in ("side", "section")}
+             for name in ("container", "section")}
     images = {name: renderer.render(frame) for name, renderer in views.items()}
     camera = views["section"].camera
     near_pixel, far_pixel, cut_pixel = (tuple(np.floor(camera.project(p)[0][::-1]).astype(int)) for p in frame.position)
     blue = np.rint(TYPE_PALETTE[0] * 255.0)
-    assert np.allclose(images["side"][near_pixel], blue, atol=1)        # seen from the side ...
+    assert np.allclose(images["container"][near_pixel], blue, atol=1)   # seen from the side ...
     assert not np.allclose(images["section"][near_pixel], blue, atol=30)  # ... cut away in the section
     assert np.allclose(images["section"][far_pixel], blue, atol=1)      # behind the plane: kept
     # the sphere on the plane shows its cut face, shaded by the cap factor
@@ -343,3 +343,29 @@ def test_plane_walls_of_the_case_are_drawn_where_they_cut_the_domain(tmp_path):
     assert np.allclose(np.ptp(walls["floor"].vertices, axis=0)[:2], [0.1, 0.1])
     assert np.allclose(walls["x_max"].vertices[:, 0], 0.04)
     assert np.allclose(np.ptp(walls["x_max"].vertices, axis=0)[1:], [0.1, 0.21])
+
+
+@pytest.mark.parametrize("model", ["A", "F"])
+def test_each_view_of_a_thesis_scene_frames_what_its_name_says(model):
+    """Model A's and F's walls (ramp, disruptors, container) through every view: the views of the
+    whole scene (iso, side, top) hold every wall's outline inside the frame with a margin; the
+    container view holds the container (and crops the ramp above it, as its name says)."""
+    from tdem.case import case_path_for_model, load_case
+    from tdem.render.views import FRAME_MARGIN, PART_VIEWS, VIEW_NAMES, view_setup
+
+    case = load_case(case_path_for_model(model))
+    walls = [WallMesh(mesh.name, mesh.vertices, mesh.faces) for mesh in case.mesh_walls]
+    width, height = 320, 180
+    margin_px = 0.5 * FRAME_MARGIN * height  # at least half the margin on the tighter side
+
+    def inside(camera, points):
+        pixels = camera.project(points)
+        return (pixels[:, 0].min() >= margin_px and pixels[:, 0].max() <= width - margin_px
+                and pixels[:, 1].min() >= margin_px and pixels[:, 1].max() <= height - margin_px)
+
+    every_vertex = np.concatenate([wall.vertices for wall in walls])
+    for name in set(VIEW_NAMES) - set(PART_VIEWS):
+        assert inside(view_setup(name, walls, None, width, height).camera, every_vertex), name
+    container = next(wall for wall in walls if "container" in wall.name)
+    camera = view_setup("container", walls, None, width, height).camera
+    assert inside(camera, container.vertices) and not inside(camera, every_vertex)
