@@ -369,3 +369,15 @@ def test_each_view_of_a_thesis_scene_frames_what_its_name_says(model):
     container = next(wall for wall in walls if "container" in wall.name)
     camera = view_setup("container", walls, None, width, height).camera
     assert inside(camera, container.vertices) and not inside(camera, every_vertex)
+
+
+def test_colour_bar_ends_are_rounded_to_the_resolution_of_their_range():
+    """Three digits of the range's span: a floor at −3.91e-05 m beside a top at 0.0834 m reads 0
+    (a round-off of the settled bed, not a depth), the top 0.0834; speeds 0.0012–2.93 m/s read
+    0 and 2.93; a tiny range keeps its digits in scientific notation."""
+    from tdem.render.overlay import tick_label
+
+    assert [tick_label(v, -3.91e-05, 0.0834) for v in (-3.91e-05, 0.0834)] == ["0", "0.0834"]
+    assert [tick_label(v, 0.0012, 2.93) for v in (0.0012, 2.93)] == ["0", "2.93"]
+    assert [tick_label(v, 0.0, 12.0) for v in (0.0, 12.0)] == ["0", "12"]
+    assert [tick_label(v, 1.2e-7, 3.0e-7) for v in (1.2e-7, 3.0e-7)] == ["1.2e-07", "3e-07"]
