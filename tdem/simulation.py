@@ -35,6 +35,10 @@ SETTLED_MAX_SPEED = 0.1  # m/s
 # At most this many particle-steps per launch of the multi-step kernels (about a second on one
 # thread): Ctrl-C and SIGTERM are handled between launches.
 PARTICLE_STEPS_PER_LAUNCH = 2_000_000
+# Below this many particles a neighbour rebuild runs on one thread on the CPU, whichever way the
+# steps run: Model F's pour at 5 173 spheres rebuilt in 12.5 ms on one thread and 11.7 ms on two
+# (bench/profile.py --stepping "one thread" / "all threads", 71 rebuilds each).
+PARALLEL_REBUILD_PARTICLES = 20_000
 # On a GPU one thread is far slower than a CPU core: only tiny scenes take the serial path there.
 SERIAL_BELOW_PARTICLES_GPU = 64
 
@@ -112,12 +116,17 @@ class Simulation:
         self.stepping = SteppingPath(stepping)
         self._path = self.stepping.forced or ONE_THREAD  # the way the current stretch steps
         self._compiled_paths: set[str] = set()  # whose multi-step kernel is compiled
-        self._warm_paths: set[str] = set()  # whose rebuild and force kernels are compiled too
+        self._warm_paths: set[str] = set()  # whose rebuild kernels are compiled too
         self.step_count = 0
         self.removed: list[dict] = []  # one record per particle that left the domain
         self._rebuild(first=True)
         # the set-up force pass does not advance the springs (LIGGGHTS' setup: shearupdate = 0)
         self._compute_forces(spring_time_step=0.0)
+        if self.stepping.may_use(ALL_THREADS, capacity) and cpu_threads() > 1:
+            # compile (or load) the multi-step parallel kernel now, as part of the set-up, not
+            # in the middle of the steps; a launch of no steps changes nothing
+            self._launch_function(ALL_THREADS)(self.state.count, 0, 0.5)
+            self._compiled_paths.add(ALL_THREADS)
         # wall time of the set-up and of the first step, s: mostly compiling the kernels (or
         # loading them from Taichi's offline cache, ~/.cache/taichi, on later runs)
         self.setup_seconds = _time.perf_counter() - setup_start
@@ -141,7 +150,7 @@ class Simulation:
 
     def _rebuild(self, first: bool = False):
         removed = self.neighbors.rebuild(self.state, first=first, triangles=self.triangles,
-                                         serial=self.serial)
+                                         serial=self._serial_rebuild)
         if removed is not None:
             for index in range(len(removed["id"])):
                 self.removed.append({
@@ -158,6 +167,15 @@ class Simulation:
         return self._path == ONE_THREAD
 
     @property
+    def _serial_rebuild(self) -> bool:
+        """Whether a neighbour rebuild and the force pass after it run on one thread: on the CPU
+        below :data:`PARALLEL_REBUILD_PARTICLES` always (one launch instead of thirteen, as fast
+        there, and no second set of rebuild kernels to compile), above it as the steps run."""
+        if on_gpu():
+            return self.serial
+        return self.serial or self.state.count < PARALLEL_REBUILD_PARTICLES
+
+    @property
     def stepping_now(self) -> str:
         """How the latest steps ran: ``"one thread"``, ``"N threads"`` or ``"gpu"``."""
         if on_gpu():
@@ -167,7 +185,8 @@ class Simulation:
     def _compute_forces(self, spring_time_step: float | None = None):
         """The force pass; the springs advance by ``spring_time_step`` (s; default the step)."""
         self.stepper.forces_only(self.state.count,
-                                 self.time_step if spring_time_step is None else spring_time_step, self.serial)
+                                 self.time_step if spring_time_step is None else spring_time_step,
+                                 self._serial_rebuild)
 
     def advance(self, n_steps: int):
         """Advance ``n_steps`` time steps, inserting particles as they fall due; afterwards
@@ -227,10 +246,10 @@ class Simulation:
                 self._rebuild()
                 self._compute_forces()
             if not on_gpu():
-                # a path's first stretch with a rebuild compiles (or loads) its rebuild kernels
-                if path in self._warm_paths:
+                # a path's first rebuild compiles (or loads) its rebuild kernels: that stretch is not timed
+                if path in self._warm_paths or not rebuild:
                     self.stepping.record(path, count * done, _time.perf_counter() - stretch_start)
-                elif rebuild:
+                if rebuild:
                     self._warm_paths.add(path)
         stepper.kick(state.count, 0.5, self.serial)
         if self.triangles.n and self.forces.mesh_overflow():

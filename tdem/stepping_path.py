@@ -70,6 +70,12 @@ class SteppingPath:
         self.trial_end = -float("inf")  # wall time of the last trial's end, s
         self.history: list[dict] = []  # one record per finished trial
 
+    def may_use(self, path: str, most_particles: int) -> bool:
+        """Whether a scene of at most ``most_particles`` may step ``path``."""
+        if self.forced is not None:
+            return self.forced == path
+        return path == ONE_THREAD or most_particles >= MIN_PARTICLES_FOR_THREADS
+
     def next(self, n_particles: int) -> str:
         """The way to step ``n_particles`` particles now."""
         if self.forced is not None:
