@@ -5,10 +5,12 @@ Both ways compute the same numbers bit for bit (:mod:`tdem.engine.integrate`), s
 one of speed alone, and which is faster depends on more than the particle count: the cores'
 cost of waking a thread, what else runs on the machine (a second study run, a pytest worker),
 how the work spreads over the particles. So the default does not guess: when a scene reaches a
-new size class (:data:`SIZE_CLASS_FACTOR`), and every :data:`RETRIAL_SECONDS` of wall time, it
-steps :data:`TRIAL_SECONDS` each way and keeps the faster, in nanoseconds per particle-step
-of everything the stepping does (launches, neighbour rebuilds, the forces after them). A trial
-costs at most one slow stretch; the numbers do not depend on it.
+new size class (:data:`SIZE_CLASS_FACTOR`), every :data:`RETRIAL_SECONDS` of wall time, and when
+the chosen way has become slower than the other was (:data:`RETRIAL_FACTOR`), it times both ways
+in turn (:data:`TRIAL_ROUNDS` × :data:`TRIAL_SECONDS` each) and keeps the faster, in nanoseconds
+per particle-step of everything the stepping does (launches, neighbour rebuilds, the forces
+after them). A trial costs a fraction of a second of the slower way; the numbers do not depend
+on it.
 
 ``--threads 1`` forces one thread, ``--threads N`` (N ≥ 2) forces N threads; only the default
 (every core, no ``--threads``) chooses.
@@ -25,8 +27,15 @@ PATHS = (ONE_THREAD, ALL_THREADS)
 SIZE_CLASS_FACTOR = 1.25
 # ... or after this much wall time (s): the machine's load may have changed (another run started).
 RETRIAL_SECONDS = 120.0
-# Stepping time (s) each way in a trial; a launch that is under way when it is reached ends it.
-TRIAL_SECONDS = 0.25
+# A trial times the two ways in turn, this many rounds, each way this long (s) a round (a launch
+# under way when it is reached ends it): a passing slowdown of the shared machine then falls on
+# both ways, not on one.
+TRIAL_ROUNDS = 2
+TRIAL_SECONDS = 0.15
+# Between trials the chosen way keeps being timed: when its cost over the last RUNNING_SECONDS (s)
+# exceeds the other way's in the last trial by this factor, a trial comes at once.
+RUNNING_SECONDS = 2.0
+RETRIAL_FACTOR = 1.15
 # Below this many particles one thread is taken without a trial: a lane's share is a few chunks
 # (tdem.engine.integrate.PARTICLES_PER_CHUNK), and the scene costs milliseconds a launch.
 MIN_PARTICLES_FOR_THREADS = 256
@@ -34,16 +43,17 @@ MIN_PARTICLES_FOR_THREADS = 256
 
 @dataclass
 class Trial:
-    """Seconds and particle-steps measured each way in the trial under way."""
+    """Seconds and particle-steps measured each way in the trial under way, in rounds."""
 
     seconds: dict = field(default_factory=lambda: {path: 0.0 for path in PATHS})
     particle_steps: dict = field(default_factory=lambda: {path: 0 for path in PATHS})
 
     def path(self) -> str | None:
-        """The way still to be measured, or None when both have been."""
-        for path in PATHS:
-            if self.seconds[path] < TRIAL_SECONDS:
-                return path
+        """The way to time now (each in turn, round after round), or None when the trial is done."""
+        for round_number in range(1, TRIAL_ROUNDS + 1):
+            for path in PATHS:
+                if self.seconds[path] < round_number * TRIAL_SECONDS:
+                    return path
         return None
 
     def ns_per_particle_step(self, path: str) -> float:
@@ -68,6 +78,8 @@ class SteppingPath:
         self.trial: Trial | None = None
         self.trial_particles = 0  # particle count at the last trial (0: none yet)
         self.trial_end = -float("inf")  # wall time of the last trial's end, s
+        self.cost: dict[str, float] = {}  # ns per particle-step each way in the last trial
+        self.running: list[tuple[float, int]] = []  # the chosen way's latest (seconds, particle-steps)
         self.history: list[dict] = []  # one record per finished trial
 
     def may_use(self, path: str, most_particles: int) -> bool:
@@ -85,6 +97,7 @@ class SteppingPath:
         if self.trial is None and self._trial_due(n_particles):
             self.trial = Trial()
             self.trial_particles = n_particles
+            self.running = []
         if self.trial is not None:
             return self.trial.path()
         return self.chosen
@@ -94,19 +107,36 @@ class SteppingPath:
             return True
         ratio = n_particles / self.trial_particles
         return (ratio >= SIZE_CLASS_FACTOR or ratio <= 1.0 / SIZE_CLASS_FACTOR
-                or self.clock() - self.trial_end >= RETRIAL_SECONDS)
+                or self.clock() - self.trial_end >= RETRIAL_SECONDS or self._chosen_has_slowed())
+
+    def _chosen_has_slowed(self) -> bool:
+        """The chosen way's cost over the last RUNNING_SECONDS beyond RETRIAL_FACTOR × the other
+        way's in the last trial (the machine's load changed, or the trial was unlucky)."""
+        seconds = sum(entry[0] for entry in self.running)
+        if seconds < RUNNING_SECONDS or len(self.cost) < len(PATHS):
+            return False
+        running = 1e9 * seconds / max(sum(entry[1] for entry in self.running), 1)
+        other = min(cost for path, cost in self.cost.items() if path != self.chosen)
+        return running > RETRIAL_FACTOR * other
 
     def record(self, path: str, particle_steps: int, seconds: float):
         """``particle_steps`` stepped ``path`` in ``seconds`` (wall)."""
         trial = self.trial
-        if trial is None or path != trial.path():
+        if trial is None:
+            if path == self.chosen:
+                self.running.append((seconds, particle_steps))
+                while sum(entry[0] for entry in self.running[1:]) >= RUNNING_SECONDS:
+                    self.running.pop(0)
+            return
+        if path != trial.path():
             return
         trial.seconds[path] += seconds
         trial.particle_steps[path] += particle_steps
         if trial.path() is None:
-            cost = {path: trial.ns_per_particle_step(path) for path in PATHS}
-            self.chosen = min(PATHS, key=cost.get)
+            self.cost = {path: trial.ns_per_particle_step(path) for path in PATHS}
+            self.chosen = min(PATHS, key=self.cost.get)
             self.history.append({"particles": self.trial_particles, "chosen": self.chosen,
-                                 **{f"ns_per_particle_step_{path.replace(' ', '_')}": cost[path] for path in PATHS}})
+                                 **{f"ns_per_particle_step_{path.replace(' ', '_')}": self.cost[path]
+                                    for path in PATHS}})
             self.trial = None
             self.trial_end = self.clock()

@@ -1,10 +1,25 @@
-"""Taichi starts once per test session, on the CPU with every core (two on the CI machine; the
-scenes choose their way of stepping by measurement, as a user's do), or on the
-GPU when ``TDEM_TEST_ARCH=gpu`` (``bench/gpu_check.py``). The engine's kernels compile once per
-choice of physics and serve every scene of the session."""
+"""Taichi starts once per test session, on the CPU with every core (two on the CI machine), or on
+the GPU when ``TDEM_TEST_ARCH=gpu`` (``bench/gpu_check.py``). The engine's kernels compile once
+per choice of physics and serve every scene of the session.
+
+The suite runs one pytest worker per core, so each worker's scenes step on one thread: the
+default's trial of both ways (tdem.stepping_path) would time the other worker, not the code, and
+compile the parallel kernel in every worker. Tests of the parallel kernel force it
+(``Simulation(case, stepping="all threads")``); tests/test_stepping_path.py tests the choice."""
 import os
 
 import pytest
+
+
+@pytest.fixture(scope="session", autouse=True)
+def one_thread_beside_the_other_workers():
+    import sys
+
+    import tdem.stepping_path as stepping_path
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(stepping_path, "MIN_PARTICLES_FOR_THREADS", sys.maxsize)
+        yield
 
 
 @pytest.fixture(scope="session", autouse=True)

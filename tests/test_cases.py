@@ -97,7 +97,7 @@ def test_model_F_starts_pouring_from_the_command_line(tmp_path):
     """`tdem simulate --model F` with the shipped settings, for its first 0.1 s: both openings
     deliver at their rates and the particles land on the ramp."""
     out = tmp_path / "run"
-    result = subprocess.run(TDEM + ["simulate", "--model", "F", "--out", str(out), "--no-analysis",
+    result = subprocess.run(TDEM + ["simulate", "--model", "F", "--out", str(out), "--no-analysis", "--threads", "1",
                                     "--set", "simulation.duration=0.1",
                                     "--set", "output.snapshot_interval=0"], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
@@ -152,8 +152,9 @@ def test_the_quick_model_F_pour_forms_a_settled_bed_of_several_layers_in_its_con
     to keep the suite short: this checks the pipeline and the bed; the stiffness study checks
     what the stiffness changes."""
     out = tmp_path / "run"
+    # one thread: the suite runs a pytest worker per core (tests/conftest.py)
     result = subprocess.run(TDEM + ["simulate", "--model", "F", "--quick", "--out", str(out), "--no-analysis",
-                                    "--set", "output.snapshot_interval=0",
+                                    "--threads", "1", "--set", "output.snapshot_interval=0",
                                     "--set", "simulation.stiffness_scale=1e-4"], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     run = read_run(out)
