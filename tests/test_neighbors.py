@@ -104,6 +104,25 @@ def test_parallel_kernels_and_the_single_thread_path_agree():
         assert np.array_equal(serial.particles([name])[name][order_s], parallel.particles([name])[name][order_p])
 
 
+def test_every_lane_of_the_parallel_kernel_stops_after_the_step_that_needs_a_rebuild():
+    """A gas of 612 spheres (a 0.2 mm skin) in which some sphere moves more than half the skin every few steps:
+    hundreds of launches of the multi-step parallel kernel end early. Each lane must stop after
+    that same step, also a lane whose thread started late and finds the other lanes ahead (it
+    once stopped at the first step it read the mark in, leaving a chunk it held undone and the
+    other lane waiting for it forever): the steps counted, the rebuilds and the trajectories
+    equal one thread's bit for bit."""
+    sims = {}
+    for stepping in (ONE_THREAD, ALL_THREADS):
+        sims[stepping] = sim = Simulation(random_binary_gas(skin=2e-4), stepping=stepping)
+        sim.advance(3000)
+    one, lanes = sims[ONE_THREAD], sims[ALL_THREADS]
+    assert one.step_count == lanes.step_count == 3000
+    assert lanes.neighbors.rebuilds == one.neighbors.rebuilds > 100
+    for name in ("position", "velocity", "angular_velocity"):
+        order = [np.argsort(sim.particles(["particle_id"])["particle_id"]) for sim in (one, lanes)]
+        assert np.array_equal(one.particles([name])[name][order[0]], lanes.particles([name])[name][order[1]]), name
+
+
 @pytest.mark.parametrize("small_radius, count, contact_time", [(0.0025, 40, 1.1e-4), (0.001, 250, 7e-5)],
                          ids=["size ratio 4", "size ratio 10"])
 def test_a_large_sphere_touching_dozens_of_small_ones_feels_every_contact(small_radius, count, contact_time):

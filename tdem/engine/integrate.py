@@ -60,6 +60,11 @@ CACHE_LINE_I32 = 16
 CHUNKS_TAKEN = 0
 CHUNKS_DONE = CACHE_LINE_I32
 STEPS_DONE = 2 * CACHE_LINE_I32
+# the number (from 1) of the step after whose drift a particle had moved more than half the skin,
+# 0 while none has: each lane stops after that step's drift, and a lane that starts late (its
+# thread woken after the other lanes went ahead) passes the earlier steps, whose chunks are done,
+# and stops at the same step, not at the first one it reads the mark in
+MOVED_AT_STEP = 2 * CACHE_LINE_I32 + 1
 
 
 @ti.func
@@ -92,15 +97,16 @@ class StepKernels:
     def __init__(self, engine):
         self.engine = engine
         self.forces = engine.forces
-        self.barrier = new_field(ti.i32, STEPS_DONE + 1)
+        self.barrier = new_field(ti.i32, MOVED_AT_STEP + 1)
 
     @ti.func
-    def shared_phase(self, phase_kind: ti.template(), phase, claim, n, n_chunks, fraction, time_step,
+    def shared_phase(self, phase_kind: ti.template(), phase, claim, n, n_chunks, fraction, time_step, step,
                      scalars: ti.template(), neighbors: ti.template(), planes: ti.template(),
                      triangles: ti.template(), tables: ti.template(), flags: ti.template()):
-        """One lane's part of phase number ``phase`` of a multi-step launch: do the chunks it
-        takes (``claim``: the chunk number it holds), then wait until all of the phase's chunks
-        are done. Returns the chunk number it holds for a later phase."""
+        """One lane's part of phase number ``phase`` (of step number ``step``, from 1) of a
+        multi-step launch: do the chunks it takes (``claim``: the chunk number it holds), then
+        wait until all of the phase's chunks are done. Returns the chunk number it holds for a
+        later phase."""
         state, barrier = ti.static(self.engine.state, self.barrier)
         done = 0
         while claim < (phase + 1) * n_chunks:
@@ -108,7 +114,7 @@ class StepKernels:
             for p in range(first, ti.min(first + PARTICLES_PER_CHUNK, n)):
                 if ti.static(phase_kind == KICK_DRIFT):
                     if kick_drift_particle(state, scalars, p, fraction):
-                        flags[MOVED_TOO_FAR] = 1
+                        barrier[MOVED_AT_STEP] = step
                 elif ti.static(phase_kind == OWNED_PAIRS):
                     self.forces.owned_pairs(state, neighbors, tables, scalars, p, time_step)
                 else:
@@ -171,7 +177,7 @@ class StepKernels:
             barrier[CHUNKS_TAKEN] = 0
             barrier[CHUNKS_DONE] = 0
             barrier[STEPS_DONE] = 0
-            flags[MOVED_TOO_FAR] = 0
+            barrier[MOVED_AT_STEP] = 0
             n_chunks = (n + PARTICLES_PER_CHUNK - 1) // PARTICLES_PER_CHUNK
             for lane in range(n_lanes * CPU_TASK_ITERATIONS):
                 if lane % CPU_TASK_ITERATIONS == 0:
@@ -181,22 +187,23 @@ class StepKernels:
                     phase = 0
                     done = 0
                     for _ in range(n_steps):
-                        claim = self.shared_phase(KICK_DRIFT, phase, claim, n, n_chunks, fraction, time_step,
+                        done += 1
+                        claim = self.shared_phase(KICK_DRIFT, phase, claim, n, n_chunks, fraction, time_step, done,
                                                   scalars, neighbors, planes, triangles, tables, flags)
                         phase += 1
-                        done += 1
                         fraction = 1.0
-                        if flags[MOVED_TOO_FAR]:  # read after the phase's barrier: the same in every lane
+                        # read after the phase's barrier: every lane stops after the same step
+                        if barrier[MOVED_AT_STEP] == done:
                             break
-                        claim = self.shared_phase(OWNED_PAIRS, phase, claim, n, n_chunks, fraction, time_step,
+                        claim = self.shared_phase(OWNED_PAIRS, phase, claim, n, n_chunks, fraction, time_step, done,
                                                   scalars, neighbors, planes, triangles, tables, flags)
-                        claim = self.shared_phase(GATHER, phase + 1, claim, n, n_chunks, fraction, time_step,
+                        claim = self.shared_phase(GATHER, phase + 1, claim, n, n_chunks, fraction, time_step, done,
                                                   scalars, neighbors, planes, triangles, tables, flags)
                         phase += 2
                     if lane == 0:
                         barrier[STEPS_DONE] = done
             result = barrier[STEPS_DONE]
-            if flags[MOVED_TOO_FAR]:
+            if barrier[MOVED_AT_STEP] > 0:
                 result = -result
         else:
             time_step = scalars.time_step
