@@ -66,12 +66,17 @@ def measure(scene: str, threads: int | None, steps: int, run_dir: str | None, sn
 
 def quick_pour(threads: int | None) -> dict:
     """The quick Model F's whole run in a process of its own: the run's stepping wall time."""
+    import shutil
+    import tempfile
+
+    out = Path(tempfile.gettempdir()) / "tdem-bench-threads-quick"
+    shutil.rmtree(out, ignore_errors=True)  # a run folder of an earlier round
     command = [sys.executable, "-m", "tdem.cli", "simulate", "--model", "F", "--quick", "--no-analysis", "--quiet",
-               "--set", "output.snapshot_interval=0", "--out", "/tmp/tdem-bench-threads-quick"]
+               "--set", "output.snapshot_interval=0", "--out", str(out)]
     if threads:
         command += ["--threads", str(threads)]
     subprocess.run(command, check=True, capture_output=True, text=True)
-    records = [json.loads(line) for line in open("/tmp/tdem-bench-threads-quick/log.jsonl")]
+    records = [json.loads(line) for line in open(out / "log.jsonl") if '"time"' in line]
     first = records[0]
     return {"seconds": records[-1]["wall_seconds"] - first["wall_seconds"], "particles": records[-1]["particles"],
             "simulated_s": records[-1]["time"]}
