@@ -34,7 +34,7 @@ def main():
     args = parser.parse_args()
 
     init_taichi(threads=args.threads, kernel_profiler=True)
-    import taichi as ti
+    from tdem.taichi_api import ti
 
     from tdem.simulation import Simulation, read_snapshot
 

@@ -47,7 +47,7 @@ CHILD = """
 import json, sys, time
 sys.path.insert(0, {tree!r})
 sys.path.insert(0, {tree!r} + '/tests')
-import taichi as ti
+from tdem.taichi_api import ti
 ti.init(arch=ti.cpu, default_fp=ti.f64, default_ip=ti.i32, cpu_max_num_threads={threads}, offline_cache=True,
         advanced_optimization=False, fast_math=False, log_level=ti.WARN, kernel_profiler=True)
 import tdem.runtime

@@ -35,7 +35,7 @@ BED_SIZE = 10000
 def _stepping_seconds(sim, steps: int) -> float:
     start = time.perf_counter()
     sim.advance(steps)
-    import taichi as ti
+    from tdem.taichi_api import ti
 
     ti.sync()
     return time.perf_counter() - start

@@ -26,7 +26,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import taichi as ti
+from tdem.taichi_api import ti
 
 from . import camera as cam_layout
 

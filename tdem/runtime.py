@@ -35,7 +35,7 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = Fal
         if not _same_start(_started, wanted):
             raise RuntimeError(f"Taichi is already running with {_started}; cannot switch to {wanted}")
         return _started
-    import taichi as ti
+    from .taichi_api import ti
 
     if arch == "gpu":
         _check_cuda_driver()
@@ -55,7 +55,7 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = Fal
         options["cpu_max_num_threads"] = int(threads)
     if not debug:
         _lighter_source_positions()
-    from taichi.lang import impl
+    from .taichi_api import impl
 
     clear_stale_cache_lock(Path(os.environ.get("TI_OFFLINE_CACHE_FILE_PATH")
                                 or impl.default_cfg().offline_cache_file_path))
@@ -109,7 +109,9 @@ def _lighter_source_positions():
     then comes from the offline cache, formats a source excerpt with a marker line (TextWrapper)
     for every statement it translates: 0.66 s of a 10k-sphere bed's 4.3 s start-up. Keep the
     file and line of Taichi's messages, drop the excerpt (``debug=True`` keeps Taichi's own)."""
-    from taichi.lang.ast import ast_transformer_utils
+    from .taichi_api import flavour_module
+
+    ast_transformer_utils = flavour_module("lang.ast.ast_transformer_utils")
 
     context = getattr(ast_transformer_utils, "ASTTransformerContext", None)
     if context is None or not hasattr(context, "get_pos_info"):  # another Taichi: leave it
@@ -145,7 +147,7 @@ def forced_threads() -> int | None:
 
 def cpu_threads() -> int:
     """Taichi's CPU threads (``--threads``; by default every core)."""
-    import taichi as ti
+    from .taichi_api import ti
 
     return int(ti.lang.impl.current_cfg().cpu_max_num_threads)
 

@@ -98,7 +98,7 @@ def test_compare_runs_puts_thesis_values_beside_each_model(sc_bed):
 
 
 def test_analysis_does_not_import_taichi():
-    code = "import sys, tdem.analysis; assert 'taichi' not in sys.modules, 'taichi imported'"
+    code = "import sys, tdem.analysis; assert not any(name in sys.modules for name in ('taichi', 'quadrants', 'taichi_forge')), 'taichi imported'"
     subprocess.run([sys.executable, "-c", code], check=True)
 
 

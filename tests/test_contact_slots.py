@@ -499,7 +499,7 @@ def spring_after_rigid_rotation(history_rotation: str, steps: int, start) -> tup
     a fixed one: the contact point does not slide, only the contact plane turns), the normal
     starting along x and the spring at ``start`` (m; tangent to it). Returns the spring after
     each step (N, 3) and the normals (N, 3)."""
-    import taichi as ti
+    from tdem.taichi_api import ti
 
     from tdem.contact.laws import make_contact_law
 

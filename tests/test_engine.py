@@ -64,7 +64,7 @@ def test_checking_and_exporting_a_case_loads_no_taichi(tmp_path):
              "with contextlib.redirect_stdout(io.StringIO()):\n"
              f"    assert main(['check', '--model', 'F']) == 0\n"
              f"    assert main(['export', 'liggghts', '--model', 'F', '--out', {str(tmp_path)!r}]) == 0\n"
-             "print('taichi' in sys.modules)\n")
+             "print(any(name in sys.modules for name in ('taichi', 'quadrants', 'taichi_forge')))\n")
     output = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
     assert output.strip().splitlines()[-1] == "False"
 
@@ -90,7 +90,7 @@ def test_a_cache_lock_left_by_a_killed_process_no_longer_costs_every_later_run_i
     left.touch()
     killed_at = time.time() - 2 * STALE_TAICHI_CACHE_LOCK_S
     os.utime(left, (killed_at, killed_at))
-    probe = ("import taichi as ti\nfrom tdem.runtime import init_taichi\ninit_taichi()\n"
+    probe = ("from tdem.taichi_api import ti\nfrom tdem.runtime import init_taichi\ninit_taichi()\n"
              "x = ti.field(ti.f64, shape=4)\n@ti.kernel\ndef fill():\n    for i in x:\n        x[i] = i\n"
              "fill()\nassert x.to_numpy().sum() == 6.0\n")
     (tmp_path / "probe.py").write_text(probe)  # Taichi reads a kernel's source from its file

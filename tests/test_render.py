@@ -325,7 +325,7 @@ def test_the_tdem_parser_has_render_and_export_vtk_and_loads_no_taichi():
     assert parser.parse_args(["export", "vtk", "RUN"]).run_dir == "RUN"
     assert parser.parse_args(["render", "RUN", "--view", "side"]).view == "side"
     # building the parser must stay cheap: no Taichi (and its banner) for `tdem --version`
-    code = "import sys; from tdem.cli import build_parser; build_parser(); print('taichi' in sys.modules)"
+    code = "import sys; from tdem.cli import build_parser; build_parser(); print(any(name in sys.modules for name in ('taichi', 'quadrants', 'taichi_forge')))"
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == "False"
 
 

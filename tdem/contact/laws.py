@@ -1,12 +1,14 @@
 """The contact law as one pure Taichi function, composed from a scene's slots with ``ti.static``
 (the equations are in :mod:`tdem.contact`)."""
-import taichi as ti
+from ..taichi_api import ti
 
 from .slots import EPSD_STIFFNESS_FACTOR, WILLETT_LINEAR, WILLETT_QUADRATIC, ContactSlots
 
 
-def make_contact_law(slots: ContactSlots):
-    """Return the pure ``@ti.func`` contact law for ``slots``.
+def make_contact_law(slots: ContactSlots, real=ti.f64):
+    """Return the pure ``@ti.func`` contact law for ``slots``, its arithmetic in ``real`` (the
+    engine's is f64; ``bench/f32_law.py`` measures an f32 law in a Taichi started with
+    ``default_fp=ti.f32``, so that its literals are f32 too).
 
     Signature of the returned function (all SI)::
 
@@ -30,12 +32,12 @@ def make_contact_law(slots: ContactSlots):
     history_size = slots.history_size
     epsd = rolling == "epsd"
     bridges = cohesion == "capillary"
-    zero3 = ti.Vector([0.0, 0.0, 0.0], dt=ti.f64)
+    zero3 = ti.Vector([0.0, 0.0, 0.0], dt=real)
 
     @ti.func
     def history_vector(displacement, rolling_spring, bridge):
         """The contact history in the layout of ``slots.history_parts``."""
-        result = ti.Vector([0.0] * history_size, dt=ti.f64)
+        result = ti.Vector([0.0] * history_size, dt=real)
         for k in ti.static(range(3)):
             result[k] = displacement[k]
         if ti.static(epsd):

@@ -1,6 +1,6 @@
 """An engine: every field a scene needs, sized by a :class:`tdem.engine.pool.Capacity`, and the
 kernels compiled for them (see :mod:`tdem.engine.pool` for why and how engines are shared)."""
-import taichi as ti
+from ..taichi_api import ti
 
 from .forces import MESH_CONTACTS_PER_PARTICLE, N_FLAGS, force_functions
 from .integrate import StepKernels, Tables

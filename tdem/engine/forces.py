@@ -16,7 +16,7 @@ import functools
 from collections import namedtuple
 
 import numpy as np
-import taichi as ti
+from ..taichi_api import ti
 
 from ..contact import ContactSlots, pair_parameters
 from ..contact.laws import make_contact_law

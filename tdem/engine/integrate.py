@@ -26,7 +26,7 @@ and fed each scene's scalars as data.
 
 from collections import namedtuple
 
-import taichi as ti
+from ..taichi_api import ti
 
 from .forces import MOVED_TOO_FAR
 from .neighbors import NeighborArrays

@@ -19,7 +19,7 @@ import math
 from collections import namedtuple
 
 import numpy as np
-import taichi as ti
+from ..taichi_api import ti
 
 from .views import new_field, write_rows
 from .walls import closest_on, signed_distance

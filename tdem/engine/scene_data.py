@@ -6,8 +6,8 @@ Kernels read them through the engine's :class:`SceneScalars` (``scalars.time_ste
 from __future__ import annotations
 
 import numpy as np
-import taichi as ti
-from taichi.lang import impl
+from ..taichi_api import ti
+from ..taichi_api import impl
 
 from .views import Columns
 

@@ -8,7 +8,7 @@ hold the particles in the domain, kept in cell order by the neighbour list's reb
 from collections import namedtuple
 
 import numpy as np
-import taichi as ti
+from ..taichi_api import ti
 
 from .views import new_field
 

@@ -9,8 +9,8 @@ grid) and :class:`TableRow` those of a contact parameter table's row, so that a 
 from __future__ import annotations
 
 import numpy as np
-import taichi as ti
-from taichi.lang import impl
+from ..taichi_api import ti
+from ..taichi_api import impl
 
 NUMPY_TYPES = {ti.f64: np.float64, ti.i32: np.int32, ti.i64: np.int64}
 

@@ -10,7 +10,7 @@ that turns closest points into contacts.
 from collections import namedtuple
 
 import numpy as np
-import taichi as ti
+from ..taichi_api import ti
 
 from .views import new_field, write_rows
 
