@@ -7,41 +7,20 @@ seeds of these models already in ``out_dir``) are compared with the thesis (``co
 ``compare.json``, ``plots/`` in ``out_dir``, see :mod:`tdem.analysis.compare`): the thesis'
 Tables 2, 3, 4, 13 and 14 regenerated, with our verdict on each of its conclusions.
 
-Run again, it picks up where it stopped: a folder whose ``/final`` says ``settled`` or
-``completed`` is skipped, an interrupted one (``/final`` missing or ``interrupted``/``failed``, a
-complete snapshot present) is resumed (:func:`tdem.simulation.resume`), one that went
-``unstable`` is reported and left out (running it again would repeat it). A folder holding a run of
-another configuration (other overrides) is refused rather than overwritten.
+Run again, it picks up where it stopped: the runs are a study's (:mod:`tdem.study_runs`: a
+finished run is skipped, an interrupted one resumed, an unstable or failed one reported and left
+out of the comparison); it is the sweep of no key (:mod:`tdem.sweep`).
 """
 from __future__ import annotations
 
 import operator
 import re
-import sys
-from dataclasses import dataclass
 from pathlib import Path
+
+from .study_runs import Job, left_out_text, resolve_cases, run_jobs, run_state
 
 THESIS_MODELS = "ABCDEF"
 DEFAULT_OUT = Path("runs") / "reproduce"
-FINISHED_STATUSES = ("settled", "completed")
-UNSTABLE_STATUS = "unstable"
-SEED_KEY = "simulation.seed"
-
-
-@dataclass(frozen=True)
-class RunOutcome:
-    """What ``reproduce`` did with one model and seed: action is "ran", "resumed", "skipped",
-    "unstable", "interrupted" or "failed" (then ``message`` says why)."""
-
-    model: str
-    seed: int
-    run_dir: Path
-    action: str
-    message: str = ""
-
-    @property
-    def usable(self) -> bool:
-        return self.action in ("ran", "resumed", "skipped")
 
 
 def parse_models(text: str) -> list[str]:
@@ -93,182 +72,28 @@ def parse_seeds(text) -> list[int]:
     return list(dict.fromkeys(seeds))
 
 
-def run_state(run_dir: Path) -> str:
-    """"new" (nothing to resume from), "finished", "unstable" or "interrupted" (resumable)."""
-    from .io.run_folder import RunFile
-
-    if not (Path(run_dir) / "run.h5").is_file():
-        return "new"
-    try:
-        with RunFile(run_dir) as run:
-            status = run.final_status()
-            if status in FINISHED_STATUSES:
-                return "finished"
-            if status == UNSTABLE_STATUS:
-                return "unstable"
-            resumable = bool(run.complete_groups())
-    except OSError:  # a file cut off before its first flush
-        return "new"
-    return "interrupted" if resumable else "new"
-
-
-def _same_configuration(case, run_dir: Path) -> bool:
-    """Whether the run folder's resolved case is the one this reproduction would run (read
-    through today's schema: :func:`tdem.analysis.runfile.read_case_resolved`)."""
-    from .analysis.runfile import read_case_resolved
-    from .case import resolved_toml, tomllib
-
-    return read_case_resolved(run_dir) == tomllib.loads(resolved_toml(case))
-
-
-def _analyse(run_dir: Path) -> None:
-    """analysis.json etc. of a run, unless present and newer than its run.h5."""
-    from .analysis import analyze_run
-
-    analysis = run_dir / "analysis.json"
-    if not analysis.is_file() or analysis.stat().st_mtime < (run_dir / "run.h5").stat().st_mtime:
-        analyze_run(run_dir)
-
-
-def reproduce_one(model: str, seed: int, out_dir: Path, case_text: str, progress: bool = True) -> RunOutcome:
-    """Run (or skip, or resume) one model with one seed from ``case_text``, its resolved case
-    as the study read it when it started (:func:`study_cases`: a run does not read the working
-    tree's cases/ again, so editing them under a running study changes nothing); analyse it.
-    The run folder's lock is held meanwhile: a folder another live process is running is waited
-    for, not run twice. Any failure is this run's outcome ("failed"), never the study's end."""
-    from .case import parse_case, tomllib
-    from .io.run_folder import RunLock
-
-    run_dir = Path(out_dir) / f"{_case_name(case_text)}-seed{seed}"
-    try:
-        case = parse_case(tomllib.loads(case_text), source=str(run_dir / STUDY_CASE_NAME))
-        if run_state(run_dir) == "finished" and _same_configuration(case, run_dir):
-            return _finish(model, seed, run_dir, case, "finished", progress)  # no lock to read a finished run
-        with RunLock(run_dir, say=lambda line: _say(progress, line)):
-            return _finish(model, seed, run_dir, case, run_state(run_dir), progress)
-    except Exception as error:  # noqa: BLE001 (one run's failure, whatever it is, is reported, not raised)
-        return RunOutcome(model, seed, run_dir, "failed", f"{type(error).__name__}: {error}")
-
-
-# The resolved case a study hands each of its runs, written into the run folder when it starts.
-STUDY_CASE_NAME = "study_case.toml"
-
-
-def _case_name(case_text: str) -> str:
-    from .case import tomllib
-
-    return tomllib.loads(case_text)["simulation"]["name"]  # a resolved case names itself
-
-
-def study_cases(jobs, quick: bool, overrides: dict, out_dir: Path) -> list[str]:
-    """Every run's resolved case, read once before any run starts: a bad override or case file
-    stops the study with its one-line :class:`tdem.case.CaseError` before a worker starts (not in
-    the middle of one); each is written into its run folder as :data:`STUDY_CASE_NAME` (the
-    copy the run uses), and returned as text for the workers."""
-    from .case import case_path_for_model, load_case, resolved_toml
-
-    texts = []
-    for model, seed in jobs:
-        case = load_case(case_path_for_model(model), overrides={**overrides, SEED_KEY: seed}, quick=quick)
-        text = resolved_toml(case)
-        run_dir = Path(out_dir) / f"{case.name}-seed{seed}"
-        run_dir.mkdir(parents=True, exist_ok=True)
-        (run_dir / STUDY_CASE_NAME).write_text(text, encoding="utf-8")
-        texts.append(text)
-    return texts
-
-
-def _finish(model: str, seed: int, run_dir: Path, case, state: str, progress: bool) -> RunOutcome:
-    from .simulation import Simulation, resume
-
-    if state != "new" and not _same_configuration(case, run_dir):
-        return RunOutcome(model, seed, run_dir, "failed",
-                          f"{run_dir} holds a run of another configuration (its case.toml differs); "
-                          "give another --out or remove the folder")
-    if state == "unstable":
-        return RunOutcome(model, seed, run_dir, "unstable",
-                          f"{run_dir} went numerically unstable; left out (lower simulation.rayleigh_fraction)")
-    action = {"finished": "skipped", "interrupted": "resumed", "new": "ran"}[state]
-    _say(progress, f"model {model}, seed {seed}: {action if action != 'ran' else 'running'} -> {run_dir}")
-    try:
-        if state == "interrupted":
-            resume(run_dir, progress=progress)
-        elif state == "new":
-            Simulation(case).run(run_dir, progress=progress)
-        _analyse(run_dir)
-    except (RuntimeError, ValueError, OSError) as error:  # one failed run does not stop the study
-        return RunOutcome(model, seed, run_dir, "failed", f"{type(error).__name__}: {error}")
-    if run_state(run_dir) != "finished":  # Ctrl-C or SIGTERM ended the run cleanly: stop the study
-        return RunOutcome(model, seed, run_dir, "interrupted",
-                          f"{run_dir} was interrupted; run the same command again to resume it")
-    return RunOutcome(model, seed, run_dir, action)
-
-
-def run_on_worker(model: str, seed: int, out_dir: str, case_text: str, threads: int | None,
-                  arch: str) -> tuple[RunOutcome, float, str, bool]:
-    """:func:`reproduce_one` as a Dask task: Taichi started in the worker's process (once, with
-    ``threads``), no progress lines of its own; returns (outcome, wall seconds, a summary,
-    whether it ran or resumed a run)."""
-    import time
-
-    from .runtime import init_taichi
-
-    init_taichi(arch=arch, threads=threads)
-    start = time.perf_counter()
-    outcome = reproduce_one(model, seed, Path(out_dir), case_text, progress=False)
-    return (outcome, time.perf_counter() - start, outcome.action + (f" ({outcome.message})" if outcome.message else ""),
-            outcome.action in ("ran", "resumed"))
-
-
-def _say(progress: bool, line: str) -> None:
-    if progress:
-        print(line, file=sys.stderr, flush=True)
-
-
 def reproduce(models=THESIS_MODELS, seeds: int | str | list[int] = 1, quick: bool = False,
               out_dir: str | Path = DEFAULT_OUT, overrides: dict | None = None, progress: bool = True,
               cluster=None, arch: str = "cpu") -> dict:
     """Run every model for seeds 1..``seeds`` (or the seeds listed: :func:`parse_seeds`) under
     ``out_dir``, then compare them with the thesis, beside the finished runs of other seeds of
     the same models already there. ``cluster``: a :class:`tdem.distribute.ClusterSpec` (None or
-    one local worker: the runs one after another in this process, whose Taichi must be
-    started). Returns {"runs": [RunOutcome], "comparison": path of compare.md or None, "markdown":
-    its text}."""
+    one local worker: the runs one after another in this process). Returns {"runs":
+    [RunOutcome], "comparison": path of compare.md or None, "markdown": its text}."""
     from .analysis import compare_runs
+    from .case import case_path_for_model
 
-    seeds = parse_seeds(seeds)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    overrides = dict(overrides or {})
-    jobs = [(model, seed) for model in models for seed in seeds]
-    cases = study_cases(jobs, quick, overrides, out_dir)
-    if cluster is None or cluster.in_process:
-        outcomes = []
-        for (model, seed), case_text in zip(jobs, cases):
-            outcomes.append(reproduce_one(model, seed, out_dir, case_text, progress))
-            if outcomes[-1].action == "interrupted":
-                break
-    else:
-        from .distribute import dask_client, run_all
-
-        say = lambda line: _say(progress, line)  # noqa: E731
-        with dask_client(cluster, say) as client:
-            outcomes = run_all(client, run_on_worker,
-                               [(model, seed, str(out_dir.resolve()), case_text, cluster.run_threads, arch)
-                                for (model, seed), case_text in zip(jobs, cases)],
-                               [f"model {model}, seed {seed}" for model, seed in jobs], say)
-    for outcome in outcomes:
-        if not outcome.usable:
-            _say(progress, f"model {outcome.model}, seed {outcome.seed}: {outcome.action}: {outcome.message}")
+    jobs = [Job(f"model {model}", case_path_for_model(model), seed) for model in models for seed in parse_seeds(seeds)]
+    outcomes = run_jobs(jobs, resolve_cases(jobs, quick, dict(overrides or {}), out_dir), cluster, progress, arch)
     usable = [outcome.run_dir for outcome in outcomes if outcome.usable]
     if not usable:
         return {"runs": outcomes, "comparison": None, "markdown": ""}
     markdown = compare_runs(usable + _finished_runs_of_models(outcomes, out_dir), out_dir=out_dir)
-    left_out = [outcome for outcome in outcomes if not outcome.usable]
+    left_out = left_out_text(outcomes)
     if left_out:  # the summary says which runs are missing from it, and why
-        markdown += "\n## Runs left out of this comparison\n\n" + "".join(
-            f"- model {outcome.model}, seed {outcome.seed}: {outcome.action}: {outcome.message}\n"
-            for outcome in left_out)
+        markdown += left_out.replace("## Runs left out", "## Runs left out of this comparison")
         (out_dir / "compare.md").write_text(markdown, encoding="utf-8")
     return {"runs": outcomes, "comparison": out_dir / "compare.md", "markdown": markdown}
 

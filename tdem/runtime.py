@@ -152,6 +152,7 @@ def cpu_threads() -> int:
     return int(ti.lang.impl.current_cfg().cpu_max_num_threads)
 
 
-def ensure_taichi() -> dict:
-    """Start Taichi on the CPU unless it was started already."""
-    return _started if _started is not None else init_taichi()
+def ensure_taichi(arch: str = "cpu", threads: int | None = None) -> dict:
+    """Start Taichi (on the CPU by default) unless it was started already: then the running one
+    is kept, whatever ``arch`` and ``threads`` ask."""
+    return _started if _started is not None else init_taichi(arch=arch, threads=threads)

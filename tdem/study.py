@@ -5,10 +5,11 @@
   spheres (Hertz contact duration and maximum overlap), a damped impact on a wall (restitution
   against the case's coefficient), an oblique sliding impact on a wall (rebound spin against the
   Coulomb impulse theory) and a sphere rolling down an incline (acceleration 5/7 g sin θ).
-* :func:`stiffness_study` runs a packing scene at several ``stiffness_scale`` values (and seeds),
-  each as its own ``tdem simulate`` process, and gives the deviation of every reported quantity
-  from the stiffest run beside the seed-to-seed spread: a pour is chaotic, so a deviation
-  within the spread is no error.
+* :func:`stiffness_study` runs a packing scene at several ``stiffness_scale`` values (and seeds)
+  as a sweep (:mod:`tdem.sweep`) and gives the deviation of every reported quantity from the
+  stiffest run beside the seed-to-seed spread (:func:`error_against_run_time`, also what a sweep
+  of any numerical setting reports): a pour is chaotic, so a deviation within the spread is no
+  error.
 
 Both write ``study.json``, ``study.md`` and ``study.png`` (error against run time, log-log) into
 the output folder.
@@ -18,8 +19,6 @@ from __future__ import annotations
 import json
 import math
 import re
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -29,6 +28,7 @@ from .case import STANDARD_GRAVITY
 
 DEFAULT_FRACTIONS = (0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5)
 DEFAULT_SCALES = (1.0, 1e-1, 1e-2, 1e-3, 1e-4)
+STIFFNESS_KEY = "simulation.stiffness_scale"
 # the verification scenes of the time-step study
 IMPACT_SPEED = 1.0  # m/s, head-on elastic impact of two 10 mm spheres
 WALL_IMPACT = {"diameter": 0.02, "speed": 5.0, "restitution": 0.5}  # damped impact on a wall
@@ -112,7 +112,7 @@ def timestep_study(fractions=DEFAULT_FRACTIONS) -> dict:
     return {"kind": "timestep", "quantities": list(TIMESTEP_QUANTITIES), "rows": rows}
 
 
-# ----------------------------------------------------------------------------- stiffness
+# ----------------------------------------------------------------------------- error against run time
 def _flatten(prefix: str, value, out: dict):
     if isinstance(value, dict):
         for key, item in value.items():
@@ -122,9 +122,9 @@ def _flatten(prefix: str, value, out: dict):
 
 
 def reported_quantities(analysis: dict) -> dict:
-    """The quantities the study compares, from a run's ``analysis.json``: mean CN (all, per
-    type, partial), global and local packing density, mean height per type, RDF first-peak
-    height per type."""
+    """The quantities studies compare, from a run's ``analysis.json``: mean CN (all, per type,
+    partial), global and local packing density, mean height per type, the Lacey index of the
+    small spheres, RDF first-peak height per type."""
     values: dict = {}
     coordination = {key: value for key, value in analysis.get("coordination", {}).items()
                     if key not in ("contact_tolerance", "includes_wall_contacts", "n_contacts")}
@@ -133,47 +133,32 @@ def reported_quantities(analysis: dict) -> dict:
     local = analysis.get("local_packing_density", {})
     _flatten("local packing density", {key: local.get(key) for key in analysis.get("n_particles", {})}, values)
     _flatten("mean height", analysis.get("mean_vertical_position_m", {}), values)
+    _flatten("Lacey index", analysis.get("segregation", {}).get("lacey", {}).get("index"), values)
     for kind, rdf in analysis.get("rdf", {}).items():
         _flatten(f"RDF first peak {kind}", rdf.get("peaks", {}).get("first_peak_g"), values)
     return values
 
 
-def run_scene(case_args: list[str], scale: float, seed: int, out: Path, threads: int | None) -> dict:
-    """One ``tdem simulate`` of the scene at ``scale`` and ``seed`` into ``out`` (skipped when a
-    finished run is there); its wall time, steps, maximum overlap and reported quantities."""
-    command = [sys.executable, "-m", "tdem.cli", "simulate", *case_args, "--out", str(out), "--quiet",
-               "--set", f"simulation.stiffness_scale={scale}", "--set", f"simulation.seed={seed}"]
-    if threads:
-        command += ["--threads", str(threads)]
-    timing = out / "study_wall_seconds.txt"
-    if not timing.exists():
-        from .io.run_folder import RunLock
-
-        with RunLock(out):  # not run twice at once by two workers (or two studies)
-            if not timing.exists():
-                start = time.perf_counter()
-                done = subprocess.run(command, capture_output=True, text=True)
-                if done.returncode:
-                    raise RuntimeError(f"{' '.join(command)} failed:\n{done.stderr[-2000:]}")
-                timing.write_text(f"{time.perf_counter() - start}\n")
-    return study_row(out, scale, seed)
+def logged_wall_seconds(records: list[dict]) -> float | None:
+    """A run's stepping wall time (s) from its log: the sum over its segments (a resumed run's
+    log starts its clock again at the resume)."""
+    total, last = 0.0, 0.0
+    for record in records:
+        wall = float(record.get("wall_seconds", 0.0))
+        if wall < last:
+            total += last
+        last = wall
+    return total + last if records else None
 
 
-def run_scene_task(case_args: list[str], scale: float, seed: int, out: str, threads: int | None):
-    """:func:`run_scene` as a Dask task: (its row, wall seconds, a summary, whether it ran)."""
-    ran = not (Path(out) / "study_wall_seconds.txt").exists()
-    row = run_scene(case_args, scale, seed, Path(out), threads)
-    summary = f"{row['steps']} steps, largest overlap {100 * row['max_overlap_ratio']:.3f} % d"
-    return row, row["wall_seconds"], summary if ran else f"done before ({summary})", ran
-
-
-def study_row(out: Path, scale: float, seed: int) -> dict:
-    """What the study takes from a finished run folder (see :func:`run_scene`): its wall time,
-    steps, largest overlap and reported quantities. A folder a stiffness study did not make (a
-    seeded study's run, or its published copy without ``log.jsonl``) has no wall time (None),
-    its steps from its final state and its largest overlap only with its log (else None)."""
+def run_row(out: Path, seed: int) -> dict:
+    """What a study takes from a finished run folder: its seed, stepping wall time (from its log;
+    an older stiffness study's ``study_wall_seconds.txt`` where there is one), steps, largest
+    overlap and reported quantities. A published copy (no ``log.jsonl``) has no wall time and no
+    largest overlap (None), its steps from its final state."""
     from .io.run_folder import RunFile, read_compact_final, read_json, read_log
 
+    out = Path(out)
     timing = out / "study_wall_seconds.txt"
     analysis = read_json(out / "analysis.json")
     records = read_log(out) if (out / "log.jsonl").is_file() else []
@@ -184,99 +169,106 @@ def study_row(out: Path, scale: float, seed: int) -> dict:
     else:
         with RunFile(out) as run:
             steps = int(run.read("final", datasets=())["step"])
-    return {"stiffness_scale": scale, "seed": seed,
-            "wall_seconds": float(timing.read_text()) if timing.is_file() else None, "steps": steps,
+    return {"seed": seed,
+            "wall_seconds": float(timing.read_text()) if timing.is_file() else logged_wall_seconds(records),
+            "steps": steps,
             "max_overlap_ratio": max(record["max_overlap_ratio"] for record in records) if records else None,
             "values": reported_quantities(analysis)}
 
 
-def read_study_run(folder: Path) -> dict:
-    """A run of a seeded study (``tdem reproduce --out``, or the compact copy ``--publish``
-    keeps: ``case.toml``, ``analysis.json``, ``final.npz``) as :func:`study_row` reads it, its
-    stiffness scale and seed taken from its case."""
+def read_study_run(folder: Path, key: str = STIFFNESS_KEY) -> dict:
+    """A finished run folder of any study (or the compact copy ``--publish`` keeps: ``case.toml``,
+    ``analysis.json``, ``final.npz``) as :func:`run_row` reads it, with ``setting``: the value of
+    ``key`` its resolved case gives."""
     from .io.run_folder import read_toml
 
-    simulation = read_toml(folder / "case.toml").get("simulation", {})
-    missing = [key for key in ("stiffness_scale", "seed") if key not in simulation]
-    if missing:
-        raise ValueError(f"{folder / 'case.toml'}: [simulation].{missing[0]} is missing (a run folder's "
-                         "case.toml is the resolved case, with every key)")
-    return study_row(folder, float(simulation["stiffness_scale"]), int(simulation["seed"]))
+    case = read_toml(folder / "case.toml")
+    table, _, name = key.partition(".")
+    for section, entry in ((table, name), ("simulation", "seed")):
+        if entry not in case.get(section, {}):
+            raise ValueError(f"{folder / 'case.toml'}: [{section}].{entry} is missing (a run folder's "
+                             "case.toml is the resolved case, with every key)")
+    section, seed = case[table], int(case["simulation"]["seed"])
+    return {**run_row(folder, seed), "setting": section[name]}
 
 
-def _run_folder(out: Path, name: str, scale: float, seed: int) -> Path:
-    return out / f"{name}-s{scale:g}-seed{seed}"
+def finished_runs(out: Path, name: str, seeded_studies=(), key: str = STIFFNESS_KEY) -> list[dict]:
+    """Every finished run of the scene ``name`` in a study folder ``out``, whatever its values of
+    ``key`` and seeds (a study whose runs were started separately, or on other machines): the
+    sweep's folders ``OUT/<key>=<value>/<name>-seed<k>`` (and an older stiffness study's
+    ``OUT/<name>-s<scale>-seed<k>``); and every analysed run of the scene in each of
+    ``seeded_studies`` (``tdem reproduce`` folders or their published copies), at the value
+    their cases give."""
+    from .study_runs import run_state
 
-
-def finished_runs(out: Path, name: str, seeded_studies=()) -> list[dict]:
-    """Every finished run of the scene in ``out`` (as :func:`study_row` gives them), whatever
-    the scales and seeds: for a study whose runs were started separately (or on other machines);
-    and every analysed run of the scene in each of ``seeded_studies`` (``tdem reproduce`` folders
-    or their published copies, :func:`read_study_run`): the shipped setting's seeds, run once."""
-    pattern = re.compile(rf"^{re.escape(name)}-s(.+)-seed(\d+)$")
-    runs = []
-    for folder in sorted(Path(out).iterdir() if Path(out).is_dir() else []):
-        match = pattern.match(folder.name)
-        if match and (folder / "study_wall_seconds.txt").exists():
-            runs.append(study_row(folder, float(match.group(1)), int(match.group(2))))
+    legacy = re.compile(rf"^{re.escape(name)}-s(.+)-seed(\d+)$")
+    folders = [folder for folder in sorted(Path(out).glob(f"{key}=*/{name}-seed*"))
+               if (folder / "analysis.json").is_file() and run_state(folder) == "finished"]
+    folders += [folder for folder in sorted(Path(out).glob(f"{name}-s*-seed*"))
+                if legacy.match(folder.name) and (folder / "study_wall_seconds.txt").exists()]
+    runs = [read_study_run(folder, key) for folder in folders]
     for study_dir in seeded_studies:
         for folder in sorted(Path(study_dir).glob(f"{name}-seed*")):
             if (folder / "analysis.json").is_file() and (folder / "case.toml").is_file():
-                runs.append(read_study_run(folder))
+                runs.append(read_study_run(folder, key))
     if not runs:
-        raise ValueError(f"no finished runs of {name} in {out} (folders {name}-s<scale>-seed<seed> "
-                         "with study_wall_seconds.txt)")
+        raise ValueError(f"no finished runs of {name} in {out} (folders {key}=<value>/{name}-seed<k> with "
+                         "analysis.json)")
     return runs
 
 
-def stiffness_study(case_args: list[str], name: str, scales=DEFAULT_SCALES, seeds=(1,),
-                    out: Path = Path("runs/study"), threads: int | None = None, collect: bool = False,
-                    cluster=None, progress: bool = True, seeded_studies=()) -> dict:
-    """Run the scene at every scale and seed (``collect``: run nothing, take the finished runs
-    in ``out``; ``cluster``: a :class:`tdem.distribute.ClusterSpec` to run them on, then
-    ``threads`` is its threads per run); per scale, the mean over its seeds of each quantity, its
-    deviation from the stiffest scale (relative) and the seed spread (relative standard
-    deviation at that scale, when it has several seeds). ``seeded_studies`` (with ``collect``):
-    folders of seeded studies whose runs of the scene join the study (:func:`finished_runs`)."""
-    jobs = [(float(scale), seed) for scale in scales for seed in seeds]
-    if collect:
-        runs = finished_runs(out, name, seeded_studies)
-    elif cluster is None or cluster.in_process:
-        runs = [run_scene(case_args, scale, seed, _run_folder(out, name, scale, seed), threads) for scale, seed in jobs]
-    else:
-        from .distribute import dask_client, run_all, say_on_stderr
-
-        say = say_on_stderr(progress)
-        with dask_client(cluster, say) as client:
-            runs = run_all(client, run_scene_task,
-                           [(case_args, scale, seed, str(_run_folder(out, name, scale, seed).resolve()),
-                             cluster.run_threads) for scale, seed in jobs],
-                           [f"{name} stiffness_scale {scale:g}, seed {seed}" for scale, seed in jobs], say)
-    scales = sorted({run["stiffness_scale"] for run in runs}, reverse=True)  # stiffest first
-    seeds = sorted({run["seed"] for run in runs})
+def error_against_run_time(runs: list[dict], key: str, scene: str, reference: str = "largest",
+                           values=None) -> dict:
+    """Per value of ``key`` (each run's ``setting``), the mean over its seeds of each quantity,
+    its deviation (relative) from the most accurate value (``reference``: "largest", "smallest"
+    or "first" of ``values``) and the seed spread (relative standard deviation at that value,
+    when it has several seeds); the steps, wall time and largest overlap they cost, and the
+    fastest value within the spread (:func:`recommend`)."""
+    settings = sorted({run["setting"] for run in runs}, reverse=reference == "largest")
+    if reference == "first" and values:
+        settings = [value for value in values if value in settings] + [s for s in settings if s not in values]
     names = sorted(set.intersection(*(set(run["values"]) for run in runs)))
+    setting_name = key.rpartition(".")[2]
     rows = []
-    for scale in scales:
-        mine = [run for run in runs if run["stiffness_scale"] == scale]
-        row = {"stiffness_scale": scale, "seeds": [run["seed"] for run in mine],
+    for setting in settings:
+        mine = [run for run in runs if run["setting"] == setting]
+        row = {setting_name: setting, "seeds": [run["seed"] for run in mine],
                "wall_seconds": _mean_known(run["wall_seconds"] for run in mine),
                "steps": int(np.mean([run["steps"] for run in mine])),
                "max_overlap_ratio": _max_known(run["max_overlap_ratio"] for run in mine),
                "mean": {}, "seed_spread": {}}
         for quantity in names:
-            values = np.array([run["values"][quantity] for run in mine])
-            row["mean"][quantity] = float(values.mean())
-            row["seed_spread"][quantity] = (float(values.std(ddof=1) / abs(values.mean()))
-                                            if len(values) > 1 and values.mean() else None)
+            values_here = np.array([run["values"][quantity] for run in mine])
+            row["mean"][quantity] = float(values_here.mean())
+            row["seed_spread"][quantity] = (float(values_here.std(ddof=1) / abs(values_here.mean()))
+                                            if len(values_here) > 1 and values_here.mean() else None)
         rows.append(row)
-    reference = rows[0]["mean"]
+    first = rows[0]["mean"]
     for row in rows:
-        row["deviation"] = {quantity: (abs(row["mean"][quantity] - reference[quantity]) / abs(reference[quantity])
-                                       if reference[quantity] else None) for quantity in names}
-    result = {"kind": "stiffness", "scene": name, "seeds": list(seeds), "quantities": names, "rows": rows,
-              "reference_scale": scales[0]}
+        row["deviation"] = {quantity: (abs(row["mean"][quantity] - first[quantity]) / abs(first[quantity])
+                                       if first[quantity] else None) for quantity in names}
+    result = {"kind": "stiffness" if key == STIFFNESS_KEY else "setting", "key": key, "setting_name": setting_name,
+              "scene": scene, "seeds": sorted({run["seed"] for run in runs}), "quantities": names, "rows": rows,
+              "reference_scale": settings[0]}
     result["recommendation"] = recommend(result)
     return result
+
+
+def stiffness_study(scene: tuple[str, Path], name: str, scales=DEFAULT_SCALES, seeds=(1,),
+                    out: Path = Path("runs/study"), quick: bool = False, overrides: dict | None = None,
+                    collect: bool = False, cluster=None, progress: bool = True, seeded_studies=(),
+                    arch: str = "cpu") -> dict:
+    """The sweep of ``simulation.stiffness_scale`` (:func:`tdem.sweep.sweep`) over one scene, a
+    (label, case file) pair whose resolved case is named ``name``, read as error against run
+    time: the deviation of each quantity from the stiffest scale beside the seed spread.
+    ``collect``: run nothing, take the finished runs in ``out`` (:func:`finished_runs`, with
+    those of ``seeded_studies``)."""
+    if not collect:
+        from .sweep import sweep
+
+        sweep(STIFFNESS_KEY, [float(scale) for scale in scales], [scene], list(seeds), quick, overrides, out,
+              cluster, progress, arch)
+    return error_against_run_time(finished_runs(out, name, seeded_studies), STIFFNESS_KEY, name)
 
 
 def _mean_known(values):
@@ -308,6 +300,7 @@ def recommend(study: dict) -> dict:
     judged, and says so."""
     rows = study["rows"]
     reference = rows[0]
+    setting = study.get("setting_name", "stiffness_scale")
     verdicts = []
     for row in rows:
         failing, unjudged = [], []
@@ -322,7 +315,7 @@ def recommend(study: dict) -> dict:
                 unjudged.append(quantity)
             elif deviation > allowed:
                 failing.append(quantity)
-        verdicts.append({"stiffness_scale": row["stiffness_scale"], "wall_seconds": row["wall_seconds"],
+        verdicts.append({setting: row[setting], "wall_seconds": row["wall_seconds"],
                          "steps": row.get("steps"), "within": not failing, "beyond": failing,
                          "not_judged": unjudged})
     acceptable = [verdict for verdict in verdicts if verdict["within"]]
@@ -330,7 +323,7 @@ def recommend(study: dict) -> dict:
     # not depend on its stiffness)
     cost = "wall_seconds" if all(row["wall_seconds"] is not None for row in rows) else "steps"
     fastest = min(acceptable, key=lambda verdict: verdict[cost])
-    return {"stiffness_scale": fastest["stiffness_scale"], "cost": cost, "verdicts": verdicts}
+    return {setting: fastest[setting], "setting_name": setting, "cost": cost, "verdicts": verdicts}
 
 
 # ----------------------------------------------------------------------------- output
@@ -348,7 +341,8 @@ def markdown(study: dict) -> str:
         title = ("Time-step study: relative error against theory of each verification scene "
                  "(steps and wall time of stepping: all scenes together, compilation excluded)")
     else:
-        header = ["stiffness_scale", "seeds", "steps", "wall (s)", "max overlap / d"] + [
+        setting = study.get("setting_name", "stiffness_scale")
+        header = [setting, "seeds", "steps", "wall (s)", "max overlap / d"] + [
             f"{q}: deviation (seed spread)" for q in quantities]
         lines = []
         for row in study["rows"]:
@@ -356,10 +350,11 @@ def markdown(study: dict) -> str:
                      for q in quantities]
             wall = "—" if row["wall_seconds"] is None else f"{row['wall_seconds']:.1f}"
             overlap = "—" if row["max_overlap_ratio"] is None else f"{100 * row['max_overlap_ratio']:.3g} %"
-            lines.append(f"{row['stiffness_scale']:g} | {' '.join(map(str, row['seeds']))} | {row['steps']} | "
+            lines.append(f"{row[setting]:g} | {' '.join(map(str, row['seeds']))} | {row['steps']} | "
                          f"{wall} | {overlap} | " + " | ".join(cells))
-        title = (f"Stiffness study of {study['scene']}: each quantity's mean over the seeds, "
-                 f"its deviation from stiffness_scale = {study['reference_scale']:g} and the seed spread "
+        title = (f"{'Stiffness' if setting == 'stiffness_scale' else setting} study of {study['scene']}: each "
+                 f"quantity's mean over the seeds, its deviation from {setting} = {study['reference_scale']:g} "
+                 "and the seed spread "
                  "(relative standard deviation between seeds at that scale)")
     text = "\n".join([f"# {title}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
                      + [f"| {line} |" for line in lines]) + "\n"
@@ -369,15 +364,16 @@ def markdown(study: dict) -> str:
 
 
 def _recommendation_text(recommendation: dict) -> str:
+    setting = recommendation.get("setting_name", "stiffness_scale")
     lines = [f"Fastest setting within the seed spread (or 1 % for packing density, 3 % for CN): "
-             f"stiffness_scale = {recommendation['stiffness_scale']:g}", ""]
+             f"{setting} = {recommendation[setting]:g}", ""]
     for verdict in recommendation["verdicts"]:
         state = "within" if verdict["within"] else "beyond in " + ", ".join(verdict["beyond"])
         unjudged = f"; not judged (one seed, no tolerance): {', '.join(verdict['not_judged'])}" \
             if verdict["not_judged"] else ""
         cost = (f"{verdict['wall_seconds']:.0f} s" if recommendation.get("cost", "wall_seconds") == "wall_seconds"
                 else f"{verdict['steps']} steps")
-        lines.append(f"- {verdict['stiffness_scale']:g} ({cost}): {state}{unjudged}")
+        lines.append(f"- {verdict[setting]:g} ({cost}): {state}{unjudged}")
     return "\n".join(lines) + "\n"
 
 
@@ -397,7 +393,7 @@ def plot(study: dict, path: Path):
     # the cost axis: the one the recommendation was chosen by (steps where a row has no wall time)
     by_steps = study.get("recommendation", {}).get("cost") == "steps"
     wall = np.array([row["steps"] if by_steps else row["wall_seconds"] for row in rows], dtype=float)
-    stiffness = study["kind"] == "stiffness"
+    stiffness = study["kind"] in ("stiffness", "setting")  # a sweep's error against run time
     curves = {}
     for quantity in study["quantities"]:
         if stiffness:
@@ -413,7 +409,7 @@ def plot(study: dict, path: Path):
     foot = float(values.min()) / 3.0 if len(values) else 1e-6
 
     figure, axes = plt.subplots(figsize=(10, 5.5))
-    key = "stiffness_scale" if stiffness else "rayleigh_fraction"
+    key = study.get("setting_name", "stiffness_scale") if stiffness else "rayleigh_fraction"
     for number, (quantity, (error, spread)) in enumerate(curves.items()):
         shown = np.isfinite(error)
         line, = axes.plot(wall[shown], error[shown], marker="o", label=quantity)
@@ -427,9 +423,9 @@ def plot(study: dict, path: Path):
     axes.set_yscale("log")
     axes.set_ylim(bottom=foot)
     axes.set_xlabel("steps" if by_steps else "wall time (s)")
-    axes.set_ylabel(f"relative deviation from stiffness_scale = {study['reference_scale']:g}" if stiffness
+    axes.set_ylabel(f"relative deviation from {key} = {study['reference_scale']:g}" if stiffness
                     else "relative error")
-    axes.set_title(f"stiffness: {study['scene']} (bands: seed spread)" if stiffness else "time step (dt / T_R)")
+    axes.set_title(f"{key}: {study['scene']} (bands: seed spread)" if stiffness else "time step (dt / T_R)")
     axes.grid(True, which="both", alpha=0.3)
     if curves:
         axes.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))

@@ -10,7 +10,8 @@ import h5py
 import numpy as np
 import pytest
 
-from tdem.reproduce import parse_models, parse_seeds, run_state
+from tdem.reproduce import parse_models, parse_seeds
+from tdem.study_runs import RunOutcome, run_state
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = ["--quick", "--set", "simulation.duration=0.05", "--set", "simulation.stop_when_settled=false",
@@ -53,7 +54,7 @@ def test_a_grown_study_compares_each_finished_run_once_however_its_folder_is_nam
     the runs found there are the finished, analysed ones, and this call's own run among them is
     compared once."""
     from tdem.analysis.compare import group_runs
-    from tdem.reproduce import RunOutcome, _finished_runs_of_models
+    from tdem.reproduce import _finished_runs_of_models
 
     monkeypatch.chdir(tmp_path)
     for seed, status in ((1, "completed"), (2, "settled"), (3, "interrupted")):
@@ -64,7 +65,7 @@ def test_a_grown_study_compares_each_finished_run_once_however_its_folder_is_nam
         with h5py.File(folder / "run.h5", "w") as h5:
             h5.create_group("final").attrs["status"] = status
     ours = tmp_path / "study" / "model_A-seed1"
-    found = _finished_runs_of_models([RunOutcome("A", 1, ours, "ran")], Path("study"))
+    found = _finished_runs_of_models([RunOutcome("model A", 1, ours, "ran")], Path("study"))
     assert sorted(found) == [Path("study/model_A-seed1"), Path("study/model_A-seed2")]
     (group,) = group_runs([ours] + found)
     assert group.seeds == (1, 2)
@@ -135,8 +136,8 @@ def test_reproduce_runs_skips_resumes_and_compares(tmp_path):
     assert "| A (0.0) | 1 |" in (published / "summary.md").read_text()  # the README's short form
 
     # a study published in parts: B alone published again keeps A's earlier copy in the comparison
-    from tdem.reproduce import RunOutcome, publish
-    publish({"runs": [RunOutcome("B", 1, runs["B"], "skipped")]}, published)
+    from tdem.reproduce import publish
+    publish({"runs": [RunOutcome("model B", 1, runs["B"], "skipped")]}, published)
     assert json.loads((published / "compare.json").read_text())["quantities"] == study["quantities"]
 
     # another configuration in the same folders is refused, nothing overwritten
@@ -182,24 +183,24 @@ def test_a_study_runs_from_the_cases_it_read_at_its_start_and_one_failed_run_sto
     edited under a running study) the runs still go. A run that fails (here: its folder holds a
     run of another configuration) is reported in the comparison; the other runs finish."""
     import tdem.case
-    from tdem.reproduce import STUDY_CASE_NAME, reproduce_one, study_cases
+    from tdem.study_runs import STUDY_CASE_NAME, Job, resolve_cases, run_one
 
     out = tmp_path / "study"
     overrides = {"simulation.duration": 0.01, "simulation.stop_when_settled": False}
-    jobs = [("A", 1), ("B", 1)]
-    texts = study_cases(jobs, quick=True, overrides=overrides, out_dir=out)
-    for (model, seed), text in zip(jobs, texts):
-        folder = out / f"model_{model}_quick-seed{seed}"
-        assert (folder / STUDY_CASE_NAME).read_text() == text and "seed = 1" in text
+    jobs = [Job(f"model {model}", tdem.case.case_path_for_model(model), 1) for model in "AB"]
+    resolved = resolve_cases(jobs, quick=True, overrides=overrides, out_dir=out)
+    for model, (folder, text) in zip("AB", resolved):
+        assert folder == out
+        assert (out / f"model_{model}_quick-seed1" / STUDY_CASE_NAME).read_text() == text and "seed = 1" in text
 
     def unreadable(model):
         raise tdem.case.CaseError(f"cases/model_{model}.toml", "[simulation]", "edited under a running study")
 
     monkeypatch.setattr(tdem.case, "case_path_for_model", unreadable)
     # B's folder already holds a run of another configuration (a different duration)
-    other = texts[1].replace("duration = 0.01", "duration = 0.02")
-    assert reproduce_one("B", 1, out, other, progress=False).action == "ran"
-    outcomes = [reproduce_one(model, seed, out, text, progress=False) for (model, seed), text in zip(jobs, texts)]
+    other = resolved[1][1].replace("duration = 0.01", "duration = 0.02")
+    assert run_one("model B", 1, out, other, progress=False).action == "ran"
+    outcomes = [run_one(job.label, job.seed, folder, text, progress=False) for job, (folder, text) in zip(jobs, resolved)]
     assert [outcome.action for outcome in outcomes] == ["ran", "failed"]
     assert "another configuration" in outcomes[1].message
     assert final_status(out / "model_A_quick-seed1") == "completed"

@@ -47,15 +47,15 @@ def test_the_stiffness_study_runs_end_to_end_and_writes_its_table_and_plot(tmp_p
     # study collected from the stiffer one: the same means and deviations, the cost in steps
     seeded = tmp_path / "seeded"
     seeded.mkdir()
-    (out / "box_drop_quick-s0.001-seed1").rename(seeded / "box_drop_quick-seed1")
-    (seeded / "box_drop_quick-seed1" / "study_wall_seconds.txt").unlink()
+    (out / "simulation.stiffness_scale=0.001" / "box_drop_quick-seed1").rename(seeded / "box_drop_quick-seed1")
+    (seeded / "box_drop_quick-seed1" / "log.jsonl").rename(tmp_path / "log.jsonl")  # a published copy: no log
     assert main(["study", "stiffness", "--case", str(BOX_DROP), "--quick", "--collect", "--out", str(out),
                  "--seeded-study", str(seeded)]) == 0
     joined = json.loads((out / "study.json").read_text())
     assert [row["mean"] for row in joined["rows"]] == [row["mean"] for row in result["rows"]]
     assert [row["deviation"] for row in joined["rows"]] == [row["deviation"] for row in result["rows"]]
     assert joined["rows"][1]["wall_seconds"] is None and joined["rows"][1]["steps"] == soft["steps"]
-    assert joined["rows"][1]["max_overlap_ratio"] == soft["max_overlap_ratio"]  # from the run's log
+    assert joined["rows"][1]["max_overlap_ratio"] is None  # no log: the cost is known in steps only
     assert "steps)" in (out / "study.md").read_text()
 
 

@@ -25,13 +25,10 @@ def add_command(commands):
 
 def run(args) -> int:
     from ..reproduce import parse_models, reproduce
-    from ..runtime import init_taichi
 
     models, seeds = parse_models(args.models), seeds_from_args(args)
     overrides = dict(parse_override(text) for text in (args.set or []))
     cluster = cluster_spec(args)
-    if cluster.in_process:
-        init_taichi(arch=args.arch, threads=cluster.run_threads)
     result = reproduce(models, seeds=seeds, quick=args.quick, out_dir=args.out, overrides=overrides,
                        progress=not args.quiet, cluster=cluster, arch=args.arch)
     for outcome in result["runs"]:

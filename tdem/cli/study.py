@@ -1,13 +1,15 @@
-"""``tdem study timestep|stiffness``: error against run time."""
+"""``tdem study timestep|stiffness|sweep``: error against run time, and any case key swept."""
 from __future__ import annotations
 
 from pathlib import Path
 
+from ..case import case_path_for_model, parse_override
 from .common import case_arguments, cluster_arguments, cluster_spec, load_from_args, seeds_argument, seeds_from_args
 
 
 def add_command(commands):
-    study = commands.add_parser("study", help="error against run time: time step or stiffness sweep")
+    study = commands.add_parser("study", help="sweep a case key over values (scenes × values × seeds), or "
+                                "error against run time: time step or stiffness")
     studies = study.add_subparsers(dest="study_kind", metavar="KIND", required=True)
     timestep = studies.add_parser("timestep", help="sweep dt / T_R over the verification scenes "
                                   "(impacts, incline) and measure each against theory")
@@ -29,8 +31,29 @@ def add_command(commands):
                            help="with --collect: the scene's runs in a seeded study (tdem reproduce --out, or "
                            "its --publish copy) join the study at the stiffness their cases give, e.g. the "
                            "shipped setting's seeds (repeatable)")
+    stiffness.add_argument("--arch", choices=("cpu", "gpu"), default="cpu", help="Taichi backend")
     cluster_arguments(stiffness)
     stiffness.set_defaults(handler=run)
+    sweep = studies.add_parser("sweep", help="run scenes × values of one case key × seeds (reusing finished "
+                               "runs, resuming interrupted ones); each quantity's change along the values with "
+                               "tdem compare's verdict, and the thesis' conclusions at each value")
+    sweep.add_argument("key", metavar="KEY", help="any key --set takes, e.g. interaction[0].friction, "
+                       "simulation.stiffness_scale, insertion[1].rate")
+    sweep.add_argument("--values", nargs="+", required=True, metavar="V",
+                       help="the values, as --set reads them (numbers, true/false, quoted strings); the first is "
+                       "the one changes are measured from")
+    scenes = sweep.add_argument_group("the scenes (one or more)")
+    scenes.add_argument("--model", nargs="+", action="extend", default=[], metavar="NAME",
+                        help="thesis scenes: A..F or zhang2001 (--model A F, or --model A --model F)")
+    scenes.add_argument("--case", nargs="+", action="extend", default=[], metavar="PATH", help="case files (TOML)")
+    sweep.add_argument("--quick", action="store_true", help="the quick variant of each scene")
+    seeds_argument(sweep, "3")
+    sweep.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a case key in every run")
+    sweep.add_argument("--out", metavar="DIR", default=None, help="default runs/sweep-<KEY>")
+    sweep.add_argument("--arch", choices=("cpu", "gpu"), default="cpu", help="Taichi backend")
+    sweep.add_argument("--quiet", action="store_true", help="no progress lines")
+    cluster_arguments(sweep)
+    sweep.set_defaults(handler=run)
 
 
 def run(args) -> int:
@@ -42,20 +65,40 @@ def run(args) -> int:
         ensure_taichi()  # the running Taichi when called from Python, else the CPU with defaults
         result = study.timestep_study(args.fractions or study.DEFAULT_FRACTIONS)
         out = Path(args.out)
+    elif args.study_kind == "sweep":
+        return run_sweep(args)
     else:
         if args.seeded_study and not args.collect:
             raise ValueError("tdem study stiffness: --seeded-study joins finished runs and needs --collect")
         case = load_from_args(args)  # validate before anything runs
-        case_args = ["--case", args.case] if args.case else ["--model", args.model]
-        case_args += ["--quick"] if args.quick else []
-        for text in args.set or []:
-            case_args += ["--set", text]
+        path = Path(args.case) if args.case else case_path_for_model(args.model)
         out = Path(args.out or f"runs/study-{case.name}")
         cluster = cluster_spec(args)
-        result = study.stiffness_study(case_args, case.name, args.scales or study.DEFAULT_SCALES,
-                                       seeds_from_args(args), out, cluster.run_threads, collect=args.collect, cluster=cluster,
-                                       seeded_studies=args.seeded_study)
+        result = study.stiffness_study((args.model and f"model {args.model}" or path.stem, path), case.name,
+                                       args.scales or study.DEFAULT_SCALES, seeds_from_args(args), out, args.quick,
+                                       dict(parse_override(text) for text in args.set or []), args.collect,
+                                       cluster, seeded_studies=args.seeded_study, arch=args.arch)
     study.write(result, out)
     print(study.markdown(result))
     print(f"study: {out}/study.md, study.json, study.png")
     return 0
+
+
+def run_sweep(args) -> int:
+    from ..sweep import markdown, sweep
+
+    if not args.model and not args.case:
+        raise ValueError("tdem study sweep: give the scenes: --model NAME ... and/or --case PATH ...")
+    key = args.key.strip()
+    values = [parse_override(f"{key}={text}")[1] for text in args.values]
+    if len(set(map(repr, values))) != len(values):
+        raise ValueError(f"tdem study sweep: --values {' '.join(args.values)}: a value is given twice")
+    scenes = [(f"model {name}", case_path_for_model(name)) for name in args.model]
+    scenes += [(Path(path).stem, Path(path)) for path in args.case]
+    out = Path(args.out or f"runs/sweep-{key}")
+    cluster = cluster_spec(args)
+    result = sweep(key, values, scenes, seeds_from_args(args), args.quick,
+                   dict(parse_override(text) for text in args.set or []), out, cluster, not args.quiet, args.arch)
+    print(markdown(result))
+    print(f"study: {out}/study.md, study.json, study.png")
+    return 0 if not result["left_out"] else 1
