@@ -77,12 +77,10 @@ def published_run(published: Path, model: str, seed: int, quick: bool, overrides
 
 
 def quantities(analysis: dict) -> dict:
-    """What is compared: the stiffness study's reported quantities and the small spheres' Lacey index."""
+    """What is compared: the quantities every study reports (with the small spheres' Lacey index)."""
     from tdem.study import reported_quantities
 
-    values = reported_quantities(analysis)
-    values["Lacey index (small)"] = analysis.get("segregation", {}).get("lacey", {}).get("index")
-    return {key: value for key, value in values.items() if value is not None}
+    return reported_quantities(analysis)
 
 
 def compared(ours: list, theirs: list) -> dict:

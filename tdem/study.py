@@ -124,7 +124,7 @@ def _flatten(prefix: str, value, out: dict):
 def reported_quantities(analysis: dict) -> dict:
     """The quantities studies compare, from a run's ``analysis.json``: mean CN (all, per type,
     partial), global and local packing density, mean height per type, the Lacey index of the
-    small spheres, RDF first-peak height per type."""
+    type it is computed for (the small spheres), RDF first-peak height per type."""
     values: dict = {}
     coordination = {key: value for key, value in analysis.get("coordination", {}).items()
                     if key not in ("contact_tolerance", "includes_wall_contacts", "n_contacts")}
@@ -133,7 +133,8 @@ def reported_quantities(analysis: dict) -> dict:
     local = analysis.get("local_packing_density", {})
     _flatten("local packing density", {key: local.get(key) for key in analysis.get("n_particles", {})}, values)
     _flatten("mean height", analysis.get("mean_vertical_position_m", {}), values)
-    _flatten("Lacey index", analysis.get("segregation", {}).get("lacey", {}).get("index"), values)
+    lacey = analysis.get("segregation", {}).get("lacey", {})
+    _flatten(f"Lacey index ({lacey.get('type')})", lacey.get("index"), values)
     for kind, rdf in analysis.get("rdf", {}).items():
         _flatten(f"RDF first peak {kind}", rdf.get("peaks", {}).get("first_peak_g"), values)
     return values

@@ -39,7 +39,7 @@ NUMERICAL_KEYS = {"simulation.stiffness_scale": "largest", "simulation.rayleigh_
                   "simulation.neighbor_skin": "first"}
 # The quantities drawn in study.png (the reported ones that are there), one panel each.
 PLOTTED = ("CN.all", "CN.large", "CN.small", "CN.large-small", "packing density.global",
-           "mean height.small", "Lacey index", "local packing density.large")
+           "mean height.small", "Lacey index (small)", "local packing density.large")
 
 
 def scene_jobs(key: str | None, values: list, scenes: list[tuple[str, Path]], seeds: list[int]) -> list[Job]:
