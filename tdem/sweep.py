@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .study_runs import Job, format_value, left_out_text, resolve_cases, run_jobs
+from .study_runs import Job, RunOutcome, format_value, left_out_text, resolve_cases, run_jobs
 
 # Numerical settings, whose values change the accuracy and the cost, not the physics asked
 # about: which value is the most accurate reference for the error against run time.
@@ -57,19 +57,53 @@ def sweep(key: str, values: list, scenes: list[tuple[str, Path]], seeds: list[in
     out_dir = Path(out_dir)
     jobs = scene_jobs(key, values, scenes, seeds)
     outcomes = run_jobs(jobs, resolve_cases(jobs, quick, dict(overrides or {}), out_dir), cluster, progress, arch)
-    result = summarise(key, values, [scene for scene, _ in scenes], outcomes)
+    result = summarise(key, values, outcomes)
     write(result, out_dir)
     return result
 
 
-def summarise(key: str, values: list, scenes: list[str], outcomes) -> dict:
+def scene_of(run_dir: Path) -> str:
+    """A run's scene as a sweep names it: its case's name (``model_F_quick``), its folder's name
+    without the seed."""
+    return Path(run_dir).name.rsplit("-seed", 1)[0]
+
+
+def collect(key: str, out_dir: Path) -> tuple[list, list]:
+    """The values of ``key`` and the outcomes ("skipped") of every finished, analysed run in a
+    sweep's folder ``out_dir`` (``<key>=<value>/<case>-seed<k>/``): a sweep's own runs, or the
+    compact copies :func:`publish` keeps. Values in their order of size where they are numbers."""
+    from .case import parse_override
+    from .study_runs import run_state
+
+    outcomes, values = [], []
+    for folder in sorted(Path(out_dir).glob(f"{glob_escape(key)}=*")):
+        value = parse_override(f"{key}={folder.name.partition('=')[2]}")[1]
+        for run in sorted(folder.glob("*-seed*")):
+            finished = (run / "final.npz").is_file() or run_state(run) == "finished"
+            if (run / "analysis.json").is_file() and finished:
+                seed = int(run.name.rsplit("-seed", 1)[1])
+                outcomes.append(RunOutcome(scene_of(run), seed, run, "skipped", "", value))
+                if value not in values:
+                    values.append(value)
+    if all(isinstance(value, (int, float)) and not isinstance(value, bool) for value in values):
+        values.sort()
+    return values, outcomes
+
+
+def glob_escape(text: str) -> str:
+    """``text`` with glob's special characters taken literally (``interaction[0]``)."""
+    return "".join(f"[{c}]" if c in "[]*?" else c for c in text)
+
+
+def summarise(key: str, values: list, outcomes) -> dict:
     """The sweep's result from its runs' outcomes (:class:`tdem.study_runs.RunOutcome`; those
-    not usable are listed, not counted)."""
+    not usable are listed, not counted), each scene named by :func:`scene_of`."""
     from .analysis.compare import REAL_STANDARD_ERRORS, difference_is_real, pooled_spread
     from .study import run_row
 
-    runs = [{"scene": outcome.model, "value": outcome.value, "run_dir": str(outcome.run_dir),
+    runs = [{"scene": scene_of(outcome.run_dir), "value": outcome.value, "run_dir": str(outcome.run_dir),
              **run_row(outcome.run_dir, outcome.seed)} for outcome in outcomes if outcome.usable]
+    scenes = list(dict.fromkeys(run["scene"] for run in runs))
     quantities = sorted(set.intersection(*(set(run["values"]) for run in runs))) if runs else []
     cells = {}
     for scene in scenes:
@@ -96,13 +130,15 @@ def summarise(key: str, values: list, scenes: list[str], outcomes) -> dict:
                     "change": change, "spread": spread, "real": real,
                     "verdict": _change_verdict(real, row is rows[0])}
         cells[scene] = rows
-    result = {"kind": "sweep", "key": key, "values": list(values), "scenes": list(scenes),
+    result = {"kind": "sweep", "key": key, "values": list(values), "scenes": scenes,
               "seeds": sorted({run["seed"] for run in runs}), "quantities": quantities, "cells": cells,
               "rule": {"real_standard_errors": REAL_STANDARD_ERRORS}, "runs": runs,
               "left_out": [{"scene": o.model, "value": o.value, "seed": o.seed, "action": o.action,
                             "message": o.message} for o in outcomes if not o.usable],
               "left_out_markdown": left_out_text(list(outcomes), key)}
     result["conclusions"] = conclusions_along_values(values, runs) if len(scenes) > 1 else []
+    for run in runs:  # where the run folders are is the caller's: the summary holds their names
+        run["run_dir"] = str(Path(run["run_dir"]).relative_to(Path(run["run_dir"]).parents[1]))
     if key in NUMERICAL_KEYS:
         from .study import error_against_run_time
 
@@ -175,6 +211,35 @@ def _difference(ours: dict, span_mm: float | None) -> dict:
     if "pearson_r" in ours:
         return {"pearson_r": ours["pearson_r"], "p_value": ours["p_value"]}
     return {"runs_with_split_peak": ours.get("runs_with_split_peak"), "n_runs": ours.get("n_runs")}
+
+
+# What a published sweep keeps of each run folder: enough to rebuild the summary (the resolved
+# case, the analysis, the log for the cost) and to look at the bed (final.npz).
+PUBLISHED_FILES = ("case.toml", "analysis.json", "report.md", "log.jsonl")
+
+
+def publish(key: str, out_dir: Path, target: Path) -> dict:
+    """A compact copy of the sweep in ``out_dir`` in ``target``: per finished run
+    ``<key>=<value>/<run folder>/`` with :data:`PUBLISHED_FILES` and ``final.npz``, and the
+    summary rebuilt from the copies alone (as ``tdem study sweep KEY --collect --out TARGET``
+    rebuilds it); copies already there (a sweep published in parts) stay and join it."""
+    import shutil
+
+    from .io.run_folder import write_compact_final
+
+    _, outcomes = collect(key, out_dir)
+    for outcome in outcomes:
+        copy = Path(target) / outcome.run_dir.parent.name / outcome.run_dir.name
+        copy.mkdir(parents=True, exist_ok=True)
+        for name in PUBLISHED_FILES:
+            if (outcome.run_dir / name).is_file():
+                shutil.copy2(outcome.run_dir / name, copy / name)
+        if (outcome.run_dir / "run.h5").is_file():
+            write_compact_final(outcome.run_dir, copy / "final.npz")
+    values, published = collect(key, target)
+    result = summarise(key, values, published)
+    write(result, Path(target))
+    return result
 
 
 # ----------------------------------------------------------------------------- output

@@ -48,13 +48,19 @@ def test_friction_lowers_the_coordination_and_packing_density_of_a_poured_bed_be
     assert f"| CN.all | {smooth['mean']['CN.all']:.4g} ± " in table and "(**-" in table
     assert (out / "study.png").stat().st_size > 10_000
 
-    # again: every run is reused, the result the same
+    # again, published: every run is reused, the result the same; the compact copy (no run.h5)
+    # rebuilds it as well
     runs = sorted(out.glob("*/box_pour-seed*/run.h5"))
     stamps = [run.stat().st_mtime_ns for run in runs]
-    assert len(runs) == 4 and sweep(out) == 0
+    published = tmp_path / "published"
+    assert len(runs) == 4 and sweep(out, "--publish", str(published)) == 0
     assert [run.stat().st_mtime_ns for run in runs] == stamps
-    again = json.loads((out / "study.json").read_text())
-    assert again["cells"] == result["cells"]
+    assert json.loads((out / "study.json").read_text()) == result
+    copy = published / f"{FRICTION}=0.8" / "box_pour-seed1"
+    assert sorted(path.name for path in copy.iterdir()) == ["analysis.json", "case.toml", "final.npz", "log.jsonl",
+                                                            "report.md"]
+    assert main(["study", "sweep", FRICTION, "--collect", "--out", str(published)]) == 0
+    assert json.loads((published / "study.json").read_text()) == result
 
 
 def test_a_key_the_case_does_not_have_is_refused_in_one_line_before_any_run(tmp_path, capsys):
@@ -80,7 +86,7 @@ def test_a_conclusion_whose_verdict_turns_along_the_values_is_marked_not_stable(
                 (run / "log.jsonl").write_text(json.dumps({"time": 1.0, "step": 1000, "wall_seconds": 2.0,
                                                            "max_overlap_ratio": 0.001}) + "\n")
                 outcomes.append(RunOutcome(f"model {model}", seed, run, "skipped", "", value))
-    result = summarise("key", [1.0, 2.0], ["model A", "model F"], outcomes)
+    result = summarise("key", [1.0, 2.0], outcomes)
     by_quantity = {conclusion["quantity"]: conclusion for conclusion in result["conclusions"]}
     cn_all = by_quantity["cn_all"]
     assert [item["verdict"] for item in cn_all["at_values"]] == ["agrees", "disagrees"]
@@ -88,6 +94,6 @@ def test_a_conclusion_whose_verdict_turns_along_the_values_is_marked_not_stable(
     first, second = cn_all["at_values"]
     assert second["difference"] == pytest.approx(first["difference"] - 0.6, abs=1e-12)
     assert by_quantity["cn_large"]["stable"] is True and by_quantity["mean_z_small_m"]["stable"] is True
-    assert result["cells"]["model F"][1]["change"]["CN.all"]["verdict"] == "changes"
-    assert result["cells"]["model A"][1]["change"]["CN.all"]["verdict"] == "no change beyond the spread"
+    assert result["cells"]["model_F"][1]["change"]["CN.all"]["verdict"] == "changes"
+    assert result["cells"]["model_A"][1]["change"]["CN.all"]["verdict"] == "no change beyond the spread"
     assert "| 1: the mean CN of all particles increases with disruptor complexity | agrees" in markdown(result)

@@ -39,9 +39,9 @@ def add_command(commands):
                                "tdem compare's verdict, and the thesis' conclusions at each value")
     sweep.add_argument("key", metavar="KEY", help="any key --set takes, e.g. interaction[0].friction, "
                        "simulation.stiffness_scale, insertion[1].rate")
-    sweep.add_argument("--values", nargs="+", required=True, metavar="V",
+    sweep.add_argument("--values", nargs="+", default=[], metavar="V",
                        help="the values, as --set reads them (numbers, true/false, quoted strings); the first is "
-                       "the one changes are measured from")
+                       "the one changes are measured from (needed unless --collect)")
     scenes = sweep.add_argument_group("the scenes (one or more)")
     scenes.add_argument("--model", nargs="+", action="extend", default=[], metavar="NAME",
                         help="thesis scenes: A..F or zhang2001 (--model A F, or --model A --model F)")
@@ -52,6 +52,10 @@ def add_command(commands):
     sweep.add_argument("--out", metavar="DIR", default=None, help="default runs/sweep-<KEY>")
     sweep.add_argument("--arch", choices=("cpu", "gpu"), default="cpu", help="Taichi backend")
     sweep.add_argument("--quiet", action="store_true", help="no progress lines")
+    sweep.add_argument("--collect", action="store_true", help="run nothing: the summary of every finished run "
+                       "in --out (runs started separately, or on other machines); no scene needed")
+    sweep.add_argument("--publish", metavar="DIR", help="afterwards, a compact copy in DIR: each run's case, "
+                       "analysis, log and final state, and the summary rebuilt from them (what docs/study/ holds)")
     cluster_arguments(sweep)
     sweep.set_defaults(handler=run)
 
@@ -85,20 +89,32 @@ def run(args) -> int:
 
 
 def run_sweep(args) -> int:
-    from ..sweep import markdown, sweep
+    from ..sweep import collect, markdown, publish, summarise, sweep, write
 
-    if not args.model and not args.case:
-        raise ValueError("tdem study sweep: give the scenes: --model NAME ... and/or --case PATH ...")
     key = args.key.strip()
-    values = [parse_override(f"{key}={text}")[1] for text in args.values]
-    if len(set(map(repr, values))) != len(values):
-        raise ValueError(f"tdem study sweep: --values {' '.join(args.values)}: a value is given twice")
-    scenes = [(f"model {name}", case_path_for_model(name)) for name in args.model]
-    scenes += [(Path(path).stem, Path(path)) for path in args.case]
     out = Path(args.out or f"runs/sweep-{key}")
-    cluster = cluster_spec(args)
-    result = sweep(key, values, scenes, seeds_from_args(args), args.quick,
-                   dict(parse_override(text) for text in args.set or []), out, cluster, not args.quiet, args.arch)
+    if args.collect:
+        values, outcomes = collect(key, out)
+        if not outcomes:
+            raise ValueError(f"tdem study sweep --collect: no finished run in {out}/{key}=<value>/")
+        result = summarise(key, values, outcomes)
+        write(result, out)
+    else:
+        if not args.model and not args.case:
+            raise ValueError("tdem study sweep: give the scenes: --model NAME ... and/or --case PATH ...")
+        if not args.values:
+            raise ValueError(f"tdem study sweep: give the values of {key}: --values V1 V2 ...")
+        values = [parse_override(f"{key}={text}")[1] for text in args.values]
+        if len(set(map(repr, values))) != len(values):
+            raise ValueError(f"tdem study sweep: --values {' '.join(args.values)}: a value is given twice")
+        scenes = [(f"model {name}", case_path_for_model(name)) for name in args.model]
+        scenes += [(Path(path).stem, Path(path)) for path in args.case]
+        result = sweep(key, values, scenes, seeds_from_args(args), args.quick,
+                       dict(parse_override(text) for text in args.set or []), out, cluster_spec(args),
+                       not args.quiet, args.arch)
     print(markdown(result))
     print(f"study: {out}/study.md, study.json, study.png")
+    if args.publish:
+        publish(key, out, Path(args.publish))
+        print(f"published: {args.publish}")
     return 0 if not result["left_out"] else 1
