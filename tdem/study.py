@@ -200,14 +200,14 @@ def finished_runs(out: Path, name: str, seeded_studies=(), key: str = STIFFNESS_
     ``OUT/<name>-s<scale>-seed<k>``); and every analysed run of the scene in each of
     ``seeded_studies`` (``tdem reproduce`` folders or their published copies), at the value
     their cases give."""
-    from .study_runs import run_state
+    from .sweep import collect, scene_of
 
+    _, outcomes = collect(key, out)
+    runs = [{**run_row(outcome.run_dir, outcome.seed), "setting": outcome.value} for outcome in outcomes
+            if scene_of(outcome.run_dir) == name]
     legacy = re.compile(rf"^{re.escape(name)}-s(.+)-seed(\d+)$")
-    folders = [folder for folder in sorted(Path(out).glob(f"{key}=*/{name}-seed*"))
-               if (folder / "analysis.json").is_file() and run_state(folder) == "finished"]
-    folders += [folder for folder in sorted(Path(out).glob(f"{name}-s*-seed*"))
-                if legacy.match(folder.name) and (folder / "study_wall_seconds.txt").exists()]
-    runs = [read_study_run(folder, key) for folder in folders]
+    runs += [read_study_run(folder, key) for folder in sorted(Path(out).glob(f"{name}-s*-seed*"))
+             if legacy.match(folder.name) and (folder / "study_wall_seconds.txt").exists()]
     for study_dir in seeded_studies:
         for folder in sorted(Path(study_dir).glob(f"{name}-seed*")):
             if (folder / "analysis.json").is_file() and (folder / "case.toml").is_file():
