@@ -247,6 +247,10 @@ def _number(value) -> str:
     return "—" if value is None else f"{value:.4g}"
 
 
+def _whole(value) -> str:
+    return "—" if value is None else f"{value:.0f}"
+
+
 def _signed(value) -> str:
     return "—" if value is None else f"{value:+.3g}"
 
@@ -263,7 +267,7 @@ def markdown(result: dict) -> str:
         lines += [f"## {scene}", "", "| quantity | " + " | ".join(f"{key} = {label}" for label in labels) + " |",
                   "|---|" + "---|" * len(rows)]
         lines.append("| runs (steps, wall s) | " + " | ".join(
-            f"{len(row['seeds'])} ({_number(row['steps'])}, {_number(row['wall_seconds'])})" for row in rows) + " |")
+            f"{len(row['seeds'])} ({_whole(row['steps'])}, {_whole(row['wall_seconds'])})" for row in rows) + " |")
         for quantity in result["quantities"]:
             cells = []
             for row in rows:
