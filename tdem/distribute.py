@@ -1,5 +1,6 @@
-"""Studies on a Dask cluster (``dask.distributed``): the runs of ``tdem reproduce`` and
-``tdem study stiffness`` as tasks, one run per worker process at a time.
+"""Studies on a Dask cluster (``dask.distributed``): the runs of ``tdem reproduce``, ``tdem study
+sweep`` and ``tdem study stiffness`` (:mod:`tdem.study_runs`) as tasks, one run per worker process
+at a time.
 
 Three ways, one code path (:func:`dask_client`):
 
@@ -11,7 +12,7 @@ Three ways, one code path (:func:`dask_client`):
   jobs with the settings of FILE's ``[cluster]`` table (:data:`JOBQUEUE_KEYS`).
 
 Dask does the scheduling, and when a worker dies it hands that worker's run to another; the run
-folders make the rest idempotent (:mod:`tdem.reproduce`): a finished run is skipped, an
+folders make the rest idempotent (:mod:`tdem.study_runs`): a finished run is skipped, an
 interrupted one resumed bit for bit, a folder held by a live process waited for
 (:class:`tdem.io.run_folder.RunLock`). Why Dask: a well-kept engine that runs the same tasks on a
 laptop, a workstation and a batch cluster, with a dashboard, instead of a home-made job system.
