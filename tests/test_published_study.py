@@ -124,3 +124,31 @@ def test_the_published_shortfall_table_marks_what_the_spread_rule_marks():
     per_seed = json.loads((LIGGGHTS / "shortfall" / "shortfall.json").read_text())
     assert markdown(per_seed) == (LIGGGHTS / "shortfall" / "shortfall.md").read_text()
     assert all(len(runs) == 6 for runs in per_seed.values())  # seeds 1-6 of each rule and LIGGGHTS
+
+
+# The stiffness sweep of the quick Models A and F (docs/study/stiffness_sweep): its summary rebuilt
+# from the published copies (case, analysis, log, final state) of its runs, every bed the one its
+# analysis describes, and its conclusions table shown on docs/study's page as the sweep wrote it.
+SWEEP = PUBLISHED.parent / "study" / "stiffness_sweep"
+
+
+def test_the_published_stiffness_sweep_rebuilds_from_its_runs(tmp_path):
+    from tdem.cli import main
+
+    copy = tmp_path / "sweep"
+    shutil.copytree(SWEEP, copy, ignore=shutil.ignore_patterns("study.*", "error-*", "compare.*", "summary.md", "plots"))
+    assert main(["study", "sweep", "simulation.stiffness_scale", "--collect", "--out", str(copy)]) == 0
+    rebuilt = json.loads((copy / "study.json").read_text())
+    assert rebuilt == json.loads((SWEEP / "study.json").read_text())
+    assert rebuilt["values"] == [0.001, 0.01, 0.1] and rebuilt["scenes"] == ["model_A_quick", "model_F_quick"]
+    assert all(row["seeds"] == [1, 2, 3] for rows in rebuilt["cells"].values() for row in rows)
+    for run in sorted(SWEEP.glob("*/model_*-seed*")):
+        analysis = json.loads((run / "analysis.json").read_text())
+        bed = np.load(run / "final.npz")
+        assert str(bed["status"]) == "settled", run
+        assert len(bed["id"]) == analysis["n_particles"]["all"]
+        assert float(bed["time"]) == pytest.approx(analysis["time_s"], abs=1e-12)
+    table = (SWEEP / "study.md").read_text().split("## The thesis' conclusions at each value")[1].split("\n## ")[0]
+    rows = [line for line in table.splitlines() if line.startswith("| ")]
+    page = (SWEEP.parent / "README.md").read_text()
+    assert len(rows) == 12 and [row for row in rows if row not in page] == []  # the header and 11 conclusions
