@@ -288,7 +288,8 @@ def markdown(result: dict) -> str:
                   "| conclusion | " + " | ".join(labels) + " | the same at every value |",
                   "|---|" + "---|" * (len(labels) + 1)]
         for conclusion in result["conclusions"]:
-            cells = [f"{item['verdict']} ({_measure(item)})" for item in conclusion["at_values"]]
+            cells = [item["verdict"] if _measure(item) in item["verdict"] else f"{item['verdict']} ({_measure(item)})"
+                     for item in conclusion["at_values"]]
             lines.append(f"| {conclusion['number']}: {conclusion['wording']} | " + " | ".join(cells)
                          + f" | {'yes' if conclusion['stable'] else '**no**'} |")
         lines.append("")
