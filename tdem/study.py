@@ -261,9 +261,9 @@ def stiffness_study(scene: tuple[str, Path], name: str, scales=DEFAULT_SCALES, s
                     arch: str = "cpu") -> dict:
     """The sweep of ``simulation.stiffness_scale`` (:func:`tdem.sweep.sweep`) over one scene, a
     (label, case file) pair whose resolved case is named ``name``, read as error against run
-    time: the deviation of each quantity from the stiffest scale beside the seed spread.
-    ``collect``: run nothing, take the finished runs in ``out`` (:func:`finished_runs`, with
-    those of ``seeded_studies``)."""
+    time: the deviation of each quantity from the stiffest scale beside the seed spread, over
+    every finished run of the scene in ``out`` (:func:`finished_runs`: this call's and earlier
+    ones', with those of ``seeded_studies``). ``collect``: run nothing."""
     if not collect:
         from .sweep import sweep
 
