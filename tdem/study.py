@@ -234,9 +234,9 @@ def error_against_run_time(runs: list[dict], key: str, scene: str, reference: st
     for setting in settings:
         mine = [run for run in runs if run["setting"] == setting]
         row = {setting_name: setting, "seeds": [run["seed"] for run in mine],
-               "wall_seconds": _mean_known(run["wall_seconds"] for run in mine),
+               "wall_seconds": mean_of_known(run["wall_seconds"] for run in mine),
                "steps": int(np.mean([run["steps"] for run in mine])),
-               "max_overlap_ratio": _max_known(run["max_overlap_ratio"] for run in mine),
+               "max_overlap_ratio": max_of_known(run["max_overlap_ratio"] for run in mine),
                "mean": {}, "seed_spread": {}}
         for quantity in names:
             values_here = np.array([run["values"][quantity] for run in mine])
@@ -272,13 +272,14 @@ def stiffness_study(scene: tuple[str, Path], name: str, scales=DEFAULT_SCALES, s
     return error_against_run_time(finished_runs(out, name, seeded_studies), STIFFNESS_KEY, name)
 
 
-def _mean_known(values):
+def mean_of_known(values):
     """The mean of the values that are known (None when none is: runs of a published study)."""
     known = [value for value in values if value is not None]
     return float(np.mean(known)) if known else None
 
 
-def _max_known(values):
+def max_of_known(values):
+    """The largest of the values that are known (None when none is)."""
     known = [value for value in values if value is not None]
     return max(known) if known else None
 

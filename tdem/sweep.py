@@ -99,7 +99,7 @@ def summarise(key: str, values: list, outcomes) -> dict:
     """The sweep's result from its runs' outcomes (:class:`tdem.study_runs.RunOutcome`; those
     not usable are listed, not counted), each scene named by :func:`scene_of`."""
     from .analysis.compare import REAL_STANDARD_ERRORS, difference_is_real, pooled_spread
-    from .study import run_row
+    from .study import max_of_known, mean_of_known, run_row
 
     runs = [{"scene": scene_of(outcome.run_dir), "value": outcome.value, "run_dir": str(outcome.run_dir),
              **run_row(outcome.run_dir, outcome.seed)} for outcome in outcomes if outcome.usable]
@@ -112,11 +112,10 @@ def summarise(key: str, values: list, outcomes) -> dict:
         for value, at_value in zip(values, mine):
             samples = {q: [run["values"][q] for run in at_value] for q in quantities}
             rows.append({"value": value, "seeds": [run["seed"] for run in at_value],
-                         "wall_seconds": _mean([run["wall_seconds"] for run in at_value]),
-                         "steps": _mean([run["steps"] for run in at_value]),
-                         "max_overlap_ratio": max((run["max_overlap_ratio"] for run in at_value
-                                                   if run["max_overlap_ratio"] is not None), default=None),
-                         "mean": {q: _mean(s) for q, s in samples.items()},
+                         "wall_seconds": mean_of_known(run["wall_seconds"] for run in at_value),
+                         "steps": mean_of_known(run["steps"] for run in at_value),
+                         "max_overlap_ratio": max_of_known(run["max_overlap_ratio"] for run in at_value),
+                         "mean": {q: mean_of_known(s) for q, s in samples.items()},
                          "sd": {q: (float(np.std(s, ddof=1)) if len(s) > 1 else None) for q, s in samples.items()},
                          "samples": samples})
         for quantity in quantities:
@@ -147,11 +146,6 @@ def summarise(key: str, values: list, outcomes) -> dict:
                                           key, scene, NUMERICAL_KEYS[key], values)
             for scene in scenes if any(run["scene"] == scene for run in runs)}
     return result
-
-
-def _mean(values):
-    known = [value for value in values if value is not None]
-    return float(np.mean(known)) if known else None
 
 
 def _change_verdict(real: bool | None, is_first: bool) -> str:
