@@ -18,6 +18,8 @@ Run folders: ``OUT/<case name>-seed<k>`` when no key is swept (``tdem reproduce`
 """
 from __future__ import annotations
 
+import operator
+import re
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -64,6 +66,34 @@ class RunOutcome:
     @property
     def usable(self) -> bool:
         return self.action in ("ran", "resumed", "skipped")
+
+
+SEEDS_PATTERN = re.compile(r"\d+(-\d+)?(,\d+(-\d+)?)*")
+
+
+def parse_seeds(text) -> list[int]:
+    """The seeds of every study's ``--seeds``: "3" -> seeds 1..3 (N runs per scene); a range or list picks seeds: "2-3" -> 2, 3;
+    "4,6" -> 4, 6; "1-2,5" -> 1, 2, 5 (a study grown in parts, or shared between machines). An
+    int is N; a list of ints is those seeds."""
+    if isinstance(text, str):
+        compact = "".join(text.split())
+        if not SEEDS_PATTERN.fullmatch(compact):
+            raise ValueError(f"--seeds: {text!r} is not N, a range (2-3) or a list (4,6) of seeds")
+        if compact.isdigit():
+            seeds = list(range(1, int(compact) + 1))
+        else:
+            seeds = []
+            for part in compact.split(","):
+                lo, _, hi = part.partition("-")
+                seeds += range(int(lo), int(hi or lo) + 1)
+    else:
+        try:
+            seeds = list(range(1, operator.index(text) + 1))
+        except TypeError:
+            seeds = [operator.index(seed) for seed in text]
+    if not seeds or min(seeds) < 1:
+        raise ValueError(f"--seeds: {text!r} names no seed of 1 or more (N runs seeds 1..N)")
+    return list(dict.fromkeys(seeds))
 
 
 def format_value(value) -> str:

@@ -10,8 +10,8 @@ import h5py
 import numpy as np
 import pytest
 
-from tdem.reproduce import parse_models, parse_seeds
-from tdem.study_runs import RunOutcome, run_state
+from tdem.reproduce import parse_models
+from tdem.study_runs import RunOutcome, parse_seeds, run_state
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = ["--quick", "--set", "simulation.duration=0.05", "--set", "simulation.stop_when_settled=false",

@@ -84,7 +84,7 @@ SEEDS_HELP = ("seeds: a count N (seeds 1..N), a range (2-4) or a list (1,3,5), t
 
 
 def seeds_argument(sub, default: str):
-    """``--seeds`` as every study command takes it (:func:`tdem.reproduce.parse_seeds`); the old
+    """``--seeds`` as every study command takes it (:func:`tdem.study_runs.parse_seeds`); the old
     form of ``tdem study``, several numbers (``--seeds 1 2 3``), is still taken, with a note."""
     sub.add_argument("--seeds", nargs="+", default=[default], metavar="N|RANGE|LIST",
                      help=f"{SEEDS_HELP} (default {default})")
@@ -94,14 +94,13 @@ def seeds_from_args(args) -> list[int]:
     """The seeds of :func:`seeds_argument`."""
     import sys
 
-    from ..reproduce import parse_seeds
+    from ..study_runs import parse_seeds
 
     given = args.seeds
     if len(given) > 1:
-        listed = ",".join(str(int(text)) for text in given if text.strip().isdigit()) if all(
-            text.strip().isdigit() for text in given) else None
-        if listed is None:
+        if not all(text.strip().isdigit() for text in given):
             raise ValueError(f"--seeds: {' '.join(given)!r} is not N, a range (2-4) or a list (1,3,5) of seeds")
+        listed = ",".join(str(int(text)) for text in given)
         print(f"note: --seeds {' '.join(given)} is the old form; write --seeds {listed}", file=sys.stderr)
         return parse_seeds(listed)
     return parse_seeds(given[0])
