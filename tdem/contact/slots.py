@@ -193,8 +193,6 @@ def cohesion_force_numpy(slots: ContactSlots, parameters: dict, gap):
     return np.zeros_like(gap)
 
 
-
-
 def cohesion_work_bound(slots: ContactSlots, parameters: dict, overlap: float) -> np.ndarray:
     """The most work the cohesion slot's force can do on one pair between any two gaps from
     ``-overlap`` (m, the deepest overlap a sound run has) out to the slot's reach, J, per pair of
