@@ -259,16 +259,16 @@ def stiffness_study(scene: tuple[str, Path], name: str, scales=DEFAULT_SCALES, s
                     out: Path = Path("runs/study"), quick: bool = False, overrides: dict | None = None,
                     collect: bool = False, cluster=None, progress: bool = True, seeded_studies=(),
                     arch: str = "cpu") -> dict:
-    """The sweep of ``simulation.stiffness_scale`` (:func:`tdem.sweep.sweep`) over one scene, a
+    """The sweep of ``simulation.stiffness_scale`` (:func:`tdem.sweep.sweep_runs`) over one scene, a
     (label, case file) pair whose resolved case is named ``name``, read as error against run
     time: the deviation of each quantity from the stiffest scale beside the seed spread, over
     every finished run of the scene in ``out`` (:func:`finished_runs`: this call's and earlier
     ones', with those of ``seeded_studies``). ``collect``: run nothing."""
     if not collect:
-        from .sweep import sweep
+        from .sweep import sweep_runs
 
-        sweep(STIFFNESS_KEY, [float(scale) for scale in scales], [scene], list(seeds), quick, overrides, out,
-              cluster, progress, arch)
+        sweep_runs(STIFFNESS_KEY, [float(scale) for scale in scales], [scene], list(seeds), quick, overrides, out,
+                   cluster, progress, arch)
     return error_against_run_time(finished_runs(out, name, seeded_studies), STIFFNESS_KEY, name)
 
 

@@ -54,12 +54,18 @@ def sweep(key: str, values: list, scenes: list[tuple[str, Path]], seeds: list[in
     ``out_dir``, then :func:`summarise` them; ``scenes`` are (label, case file) pairs, ``values``
     as ``--set`` reads them. Writes study.json, study.md and the plots into ``out_dir`` and the
     thesis comparison of each value's runs into its folder; returns the summary."""
-    out_dir = Path(out_dir)
-    jobs = scene_jobs(key, values, scenes, seeds)
-    outcomes = run_jobs(jobs, resolve_cases(jobs, quick, dict(overrides or {}), out_dir), cluster, progress, arch)
+    outcomes = sweep_runs(key, values, scenes, seeds, quick, overrides, out_dir, cluster, progress, arch)
     result = summarise(key, values, outcomes)
-    write(result, out_dir)
+    write(result, Path(out_dir))
     return result
+
+
+def sweep_runs(key: str, values: list, scenes: list[tuple[str, Path]], seeds: list[int], quick: bool = False,
+               overrides: dict | None = None, out_dir: str | Path = "runs/sweep", cluster=None,
+               progress: bool = True, arch: str = "cpu") -> list:
+    """The runs of :func:`sweep` alone, without its summary: their outcomes."""
+    jobs = scene_jobs(key, values, scenes, seeds)
+    return run_jobs(jobs, resolve_cases(jobs, quick, dict(overrides or {}), Path(out_dir)), cluster, progress, arch)
 
 
 def scene_of(run_dir: Path) -> str:
