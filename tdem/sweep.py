@@ -25,6 +25,7 @@ values (and ``error.png`` the error against run time for a numerical key).
 """
 from __future__ import annotations
 
+import glob
 import json
 import math
 from pathlib import Path
@@ -82,7 +83,7 @@ def collect(key: str, out_dir: Path) -> tuple[list, list]:
     from .study_runs import run_state
 
     outcomes, values = [], []
-    for folder in sorted(Path(out_dir).glob(f"{glob_escape(key)}=*")):
+    for folder in sorted(Path(out_dir).glob(f"{glob.escape(key)}=*")):
         value = parse_override(f"{key}={folder.name.partition('=')[2]}")[1]
         for run in sorted(folder.glob("*-seed*")):
             finished = (run / "final.npz").is_file() or run_state(run) == "finished"
@@ -94,11 +95,6 @@ def collect(key: str, out_dir: Path) -> tuple[list, list]:
     if all(isinstance(value, (int, float)) and not isinstance(value, bool) for value in values):
         values.sort()
     return values, outcomes
-
-
-def glob_escape(text: str) -> str:
-    """``text`` with glob's special characters taken literally (``interaction[0]``)."""
-    return "".join(f"[{c}]" if c in "[]*?" else c for c in text)
 
 
 def summarise(key: str, values: list, outcomes) -> dict:
