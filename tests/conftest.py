@@ -29,3 +29,28 @@ def taichi_cpu():
     arch = os.environ.get("TDEM_TEST_ARCH", "cpu")
     return init_taichi(arch=arch)
 
+
+
+def pytest_addoption(parser):
+    parser.addoption("--tolerance-report", metavar="DIR", default=None,
+                     help="record each float comparison's measured error beside its tolerance "
+                          "(tests/tolerance_audit.py; merge with `python tests/tolerance_audit.py DIR`)")
+
+
+def pytest_configure(config):
+    folder = config.getoption("--tolerance-report")
+    if folder:
+        import tolerance_audit
+
+        config._tolerance_audit = (tolerance_audit.Recorder(), pytest.MonkeyPatch(), folder)
+        tolerance_audit.install(*config._tolerance_audit[:2])
+
+
+def pytest_unconfigure(config):
+    audit = getattr(config, "_tolerance_audit", None)
+    if audit:
+        from pathlib import Path
+
+        recorder, patch, folder = audit
+        patch.undo()
+        recorder.write(Path(folder))
