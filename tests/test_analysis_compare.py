@@ -10,6 +10,9 @@ from tdem.analysis.compare import (REAL_STANDARD_ERRORS, compare_runs, differenc
 from tdem.analysis.thesis import load_thesis_tables
 from tdem.cli import main
 from tdem.geometry.models import disruptor_complexity_mm
+from tolerances import ROUND_OFF
+
+CN_ROUND_OFF = 5e-15  # coordination numbers of ~4: a few ulp (4.4e-16 measured)
 
 THESIS = load_thesis_tables()
 COMPLEXITY_MM = {key: disruptor_complexity_mm(key) for key in "ABCDEF"}  # as compare measures them
@@ -64,17 +67,17 @@ def seeded_runs(tmp_path_factory):
 def test_statistics_against_hand_computed_values():
     samples = [[1.0, 2.0, 3.0], [5.0, 7.0], [4.0]]
     # pooled: (2 + 2) squared deviations over (2 + 1) degrees of freedom
-    assert pooled_spread(samples) == pytest.approx(np.sqrt(4.0 / 3.0))
+    assert pooled_spread(samples) == pytest.approx(np.sqrt(4.0 / 3.0), rel=ROUND_OFF, abs=0)
     assert pooled_spread([[1.0], [2.0]]) is None
     c = [0.0, 50.0, 100.0]
     fit = trend(c, samples)
     x = np.repeat(c, [3, 2, 1])
     slope, intercept = np.polyfit(x, np.concatenate(samples), 1)
-    assert fit["slope_per_mm"] == pytest.approx(slope) and fit["intercept"] == pytest.approx(intercept)
+    assert fit["slope_per_mm"] == pytest.approx(slope, rel=ROUND_OFF, abs=0) and fit["intercept"] == pytest.approx(intercept, rel=ROUND_OFF, abs=0)
     error = np.sqrt(4.0 / 3.0) / np.sqrt(np.sum((x - x.mean()) ** 2))
-    assert fit["slope_standard_error"] == pytest.approx(error)
+    assert fit["slope_standard_error"] == pytest.approx(error, rel=ROUND_OFF, abs=0)
     assert fit["real"] == (abs(slope) > REAL_STANDARD_ERRORS * error)
-    assert fit["change_over_range"] == pytest.approx(100.0 * slope)
+    assert fit["change_over_range"] == pytest.approx(100.0 * slope, rel=ROUND_OFF, abs=0)
     assert trend(c, [[1.0], [2.0], [3.0]])["real"] is None  # one run per model: no spread
     assert difference_is_real([1.0, 1.2], [1.5, 1.7], spread=0.1) is True  # 0.5 > 2·0.1·1
     assert difference_is_real([1.0, 1.2], [1.1, 1.3], spread=0.1) is False
@@ -99,14 +102,14 @@ def test_comparison_tables_and_verdicts(seeded_runs, tmp_path):
     markdown = compare_runs(seeded_runs, out_dir=tmp_path / "cmp")
     data = json.loads((tmp_path / "cmp" / "compare.json").read_text())
     cn_all = data["quantities"]["cn_all"]
-    assert cn_all["spread"] == pytest.approx(SPREAD)
+    assert cn_all["spread"] == pytest.approx(SPREAD, abs=CN_ROUND_OFF)
     row_a, row_f = cn_all["groups"]["model_A"], cn_all["groups"]["model_F"]
-    assert row_a["mean"] == pytest.approx(3.7) and row_a["sd"] == pytest.approx(SPREAD) and row_a["n"] == 3
+    assert row_a["mean"] == pytest.approx(3.7, abs=CN_ROUND_OFF) and row_a["sd"] == pytest.approx(SPREAD, abs=CN_ROUND_OFF) and row_a["n"] == 3
     assert row_f["differs_from_reference"] is True  # 0.29 apart, far beyond the spread
     assert data["quantities"]["cn_large_large"]["groups"]["model_F"]["differs_from_reference"] is False
     verdicts = {(c["number"], c["quantity"]): c for c in data["conclusions"]}
     rise = verdicts[("1", "cn_all")]["ours"]
-    assert rise["slope_per_mm"] == pytest.approx(CN_SLOPE_PER_MM) and rise["real"] is True
+    assert rise["slope_per_mm"] == pytest.approx(CN_SLOPE_PER_MM, rel=ROUND_OFF, abs=0) and rise["real"] is True
     assert verdicts[("1", "cn_all")]["verdict"] == "agrees"
     assert verdicts[("2", "cn_large")]["verdict"] == "disagrees"  # ours falls, beyond the spread
     assert verdicts[("3", "cn_small")]["verdict"] == "not confirmed: within the spread"
@@ -118,7 +121,7 @@ def test_comparison_tables_and_verdicts(seeded_runs, tmp_path):
     assert verdicts[("6", "rdf_large_split_second_peak")]["verdict"] == "partly: 15 of 18 runs"
     # beyond the thesis' conclusions: mixing rises with complexity, the packing density does not move
     questions = {q["quantity"]: q for q in data["open_questions"]}
-    assert questions["lacey_small"]["ours"]["slope_per_mm"] == pytest.approx(LACEY_SLOPE_PER_MM)
+    assert questions["lacey_small"]["ours"]["slope_per_mm"] == pytest.approx(LACEY_SLOPE_PER_MM, rel=ROUND_OFF, abs=0)
     assert questions["lacey_small"]["verdict"] == "rises"
     assert questions["global_packing_density"]["verdict"] == "no change beyond the spread"
     assert "## Beyond the thesis' conclusions" in markdown

@@ -7,6 +7,7 @@ from lattices import rock_salt_bed
 from tdem.analysis.contacts import (contact_pairs, contact_pairs_brute_force, contacts_per_particle,
                                     coordination_numbers, wall_contacts)
 from tdem.analysis.runfile import MeshWall, Packing, PlaneWall
+from tolerances import ROUND_OFF, COORDINATE_ROUND_OFF_M
 
 D = 0.01  # m
 
@@ -56,7 +57,7 @@ def test_cscl_partial_coordination_numbers():
     assert cn["large"] == cn["large-large"] + cn["large-small"]
     # over the whole lattice every A–B contact is seen from both ends: N_A CN(A-B) = N_B CN(B-A)
     whole = coordination_numbers(packing, pairs)
-    assert len(large) * whole["large-small"] == pytest.approx(len(small) * whole["small-large"])
+    assert len(large) * whole["large-small"] == pytest.approx(len(small) * whole["small-large"], rel=ROUND_OFF, abs=0)
 
 
 def test_rock_salt_partial_coordination_numbers():
@@ -71,7 +72,7 @@ def test_rock_salt_partial_coordination_numbers():
     cn = coordination_numbers(packing, pairs, reference=inner)
     assert (cn["large-large"], cn["large-small"], cn["small-large"], cn["small-small"]) == (12.0, 6.0, 6.0, 0.0)
     whole = coordination_numbers(packing, pairs)
-    assert (types == 0).sum() * whole["large-small"] == pytest.approx((types == 1).sum() * whole["small-large"])
+    assert (types == 0).sum() * whole["large-small"] == pytest.approx((types == 1).sum() * whole["small-large"], rel=ROUND_OFF, abs=0)
     assert np.array_equal(np.sort(pairs, axis=0), np.sort(contact_pairs_brute_force(pos, radius), axis=0))
 
 
@@ -103,12 +104,12 @@ def test_wall_contacts_are_counted_apart_from_the_coordination_number():
     v, f = box_mesh((0, 0, 0), (n * D, n * D, 0.1))
     walls = wall_contacts(pos, packing.radius, mesh_walls=[MeshWall("box", v, f)])
     bottom = pos[:, 2] < D
-    on_side = (np.isclose(pos[:, 0], D / 2) | np.isclose(pos[:, 0], (n - 0.5) * D)).astype(int) + \
-              (np.isclose(pos[:, 1], D / 2) | np.isclose(pos[:, 1], (n - 0.5) * D)).astype(int)
+    on_side = (np.isclose(pos[:, 0], D / 2, rtol=0, atol=COORDINATE_ROUND_OFF_M) | np.isclose(pos[:, 0], (n - 0.5) * D, rtol=0, atol=COORDINATE_ROUND_OFF_M)).astype(int) + \
+              (np.isclose(pos[:, 1], D / 2, rtol=0, atol=COORDINATE_ROUND_OFF_M) | np.isclose(pos[:, 1], (n - 0.5) * D, rtol=0, atol=COORDINATE_ROUND_OFF_M)).astype(int)
     assert np.array_equal(walls.per_particle, bottom.astype(int) + on_side)
     floor = wall_contacts(pos, packing.radius, plane_walls=[PlaneWall("floor", np.zeros(3), np.array([0, 0, 1.0]))])
     assert floor.per_wall["floor"] == n * n
     pairs = contact_pairs(pos, packing.radius)
     without = coordination_numbers(packing, pairs, walls.per_particle)
     with_walls = coordination_numbers(packing, pairs, walls.per_particle, include_walls=True)
-    assert with_walls["all"] - without["all"] == pytest.approx(walls.per_particle.mean())
+    assert with_walls["all"] - without["all"] == pytest.approx(walls.per_particle.mean(), rel=ROUND_OFF, abs=0)

@@ -9,9 +9,18 @@ from tdem.analysis.intersections import (disc_rectangle_area, spherical_cap_volu
                                          surface_fraction_in_cylinder)
 from tdem.analysis.regions import BoxRegion, CylinderRegion, bed_surface_height
 from tdem.analysis.runfile import Packing
+from tolerances import ROUND_OFF
 
 R = 0.01  # m
 BIG = 1.0
+BALL_M3 = 4 / 3 * np.pi * R**3
+# the fine grid's count of a disc's area (2001² cells over the square): 1.7e-3 measured at worst
+GRID_AREA_ERROR = 5e-3
+# the 12-node integral of a sphere's surface cut at an edge or a corner, beside Monte Carlo's 4σ
+# (σ ≈ 1.1e-3 for 200 000 points; the largest difference measured is 1.7e-3 of the surface)
+QUADRATURE_ERROR = 1e-3
+# a 0.1 R lattice in a 2.5 R cylinder: the cut spheres of the ragged rim, 5.8e-4 measured
+RAGGED_RIM_ERROR = 3e-3
 
 
 @pytest.mark.parametrize("depth", [0.0, 0.3 * R, 0.5 * R, R, 1.7 * R, 2 * R])
@@ -19,13 +28,13 @@ def test_sphere_cut_by_one_face_is_a_spherical_cap(depth):
     """A box face at height h above the sphere's bottom leaves a cap of height h inside."""
     centre = np.array([[0.0, 0.0, 0.0]])
     inside = sphere_box_volume(centre, [R], (-BIG, -BIG, -R), (BIG, BIG, -R + depth))
-    assert inside[0] == pytest.approx(spherical_cap_volume(R, depth), rel=1e-10, abs=1e-20)
+    assert inside[0] == pytest.approx(spherical_cap_volume(R, depth), rel=ROUND_OFF, abs=ROUND_OFF * BALL_M3)
 
 
 @pytest.mark.parametrize("fraction, lo", [(1 / 2, (0, -BIG, -BIG)), (1 / 4, (0, 0, -BIG)), (1 / 8, (0, 0, 0))])
 def test_sphere_centred_on_a_face_edge_or_corner(fraction, lo):
     inside = sphere_box_volume([[0.0, 0.0, 0.0]], [R], lo, (BIG, BIG, BIG))
-    assert inside[0] == pytest.approx(fraction * 4 / 3 * np.pi * R**3, rel=1e-10)
+    assert inside[0] == pytest.approx(fraction * 4 / 3 * np.pi * R**3, rel=ROUND_OFF, abs=0)
 
 
 def test_sphere_inside_a_thin_slab_through_a_corner_matches_monte_carlo():
@@ -48,7 +57,7 @@ def test_disc_rectangle_area_against_a_fine_grid():
     for rect in [(-0.3, 0.5, -1, 0.2), (0.1, 0.9, 0.2, 0.7), (-1, 1, -1, 1), (0.5, 0.6, -0.1, 0.1)]:
         x0, x1, y0, y1 = rect
         grid = (in_disc & (gx >= x0) & (gx <= x1) & (gy >= y0) & (gy <= y1)).sum() * (xs[1] - xs[0]) ** 2
-        assert disc_rectangle_area(0.8, 0.0, 0.0, *rect) == pytest.approx(grid, rel=5e-3)
+        assert disc_rectangle_area(0.8, 0.0, 0.0, *rect) == pytest.approx(grid, rel=GRID_AREA_ERROR, abs=0)
 
 
 @pytest.mark.parametrize("a_over_r", [0.2, 0.6, 0.99])
@@ -57,7 +66,7 @@ def test_sphere_in_a_coaxial_cylinder(a_over_r):
     a = a_over_r * R
     exact = 4 * np.pi / 3 * (R**3 - (R**2 - a**2) ** 1.5)
     inside = sphere_cylinder_volume([[0.0, 0.0, 0.0]], [R], (0.0, 0.0), a, -BIG, BIG)
-    assert inside[0] == pytest.approx(exact, rel=1e-8)
+    assert inside[0] == pytest.approx(exact, rel=ROUND_OFF, abs=0)
 
 
 def test_sphere_straddling_a_cylinder_wall_matches_monte_carlo():
@@ -77,10 +86,10 @@ def test_sphere_surface_fractions_follow_archimedes():
     """Surface beyond a plane at distance h from the centre: (1 − h/r)/2; octant: 1/8;
     inside a coaxial cylinder of radius a: 1 − √(r² − a²)/r."""
     c = np.zeros((1, 3))
-    assert surface_fraction_in_box(c, [R], (0.4 * R, -BIG, -BIG), (BIG, BIG, BIG))[0] == pytest.approx(0.3, abs=2e-4)
-    assert surface_fraction_in_box(c, [R], (0, 0, 0), (BIG, BIG, BIG))[0] == pytest.approx(1 / 8, rel=1e-8)
+    assert surface_fraction_in_box(c, [R], (0.4 * R, -BIG, -BIG), (BIG, BIG, BIG))[0] == pytest.approx(0.3, rel=ROUND_OFF, abs=0)
+    assert surface_fraction_in_box(c, [R], (0, 0, 0), (BIG, BIG, BIG))[0] == pytest.approx(1 / 8, rel=ROUND_OFF, abs=0)
     a = 0.6 * R
-    assert surface_fraction_in_cylinder(c, [R], (0, 0), a, -BIG, BIG)[0] == pytest.approx(1 - np.sqrt(R**2 - a**2) / R, abs=2e-4)
+    assert surface_fraction_in_cylinder(c, [R], (0, 0), a, -BIG, BIG)[0] == pytest.approx(1 - np.sqrt(R**2 - a**2) / R, rel=ROUND_OFF, abs=0)
 
 
 def sphere_surface_points(n, seed):
@@ -100,7 +109,7 @@ def test_surface_fractions_near_faces_edges_and_corners_match_monte_carlo():
     for centre, fraction in zip(centres, got):
         hit = np.all((centre + R * u >= lo) & (centre + R * u <= hi), axis=1).mean()
         sigma = np.sqrt(hit * (1 - hit) / len(u))
-        assert fraction == pytest.approx(hit, abs=4 * sigma + 1e-3)
+        assert fraction == pytest.approx(hit, abs=4 * sigma + QUADRATURE_ERROR)
     # a cylinder: centres near the wall, the floor and the top
     axis, rc, z0, z1 = (0.0, 0.0), 2.0 * R, 0.0, 1.5 * R
     radial = rng.uniform(0, rc, 20)
@@ -110,7 +119,7 @@ def test_surface_fractions_near_faces_edges_and_corners_match_monte_carlo():
     for centre, fraction in zip(centres, got):
         p = centre + 0.5 * R * u
         hit = ((np.hypot(p[:, 0], p[:, 1]) <= rc) & (p[:, 2] >= z0) & (p[:, 2] <= z1)).mean()
-        assert fraction == pytest.approx(hit, abs=4 * np.sqrt(hit * (1 - hit) / len(u)) + 1e-3)
+        assert fraction == pytest.approx(hit, abs=4 * np.sqrt(hit * (1 - hit) / len(u)) + QUADRATURE_ERROR)
 
 
 def test_sphere_volumes_near_faces_edges_and_corners_match_monte_carlo():
@@ -125,7 +134,7 @@ def test_sphere_volumes_near_faces_edges_and_corners_match_monte_carlo():
     got = sphere_box_volume(centres, np.full(40, R), lo, hi)
     for centre, volume in zip(centres, got):
         hit = np.all((centre + R * u >= lo) & (centre + R * u <= hi), axis=1).mean()
-        assert volume / ball == pytest.approx(hit, abs=4 * np.sqrt(hit * (1 - hit) / len(u)) + 1e-9)
+        assert volume / ball == pytest.approx(hit, abs=4 * np.sqrt(hit * (1 - hit) / len(u)) + ROUND_OFF)
     axis, rc, z0, z1 = (0.0, 0.0), 2.0 * R, 0.0, 1.5 * R
     radial, angle = rng.uniform(0, rc + 0.5 * R, 20), rng.uniform(0, 2 * np.pi, 20)
     centres = np.column_stack([radial * np.cos(angle), radial * np.sin(angle), rng.uniform(-0.5 * R, 2 * R, 20)])
@@ -133,7 +142,7 @@ def test_sphere_volumes_near_faces_edges_and_corners_match_monte_carlo():
     for centre, volume in zip(centres, got):
         p = centre + 0.5 * R * u
         hit = ((np.hypot(p[:, 0], p[:, 1]) <= rc) & (p[:, 2] >= z0) & (p[:, 2] <= z1)).mean()
-        assert volume / (ball / 8) == pytest.approx(hit, abs=4 * np.sqrt(hit * (1 - hit) / len(u)) + 1e-9)
+        assert volume / (ball / 8) == pytest.approx(hit, abs=4 * np.sqrt(hit * (1 - hit) / len(u)) + ROUND_OFF)
 
 
 def test_sphere_in_a_thin_slab_loses_two_caps():
@@ -143,7 +152,7 @@ def test_sphere_in_a_thin_slab_loses_two_caps():
     box = (-BIG, -BIG, -h_below), (BIG, BIG, h_above)
     caps = sum(np.pi * (R - h) ** 2 * (3 * R - (R - h)) / 3 for h in (h_below, h_above))
     expected = 4 / 3 * np.pi * R**3 - caps
-    assert sphere_box_volume(np.zeros((1, 3)), [R], *box)[0] == pytest.approx(expected, rel=1e-12)
+    assert sphere_box_volume(np.zeros((1, 3)), [R], *box)[0] == pytest.approx(expected, rel=ROUND_OFF, abs=0)
 
 
 def test_surface_fraction_between_two_opposite_faces_loses_two_caps():
@@ -151,7 +160,7 @@ def test_surface_fraction_between_two_opposite_faces_loses_two_caps():
     h_below, h_above = 0.3 * R, 0.55 * R
     box = (-BIG, -BIG, -h_below), (BIG, BIG, h_above)
     expected = 1 - 0.5 * (1 - h_below / R) - 0.5 * (1 - h_above / R)
-    assert surface_fraction_in_box(np.zeros((1, 3)), [R], *box)[0] == pytest.approx(expected, rel=1e-12)
+    assert surface_fraction_in_box(np.zeros((1, 3)), [R], *box)[0] == pytest.approx(expected, rel=ROUND_OFF, abs=0)
 
 
 def one_type(position, diameter):
@@ -166,7 +175,7 @@ def test_simple_cubic_density_is_pi_over_6_in_any_box_of_whole_cells(offset):
     packing = one_type(simple_cubic(d, (8, 8, 8)), d)
     lo = d * (1.0 + np.asarray(offset))
     box = BoxRegion(tuple(lo), tuple(lo + d * np.array([5, 4, 3])))
-    assert packing_density(packing, box) == pytest.approx(np.pi / 6, rel=1e-9)
+    assert packing_density(packing, box) == pytest.approx(np.pi / 6, rel=ROUND_OFF, abs=0)
 
 
 def test_fcc_density_is_pi_over_3_root_2_in_a_box_of_whole_cells():
@@ -175,7 +184,7 @@ def test_fcc_density_is_pi_over_3_root_2_in_a_box_of_whole_cells():
     packing = one_type(fcc(d, (6, 6, 6)), d)
     lo = a * np.array([1.21, 1.07, 1.5])
     box = BoxRegion(tuple(lo), tuple(lo + 3 * a))
-    assert packing_density(packing, box) == pytest.approx(np.pi / (3 * np.sqrt(2)), rel=1e-9)
+    assert packing_density(packing, box) == pytest.approx(np.pi / (3 * np.sqrt(2)), rel=ROUND_OFF, abs=0)
 
 
 def test_cylinder_density_of_a_fine_lattice_tends_to_pi_over_6():
@@ -183,13 +192,13 @@ def test_cylinder_density_of_a_fine_lattice_tends_to_pi_over_6():
     d = 0.1 * R
     packing = one_type(simple_cubic(d, (60, 60, 12), origin=(-3 * R, -3 * R, 0.0)), d)
     cylinder = CylinderRegion((0.0, 0.0), 2.5 * R, 2 * d, 10 * d)
-    assert packing_density(packing, cylinder) == pytest.approx(np.pi / 6, rel=3e-3)
+    assert packing_density(packing, cylinder) == pytest.approx(np.pi / 6, rel=RAGGED_RIM_ERROR, abs=0)
 
 
 def test_vertical_profile_and_bed_surface_of_a_lattice_block():
     d = 2 * R
     packing = one_type(simple_cubic(d, (6, 6, 5), origin=(R, R, R)), d)
-    assert bed_surface_height(packing) == pytest.approx(5 * d)
+    assert bed_surface_height(packing) == pytest.approx(5 * d, rel=ROUND_OFF, abs=0)
     prof = vertical_profiles(packing, BoxRegion((0, 0, 0), (6 * d, 6 * d, 5 * d)), slab_m=d)
-    assert np.allclose(prof["packing_density"], np.pi / 6)
-    assert np.allclose(prof["number_fraction"]["grain"], 1.0)
+    assert np.allclose(prof["packing_density"], np.pi / 6, rtol=ROUND_OFF, atol=0)
+    assert np.allclose(prof["number_fraction"]["grain"], 1.0, rtol=ROUND_OFF, atol=0)

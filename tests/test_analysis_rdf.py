@@ -6,14 +6,19 @@ from lattices import fcc
 from tdem.analysis.rdf import radial_distribution, rdf_peaks, type_rdfs
 from tdem.analysis.regions import BoxRegion, CylinderRegion
 from tdem.analysis.runfile import Packing
+from tolerances import COORDINATE_ROUND_OFF_M, ROUND_OFF
 
 D = 0.01  # m
+BIN_M = 0.02 * D
+# a peak is placed at its bin's centre, at most half a bin from the shell (measured: 0.5, 0.1 and
+# 0.5 bins for the shells at d, √3 d and 2 d)
+PEAK_TOLERANCE_M = 0.5 * BIN_M + COORDINATE_ROUND_OFF_M
 
 
 def test_fcc_rdf_has_peaks_only_at_the_neighbour_shells():
     pos = fcc(D, (6, 6, 6))
     box = BoxRegion(tuple(pos.min(0) - 1e-6), tuple(pos.max(0) + 1e-6))
-    res = radial_distribution(pos, pos, box, 0.02 * D, 2.2 * D, edge_correction="shell", same_set=True)
+    res = radial_distribution(pos, pos, box, BIN_M, 2.2 * D, edge_correction="shell", same_set=True)
     r, g = np.asarray(res["r_m"]) / D, np.asarray(res["g"])
     shells = [1.0, np.sqrt(2), np.sqrt(3), 2.0]
     near_shell = np.any(np.abs(r[:, None] - shells) <= 0.02, axis=1)
@@ -21,10 +26,10 @@ def test_fcc_rdf_has_peaks_only_at_the_neighbour_shells():
     for s in shells:
         assert g[np.abs(r - s) <= 0.02].max() > 3
     peaks = rdf_peaks(res["r_m"], res["g"], D)
-    assert peaks["first_peak_m"] == pytest.approx(D, abs=0.02 * D)
+    assert peaks["first_peak_m"] == pytest.approx(D, abs=PEAK_TOLERANCE_M)
     assert peaks["split_second_peak"]
-    assert peaks["sqrt3_peak_m"] == pytest.approx(np.sqrt(3) * D, abs=0.02 * D)
-    assert peaks["two_d_peak_m"] == pytest.approx(2 * D, abs=0.02 * D)
+    assert peaks["sqrt3_peak_m"] == pytest.approx(np.sqrt(3) * D, abs=PEAK_TOLERANCE_M)
+    assert peaks["two_d_peak_m"] == pytest.approx(2 * D, abs=PEAK_TOLERANCE_M)
 
 
 def ideal_gas(n, region_lo, region_hi, seed=0):
@@ -75,6 +80,6 @@ def test_pair_rdf_of_two_independent_gases_is_one_per_type_pair():
     packing = Packing(pos, np.where(types == 0, 0.002, 0.001), types, ("large", "small"), np.array([0.004, 0.002]))
     rdfs = type_rdfs(packing, box)
     assert set(rdfs) == {"large", "small", "large-small", "small-large"}
-    assert rdfs["large-small"]["diameter_m"] == pytest.approx(0.003)
+    assert rdfs["large-small"]["diameter_m"] == pytest.approx(0.003, rel=ROUND_OFF, abs=0)
     for key in rdfs:
         assert abs(coarse(rdfs[key]["g"])[4:].mean() - 1) < 0.03

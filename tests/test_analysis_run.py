@@ -10,9 +10,13 @@ import pytest
 
 from tdem.analysis import analyze_run, compare_runs
 from lattices import MODEL_A_CASE_TOML, box_mesh, simple_cubic, write_run
+from tolerances import COORDINATE_ROUND_OFF_M, ROUND_OFF
+from tdem.analysis.rdf import THESIS_BIN_WIDTH_DIAMETERS
 
 D_LARGE, D_SMALL = 0.02, 0.005  # m
 LAYERS = 8
+# a peak is placed at its bin's centre, at most half a bin from the shell (0.5, 0.1, 0.5 bins measured)
+PEAK_TOLERANCE_M = 0.5 * THESIS_BIN_WIDTH_DIAMETERS * D_LARGE + COORDINATE_ROUND_OFF_M
 
 
 @pytest.fixture(scope="module")
@@ -48,28 +52,28 @@ def test_analysis_json_has_the_interface_layout(sc_bed):
 def test_simple_cubic_bed_quantities(sc_bed):
     _, a, n_large = sc_bed
     # control region: floor to bed surface (8 layers) less 2 d: whole lattice cells, φ = π/6
-    assert a["bed_surface_m"] == pytest.approx(LAYERS * D_LARGE)
-    assert a["packing_density"]["global"] == pytest.approx(np.pi / 6, rel=1e-9)
-    assert a["packing_density"]["control_volume_m3"] == pytest.approx(0.3 * 0.2 * (LAYERS - 2) * D_LARGE)
+    assert a["bed_surface_m"] == pytest.approx(LAYERS * D_LARGE, rel=ROUND_OFF, abs=0)
+    assert a["packing_density"]["global"] == pytest.approx(np.pi / 6, rel=ROUND_OFF, abs=0)
+    assert a["packing_density"]["control_volume_m3"] == pytest.approx(0.3 * 0.2 * (LAYERS - 2) * D_LARGE, rel=ROUND_OFF, abs=0)
     # every large sphere: 6 minus the missing neighbours at the lattice faces (walls not counted)
     faces = 2 * (10 * LAYERS + 15 * LAYERS + 15 * 10)
-    assert a["coordination"]["large-large"] == pytest.approx((6 * n_large - faces) / n_large)
+    assert a["coordination"]["large-large"] == pytest.approx((6 * n_large - faces) / n_large, rel=ROUND_OFF, abs=0)
     # wall contacts: the floor (plane and container mesh floor both), the 4 side walls
     touching_container = 15 * 10 + 2 * (10 * LAYERS + 15 * LAYERS)
     assert a["wall_contacts"]["per_wall"]["floor"] == 15 * 10
     assert a["wall_contacts"]["per_wall"]["container"] == touching_container
     # interior radical cells of a simple cubic lattice are cubes of edge d
-    assert a["local_packing_density"]["large"] == pytest.approx(np.pi / 6, rel=1e-9)
-    assert a["local_packing_density"]["mean_cell_volume_m3"] == pytest.approx(D_LARGE**3)
+    assert a["local_packing_density"]["large"] == pytest.approx(np.pi / 6, rel=ROUND_OFF, abs=0)
+    assert a["local_packing_density"]["mean_cell_volume_m3"] == pytest.approx(D_LARGE**3, rel=ROUND_OFF, abs=0)
     histogram = a["local_packing_density"]["cell_volume_histogram"]["large"]
     assert sum(histogram["count"]) == a["local_packing_density"]["n_cells_used"]  # the small ones touch the lid
     assert histogram["edges_m3"][0] <= D_LARGE**3 <= histogram["edges_m3"][-1]
-    assert a["mean_vertical_position_m"]["large"] == pytest.approx(LAYERS * D_LARGE / 2)
+    assert a["mean_vertical_position_m"]["large"] == pytest.approx(LAYERS * D_LARGE / 2, rel=ROUND_OFF, abs=0)
     peaks = a["rdf"]["large"]["peaks"]
-    assert peaks["first_peak_m"] == pytest.approx(D_LARGE, abs=0.02 * D_LARGE)
+    assert peaks["first_peak_m"] == pytest.approx(D_LARGE, abs=PEAK_TOLERANCE_M)
     # simple cubic shells at d, √2 d, √3 d, 2 d, nothing between
-    assert peaks["sqrt3_peak_m"] == pytest.approx(np.sqrt(3) * D_LARGE, abs=0.02 * D_LARGE)
-    assert peaks["two_d_peak_m"] == pytest.approx(2 * D_LARGE, abs=0.02 * D_LARGE)
+    assert peaks["sqrt3_peak_m"] == pytest.approx(np.sqrt(3) * D_LARGE, abs=PEAK_TOLERANCE_M)
+    assert peaks["two_d_peak_m"] == pytest.approx(2 * D_LARGE, abs=PEAK_TOLERANCE_M)
     r, g = np.array(a["rdf"]["large"]["r_m"]) / D_LARGE, np.array(a["rdf"]["large"]["g"], dtype=float)
     assert g[np.abs(r - np.sqrt(2)) < 0.02].max() > 1
     assert np.all(g[(r > 1.05) & (r < 1.38)] == 0)
@@ -141,9 +145,9 @@ def test_a_quick_bed_is_measured_in_its_own_shorter_container(tmp_path):
     write_run(run_dir, large, D_LARGE / 2, 0, ["large"], [D_LARGE], case_name="model_A_quick",
               case_toml=MODEL_A_CASE_TOML.replace('"model_A"', '"model_A_quick"'), walls=walls, time_s=3.0)
     a = analyze_run(run_dir)
-    assert a["packing_density"]["global"] == pytest.approx(np.pi / 6, rel=1e-9)
-    assert a["packing_density"]["control_volume_m3"] == pytest.approx(0.14 * 0.2 * (LAYERS - 2) * D_LARGE, rel=1e-12)
-    assert a["local_packing_density"]["large"] == pytest.approx(np.pi / 6, rel=1e-9)
+    assert a["packing_density"]["global"] == pytest.approx(np.pi / 6, rel=ROUND_OFF, abs=0)
+    assert a["packing_density"]["control_volume_m3"] == pytest.approx(0.14 * 0.2 * (LAYERS - 2) * D_LARGE, rel=ROUND_OFF, abs=0)
+    assert a["local_packing_density"]["large"] == pytest.approx(np.pi / 6, rel=ROUND_OFF, abs=0)
     assert "x∈[0.005, 0.145] m" in a["packing_density"]["control_region"]
 
 

@@ -9,9 +9,12 @@ from lattices import cscl, fcc
 from tdem.analysis.regions import BoxRegion, CylinderRegion
 from tdem.analysis.runfile import Packing
 from tdem.analysis.voronoi import cell_volume_histogram, local_packing_density, radical_cells
+from tolerances import ROUND_OFF
 
 D = 0.01  # m
-FILL_TOLERANCE = 1e-6  # relative: cells clipped to the container add up to its volume
+# relative: Voro++'s radical cells, their sums over a container and the lifted-hull oracle
+# agree to 2e-16 – 1.2e-14 (measured): round-off of the cells' vertices
+CELL_ROUND_OFF = 1e-13
 
 
 def lifted_hull_cell_volumes(position, radius, lo, hi):
@@ -58,12 +61,12 @@ def test_fcc_radical_cells_are_rhombic_dodecahedra():
     cells = result["cells"]
     inner = np.all((pos > pos.min(0) + 0.6 * a) & (pos < pos.max(0) - 0.6 * a), axis=1)
     assert inner.sum() > 100 and np.all(cells.interior[inner])
-    assert np.allclose(cells.volume[cells.interior], D**3 / np.sqrt(2), rtol=1e-9)
-    assert result["summary"]["grain"] == pytest.approx(np.pi / (3 * np.sqrt(2)), rel=1e-9)
+    assert np.allclose(cells.volume[cells.interior], D**3 / np.sqrt(2), rtol=CELL_ROUND_OFF, atol=0)
+    assert result["summary"]["grain"] == pytest.approx(np.pi / (3 * np.sqrt(2)), rel=CELL_ROUND_OFF, abs=0)
     assert result["summary"]["n_cells_excluded"] == n - cells.interior.sum()
     histogram = result["summary"]["cell_volume_histogram"]["grain"]
     assert sum(histogram["count"]) == cells.interior.sum()
-    assert histogram["mean_m3"] == pytest.approx(D**3 / np.sqrt(2), rel=1e-9)
+    assert histogram["mean_m3"] == pytest.approx(D**3 / np.sqrt(2), rel=CELL_ROUND_OFF, abs=0)
 
 
 def cscl_packing(n_cells=4):
@@ -79,7 +82,7 @@ def test_two_size_lattice_cells_clipped_to_the_box_fill_it():
     box = BoxRegion(tuple(packing.position.min(0) - 0.3 * D), tuple(packing.position.max(0) + 0.2 * D))
     cells = radical_cells(packing.position, packing.radius, box, boundary="clip")
     assert np.all(cells.volume > 0) and cells.included.all()
-    assert cells.volume.sum() == pytest.approx(box.volume, rel=FILL_TOLERANCE)
+    assert cells.volume.sum() == pytest.approx(box.volume, rel=CELL_ROUND_OFF, abs=0)
 
 
 def test_two_size_lattice_interior_cells_share_the_unit_cell():
@@ -95,10 +98,10 @@ def test_two_size_lattice_interior_cells_share_the_unit_cell():
     small = bulk & packing.mask_of("small")
     v_large, v_small = np.unique(np.round(cells.volume[large] / D**3, 9)), np.unique(np.round(cells.volume[small] / D**3, 9))
     assert len(v_large) == 1 and len(v_small) == 1
-    assert v_large[0] + v_small[0] == pytest.approx(1.0, rel=1e-9)
+    assert v_large[0] + v_small[0] == pytest.approx(1.0, rel=ROUND_OFF, abs=0)
     assert v_large[0] > 0.5
     oracle = lifted_hull_cell_volumes(pos, packing.radius, lo, hi)
-    assert np.allclose(cells.volume[bulk], oracle[bulk], rtol=1e-9)
+    assert np.allclose(cells.volume[bulk], oracle[bulk], rtol=CELL_ROUND_OFF, atol=0)
 
 
 def test_random_two_size_cells_fill_the_container():
@@ -106,7 +109,7 @@ def test_random_two_size_cells_fill_the_container():
     pos, radius = random_packing(400, lo, hi, [0.001, 0.004], seed=4)
     box = BoxRegion(tuple(lo), tuple(hi))
     cells = radical_cells(pos, radius, box, boundary="clip")
-    assert cells.volume.sum() == pytest.approx(box.volume, rel=FILL_TOLERANCE)
+    assert cells.volume.sum() == pytest.approx(box.volume, rel=CELL_ROUND_OFF, abs=0)
     assert 0 < cells.interior.sum() < len(pos)  # cells at the faces were clipped, the others not
 
 
@@ -118,10 +121,10 @@ def test_random_two_size_interior_cells_agree_with_the_lifted_hull():
     oracle = lifted_hull_cell_volumes(pos, radius, lo, hi)
     assert cells.interior.sum() > 20
     assert np.array_equal(cells.interior, np.isfinite(oracle))
-    assert np.allclose(cells.volume[cells.interior], oracle[cells.interior], rtol=1e-9)
+    assert np.allclose(cells.volume[cells.interior], oracle[cells.interior], rtol=CELL_ROUND_OFF, atol=0)
     plain_voronoi = radical_cells(pos, np.full(len(pos), 0.002), BoxRegion(tuple(lo), tuple(hi)))
     both = cells.interior & plain_voronoi.interior
-    assert not np.allclose(cells.volume[both], plain_voronoi.volume[both], rtol=1e-3)
+    assert not np.allclose(cells.volume[both], plain_voronoi.volume[both], rtol=1e-3, atol=0)
 
 
 def test_cells_above_the_lid_and_outside_the_walls_are_excluded():
@@ -141,7 +144,7 @@ def test_cells_above_the_lid_and_outside_the_walls_are_excluded():
     assert np.all(np.isfinite(cells.volume[:-1]))
     interior = cells.interior[:-1]
     assert interior.sum() > 5
-    assert np.allclose(cells.volume[:-1][interior], D**3 / np.sqrt(2), rtol=1e-9)
+    assert np.allclose(cells.volume[:-1][interior], D**3 / np.sqrt(2), rtol=CELL_ROUND_OFF, atol=0)
     assert pos[interior, 2].max() + a / 2 <= lid + 1e-12  # no used cell reaches above the lid
     with pytest.raises(ValueError, match="outside"):
         radical_cells(position, radius, domain, boundary="clip")
@@ -154,7 +157,7 @@ def test_a_sphere_hidden_by_its_neighbours_power_has_an_empty_cell():
     box = BoxRegion((0.0, 0.0, 0.0), (0.07, 0.04, 0.04))
     cells = radical_cells(position, radius, box, boundary="clip")
     assert cells.volume[1] == 0.0 and not cells.included[1]
-    assert cells.volume.sum() == pytest.approx(box.volume, rel=FILL_TOLERANCE)
+    assert cells.volume.sum() == pytest.approx(box.volume, rel=CELL_ROUND_OFF, abs=0)
 
 
 def test_cells_touching_a_cylinder_wall_are_excluded():
@@ -165,7 +168,7 @@ def test_cells_touching_a_cylinder_wall_are_excluded():
     off_axis = np.linalg.norm(pos[cells.interior, :2], axis=1)
     assert cells.interior.sum() > 10
     assert off_axis.max() < 3.0 * D
-    assert np.allclose(cells.volume[cells.interior], D**3 / np.sqrt(2))
+    assert np.allclose(cells.volume[cells.interior], D**3 / np.sqrt(2), rtol=CELL_ROUND_OFF, atol=0)
     with pytest.raises(ValueError):
         radical_cells(pos, np.full(n, D / 2), cylinder, boundary="clip")
 
