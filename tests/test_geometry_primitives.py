@@ -23,6 +23,7 @@ from tdem.geometry import (
     write_stl,
 )
 from tdem.geometry.mesh_checks import WELD_TOLERANCE_M, weld
+from tolerances import COORDINATE_ROUND_OFF_M, ROUND_OFF
 
 
 # --- plates ---------------------------------------------------------------------------------
@@ -30,14 +31,14 @@ from tdem.geometry.mesh_checks import WELD_TOLERANCE_M, weld
 def test_quad_plate_is_two_triangles_with_normal_by_corner_order():
     plate = quad_plate([(0, 0, 0), (1, 0, 0), (1, 2, 0), (0, 2, 0)])
     assert len(plate.faces) == 2 and len(plate.vertices) == 4
-    assert plate.area == pytest.approx(2.0)
-    assert np.allclose(plate.face_normals, (0, 0, 1))
+    assert plate.area == pytest.approx(2.0, rel=ROUND_OFF, abs=0)
+    assert np.allclose(plate.face_normals, (0, 0, 1), rtol=0, atol=ROUND_OFF)
     assert mesh_problems(plate) == []
 
 
 def test_quad_plate_turns_toward_facing():
     plate = quad_plate([(0, 0, 0), (1, 0, 0), (1, 2, 0), (0, 2, 0)], facing=(0, 0, -1))
-    assert np.allclose(plate.face_normals, (0, 0, -1))
+    assert np.allclose(plate.face_normals, (0, 0, -1), rtol=0, atol=ROUND_OFF)
 
 
 @pytest.mark.parametrize(
@@ -57,12 +58,12 @@ def test_convex_polygon_with_collinear_points_has_no_degenerate_triangle():
     # a wall whose left edge carries a vertex where a lower neighbouring wall ends
     pentagon = [(0, 0, 0), (0.3, 0, 0), (0.3, 0, 0.4), (0, 0, 0.4), (0, 0, 0.3)]
     plate = convex_polygon_plate(pentagon)
-    assert plate.area == pytest.approx(0.3 * 0.4)
+    assert plate.area == pytest.approx(0.3 * 0.4, rel=ROUND_OFF, abs=0)
     assert mesh_problems(plate) == []
     # collinear points on two opposite sides: no corner fan works, a centre vertex is added
     hexagon = [(0, 0, 0), (1, 0, 0), (1, 0, 0.5), (1, 0, 1), (0, 0, 1), (0, 0, 0.5)]
     plate = convex_polygon_plate(hexagon)
-    assert plate.area == pytest.approx(1.0)
+    assert plate.area == pytest.approx(1.0, rel=ROUND_OFF, abs=0)
     assert mesh_problems(plate) == []
 
 
@@ -102,7 +103,7 @@ def test_closed_box_is_watertight_with_outward_normals_and_its_volume():
     box = closed_box((0, 0, 0), (0.1, 0.2, 0.3))
     assert mesh_problems(box, require_watertight=True) == []
     assert len(box.faces) == 12
-    assert box.volume == pytest.approx(0.1 * 0.2 * 0.3, rel=1e-12)  # positive: outward
+    assert box.volume == pytest.approx(0.1 * 0.2 * 0.3, rel=ROUND_OFF, abs=0)  # positive: outward
 
 
 def test_open_top_box_has_the_wall_heights_it_is_given():
@@ -110,11 +111,11 @@ def test_open_top_box_has_the_wall_heights_it_is_given():
     box = open_top_box(0.0, 1.0, 0.0, 1.0, heights)
     assert mesh_problems(box) == []
     centres, tops = box.triangles_center, box.triangles[:, :, 2].max(axis=1)
-    assert tops[np.isclose(centres[:, 0], 0.0)].max() == pytest.approx(0.1)
-    assert tops[np.isclose(centres[:, 0], 1.0)].max() == pytest.approx(0.2)
-    assert tops[np.isclose(centres[:, 1], 0.0)].max() == pytest.approx(0.3)
-    assert tops[np.isclose(centres[:, 1], 1.0)].max() == pytest.approx(0.4)
-    assert box.area == pytest.approx(1.0 + 0.1 + 0.2 + 0.3 + 0.4)
+    assert tops[np.isclose(centres[:, 0], 0.0, rtol=0, atol=COORDINATE_ROUND_OFF_M)].max() == pytest.approx(0.1, abs=COORDINATE_ROUND_OFF_M)
+    assert tops[np.isclose(centres[:, 0], 1.0, rtol=0, atol=COORDINATE_ROUND_OFF_M)].max() == pytest.approx(0.2, abs=COORDINATE_ROUND_OFF_M)
+    assert tops[np.isclose(centres[:, 1], 0.0, rtol=0, atol=COORDINATE_ROUND_OFF_M)].max() == pytest.approx(0.3, abs=COORDINATE_ROUND_OFF_M)
+    assert tops[np.isclose(centres[:, 1], 1.0, rtol=0, atol=COORDINATE_ROUND_OFF_M)].max() == pytest.approx(0.4, abs=COORDINATE_ROUND_OFF_M)
+    assert box.area == pytest.approx(1.0 + 0.1 + 0.2 + 0.3 + 0.4, rel=ROUND_OFF, abs=0)
 
 
 def test_open_top_box_is_conforming_where_walls_of_different_heights_meet():
@@ -124,10 +125,10 @@ def test_open_top_box_is_conforming_where_walls_of_different_heights_meet():
     assert counts.max() == 2
     boundary = edges[counts == 1]
     rim_z = box.vertices[boundary][:, :, 2]
-    vertical = np.isclose(rim_z[:, 0], rim_z[:, 1]) == False  # noqa: E712
+    vertical = np.isclose(rim_z[:, 0], rim_z[:, 1], rtol=0, atol=COORDINATE_ROUND_OFF_M) == False  # noqa: E712
     # only the two corner edges above the low wall, from 0.5 to 1.0, are vertical boundary edges
     assert vertical.sum() == 2
-    assert np.allclose(np.sort(rim_z[vertical], axis=1), [[0.5, 1.0], [0.5, 1.0]])
+    assert np.allclose(np.sort(rim_z[vertical], axis=1), [[0.5, 1.0], [0.5, 1.0]], rtol=0, atol=COORDINATE_ROUND_OFF_M)
 
 
 def test_open_top_box_rejects_missing_wall_heights():
@@ -140,8 +141,8 @@ def test_open_top_box_rejects_missing_wall_heights():
 def test_polyline_plate_is_vertical_two_sided_and_of_the_right_area():
     plate = horizontal_polyline_plate([(0, 0), (0.03, 0.04), (0.06, 0.0)], base_z=0.1, height=0.06)
     assert mesh_problems(plate) == []
-    assert plate.area == pytest.approx(0.1 * 0.06)
-    assert plate.bounds[:, 2] == pytest.approx([0.1, 0.16])
+    assert plate.area == pytest.approx(0.1 * 0.06, rel=ROUND_OFF, abs=0)
+    assert plate.bounds[:, 2] == pytest.approx([0.1, 0.16], abs=COORDINATE_ROUND_OFF_M)
     assert np.abs(plate.face_normals[:, 2]).max() < 1e-12
     assert not plate.is_watertight  # a zero-thickness plate encloses nothing
 
@@ -156,7 +157,7 @@ def test_capped_cylinder_is_watertight_and_close_to_pi_r2_h():
     cylinder = vertical_cylinder(0.1, 0.2, segments=128, cap_top=True, normals_inward=False)
     assert mesh_problems(cylinder, require_watertight=True) == []
     polygon_area = 0.5 * 128 * 0.1**2 * math.sin(2 * math.pi / 128)
-    assert cylinder.volume == pytest.approx(polygon_area * 0.2, rel=1e-12)
+    assert cylinder.volume == pytest.approx(polygon_area * 0.2, rel=ROUND_OFF, abs=0)
 
 
 def test_open_cylinder_container_has_inward_normals_and_n_segments():
@@ -167,7 +168,7 @@ def test_open_cylinder_container_has_inward_normals_and_n_segments():
     radial = cylinder.triangles_center[side].copy()
     radial[:, 2] = 0.0
     assert np.all(np.einsum("ij,ij->i", cylinder.face_normals[side], radial) < 0)  # inward
-    assert np.allclose(cylinder.face_normals[~side], (0, 0, 1))  # floor faces up, into the cup
+    assert np.allclose(cylinder.face_normals[~side], (0, 0, 1), rtol=0, atol=ROUND_OFF)  # floor faces up, into the cup
 
 
 # --- registry -------------------------------------------------------------------------------
@@ -221,7 +222,7 @@ def test_stl_round_trip_preserves_vertices_within_1e_9_m(tmp_path):
         assert len(back.vertices) == len(mesh.vertices)  # welded again on reading
         assert len(back.faces) == len(mesh.faces)
         assert np.abs(back.triangles - mesh.triangles).max() < 1e-9
-        assert np.allclose(back.face_normals, mesh.face_normals)
+        assert np.allclose(back.face_normals, mesh.face_normals, rtol=0, atol=ROUND_OFF)
 
 
 def test_binary_stl_keeps_float32_precision(tmp_path):

@@ -62,6 +62,7 @@ def test_a_sphere_on_a_flat_mesh_feels_exactly_the_force_of_a_plane(tmp_path, wh
                     source=str(tmp_path / "case.toml"))
     on_plane = scene([floor_plane()], position)
     force_mesh, force_plane = first(on_mesh, "force")[0], first(on_plane, "force")[0]
+    print("MEASURE flat", where, np.linalg.norm(force_mesh - force_plane) / np.linalg.norm(force_plane))
     assert np.linalg.norm(force_mesh - force_plane) <= 1e-6 * np.linalg.norm(force_plane)
     assert np.count_nonzero(on_mesh.state.mesh_triangle.to_numpy()[0] >= 0) == 1  # one contact
 
@@ -80,13 +81,18 @@ def test_rolling_across_many_seams_is_the_same_as_rolling_on_a_plane(tmp_path):
     on_plane.advance(int(0.002 / on_plane.time_step))
     reference_speed = np.linalg.norm(first(on_plane, "velocity")[0])
     steps = int(0.3 / on_mesh.time_step) // 300
+    worst = [0.0, 0.0, 0.0]
     for _ in range(300):
         on_mesh.advance(steps)
         on_plane.advance(steps)
         velocity_mesh, velocity_plane = first(on_mesh, "velocity")[0], first(on_plane, "velocity")[0]
+        worst[0] = max(worst[0], np.linalg.norm(velocity_mesh - velocity_plane) / reference_speed)
+        worst[1] = max(worst[1], abs(np.linalg.norm(velocity_mesh) - reference_speed) / reference_speed)
+        worst[2] = max(worst[2], abs(first(on_mesh, "position")[0, 2] - first(on_plane, "position")[0, 2]))
         assert np.linalg.norm(velocity_mesh - velocity_plane) < 1e-3 * reference_speed
         assert abs(np.linalg.norm(velocity_mesh) - reference_speed) < 1e-3 * reference_speed
         assert abs(first(on_mesh, "position")[0, 2] - first(on_plane, "position")[0, 2]) < 1e-9
+    print("MEASURE roll", worst)
     travelled = first(on_mesh, "position")[0, 0] + 0.09
     assert travelled > 0.14  # crossed at least 7 grid lines along x
 
@@ -128,6 +134,7 @@ def test_a_closed_mesh_box_rebounds_a_sphere_like_a_box_of_planes(direction):
     steps = int(0.003 / mesh.time_step)
     velocity_mesh, velocity_planes = rebound(mesh, steps), rebound(planes, steps)
     assert np.dot(velocity_planes, direction) < 0  # it did rebound
+    print("MEASURE box", kind, np.linalg.norm(velocity_mesh - velocity_planes) / np.linalg.norm(velocity_planes), np.linalg.norm(first(mesh, "angular_velocity")[0] - first(planes, "angular_velocity")[0]), np.linalg.norm(first(planes, "angular_velocity")[0]))
     assert np.linalg.norm(velocity_mesh - velocity_planes) < 0.01 * np.linalg.norm(velocity_planes)
     spin_mesh, spin_planes = first(mesh, "angular_velocity")[0], first(planes, "angular_velocity")[0]
     assert np.linalg.norm(spin_mesh - spin_planes) <= 0.01 * max(np.linalg.norm(spin_planes), 1e-9) + 1e-9
@@ -147,6 +154,7 @@ def test_at_a_convex_edge_or_corner_the_force_points_from_the_closest_point_to_t
                 [position.tolist()], gravity=(0, 0, 0))
     force = first(sim, "force")[0]
     assert np.count_nonzero(sim.state.mesh_triangle.to_numpy()[0] >= 0) == 1
+    print("MEASURE edge", feature, np.linalg.norm(np.cross(force / np.linalg.norm(force), outward)))
     assert np.linalg.norm(np.cross(force / np.linalg.norm(force), outward)) < 1e-9
     assert force @ outward > 0
 
