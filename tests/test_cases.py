@@ -13,6 +13,7 @@ from tdem.analysis import compute_analysis, read_run
 from tdem.analysis.regions import scene_container
 from tdem.case import CaseError, load_case, parse_case, tomllib
 from tdem.simulation import Simulation
+from tolerances import ROUND_OFF
 
 CASES = sorted(Path("cases").rglob("*.toml"))
 THESIS_COMPLEXITY_MM = {"A": 0.0, "B": 50.0, "C": 47.1, "D": 97.1, "E": 97.1, "F": 147.1}
@@ -59,8 +60,8 @@ def test_a_quick_model_pours_the_same_streams_for_less_time_into_a_shorter_conta
         assert (short.rate, short.region, short.velocity) == (stream.rate, stream.region, stream.velocity)
     assert quick.insertions[1].count == 3 * quick.insertions[0].count
     depth_ratio = (_solids_volume(quick) / _floor_area(quick)) / (_solids_volume(full) / _floor_area(full))
-    assert depth_ratio == pytest.approx(0.6, rel=1e-12)
-    assert _floor_area(quick) == pytest.approx(0.150 * 0.200, rel=1e-12)
+    assert depth_ratio == pytest.approx(0.6, rel=ROUND_OFF, abs=0)
+    assert _floor_area(quick) == pytest.approx(0.150 * 0.200, rel=ROUND_OFF, abs=0)
     assert quick.materials == full.materials and quick.simulation["time_step"] == full.simulation["time_step"]
     assert [w.name for w in quick.mesh_walls] == [w.name for w in full.mesh_walls]
 
@@ -72,11 +73,11 @@ def test_the_quick_zhang_pour_keeps_the_depth_and_the_pour_per_floor_area_in_a_n
     full, quick = load_case("cases/zhang2001.toml"), load_case("cases/zhang2001.toml", quick=True)
     (stream,), (short,) = full.insertions, quick.insertions
     area_ratio = _floor_area(quick) / _floor_area(full)
-    assert area_ratio == pytest.approx(0.25, rel=1e-12)
-    assert _solids_volume(quick) / _solids_volume(full) == pytest.approx(area_ratio, rel=1e-12)
-    assert short.rate / _floor_area(quick) == pytest.approx(stream.rate / _floor_area(full), rel=1e-12)
+    assert area_ratio == pytest.approx(0.25, rel=ROUND_OFF, abs=0)
+    assert _solids_volume(quick) / _solids_volume(full) == pytest.approx(area_ratio, rel=ROUND_OFF, abs=0)
+    assert short.rate / _floor_area(quick) == pytest.approx(stream.rate / _floor_area(full), rel=ROUND_OFF, abs=0)
     container = scene_container(quick.name, quick.mesh_walls)
-    assert short.region["radius"] / container.radius == pytest.approx(0.8, rel=1e-12)
+    assert short.region["radius"] / container.radius == pytest.approx(0.8, rel=ROUND_OFF, abs=0)
     assert short.region["axis_point"] == stream.region["axis_point"] and short.velocity == stream.velocity
 
 

@@ -8,6 +8,7 @@ import trimesh
 
 from tdem.case import CaseError, parse_case
 from tdem.simulation import Simulation
+from tolerances import COORDINATE_ROUND_OFF_M, ROUND_OFF
 
 DIAMETER, RADIUS = 0.01, 0.005
 IMPACT_SPEED = 20.0  # m/s, onto the thin plate
@@ -62,8 +63,8 @@ def test_a_sphere_on_a_flat_mesh_feels_exactly_the_force_of_a_plane(tmp_path, wh
                     source=str(tmp_path / "case.toml"))
     on_plane = scene([floor_plane()], position)
     force_mesh, force_plane = first(on_mesh, "force")[0], first(on_plane, "force")[0]
-    print("MEASURE flat", where, np.linalg.norm(force_mesh - force_plane) / np.linalg.norm(force_plane))
-    assert np.linalg.norm(force_mesh - force_plane) <= 1e-6 * np.linalg.norm(force_plane)
+    # the same arithmetic on a face, an edge or a vertex: 0 to 3.9e-16 of the force measured
+    assert np.linalg.norm(force_mesh - force_plane) <= ROUND_OFF * np.linalg.norm(force_plane)
     assert np.count_nonzero(on_mesh.state.mesh_triangle.to_numpy()[0] >= 0) == 1  # one contact
 
 
@@ -81,18 +82,15 @@ def test_rolling_across_many_seams_is_the_same_as_rolling_on_a_plane(tmp_path):
     on_plane.advance(int(0.002 / on_plane.time_step))
     reference_speed = np.linalg.norm(first(on_plane, "velocity")[0])
     steps = int(0.3 / on_mesh.time_step) // 300
-    worst = [0.0, 0.0, 0.0]
     for _ in range(300):
         on_mesh.advance(steps)
         on_plane.advance(steps)
         velocity_mesh, velocity_plane = first(on_mesh, "velocity")[0], first(on_plane, "velocity")[0]
-        worst[0] = max(worst[0], np.linalg.norm(velocity_mesh - velocity_plane) / reference_speed)
-        worst[1] = max(worst[1], abs(np.linalg.norm(velocity_mesh) - reference_speed) / reference_speed)
-        worst[2] = max(worst[2], abs(first(on_mesh, "position")[0, 2] - first(on_plane, "position")[0, 2]))
-        assert np.linalg.norm(velocity_mesh - velocity_plane) < 1e-3 * reference_speed
-        assert abs(np.linalg.norm(velocity_mesh) - reference_speed) < 1e-3 * reference_speed
-        assert abs(first(on_mesh, "position")[0, 2] - first(on_plane, "position")[0, 2]) < 1e-9
-    print("MEASURE roll", worst)
+        # measured over the roll: velocities 4.9e-16 of the speed apart, heights equal, and the
+        # speed 4.8e-11 from its value at the start (the plane's own roll)
+        assert np.linalg.norm(velocity_mesh - velocity_plane) < ROUND_OFF * reference_speed
+        assert abs(np.linalg.norm(velocity_mesh) - reference_speed) < 5e-10 * reference_speed
+        assert abs(first(on_mesh, "position")[0, 2] - first(on_plane, "position")[0, 2]) <= COORDINATE_ROUND_OFF_M
     travelled = first(on_mesh, "position")[0, 0] + 0.09
     assert travelled > 0.14  # crossed at least 7 grid lines along x
 
@@ -119,7 +117,7 @@ def rebound(sim, steps):
                          ids=["face", "edge", "corner"])
 def test_a_closed_mesh_box_rebounds_a_sphere_like_a_box_of_planes(direction):
     """From inside a closed box (12 triangles) the sphere hits a face, the edge between two
-    faces, or a corner of three: the rebound equals that of six planes within 1 %."""
+    faces, or a corner of three: the rebound equals that of six planes to round-off."""
     low, high = [-0.03, -0.03, 0.0], [0.03, 0.03, 0.06]
     direction = np.asarray(direction) / np.linalg.norm(direction)
     kind = "face" if direction[0] > 0 else ("edge" if direction[1] == 0 else "corner")
@@ -134,10 +132,12 @@ def test_a_closed_mesh_box_rebounds_a_sphere_like_a_box_of_planes(direction):
     steps = int(0.003 / mesh.time_step)
     velocity_mesh, velocity_planes = rebound(mesh, steps), rebound(planes, steps)
     assert np.dot(velocity_planes, direction) < 0  # it did rebound
-    print("MEASURE box", kind, np.linalg.norm(velocity_mesh - velocity_planes) / np.linalg.norm(velocity_planes), np.linalg.norm(first(mesh, "angular_velocity")[0] - first(planes, "angular_velocity")[0]), np.linalg.norm(first(planes, "angular_velocity")[0]))
-    assert np.linalg.norm(velocity_mesh - velocity_planes) < 0.01 * np.linalg.norm(velocity_planes)
+    # measured: velocities 6.6e-16 (face), 1.1e-16 (edge), 8.4e-14 (corner) of the speed apart; spins
+    # 1.7e-13, 4.6e-14 and 2.9e-11 rad/s apart (the edge's and corner's spin itself is round-off,
+    # 1e-8 rad/s), against the scale speed / radius = 400 rad/s
+    assert np.linalg.norm(velocity_mesh - velocity_planes) < 1e-12 * np.linalg.norm(velocity_planes)
     spin_mesh, spin_planes = first(mesh, "angular_velocity")[0], first(planes, "angular_velocity")[0]
-    assert np.linalg.norm(spin_mesh - spin_planes) <= 0.01 * max(np.linalg.norm(spin_planes), 1e-9) + 1e-9
+    assert np.linalg.norm(spin_mesh - spin_planes) <= 1e-12 * 2.0 / RADIUS
 
 
 @pytest.mark.parametrize("feature", ["edge", "corner"])
@@ -154,8 +154,7 @@ def test_at_a_convex_edge_or_corner_the_force_points_from_the_closest_point_to_t
                 [position.tolist()], gravity=(0, 0, 0))
     force = first(sim, "force")[0]
     assert np.count_nonzero(sim.state.mesh_triangle.to_numpy()[0] >= 0) == 1
-    print("MEASURE edge", feature, np.linalg.norm(np.cross(force / np.linalg.norm(force), outward)))
-    assert np.linalg.norm(np.cross(force / np.linalg.norm(force), outward)) < 1e-9
+    assert np.linalg.norm(np.cross(force / np.linalg.norm(force), outward)) < ROUND_OFF  # 2.8e-16, 4.1e-16 measured
     assert force @ outward > 0
 
 

@@ -17,6 +17,7 @@ from tdem.render.raster import (
     WallLayer,
 )
 from tdem.render.scene import ParticleFrame, TypeTable, WallMesh, plane_in_box
+from tolerances import COORDINATE_ROUND_OFF_M, ROUND_OFF
 
 #: Unlit shading: every covered pixel shows its base colour exactly (no light, AO or fog).
 FLAT = ShadingStyle(ambient=1.0, diffuse=0.0, specular=0.0, fog_strength=0.0, ao_strength=0.0)
@@ -58,7 +59,7 @@ def test_camera_projection_matches_its_rays():
     offset = point - origin
     # the point lies on the ray through its own pixel
     assert np.linalg.norm(offset - offset.dot(direction) * direction) < 1e-12
-    assert camera.project(camera.target)[0] == pytest.approx([100.0, 50.0])
+    assert camera.project(camera.target)[0] == pytest.approx([100.0, 50.0], abs=1e-13)
 
 
 def test_near_sphere_hides_far_sphere():
@@ -71,9 +72,9 @@ def test_near_sphere_hides_far_sphere():
         colours = np.array([red, green])[list(order)]
         radii = np.array([0.03, 0.06])[list(order)]
         image, _ = _render(camera, centres, radii, colours)
-        assert np.allclose(image[80, 80], [255, 0, 0], atol=1)              # the near one in front
+        assert np.allclose(image[80, 80], [255, 0, 0], rtol=0, atol=1)              # the near one in front
         column_outside_near = 80 + round(0.045 / camera.pixel_m)            # inside far only
-        assert np.allclose(image[80, column_outside_near], [0, 255, 0], atol=1)
+        assert np.allclose(image[80, column_outside_near], [0, 255, 0], rtol=0, atol=1)
 
 
 def test_wall_in_front_tints_and_does_not_erase_what_is_behind():
@@ -119,7 +120,7 @@ def test_colour_by_type_is_the_type_colour_at_the_centre_pixel():
     for index in range(2):
         column, row = np.floor(renderer.camera.project(frame.position[index])[0]).astype(int)
         pixel = image[row, column]
-        assert np.allclose(pixel, np.rint(TYPE_PALETTE[frame.type[index]] * 255.0), atol=1)
+        assert np.allclose(pixel, np.rint(TYPE_PALETTE[frame.type[index]] * 255.0), rtol=0, atol=1)
 
 
 def _scene(n=200, seed=3):
@@ -155,7 +156,7 @@ def test_each_view_looks_from_where_it_says():
     pixels = {name: FrameRenderer([], view=name, size=(200, 200), particle_bounds=frame.bounds(), overlays=False,
                                   style=FLAT).camera.project(frame.position)
               for name in ("top", "side")}
-    assert np.allclose(pixels["top"][0], pixels["top"][1], atol=1e-9)  # straight above: one pixel
+    assert np.allclose(pixels["top"][0], pixels["top"][1], rtol=0, atol=1e-13)  # straight above: one pixel
     assert pixels["side"][1][1] < pixels["side"][0][1] - 10.0  # higher up, smaller row number
     assert abs(pixels["side"][2][0] - pixels["side"][0][0]) < 1e-9  # along the line of sight
     data, walls = _scene()
@@ -174,11 +175,11 @@ def test_section_removes_the_near_half_and_shows_cut_faces():
     camera = views["section"].camera
     near_pixel, far_pixel, cut_pixel = (tuple(np.floor(camera.project(p)[0][::-1]).astype(int)) for p in frame.position)
     blue = np.rint(TYPE_PALETTE[0] * 255.0)
-    assert np.allclose(images["container"][near_pixel], blue, atol=1)   # seen from the side ...
-    assert not np.allclose(images["section"][near_pixel], blue, atol=30)  # ... cut away in the section
-    assert np.allclose(images["section"][far_pixel], blue, atol=1)      # behind the plane: kept
+    assert np.allclose(images["container"][near_pixel], blue, rtol=0, atol=1)   # seen from the side ...
+    assert not np.allclose(images["section"][near_pixel], blue, rtol=0, atol=30)  # ... cut away in the section
+    assert np.allclose(images["section"][far_pixel], blue, rtol=0, atol=1)      # behind the plane: kept
     # the sphere on the plane shows its cut face, shaded by the cap factor
-    assert np.allclose(images["section"][cut_pixel], np.rint(TYPE_PALETTE[1] * FLAT.cap_shade * 255.0), atol=1)
+    assert np.allclose(images["section"][cut_pixel], np.rint(TYPE_PALETTE[1] * FLAT.cap_shade * 255.0), rtol=0, atol=1)
 
 
 def _write_run(run_dir, n_snapshots=3, n=40):
@@ -302,8 +303,8 @@ def test_plane_cut_of_a_box_and_feature_edges():
     square = plane_in_box((0, 0, 0.25), (0, 0, 1), (0, 0, 0), (1, 2, 1))
     triangles = square.triangles
     area = 0.5 * np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]), axis=1).sum()
-    assert area == pytest.approx(2.0)
-    assert np.allclose(square.vertices[:, 2], 0.25)
+    assert area == pytest.approx(2.0, rel=ROUND_OFF, abs=0)
+    assert np.allclose(square.vertices[:, 2], 0.25, rtol=0, atol=COORDINATE_ROUND_OFF_M)
     assert plane_in_box((0, 0, 5), (0, 0, 1), (0, 0, 0), (1, 1, 1)) is None
     from tdem.geometry.primitives import closed_box
 
@@ -312,9 +313,9 @@ def test_plane_cut_of_a_box_and_feature_edges():
 
 
 def test_scale_bar_length_is_a_round_number():
-    assert nice_length(0.37) == pytest.approx(0.2)
-    assert nice_length(0.051) == pytest.approx(0.05)
-    assert nice_length(1.0) == pytest.approx(1.0)
+    assert nice_length(0.37) == pytest.approx(0.2, rel=ROUND_OFF, abs=0)
+    assert nice_length(0.051) == pytest.approx(0.05, rel=ROUND_OFF, abs=0)
+    assert nice_length(1.0) == pytest.approx(1.0, rel=ROUND_OFF, abs=0)
 
 
 def test_the_tdem_parser_has_render_and_export_vtk_and_loads_no_taichi():
@@ -339,10 +340,10 @@ def test_plane_walls_of_the_case_are_drawn_where_they_cut_the_domain(tmp_path):
     RunWriter(tmp_path / "run", "planes", case, ["bead"], [0.01], [2500.0]).close()
     walls = {wall.name: wall for wall in RunScene.open(tmp_path / "run").walls}
     assert set(walls) == {"floor", "x_max"}
-    assert np.allclose(walls["floor"].vertices[:, 2], 0.0)
-    assert np.allclose(np.ptp(walls["floor"].vertices, axis=0)[:2], [0.1, 0.1])
-    assert np.allclose(walls["x_max"].vertices[:, 0], 0.04)
-    assert np.allclose(np.ptp(walls["x_max"].vertices, axis=0)[1:], [0.1, 0.21])
+    assert np.allclose(walls["floor"].vertices[:, 2], 0.0, rtol=0, atol=COORDINATE_ROUND_OFF_M)
+    assert np.allclose(np.ptp(walls["floor"].vertices, axis=0)[:2], [0.1, 0.1], rtol=0, atol=COORDINATE_ROUND_OFF_M)
+    assert np.allclose(walls["x_max"].vertices[:, 0], 0.04, rtol=0, atol=COORDINATE_ROUND_OFF_M)
+    assert np.allclose(np.ptp(walls["x_max"].vertices, axis=0)[1:], [0.1, 0.21], rtol=0, atol=COORDINATE_ROUND_OFF_M)
 
 
 @pytest.mark.parametrize("model", ["A", "F"])

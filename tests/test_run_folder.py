@@ -13,6 +13,8 @@ import numpy as np
 import pytest
 
 from tdem.case import load_case
+from tolerances import ROUND_OFF
+from tolerances import ROUND_OFF
 
 CASE = "cases/examples/box_drop.toml"
 LOG_KEYS = {"time", "step", "particles", "kinetic_energy", "max_overlap_ratio", "removed", "wall_seconds"}
@@ -43,7 +45,11 @@ def test_simulate_writes_a_complete_run_folder(tmp_path):
         snapshots = sorted(h5["snapshots"])
         assert snapshots == ["000000", "000001", "000002"]
         times = [h5["snapshots"][name].attrs["time"] for name in snapshots]
-        assert np.allclose(times, [0.0, 0.01, 0.02], atol=2e-6)
+        # a frame is written at the first whole step at or past its time: within one step
+        last = h5["snapshots"][snapshots[-1]].attrs
+        step = last["time"] / last["step"]  # s
+        assert np.all(np.asarray(times) - [0.0, 0.01, 0.02] >= -ROUND_OFF * 0.02)
+        assert np.allclose(times, [0.0, 0.01, 0.02], rtol=0, atol=step)
         for group in [h5["snapshots"][name] for name in snapshots] + [h5["final"]]:
             assert group.attrs["complete"]
             n = group["id"].shape[0]
@@ -188,7 +194,7 @@ def test_a_runaway_overlap_stops_the_run_with_a_diagnosis_and_the_last_good_stat
     with h5py.File(tmp_path / "run" / "run.h5", "r") as h5:
         final = h5["final"]
         assert final.attrs["status"] == "unstable" and final.attrs["complete"]
-        assert final.attrs["time"] == pytest.approx(records[-2]["time"])  # the last good log line
+        assert final.attrs["time"] == pytest.approx(records[-2]["time"], rel=ROUND_OFF, abs=0)  # the last good log line
 
 
 @pytest.mark.skipif(os.name != "posix", reason="HDF5 file locking")
@@ -225,15 +231,15 @@ def test_the_time_left_of_a_pour_follows_its_cost_per_step_and_per_particle_step
     for start in range(0, 3 * interval, interval):
         work = sum(particles(step) for step in range(start, start + interval, 100)) * 100
         cost.add(interval, work, per_step * interval + per_particle_step * work)
-    assert cost.rates() == pytest.approx((per_step, per_particle_step), rel=1e-9)
+    assert cost.rates() == pytest.approx((per_step, per_particle_step), rel=ROUND_OFF, abs=0)
     steps_left = total_steps - 3 * interval
     work_left = sum(particles(step) for step in range(3 * interval, total_steps, 100)) * 100
     truth = per_step * steps_left + per_particle_step * work_left
-    assert cost.seconds(steps_left, work_left) == pytest.approx(truth, rel=1e-9)
+    assert cost.seconds(steps_left, work_left) == pytest.approx(truth, rel=ROUND_OFF, abs=0)
     # one interval at a constant count cannot tell the two apart: the one that fits is taken
     constant = RunCost()
     constant.add(interval, 100 * interval, 2.0)
-    assert constant.seconds(interval, 100 * interval) == pytest.approx(2.0)
+    assert constant.seconds(interval, 100 * interval) == pytest.approx(2.0, rel=ROUND_OFF, abs=0)
 
 
 @pytest.mark.parametrize("garbled, reason", [("analysis.json", "not valid JSON"), ("case.toml", "not valid TOML")])
