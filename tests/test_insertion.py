@@ -7,6 +7,7 @@ import pytest
 
 from tdem.case import parse_case
 from tdem.simulation import Simulation
+from tolerances import ROUND_OFF
 
 DIAMETER = 0.01
 
@@ -39,7 +40,7 @@ def test_the_inserted_count_follows_rate_times_time(region):
         assert abs(sim.n_particles - expected) <= 1
     assert sim.n_particles == 60 and sim.inserter.finished and sim.inserter.deficit == 0
     # room for all: the stream delivered its stated rate (its last particle one time step late at most)
-    assert sim.inserter.streams[0].delivered_rate() == pytest.approx(1000.0, rel=sim.time_step / 0.06)
+    assert sim.inserter.streams[0].delivered_rate() == pytest.approx(1000.0, rel=sim.time_step / 0.06, abs=0)
 
 
 def test_inserted_particles_overlap_nothing_and_stay_inside_the_region():
@@ -71,7 +72,7 @@ def test_the_same_seed_inserts_the_same_particles():
 
     first, again, other = positions(7), positions(7), positions(8)
     assert np.array_equal(first, again)
-    assert not np.allclose(first, other)
+    assert not np.allclose(first, other, rtol=0, atol=1e-3)
 
 
 def test_a_crowded_region_reports_its_deficit():
@@ -188,4 +189,4 @@ def test_a_resumed_run_repeats_the_uninterrupted_one_bit_for_bit(tmp_path):
     for name in ("max_overlap_ratio", "particles", "slow_fraction", "max_speed"):
         assert resumed[name] == uninterrupted[0][name], name
     # a sum over the particles in memory order, which the resume's neighbour rebuild changes
-    assert resumed["kinetic_energy"] == pytest.approx(uninterrupted[0]["kinetic_energy"], rel=1e-13)
+    assert resumed["kinetic_energy"] == pytest.approx(uninterrupted[0]["kinetic_energy"], rel=ROUND_OFF, abs=0)

@@ -33,6 +33,7 @@ from tdem.io.liggghts_export import (DECK_NAME, DUMP_COLUMNS, LiggghtsExportErro
 from tdem.io.liggghts_import import LiggghtsImportError, import_liggghts
 from tdem.scene import build_scene, hertz_contact_time, steps_for_duration
 from tdem.verification import impact_case, incline_case
+from tolerances import ROUND_OFF
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
 LIGGGHTS = shutil.which("liggghts")
@@ -280,7 +281,7 @@ def test_dumps_import_into_a_run_folder_that_analyses_like_tdems(tmp_path):
     distance = np.linalg.norm(positions[:, None] - positions[None], axis=2)
     touching = np.count_nonzero(distance <= case.particle_types[0].diameter * (1 + tolerance)) - len(positions)
     assert analysis["n_particles"]["all"] == len(positions)
-    assert analysis["coordination"]["all"] == pytest.approx(touching / len(positions), rel=1e-12)
+    assert analysis["coordination"]["all"] == pytest.approx(touching / len(positions), rel=ROUND_OFF, abs=0)
     assert analysis["left_domain"] == {"count": 0}  # every particle of the first dump is in the last
     assert (run_dir / "report.md").is_file()
 

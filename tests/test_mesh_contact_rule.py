@@ -16,6 +16,7 @@ from tdem.case import parse_case
 from tdem.mesh import mesh_contacts
 from tdem.simulation import Simulation
 from scenes import RIDGE_ANGLES, exit_errors, ridge_bounce_case, ridge_mesh
+from tolerances import ROUND_OFF
 
 RADIUS = 0.01  # m
 GRAVITY = 9.81  # m/s²
@@ -24,8 +25,13 @@ MASS = 4.0 / 3.0 * np.pi * RADIUS ** 3 * DENSITY  # kg
 GRAIN = {"name": "grain", "youngs_modulus": 7e8, "poisson_ratio": 0.3, "density": DENSITY}
 WALL = {"name": "wall", "youngs_modulus": 7e9, "poisson_ratio": 0.3, "density": DENSITY}
 # Exit direction and speed after an elastic frictionless bounce (the tolerances).
-EXIT_ANGLE_TOLERANCE_DEG = 1e-3
-EXIT_SPEED_TOLERANCE = 1e-4
+# the nine elastic bounces leave 0 to 8.5e-7° off the expected direction and 1.84e-6 slow (the
+# integrator's energy error over the contact; the same on a plane) (measured)
+EXIT_ANGLE_TOLERANCE_DEG = 1e-5
+EXIT_SPEED_TOLERANCE = 2e-5
+# the overlap R − |p − c| of a 10 mm sphere pressed 8.5e-7 m: the subtraction keeps ~1e-12 of it
+# (the ulp of 5e-3 m over 8.5e-7 m); 3.0e-12 measured
+OVERLAP_ROUND_OFF = 3e-11
 
 
 def write_mesh(tmp_path, name, vertices, faces):
@@ -270,7 +276,7 @@ def test_a_sphere_resting_in_an_inner_corner_feels_both_faces(tmp_path):
     youngs = 1.0 / ((1 - 0.3 ** 2) / GRAIN["youngs_modulus"] + (1 - 0.3 ** 2) / WALL["youngs_modulus"])
     hertz_overlap = (load / (4.0 / 3.0 * youngs * np.sqrt(RADIUS))) ** (2.0 / 3.0)
     overlaps = RADIUS - np.linalg.norm(point[0][triangle[0] >= 0] - centre, axis=1)
-    assert np.allclose(overlaps, hertz_overlap, rtol=1e-6), (overlaps, hertz_overlap)
+    assert np.allclose(overlaps, hertz_overlap, rtol=OVERLAP_ROUND_OFF, atol=0), (overlaps, hertz_overlap)
     found = mesh_contacts(centre[None], RADIUS, np.asarray(vertices), np.asarray(faces))
     assert len(found.particle) == 2  # the analysis counts the same two contacts
 
@@ -284,7 +290,7 @@ def test_the_numpy_rule_finds_one_contact_beside_a_convex_ridge_and_at_a_shared_
                    [0, 0, 0.99 * RADIUS]]
         found = mesh_contacts(np.array(centres), RADIUS, np.asarray(vertices), np.asarray(faces))
         assert np.bincount(found.particle, minlength=3).tolist() == [1, 1, 1]
-        assert np.allclose(found.distance, 0.99 * RADIUS, rtol=1e-12)
+        assert np.allclose(found.distance, 0.99 * RADIUS, rtol=ROUND_OFF, atol=0)
     fan_angle = 2 * np.pi * np.arange(24) / 24
     fan = np.concatenate([[[0, 0, 0]], np.stack([np.cos(fan_angle), np.sin(fan_angle), np.zeros(24)], 1) * 0.05])
     fan_faces = [[0, 1 + k, 1 + (k + 1) % 24] for k in range(24)]

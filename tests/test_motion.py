@@ -29,7 +29,9 @@ def test_sphere_rolls_down_an_incline_without_slipping():
     angle, friction = math.radians(20.0), 0.5  # μ ≥ 2/7 tan θ = 0.104: rolling
     sim = Simulation(incline_case(20.0, friction))
     acceleration, slip = downhill_acceleration(sim)
-    assert acceleration == pytest.approx(5.0 / 7.0 * G * math.sin(angle), rel=0.01)
+    # 1.3e-6 measured: the contact's elastic sag still rings (a moment of inertia of 0.41 m r²
+    # instead of 0.4 would be 7e-3 off)
+    assert acceleration == pytest.approx(5.0 / 7.0 * G * math.sin(angle), rel=1e-5, abs=0)
     speed = sim.particles(["velocity"])["velocity"][0, 0]
     assert abs(slip) < 1e-3 * speed
 
@@ -38,7 +40,8 @@ def test_sphere_slides_down_an_incline_when_friction_is_too_low():
     angle, friction = math.radians(30.0), 0.1  # μ < 2/7 tan θ = 0.165: sliding
     sim = Simulation(incline_case(30.0, friction))
     acceleration, slip = downhill_acceleration(sim)
-    assert acceleration == pytest.approx(G * (math.sin(angle) - friction * math.cos(angle)), rel=0.01)
+    # 6.8e-13 measured: a sliding contact's force is constant, so the speed grows linearly
+    assert acceleration == pytest.approx(G * (math.sin(angle) - friction * math.cos(angle)), rel=1e-11, abs=0)
     assert slip > 0.1  # slides: the surface moves faster than rolling would allow
 
 
@@ -134,7 +137,7 @@ def test_a_stiff_bed_at_the_automatic_step_stays_at_rest():
                                       wall=Material(7e12, 0.3, 7800.0),
                                       restitution=0.15, friction=0.2))
     assert sim.n_particles >= 500
-    assert sim.scene.step.rayleigh_fraction == pytest.approx(0.2)
+    assert sim.scene.step.rayleigh_fraction == 0.2
     start = sim.particles(["position", "particle_id"])
     sim.advance(5000)
     energies = [sim.kinetic_energy()]
@@ -171,8 +174,9 @@ def test_free_fall_follows_the_parabola_and_a_particle_leaving_the_domain_is_rem
     data = sim.particles(["position", "velocity", "angular_velocity", "particle_id"])
     first = np.nonzero(data["particle_id"] == 0)[0][0]
     expected = np.array([0.1 * t, 0.0, 0.05 + 0.5 * t - 0.5 * G * t * t])
-    assert np.allclose(data["position"][first], expected, rtol=0, atol=1e-9)
-    assert np.allclose(data["angular_velocity"][first], [0, 3.0, 0], atol=1e-12)
+    # velocity Verlet is exact for a constant force: 2.0e-14 m of round-off after 0.1 s (measured)
+    assert np.allclose(data["position"][first], expected, rtol=0, atol=2e-13)
+    assert np.allclose(data["angular_velocity"][first], [0, 3.0, 0], rtol=0, atol=0)  # no torque: unchanged
     # the second particle falls 0.1 m below the domain floor at t = sqrt(2·0.1/g) ≈ 0.143 s
     sim.advance(int(0.1 / sim.time_step))
     assert sim.n_particles == 1

@@ -13,6 +13,7 @@ import pytest
 
 from tdem.analysis import compare_runs
 from tdem.case import case_path_for_model, load_case, tomllib
+from tolerances import ROUND_OFF
 
 PUBLISHED = Path(__file__).resolve().parents[1] / "docs" / "reproduce"
 # Each published study and the runs it must hold: every model with three seeds, at the former
@@ -62,7 +63,7 @@ def test_each_published_bed_is_the_one_its_analysis_describes(run):
     assert float(bed["time"]) == pytest.approx(analysis["time_s"], abs=1e-12)
     large = bed["radius"] == bed["radius"].max()
     assert np.mean(bed["position"][large, 2]) == pytest.approx(analysis["mean_vertical_position_m"]["large"],
-                                                                rel=1e-12)
+                                                                rel=ROUND_OFF, abs=0)
 
 
 # The stiffness certification (docs/study/*_certify): each stiffer run's compact copy (analysis,

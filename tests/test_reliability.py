@@ -267,7 +267,9 @@ def test_a_nearly_plastic_impact_rebounds_at_its_small_restitution():
     sim = Simulation(impact_case("wall", speed=1.0, restitution=0.01, rayleigh_fraction=0.02))
     result = measure_impact(sim)
     rebound = result.velocity_after[0, 2] / -result.velocity_before[0, 2]
-    assert rebound == pytest.approx(0.01, rel=0.05)
+    # −3.3 % measured at 0.02 T_R: the nearly plastic contact lasts few steps, and its error is
+    # the step's (it falls with the step; e ≥ 0.15 in tests/test_impact.py)
+    assert rebound == pytest.approx(0.01, rel=0.05, abs=0)
 
 
 @pytest.mark.parametrize("friction, expected", [(0.0, 1.0), (10.0, 5.0 / 7.0)], ids=["mu=0 slides", "mu=10 rolls"])
@@ -280,12 +282,12 @@ def test_friction_zero_slides_and_friction_ten_rolls_down_an_incline(friction, e
     sim.advance(int(0.05 / sim.time_step))
     end = sim.particles(["velocity", "angular_velocity"])
     acceleration = (end["velocity"][0, 0] - start["velocity"][0, 0]) / (sim.time - start_time)
-    assert acceleration == pytest.approx(expected * GRAVITY * math.sin(angle), rel=1e-3)
+    assert acceleration == pytest.approx(expected * GRAVITY * math.sin(angle), rel=1e-5, abs=0)  # 1.3e-6 measured
     spin = end["angular_velocity"][0, 1]
     if friction == 0.0:
         assert spin == 0.0
     else:  # rolling: ω r = v
-        assert spin * 0.005 == pytest.approx(end["velocity"][0, 0], rel=1e-3)
+        assert spin * 0.005 == pytest.approx(end["velocity"][0, 0], rel=2e-5, abs=0)  # 2.2e-6 measured
 
 
 def test_in_zero_gravity_a_lone_sphere_coasts_and_a_collision_conserves_momentum():

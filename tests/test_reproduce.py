@@ -12,6 +12,9 @@ import pytest
 
 from tdem.reproduce import parse_models
 from tdem.study_runs import RunOutcome, parse_seeds, run_state
+from tolerances import COORDINATE_ROUND_OFF_M
+
+COMPLEXITY_ROUND_OFF_MM = 1e3 * COORDINATE_ROUND_OFF_M  # a length in mm from the meshes' coordinates
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = ["--quick", "--set", "simulation.duration=0.05", "--set", "simulation.stop_when_settled=false",
@@ -100,7 +103,7 @@ def test_reproduce_runs_skips_resumes_and_compares(tmp_path):
     assert "## Table 2" in markdown and "(3.701)" in markdown and "(3.74)" in markdown  # thesis A and B
     comparison = json.loads((out / "compare.json").read_text())
     assert [g["thesis_model"] for g in comparison["groups"]] == ["A", "B"]
-    assert [g["complexity_mm"] for g in comparison["groups"]] == pytest.approx([0.0, 50.0])
+    assert [g["complexity_mm"] for g in comparison["groups"]] == pytest.approx([0.0, 50.0], abs=COMPLEXITY_ROUND_OFF_MM)
     assert {c["number"] for c in comparison["conclusions"]} >= {"1", "2", "3", "4", "5"}
     assert all(c["verdict"].startswith("undetermined") for c in comparison["conclusions"][:6])  # one seed
     assert (out / "plots" / "compare_cn_all.png").is_file()

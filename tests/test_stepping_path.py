@@ -53,8 +53,8 @@ def test_the_faster_way_is_kept_after_timing_both():
     assert ways == ([ONE_THREAD] * per_round + [ALL_THREADS] * per_round) * TRIAL_ROUNDS
     assert choice.chosen == ALL_THREADS and choice.next(5000) == ALL_THREADS
     record = choice.history[-1]
-    assert record["ns_per_particle_step_one_thread"] == pytest.approx(120.0, rel=1e-5)
-    assert record["ns_per_particle_step_all_threads"] == pytest.approx(75.0, rel=1e-5)
+    assert record["ns_per_particle_step_one_thread"] == pytest.approx(120.0, rel=1e-5, abs=0)
+    assert record["ns_per_particle_step_all_threads"] == pytest.approx(75.0, rel=1e-5, abs=0)
 
 
 def test_one_thread_is_kept_where_the_second_does_not_pay():

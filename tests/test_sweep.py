@@ -18,6 +18,7 @@ from test_analysis_compare import SEED_OFFSETS, write_synthetic_run
 from tdem.case import tomllib
 from tdem.cli import main
 from tdem.study_runs import STUDY_CASE_NAME, RunOutcome
+from tolerances import ROUND_OFF
 
 BOX_POUR = Path(__file__).resolve().parents[1] / "cases" / "examples" / "box_pour.toml"
 FRICTION = "interaction[0].friction"
@@ -37,7 +38,7 @@ def test_friction_lowers_the_coordination_and_packing_density_of_a_poured_bed_be
     for quantity in ("CN.all", "packing density.global"):
         change = rough["change"][quantity]
         assert change["verdict"] == "changes" and change["change"] < 0, quantity
-        assert change["change"] == pytest.approx(rough["mean"][quantity] - smooth["mean"][quantity], rel=1e-12)
+        assert change["change"] == pytest.approx(rough["mean"][quantity] - smooth["mean"][quantity], rel=ROUND_OFF, abs=0)
     assert smooth["mean"]["CN.all"] > 4.0 > 3.8 > rough["mean"]["CN.all"]
     assert "error_against_run_time" not in result  # friction is physics, not a numerical setting
     # each run was made from the resolved case written into its folder, at its value
