@@ -415,7 +415,7 @@ def test_cdt_rolling_between_unequal_spheres_uses_the_pairs_effective_radius():
     print(f"\nCDT: {measured[0]} N·m, closed form {torque} "
           f"({np.max(np.abs(measured[0] - torque)) / np.linalg.norm(torque):.1e} of |M| apart)")
     scale = float(np.linalg.norm(torque))
-    assert np.allclose(measured[0], torque, rtol=0, atol=2e-15 * scale)  # measured 1.1e-16 |M|
+    assert np.allclose(measured[0], torque, rtol=0, atol=2e-15 * scale)  # measured 6.7e-17 |M|
     assert np.allclose(measured[1], -torque, rtol=0, atol=2e-15 * scale)
     assert np.all(by_id(sim, "force")[:, 1:] == 0.0)  # no tangential force
 
@@ -434,7 +434,7 @@ def test_epsd_rolling_dashpot_between_unequal_spheres_uses_the_pairs_radius_and_
     scale = float(np.linalg.norm(torque))
     print(f"\nEPSD dashpot: {measured[0]} N·m, closed form {torque} "
           f"({np.max(np.abs(measured[0] - torque)) / scale:.1e} of |M| apart)")
-    assert np.allclose(measured[0], torque, rtol=0, atol=2e-15 * scale)  # measured 1.4e-16 |M|
+    assert np.allclose(measured[0], torque, rtol=0, atol=2e-15 * scale)  # measured 1.1e-16 |M|
     assert np.allclose(measured[1], -torque, rtol=0, atol=2e-15 * scale)
 
 
@@ -473,7 +473,7 @@ def test_epsd_rolling_spring_between_unequal_spheres_grows_by_kr_and_is_capped_a
     assert np.all(np.linalg.norm(spring, axis=1) < ROLLING_FRICTION * effective_radius * np.abs(normal_force[:2]))
     assert np.allclose(law["history"][:2, 3:6], spring, rtol=0, atol=2e-15 * np.abs(spring).max())  # measured 0
     assert np.allclose(law["rolling_torque"][:2], -(spring + dashpot), rtol=0,
-                       atol=2e-15 * np.abs(dashpot).max())  # measured 1.1e-16
+                       atol=2e-15 * np.abs(dashpot).max())  # measured 2.3e-16
     # beyond it: the advanced spring cut to μ_r R* |F_n| along itself, no dashpot
     advanced = history[2:, 3:6] + rolling_stiffness * time_step * rolling_spin[2:]
     limit = ROLLING_FRICTION * effective_radius * np.abs(normal_force[2:])
@@ -483,5 +483,117 @@ def test_epsd_rolling_spring_between_unequal_spheres_grows_by_kr_and_is_capped_a
           f"{np.abs(law['history'][2:, 3:6] - capped).max() / limit.min():.1e}, torques off by "
           f"{np.abs(law['rolling_torque'][:2] + spring + dashpot).max() / np.abs(dashpot).max():.1e} and "
           f"{np.abs(law['rolling_torque'][2:] + capped).max() / limit.min():.1e}")
-    assert np.allclose(law["history"][2:, 3:6], capped, rtol=0, atol=2e-15 * limit.min())  # measured 1.4e-16
-    assert np.allclose(law["rolling_torque"][2:], -capped, rtol=0, atol=2e-15 * limit.min())
+    assert np.allclose(law["history"][2:, 3:6], capped, rtol=0, atol=2e-15 * limit.min())  # measured 0
+    assert np.allclose(law["rolling_torque"][2:], -capped, rtol=0, atol=2e-15 * limit.min())  # measured 0
+
+
+# ------------------------------------------------------------------ 7. springs end with their contacts
+SPRING_GRAIN = Material(7e8, POISSON, DENSITY)  # soft: ~20 steps a contact at 0.2 T_R
+SPRING_RADIUS = 0.005  # m
+SPRING_GAP = 1e-4  # m, between the spheres and between each sphere and its wall at the start
+SPRING_SPEED = 0.25  # m/s, each sphere toward the other
+SPRING_SPIN = (0.0, 0.0, 20.0)  # rad/s, both: their surfaces slide past each other and the walls
+WALL_X = 2.0 * SPRING_RADIUS + 0.5 * SPRING_GAP + SPRING_GAP  # m, the walls at x = ±WALL_X
+
+
+def spring_case(positions, velocities, spins):
+    """Two soft 10 mm spheres on the x axis between two walls x = ±WALL_X (facing each other), no
+    gravity, e = 0.9, μ = 0.5: each spinning sphere slides on the other and on its wall."""
+    raw = case_dict(1.0, 0.2, (0.0, 0.0, 0.0), ([-0.03] * 3, [0.03] * 3),
+                    [material_entry("grain", SPRING_GRAIN)],
+                    [{"materials": ["grain", "grain"], "restitution": 0.9, "friction": 0.5}],
+                    [{"name": "ball", "diameter": 2.0 * SPRING_RADIUS, "material": "grain"}],
+                    [{"name": "left", "material": "grain", "plane": {"point": [-WALL_X, 0.0, 0.0], "normal": [1.0, 0.0, 0.0]}},
+                     {"name": "right", "material": "grain", "plane": {"point": [WALL_X, 0.0, 0.0], "normal": [-1.0, 0.0, 0.0]}}],
+                    [{"particle_type": "ball", "positions": [list(map(float, p))], "velocities": [list(map(float, v))],
+                      "angular_velocities": [list(map(float, w))]} for p, v, w in zip(positions, velocities, spins)])
+    return parse_case(raw, source="<two spheres between two walls>")
+
+
+def contact_histories(sim):
+    """The engine's contact histories by particle id: the pair's (from the neighbour list; zero
+    if the pair is not listed) and each particle's plane-wall histories (n, walls, 3), m."""
+    ids = sim.state.to_numpy(["particle_id"])["particle_id"]
+    row, neighbour, history = sim.neighbors.pairs_numpy(sim.n_particles)
+    pair = np.zeros(3)
+    for r, j, h in zip(row, neighbour, history):
+        if ids[r] == 0 and ids[j] == 1:
+            pair = h[:3].copy()
+    walls = sim.state.wall_history.to_numpy()[: sim.n_particles][np.argsort(ids)][:, :, :3]
+    return pair, walls
+
+
+def kinematics(sim) -> dict:
+    """Positions, velocities, spins, forces and torques by particle id."""
+    data = sim.particles(["position", "velocity", "angular_velocity", "force", "torque", "particle_id"])
+    order = np.argsort(data.pop("particle_id"))
+    return {name: values[order] for name, values in data.items()}
+
+
+def contact_overlaps(position):
+    """Overlaps (m) of the pair, sphere 0 with the left wall, sphere 1 with the right wall."""
+    x = position[:, 0]
+    return np.array([2.0 * SPRING_RADIUS - (x[1] - x[0]), SPRING_RADIUS - (x[0] + WALL_X),
+                     SPRING_RADIUS - (WALL_X - x[1])])
+
+
+def test_a_tangential_spring_is_deleted_when_its_contact_ends_and_a_new_contact_starts_without_one():
+    """Two spinning spheres collide, separate, bounce off their walls and collide again. Each
+    contact (the pair, each sphere with its wall) builds a tangential spring, and the step it
+    ends its history in the engine's storage (``sim.neighbors.pairs``, ``sim.state.wall_history``)
+    is exactly zero. Then, all apart, a fresh scene is started from the same positions and
+    velocities (no history by construction): the re-contacts — the pair, then each wall — run
+    bit for bit as in the fresh scene, so each starts from no spring."""
+    start = SPRING_RADIUS + 0.5 * SPRING_GAP
+    sim = Simulation(spring_case([(-start, 0.0, 0.0), (start, 0.0, 0.0)],
+                                 [(SPRING_SPEED, 0.0, 0.0), (-SPRING_SPEED, 0.0, 0.0)], [SPRING_SPIN, SPRING_SPIN]))
+    touching = np.zeros(3, dtype=bool)  # the pair, left wall, right wall
+    contacts = np.zeros(3, dtype=int)  # contacts begun
+    largest = np.zeros(3)  # the largest spring each contact built, m
+    ended = []
+    for _ in range(2000):
+        sim.advance(1)
+        now = contact_overlaps(by_id(sim, "position")) > 0.0
+        pair, walls = contact_histories(sim)
+        springs = np.array([np.linalg.norm(pair), np.linalg.norm(walls[0, 0]), np.linalg.norm(walls[1, 1])])
+        contacts += now & ~touching
+        largest = np.where(now, np.maximum(largest, springs), largest)
+        for k in np.flatnonzero(touching & ~now):  # this contact has just ended
+            assert springs[k] == 0.0, f"contact {k}: a spring of {springs[k]:.3e} m outlived it"
+            ended.append(k)
+        # nothing else: a sphere never touches the other's wall, each wall history of a sphere
+        # off that wall is zero
+        assert np.all(walls[0, 1] == 0.0) and np.all(walls[1, 0] == 0.0)
+        touching = now
+        if sorted(ended) == [0, 1, 2] and not touching.any():
+            break
+    else:
+        pytest.fail(f"the contacts did not all end: {contacts} begun, {ended} ended")
+    print(f"\nlargest springs: pair {largest[0]:.3e} m, walls {largest[1]:.3e} m, {largest[2]:.3e} m")
+    assert np.all(largest > 1e-7)  # each contact built a spring worth deleting (measured ≥ 4.8e-6 m)
+    pair, walls = contact_histories(sim)
+    assert np.all(pair == 0.0) and np.all(walls == 0.0)
+    state = kinematics(sim)
+    fresh = Simulation(spring_case(state["position"], state["velocity"], state["angular_velocity"]))
+    assert fresh.time_step == sim.time_step
+    again = np.zeros(3, dtype=int)
+    largest = np.zeros(3)
+    for _ in range(2000):
+        sim.advance(1)
+        fresh.advance(1)
+        ours, theirs = kinematics(sim), kinematics(fresh)
+        now = contact_overlaps(ours["position"]) > 0.0
+        again += now & ~touching
+        touching = now
+        for name, values in ours.items():
+            assert np.array_equal(values, theirs[name]), name
+        (pair, walls), (fresh_pair, fresh_walls) = contact_histories(sim), contact_histories(fresh)
+        assert np.array_equal(pair, fresh_pair) and np.array_equal(walls, fresh_walls)
+        springs = np.array([np.linalg.norm(pair), np.linalg.norm(walls[0, 0]), np.linalg.norm(walls[1, 1])])
+        largest = np.maximum(largest, springs)
+        if np.all(again > 0) and not touching.any():
+            break
+    else:
+        pytest.fail(f"not every contact began again: {again}")
+    print(f"re-contacts' largest springs: pair {largest[0]:.3e} m, walls {largest[1]:.3e} m, {largest[2]:.3e} m")
+    assert np.all(largest > 1e-7)  # measured ≥ 3.2e-6 m
