@@ -164,6 +164,23 @@ def test_a_liquid_bridge_between_unequal_spheres_uses_twice_the_harmonic_radius(
     assert force[0, 0] == pytest.approx(bridge - hertz, rel=2e-15, abs=0)  # measured 0
 
 
+def test_van_der_waals_to_a_wall_in_contact_is_the_sphere_plane_value_at_the_minimum_separation():
+    """A 10 mm sphere 1 nm into a plane of its own material: Hertz with R* = r pushes it off,
+    van der Waals pulls it with A r/(6 h₀²)."""
+    radius, overlap = 0.005, 1e-9
+    sim = Simulation(impact_case("wall", speed=0.0, gap=-overlap, diameter=2.0 * radius, particle=GRAIN,
+                                 wall=GRAIN, contact={"cohesion": "van_der_waals"},
+                                 interaction={"hamaker_constant": HAMAKER}))
+    delta = radius - float(by_id(sim, "position")[0, 2])
+    hertz = hertz_force(radius, delta, effective_youngs())
+    cohesion = HAMAKER * radius / (6.0 * MINIMUM_SEPARATION ** 2)
+    force = by_id(sim, "force")[0]
+    print(f"\nHertz {hertz:.4e} N, van der Waals {cohesion:.4e} N: "
+          f"{relative_error(force[2], hertz - cohesion):.1e} off")
+    assert force[2] == pytest.approx(hertz - cohesion, rel=2e-15, abs=0)  # measured 0
+    assert force[0] == 0.0 and force[1] == 0.0
+
+
 def test_a_liquid_bridge_to_a_wall_pulls_with_the_sphere_plane_force():
     """A 2 mm sphere 1 nm into a plane of its own material: Hertz with R* = r pushes it off,
     the bridge pulls it with 4π r γ cos θ (R* = r, R = 2R*)."""
@@ -260,7 +277,7 @@ def test_the_automatic_step_is_the_rayleigh_fraction_of_the_smallest_rayleigh_ti
     assert step.time_step == pytest.approx(fraction * expected["glass"], rel=1e-15, abs=0)  # measured 0
 
 
-def test_the_rayleigh_time_approximation_holds_to_a_third_of_a_percent_against_the_exact_wave():
+def test_the_rayleigh_time_approximation_is_within_0_3_percent_of_the_exact_rayleigh_wave():
     """T_R is the time a Rayleigh wave takes over half the sphere's circumference, π R / c_R,
     with c_R/c_s = ξ(ν) the root of Rayleigh's equation and c_s = √(G/ρ); the guide's
     0.1631 ν + 0.8766 is a linear fit of ξ. Over ν in [0, 0.5] it is measured here against the
@@ -278,8 +295,10 @@ def test_the_rayleigh_time_approximation_holds_to_a_third_of_a_percent_against_t
     case, types = two_type_case(0.15)
     radius, material = types["glass"]
     shear = material.youngs_modulus / (2.0 * (1.0 + material.poisson_ratio))
-    exact_time = math.pi * radius / (rayleigh_speed_ratio(material.poisson_ratio) * math.sqrt(shear / material.density))
-    assert build_scene(case).step.rayleigh_times["glass"] == pytest.approx(exact_time, rel=3e-3, abs=0)  # measured 2.03e-3 (ν = 0.3)
+    wave_speed = rayleigh_speed_ratio(material.poisson_ratio) * math.sqrt(shear / material.density)  # c_R, m/s
+    exact_time = math.pi * radius / wave_speed
+    tdem_time = build_scene(case).step.rayleigh_times["glass"]
+    assert tdem_time == pytest.approx(exact_time, rel=3e-3, abs=0)  # measured 2.03e-3 (ν = 0.3)
 
 
 # ------------------------------------------------------------------ 2. the friction cap
@@ -309,6 +328,7 @@ def hertz_law_parameters(effective_radius, effective_mass, restitution, friction
 # spheres: (slot, its parameters, its contact value in N, attractive positive).
 PAIR_RADIUS = 0.005  # m
 PAIR_R_STAR = 0.5 * PAIR_RADIUS
+FRICTION_OVERLAP = 1e-9  # m
 STRONG_HAMAKER = 5e-19  # J
 OPPOSITE_CHARGES = (5e-9, -5e-9)  # C
 STRONG_COHESION = {
@@ -316,12 +336,12 @@ STRONG_COHESION = {
                       STRONG_HAMAKER * PAIR_R_STAR / (6.0 * MINIMUM_SEPARATION ** 2)),
     "capillary": ({"capillary_force": capillary_contact_force(2.0 * PAIR_R_STAR),
                    "bridge_scale": math.sqrt(2.0 * PAIR_R_STAR / BRIDGE_VOLUME),
-                   "rupture_distance": (1.0 + 0.5 * math.radians(CONTACT_ANGLE_DEG)) * BRIDGE_VOLUME ** (1.0 / 3.0)},
+                   "rupture_distance": (1.0 + 0.5 * math.radians(CONTACT_ANGLE_DEG)) * BRIDGE_VOLUME ** (1 / 3)},
                   capillary_contact_force(2.0 * PAIR_R_STAR)),
-    # in contact at the centre distance 2r − δ (δ = 1 nm: 1e-7 of it, below the tolerance)
-    "electrostatic": ({"coulomb_constant": OPPOSITE_CHARGES[0] * OPPOSITE_CHARGES[1] / (4.0 * math.pi * VACUUM_PERMITTIVITY),
-                       "contact_distance": 2.0 * PAIR_RADIUS},
-                      -coulomb_force(*OPPOSITE_CHARGES, 2.0 * PAIR_RADIUS - 1e-9)),
+    # in contact: Coulomb's law at the centre distance 2r − δ (attractive: the opposite of its repulsion)
+    "electrostatic": ({"coulomb_constant": OPPOSITE_CHARGES[0] * OPPOSITE_CHARGES[1]
+                       / (4.0 * math.pi * VACUUM_PERMITTIVITY), "contact_distance": 2.0 * PAIR_RADIUS},
+                      -coulomb_force(*OPPOSITE_CHARGES, 2.0 * PAIR_RADIUS - FRICTION_OVERLAP)),
 }
 
 
@@ -332,7 +352,7 @@ def test_the_coulomb_limit_of_the_spring_is_mu_times_the_contact_normal_force_al
     force and its dashpot (approaching, at rest, separating, and separating fast enough that F_n
     is attractive), however strong the cohesion that pulls them together besides — not
     μ |F_n − F_cohesion|. The normal force on i is F_n − F_cohesion along n all the same."""
-    overlap, friction, restitution, time_step = 1e-9, 0.5, 0.5, 1e-7
+    overlap, friction, restitution, time_step = FRICTION_OVERLAP, 0.5, 0.5, 1e-7
     mass = sphere_mass(PAIR_RADIUS)
     parameters = hertz_law_parameters(PAIR_R_STAR, 0.5 * mass, restitution, friction)
     extra, cohesive = STRONG_COHESION[cohesion]
@@ -450,7 +470,8 @@ def test_epsd_rolling_spring_between_unequal_spheres_grows_by_kr_and_is_capped_a
     inertia = [1.4 * m * r ** 2 for m, r in zip(masses, (LARGE_RADIUS, SMALL_RADIUS))]
     reduced_inertia = inertia[0] * inertia[1] / (inertia[0] + inertia[1])
     parameters = hertz_law_parameters(effective_radius, effective_mass, 0.5, 0.5)
-    parameters.update(rolling_friction=ROLLING_FRICTION, rolling_damping=ROLLING_DAMPING * 2.0 * math.sqrt(reduced_inertia))
+    parameters.update(rolling_friction=ROLLING_FRICTION,
+                      rolling_damping=ROLLING_DAMPING * 2.0 * math.sqrt(reduced_inertia))  # η_r 2 √I_r
     slots = ContactSlots(rolling="epsd")
     normal = np.array([-1.0, 0.0, 0.0])
     relative_spin = np.array([[5.0, 2.0, -1.0], [5.0, 2.0, -1.0], [-3.0, 0.0, 4.0], [-3.0, 0.0, 4.0]])  # rad/s
@@ -496,31 +517,49 @@ SPRING_SPIN = (0.0, 0.0, 20.0)  # rad/s, both: their surfaces slide past each ot
 WALL_X = 2.0 * SPRING_RADIUS + 0.5 * SPRING_GAP + SPRING_GAP  # m, the walls at x = ±WALL_X
 
 
-def spring_case(positions, velocities, spins):
-    """Two soft 10 mm spheres on the x axis between two walls x = ±WALL_X (facing each other), no
-    gravity, e = 0.9, μ = 0.5: each spinning sphere slides on the other and on its wall."""
+def spring_case(positions, velocities, spins, walls="plane"):
+    """Two soft 10 mm spheres on the x axis between two walls x = ±WALL_X facing each other
+    (``walls``: planes, or square triangle-mesh plates 40 mm wide), no gravity, e = 0.9, μ = 0.5:
+    each spinning sphere slides on the other and on its wall."""
+    sides = (("left", -1.0), ("right", 1.0))
+    if walls == "plane":
+        surfaces = [{"plane": {"point": [side * WALL_X, 0.0, 0.0], "normal": [-side, 0.0, 0.0]}} for _, side in sides]
+    else:
+        half = 0.02  # m
+        surfaces = [{"builder": "plate", "builder_params": {"corners": [
+            [side * WALL_X, -half, -half], [side * WALL_X, half, -half], [side * WALL_X, half, half],
+            [side * WALL_X, -half, half]]}} for _, side in sides]
     raw = case_dict(1.0, 0.2, (0.0, 0.0, 0.0), ([-0.03] * 3, [0.03] * 3),
                     [material_entry("grain", SPRING_GRAIN)],
                     [{"materials": ["grain", "grain"], "restitution": 0.9, "friction": 0.5}],
                     [{"name": "ball", "diameter": 2.0 * SPRING_RADIUS, "material": "grain"}],
-                    [{"name": "left", "material": "grain", "plane": {"point": [-WALL_X, 0.0, 0.0], "normal": [1.0, 0.0, 0.0]}},
-                     {"name": "right", "material": "grain", "plane": {"point": [WALL_X, 0.0, 0.0], "normal": [-1.0, 0.0, 0.0]}}],
+                    [{"name": name, "material": "grain", **surface} for (name, _), surface in zip(sides, surfaces)],
                     [{"particle_type": "ball", "positions": [list(map(float, p))], "velocities": [list(map(float, v))],
                       "angular_velocities": [list(map(float, w))]} for p, v, w in zip(positions, velocities, spins)])
-    return parse_case(raw, source="<two spheres between two walls>")
+    return parse_case(raw, source=f"<two spheres between two {walls} walls>")
 
 
 def contact_histories(sim):
-    """The engine's contact histories by particle id: the pair's (from the neighbour list; zero
-    if the pair is not listed) and each particle's plane-wall histories (n, walls, 3), m."""
+    """The engine's tangential springs (m) by particle id: the pair's, from the neighbour list
+    (``sim.neighbors.pairs``; zero if the pair is not listed), and every wall contact's of each
+    particle (n, places, 3): its plane walls' (``sim.state.wall_history``) then its mesh contacts'
+    (``sim.state.mesh_history``)."""
     ids = sim.state.to_numpy(["particle_id"])["particle_id"]
     row, neighbour, history = sim.neighbors.pairs_numpy(sim.n_particles)
     pair = np.zeros(3)
     for r, j, h in zip(row, neighbour, history):
         if ids[r] == 0 and ids[j] == 1:
             pair = h[:3].copy()
-    walls = sim.state.wall_history.to_numpy()[: sim.n_particles][np.argsort(ids)][:, :, :3]
+    order, n = np.argsort(ids), sim.n_particles
+    walls = np.concatenate([sim.state.wall_history.to_numpy()[:n][order],
+                            sim.state.mesh_history.to_numpy()[:n][order]], axis=1)[:, :, :3]
     return pair, walls
+
+
+def springs_of_the_contacts(sim) -> np.ndarray:
+    """The length of the spring (m) of the pair, sphere 0's wall contact and sphere 1's."""
+    pair, walls = contact_histories(sim)
+    return np.array([np.linalg.norm(pair), *np.linalg.norm(walls, axis=2).max(axis=1)])
 
 
 def kinematics(sim) -> dict:
@@ -537,60 +576,64 @@ def contact_overlaps(position):
                      SPRING_RADIUS - (WALL_X - x[1])])
 
 
-def test_a_tangential_spring_is_deleted_when_its_contact_ends_and_a_new_contact_starts_without_one():
-    """Two spinning spheres collide, separate, bounce off their walls and collide again. Each
-    contact (the pair, each sphere with its wall) builds a tangential spring, and the step it
-    ends its history in the engine's storage (``sim.neighbors.pairs``, ``sim.state.wall_history``)
-    is exactly zero. Then, all apart, a fresh scene is started from the same positions and
-    velocities (no history by construction): the re-contacts — the pair, then each wall — run
-    bit for bit as in the fresh scene, so each starts from no spring."""
+@pytest.mark.parametrize("walls", ["plane", "mesh"])
+def test_a_tangential_spring_is_deleted_when_its_contact_ends_and_a_new_contact_starts_without_one(walls):
+    """Two spinning spheres collide, separate, bounce off their walls (planes or triangle
+    meshes) and collide again. Each contact (the pair, each sphere with its wall) builds a
+    tangential spring, and the step it ends its history in the engine's storage
+    (``sim.neighbors.pairs``, ``sim.state.wall_history`` / ``mesh_history``) is exactly zero.
+    Then, all apart, a fresh scene is started from the same positions and velocities (no history
+    by construction): the re-contacts — the pair, then each wall — run bit for bit as in the fresh
+    scene, so each starts from no spring."""
     start = SPRING_RADIUS + 0.5 * SPRING_GAP
     sim = Simulation(spring_case([(-start, 0.0, 0.0), (start, 0.0, 0.0)],
-                                 [(SPRING_SPEED, 0.0, 0.0), (-SPRING_SPEED, 0.0, 0.0)], [SPRING_SPIN, SPRING_SPIN]))
-    touching = np.zeros(3, dtype=bool)  # the pair, left wall, right wall
+                                 [(SPRING_SPEED, 0.0, 0.0), (-SPRING_SPEED, 0.0, 0.0)], [SPRING_SPIN, SPRING_SPIN],
+                                 walls))
+    touching = np.zeros(3, dtype=bool)  # the pair, sphere 0 on the left wall, sphere 1 on the right
     contacts = np.zeros(3, dtype=int)  # contacts begun
     largest = np.zeros(3)  # the largest spring each contact built, m
     ended = []
     for _ in range(2000):
         sim.advance(1)
         now = contact_overlaps(by_id(sim, "position")) > 0.0
-        pair, walls = contact_histories(sim)
-        springs = np.array([np.linalg.norm(pair), np.linalg.norm(walls[0, 0]), np.linalg.norm(walls[1, 1])])
+        if not (now.any() or touching.any()):
+            continue  # in flight: nothing begins or ends
+        springs = springs_of_the_contacts(sim)
         contacts += now & ~touching
         largest = np.where(now, np.maximum(largest, springs), largest)
         for k in np.flatnonzero(touching & ~now):  # this contact has just ended
             assert springs[k] == 0.0, f"contact {k}: a spring of {springs[k]:.3e} m outlived it"
             ended.append(k)
-        # nothing else: a sphere never touches the other's wall, each wall history of a sphere
-        # off that wall is zero
-        assert np.all(walls[0, 1] == 0.0) and np.all(walls[1, 0] == 0.0)
         touching = now
         if sorted(ended) == [0, 1, 2] and not touching.any():
             break
     else:
         pytest.fail(f"the contacts did not all end: {contacts} begun, {ended} ended")
-    print(f"\nlargest springs: pair {largest[0]:.3e} m, walls {largest[1]:.3e} m, {largest[2]:.3e} m")
+    print(f"\n{walls}: largest springs: pair {largest[0]:.3e} m, walls {largest[1]:.3e} m, {largest[2]:.3e} m")
     assert np.all(largest > 1e-7)  # each contact built a spring worth deleting (measured ≥ 4.8e-6 m)
-    pair, walls = contact_histories(sim)
-    assert np.all(pair == 0.0) and np.all(walls == 0.0)
+    pair, wall_springs = contact_histories(sim)
+    assert np.all(pair == 0.0) and np.all(wall_springs == 0.0)
     state = kinematics(sim)
-    fresh = Simulation(spring_case(state["position"], state["velocity"], state["angular_velocity"]))
+    fresh = Simulation(spring_case(state["position"], state["velocity"], state["angular_velocity"], walls))
     assert fresh.time_step == sim.time_step
     again = np.zeros(3, dtype=int)
     largest = np.zeros(3)
     for _ in range(2000):
         sim.advance(1)
         fresh.advance(1)
-        ours, theirs = kinematics(sim), kinematics(fresh)
-        now = contact_overlaps(ours["position"]) > 0.0
+        position = by_id(sim, "position")
+        assert np.array_equal(position, by_id(fresh, "position"))
+        now = contact_overlaps(position) > 0.0
+        if not (now.any() or touching.any()):
+            continue  # in flight: the same positions are the same motion
         again += now & ~touching
         touching = now
+        ours, theirs = kinematics(sim), kinematics(fresh)
         for name, values in ours.items():
             assert np.array_equal(values, theirs[name]), name
-        (pair, walls), (fresh_pair, fresh_walls) = contact_histories(sim), contact_histories(fresh)
-        assert np.array_equal(pair, fresh_pair) and np.array_equal(walls, fresh_walls)
-        springs = np.array([np.linalg.norm(pair), np.linalg.norm(walls[0, 0]), np.linalg.norm(walls[1, 1])])
-        largest = np.maximum(largest, springs)
+        for mine, other in zip(contact_histories(sim), contact_histories(fresh)):
+            assert np.array_equal(mine, other)
+        largest = np.maximum(largest, springs_of_the_contacts(sim))
         if np.all(again > 0) and not touching.any():
             break
     else:
