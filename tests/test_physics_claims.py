@@ -520,7 +520,8 @@ WALL_X = 2.0 * SPRING_RADIUS + 0.5 * SPRING_GAP + SPRING_GAP  # m, the walls at 
 def spring_case(positions, velocities, spins, walls="plane"):
     """Two soft 10 mm spheres on the x axis between two walls x = ±WALL_X facing each other
     (``walls``: planes, or square triangle-mesh plates 40 mm wide), no gravity, e = 0.9, μ = 0.5:
-    each spinning sphere slides on the other and on its wall."""
+    each spinning sphere slides on the other and on its wall, sticks, and slides again as the
+    contact unloads."""
     sides = (("left", -1.0), ("right", 1.0))
     if walls == "plane":
         surfaces = [{"plane": {"point": [side * WALL_X, 0.0, 0.0], "normal": [-side, 0.0, 0.0]}} for _, side in sides]
