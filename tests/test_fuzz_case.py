@@ -15,7 +15,7 @@ import h5py
 import numpy as np
 import tomli_w
 import trimesh
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from tdem.cli import main
@@ -215,8 +215,9 @@ def test_a_mutated_case_is_taken_or_refused_in_one_line_naming_the_key(mutation)
 def test_a_mutated_case_that_is_taken_runs_to_a_readable_run_folder(mutation):
     with tempfile.TemporaryDirectory() as folder:
         folder = Path(folder)
-        if not _checked(folder, mutation):
-            return
+        # a refusal was checked by _checked (one line naming the key); this test is about the
+        # cases tdem takes, so hypothesis draws again until it has four of them
+        assume(_checked(folder, mutation))
         # a taken case runs (for a few steps: the mutation may have made it long)
         status, message = _tdem("simulate", "--case", folder / "case.toml", "--out", folder / "run",
                                 "--quiet", "--no-analysis", "--threads", 2, "--set", "simulation.duration=0.0005",

@@ -130,8 +130,10 @@ def test_pair_histories_survive_neighbour_rebuilds_exactly():
 
 def test_a_stiff_bed_at_the_automatic_step_stays_at_rest():
     """The thesis' materials (E = 700 GPa spheres, 7000 GPa walls) in a 510-sphere fcc bed at
-    dt = 0.2 T_R: after the bed has taken up its elastic sag (5000 steps), kinetic energy decays
-    and never rises above what it was, for 10⁵ steps."""
+    dt = 0.2 T_R: after the bed has taken up its elastic sag (5000 steps), kinetic energy falls
+    from 3e-11 J to 1e-31 J in 10⁵ steps. Sampled every 1000 steps it may rise from one sample
+    to the next (the contacts hand elastic energy back: 23 of 100 samples do, by up to 6.7×)
+    but never above an earlier sample's level: the step adds no energy."""
     sim = Simulation(lattice_bed_case("fcc", columns=7, layers=12,
                                       particle=Material(7e11, 0.3, 2700.0),
                                       wall=Material(7e12, 0.3, 7800.0),
@@ -148,7 +150,7 @@ def test_a_stiff_bed_at_the_automatic_step_stays_at_rest():
     floor = 1e-15 * energies[0]  # round-off level
     running_max = np.maximum.accumulate(energies)
     assert np.all((energies[1:] <= running_max[:-1]) | (energies[1:] < floor))
-    assert energies[-10:].max() < floor
+    assert energies[-10:].max() < 1e-19 * energies[0]  # 4e-21 of the start measured
     end = sim.particles(["position", "particle_id"])
     moved = np.linalg.norm(end["position"][np.argsort(end["particle_id"])]
                            - start["position"][np.argsort(start["particle_id"])], axis=1)
