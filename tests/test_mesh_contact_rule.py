@@ -201,18 +201,19 @@ def test_rolling_across_concave_seams_is_rolling_on_their_planes(tmp_path, surfa
                                           inside=None if surface.startswith("concave") else (0.0, 0.0, 0.0)),
                            [start])
     steps = int(duration / on_mesh.time_step)
-    largest_gap = 0.0
+    largest_gap = largest_velocity_gap = 0.0
     for _ in range(50):
         on_mesh.advance(steps // 50)
         on_planes.advance(steps // 50)
         assert on_mesh.n_particles == on_planes.n_particles == 1  # nothing thrown out: a real comparison
         largest_gap = max(largest_gap, np.linalg.norm(by_id(on_mesh, "position") - by_id(on_planes, "position")))
         velocity_gap = np.linalg.norm(by_id(on_mesh, "velocity") - by_id(on_planes, "velocity"))
-        assert velocity_gap < 1e-9, velocity_gap
+        largest_velocity_gap = max(largest_velocity_gap, velocity_gap)
+        assert velocity_gap < 5e-12, velocity_gap  # 9.3e-15 to 5.4e-13 m/s measured
     travelled = np.linalg.norm(by_id(on_mesh, "position")[0] - start)
-    print(f"{surface}: travelled {travelled * 1e3:.1f} mm, largest gap to the planes' run {largest_gap:.1e} m")
+    print(f"{surface}: travelled {travelled * 1e3:.1f} mm, largest gap to the planes' run {largest_gap:.1e} m, {largest_velocity_gap:.1e} m/s")
     assert travelled > 0.01
-    assert largest_gap < 1e-12
+    assert largest_gap < 1e-14  # 6.8e-17 to 9.3e-16 m measured: round-off
 
 
 def faceted_dome(radius=0.03, subdivisions=2):

@@ -233,7 +233,7 @@ def test_a_snapshot_name_left_dangling_by_a_kill_is_skipped_and_dropped_on_resum
 
 # ----------------------------------------------------------------------------- extreme cases
 def test_an_elastic_sphere_bounces_100_times_keeping_its_energy():
-    """e = 1 on a plane under gravity: after 100 bounces the energy is within 0.5 % of the
+    """e = 1 on a plane under gravity: after 100 bounces the energy is within 0.2 % of the
     start (velocity Verlet on an undamped Hertz spring loses nothing systematically)."""
     raw = falling_sphere_case(duration=10.0, rayleigh_fraction=0.2)
     raw["interaction"][0]["restitution"] = 1.0
@@ -260,7 +260,7 @@ def test_an_elastic_sphere_bounces_100_times_keeping_its_energy():
         assert sim.time < 8.0, "fewer than 100 bounces: energy was lost"
     while sim.max_overlap_ratio() > 0:  # read the energy in flight
         sim.advance(1)
-    assert abs(energy() - start) < 0.005 * start
+    assert abs(energy() - start) < 2e-3 * start  # 4.4e-4 measured
 
 
 def test_a_nearly_plastic_impact_rebounds_at_its_small_restitution():
