@@ -22,9 +22,12 @@ from .contact import (ContactSlots, ROLLING_INERTIA_FACTOR, VACUUM_PERMITTIVITY,
 # Thornton 1991; as in LIGGGHTS fix check/timestep/gran and EDEM's Rayleigh time).
 RAYLEIGH_SLOPE = 0.1631
 RAYLEIGH_INTERCEPT = 0.8766
-# Hertz elastic contact duration t_c = HERTZ_TIME_FACTOR (m*² / (R* Y*² v))^(1/5)
-# (Johnson, Contact Mechanics 1985, §11.4: 2.868 = 2 · 1.4716 · (15/16)^(2/5)).
-HERTZ_TIME_FACTOR = 2.87
+# Hertz elastic contact duration t_c = HERTZ_TIME_FACTOR (m*² / (R* Y*² v))^(1/5): from
+# m* δ'' = −4/3 Y* √R* δ^(3/2), t_c = 2 (δ_max / v) ∫₀¹ dx / √(1 − x^(5/2)) with
+# δ_max = (15 m* v² / (16 Y* √R*))^(2/5) (Johnson, Contact Mechanics 1985, §11.4), and the
+# integral is a Beta function, (2/5) B(2/5, 1/2) = √π Γ(7/5) / Γ(9/10) = 1.47164: the factor is
+# 2 (15/16)^(2/5) √π Γ(7/5) / Γ(9/10) = 2.868266 (it was rounded to 2.87 before, 6e-4 high).
+HERTZ_TIME_FACTOR = 2.0 * (15.0 / 16.0) ** 0.4 * math.sqrt(math.pi) * math.gamma(1.4) / math.gamma(0.9)
 # Steps that a contact must last at least for the step to count as safe.
 MIN_STEPS_PER_CONTACT = 10
 # Largest step as a fraction of the Rayleigh time that counts as safe (LIGGGHTS' documentation
@@ -85,7 +88,7 @@ def rayleigh_time(radius, density, youngs_modulus, poisson_ratio):
 
 
 def hertz_contact_time(effective_mass, effective_radius, effective_youngs, impact_speed):
-    """Elastic Hertz contact duration t_c = 2.87 (m*² / (R* Y*² v))^(1/5), s."""
+    """Elastic Hertz contact duration t_c = 2.8683 (m*² / (R* Y*² v))^(1/5), s (HERTZ_TIME_FACTOR)."""
     return HERTZ_TIME_FACTOR * (effective_mass ** 2
                                 / (effective_radius * effective_youngs ** 2 * impact_speed)) ** 0.2
 
