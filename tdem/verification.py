@@ -48,11 +48,13 @@ def impact_case(target: str = "sphere", diameter: float = 0.01, speed: float = 1
                 rayleigh_fraction: float = 0.02, particle: Material = Material(),
                 wall: Material = Material(), other_diameter: float | None = None,
                 contact: dict | None = None, interaction: dict | None = None,
-                charge: float = 0.0, gap: float | None = None) -> CaseSpec:
+                charge: float = 0.0, gap: float | None = None,
+                other: Material | None = None) -> CaseSpec:
     """A head-on or oblique impact at ``speed`` (m/s), no gravity.
 
     ``target = "sphere"``: two spheres (diameters ``diameter`` and ``other_diameter``) approach
-    along x, each at speed/2 (relative speed ``speed``), just apart.
+    along x, each at speed/2 (relative speed ``speed``), just apart; the first is of
+    ``particle``, the second of ``other`` (default: ``particle`` too).
     ``target = "wall"``: one sphere hits the plane z = 0; ``angle_deg`` is the angle of the
     incoming velocity from the wall normal (the tangential part along +x).
     ``contact`` holds ``[contact]`` keys (e.g. ``{"limit_force": True}``), ``interaction``
@@ -61,8 +63,10 @@ def impact_case(target: str = "sphere", diameter: float = 0.01, speed: float = 1
     """
     other_diameter = other_diameter or diameter
     radius, other_radius = 0.5 * diameter, 0.5 * other_diameter
-    time_step = rayleigh_fraction * rayleigh_time(min(radius, other_radius), particle.density,
-                                                  particle.youngs_modulus, particle.poisson_ratio)
+    second = other if other is not None and target == "sphere" else particle
+    time_step = rayleigh_fraction * min(
+        rayleigh_time(min(radius, other_radius), particle.density, particle.youngs_modulus, particle.poisson_ratio),
+        rayleigh_time(other_radius, second.density, second.youngs_modulus, second.poisson_ratio))
     if gap is None:
         gap = APPROACH_STEPS * speed * time_step  # start just apart, m
     extent = 4.0 * max(diameter, other_diameter)
@@ -73,8 +77,13 @@ def impact_case(target: str = "sphere", diameter: float = 0.01, speed: float = 1
               **(interaction or {})}]
     walls = []
     if target == "sphere":
-        if other_diameter != diameter:
-            types.append({"name": "b", "diameter": other_diameter, "material": "grain", "charge": charge})
+        if second != particle:
+            materials.append(material_entry("other", second))
+            pairs += [{"materials": [a, "other"], "restitution": restitution, "friction": friction,
+                       **(interaction or {})} for a in ("grain", "other")]
+        if other_diameter != diameter or second != particle:
+            types.append({"name": "b", "diameter": other_diameter,
+                          "material": "other" if second != particle else "grain", "charge": charge})
         particles = [
             {"particle_type": "a", "positions": [[-radius - 0.5 * gap, 0.0, 0.0]],
              "velocities": [[0.5 * speed, 0.0, 0.0]]},
