@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from tdem.case import CaseError, parse_case
-from tdem.contact import VACUUM_PERMITTIVITY, ContactSlots, cohesion_force_numpy, pair_parameters
+from tdem.contact import VACUUM_PERMITTIVITY, ContactSlots, pair_parameters
 from tdem.scene import hertz_max_overlap
 from tdem.simulation import Simulation
 from tdem.verification import Material, impact_case, incline_case, measure_impact
@@ -45,16 +45,20 @@ def force_on_first(sim) -> np.ndarray:
 def test_hooke_impact_lasts_pi_over_omega_and_rebounds_at_the_restitution(target, restitution):
     """The linear spring-dashpot's closed form, from the case's own numbers (not the code's):
     k_n = 16/15 sqrt(R*) Y* (15 m* v_c² / (16 sqrt(R*) Y*))^⅕, γ = −2 β sqrt(m* k_n) with
-    β = ln e / sqrt(ln² e + π²), contact time π / sqrt(k_n/m* − γ²/(4 m*²)), rebound e."""
-    youngs, poisson, density, diameter, characteristic_speed = 7e10, 0.3, 2700.0, 0.01, 1.0  # impact_case's
+    β = ln e / sqrt(ln² e + π²), contact time π / sqrt(k_n/m* − γ²/(4 m*²)), rebound e; an
+    aluminium sphere on a steel wall or on an equal-sized steel sphere."""
+    (youngs, poisson, density), (other_youngs, other_poisson, other_density) = (7e10, 0.3, 2700.0), (2.1e11, 0.29, 7850.0)
+    diameter, characteristic_speed = 0.01, 1.0  # m, m/s
+    steel = Material(other_youngs, other_poisson, other_density)
     sim = Simulation(impact_case(target, speed=1.0, restitution=restitution, rayleigh_fraction=0.02,
-                                 particle=Material(youngs, poisson, density), wall=Material(youngs, poisson, density),
+                                 particle=Material(youngs, poisson, density), wall=steel, other=steel,
                                  contact={"model": "hooke", "characteristic_velocity": characteristic_speed}))
     assert sim.slots.compiled[0] == "normal:hooke"
-    mass = density * math.pi * diameter ** 3 / 6.0
-    # two equal spheres: R* = r/2, m* = m/2; a sphere on a wall: R* = r, m* = m; equal materials
-    effective_radius, effective_mass = (diameter / 4.0, mass / 2.0) if target == "sphere" else (diameter / 2.0, mass)
-    effective_youngs = youngs / (2.0 * (1.0 - poisson ** 2))
+    mass, other_mass = (rho * math.pi * diameter ** 3 / 6.0 for rho in (density, other_density))
+    # two equal-sized spheres: R* = r/2, m* = m1 m2/(m1 + m2); a sphere on a wall: R* = r, m* = m
+    effective_radius, effective_mass = ((diameter / 4.0, mass * other_mass / (mass + other_mass)) if target == "sphere"
+                                        else (diameter / 2.0, mass))
+    effective_youngs = 1.0 / ((1.0 - poisson ** 2) / youngs + (1.0 - other_poisson ** 2) / other_youngs)
     stiffness = (16.0 / 15.0 * math.sqrt(effective_radius) * effective_youngs
                  * (15.0 * effective_mass * characteristic_speed ** 2
                     / (16.0 * math.sqrt(effective_radius) * effective_youngs)) ** 0.2)
@@ -71,11 +75,19 @@ def test_hooke_impact_lasts_pi_over_omega_and_rebounds_at_the_restitution(target
           f"{relative_error(measured.contact_duration, expected_duration):.2e}, restitution "
           f"{relative_error(rebound, restitution):.2e}")
     assert measured.steps_in_contact > 200
-    # the duration is counted in whole steps: within one step of it
-    assert relative_error(measured.contact_duration, expected_duration) < 1.0 / measured.steps_in_contact
-    # elastic: 1.4e-5; with the dashpot, which sees the half-step velocities of velocity Verlet
-    # (as LIGGGHTS'), first order in the step: 1.1e-3 and 1.2e-3 at 0.02 T_R (measured)
-    assert relative_error(rebound, restitution) < (1e-4 if restitution == 1.0 else 2e-3)
+    # measure_impact interpolates the contact's ends between steps, so the duration is not
+    # counted in whole steps; the tolerances are written in q = dt / t_c (1/307 to 1/314 here).
+    # Elastic, the errors are second order: duration 4.4e-6 (0.41 q²), rebound 5.7e-6 (0.54 q²;
+    # 1.23 q² with equal materials). With the dashpot, which sees the half-step velocities of
+    # velocity Verlet (as LIGGGHTS'), first order, its coefficient set by where the contact's
+    # start falls between steps: duration 1.05e-3, 1.09e-3 (sphere, wall: 0.33 q); rebound
+    # 1.05e-3 on the wall (0.32 q), and 6e-6 between the spheres, a cancellation of this scene
+    # (with the second sphere of equal, denser or stiffer material: 0.34 q to 0.75 q), so both
+    # are held to the first-order bound
+    q = sim.time_step / expected_duration
+    elastic = restitution == 1.0
+    assert relative_error(measured.contact_duration, expected_duration) < (1.0 * q ** 2 if elastic else 0.7 * q)
+    assert relative_error(rebound, restitution) < (2.0 * q ** 2 if elastic else 1.0 * q)
 
 
 def test_hooke_spring_matches_hertz_overlap_at_the_characteristic_speed():
@@ -102,18 +114,30 @@ def test_rolling_resistance_stops_a_rolling_sphere_in_the_analytic_distance(mode
     assert f"rolling:{model}" in sim.slots.compiled
     expected = 7.0 * speed ** 2 / (10.0 * rolling_friction * GRAVITY)
     stop_time = speed / (5.0 / 7.0 * rolling_friction * GRAVITY)
+    moving = []  # (t, v) every 20 steps while it still rolls
     for _ in range(int(2.0 * stop_time / sim.time_step / 20)):
         sim.advance(20)
         state = sim.particles(["position", "velocity"])
         if state["velocity"][0, 0] <= 1e-3 * speed:
             break
+        moving.append((sim.time, state["velocity"][0, 0]))
     else:
         pytest.fail("the sphere never stopped")
+    # the stop is seen up to 20 steps (0.3 % of the time) late: the time the speed reaches 0 is
+    # extrapolated from the last two samples while it rolled (the deceleration is constant)
+    (t0, v0), (t1, v1) = moving[-2], moving[-1]
+    stopped_at = t1 + v1 * (t1 - t0) / (v0 - v1)
+    distance_error = relative_error(state["position"][0, 0], expected)
+    time_error = relative_error(stopped_at, stop_time)
     print(f"\n{model}: stopped after {state['position'][0, 0]:.6g} m (theory {expected:.6g} m, "
-          f"{100 * (state['position'][0, 0] / expected - 1):+.3f} %) at t = {sim.time:.4g} s "
-          f"(theory {stop_time:.4g} s)")
-    assert relative_error(state["position"][0, 0], expected) < 0.01
-    assert relative_error(sim.time, stop_time) < 0.02
+          f"{100 * (state['position'][0, 0] / expected - 1):+.3f} %) at t = {stopped_at:.6g} s "
+          f"(theory {stop_time:.6g} s, {100 * (stopped_at / stop_time - 1):+.4f} %)")
+    assert distance_error < ROLLING_TOLERANCE[model]["distance"]
+    assert time_error < ROLLING_TOLERANCE[model]["time"]
+
+
+# measured (0.2 T_R): CDT +0.251 % and +0.123 %, EPSD −0.0028 % and −0.0038 % (distance, time)
+ROLLING_TOLERANCE = {"cdt": {"distance": 5e-3, "time": 3e-3}, "epsd": {"distance": 1e-4, "time": 1.5e-4}}
 
 
 def test_rolling_resistance_left_at_zero_is_not_compiled():
@@ -142,18 +166,27 @@ def test_van_der_waals_force_matches_hamaker(target, gap):
         assert relative_error(-force[2], expected) < 1e-6  # toward the floor
 
 
-def test_van_der_waals_is_cut_off_beyond_its_range_and_saturates_in_contact():
+def test_van_der_waals_is_cut_off_beyond_its_range():
+    """The reach is where A R*/(6 h²) falls to 10⁻³ of its contact value (at the minimum
+    separation h₀ = 0.4 nm): h₀ √1000 = 12.65 nm; just within it the force is still the closed
+    form, just beyond it 0."""
     near = Simulation(impact_case("sphere", speed=0.0, gap=1e-9, contact={"cohesion": "van_der_waals"},
                                   interaction={"hamaker_constant": HAMAKER}))
     reach = near.slots.reach
+    minimum_separation, effective_radius = 4e-10, 0.0025  # m: the case's default h₀; R* of two 10 mm spheres
+    reach_error = relative_error(reach, minimum_separation * math.sqrt(1e3))
     beyond = Simulation(impact_case("sphere", speed=0.0, gap=1.01 * reach, contact={"cohesion": "van_der_waals"},
                                     interaction={"hamaker_constant": HAMAKER}))
     assert np.all(force_on_first(beyond) == 0.0)
-    # at the reach the force is COHESION_CUTOFF_FRACTION of its contact value
-    at_contact = HAMAKER * 0.0025 / (6.0 * 4e-10 ** 2)
     within = Simulation(impact_case("sphere", speed=0.0, gap=0.99 * reach, contact={"cohesion": "van_der_waals"},
                                     interaction={"hamaker_constant": HAMAKER}))
-    assert 0.9e-3 < force_on_first(within)[0] / at_contact < 1.1e-3
+    expected = HAMAKER * effective_radius / (6.0 * (0.99 * reach) ** 2)
+    force_error = relative_error(force_on_first(within)[0], expected)
+    print(f"\nreach {reach:.6e} m: {reach_error:.1e} from h0 √1000; force at 0.99 of it {force_error:.1e} "
+          "from the closed form")
+    assert reach_error < 1e-14  # bisected on a log scale to round-off: measured 0
+    # the gap is a difference of 5 mm coordinates (rounding ~1e-18 m of 12.5 nm, twice in 1/h²)
+    assert force_error < 1e-9  # measured 1.3e-10
 
 
 CHARGED_DIAMETER = 0.01  # m
@@ -262,7 +295,7 @@ def test_a_conducting_wall_attracts_a_charge_by_its_image(wall):
         forces.append(force_on_first(sim))
     expected = charge ** 2 / (16.0 * math.pi * VACUUM_PERMITTIVITY * distance ** 2)
     assert relative_error(-forces[0][2], expected) < 1e-12
-    assert np.allclose(forces[0][:2], 0.0, atol=1e-12 * expected)
+    assert np.allclose(forces[0][:2], 0.0, rtol=0, atol=2e-14 * expected)  # N; round-off: measured 5e-15 of it
     assert np.all(forces[1] == 0.0)
 
 
@@ -332,16 +365,14 @@ def test_a_capillary_bridge_forms_at_contact_follows_willett_and_breaks_at_the_r
 @pytest.mark.parametrize("energy_ratio", [0.5, 2.0])
 def test_capillary_bridge_holds_two_spheres_unless_they_carry_more_than_its_energy(energy_ratio):
     """Two touching spheres separating at speed v escape the bridge only if ½ m* v² exceeds the
-    work W = ∫₀^h_c F dh to stretch it to rupture, and then leave at sqrt(v² − 2W/m*)."""
+    work W = ∫₀^h_c F dh to stretch it to rupture, and then leave at sqrt(v² − 2W/m*). W is
+    Willett's force (``willett_force``, written here) integrated to h_c = (1 + θ/2) V^⅓."""
+    from scipy.integrate import quad
+
     diameter = 0.002
-    sim_probe = Simulation(impact_case("sphere", speed=0.0, gap=TOUCHING_GAP, diameter=diameter,
-                                       contact={"cohesion": "capillary"}, interaction=CAPILLARY))
-    slots, table = sim_probe.slots, sim_probe.scene.type_pairs
-    parameters = {name: values[0, 0] for name, values in pair_parameters(slots, table).items()}
-    gaps = np.linspace(0.0, slots.reach, 20001)[:-1]  # the force is 0 at the rupture distance itself
-    forces = cohesion_force_numpy(slots, parameters, gaps)
-    work = float(np.sum(0.5 * (forces[1:] + forces[:-1]) * np.diff(gaps)))  # trapezoid rule, J
-    mass = table.effective_mass[0, 0]
+    rupture = (1.0 + 0.5 * math.radians(CAPILLARY["contact_angle"])) * CAPILLARY["liquid_bridge_volume"] ** (1 / 3)
+    work, _ = quad(willett_force, 0.0, rupture, args=(diameter,), epsabs=0.0, epsrel=1e-12)  # J
+    mass = 0.5 * Material().density * math.pi / 6.0 * diameter ** 3  # m* of two equal spheres, kg
     speed = math.sqrt(2.0 * energy_ratio * work / mass)
     sim = Simulation(impact_case("sphere", speed=-speed, gap=TOUCHING_GAP, diameter=diameter, restitution=0.5,
                                  rayleigh_fraction=0.2, contact={"cohesion": "capillary"},
@@ -354,14 +385,16 @@ def test_capillary_bridge_holds_two_spheres_unless_they_carry_more_than_its_ener
         position, velocity = data["position"][order], data["velocity"][order]
         gap = position[1, 0] - position[0, 0] - diameter
         widest = max(widest, gap)
-        if widest > 2.0 * slots.reach or (widest > 0.0 and gap <= 0.0):  # escaped, or back in contact
+        if widest > 2.0 * rupture or (widest > 0.0 and gap <= 0.0):  # escaped, or back in contact
             break
     relative_speed = velocity[1, 0] - velocity[0, 0]
     if energy_ratio < 1.0:
-        assert 0.0 < widest < slots.reach and gap <= 0.0  # pulled back before the bridge broke
+        assert 0.0 < widest < rupture and gap <= 0.0  # pulled back before the bridge broke
     else:
-        assert widest > slots.reach
-        assert relative_error(relative_speed, math.sqrt(speed ** 2 - 2.0 * work / mass)) < 0.01
+        assert widest > rupture
+        escape_error = relative_error(relative_speed, math.sqrt(speed ** 2 - 2.0 * work / mass))
+        print(f"\nescape speed {relative_speed:.6f} m/s, {escape_error:.2e} from sqrt(v² − 2W/m*)")
+        assert escape_error < 1e-3  # measured 2.6e-4 (the bridge integrated at 0.2 T_R)
 
 
 def settled_bulk_packing_density(diameter, hamaker_constant):
@@ -379,17 +412,23 @@ def settled_bulk_packing_density(diameter, hamaker_constant):
     return len(heights) * math.pi / 6.0 * diameter ** 3 / (side ** 2 * bed_height)
 
 
-def test_van_der_waals_loosens_a_fine_powder_as_in_thesis_figure_3():
-    """Yang et al. (2000), thesis Figure 3: with van der Waals attraction (A = 6.5e-20 J) the
-    porosity of a poured bed rises as the size falls below ~100 µm; without it the scaled scene
-    packs alike at any size. Measured (360 spheres): φ = 0.537 at 1 mm, 0.332 at 50 µm, and
-    0.543 at 50 µm without cohesion."""
+def test_van_der_waals_loosens_a_fine_powder_as_yang_et_al_found():
+    """Yang et al. (2000)'s trend, as the thesis reproduces it in its Figure 3: with van der
+    Waals attraction (A = 6.5e-20 J) the porosity of a poured bed rises as the size falls below
+    ~100 µm; without it the scaled scene packs alike at any size. The thesis gives the figure as
+    an image only (its text states the trend, no porosity values; /work/shared/reference has no
+    table of it), so there is no thesis number to compare with: the test checks the trend.
+    Measured (360 spheres, one seed): φ = 0.537 at 1 mm, 0.332 at 50 µm, and 0.543 at 50 µm
+    without cohesion."""
     hamaker = 6.5e-20
     coarse = settled_bulk_packing_density(1e-3, hamaker)
     fine = settled_bulk_packing_density(5e-5, hamaker)
     fine_without_cohesion = settled_bulk_packing_density(5e-5, 0.0)
     print(f"\npacking density: 1 mm {coarse:.3f}, 50 µm {fine:.3f}, 50 µm without van der Waals "
           f"{fine_without_cohesion:.3f}")
+    # a trend, not a figure: the loosening measured is 0.205 (asserted > 0.1, half of it), and
+    # the scale alone moves φ by 0.006 (asserted < 0.03: a single poured bed of 360 spheres, whose
+    # packing density spreads by ~0.01 between seeds and with the scale's round-off)
     assert fine < coarse - 0.1
     assert abs(fine_without_cohesion - coarse) < 0.03
 
@@ -414,7 +453,7 @@ def test_each_slot_reads_only_its_own_parameters():
     assert set(sim.forces.names) >= {"rolling_friction", "rolling_damping", "hamaker_constant"}
     assert "coulomb_constant" not in sim.forces.names
     assert sim.slots.history_size == 6  # EPSD's rolling spring torque beside the tangential spring
-    assert sim.neighbors.skin == pytest.approx(sim.scene.skin + sim.slots.reach)
+    assert sim.neighbors.skin == sim.scene.skin + sim.slots.reach  # the same sum (measured equal)
 
 
 def test_every_registered_choice_is_complete():
@@ -537,8 +576,8 @@ def test_a_rigidly_turning_contact_keeps_its_friction_force_with_rescale_and_los
     steps, start = 2000, np.array([0.0, 1e-6, 0.0])
     springs, normals = spring_after_rigid_rotation("rescale", steps, start)
     tangents = np.stack([-normals[:, 1], normals[:, 0], np.zeros(len(normals))], axis=1)
-    assert np.allclose(np.sum(springs * tangents, axis=1), 1e-6, rtol=1e-12, atol=0)
-    assert np.allclose(np.sum(springs * normals, axis=1), 0.0, atol=1e-12 * 1e-6)
+    assert np.allclose(np.sum(springs * tangents, axis=1), 1e-6, rtol=3e-13, atol=0)  # round-off: 6.2e-14
+    assert np.allclose(np.sum(springs * normals, axis=1), 0.0, rtol=0, atol=1e-21)  # m; round-off: 2.1e-22
     projected, _ = spring_after_rigid_rotation("project", steps, start)
     shrink = math.cos(2.0 * math.pi / steps) ** steps
     print(f"\none revolution in {steps} steps: rescale keeps the spring to "
@@ -562,12 +601,13 @@ def test_with_a_spring_along_the_turning_axis_both_rules_err_at_first_order_in_t
         if rule == "rescale":
             assert relative_error(np.linalg.norm(springs[-1]), np.linalg.norm(start)) < 1e-12
         else:
-            assert springs[-1][2] == pytest.approx(1e-6, rel=1e-12)
+            assert springs[-1][2] == 1e-6  # exactly: the normals have no part along z (measured so)
     print("\nerror after one revolution, 1000 / 2000 steps: "
           + ", ".join(f"{rule} {errors[rule, 1000]:.2e} / {errors[rule, 2000]:.2e}" for rule in ("rescale", "project")))
     for rule in ("rescale", "project"):
         assert 1e-4 < errors[rule, 1000] < 0.05
-        assert errors[rule, 1000] / errors[rule, 2000] == pytest.approx(2.0, rel=0.01)
+        # first order, but not only: the ratio is 2 to 4.9e-3 (measured, the larger of the two rules)
+        assert errors[rule, 1000] / errors[rule, 2000] == pytest.approx(2.0, rel=0.01, abs=0)
 
 
 def test_the_set_up_force_pass_does_not_advance_the_springs():
@@ -579,5 +619,5 @@ def test_the_set_up_force_pass_does_not_advance_the_springs():
     overlap = 1e-6
     damping = parameters["tangential_damping"] * (parameters["effective_radius"] * overlap) ** 0.25
     force = force_on_first(sim)
-    assert force[0] == pytest.approx(-damping * 0.1, rel=1e-9)
+    assert force[0] == pytest.approx(-damping * 0.1, rel=3e-13, abs=0)  # round-off: measured 3.3e-14
     assert np.all(sim.state.wall_history.to_numpy()[0] == 0.0)
