@@ -104,19 +104,23 @@ def test_elastic_head_on_impact_matches_hertz_theory(target):
     # between two steps: ½ |δ''| (dt/2)² with |δ''| = 5 I² δ_max / t_c², I = 1.4716). The
     # errors are second order in q = dt/t_c (q² = 1.2e-5 sphere, 1.3e-5 wall here; 100× that at
     # 0.2 T_R), so the tolerances are written in q²:
-    assert_hertz_errors(errors, (sim.time_step / theory["contact_duration"]) ** 2, energy=3e-6)
+    assert_hertz_errors(errors, (sim.time_step / theory["contact_duration"]) ** 2, ENERGY_TOLERANCE[RESOLVING_FRACTION])
+
+
+# The tolerances of the elastic impacts in q² = (dt / t_c)²; measured (sphere, wall):
+# duration 0.52 q², 0.52 q² at 0.02 T_R (6.2e-6, 6.7e-6), 0.53 q², 0.53 q² at 0.2 T_R;
+# overlap +0.38 q², −0.78 q² (+4.6e-6, −1.0e-5) at 0.02 T_R, −0.25 q², +0.38 q² at 0.2 T_R: the
+# sampling's up to −1.35 q² and the solver's own few tenths of q²; the force, F ∝ δ^(3/2), 1.5 ×
+# the overlap's (measured so)
+HERTZ_TOLERANCE_IN_Q2 = {"contact_duration": 1.0, "max_overlap": 2.0, "max_force": 3.0}
+# the energy's error is not a power of q (the rebound's symmetry): 9.5e-7, 3.1e-7 at 0.02 T_R;
+# 2.9e-4, 4.6e-4 at 0.2 T_R
+ENERGY_TOLERANCE = {RESOLVING_FRACTION: 3e-6, DEFAULT_FRACTION: 1e-3}
 
 
 def assert_hertz_errors(errors, q2, energy):
-    """The tolerances of the elastic impacts, in q² = (dt / t_c)²; measured (sphere, wall):"""
-    # duration: 0.52 q², 0.53 q² at 0.02 T_R (6.2e-6, 6.7e-6), 0.54 q², 0.53 q² at 0.2 T_R
-    assert errors["contact_duration"] < 1.0 * q2
-    # overlap: +0.38 q², −0.78 q² (+4.6e-6, −1.0e-5) at 0.02 T_R; −0.25 q², +0.38 q² at 0.2 T_R:
-    # the sampling's up to −1.35 q² and the solver's own few tenths of q²
-    assert errors["max_overlap"] < 2.0 * q2
-    assert errors["max_force"] < 3.0 * q2  # F ∝ δ^(3/2): 1.5 × the overlap's, measured so
-    # energy, not a power of q (the rebound's symmetry): 9.5e-7, 3.1e-7 at 0.02 T_R; 2.9e-4,
-    # 4.6e-4 at 0.2 T_R
+    for key, factor in HERTZ_TOLERANCE_IN_Q2.items():
+        assert errors[key] < factor * q2, key
     assert errors["energy"] < energy
 
 
@@ -131,7 +135,7 @@ def test_elastic_impact_at_the_default_step_stays_close_to_theory(target):
     print(f"\n{target} at {DEFAULT_FRACTION} T_R, {measured.steps_in_contact} steps in contact: "
           + ", ".join(f"{key} error {100 * value:.4f} %" for key, value in errors.items()))
     assert 20 <= measured.steps_in_contact <= 40  # 28 sphere, 27 wall
-    assert_hertz_errors(errors, (sim.time_step / theory["contact_duration"]) ** 2, energy=1e-3)
+    assert_hertz_errors(errors, (sim.time_step / theory["contact_duration"]) ** 2, ENERGY_TOLERANCE[DEFAULT_FRACTION])
 
 
 # (target, diameter of the first sphere, of the second, impact speed m/s): two sizes, 0.1–5 m/s
@@ -152,6 +156,9 @@ def test_measured_restitution_matches_the_input(restitution, target, diameter, o
     assert relative_error(measured, restitution) < RESTITUTION_TOLERANCE[restitution]
 
 
+DEFAULT_STEP_RESTITUTION_TOLERANCE = 0.015  # e = 0.3 at 0.2 T_R: measured 8.1e-3
+
+
 def test_restitution_error_at_the_default_step_is_bounded():
     """At 0.2 T_R the damped contact lasts ~30 steps; the rebound of e = 0.3 on a wall (d = 10 mm,
     1 m/s) is measured 0.81 % low (first order in the step: 10× its error at 0.02 T_R)."""
@@ -159,7 +166,7 @@ def test_restitution_error_at_the_default_step_is_bounded():
                                  rayleigh_fraction=DEFAULT_FRACTION))
     measured = normal_rebound_ratio(measure_impact(sim), "wall")
     print(f"\ne = 0.3 at 0.2 T_R: rebound {measured:.6f}, error {relative_error(measured, 0.3):.2e}")
-    assert relative_error(measured, 0.3) < 0.015  # measured 8.1e-3
+    assert relative_error(measured, 0.3) < DEFAULT_STEP_RESTITUTION_TOLERANCE
 
 
 def oblique_wall_impact(restitution, contact=None):
@@ -187,23 +194,43 @@ def oblique_wall_impact(restitution, contact=None):
     return measured, expected
 
 
+# (restitution, [contact] keys): the relative errors against the impulse solution the tests allow
+OBLIQUE_TOLERANCE = {
+    (0.9, None): {"tangential_velocity": 3e-3, "spin": 7e-3},  # measured 1.1e-3, 3.5e-3
+    (0.5, (("tangential_damping", False), ("limit_force", True))):
+        {"tangential_velocity": 3e-3, "spin": 1e-2},  # measured 1.0e-3, 5.6e-3
+}
+# LIGGGHTS' law as it is at e = 0.5: where it leaves the impulse solution, measured −3.16 % and
+# +16.07 % (v_t', ω'), held to ±0.1 and ±0.3 points
+LIGGGHTS_DEFAULT_DEVIATION = {"tangential_velocity": (-0.0316, 0.001), "spin": (0.1607, 0.003)}
+
+
 def test_oblique_sliding_impact_matches_the_impulse_solution():
     """LIGGGHTS' law as it is (tangential damping on, no force limit), weakly damped (e = 0.9)."""
     measured, expected = oblique_wall_impact(0.9)
-    tolerance = {"tangential_velocity": 3e-3, "spin": 7e-3}  # measured 1.1e-3, 3.5e-3
     for key in expected:
-        assert relative_error(measured[key], expected[key]) < tolerance[key], key
+        assert relative_error(measured[key], expected[key]) < OBLIQUE_TOLERANCE[0.9, None][key], key
+
+
+def test_strongly_damped_oblique_impact_with_liggghts_defaults_spins_16_percent_beyond_the_impulse_solution():
+    """LIGGGHTS' law as it is at e = 0.5: its tangential dashpot acts at contact onset beyond
+    μ|F_n| and |F_n| counts the attractive tail of the normal dashpot, so the sphere leaves
+    spinning ~16 % faster (and sliding ~3 % slower) than the rigid-body impulse solution: the
+    figure docs/verification.md and the physics page give."""
+    measured, expected = oblique_wall_impact(0.5)
+    for key, (deviation, tolerance) in LIGGGHTS_DEFAULT_DEVIATION.items():
+        assert abs(measured[key] / expected[key] - 1.0 - deviation) < tolerance, key
 
 
 def test_oblique_sliding_impact_with_pure_coulomb_friction_matches_the_impulse_solution():
     """Strongly damped (e = 0.5): with LIGGGHTS' defaults the viscous tangential term acts at
     contact onset beyond μ|F_n| and |F_n| counts the attractive tail, so the spin exceeds the
-    impulse solution by ~16 % (docs/verification.md). Without the tangential dashpot and with the normal force
-    limited to repulsion, friction is pure Coulomb and the impulse solution holds."""
-    measured, expected = oblique_wall_impact(0.5, {"tangential_damping": False, "limit_force": True})
-    tolerance = {"tangential_velocity": 3e-3, "spin": 1e-2}  # measured 1.0e-3, 5.6e-3
+    impulse solution by ~16 % (the test above). Without the tangential dashpot and with the
+    normal force limited to repulsion, friction is pure Coulomb and the impulse solution holds."""
+    key_values = (("tangential_damping", False), ("limit_force", True))
+    measured, expected = oblique_wall_impact(0.5, dict(key_values))
     for key in expected:
-        assert relative_error(measured[key], expected[key]) < tolerance[key], key
+        assert relative_error(measured[key], expected[key]) < OBLIQUE_TOLERANCE[0.5, key_values][key], key
 
 
 def test_frictionless_oblique_impact_keeps_the_tangential_velocity():
