@@ -71,7 +71,8 @@ def test_hooke_impact_lasts_pi_over_omega_and_rebounds_at_the_restitution(target
     else:
         rebound = -(measured.velocity_after[1, 0] - measured.velocity_after[0, 0]) / (
             measured.velocity_before[1, 0] - measured.velocity_before[0, 0])
-    print(f"\nHooke {target}, e = {restitution}: {measured.steps_in_contact} steps, contact time "
+    q = sim.time_step / expected_duration
+    print(f"\nHooke {target}, e = {restitution}: {measured.steps_in_contact} steps (q = {q:.3e}), contact time "
           f"{relative_error(measured.contact_duration, expected_duration):.2e}, restitution "
           f"{relative_error(rebound, restitution):.2e}")
     assert measured.steps_in_contact > 200
@@ -82,9 +83,8 @@ def test_hooke_impact_lasts_pi_over_omega_and_rebounds_at_the_restitution(target
     # velocity Verlet (as LIGGGHTS'), first order, its coefficient set by where the contact's
     # start falls between steps: duration 1.05e-3, 1.09e-3 (sphere, wall: 0.33 q); rebound
     # 1.05e-3 on the wall (0.32 q), and 6e-6 between the spheres, a cancellation of this scene
-    # (with the second sphere of equal, denser or stiffer material: 0.34 q to 0.75 q), so both
+    # (with the second sphere of equal, denser or stiffer material: 0.34 q to 0.93 q), so both
     # are held to the first-order bound
-    q = sim.time_step / expected_duration
     elastic = restitution == 1.0
     assert relative_error(measured.contact_duration, expected_duration) < (1.0 * q ** 2 if elastic else 0.7 * q)
     assert relative_error(rebound, restitution) < (2.0 * q ** 2 if elastic else 1.0 * q)
@@ -100,7 +100,7 @@ def test_hooke_spring_matches_hertz_overlap_at_the_characteristic_speed():
     hertz = hertz_max_overlap(table.effective_mass[0, 0], table.effective_radius[0, 0],
                               table.effective_youngs[0, 0], speed)
     linear = speed * math.sqrt(table.effective_mass[0, 0] / table.hooke_stiffness[0, 0])
-    assert relative_error(linear, hertz) < 1e-12
+    assert relative_error(linear, hertz) < 5e-15  # round-off: measured 7.6e-16
 
 
 # ------------------------------------------------------------------ rolling resistance
@@ -158,12 +158,13 @@ def test_van_der_waals_force_matches_hamaker(target, gap):
     force = force_on_first(sim)
     if target == "sphere":
         expected = HAMAKER * diameter / (24.0 * gap ** 2)
-        # the gap is a difference of 5 mm coordinates: rounding of ~1e-18 m, so 1e-6 of 1 nm is tight
-        assert relative_error(force[0], expected) < 1e-6  # toward the other sphere, along +x
-        assert abs(force[1]) + abs(force[2]) < 1e-12 * expected
+        # the gap is a difference of 5 mm coordinates, each rounded to ~4e-19 m: up to ~2e-9 of
+        # 1 nm in 1/h² (measured 1.05e-9 between spheres, 6.8e-10 on the plane, at 1 nm)
+        assert relative_error(force[0], expected) < 5e-9  # toward the other sphere, along +x
+        assert force[1] == 0.0 and force[2] == 0.0  # both on the x axis: measured 0
     else:
         expected = HAMAKER * 0.5 * diameter / (6.0 * gap ** 2)
-        assert relative_error(-force[2], expected) < 1e-6  # toward the floor
+        assert relative_error(-force[2], expected) < 5e-9  # toward the floor
 
 
 def test_van_der_waals_is_cut_off_beyond_its_range():
@@ -243,8 +244,9 @@ def test_two_charges_move_as_coulombs_law_says(charges, separation):
           f"{expected_time:.6f} s), relative speed {velocity[1, 0] - velocity[0, 0]:+.6f} m/s")
     assert (distance > separation) == (strength > 0)
     assert abs(distance - separation) > 0.005 * separation  # it moved far beyond round-off
-    assert relative_error(expected_time, sim.time) < 1e-6
-    assert relative_error(abs(velocity[1, 0] - velocity[0, 0]), expected_speed) < 1e-6
+    # 0.2 s is ~10⁴ steps of 0.2 T_R, on a motion slow beside them: measured 1.4e-12 and 1.3e-12
+    assert relative_error(expected_time, sim.time) < 1e-11
+    assert relative_error(abs(velocity[1, 0] - velocity[0, 0]), expected_speed) < 1e-11
 
 
 def test_a_charged_pair_falling_together_runs_to_its_end_under_the_speed_guard(tmp_path):
@@ -272,7 +274,7 @@ def test_a_charged_pair_falling_together_runs_to_its_end_under_the_speed_guard(t
         assert h5["final"].attrs["status"] == "completed"
         speed = np.linalg.norm(h5["final"]["velocity"][()], axis=1)
     each = 0.5 * math.sqrt(2.0 * abs(strength) / reduced_mass * (1.0 / closest - 1.0 / separation))
-    assert relative_error(speed.max(), each) < 1e-4  # each sphere has half the relative speed
+    assert relative_error(speed.max(), each) < 1e-5  # each sphere has half the relative speed: measured 1.3e-6
     assert speed.max() > sim.case.simulation["max_speed_ratio"] * RESTING_SCENE_IMPACT_SPEED  # once stopped
     bound = fastest_possible_speed(sim.case, sim.scene)
     assert each < bound < 5.0 * each
@@ -294,7 +296,7 @@ def test_a_conducting_wall_attracts_a_charge_by_its_image(wall):
         sim = Simulation(charged_pair_case((charge,), 0.0, walls=walls, position=(0.03, 0.01, distance)))
         forces.append(force_on_first(sim))
     expected = charge ** 2 / (16.0 * math.pi * VACUUM_PERMITTIVITY * distance ** 2)
-    assert relative_error(-forces[0][2], expected) < 1e-12
+    assert relative_error(-forces[0][2], expected) < 2e-15  # round-off: measured 2.2e-16
     assert np.allclose(forces[0][:2], 0.0, rtol=0, atol=2e-14 * expected)  # N; round-off: measured 5e-15 of it
     assert np.all(forces[1] == 0.0)
 
@@ -334,7 +336,7 @@ def test_a_capillary_bridge_forms_at_contact_follows_willett_and_breaks_at_the_r
     approaching = Simulation(impact_case("sphere", speed=0.5, gap=0.5 * rupture, diameter=diameter,
                                          rayleigh_fraction=0.2, contact={"cohesion": "capillary"},
                                          interaction=CAPILLARY))
-    assert relative_error(approaching.slots.reach, rupture) < 1e-12
+    assert relative_error(approaching.slots.reach, rupture) < 5e-15  # round-off: measured 6.4e-16
     while True:
         approaching.advance(1)
         position = by_id(approaching, "position")
@@ -352,7 +354,9 @@ def test_a_capillary_bridge_forms_at_contact_follows_willett_and_breaks_at_the_r
         if gap <= 0.0:
             continue
         if gap < rupture:
-            assert relative_error(force_on_first(separating)[0], willett_force(gap, diameter)) < 1e-9
+            # measured 4.4e-16 (the kernel and this test compute the gap alike); 1e-12 leaves room for
+            # a last-bit difference in the 2 mm centre distance, ~1e-13 of the smallest gaps
+            assert relative_error(force_on_first(separating)[0], willett_force(gap, diameter)) < 1e-12
             checked += 1
         else:
             assert force_on_first(separating)[0] == 0.0
@@ -583,7 +587,7 @@ def test_a_rigidly_turning_contact_keeps_its_friction_force_with_rescale_and_los
     print(f"\none revolution in {steps} steps: rescale keeps the spring to "
           f"{np.abs(np.linalg.norm(springs[-1]) / 1e-6 - 1):.1e}; project leaves "
           f"{np.linalg.norm(projected[-1]) / 1e-6:.6f} of it (cos^N: {shrink:.6f})")
-    assert relative_error(np.linalg.norm(projected[-1]), 1e-6 * shrink) < 1e-9
+    assert relative_error(np.linalg.norm(projected[-1]), 1e-6 * shrink) < 5e-13  # 2000 steps' round-off: 9.4e-14
 
 
 def test_with_a_spring_along_the_turning_axis_both_rules_err_at_first_order_in_the_step():
@@ -599,7 +603,7 @@ def test_with_a_spring_along_the_turning_axis_both_rules_err_at_first_order_in_t
             errors[rule, steps] = np.linalg.norm(springs[-1] - start) / np.linalg.norm(start)
         springs, _ = spring_after_rigid_rotation(rule, 1000, start)
         if rule == "rescale":
-            assert relative_error(np.linalg.norm(springs[-1]), np.linalg.norm(start)) < 1e-12
+            assert relative_error(np.linalg.norm(springs[-1]), np.linalg.norm(start)) < 5e-15  # round-off: 6.0e-16
         else:
             assert springs[-1][2] == 1e-6  # exactly: the normals have no part along z (measured so)
     print("\nerror after one revolution, 1000 / 2000 steps: "
