@@ -16,7 +16,7 @@ import pytest
 from law_harness import evaluate_law
 from tdem.contact import ContactSlots
 
-RNG = np.random.default_rng(11)
+SEED = 11  # each test draws its own states from it, whatever runs before it
 N = 4000
 R_STAR, M_STAR = 2.5e-3, 1.4e-4  # m, kg
 Y_STAR, G_STAR = 3.8e10, 1.5e10  # Pa
@@ -32,37 +32,38 @@ def hertz_parameters(friction=0.5, **more):
             "friction": friction, **more}
 
 
-def random_states():
-    overlap = RNG.uniform(1e-8, 1e-5, N)  # m
-    normal = RNG.normal(size=(N, 3))
+def random_states(rng):
+    overlap = rng.uniform(1e-8, 1e-5, N)  # m
+    normal = rng.normal(size=(N, 3))
     normal /= np.linalg.norm(normal, axis=1, keepdims=True)
-    normal_speed = RNG.uniform(-1.0, 1.0, N)  # m/s
-    tangential = RNG.normal(size=(N, 3))
+    normal_speed = rng.uniform(-1.0, 1.0, N)  # m/s
+    tangential = rng.normal(size=(N, 3))
     tangential -= np.sum(tangential * normal, axis=1, keepdims=True) * normal  # in the contact plane
-    return overlap, normal, normal_speed, tangential * RNG.uniform(0.0, 0.5, (N, 1))
+    return overlap, normal, normal_speed, tangential * rng.uniform(0.0, 0.5, (N, 1))
 
 
 def test_the_hertz_normal_force_is_the_closed_form_along_the_normal():
-    overlap, normal, normal_speed, _ = random_states()
+    overlap, normal, normal_speed, _ = random_states(np.random.default_rng(SEED))
     result = evaluate_law(ContactSlots(tangential="none"), hertz_parameters(), overlap, normal, normal_speed)
     contact_stiffness = 2.0 * Y_STAR * np.sqrt(R_STAR * overlap)  # S_n = dF/dδ
     damping = -2.0 * math.sqrt(5.0 / 6.0) * BETA * np.sqrt(contact_stiffness * M_STAR)
     elastic, viscous = 4.0 / 3.0 * Y_STAR * math.sqrt(R_STAR) * overlap ** 1.5, -damping * normal_speed
     expected = (elastic + viscous)[:, None] * normal
     scale = (elastic + np.abs(viscous))[:, None]  # the parts, which may nearly cancel
-    assert np.all(np.abs(result["force"] - expected) <= 1e-14 * scale)
+    assert np.all(np.abs(result["force"] - expected) <= 3e-15 * scale)  # round-off: measured 4.4e-16
     assert np.all(result["tangential_force"] == 0.0)
 
 
 def test_the_mindlin_spring_after_one_step_and_its_coulomb_cap():
-    overlap, normal, normal_speed, tangential = random_states()
+    overlap, normal, normal_speed, tangential = random_states(np.random.default_rng(SEED))
     dt = 1e-6
     friction = 0.3
     result = evaluate_law(ContactSlots(), hertz_parameters(friction), overlap, normal, normal_speed,
                           tangential_velocity=tangential, time_step=dt)
     root = np.sqrt(R_STAR * overlap)[:, None]
-    normal_force = (4.0 / 3.0 * Y_STAR * root[:, 0] * overlap
-                    + 2.0 * math.sqrt(5.0 / 6.0) * BETA * np.sqrt(2.0 * Y_STAR * root[:, 0] * M_STAR) * normal_speed)
+    elastic = 4.0 / 3.0 * Y_STAR * root[:, 0] * overlap
+    viscous = 2.0 * math.sqrt(5.0 / 6.0) * BETA * np.sqrt(2.0 * Y_STAR * root[:, 0] * M_STAR) * normal_speed
+    normal_force = elastic + viscous
     spring = -8.0 * G_STAR * root * tangential * dt
     damping = -2.0 * math.sqrt(5.0 / 6.0) * BETA * np.sqrt(8.0 * G_STAR * root * M_STAR)
     sticking = spring - damping * tangential
@@ -71,28 +72,40 @@ def test_the_mindlin_spring_after_one_step_and_its_coulomb_cap():
     capped = spring * limit / np.maximum(np.linalg.norm(spring, axis=1, keepdims=True), 1e-300)
     expected = np.where(slides, capped, sticking)
     assert 0.1 < slides.mean() < 0.9  # both regimes are exercised
-    scale = np.linalg.norm(expected, axis=1, keepdims=True) + 1e-300
-    assert np.all(np.abs(result["tangential_force"] - expected) <= 1e-13 * scale)
+    # the parts, which may nearly cancel: the spring and its dashpot when it sticks; when it
+    # slides, the cap μ|F_n| of a normal force whose elastic and viscous parts may (it is then
+    # their round-off, up to 1.7e-13 of |F_n| in some draws, that the cap carries)
+    parts = np.where(slides, friction * (elastic + np.abs(viscous))[:, None],
+                     np.linalg.norm(spring, axis=1, keepdims=True) + np.linalg.norm(damping * tangential, axis=1, keepdims=True))
+    error = np.max(np.abs(result["tangential_force"] - expected) / parts)
+    print(f"\nMindlin spring: largest error {error:.1e} of its parts")
+    assert error <= 3e-15  # round-off: measured 4.2e-16
     # the spring kept: the slid one shortened to the cap, along the slip
     kept = np.where(slides, tangential * dt * (limit / np.maximum(np.linalg.norm(spring, axis=1, keepdims=True), 1e-300)),
                     tangential * dt)
-    assert np.allclose(result["history"][:, :3], kept, rtol=1e-13, atol=1e-30)
+    # its length, when slid, is the cap's over k_t: the same parts as the force's
+    slip = np.linalg.norm(tangential, axis=1, keepdims=True) * dt
+    kept_parts = np.where(slides, slip * parts / np.maximum(np.linalg.norm(spring, axis=1, keepdims=True), 1e-300), slip)
+    history_error = np.max(np.abs(result["history"][:, :3] - kept) / kept_parts)
+    print(f"spring kept: largest error {history_error:.1e} of its parts")
+    assert history_error <= 3e-15  # round-off: measured 4.7e-16
 
 
 def test_the_hooke_normal_force_is_linear():
-    overlap, normal, normal_speed, _ = random_states()
+    overlap, normal, normal_speed, _ = random_states(np.random.default_rng(SEED))
     stiffness, damping = 2.0e6, 3.0  # N/m, N·s/m
     parameters = {"effective_radius": R_STAR, "normal_stiffness": stiffness, "normal_damping": damping}
     result = evaluate_law(ContactSlots(normal="hooke", tangential="none"), parameters, overlap, normal, normal_speed)
     expected = (stiffness * overlap - damping * normal_speed)[:, None] * normal
     scale = (stiffness * overlap + damping * np.abs(normal_speed))[:, None]
-    assert np.all(np.abs(result["force"] - expected) <= 1e-14 * scale)
+    assert np.all(np.abs(result["force"] - expected) <= 3e-15 * scale)  # round-off: measured 0
 
 
 @pytest.mark.parametrize("spin_scale", [1e-3, 10.0])
 def test_the_constant_directional_rolling_torque_opposes_the_spin(spin_scale):
-    overlap, normal, normal_speed, _ = random_states()
-    spin = RNG.normal(size=(N, 3)) * spin_scale  # rad/s
+    rng = np.random.default_rng(SEED)
+    overlap, normal, normal_speed, _ = random_states(rng)
+    spin = rng.normal(size=(N, 3)) * spin_scale  # rad/s
     rolling_friction = 0.2
     result = evaluate_law(ContactSlots(tangential="none", rolling="cdt"),
                           hertz_parameters(rolling_friction=rolling_friction), overlap, normal, normal_speed, spin=spin)
@@ -100,4 +113,4 @@ def test_the_constant_directional_rolling_torque_opposes_the_spin(spin_scale):
     torque = (rolling_friction * stiffness * overlap * R_STAR)[:, None] * spin / np.linalg.norm(spin, axis=1, keepdims=True)
     expected = -(torque - np.sum(torque * normal, axis=1, keepdims=True) * normal)
     scale = np.linalg.norm(torque, axis=1, keepdims=True)
-    assert np.all(np.abs(result["rolling_torque"] - expected) <= 1e-13 * scale)
+    assert np.all(np.abs(result["rolling_torque"] - expected) <= 3e-15 * scale)  # round-off: measured 3.0e-16
