@@ -422,7 +422,7 @@ def test_van_der_waals_loosens_a_fine_powder_as_yang_et_al_found():
     ~100 µm; without it the scaled scene packs alike at any size. The thesis gives the figure as
     an image only (its text states the trend, no porosity values; /work/shared/reference has no
     table of it), so there is no thesis number to compare with: the test checks the trend.
-    Measured (360 spheres, one seed): φ = 0.537 at 1 mm, 0.332 at 50 µm, and 0.543 at 50 µm
+    Measured (360 spheres, seed 1): φ = 0.536 at 1 mm, 0.332 at 50 µm, and 0.538 at 50 µm
     without cohesion."""
     hamaker = 6.5e-20
     coarse = settled_bulk_packing_density(1e-3, hamaker)
@@ -430,9 +430,10 @@ def test_van_der_waals_loosens_a_fine_powder_as_yang_et_al_found():
     fine_without_cohesion = settled_bulk_packing_density(5e-5, 0.0)
     print(f"\npacking density: 1 mm {coarse:.3f}, 50 µm {fine:.3f}, 50 µm without van der Waals "
           f"{fine_without_cohesion:.3f}")
-    # a trend, not a figure: the loosening measured is 0.205 (asserted > 0.1, half of it), and
-    # the scale alone moves φ by 0.006 (asserted < 0.03: a single poured bed of 360 spheres, whose
-    # packing density spreads by ~0.01 between seeds and with the scale's round-off)
+    # a trend, not a figure, on one poured bed of 360 spheres each: over seeds 1–4 the loosening
+    # is 0.204, 0.214, 0.241, 0.193 (asserted > 0.1) and the scale alone moves φ by 0.002,
+    # 0.007, 0.010, 0.007 (asserted < 0.03): the tolerances are the seed spread's, not this
+    # seed's figures
     assert fine < coarse - 0.1
     assert abs(fine_without_cohesion - coarse) < 0.03
 
