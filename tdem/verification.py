@@ -195,7 +195,9 @@ def measure_impact(sim, max_steps: int = 1_000_000) -> ImpactResult:
 
 def hertz_impact_theory(sim) -> dict:
     """Elastic Hertz head-on impact of the scene's particles at their initial relative normal
-    speed: contact duration (s), maximum overlap (m), maximum force (N)."""
+    speed: contact duration (s), maximum overlap (m), maximum force (N). It reads Y*, R* and m*
+    from the scene's own pair tables; tests/test_impact.py holds it to a reference written from
+    the case's inputs."""
     from .scene import hertz_contact_time, hertz_max_overlap
 
     scene = sim.scene
