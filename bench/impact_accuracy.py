@@ -4,7 +4,6 @@ test file, so the table cannot drift from it). Prints a markdown table.
 
     python bench/impact_accuracy.py
 """
-import math
 import sys
 from pathlib import Path
 

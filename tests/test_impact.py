@@ -113,8 +113,8 @@ def test_elastic_head_on_impact_matches_hertz_theory(target):
 # sampling's up to −1.35 q² and the solver's own few tenths of q²; the force, F ∝ δ^(3/2), 1.5 ×
 # the overlap's (measured so)
 HERTZ_TOLERANCE_IN_Q2 = {"contact_duration": 1.0, "max_overlap": 2.0, "max_force": 3.0}
-# the energy's error is not a power of q (the rebound's symmetry): 9.5e-7, 3.1e-7 at 0.02 T_R;
-# 2.9e-4, 4.6e-4 at 0.2 T_R
+# the energy's error follows no single power of q (×300 and ×1500 for 10× the step), so it is
+# held per step: measured 9.5e-7, 3.1e-7 at 0.02 T_R; 2.9e-4, 4.6e-4 at 0.2 T_R
 ENERGY_TOLERANCE = {RESOLVING_FRACTION: 3e-6, DEFAULT_FRACTION: 1e-3}
 
 
@@ -145,6 +145,8 @@ RESTITUTION_SCENES = [("sphere", 0.01, 0.01, 0.1), ("sphere", 0.01, 0.02, 2.0), 
 # scenes above: e = 0.15: 2.5e-3, 3.7e-3, 4.3e-3; e = 0.3: 1.0e-3, 7.3e-4, 1.6e-3;
 # e = 0.9: 2.3e-5, 3.9e-5, 7.4e-5
 RESTITUTION_TOLERANCE = {0.15: 8e-3, 0.3: 3e-3, 0.9: 1.5e-4}
+
+
 @pytest.mark.parametrize("restitution", [0.15, 0.3, 0.9])
 @pytest.mark.parametrize("target, diameter, other, speed", RESTITUTION_SCENES)
 def test_measured_restitution_matches_the_input(restitution, target, diameter, other, speed):
