@@ -83,11 +83,11 @@ def test_hooke_impact_lasts_pi_over_omega_and_rebounds_at_the_restitution(target
     # velocity Verlet (as LIGGGHTS'), first order, its coefficient set by where the contact's
     # start falls between steps: duration 1.05e-3, 1.09e-3 (sphere, wall: 0.33 q); rebound
     # 1.05e-3 on the wall (0.32 q), and 6e-6 between the spheres, a cancellation of this scene
-    # (with the second sphere of equal, denser or stiffer material: 0.34 q to 0.93 q), so both
-    # are held to the first-order bound
+    # (with the second sphere of equal, denser or stiffer material: 0.34 q to 0.93 q), so the
+    # pair is held to the wall's first-order bound, not to its lucky 6e-6
     elastic = restitution == 1.0
     assert relative_error(measured.contact_duration, expected_duration) < (1.0 * q ** 2 if elastic else 0.7 * q)
-    assert relative_error(rebound, restitution) < (2.0 * q ** 2 if elastic else 1.0 * q)
+    assert relative_error(rebound, restitution) < (2.0 * q ** 2 if elastic else 0.6 * q)
 
 
 def test_hooke_spring_matches_hertz_overlap_at_the_characteristic_speed():
