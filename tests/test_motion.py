@@ -9,6 +9,7 @@ from tdem.case import parse_case
 from tdem.simulation import Simulation
 from tdem.verification import Material, incline_case
 from scenes import lattice_bed_case
+from tolerances import COORDINATE_ROUND_OFF_M
 
 G = 9.81  # m/s²
 
@@ -33,7 +34,7 @@ def test_sphere_rolls_down_an_incline_without_slipping():
     # instead of 0.4 would be 7e-3 off)
     assert acceleration == pytest.approx(5.0 / 7.0 * G * math.sin(angle), rel=1e-5, abs=0)
     speed = sim.particles(["velocity"])["velocity"][0, 0]
-    assert abs(slip) < 1e-3 * speed
+    assert abs(slip) < 2e-5 * speed  # 2.3e-6 measured: the contact's sag still rings
 
 
 def test_sphere_slides_down_an_incline_when_friction_is_too_low():
@@ -94,8 +95,8 @@ def test_friction_holds_a_sphere_between_walls_across_many_rebuilds():
     run_with_rebuilds(sim, rebuilds=200, steps_between=50)
     assert sim.neighbors.rebuilds - rebuilds_before == 200
     # the tangential springs carry the weight with an elastic sag of ~1e-9 m; with the
-    # history kept there is no creep at all
-    assert abs(start - positions_by_id(sim)[0, 2]) < 1e-12
+    # history kept there is no creep at all (0 measured)
+    assert abs(start - positions_by_id(sim)[0, 2]) <= COORDINATE_ROUND_OFF_M
 
     # control: losing the wall histories lets the sphere creep down a spring deflection a time
     control = squeezed_row(1)

@@ -23,6 +23,7 @@ from tdem.io.run_folder import SNAPSHOT_FIELDS, RunFile, RunWriter, latest_state
 from tdem.simulation import Simulation
 from tdem.stepping_path import ALL_THREADS, ONE_THREAD
 from tdem.verification import impact_case, incline_case, measure_impact
+from tolerances import ROUND_OFF
 
 GRAVITY = 9.81  # m/s²
 
@@ -341,7 +342,8 @@ def test_a_sphere_on_a_vertex_shared_by_24_triangles_feels_one_contact(tmp_path,
     on_plane = scene([floor_plane(point=(0, 0, apex_height))], position, gravity=(0, 0, 0))
     force_vertex, force_plane = first(on_vertex, "force")[0], first(on_plane, "force")[0]
     assert np.count_nonzero(on_vertex.state.mesh_triangle.to_numpy()[0] >= 0) == 1
-    assert np.linalg.norm(force_vertex - force_plane) <= 1e-6 * np.linalg.norm(force_plane)
+    # the same distance to the vertex as to the plane: 0 measured on both fans
+    assert np.linalg.norm(force_vertex - force_plane) <= ROUND_OFF * np.linalg.norm(force_plane)
 
 
 # ----------------------------------------------------------------------------- determinism
