@@ -14,7 +14,6 @@ import pytest
 
 from tdem.case import CaseError, parse_case
 from tdem.contact import VACUUM_PERMITTIVITY, ContactSlots, pair_parameters
-from tdem.scene import hertz_max_overlap
 from tdem.simulation import Simulation
 from tdem.verification import Material, impact_case, incline_case, measure_impact
 from scenes import fine_powder_pour_case
@@ -94,13 +93,19 @@ def test_hooke_spring_matches_hertz_overlap_at_the_characteristic_speed():
     """LIGGGHTS' k_n = 16/15 sqrt(R*) Y* δ_H^½ is chosen so that an elastic impact at the
     characteristic speed reaches Hertz's maximum overlap δ_H = (15 m* v² / (16 Y* sqrt R*))^⅖:
     the linear spring's v sqrt(m*/k_n) = δ_H exactly."""
-    speed = 0.7
-    sim = Simulation(impact_case("wall", speed=1.0, contact={"model": "hooke", "characteristic_velocity": speed}))
-    table = sim.scene.wall_pairs
-    hertz = hertz_max_overlap(table.effective_mass[0, 0], table.effective_radius[0, 0],
-                              table.effective_youngs[0, 0], speed)
-    linear = speed * math.sqrt(table.effective_mass[0, 0] / table.hooke_stiffness[0, 0])
-    assert relative_error(linear, hertz) < 5e-15  # round-off: measured 7.6e-16
+    speed, diameter = 0.7, 0.01  # m/s, m
+    aluminium, steel = Material(7e10, 0.3, 2700.0), Material(2.1e11, 0.29, 7850.0)
+    sim = Simulation(impact_case("wall", speed=1.0, diameter=diameter, particle=aluminium, wall=steel,
+                                 contact={"model": "hooke", "characteristic_velocity": speed}))
+    # a sphere on a wall: R* = r, m* = m; Y* from both materials, by hand
+    radius, mass = diameter / 2.0, aluminium.density * math.pi * diameter ** 3 / 6.0
+    youngs = 1.0 / ((1 - aluminium.poisson_ratio ** 2) / aluminium.youngs_modulus
+                    + (1 - steel.poisson_ratio ** 2) / steel.youngs_modulus)
+    scaled = 15.0 * mass * speed ** 2 / (16.0 * math.sqrt(radius) * youngs)
+    hertz = scaled ** 0.4
+    stiffness = sim.scene.wall_pairs.hooke_stiffness[0, 0]
+    assert relative_error(stiffness, 16.0 / 15.0 * math.sqrt(radius) * youngs * scaled ** 0.2) < 5e-15  # round-off
+    assert relative_error(speed * math.sqrt(mass / stiffness), hertz) < 5e-15  # round-off
 
 
 # ------------------------------------------------------------------ rolling resistance
@@ -619,10 +624,16 @@ def test_the_set_up_force_pass_does_not_advance_the_springs():
     """At t = 0 the force pass only evaluates (LIGGGHTS' set-up runs with shearupdate = 0): a
     sphere pressed 1 µm into a plane and sliding along it at 0.1 m/s starts with the dashpot's
     tangential force −γ_t v_t alone, and an unstretched spring."""
-    sim = Simulation(impact_case("wall", speed=0.1, angle_deg=90.0, gap=-1e-6, restitution=0.5, friction=0.5))
-    parameters = {name: values[0, 0] for name, values in pair_parameters(sim.slots, sim.scene.wall_pairs).items()}
-    overlap = 1e-6
-    damping = parameters["tangential_damping"] * (parameters["effective_radius"] * overlap) ** 0.25
+    aluminium, steel = Material(7e10, 0.3, 2700.0), Material(2.1e11, 0.29, 7850.0)
+    diameter, overlap, restitution = 0.01, 1e-6, 0.5  # m, m, 1
+    sim = Simulation(impact_case("wall", speed=0.1, angle_deg=90.0, gap=-overlap, restitution=restitution,
+                                 friction=0.5, diameter=diameter, particle=aluminium, wall=steel))
+    # LIGGGHTS' γ_t = 2 sqrt(5/6) |β| sqrt(k_t m*), k_t = 8 G* sqrt(R* δ), by hand: R* = r, m* = m
+    radius, mass = diameter / 2.0, aluminium.density * math.pi * diameter ** 3 / 6.0
+    shear = 1.0 / sum(2.0 * (2.0 - m.poisson_ratio) * (1.0 + m.poisson_ratio) / m.youngs_modulus
+                      for m in (aluminium, steel))
+    beta = math.log(restitution) / math.sqrt(math.log(restitution) ** 2 + math.pi ** 2)
+    damping = 2.0 * math.sqrt(5.0 / 6.0) * abs(beta) * math.sqrt(8.0 * shear * math.sqrt(radius * overlap) * mass)
     force = force_on_first(sim)
     assert force[0] == pytest.approx(-damping * 0.1, rel=3e-13, abs=0)  # round-off: measured 3.3e-14
     assert np.all(sim.state.wall_history.to_numpy()[0] == 0.0)

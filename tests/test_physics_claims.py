@@ -552,8 +552,9 @@ def contact_histories(sim):
         if ids[r] == 0 and ids[j] == 1:
             pair = h[:3].copy()
     order, n = np.argsort(ids), sim.n_particles
-    walls = np.concatenate([sim.state.wall_history.to_numpy()[:n][order],
-                            sim.state.mesh_history.to_numpy()[:n][order]], axis=1)[:, :, :3]
+    # of the plane walls the scene's own (an engine taken from the pool may have room for more)
+    planes = sim.state.wall_history.to_numpy()[:n, :sim.scene.n_plane_walls][order]
+    walls = np.concatenate([planes, sim.state.mesh_history.to_numpy()[:n][order]], axis=1)[:, :, :3]
     return pair, walls
 
 
