@@ -82,7 +82,7 @@ def test_two_size_lattice_cells_clipped_to_the_box_fill_it():
     box = BoxRegion(tuple(packing.position.min(0) - 0.3 * D), tuple(packing.position.max(0) + 0.2 * D))
     cells = radical_cells(packing.position, packing.radius, box, boundary="clip")
     assert np.all(cells.volume > 0) and cells.included.all()
-    assert cells.volume.sum() == pytest.approx(box.volume, rel=CELL_ROUND_OFF, abs=0)
+    assert cells.volume.sum() == pytest.approx(box.volume, rel=ROUND_OFF, abs=0)
 
 
 def test_two_size_lattice_interior_cells_share_the_unit_cell():
@@ -109,7 +109,7 @@ def test_random_two_size_cells_fill_the_container():
     pos, radius = random_packing(400, lo, hi, [0.001, 0.004], seed=4)
     box = BoxRegion(tuple(lo), tuple(hi))
     cells = radical_cells(pos, radius, box, boundary="clip")
-    assert cells.volume.sum() == pytest.approx(box.volume, rel=CELL_ROUND_OFF, abs=0)
+    assert cells.volume.sum() == pytest.approx(box.volume, rel=ROUND_OFF, abs=0)
     assert 0 < cells.interior.sum() < len(pos)  # cells at the faces were clipped, the others not
 
 
@@ -157,7 +157,7 @@ def test_a_sphere_hidden_by_its_neighbours_power_has_an_empty_cell():
     box = BoxRegion((0.0, 0.0, 0.0), (0.07, 0.04, 0.04))
     cells = radical_cells(position, radius, box, boundary="clip")
     assert cells.volume[1] == 0.0 and not cells.included[1]
-    assert cells.volume.sum() == pytest.approx(box.volume, rel=CELL_ROUND_OFF, abs=0)
+    assert cells.volume.sum() == pytest.approx(box.volume, rel=ROUND_OFF, abs=0)
 
 
 def test_cells_touching_a_cylinder_wall_are_excluded():

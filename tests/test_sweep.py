@@ -93,7 +93,7 @@ def test_a_conclusion_whose_verdict_turns_along_the_values_is_marked_not_stable(
     assert [item["verdict"] for item in cn_all["at_values"]] == ["agrees", "disagrees"]
     assert cn_all["stable"] is False
     first, second = cn_all["at_values"]
-    assert second["difference"] == pytest.approx(first["difference"] - 0.6, abs=1e-12)
+    assert second["difference"] == pytest.approx(first["difference"] - 0.6, abs=ROUND_OFF)  # 1.1e-16 measured
     assert by_quantity["cn_large"]["stable"] is True and by_quantity["mean_z_small_m"]["stable"] is True
     assert result["cells"]["model_F"][1]["change"]["CN.all"]["verdict"] == "changes"
     assert result["cells"]["model_A"][1]["change"]["CN.all"]["verdict"] == "no change beyond the spread"

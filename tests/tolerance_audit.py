@@ -22,12 +22,13 @@ TESTS = Path(__file__).resolve().parent
 
 
 def _site() -> str | None:
-    """The first frame in a test file (not this one): file:line of the comparison."""
+    """file:line of the comparison when a test file made it: the first frame outside this module,
+    pytest's approx and NumPy (a comparison made inside tdem is not the suite's)."""
     frame = inspect.currentframe()
     while frame is not None:
         path = Path(frame.f_code.co_filename)
-        if path.parent == TESTS and path.name != Path(__file__).name:
-            return f"{path.name}:{frame.f_lineno}"
+        if path != Path(__file__) and not {"_pytest", "numpy"} & set(path.parts):
+            return f"{path.name}:{frame.f_lineno}" if path.parent == TESTS else None
         frame = frame.f_back
     return None
 
