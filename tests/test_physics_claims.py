@@ -113,13 +113,16 @@ def test_van_der_waals_in_contact_is_its_value_at_the_minimum_separation(overlap
     assert np.array_equal(force[1], -force[0])
 
 
-def test_a_liquid_bridge_in_contact_is_willetts_force_at_zero_gap():
-    """Two 2 mm spheres overlapping by 1 nm: Hertz apart plus 2π R γ cos θ together, R = 2R* = r."""
-    radius, overlap = 0.001, 1e-9
-    sim = Simulation(impact_case("sphere", speed=0.0, gap=-overlap, diameter=2.0 * radius, particle=GRAIN,
-                                 contact={"cohesion": "capillary"}, interaction=CAPILLARY))
-    effective_radius = harmonic_radius(radius, radius)
-    delta = pair_overlap(sim, radius, radius)
+@pytest.mark.parametrize("r_0, r_1", [(0.001, 0.001), (0.001, 0.003)], ids=["equal 2 mm spheres", "2 and 6 mm"])
+def test_a_liquid_bridge_in_contact_is_willetts_force_at_zero_gap_with_twice_the_harmonic_radius(r_0, r_1):
+    """Two spheres overlapping by 1 nm: Hertz apart plus 2π R γ cos θ together, R = 2R* =
+    2 r_i r_j/(r_i + r_j): r for equal spheres, 1.5 mm for a 2 and a 6 mm sphere (not R* = 0.75 mm,
+    nor the mean radius 2 mm)."""
+    overlap = 1e-9
+    sim = Simulation(impact_case("sphere", speed=0.0, gap=-overlap, diameter=2.0 * r_0, other_diameter=2.0 * r_1,
+                                 particle=GRAIN, contact={"cohesion": "capillary"}, interaction=CAPILLARY))
+    effective_radius = harmonic_radius(r_0, r_1)
+    delta = pair_overlap(sim, r_0, r_1)
     hertz = hertz_force(effective_radius, delta, effective_youngs())
     bridge = capillary_contact_force(2.0 * effective_radius)
     force = by_id(sim, "force")
@@ -148,22 +151,7 @@ def test_coulombs_law_in_contact_is_evaluated_at_the_centre_distance():
     assert -force[0, 0] == pytest.approx(hertz + coulomb, rel=2e-15, abs=0)  # measured 3.5e-16
 
 
-# ------------------------------------------------------------------ 3. bridges: unequal spheres, walls
-def test_a_liquid_bridge_between_unequal_spheres_uses_twice_the_harmonic_radius():
-    """A 2 mm and a 6 mm sphere overlapping by 1 nm: the bridge pulls with 2π R γ cos θ at
-    R = 2R* = 2 r_i r_j/(r_i + r_j) = 1.5 mm (not R* = 0.75 mm, nor the mean radius 2 mm)."""
-    r_0, r_1, overlap = 0.001, 0.003, 1e-9
-    sim = Simulation(impact_case("sphere", speed=0.0, gap=-overlap, diameter=2.0 * r_0, other_diameter=2.0 * r_1,
-                                 particle=GRAIN, contact={"cohesion": "capillary"}, interaction=CAPILLARY))
-    effective_radius = harmonic_radius(r_0, r_1)
-    delta = pair_overlap(sim, r_0, r_1)
-    hertz = hertz_force(effective_radius, delta, effective_youngs())
-    bridge = capillary_contact_force(2.0 * effective_radius)
-    force = by_id(sim, "force")
-    print(f"\nHertz {hertz:.4e} N, bridge {bridge:.4e} N: {relative_error(force[0, 0], bridge - hertz):.1e} off")
-    assert force[0, 0] == pytest.approx(bridge - hertz, rel=2e-15, abs=0)  # measured 0
-
-
+# ------------------------------------------------------------------ 3. bridges to walls
 def test_van_der_waals_to_a_wall_in_contact_is_the_sphere_plane_value_at_the_minimum_separation():
     """A 10 mm sphere 1 nm into a plane of its own material: Hertz with R* = r pushes it off,
     van der Waals pulls it with A r/(6 h₀²)."""
