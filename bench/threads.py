@@ -13,6 +13,14 @@ alternate, ``--repeats`` rounds, medians):
     python bench/threads.py --scenes bed pour --from runs/model_F-... --snapshot 39 --repeats 3
     python bench/threads.py --scenes quick --repeats 3
 
+On a machine it does not own (issue 40's cases): ``--cpus 0`` runs each process under
+``taskset -c 0`` (one CPU of affinity, as a SLURM task or a container may get), ``--at-once 2``
+runs two processes of each way at the same time (a second study run on the cores), and
+``--bed-size 2000`` takes the 2 000-sphere bed:
+
+    python bench/threads.py --scenes bed --bed-size 2000 --steps 20000 --cpus 0 --repeats 5
+    python bench/threads.py --scenes bed --bed-size 2000 --steps 20000 --at-once 2 --repeats 5
+
 Prints seconds per way and the ratios: one thread / every thread (the second thread's gain)
 and default / the better forced way (≤ 1.05: the default choice holds).
 """
@@ -41,7 +49,8 @@ def _stepping_seconds(sim, steps: int) -> float:
     return time.perf_counter() - start
 
 
-def measure(scene: str, threads: int | None, steps: int, run_dir: str | None, snapshot: str | None) -> dict:
+def measure(scene: str, threads: int | None, steps: int, run_dir: str | None, snapshot: str | None,
+            bed_size: int = BED_SIZE) -> dict:
     from tdem.runtime import init_taichi
 
     init_taichi(threads=threads)
@@ -55,7 +64,7 @@ def measure(scene: str, threads: int | None, steps: int, run_dir: str | None, sn
     else:
         from throughput import BEDS, bed_case
 
-        sim = Simulation(bed_case(*BEDS[BED_SIZE]))
+        sim = Simulation(bed_case(*BEDS[bed_size]))
     # compile (or load) the kernels of both ways outside the timing, as a run's first steps do
     sim.advance(100)
     particles = sim.n_particles
@@ -89,12 +98,16 @@ def main():
     parser.add_argument("--snapshot", default="final")
     parser.add_argument("--steps", type=int, default=20000, help="steps of the pour and the bed")
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--child", nargs=5, help=argparse.SUPPRESS)
+    parser.add_argument("--bed-size", type=int, default=BED_SIZE, help="spheres of the bed scene (2000, 5000, 10000)")
+    parser.add_argument("--cpus", help="run every process under taskset -c CPUS (e.g. 0: one CPU)")
+    parser.add_argument("--at-once", type=int, default=1, help="processes of each way running at the same time")
+    parser.add_argument("--child", nargs=6, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
-        scene, threads, steps, run_dir, snapshot = args.child
+        scene, threads, steps, run_dir, snapshot, bed_size = args.child
         threads = None if threads == "default" else int(threads)
-        result = quick_pour(threads) if scene == "quick" else measure(scene, threads, int(steps), run_dir, snapshot)
+        result = (quick_pour(threads) if scene == "quick"
+                  else measure(scene, threads, int(steps), run_dir, snapshot, int(bed_size)))
         print(json.dumps(result))
         return
     if "pour" in args.scenes and not args.run_dir:
@@ -104,12 +117,19 @@ def main():
         particles = None
         for _ in range(args.repeats):
             for way, threads in WAYS.items():
-                output = subprocess.run([sys.executable, __file__, "--child", scene, str(threads or "default"),
-                                         str(args.steps), str(args.run_dir), str(args.snapshot)],
-                                        capture_output=True, text=True, check=True).stdout
-                result = json.loads(output.strip().splitlines()[-1])
-                seconds[way].append(result["seconds"])
-                particles = result["particles"]
+                command = [sys.executable, __file__, "--child", scene, str(threads or "default"), str(args.steps),
+                           str(args.run_dir), str(args.snapshot), str(args.bed_size)]
+                if args.cpus:
+                    command = ["taskset", "-c", args.cpus] + command
+                children = [subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            for _ in range(args.at_once)]
+                for child in children:
+                    output, errors = child.communicate()
+                    if child.returncode:
+                        raise SystemExit(f"{way}: {errors}")
+                    result = json.loads(output.strip().splitlines()[-1])
+                    seconds[way].append(result["seconds"])  # each process's own stepping time
+                    particles = result["particles"]
         median = {way: statistics.median(values) for way, values in seconds.items()}
         best_forced = min(median["1 thread"], median["2 threads"])
         print(f"{scene}: {particles} particles; median s of {args.repeats} alternating rounds: "

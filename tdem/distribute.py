@@ -72,8 +72,9 @@ class ClusterSpec:
 
     @property
     def local_workers(self) -> int:
-        cores = os.cpu_count() or 1
-        return self.workers or max(1, cores // (self.threads_per_run or 1))
+        from .runtime import usable_cpus
+
+        return self.workers or max(1, usable_cpus() // (self.threads_per_run or 1))
 
     @property
     def in_process(self) -> bool:

@@ -2,6 +2,7 @@
 test fixture; :func:`ensure_taichi` starts the CPU backend with defaults when nobody did."""
 from __future__ import annotations
 
+import math
 import os
 import sys
 import time
@@ -19,10 +20,65 @@ TAICHI_CACHE_LOCK_NAME = "ticache.lock"  # Taichi's kMetadataLockName
 STALE_TAICHI_CACHE_LOCK_S = 60.0  # far beyond the longest time Taichi holds it (writing the index)
 
 
+CGROUP_ROOT = Path("/sys/fs/cgroup")
+
+
+def cgroup_cpu_limit(root: Path = CGROUP_ROOT) -> float | None:
+    """The CPUs this process's control group may use on average (its quota over its period), or
+    None without a limit: cgroup v2's ``cpu.max`` ("200000 100000": 2 CPUs; "max 100000": none),
+    else v1's ``cpu/cpu.cfs_quota_us`` over ``cpu.cfs_period_us`` (a quota of −1: none). This is
+    what ``docker --cpus``, Kubernetes' CPU limits and SLURM's cgroup plugin set."""
+    try:
+        quota, period = (root / "cpu.max").read_text().split()[:2]
+        return None if quota == "max" else int(quota) / int(period)
+    except (OSError, ValueError):
+        pass
+    for folder in (root / "cpu", root / "cpu,cpuacct", root):
+        try:
+            quota = int((folder / "cpu.cfs_quota_us").read_text())
+            period = int((folder / "cpu.cfs_period_us").read_text())
+        except (OSError, ValueError):
+            continue
+        return None if quota <= 0 or period <= 0 else quota / period
+    return None
+
+
+def usable_cpus(cgroup_root: Path = CGROUP_ROOT) -> int:
+    """The CPUs this process may run on: its affinity (``taskset``, SLURM's ``--cpus-per-task``,
+    ``docker --cpuset-cpus``), capped by its control group's quota rounded up (``docker --cpus
+    1.5``: 2), at least 1. ``os.cpu_count()`` counts the machine's, which a process given fewer
+    would oversubscribe: its threads then take turns, and a step that waits for all of them
+    waits for each turn."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # not Linux
+        cpus = os.cpu_count() or 1
+    limit = cgroup_cpu_limit(cgroup_root)
+    if limit is not None:
+        cpus = min(cpus, math.ceil(limit - 1e-9))
+    return max(1, cpus)
+
+
+def oversubscription_note(threads: int, runs_at_once: int = 1) -> str | None:
+    """One line when ``runs_at_once`` runs of ``threads`` threads each ask for more CPUs than the
+    process may use, saying what it costs and what to do; None when they fit."""
+    cpus = usable_cpus()
+    asked = threads * runs_at_once
+    if asked <= cpus:
+        return None
+    def plural(count, word):
+        return f"{count} {word}{'s' if count != 1 else ''}"
+
+    what = plural(threads, "thread") if runs_at_once == 1 else f"{runs_at_once} runs of {plural(threads, 'thread')}"
+    return (f"tdem: {what} on {plural(cpus, 'CPU')} that this process may use (its affinity and cgroup "
+            f"quota): the threads take turns on them, so a run steps on at most {plural(cpus, 'lane')}; "
+            f"fewer threads or runs at once, or the defaults, use {plural(cpus, 'CPU')} without the wait")
+
+
 def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = False,
                 kernel_profiler: bool = False) -> dict:
     """Start Taichi with 64-bit floats on ``arch`` ("cpu" or "gpu": CUDA) and ``threads`` CPU
-    threads (None: every core; a number also forces the scenes' way of stepping,
+    threads (None: the CPUs this process may use, :func:`usable_cpus`; a number also forces the scenes' way of stepping,
     :mod:`tdem.stepping_path`). Calling it again with the same settings (the same number of
     threads, given or not) does nothing; with other settings it raises (Taichi cannot restart
     safely while fields exist). ``kernel_profiler`` records the time of every kernel
@@ -39,6 +95,10 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = Fal
 
     if arch == "gpu":
         _check_cuda_driver()
+    elif threads:
+        note = oversubscription_note(int(threads))
+        if note:
+            print(note, file=sys.stderr, flush=True)
     backend = {"cpu": ti.cpu, "gpu": ti.cuda}[arch]
     # advanced_optimization off: the single-thread multi-step kernel then compiles in ~1.5 s
     # instead of ~14 s, and the stepping speed is unchanged within noise (measured on the
@@ -51,8 +111,9 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = Fal
     options = dict(arch=backend, default_fp=ti.f64, default_ip=ti.i32, debug=debug,
                    offline_cache=True, advanced_optimization=False, fast_math=False,
                    log_level=ti.WARN, kernel_profiler=kernel_profiler)
-    if threads:
-        options["cpu_max_num_threads"] = int(threads)
+    # Taichi sizes its pool from the machine's core count: the default is the CPUs this process
+    # may use instead (usable_cpus)
+    options["cpu_max_num_threads"] = int(threads) if threads else usable_cpus()
     if not debug:
         _lighter_source_positions()
     from .taichi_api import impl
@@ -72,7 +133,7 @@ def _same_start(started: dict, wanted: dict) -> bool:
     """Whether ``wanted`` asks for the Taichi that ``started`` runs (threads compared as the
     pool's size: ``threads=None`` on a two-core machine is two)."""
     def pool(threads):
-        return int(threads) if threads else (os.cpu_count() or 1)
+        return int(threads) if threads else usable_cpus()
 
     return all(started[key] == wanted[key] for key in ("arch", "debug", "kernel_profiler")) and (
         started["arch"] != "cpu" or pool(started["threads"]) == pool(wanted["threads"]))
@@ -146,10 +207,18 @@ def forced_threads() -> int | None:
 
 
 def cpu_threads() -> int:
-    """Taichi's CPU threads (``--threads``; by default every core)."""
+    """Taichi's CPU threads (``--threads``; by default the CPUs this process may use)."""
     from .taichi_api import ti
 
     return int(ti.lang.impl.current_cfg().cpu_max_num_threads)
+
+
+def stepping_lanes() -> int:
+    """The lanes of the parallel stepping kernel: Taichi's threads, but never more than the CPUs
+    this process may use. A lane waits at every phase of a step for all the others, so a lane
+    without a CPU of its own stops them all while it waits for its turn (measured under
+    ``taskset -c 0``: two lanes 40× slower than one thread)."""
+    return max(1, min(cpu_threads(), usable_cpus()))
 
 
 def ensure_taichi(arch: str = "cpu", threads: int | None = None) -> dict:

@@ -20,7 +20,7 @@ import numpy as np
 from .case import CaseSpec
 from .scene import Scene, build_scene, steps_to_reach
 from .io.run_folder import latest_state, read_snapshot  # noqa: F401  (part of the API here)
-from .runtime import cpu_threads, ensure_taichi, forced_threads, on_gpu
+from .runtime import cpu_threads, ensure_taichi, forced_threads, on_gpu, stepping_lanes
 from .stepping_path import ALL_THREADS, ONE_THREAD, SteppingPath
 
 # Settling criterion (stop_when_settled): the bed counts as settled when at least
@@ -264,7 +264,7 @@ class Simulation:
         stepper = self.stepper
         if path == ONE_THREAD:
             return stepper.serial_steps
-        lanes = cpu_threads()
+        lanes = stepping_lanes()
         return lambda n, n_steps, first_fraction: stepper.parallel_steps(n, n_steps, first_fraction, lanes)
 
     def start_up_seconds(self) -> dict:

@@ -1,6 +1,7 @@
 """What the commands share: reading the case they are given (a file or a thesis scene by name)."""
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from ..case import case_path_for_model, load_case, parse_override
@@ -75,8 +76,15 @@ def cluster_spec(args):
 
     if args.cluster_config:
         read_cluster_config(args.cluster_config)  # refused before anything starts
-    return ClusterSpec(workers=args.workers, threads_per_run=args.threads_per_run, scheduler=args.scheduler,
+    spec = ClusterSpec(workers=args.workers, threads_per_run=args.threads_per_run, scheduler=args.scheduler,
                        cluster=args.cluster, cluster_config=Path(args.cluster_config) if args.cluster_config else None)
+    if spec.scheduler is None and spec.cluster is None and not spec.in_process:  # local workers: this machine's CPUs
+        from ..runtime import oversubscription_note
+
+        note = oversubscription_note(spec.run_threads or 1, spec.local_workers)
+        if note:
+            print(note, file=sys.stderr, flush=True)
+    return spec
 
 
 SEEDS_HELP = ("seeds: a count N (seeds 1..N), a range (2-4) or a list (1,3,5), the same grammar in every "
