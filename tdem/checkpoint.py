@@ -32,13 +32,6 @@ def snapshot_data(sim) -> dict:
         extra["mesh_contact_point"] = sim.state.mesh_point.to_numpy()[: sim.state.count][order]
         extra.update(_history_datasets(sim, "mesh",
                                        sim.state.mesh_history.to_numpy()[: sim.state.count][order]))
-    resume = {"next_id": int(sim.state.next_id), "streams": []}
-    for stream in (sim.inserter.streams if sim.inserter else []):
-        resume["streams"].append({"inserted": stream.inserted, "deficit": stream.deficit, "skipped": stream.skipped,
-                                  "retry_after": stream.retry_after,
-                                  "completed_at": stream.completed_at,
-                                  "failed_attempts": stream.failed_attempts,
-                                  "rng": stream.rng.bit_generator.state})
     return {
         "id": ids[order].astype(np.int64),
         "type": data["particle_type"][order].astype(np.int32),
@@ -47,7 +40,7 @@ def snapshot_data(sim) -> dict:
         "velocity": data["velocity"][order],
         "angular_velocity": data["angular_velocity"][order],
         "extra": extra,
-        "attrs": {"resume_state": json.dumps(resume)},
+        "attrs": {"resume_state": json.dumps(resume_state(sim))},
     }
 
 
@@ -123,3 +116,83 @@ def restore(sim, snapshot: dict):
         stream.rng.bit_generator.state = saved["rng"]
     sim.step_count = int(snapshot["step"])
 
+
+def resume_state(sim) -> dict:
+    """What a resume needs beyond the arrays: the next particle id, each insertion stream's
+    counts and random state."""
+    resume = {"next_id": int(sim.state.next_id), "streams": []}
+    for stream in (sim.inserter.streams if sim.inserter else []):
+        resume["streams"].append({"inserted": stream.inserted, "deficit": stream.deficit, "skipped": stream.skipped,
+                                  "retry_after": stream.retry_after,
+                                  "completed_at": stream.completed_at,
+                                  "failed_attempts": stream.failed_attempts,
+                                  "rng": stream.rng.bit_generator.state})
+    return resume
+
+
+class KeptState:
+    """A copy of a simulation's state kept on the device, for the last good state of a run that
+    goes unstable: :meth:`keep` copies every field that :func:`snapshot_data` reads into twin
+    fields in one launch (device to device, no host copy: about a millisecond at 10 000
+    spheres, where a host snapshot takes tens), and :meth:`snapshot_data` gives the snapshot of
+    the kept state, as :func:`snapshot_data` gave it then."""
+
+    def __init__(self):
+        self.places: tuple[str, ...] = ()
+        self.twins = None
+        self.count = self.resume = None
+
+    # the particle fields that snapshot_data writes out (the others it reads but drops)
+    PARTICLE_FIELDS = ("position", "velocity", "angular_velocity", "force", "torque", "radius", "particle_type",
+                       "particle_id", "overlap_ratio", "wall_history", "mesh_triangle", "mesh_point", "mesh_history")
+
+    @classmethod
+    def _fields(cls, sim) -> dict:
+        """Every field that snapshot_data writes out, by a name of its place."""
+        neighbors = sim.neighbors
+        fields = {f"state.{name}": getattr(sim.state, name) for name in cls.PARTICLE_FIELDS}
+        fields.update({"neighbors.start": neighbors.start, "neighbors.lower": neighbors.lower,
+                       "rows.owned_start": neighbors.rows.owned_start, "pairs.index": neighbors.pairs.index,
+                       "pairs.history": neighbors.pairs.history, "pairs.mirror": neighbors.pairs.mirror})
+        return fields
+
+    def keep(self, sim):
+        from .engine.state import twins_of
+
+        fields = self._fields(sim)
+        count, neighbors = sim.state.count, sim.neighbors
+        entries = int(neighbors.start[count])  # the list's entries, and the pairs' owned histories
+        owned = int(neighbors.rows.owned_start[count])
+        used = {"neighbors.start": count + 1, "rows.owned_start": count + 1, "pairs.index": entries,
+                "pairs.mirror": entries, "pairs.history": owned}
+        group = {"pairs.index": 1, "pairs.mirror": 1, "pairs.history": 2}  # else 0: a row a particle
+        self.places = tuple(fields)
+        self.twins = twins_of(sim.engine, tuple(fields.values()),  # another set when the pairs have grown
+                              tuple(group.get(place, 0) for place in self.places))
+        columns = [sim.scene.n_plane_walls if place == "state.wall_history" else
+                   (field.shape[1] if len(field.shape) > 1 else 1) for place, field in fields.items()]
+        self.twins.copy([used.get(place, count) for place in self.places], columns)
+        self.count, self.resume = count, json.dumps(resume_state(sim))
+
+    def snapshot_data(self, sim) -> dict:
+        """The snapshot of the kept state (the simulation's own fields are put back after)."""
+        state, neighbors, pairs = sim.state, sim.neighbors, sim.neighbors.pairs
+        live_fields, live_rows, live_count = self._fields(sim), neighbors.rows, state.count
+        holders = {"state": state, "neighbors": neighbors, "pairs": pairs}
+        try:
+            for place, twin in zip(self.places, self.twins.twins):
+                holder, name = place.split(".")
+                if holder == "rows":
+                    neighbors.rows = neighbors.rows._replace(**{name: twin})
+                else:
+                    setattr(holders[holder], name, twin)
+            state.count = self.count
+            data = snapshot_data(sim)
+        finally:
+            for place, field in live_fields.items():
+                holder, name = place.split(".")
+                if holder != "rows":
+                    setattr(holders[holder], name, field)
+            neighbors.rows, state.count = live_rows, live_count
+        data["attrs"]["resume_state"] = self.resume
+        return data

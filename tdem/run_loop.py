@@ -17,6 +17,7 @@ from typing import Callable
 
 import numpy as np
 
+from .checkpoint import KeptState
 from .case import resolved_toml
 from .diagnostics import instability
 from .scene import fastest_possible_speed, steps_for_duration
@@ -159,7 +160,8 @@ class Run:
         self.bar = None  # the live progress line on a terminal
         self.stop_reason = None
         self.stop_signal = None  # the signal's name when Ctrl-C or SIGTERM ended the run
-        self.last_good = None
+        self.last_good = None  # (time, step) of the last state checked sound, kept on the device:
+        self.kept = KeptState()  # the snapshot an unstable run ends with
         # speeds beyond this mean energy is being created (simulation.max_speed_ratio)
         self.speed_limit = case.simulation["max_speed_ratio"] * fastest_possible_speed(case, sim.scene)
         self.leaks_reported = 0
@@ -173,15 +175,15 @@ class Run:
 
     def _log(self, wall_start):
         sim = self.sim
-        energy = sim.kinetic_energy()
+        measures = sim.log_measures()  # one launch: no array is copied to write a record
         record = {
             "time": sim.time, "step": sim.step_count, "particles": sim.n_particles,
-            "kinetic_energy": energy, "max_overlap_ratio": sim.max_overlap_ratio(),
+            "kinetic_energy": measures["kinetic_energy"], "max_overlap_ratio": measures["max_overlap_ratio"],
             "removed": len(sim.removed), "wall_seconds": _time.perf_counter() - wall_start,
             "rebuilds": sim.neighbors.rebuilds, "stepping": sim.stepping_now,
         }
-        record["slow_fraction"], record["max_speed"] = sim.settling()
-        record["leaked"] = len(sim.removed) + int(sim.behind_plane_walls().sum())
+        record["slow_fraction"], record["max_speed"] = measures["slow_fraction"], measures["max_speed"]
+        record["leaked"] = len(sim.removed) + measures["behind_plane_walls"]
         if sim.inserter is not None:
             record["inserted"] = sum(stream.inserted for stream in sim.inserter.streams)
             record["insertion_deficit"] = sim.inserter.deficit
@@ -281,7 +283,7 @@ class Run:
         try:
             if self.snapshot_every and not self.resuming:
                 writer.snapshot(sim.time, sim.step_count, sim.snapshot_data())
-            self.last_good = (sim.time, sim.step_count, sim.snapshot_data())
+            self._keep_good_state()
             self._print_progress(self._log(wall_start))
             status = self._loop(wall_start)
         except OSError as error:  # a full disk or a vanished folder: keep what is written
@@ -291,7 +293,8 @@ class Run:
                                 f"`tdem simulate --resume {self.out_dir}`")
         finally:
             # an unstable run keeps its last good state; any other end keeps the current one
-            final = self.last_good if status == "unstable" else (sim.time, sim.step_count, sim.snapshot_data())
+            final = ((*self.last_good, self.kept.snapshot_data(sim)) if status == "unstable"
+                     else (sim.time, sim.step_count, sim.snapshot_data()))
             try:
                 writer.final(*final, {"status": status, "removed": len(sim.removed),
                                       "neighbor_rebuilds": sim.neighbors.rebuilds,
@@ -361,12 +364,17 @@ class Run:
         if problem:
             self.stop_reason = problem
             return "unstable"
-        self.last_good = (sim.time, sim.step_count, sim.snapshot_data())
+        self._keep_good_state()
         self._print_progress(record)
         if (sim.case.simulation["stop_when_settled"] and (sim.inserter is None or sim.inserter.finished)
                 and settled(record["slow_fraction"], record["max_speed"])):
             return "settled"
         return None
+
+    def _keep_good_state(self) -> None:
+        sim = self.sim
+        self.kept.keep(sim)
+        self.last_good = (sim.time, sim.step_count)
 
     def _snapshot(self) -> None:
         sim = self.sim

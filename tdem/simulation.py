@@ -284,6 +284,16 @@ class Simulation:
         """Translational + rotational kinetic energy, J."""
         return float(self.state.kinetic_energy(self.state.count))
 
+    def log_measures(self) -> dict:
+        """What a log record reads, in one launch without copying the arrays: kinetic energy (J),
+        the largest overlap ratio, the fraction of particles slower than :data:`SETTLED_SPEED`
+        (``slow_fraction``), the fastest speed (m/s) and the centres behind a plane wall."""
+        measures = self.state.log_measures(SETTLED_SPEED)
+        slow = measures.pop("slow_count")
+        measures["slow_fraction"] = slow / self.state.count if self.state.count else 1.0
+        measures["behind_plane_walls"] = int(measures["behind_plane_walls"])
+        return measures
+
     def max_overlap_ratio(self) -> float:
         """Largest contact overlap / particle diameter at the last force evaluation."""
         if self.state.count == 0:

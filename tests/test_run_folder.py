@@ -195,6 +195,37 @@ def test_a_runaway_overlap_stops_the_run_with_a_diagnosis_and_the_last_good_stat
         final = h5["final"]
         assert final.attrs["status"] == "unstable" and final.attrs["complete"]
         assert final.attrs["time"] == pytest.approx(records[-2]["time"], rel=ROUND_OFF, abs=0)  # the last good log line
+        # the state of that line, kept on the device, not the runaway one
+        assert final["overlap_ratio"][()].max() == records[-2]["max_overlap_ratio"]
+
+
+def same_snapshot(first: dict, second: dict) -> bool:
+    if isinstance(first, dict):
+        return set(first) == set(second) and all(same_snapshot(first[key], second[key]) for key in first)
+    if isinstance(first, np.ndarray):
+        return first.shape == second.shape and np.array_equal(first, second)
+    return first == second
+
+
+def test_the_state_kept_on_the_device_gives_the_snapshot_of_its_time():
+    """What an unstable run ends with (tdem.checkpoint.KeptState): kept, then stepped on through
+    neighbour rebuilds, it gives bit for bit the snapshot taken when it was kept, and the
+    simulation's own state is untouched by reading it."""
+    from tdem.case import load_case
+    from tdem.checkpoint import KeptState
+    from tdem.simulation import Simulation
+
+    sim = Simulation(load_case(Path(__file__).parents[1] / CASE))  # 150 beads falling into a box
+    sim.advance(500)
+    then, kept = sim.snapshot_data(), KeptState()
+    kept.keep(sim)
+    rebuilds = sim.neighbors.rebuilds
+    while sim.neighbors.rebuilds < rebuilds + 2:  # the beads fall through the skin: the list is rebuilt
+        sim.advance(500)
+    now = sim.snapshot_data()
+    assert not same_snapshot(now, then)
+    assert same_snapshot(kept.snapshot_data(sim), then)
+    assert same_snapshot(sim.snapshot_data(), now)
 
 
 @pytest.mark.skipif(os.name != "posix", reason="HDF5 file locking")

@@ -11,6 +11,7 @@ import numpy as np
 from ..taichi_api import ti
 
 from .views import new_field
+from .walls import signed_distance
 
 # Solid sphere moment of inertia I = 2/5 m r².
 SPHERE_INERTIA_FACTOR = 0.4
@@ -22,6 +23,9 @@ ParticleArrays = namedtuple("ParticleArrays", (
     "position", "velocity", "angular_velocity", "force", "torque", "position_at_rebuild",
     "radius", "inverse_mass", "inverse_inertia", "particle_type", "particle_id", "overlap_ratio",
     "wall_history", "mesh_triangle", "mesh_point", "mesh_history"))
+# What StateKernels.log_measures returns, in order.
+LOG_MEASURE_NAMES = ("kinetic_energy", "max_overlap_ratio", "slow_count", "max_speed", "behind_plane_walls")
+LOG_MEASURES = len(LOG_MEASURE_NAMES)
 VECTOR_ARRAYS = ("position", "velocity", "angular_velocity", "force", "torque", "position_at_rebuild")
 SCALAR_ARRAYS = ("radius", "inverse_mass", "inverse_inertia", "particle_type", "particle_id")
 
@@ -96,6 +100,30 @@ class StateKernels:
         ti.loop_config(serialize=serial)
         for row in range(n):
             _copy_particle(arrays, row, scratch, row, n_planes)
+
+    @ti.kernel
+    def log_measures(self, n: ti.i32, n_planes: ti.i32, slow_speed: f64) -> ti.types.vector(LOG_MEASURES, f64):
+        """What a log record reads, in one launch and no copy of the arrays (see
+        :data:`LOG_MEASURE_NAMES`): the kinetic energy (J), the largest overlap ratio, the number
+        of particles slower than ``slow_speed`` (m/s), the fastest speed (m/s) and the number of
+        centres behind one of the first ``n_planes`` plane walls."""
+        state = ti.static(self.engine.state)
+        planes = ti.static(self.engine.planes)
+        energy, deepest, slow, fastest_squared, behind = 0.0, 0.0, 0.0, 0.0, 0.0
+        for i in range(n):
+            speed_squared = state.velocity[i].norm_sqr()
+            energy += (0.5 / state.inverse_mass[i] * speed_squared
+                       + 0.5 / state.inverse_inertia[i] * state.angular_velocity[i].norm_sqr())
+            ti.atomic_max(deepest, state.overlap_ratio[i])
+            ti.atomic_max(fastest_squared, speed_squared)
+            if speed_squared < slow_speed * slow_speed:
+                slow += 1.0
+            outside = 0
+            for wall in range(n_planes):
+                if signed_distance(planes, wall, state.position[i]) < 0.0:
+                    outside = 1
+            behind += outside
+        return ti.Vector([energy, deepest, slow, ti.sqrt(fastest_squared), behind], dt=f64)
 
     @ti.kernel
     def kinetic_energy(self, n: ti.i32) -> f64:
@@ -192,3 +220,55 @@ class ParticleState:
     def kinetic_energy(self, n: int) -> float:
         """Translational plus rotational kinetic energy of particles [0, n), J."""
         return self.kernels.kinetic_energy(n)
+
+    def log_measures(self, slow_speed: float) -> dict:
+        """:data:`LOG_MEASURE_NAMES` of particles [0, count) in one launch (``slow_speed`` in m/s)."""
+        values = self.kernels.log_measures(self.count, self.n_plane_walls, float(slow_speed))
+        return dict(zip(LOG_MEASURE_NAMES, (float(value) for value in values)))
+
+
+@ti.data_oriented
+class FieldTwins:
+    """A twin of each of ``fields`` (same type and shape) and one kernel that copies them all
+    into their twins in one launch: a state kept on the device (tdem.checkpoint.KeptState).
+    ``groups[k]`` numbers the fields copied over the same rows (the particles; the neighbour
+    list's entries; the pairs' histories): one loop, one launched task, per group. The kernel is
+    compiled for these fields once; :func:`twins_of` keeps one per set of fields on the engine,
+    so a pooled engine's next scene finds it compiled."""
+
+    def __init__(self, fields: tuple, groups: tuple):
+        self.sources = tuple(fields)
+        self.groups = tuple(groups)
+        self.twins = tuple(new_field(field.dtype, field.shape, field.n if isinstance(field, ti.MatrixField) else 0)
+                           for field in self.sources)
+
+    def copy(self, rows, columns):
+        """Copy the first ``rows[k]`` rows (entries of the first axis) of field k into its twin, of
+        a field of rows its first ``columns[k]`` columns."""
+        rows = np.ascontiguousarray(rows, dtype=np.int32)
+        most = np.zeros(max(self.groups) + 1, dtype=np.int32)
+        np.maximum.at(most, np.asarray(self.groups), rows)
+        self._copy(most, rows, np.ascontiguousarray(columns, dtype=np.int32))
+
+    @ti.kernel
+    def _copy(self, most_rows: ti.types.ndarray(), rows: ti.types.ndarray(), columns: ti.types.ndarray()):
+        for group in ti.static(sorted(set(self.groups))):
+            for row in range(most_rows[group]):
+                for k in ti.static(range(len(self.sources))):
+                    if ti.static(self.groups[k] == group):
+                        source, twin = ti.static(self.sources[k], self.twins[k])
+                        if row < rows[k]:
+                            if ti.static(len(source.shape) == 1):
+                                twin[row] = source[row]
+                            else:
+                                for column in range(columns[k]):
+                                    twin[row, column] = source[row, column]
+
+
+def twins_of(engine, fields: tuple, groups: tuple) -> FieldTwins:
+    """The engine's :class:`FieldTwins` of exactly these fields (made on first use)."""
+    cache = engine.__dict__.setdefault("field_twins", {})
+    key = (tuple(id(field) for field in fields), tuple(groups))
+    if key not in cache:
+        cache[key] = FieldTwins(fields, groups)
+    return cache[key]
