@@ -114,6 +114,7 @@ def main():
         parser.error("the pour scene needs --from RUN (a Model F run folder) and --snapshot")
     for scene in args.scenes:
         seconds = {way: [] for way in WAYS}
+        default_choices = []  # the default's trials' choices, each process
         particles = None
         for _ in range(args.repeats):
             for way, threads in WAYS.items():
@@ -129,6 +130,10 @@ def main():
                         raise SystemExit(f"{way}: {errors}")
                     result = json.loads(output.strip().splitlines()[-1])
                     seconds[way].append(result["seconds"])  # each process's own stepping time
+                    if way == "default":
+                        default_choices.append("/".join(
+                            trial["chosen"] + (" (shared CPUs)" if trial.get("shared_cpus") or trial.get("reason")
+                                               else "") for trial in result.get("trials", [])) or "no trial")
                     particles = result["particles"]
         median = {way: statistics.median(values) for way, values in seconds.items()}
         best_forced = min(median["1 thread"], median["2 threads"])
@@ -136,6 +141,8 @@ def main():
               + ", ".join(f"{way} {median[way]:.2f} ({', '.join(f'{v:.2f}' for v in seconds[way])})" for way in WAYS))
         print(f"  one thread / two: {median['1 thread'] / median['2 threads']:.2f}x;  "
               f"default / the better forced: {median['default'] / best_forced:.3f}", flush=True)
+        if default_choices:
+            print("  the default's choices: " + "; ".join(default_choices), flush=True)
 
 
 if __name__ == "__main__":

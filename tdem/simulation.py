@@ -107,7 +107,9 @@ class Simulation:
             from .insertion import Inserter
 
             self.inserter = Inserter(scene, self.triangles.corners if self.triangles.n else None)
-        if stepping is None and not on_gpu():
+        if on_gpu():  # one parallel step per launch (tiny scenes the serial kernel): no lanes, no trial
+            stepping = ONE_THREAD
+        elif stepping is None:
             threads = forced_threads()
             if cpu_threads() == 1 or threads == 1:
                 stepping = ONE_THREAD
@@ -234,11 +236,15 @@ class Simulation:
                     self._compiled_paths.add(path)
                     if self.first_step_seconds is None:
                         self.first_step_seconds = _time.perf_counter() - compile_start
-                stretch_start = _time.perf_counter()
+                stretch_start, cpu_start = _time.perf_counter(), _time.process_time()
                 count = state.count
-                launch_steps = min(remaining, max(1, PARTICLE_STEPS_PER_LAUNCH // max(count, 1)))
-                result = launch(count, launch_steps, fraction)
+                most = self.stepping.particle_steps_per_launch(PARTICLE_STEPS_PER_LAUNCH)
+                result = launch(count, min(remaining, max(1, most // max(count, 1))), fraction)
                 done, rebuild = abs(result), result < 0
+                # the lanes' CPU share: below one, a lane waited for one the system did not run
+                launch_seconds = _time.perf_counter() - stretch_start
+                cpu_share = ((_time.process_time() - cpu_start) / (launch_seconds * stepping_lanes())
+                             if path == ALL_THREADS and launch_seconds > 0 else 1.0)
             remaining -= done
             self.step_count += done
             fraction = 1.0
@@ -248,7 +254,7 @@ class Simulation:
             if not on_gpu():
                 # a path's first rebuild compiles (or loads) its rebuild kernels: that stretch is not timed
                 if path in self._warm_paths or not rebuild:
-                    self.stepping.record(path, count * done, _time.perf_counter() - stretch_start)
+                    self.stepping.record(path, count * done, _time.perf_counter() - stretch_start, cpu_share)
                 if rebuild:
                     self._warm_paths.add(path)
         stepper.kick(state.count, 0.5, self.serial)

@@ -123,6 +123,33 @@ def test_every_lane_of_the_parallel_kernel_stops_after_the_step_that_needs_a_reb
         assert np.array_equal(one.particles([name])[name][order[0]], lanes.particles([name])[name][order[1]]), name
 
 
+def test_the_gpu_path_steps_one_launch_a_step_and_never_compiles_the_lanes(monkeypatch):
+    """On a GPU a step is one launch of parallel loops (tdem.engine.integrate.Stepper.step): the
+    CPU's multi-step lane kernel is neither compiled nor launched, no trial of CPU ways is made,
+    and the numbers are one CPU thread's bit for bit. Run here with tdem told it is on a GPU,
+    the same kernels on Taichi's CPU backend (bench/gpu_check.py runs them on a real one)."""
+    import tdem.simulation as simulation
+    import tdem.stepping_path as stepping_path
+    from tdem.engine.integrate import Stepper
+
+    one = Simulation(random_binary_gas(skin=2e-4), stepping=ONE_THREAD)
+    one.advance(3000)
+    monkeypatch.setattr(simulation, "on_gpu", lambda: True)
+    # as a CPU run would choose between the ways (the suite's workers have one thread and no choice)
+    monkeypatch.setattr(simulation, "cpu_threads", lambda: 2)
+    monkeypatch.setattr(stepping_path, "MIN_PARTICLES_FOR_THREADS", 256)
+    lane_launches = []
+    monkeypatch.setattr(Stepper, "parallel_steps", lambda *args: lane_launches.append(args))
+    gpu = Simulation(random_binary_gas(skin=2e-4))
+    gpu.advance(3000)
+    assert lane_launches == [] and simulation.ALL_THREADS not in gpu._compiled_paths
+    assert gpu.stepping.history == [] and gpu.stepping_now == "gpu" and not gpu.serial
+    assert gpu.neighbors.rebuilds == one.neighbors.rebuilds > 100
+    for name in ("position", "velocity", "angular_velocity"):
+        order = [np.argsort(sim.particles(["particle_id"])["particle_id"]) for sim in (one, gpu)]
+        assert np.array_equal(one.particles([name])[name][order[0]], gpu.particles([name])[name][order[1]]), name
+
+
 @pytest.mark.parametrize("small_radius, count, contact_time", [(0.0025, 40, 1.1e-4), (0.001, 250, 7e-5)],
                          ids=["size ratio 4", "size ratio 10"])
 def test_a_large_sphere_touching_dozens_of_small_ones_feels_every_contact(small_radius, count, contact_time):

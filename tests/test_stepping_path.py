@@ -6,7 +6,8 @@ import pytest
 
 import tdem.stepping_path as stepping_path
 from tdem.stepping_path import (ALL_THREADS, ONE_THREAD, RETRIAL_FACTOR, RETRIAL_SECONDS, RUNNING_SECONDS,
-                                 SIZE_CLASS_FACTOR, TRIAL_ROUNDS, TRIAL_SECONDS, SteppingPath)
+                                 SHARED_CHECK_SECONDS, SHARED_CPU_FRACTION, SIZE_CLASS_FACTOR, TRIAL_PARTICLE_STEPS_PER_LAUNCH,
+                                 TRIAL_ROUNDS, TRIAL_SECONDS, SteppingPath)
 
 
 class Clock:
@@ -27,21 +28,22 @@ def the_shipped_floor(monkeypatch):
 STRETCH_SECONDS = 0.05  # one launch and its rebuild
 
 
-def step(choice, way, ns_per_particle_step, clock):
+def step(choice, way, ns_per_particle_step, clock, cpu_share=1.0):
     clock.now += STRETCH_SECONDS
-    choice.record(way, int(STRETCH_SECONDS / (ns_per_particle_step * 1e-9)), STRETCH_SECONDS)
+    choice.record(way, int(STRETCH_SECONDS / (ns_per_particle_step * 1e-9)), STRETCH_SECONDS, cpu_share)
 
 
-def trial(choice, n, ns_per_particle_step, clock):
-    """Step ``n`` particles the way ``choice`` says until its trial ends, each way at its cost;
-    the ways of the stretches."""
+def trial(choice, n, ns_per_particle_step, clock, cpu_share=1.0):
+    """Step ``n`` particles the way ``choice`` says until its trial ends, each way at its cost
+    (the all-threads launches getting ``cpu_share`` of their lanes' CPUs); the ways of the
+    stretches."""
     ways = []
     while True:
         way = choice.next(n)
         if choice.trial is None:
             return ways
         ways.append(way)
-        step(choice, way, ns_per_particle_step[way], clock)
+        step(choice, way, ns_per_particle_step[way], clock, cpu_share if way == ALL_THREADS else 1.0)
 
 
 def test_the_faster_way_is_kept_after_timing_both():
@@ -104,3 +106,57 @@ def test_forced_ways_and_small_scenes_take_no_trial():
     assert choice.may_use(ALL_THREADS, stepping_path.MIN_PARTICLES_FOR_THREADS)
     with pytest.raises(ValueError, match="stepping path"):
         SteppingPath(forced="two threads")
+
+
+def test_a_trial_on_shared_cpus_keeps_one_thread_until_the_next():
+    """Another run holds a core while the trial times the lanes: their launches get less than
+    SHARED_CPU_FRACTION of a CPU per lane. Even where they looked faster (timed while the other
+    run waited), one thread is kept, and no trial comes again before RETRIAL_SECONDS although
+    one thread is slower than the lanes looked."""
+    clock = Clock()
+    choice = SteppingPath(forced=None, clock=clock)
+    trial(choice, 5000, {ONE_THREAD: 120.0, ALL_THREADS: 75.0}, clock, cpu_share=SHARED_CPU_FRACTION * 0.99)
+    assert choice.chosen == ONE_THREAD and choice.history[-1]["shared_cpus"]
+    start = clock.now
+    while clock.now - start < 0.99 * RETRIAL_SECONDS:
+        assert choice.next(5000) == ONE_THREAD and choice.trial is None
+        step(choice, ONE_THREAD, 120.0, clock)
+    clock.now = start + RETRIAL_SECONDS  # the other run may have ended: time both again
+    trial(choice, 5000, {ONE_THREAD: 120.0, ALL_THREADS: 75.0}, clock, cpu_share=SHARED_CPU_FRACTION * 1.01)
+    assert choice.chosen == ALL_THREADS and not choice.history[-1]["shared_cpus"]
+
+
+def test_the_chosen_lanes_starved_fall_back_to_one_thread_within_the_check_window():
+    """A run chose the lanes on an idle machine; a short launch that got 0.55 of its CPUs (the
+    threads' wake-up) is no evidence, but when another program then takes a core, the lanes'
+    share over SHARED_CHECK_SECONDS falls and the run goes to one thread within that window, and
+    stays there (no trial) until RETRIAL_SECONDS later. A forced --threads N never falls back."""
+    clock = Clock()
+    choice = SteppingPath(forced=None, clock=clock)
+    trial(choice, 5000, {ONE_THREAD: 120.0, ALL_THREADS: 75.0}, clock)
+    for share in [0.55] + [0.99] * round(2 * SHARED_CHECK_SECONDS / STRETCH_SECONDS):
+        assert choice.next(5000) == ALL_THREADS
+        step(choice, ALL_THREADS, 75.0, clock, cpu_share=share)
+    start = clock.now
+    while choice.next(5000) == ALL_THREADS:
+        step(choice, ALL_THREADS, 400.0, clock, cpu_share=0.55)
+    assert clock.now - start <= SHARED_CHECK_SECONDS + 1e-9
+    assert choice.history[-1]["shared_cpus"] and choice.history[-1]["cpu_share"] < SHARED_CPU_FRACTION
+    start = clock.now
+    while clock.now - start < 0.99 * RETRIAL_SECONDS:
+        assert choice.next(5000) == ONE_THREAD and choice.trial is None
+        step(choice, ONE_THREAD, 120.0, clock)
+    forced = SteppingPath(forced=ALL_THREADS, clock=clock)
+    for _ in range(round(2 * SHARED_CHECK_SECONDS / STRETCH_SECONDS)):
+        step(forced, ALL_THREADS, 400.0, clock, cpu_share=0.5)
+    assert forced.next(5000) == ALL_THREADS
+
+
+def test_a_launch_in_a_trial_is_short_and_outside_it_as_long_as_asked():
+    clock = Clock()
+    choice = SteppingPath(forced=None, clock=clock)
+    choice.next(5000)
+    assert choice.trial is not None
+    assert choice.particle_steps_per_launch(2_000_000) == TRIAL_PARTICLE_STEPS_PER_LAUNCH
+    trial(choice, 5000, {ONE_THREAD: 120.0, ALL_THREADS: 75.0}, clock)
+    assert choice.particle_steps_per_launch(2_000_000) == 2_000_000
