@@ -1,17 +1,17 @@
-"""tdem against LIGGGHTS 3.8 on the same work, side by side, in one invocation (issue 8, item 1).
+"""tdem against LIGGGHTS 3.8 and LAMMPS on the same work, side by side, in one invocation.
 
 For each scene, size and thread count the same particles, time step, neighbour skin and number of
-steps run in tdem (``--threads T``, one process per run) and in LIGGGHTS (1 process, or
-``mpirun -np T``), alternating A/B/A/B; the table gives medians over the repeats of
+steps run in tdem (``--threads T``, one process per run) and in each peer (1 process, or
+``mpirun -np T``), in turn, round after round; the table gives medians over the repeats of
 
 * the stepping loop: tdem's ``Simulation.advance(STEPS)`` after ``advance(WARMUP)`` (compilation,
-  first neighbour list); LIGGGHTS' "Loop time" of ``run STEPS`` after ``run WARMUP``;
+  first neighbour list); the peer's "Loop time" of ``run STEPS`` after ``run WARMUP``;
 * the whole process (wall time of the subprocess: start-up, set-up, compilation, both runs),
 
-as ns per particle-step and the ratio tdem / LIGGGHTS (< 1: tdem is faster).
+as ns per particle-step and tdem's speed over the peer's (> 1: tdem is faster).
 
-Scenes (beds "at rest": the lattice positions are handed to both codes unsettled; the fcc bed
-only sags elastically by ~1e-7 m in the warm-up; no dumps in either code):
+Scenes (beds "at rest": the positions are handed to every code unsettled by it; the fcc bed
+only sags elastically by ~1e-7 m in the warm-up; no dumps in any code):
 
   a  fcc bed of monosized spheres (tests/scenes.py: lattice_bed_case, d = 10 mm, E = 60 GPa,
      nu = 0.25, e = 0.3, mu = 0.5, rho = 2500 kg/m^3, dt = 0.2 T_R), box of five plane walls
@@ -20,15 +20,23 @@ only sags elastically by ~1e-7 m in the warm-up; no dumps in either code):
      a coarse lattice (small spheres inside them removed, each large one lowered until it
      touches a small one): about 1 large per 120 small by number, a third of the solid volume;
      --sizes is the total count
+  e  a settled random bed: 10 000 spheres of scene a's material in a box of five plane
+     walls 21 x 1.1 d wide, poured and settled by tdem once (settle_random_bed: a jittered loose
+     lattice settled soft, then stiffer, in stretches from rest; cached in ~/.cache/tdem-bench):
+     3.7 contacts a sphere among spheres (a frictional random packing, its surface included; the
+     fcc bed has 12), 12.6 neighbour-list entries; every code starts from the same centres at rest.
+     The only scene run in LAMMPS too: ``pair_style gran/hertz/history`` with ``fix wall/gran
+     hertz/history`` (Kn, Kt from the same E and nu, see lammps_coefficients)
   d  the first 0.5 s of Model F (cases/model_F.toml, shipped settings: insertion, ramp,
      disruptors, container); --sizes does not apply; run 1 step as warm-up, then the rest;
      ns per particle-step uses the particle count at the end of the run (each code's own)
 
     python bench/compare_liggghts.py                                   # defaults (~15 min)
     python bench/compare_liggghts.py --scenes a --sizes 10000 --threads 1 2 --repeats 3
+    python bench/compare_liggghts.py --scenes e --steps 5000 --repeats 5          # against LAMMPS
     python bench/compare_liggghts.py --scenes a b c d --sizes 2000 --steps 200 --repeats 1  # smoke
 
-LIGGGHTS is installed with apt-get (package ``liggghts``) when the ``liggghts`` command is missing.
+LIGGGHTS and LAMMPS are installed with apt-get (packages ``liggghts``, ``lammps``) when missing.
 """
 from __future__ import annotations
 
@@ -57,6 +65,8 @@ MODEL_F_DURATION = 0.5  # s
 DIAMETER = 0.01  # m, the small / monosized spheres
 SIZE_RATIO = 4
 LARGE_SPACING = 1.25  # binary bed: large centres every LARGE_SPACING * D in x, y and z
+PEER_COMMANDS = {"liggghts": "liggghts", "lammps": "lmp"}  # Debian's packages liggghts and lammps
+PEER_NAMES = {"liggghts": "LIGGGHTS 3.8", "lammps": "LAMMPS gran/hertz/history"}
 LOOP_RE = re.compile(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms")
 
 
@@ -159,6 +169,74 @@ def _binary_positions(columns: int, layers: int, d: float, big: float):
     return small, large
 
 
+# scene e: the settled random bed (issue 40): its spheres poured into the box by tdem once and cached
+RANDOM_BED_SPACING = 1.1  # the loose start: a lattice of this many diameters, each centre jittered
+RANDOM_BED_JITTER = 0.04  # diameters, either way along each axis
+# the settling: (stiffness scale, s each stretch, stretches) — fast when soft (a 10x longer time
+# step), then stiffer; each stretch starts at rest (a quench), so the bed, buzzing after the
+# overlaps of the softer one are released, comes to rest with five or six contacts a sphere
+RANDOM_BED_SETTLING = ((0.01, 0.5, 1), (0.01, 0.02, 3), (0.1, 0.005, 4), (1.0, 0.002, 6))
+RANDOM_BED_CACHE = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "tdem-bench"
+
+
+def _random_bed_box(size: int) -> tuple[int, float]:
+    """(columns of the loose lattice, the box's inner width in m) for ``size`` spheres."""
+    columns = max(2, round((size / 1.0) ** (1 / 3) * 0.97))
+    return columns, columns * RANDOM_BED_SPACING * DIAMETER
+
+
+def _box_case(positions, width: float, stiffness_scale: float = 1.0, name: str = "random_bed"):
+    """Spheres of DIAMETER at ``positions`` in a box of five plane walls, ``width`` wide (m)."""
+    from tdem.case import parse_case
+    from tdem.verification import case_dict, material_entry
+
+    grain, wall = _materials()
+    d = DIAMETER
+    top = float(np.max(positions[:, 2])) + d
+    planes = [("floor", (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)),
+              ("x_min", (0.0, 0.0, 0.0), (1.0, 0.0, 0.0)), ("x_max", (width, 0.0, 0.0), (-1.0, 0.0, 0.0)),
+              ("y_min", (0.0, 0.0, 0.0), (0.0, 1.0, 0.0)), ("y_max", (0.0, width, 0.0), (0.0, -1.0, 0.0))]
+    raw = case_dict(1.0, 0.2, (0.0, 0.0, -9.81), ([-d, -d, -d], [width + d, width + d, top + d]),
+                    [material_entry("grain", grain), material_entry("wall", wall)],
+                    [{"materials": ["grain", "grain"], "restitution": 0.3, "friction": 0.5},
+                     {"materials": ["grain", "wall"], "restitution": 0.3, "friction": 0.5}],
+                    [{"name": "grain", "diameter": d, "material": "grain"}],
+                    [{"name": n, "material": "wall", "plane": {"point": list(p), "normal": list(v)}}
+                     for n, p, v in planes],
+                    [{"particle_type": "grain", "positions": np.asarray(positions).tolist()}])
+    raw["simulation"].update(name=name, stiffness_scale=stiffness_scale)
+    return parse_case(raw, source=f"<{name}>")
+
+
+def settle_random_bed(size: int) -> np.ndarray:
+    """The centres of ``size`` spheres poured into the box and settled (m): a jittered loose
+    lattice (seed 0) falls and settles at 1 % of the stiffness, then at 10 % and at the real one
+    in stretches that each start at rest (RANDOM_BED_SETTLING); cached in RANDOM_BED_CACHE
+    (about a minute to make at 10 000 on two threads)."""
+    cached = RANDOM_BED_CACHE / f"random_bed_{size}.npy"
+    if cached.exists():
+        return np.load(cached)
+    from tdem.simulation import Simulation
+
+    columns, width = _random_bed_box(size)
+    spacing = RANDOM_BED_SPACING * DIAMETER
+    layers = -(-size // columns ** 2)
+    grid = np.stack(np.meshgrid(np.arange(columns), np.arange(columns), np.arange(layers), indexing="ij"),
+                    axis=-1).reshape(-1, 3)
+    grid = grid[np.lexsort((grid[:, 1], grid[:, 0], grid[:, 2]))][:size]  # the lowest layers first
+    rng = np.random.default_rng(0)
+    positions = (grid + 0.5) * spacing + rng.uniform(-RANDOM_BED_JITTER, RANDOM_BED_JITTER, grid.shape) * DIAMETER
+    for scale, seconds, stretches in RANDOM_BED_SETTLING:
+        for _ in range(stretches):
+            sim = Simulation(_box_case(positions, width, scale))
+            sim.advance(round(seconds / sim.time_step))
+            data = sim.particles(["position", "particle_id"])
+            positions = data["position"][np.argsort(data["particle_id"])]
+    RANDOM_BED_CACHE.mkdir(parents=True, exist_ok=True)
+    np.save(cached, positions)
+    return positions
+
+
 def build_case(scene: str, size: int):
     from scenes import lattice_bed_case
 
@@ -170,6 +248,8 @@ def build_case(scene: str, size: int):
                                 walls="plane" if scene == "a" else "mesh")
     if scene == "c":
         return _binary_case(size)
+    if scene == "e":
+        return _box_case(settle_random_bed(size), _random_bed_box(size)[1])
     if scene == "d":
         from tdem.case import load_case
 
@@ -268,35 +348,10 @@ def write_liggghts(scene: str, case, steps: int, folder: Path) -> Path:
     return deck
 
 
-def ensure_liggghts(need_mpirun: bool) -> str:
-    found = shutil.which("liggghts")
-    packages = ([] if found else ["liggghts"]) + (["openmpi-bin"] if need_mpirun and not shutil.which("mpirun")
-                                                  else [])
-    if not packages:
-        return found
-    print(f"missing: installing {' '.join(packages)} with apt-get ...", flush=True)
-    prefix = [] if os.geteuid() == 0 else (["sudo", "-n"] if shutil.which("sudo") else [])
-    env = dict(os.environ, DEBIAN_FRONTEND="noninteractive")
-    for command in (prefix + ["apt-get", "update"], prefix + ["apt-get", "install", "-y", *packages]):
-        try:
-            done = subprocess.run(command, env=env, capture_output=True, text=True)
-        except OSError as error:
-            print(f"`{' '.join(command)}` could not run: {error}")
-            break
-        if done.returncode:
-            print(f"`{' '.join(command)}` failed:\n{done.stderr[-2000:]}")
-            break
-    found = shutil.which("liggghts")
-    if not found or (need_mpirun and not shutil.which("mpirun")):
-        sys.exit("LIGGGHTS is not installed and could not be installed here. Install it by hand, e.g.\n"
-                 "  sudo apt-get update && sudo apt-get install -y liggghts openmpi-bin\n"
-                 "(Debian/Ubuntu package liggghts = LIGGGHTS-PUBLIC 3.8), or build LIGGGHTS-PUBLIC from\n"
-                 "source and put its binary on PATH as `liggghts`; then run this script again.")
-    return found
-
-
-def run_liggghts(deck: Path, ranks: int) -> dict:
-    command = ["liggghts", "-in", deck.name, "-log", "log.bench", "-echo", "none"]
+def run_peer(peer: str, deck: Path, ranks: int) -> dict:
+    """Run a deck in LIGGGHTS (``peer = "liggghts"``) or LAMMPS (``"lammps"``): one process, or
+    ``mpirun -np ranks``; its last "Loop time" (the timed run) and the process's wall time."""
+    command = [PEER_COMMANDS[peer], "-in", deck.name, "-log", "log.bench", "-echo", "none"]
     if ranks > 1:
         root = ["--allow-run-as-root", "--oversubscribe"] if os.geteuid() == 0 else []
         command = ["mpirun", *root, "-np", str(ranks), *command]
@@ -306,11 +361,105 @@ def run_liggghts(deck: Path, ranks: int) -> dict:
     wall = time.perf_counter() - start
     loops = LOOP_RE.findall(done.stdout)
     if done.returncode or len(loops) < 2:
-        raise RuntimeError(f"LIGGGHTS failed ({' '.join(command)} in {deck.parent}):\n"
+        raise RuntimeError(f"{peer} failed ({' '.join(command)} in {deck.parent}):\n"
                            f"{done.stdout[-3000:]}\n{done.stderr[-3000:]}")
     seconds, procs, steps, atoms = loops[-1]
     return {"loop_s": float(seconds), "steps": int(steps), "particles": int(atoms), "procs": int(procs),
             "wall_s": wall}
+
+
+# ----------------------------------------------------------------------------- LAMMPS side
+def lammps_coefficients(case) -> dict:
+    """LAMMPS' ``gran/hertz/history`` coefficients for the case's one material and pair law
+    (docs.lammps.org/pair_gran.html): the force is ``sqrt(delta R_eff) (Kn delta - m_eff gamma_n
+    v_n)`` normally and Mindlin's ``sqrt(delta R_eff) Kt`` on the shear displacement, so
+    ``Kn = 4/3 E*`` (Pa) and ``Kt = 8 G*`` (Pa) are tdem's Hertz-Mindlin stiffness exactly.
+    LAMMPS' damping ``m_eff gamma_n sqrt(delta R_eff) v_n`` grows with the overlap as sqrt(delta)
+    where Hertz-Mindlin's grows as delta^(1/4), so gamma_n (1/(m s)) is matched at the bed's
+    typical overlap, that of a sphere carrying ten spheres' weight; gamma_t = gamma_n / 2
+    (LAMMPS' default). The speed compared does not depend on the damping."""
+    from tdem.scene import build_scene
+
+    scene = build_scene(case)
+    grain = case.material("grain")
+    pair = case.interaction("grain", "grain")
+    E = grain.youngs_modulus * case.simulation["stiffness_scale"]
+    nu = grain.poisson_ratio
+    effective_modulus = E / (2 * (1 - nu ** 2))  # E* of two equal spheres, Pa
+    effective_shear = E / (2 * (1 + nu)) / (2 * (2 - nu))  # G* of two equal spheres, Pa
+    radius = 0.5 * DIAMETER
+    mass = grain.density * math.pi / 6 * DIAMETER ** 3
+    r_eff, m_eff = radius / 2, mass / 2
+    overlap = (10 * mass * 9.81 / (4 / 3 * effective_modulus * math.sqrt(r_eff))) ** (2 / 3)
+    log_e = math.log(pair.restitution)
+    beta = log_e / math.sqrt(log_e ** 2 + math.pi ** 2)
+    stiffness_n = 2 * effective_modulus * math.sqrt(r_eff * overlap)  # S_n, N/m
+    damping = -2 * math.sqrt(5 / 6) * beta * math.sqrt(stiffness_n * m_eff)  # Hertz-Mindlin's, N s/m
+    gamma_n = damping / (m_eff * math.sqrt(r_eff * overlap))
+    return {"Kn": 4 / 3 * effective_modulus, "Kt": 8 * effective_shear, "gamma_n": gamma_n,
+            "gamma_t": 0.5 * gamma_n, "friction": pair.friction, "time_step": float(scene.step.time_step),
+            "skin": float(scene.skin)}
+
+
+def write_lammps(scene: str, case, steps: int, folder: Path) -> Path:
+    """The same bed for LAMMPS' classic granular pair: ``pair_style gran/hertz/history`` and one
+    ``fix wall/gran hertz/history`` per axis (the box of five plane walls), read from a data file,
+    tdem's time step and skin, ``run WARMUP`` + ``run STEPS``, no dumps."""
+    if scene != "e":
+        raise ValueError("the LAMMPS deck is written for the settled random bed (scene e) only")
+    c = lammps_coefficients(case)
+    grain = case.material("grain")
+    low, high = case.simulation["domain_min"], case.simulation["domain_max"]
+    positions = case.particles[0].positions
+    width = _random_bed_box(len(positions))[1]
+    folder.mkdir(parents=True, exist_ok=True)
+    rows = [f"{k + 1} 1 {DIAMETER!r} {grain.density!r} " + " ".join(repr(float(v)) for v in position)
+            for k, position in enumerate(positions)]
+    (folder / "data.lammps").write_text(
+        "LAMMPS data file written by bench/compare_liggghts.py\n\n"
+        f"{len(rows)} atoms\n1 atom types\n\n"
+        + "".join(f"{float(low[i])!r} {float(high[i])!r} {'xyz'[i]}lo {'xyz'[i]}hi\n" for i in range(3))
+        + "\nAtoms # sphere\n\n" + "\n".join(rows) + "\n", encoding="ascii")
+    coefficients = f"{c['Kn']!r} {c['Kt']!r} {c['gamma_n']!r} {c['gamma_t']!r} {c['friction']!r} 1"
+    lines = ["units           si", "atom_style      sphere", "boundary        f f f", "newton          off",
+             "comm_modify     vel yes", "read_data       data.lammps",
+             f"neighbor        {c['skin']!r} bin", "neigh_modify    delay 0",
+             f"pair_style      gran/hertz/history {coefficients}", "pair_coeff      * *",
+             f"timestep        {c['time_step']!r}",
+             f"fix             walls_x all wall/gran hertz/history {coefficients} xplane 0.0 {width!r}",
+             f"fix             walls_y all wall/gran hertz/history {coefficients} yplane 0.0 {width!r}",
+             f"fix             floor all wall/gran hertz/history {coefficients} zplane 0.0 NULL",
+             "fix             gravity all gravity 9.81 vector 0 0 -1",
+             "fix             integrate all nve/sphere",
+             "thermo_style    custom step atoms ke", f"thermo          {max(WARMUP_STEPS, steps)}",
+             "thermo_modify   lost ignore norm no", f"run             {WARMUP_STEPS}", f"run             {steps}"]
+    deck = folder / "in.lammps"
+    deck.write_text("\n".join(lines) + "\n", encoding="ascii")
+    return deck
+
+
+def ensure_peer(command: str, package: str, need_mpirun: bool) -> None:
+    """``command`` on PATH, installing Debian's ``package`` (and openmpi-bin) with apt-get if not."""
+    packages = ([] if shutil.which(command) else [package]) + (
+        ["openmpi-bin"] if need_mpirun and not shutil.which("mpirun") else [])
+    if not packages:
+        return
+    print(f"missing: installing {' '.join(packages)} with apt-get ...", flush=True)
+    prefix = [] if os.geteuid() == 0 else (["sudo", "-n"] if shutil.which("sudo") else [])
+    env = dict(os.environ, DEBIAN_FRONTEND="noninteractive")
+    for step in (prefix + ["apt-get", "update"], prefix + ["apt-get", "install", "-y", *packages]):
+        try:
+            done = subprocess.run(step, env=env, capture_output=True, text=True)
+        except OSError as error:
+            print(f"`{' '.join(step)}` could not run: {error}")
+            break
+        if done.returncode:
+            print(f"`{' '.join(step)}` failed:\n{done.stderr[-2000:]}")
+            break
+    if not shutil.which(command) or (need_mpirun and not shutil.which("mpirun")):
+        sys.exit(f"{command} is not installed and could not be installed here. Install it by hand:\n"
+                 f"  sudo apt-get update && sudo apt-get install -y {package} openmpi-bin\n"
+                 "then run this script again.")
 
 
 # ----------------------------------------------------------------------------- driver
@@ -324,16 +473,18 @@ def _ns(seconds: float, particles: float, steps: float) -> float:
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--scenes", nargs="+", default=["a", "b", "c", "d"], choices=["a", "b", "c", "d"])
+    parser.add_argument("--scenes", nargs="+", default=["a", "b", "c", "d", "e"], choices=["a", "b", "c", "d", "e"])
     parser.add_argument("--sizes", type=int, nargs="+", default=[10000, 50000],
-                        help="particles in scenes a-c (50 000 is run for a and b only unless --big-all)")
-    parser.add_argument("--big-all", action="store_true", help="run every size for scene c too")
+                        help="particles in scenes a-c and e (50 000 is run for a and b only unless --big-all)")
+    parser.add_argument("--big-all", action="store_true", help="run every size for scenes c and e too")
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2],
-                        help="tdem threads = LIGGGHTS MPI ranks (1 = plain `liggghts`, N = mpirun -np N)")
-    parser.add_argument("--repeats", type=int, default=3, help="A/B pairs per configuration (median)")
+                        help="tdem threads = the peers' MPI ranks (1 = one process, N = mpirun -np N)")
+    parser.add_argument("--peers", nargs="+", default=["liggghts", "lammps"], choices=list(PEER_COMMANDS),
+                        help="the codes to compare with (LAMMPS on scene e only)")
+    parser.add_argument("--repeats", type=int, default=3, help="alternating rounds per configuration (median)")
     parser.add_argument("--steps", type=int, default=STEPS, help=f"timed steps after {WARMUP_STEPS} warm-up "
-                        "steps (scenes a-c; scene d runs its 0.5 s)")
-    parser.add_argument("--keep", help="folder to keep the LIGGGHTS decks and logs in")
+                        "steps (scenes a-c, e; scene d runs its 0.5 s)")
+    parser.add_argument("--keep", help="folder to keep the decks and logs in")
     parser.add_argument("--child", nargs=4, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
@@ -341,58 +492,62 @@ def main():
         print(json.dumps(tdem_child(scene, int(size), int(threads), int(steps))))
         return
 
-    ensure_liggghts(need_mpirun=max(args.threads) > 1)
-    work = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="tdem_vs_liggghts_"))
+    for peer in args.peers:
+        ensure_peer(PEER_COMMANDS[peer], peer, need_mpirun=max(args.threads) > 1)
+    work = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="tdem_vs_peers_"))
     load = os.getloadavg()[0]
-    print(f"# tdem vs LIGGGHTS: {os.cpu_count()} cores, load average {load:.2f} at start, "
-          f"{time.strftime('%Y-%m-%d %H:%M:%S %Z')}; decks in {work}", flush=True)
+    print(f"# tdem vs {', '.join(PEER_NAMES[peer] for peer in args.peers)}: {os.cpu_count()} cores, load average "
+          f"{load:.2f} at start, {time.strftime('%Y-%m-%d %H:%M:%S %Z')}; decks in {work}", flush=True)
     configs = []
     for scene in args.scenes:
-        sizes = [0] if scene == "d" else (args.sizes if scene != "c" or args.big_all else args.sizes[:1])
-        for size in sizes:
-            configs.append((scene, size))
+        sizes = [0] if scene == "d" else (args.sizes if scene not in "ce" or args.big_all else args.sizes[:1])
+        configs.extend((scene, size) for size in sizes)
     rows = []
     names = {"a": "a: fcc bed, plane walls", "b": "b: fcc bed, mesh box", "c": "c: binary bed 1:4",
-             "d": "d: Model F, first 0.5 s"}
+             "d": "d: Model F, first 0.5 s", "e": "e: settled random bed, plane walls"}
+    writers = {"liggghts": write_liggghts, "lammps": write_lammps}
     for scene, size in configs:
+        if scene == "e":  # the bed is poured once (cached), before any timing
+            settle_random_bed(size)
         case = build_case(scene, size)
-        folder = work / f"{scene}_{size}"
-        deck = write_liggghts(scene, case, args.steps, folder)
+        peers = [peer for peer in args.peers if peer == "liggghts" or scene == "e"]
+        decks = {peer: writers[peer](scene, case, args.steps, work / f"{scene}_{size}_{peer}") for peer in peers}
         for threads in args.threads:
-            tdem_runs, liggghts_runs = [], []
-            for repeat in range(args.repeats):  # A/B/A/B
-                tdem_runs.append(run_tdem(scene, size, threads, args.steps))
-                liggghts_runs.append(run_liggghts(deck, threads))
-                t, lg = tdem_runs[-1], liggghts_runs[-1]
-                print(f"  {scene} n={t['particles']} threads/ranks={threads} #{repeat + 1}: tdem loop "
-                      f"{t['loop_s']:.3f} s (wall {t['wall_s']:.1f} s), LIGGGHTS loop {lg['loop_s']:.3f} s "
-                      f"(wall {lg['wall_s']:.1f} s), load {os.getloadavg()[0]:.2f}", flush=True)
-            t_loop, l_loop = _median(tdem_runs, "loop_s"), _median(liggghts_runs, "loop_s")
-            t_wall, l_wall = _median(tdem_runs, "wall_s"), _median(liggghts_runs, "wall_s")
-            t_n, l_n = _median(tdem_runs, "particles"), _median(liggghts_runs, "particles")
-            steps = tdem_runs[0]["steps"]
-            total = steps + tdem_runs[0]["warmup"]
-            assert liggghts_runs[0]["steps"] == steps, (liggghts_runs[0]["steps"], steps)
+            runs = {code: [] for code in ["tdem", *peers]}
+            for repeat in range(args.repeats):  # tdem, then each peer, round after round
+                runs["tdem"].append(run_tdem(scene, size, threads, args.steps))
+                for peer in peers:
+                    runs[peer].append(run_peer(peer, decks[peer], threads))
+                print(f"  {scene} n={runs['tdem'][-1]['particles']} threads/ranks={threads} #{repeat + 1}: "
+                      + ", ".join(f"{code} loop {runs[code][-1]['loop_s']:.3f} s (wall {runs[code][-1]['wall_s']:.1f} s)"
+                                  for code in runs) + f", load {os.getloadavg()[0]:.2f}", flush=True)
+            tdem_runs = runs["tdem"]
+            steps, total = tdem_runs[0]["steps"], tdem_runs[0]["steps"] + tdem_runs[0]["warmup"]
+            t_n, t_loop, t_wall = (_median(tdem_runs, key) for key in ("particles", "loop_s", "wall_s"))
             label = f"{threads} (tdem serial path)" if any(run["serial"] for run in tdem_runs) else threads
-            rows.append((names[scene], f"{t_n:.0f}" if t_n == l_n else f"{t_n:.0f} / {l_n:.0f}", label, steps,
-                         _ns(t_loop, t_n, steps), _ns(l_loop, l_n, steps), t_loop / l_loop,
-                         t_wall, l_wall, _ns(t_wall, t_n, total), _ns(l_wall, l_n, total), t_wall / l_wall))
+            for peer in peers:
+                p_n, p_loop, p_wall = (_median(runs[peer], key) for key in ("particles", "loop_s", "wall_s"))
+                assert runs[peer][0]["steps"] == steps, (peer, runs[peer][0]["steps"], steps)
+                t_ns, p_ns = _ns(t_loop, t_n, steps), _ns(p_loop, p_n, steps)
+                rows.append((names[scene], PEER_NAMES[peer], f"{t_n:.0f}" if t_n == p_n else f"{t_n:.0f} / {p_n:.0f}",
+                             label, steps, t_ns, p_ns, p_ns / t_ns, t_wall, p_wall,
+                             _ns(t_wall, t_n, total), _ns(p_wall, p_n, total)))
     end_load = os.getloadavg()[0]
     print()
     print(f"Medians of {args.repeats} alternating runs each; {os.cpu_count()} cores; load average "
           f"{load:.2f} at start, {end_load:.2f} at end. Loop: ns per particle-step of the timed steps "
-          f"(after the warm-up); whole: wall time of the process (start-up, set-up, compile, all steps). "
-          "Beds a-c start from the lattice at rest (not settled by a run). Particles at the end of the run; "
-          "'x / y' = tdem / LIGGGHTS where they differ (d: LIGGGHTS drops insertions it cannot place).")
+          f"(after the warm-up), each code's own timer; speed: the peer's loop ns / tdem's (> 1: tdem is "
+          "faster); whole: wall time of the process (start-up, set-up, compile, all steps). Beds a-c start "
+          "from the lattice at rest; e from the bed tdem poured and settled (the same centres for every "
+          "code). Particles at the end of the run; 'x / y' = tdem / the peer where they differ (d: LIGGGHTS "
+          "drops insertions it cannot place).")
     print()
-    print("| scene | particles | threads = ranks | timed steps | tdem loop ns/p-step | LIGGGHTS loop ns/p-step "
-          "| loop tdem/LIGGGHTS | tdem whole s | LIGGGHTS whole s | tdem whole ns/p-step "
-          "| LIGGGHTS whole ns/p-step | whole tdem/LIGGGHTS |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
-    for row in rows:
-        name, n, threads, steps, tl, ll, rl, tw, lw, twn, lwn, rw = row
-        print(f"| {name} | {n} | {threads} | {steps} | {tl:.1f} | {ll:.1f} | {rl:.2f} | {tw:.1f} | {lw:.1f} "
-              f"| {twn:.1f} | {lwn:.1f} | {rw:.2f} |")
+    print("| scene | peer | particles | threads = ranks | timed steps | tdem loop ns/p-step | peer loop ns/p-step "
+          "| tdem speed / peer's | tdem whole s | peer whole s | tdem whole ns/p-step | peer whole ns/p-step |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for name, peer, n, threads, steps, tl, pl, speed, tw, pw, twn, pwn in rows:
+        print(f"| {name} | {peer} | {n} | {threads} | {steps} | {tl:.1f} | {pl:.1f} | {speed:.2f} | {tw:.1f} "
+              f"| {pw:.1f} | {twn:.1f} | {pwn:.1f} |")
     if not args.keep:
         shutil.rmtree(work, ignore_errors=True)
 

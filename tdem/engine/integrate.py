@@ -13,7 +13,8 @@ Many parallel steps in one launch. Taichi wakes its CPU threads for every parall
 them to sleep after it; on the two-core reference machine that costs about as much as the work
 of a 5000-sphere step (three loops), so two threads stepping one loop at a time are no faster
 than one. The multi-step parallel kernel wakes them once per launch instead: one *lane* per
-thread runs every step's three phases (kick + drift, owned pairs, gather), taking chunks of
+thread runs every step's two phases (owned pairs; the gather fused with the next step's kick +
+drift, so a step sweeps the particles twice, not three times), taking chunks of
 :data:`PARTICLES_PER_CHUNK` particles from a shared counter, and waits at the end of each phase
 until every chunk of it is done (a barrier on a second counter). A lane waits only for chunks
 that another lane has taken and is working on, so the kernel cannot dead-lock when the runtime
@@ -41,10 +42,14 @@ FORCES_ONLY = 0
 PARALLEL_STEP = 1
 SERIAL_STEPS = 2
 PARALLEL_STEPS = 3
-# the phases of a step in the multi-step parallel kernel (compile time)
+# the phases of the multi-step kernels (compile time): a launch starts with a kick + drift, then
+# each step is two phases: its owned pairs, then the gather, fused with the next step's kick +
+# drift (a particle's force is complete once it is gathered, and no later particle's gather reads
+# its position), except after the launch's last step
 KICK_DRIFT = 0
 OWNED_PAIRS = 1
 GATHER = 2
+GATHER_KICK_DRIFT = 3
 # Taichi's CPU backend hands a parallel range loop to its threads in tasks of at least this many
 # iterations (Taichi 1.7's cpu_parallel_range_for; measured: a loop of 512 iterations runs on one
 # thread, 1024 on two): lanes this many iterations apart run on different threads.
@@ -112,13 +117,14 @@ class StepKernels:
         while claim < (phase + 1) * n_chunks:
             first = (claim - phase * n_chunks) * PARTICLES_PER_CHUNK
             for p in range(first, ti.min(first + PARTICLES_PER_CHUNK, n)):
-                if ti.static(phase_kind == KICK_DRIFT):
-                    if kick_drift_particle(state, scalars, p, fraction):
-                        barrier[MOVED_AT_STEP] = step
-                elif ti.static(phase_kind == OWNED_PAIRS):
+                if ti.static(phase_kind == OWNED_PAIRS):
                     self.forces.owned_pairs(state, neighbors, tables, scalars, p, time_step)
                 else:
-                    self.forces.gather(state, neighbors, planes, triangles, tables, scalars, flags, p, time_step)
+                    if ti.static(phase_kind != KICK_DRIFT):
+                        self.forces.gather(state, neighbors, planes, triangles, tables, scalars, flags, p, time_step)
+                    if ti.static(phase_kind != GATHER):
+                        if kick_drift_particle(state, scalars, p, fraction):
+                            barrier[MOVED_AT_STEP] = step
             done += 1
             claim = ti.atomic_add(barrier[CHUNKS_TAKEN], 1)
         ti.atomic_add(barrier[CHUNKS_DONE], done)  # an atomic: the chunks' writes are seen before it
@@ -186,20 +192,24 @@ class StepKernels:
                     claim = ti.atomic_add(barrier[CHUNKS_TAKEN], 1)
                     phase = 0
                     done = 0
-                    for _ in range(n_steps):
-                        done += 1
+                    if n_steps > 0:
+                        done = 1
                         claim = self.shared_phase(KICK_DRIFT, phase, claim, n, n_chunks, fraction, time_step, done,
                                                   scalars, neighbors, planes, triangles, tables, flags)
                         phase += 1
-                        fraction = 1.0
                         # read after the phase's barrier: every lane stops after the same step
-                        if barrier[MOVED_AT_STEP] == done:
-                            break
-                        claim = self.shared_phase(OWNED_PAIRS, phase, claim, n, n_chunks, fraction, time_step, done,
-                                                  scalars, neighbors, planes, triangles, tables, flags)
-                        claim = self.shared_phase(GATHER, phase + 1, claim, n, n_chunks, fraction, time_step, done,
-                                                  scalars, neighbors, planes, triangles, tables, flags)
-                        phase += 2
+                        while barrier[MOVED_AT_STEP] != done:
+                            claim = self.shared_phase(OWNED_PAIRS, phase, claim, n, n_chunks, fraction, time_step,
+                                                      done, scalars, neighbors, planes, triangles, tables, flags)
+                            phase += 1
+                            if done == n_steps:
+                                claim = self.shared_phase(GATHER, phase, claim, n, n_chunks, fraction, time_step,
+                                                          done, scalars, neighbors, planes, triangles, tables, flags)
+                                break
+                            claim = self.shared_phase(GATHER_KICK_DRIFT, phase, claim, n, n_chunks, 1.0, time_step,
+                                                      done + 1, scalars, neighbors, planes, triangles, tables, flags)
+                            phase += 1
+                            done += 1
                     if lane == 0:
                         barrier[STEPS_DONE] = done
             result = barrier[STEPS_DONE]
@@ -208,24 +218,28 @@ class StepKernels:
         else:
             time_step = scalars.time_step
             done = 0
-            rebuild = 0
-            fraction = first_fraction
+            moved = 0
             ti.loop_config(serialize=True)
-            for _ in range(n_steps):
-                moved = 0
-                for i in range(n):
-                    moved |= kick_drift_particle(state, scalars, i, fraction)
-                done += 1
-                fraction = 1.0
-                if moved:
-                    rebuild = 1
-                    break
-                for p in range(n):
-                    self.forces.owned_pairs(state, neighbors, tables, scalars, p, time_step)
-                for p in range(n):
-                    self.forces.gather(state, neighbors, planes, triangles, tables, scalars, flags, p, time_step)
+            for _ in range(1):  # one serial loop holding the launch's steps
+                if n_steps > 0:
+                    for i in range(n):
+                        moved |= kick_drift_particle(state, scalars, i, first_fraction)
+                    done = 1
+                    while moved == 0:
+                        for p in range(n):
+                            self.forces.owned_pairs(state, neighbors, tables, scalars, p, time_step)
+                        if done == n_steps:
+                            for p in range(n):
+                                self.forces.gather(state, neighbors, planes, triangles, tables, scalars, flags, p,
+                                                   time_step)
+                            break
+                        for p in range(n):  # the gather, then the next step's kick + drift
+                            self.forces.gather(state, neighbors, planes, triangles, tables, scalars, flags, p,
+                                               time_step)
+                            moved |= kick_drift_particle(state, scalars, p, 1.0)
+                        done += 1
             result = done
-            if rebuild:
+            if moved:
                 result = -done
         return result
 
