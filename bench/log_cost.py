@@ -1,6 +1,7 @@
 """What a log record costs the run (a benchmark, not a test; issue 40's third part): the
 device reduction it reads (``Simulation.log_measures``) and the last good state it keeps on the
-device (``checkpoint.KeptState.keep``), beside what the same record read before — the host
+device (``checkpoint.KeptState.keep``: the neighbour list too when it was rebuilt since the last
+record, as in a pour; without, as in a settled bed), beside what the same record read before — the host
 copies of the arrays (kinetic energy, overlap, settling, the centres behind the walls) and a
 host snapshot for the last good state.
 
@@ -58,9 +59,12 @@ def main():
     def host_reads():  # what a record read before: whole arrays copied to the host
         sim.kinetic_energy(), sim.max_overlap_ratio(), sim.settling(), sim.behind_plane_walls().sum()
 
+    kept.keep(sim)
     figures = {
         "reduction on the device (log_measures)": median_ms(sim.log_measures, args.repeats),
-        "last good state kept on the device (KeptState.keep)": median_ms(lambda: kept.keep(sim), args.repeats),
+        "state kept on the device, no rebuild since (KeptState.keep)": median_ms(lambda: kept.keep(sim),
+                                                                                args.repeats),
+        "state kept on the device, the list rebuilt since": median_ms(lambda: KeptState().keep(sim), args.repeats),
         "host reads of the arrays (before)": median_ms(host_reads, args.repeats),
         "host snapshot of the last good state (before)": median_ms(sim.snapshot_data, args.repeats),
     }
@@ -68,8 +72,11 @@ def main():
     for name, ms in figures.items():
         print(f"  {name:55s} {ms:8.3f} ms")
     names = list(figures)
-    now, before = figures[names[0]] + figures[names[1]], figures[names[2]] + figures[names[3]]
-    print(f"  a record now {now:.3f} ms, before {before:.3f} ms: {before / now:.1f}x less")
+    before = figures[names[3]] + figures[names[4]]
+    for kept_name in names[1:3]:
+        now = figures[names[0]] + figures[kept_name]
+        print(f"  a record now ({kept_name.split(', ', 1)[1].split(' (')[0]}) {now:.3f} ms, before {before:.3f} ms: "
+              f"{before / now:.1f}x less")
 
 
 if __name__ == "__main__":

@@ -134,23 +134,29 @@ class KeptState:
     """A copy of a simulation's state kept on the device, for the last good state of a run that
     goes unstable: :meth:`keep` copies every field that :func:`snapshot_data` reads into twin
     fields in one launch (device to device, no host copy: about a millisecond at 10 000
-    spheres, where a host snapshot takes tens), and :meth:`snapshot_data` gives the snapshot of
+    spheres, where a host snapshot takes tens; the neighbour list only when it was rebuilt
+    since, the mesh contacts only with a mesh), and :meth:`snapshot_data` gives the snapshot of
     the kept state, as :func:`snapshot_data` gave it then."""
 
     def __init__(self):
         self.places: tuple[str, ...] = ()
         self.twins = None
         self.count = self.resume = None
+        self.rebuilds = None  # the neighbour list's rebuild count when its twins were written
 
     # the particle fields that snapshot_data writes out (the others it reads but drops)
     PARTICLE_FIELDS = ("position", "velocity", "angular_velocity", "force", "torque", "radius", "particle_type",
-                       "particle_id", "overlap_ratio", "wall_history", "mesh_triangle", "mesh_point", "mesh_history")
+                       "particle_id", "overlap_ratio", "wall_history")
+    MESH_FIELDS = ("mesh_triangle", "mesh_point", "mesh_history")  # with a mesh only
+    # what changes only when the neighbour list is rebuilt
+    LIST_PLACES = ("neighbors.start", "neighbors.lower", "rows.owned_start", "pairs.index", "pairs.mirror")
 
     @classmethod
     def _fields(cls, sim) -> dict:
         """Every field that snapshot_data writes out, by a name of its place."""
         neighbors = sim.neighbors
-        fields = {f"state.{name}": getattr(sim.state, name) for name in cls.PARTICLE_FIELDS}
+        names = cls.PARTICLE_FIELDS + (cls.MESH_FIELDS if sim.triangles.n else ())
+        fields = {f"state.{name}": getattr(sim.state, name) for name in names}
         fields.update({"neighbors.start": neighbors.start, "neighbors.lower": neighbors.lower,
                        "rows.owned_start": neighbors.rows.owned_start, "pairs.index": neighbors.pairs.index,
                        "pairs.history": neighbors.pairs.history, "pairs.mirror": neighbors.pairs.mirror})
@@ -166,12 +172,14 @@ class KeptState:
         used = {"neighbors.start": count + 1, "rows.owned_start": count + 1, "pairs.index": entries,
                 "pairs.mirror": entries, "pairs.history": owned}
         group = {"pairs.index": 1, "pairs.mirror": 1, "pairs.history": 2}  # else 0: a row a particle
-        self.places = tuple(fields)
-        self.twins = twins_of(sim.engine, tuple(fields.values()),  # another set when the pairs have grown
-                              tuple(group.get(place, 0) for place in self.places))
+        twins = twins_of(sim.engine, tuple(fields.values()),  # another set when the pairs have grown
+                         tuple(group.get(place, 0) for place in fields))
+        list_kept = twins is self.twins and self.rebuilds == neighbors.rebuilds
+        rows = [0 if list_kept and place in self.LIST_PLACES else used.get(place, count) for place in fields]
         columns = [sim.scene.n_plane_walls if place == "state.wall_history" else
                    (field.shape[1] if len(field.shape) > 1 else 1) for place, field in fields.items()]
-        self.twins.copy([used.get(place, count) for place in self.places], columns)
+        twins.copy(rows, columns)
+        self.places, self.twins, self.rebuilds = tuple(fields), twins, neighbors.rebuilds
         self.count, self.resume = count, json.dumps(resume_state(sim))
 
     def snapshot_data(self, sim) -> dict:

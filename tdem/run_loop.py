@@ -20,6 +20,7 @@ import numpy as np
 from .checkpoint import KeptState
 from .case import resolved_toml
 from .diagnostics import instability
+from .runtime import usable_cpus
 from .scene import fastest_possible_speed, steps_for_duration
 from .simulation import Simulation, settled
 
@@ -162,6 +163,7 @@ class Run:
         self.stop_signal = None  # the signal's name when Ctrl-C or SIGTERM ended the run
         self.last_good = None  # (time, step) of the last state checked sound, kept on the device:
         self.kept = KeptState()  # the snapshot an unstable run ends with
+        self.cpus = usable_cpus()  # the CPUs the process may use (affinity, cgroup quota), as the log says
         # speeds beyond this mean energy is being created (simulation.max_speed_ratio)
         self.speed_limit = case.simulation["max_speed_ratio"] * fastest_possible_speed(case, sim.scene)
         self.leaks_reported = 0
@@ -180,7 +182,7 @@ class Run:
             "time": sim.time, "step": sim.step_count, "particles": sim.n_particles,
             "kinetic_energy": measures["kinetic_energy"], "max_overlap_ratio": measures["max_overlap_ratio"],
             "removed": len(sim.removed), "wall_seconds": _time.perf_counter() - wall_start,
-            "rebuilds": sim.neighbors.rebuilds, "stepping": sim.stepping_now,
+            "rebuilds": sim.neighbors.rebuilds, "stepping": sim.stepping_now, "cpus": self.cpus,
         }
         record["slow_fraction"], record["max_speed"] = measures["slow_fraction"], measures["max_speed"]
         record["leaked"] = len(sim.removed) + measures["behind_plane_walls"]

@@ -1,6 +1,6 @@
 """Scenes the tests and benchmarks share (not part of the installed package): lattice beds at
-rest in plane or mesh boxes, a cohesive powder pour, and the ridge of two triangles a sphere
-bounces off (the mesh-seam check). Each is an ordinary case, run through the same validation
+rest in plane or mesh boxes, a cohesive powder pour, a gas of two sizes (many rebuilds), and the
+ridge of two triangles a sphere bounces off (the mesh-seam check). Each is an ordinary case, run through the same validation
 and solver as a user's. Lengths m, velocities m/s.
 
 Benchmarks import it with ``tests/`` on their path.
@@ -186,3 +186,36 @@ def exit_errors(velocities, expected):
         off = math.degrees(math.acos(min(1.0, max(-1.0, float(velocity @ direction) / speed))))
         rows.append((angle, place, speed - RIDGE_IMPACT_SPEED, off))
     return rows
+
+
+def random_binary_gas(n_small=600, n_large=12, small=0.005, large=0.02, box=0.12, seed=3, skin=None):
+    """Non-overlapping spheres of two sizes (ratio 4) at random in a box, random velocities."""
+    rng = np.random.default_rng(seed)
+    positions, diameters = [], []
+    for count, diameter in ((n_large, large), (n_small, small)):
+        placed = 0
+        while placed < count:
+            candidate = rng.uniform(-box / 2 + diameter, box / 2 - diameter, 3)
+            if all(np.linalg.norm(candidate - p) > 0.5 * (diameter + d) for p, d in zip(positions, diameters)):
+                positions.append(candidate)
+                diameters.append(diameter)
+                placed += 1
+    positions = np.asarray(positions)
+    is_large = np.asarray(diameters) == large
+    raw = {
+        "simulation": {"duration": 1.0, "gravity": [0, 0, 0], "domain_min": [-box, -box, -box],
+                       "domain_max": [box, box, box]},
+        "material": [{"name": "grain", "youngs_modulus": 1e8, "poisson_ratio": 0.3, "density": 2700.0}],
+        "interaction": [{"materials": ["grain", "grain"], "restitution": 0.5, "friction": 0.5}],
+        "particle_type": [{"name": "large", "diameter": large, "material": "grain"},
+                          {"name": "small", "diameter": small, "material": "grain"}],
+        "particles": [
+            {"particle_type": "large", "positions": positions[is_large].tolist(),
+             "velocities": rng.normal(0, 0.5, (int(is_large.sum()), 3)).tolist()},
+            {"particle_type": "small", "positions": positions[~is_large].tolist(),
+             "velocities": rng.normal(0, 0.5, (int((~is_large).sum()), 3)).tolist()},
+        ],
+    }
+    if skin is not None:
+        raw["simulation"]["neighbor_skin"] = skin
+    return parse_case(raw)

@@ -8,40 +8,7 @@ from tdem.case import parse_case
 from tdem.engine.neighbors import INITIAL_PAIRS_PER_PARTICLE
 from tdem.simulation import Simulation
 from tdem.stepping_path import ALL_THREADS, ONE_THREAD
-from scenes import lattice_bed_case
-
-
-def random_binary_gas(n_small=600, n_large=12, small=0.005, large=0.02, box=0.12, seed=3, skin=None):
-    """Non-overlapping spheres of two sizes (ratio 4) at random in a box, random velocities."""
-    rng = np.random.default_rng(seed)
-    positions, diameters = [], []
-    for count, diameter in ((n_large, large), (n_small, small)):
-        placed = 0
-        while placed < count:
-            candidate = rng.uniform(-box / 2 + diameter, box / 2 - diameter, 3)
-            if all(np.linalg.norm(candidate - p) > 0.5 * (diameter + d) for p, d in zip(positions, diameters)):
-                positions.append(candidate)
-                diameters.append(diameter)
-                placed += 1
-    positions = np.asarray(positions)
-    is_large = np.asarray(diameters) == large
-    raw = {
-        "simulation": {"duration": 1.0, "gravity": [0, 0, 0], "domain_min": [-box, -box, -box],
-                       "domain_max": [box, box, box]},
-        "material": [{"name": "grain", "youngs_modulus": 1e8, "poisson_ratio": 0.3, "density": 2700.0}],
-        "interaction": [{"materials": ["grain", "grain"], "restitution": 0.5, "friction": 0.5}],
-        "particle_type": [{"name": "large", "diameter": large, "material": "grain"},
-                          {"name": "small", "diameter": small, "material": "grain"}],
-        "particles": [
-            {"particle_type": "large", "positions": positions[is_large].tolist(),
-             "velocities": rng.normal(0, 0.5, (int(is_large.sum()), 3)).tolist()},
-            {"particle_type": "small", "positions": positions[~is_large].tolist(),
-             "velocities": rng.normal(0, 0.5, (int((~is_large).sum()), 3)).tolist()},
-        ],
-    }
-    if skin is not None:
-        raw["simulation"]["neighbor_skin"] = skin
-    return parse_case(raw)
+from scenes import lattice_bed_case, random_binary_gas
 
 
 def brute_force_pairs(position, radius, skin):

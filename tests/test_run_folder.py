@@ -207,25 +207,33 @@ def same_snapshot(first: dict, second: dict) -> bool:
     return first == second
 
 
-def test_the_state_kept_on_the_device_gives_the_snapshot_of_its_time():
-    """What an unstable run ends with (tdem.checkpoint.KeptState): kept, then stepped on through
-    neighbour rebuilds, it gives bit for bit the snapshot taken when it was kept, and the
-    simulation's own state is untouched by reading it."""
-    from tdem.case import load_case
+@pytest.mark.parametrize("scene", ["a colliding gas", "a bed in a mesh box"])
+def test_the_state_kept_on_the_device_gives_the_snapshot_of_its_time(scene):
+    """What an unstable run ends with (tdem.checkpoint.KeptState): kept, then stepped on (the
+    gas through neighbour rebuilds, its spheres touching), it gives bit for bit the snapshot
+    taken when it was kept, and the simulation's own state is untouched by reading it. Kept
+    again (after rebuilds: the list's twins rewritten; the bed with no rebuild in between: they
+    are not), likewise; with a mesh, its contacts too."""
     from tdem.checkpoint import KeptState
     from tdem.simulation import Simulation
+    from scenes import lattice_bed_case, random_binary_gas
 
-    sim = Simulation(load_case(Path(__file__).parents[1] / CASE))  # 150 beads falling into a box
+    gas = scene.endswith("gas")
+    sim = Simulation(random_binary_gas(skin=2e-4) if gas else lattice_bed_case(columns=4, layers=5, walls="mesh"))
     sim.advance(500)
-    then, kept = sim.snapshot_data(), KeptState()
-    kept.keep(sim)
-    rebuilds = sim.neighbors.rebuilds
-    while sim.neighbors.rebuilds < rebuilds + 2:  # the beads fall through the skin: the list is rebuilt
-        sim.advance(500)
-    now = sim.snapshot_data()
-    assert not same_snapshot(now, then)
-    assert same_snapshot(kept.snapshot_data(sim), then)
-    assert same_snapshot(sim.snapshot_data(), now)
+    kept = KeptState()
+    for _ in range(2):
+        then, rebuilds = sim.snapshot_data(), sim.neighbors.rebuilds
+        assert len(then["extra"]["contact_pair_id"]) > 0
+        kept.keep(sim)
+        sim.advance(300)
+        while gas and sim.neighbors.rebuilds < rebuilds + 2:
+            sim.advance(10)
+        assert (sim.neighbors.rebuilds > rebuilds) == gas and ("mesh_contact_point" in then["extra"]) != gas
+        now = sim.snapshot_data()
+        assert not same_snapshot(now, then)
+        assert same_snapshot(kept.snapshot_data(sim), then)
+        assert same_snapshot(sim.snapshot_data(), now)
 
 
 @pytest.mark.skipif(os.name != "posix", reason="HDF5 file locking")

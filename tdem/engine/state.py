@@ -241,27 +241,38 @@ class FieldTwins:
         self.groups = tuple(groups)
         self.twins = tuple(new_field(field.dtype, field.shape, field.n if isinstance(field, ti.MatrixField) else 0)
                            for field in self.sources)
+        # the copy's counts: each group's most rows, then each field's rows, then its columns; one
+        # array kept for the engine's life (a launch with dozens of scalar arguments, or a NumPy
+        # array to convert, costs a quarter of a millisecond)
+        self.n_groups = max(self.groups) + 1
+        self.counts = ti.ndarray(ti.i32, self.n_groups + 2 * len(self.sources))
+        self.written = None  # what self.counts holds
 
     def copy(self, rows, columns):
         """Copy the first ``rows[k]`` rows (entries of the first axis) of field k into its twin, of
         a field of rows its first ``columns[k]`` columns."""
-        rows = np.ascontiguousarray(rows, dtype=np.int32)
-        most = np.zeros(max(self.groups) + 1, dtype=np.int32)
-        np.maximum.at(most, np.asarray(self.groups), rows)
-        self._copy(most, rows, np.ascontiguousarray(columns, dtype=np.int32))
+        most = np.zeros(self.n_groups, dtype=np.int32)
+        np.maximum.at(most, np.asarray(self.groups), np.asarray(rows, dtype=np.int32))
+        counts = np.concatenate([most, np.asarray(rows, dtype=np.int32), np.asarray(columns, dtype=np.int32)])
+        if self.written is None or not np.array_equal(counts, self.written):  # a settled bed: the same
+            self.counts.from_numpy(counts)
+            self.written = counts
+        self._copy(self.counts)
 
     @ti.kernel
-    def _copy(self, most_rows: ti.types.ndarray(), rows: ti.types.ndarray(), columns: ti.types.ndarray()):
+    def _copy(self, counts: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+        n_groups, n_fields = ti.static(self.n_groups, len(self.sources))
         for group in ti.static(sorted(set(self.groups))):
-            for row in range(most_rows[group]):
-                for k in ti.static(range(len(self.sources))):
+            ti.loop_config(serialize=True)  # inline, as fast as the thread pool's wake-up here
+            for row in range(counts[group]):
+                for k in ti.static(range(n_fields)):
                     if ti.static(self.groups[k] == group):
                         source, twin = ti.static(self.sources[k], self.twins[k])
-                        if row < rows[k]:
+                        if row < counts[n_groups + k]:
                             if ti.static(len(source.shape) == 1):
                                 twin[row] = source[row]
                             else:
-                                for column in range(columns[k]):
+                                for column in range(counts[n_groups + n_fields + k]):
                                     twin[row, column] = source[row, column]
 
 
