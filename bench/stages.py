@@ -7,8 +7,8 @@ launch) by difference — beside LAMMPS' section table (Pair / Modify) of the sa
     python bench/stages.py --scene e --rounds 12        # the settled random bed
     python bench/stages.py --scene a --rounds 12        # the fcc bed
 
-Each stage is timed ``--rounds`` times in turn (``--steps`` each) and its fastest round kept:
-the shared host only ever adds time. Prints ns per particle-step and the bed's neighbour-list
+Each stage is timed ``--rounds`` times (``--steps`` each; the whole steps first, then the two
+stages in turn) and its fastest round kept: the shared host only ever adds time. Prints ns per particle-step and the bed's neighbour-list
 entries and touching pairs per sphere.
 """
 import argparse
@@ -75,13 +75,17 @@ def main():
     stages = {"whole step": lambda: sim.advance(args.steps),
               "owned pairs": lambda: force_stage(n, args.steps, OWNED, pairs, triangles),
               "gather (mirrored pairs, plane walls)": lambda: force_stage(n, args.steps, GATHER, pairs, triangles)}
-    best = {name: float("inf") for name in stages}
-    for _ in range(args.rounds):
-        for name, action in stages.items():
-            best[name] = min(best[name], ns_per_particle_step(action))
+    # the whole steps first: the stages alone, repeated, wind the springs and pile up the forces
+    # of a bed that does not move, so no step may follow them
+    best = {name: min(ns_per_particle_step(action) for _ in range(args.rounds)) for name, action in stages.items()
+            if name == "whole step"}
     start = neighbors.start.to_numpy()[: n + 1]
     owned = int(start[n] - neighbors.lower.to_numpy()[:n].sum())
     touching = int((neighbors.pairs.result.to_numpy()[:owned, -1] > 0).sum())
+    for _ in range(args.rounds):
+        for name, action in stages.items():
+            if name != "whole step":
+                best[name] = min(best.get(name, float("inf")), ns_per_particle_step(action))
     print(f"scene {args.scene}: {n} spheres, {start[n] / n:.1f} list entries and {2 * touching / n:.2f} touching "
           f"pairs a sphere; fastest of {args.rounds} rounds of {args.steps} steps, one thread, ns per particle-step:")
     for name, ns in best.items():
