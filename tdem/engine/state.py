@@ -110,6 +110,7 @@ class StateKernels:
         state = ti.static(self.engine.state)
         planes = ti.static(self.engine.planes)
         energy, deepest, slow, fastest_squared, behind = 0.0, 0.0, 0.0, 0.0, 0.0
+        ti.loop_config(serialize=True)  # inline: the thread pool's wake-up costs more than it gains
         for i in range(n):
             speed_squared = state.velocity[i].norm_sqr()
             energy += (0.5 / state.inverse_mass[i] * speed_squared
