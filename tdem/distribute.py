@@ -46,9 +46,9 @@ class ClusterConfigError(ValueError):
 
 @dataclass(frozen=True)
 class ClusterSpec:
-    """Where a study's runs go: ``workers`` local processes (None: as many as fit the cores),
-    each run on ``threads_per_run`` Taichi threads (None: 1 on a cluster, every core when
-    there is one worker); or a running ``scheduler`` (tcp://host:port); or a batch ``cluster``
+    """Where a study's runs go: ``workers`` local processes (None: as many as fit the CPUs this
+    process may use), each run on ``threads_per_run`` Taichi threads (None: 1 on a cluster,
+    every usable CPU when there is one worker); or a running ``scheduler`` (tcp://host:port); or a batch ``cluster``
     (``slurm``/``pbs``) set up by ``cluster_config`` (a TOML file)."""
 
     workers: int | None = None
@@ -83,7 +83,7 @@ class ClusterSpec:
 
     @property
     def run_threads(self) -> int | None:
-        """Taichi threads of each run (None: every core)."""
+        """Taichi threads of each run (None: every CPU this process may use)."""
         if self.threads_per_run is not None:
             return self.threads_per_run
         return None if self.in_process else 1

@@ -22,7 +22,7 @@ at once, until the next trial. (A single short launch is no evidence: waking the
 cost it a fifth of its time on an idle machine.)
 
 ``--threads 1`` forces one thread, ``--threads N`` (N ≥ 2) forces N threads; only the default
-(every core, no ``--threads``) chooses.
+(the CPUs the process may use, no ``--threads``) chooses.
 """
 from __future__ import annotations
 

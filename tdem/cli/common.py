@@ -59,9 +59,9 @@ def cluster_arguments(sub):
     group = sub.add_argument_group("where the runs go (Dask; see docs/guide/beyond-one-machine.md)")
     group.add_argument("--workers", type=at_least_one, default=None, metavar="N",
                        help="local worker processes, one run each at a time (default: as many as fit the "
-                       "cores with --threads-per-run; 1: the runs one after another in this process)")
+                       "usable CPUs with --threads-per-run; 1: the runs one after another in this process)")
     group.add_argument("--threads-per-run", "--threads", dest="threads_per_run", type=at_least_one, default=None,
-                       metavar="T", help="Taichi threads of each run (default 1; every core with --workers 1)")
+                       metavar="T", help="Taichi threads of each run (default 1; every usable CPU with --workers 1)")
     group.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="a running Dask scheduler and its workers")
     group.add_argument("--cluster", choices=("slurm", "pbs"), help="start the workers as batch jobs (dask-jobqueue)")
     group.add_argument("--cluster-config", metavar="FILE",

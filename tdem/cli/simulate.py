@@ -18,8 +18,8 @@ def add_command(commands):
                           "with `tdem import liggghts`) instead of the case's [[particles]] and [[insertion]]")
     simulate.add_argument("--out", metavar="DIR", help="run folder (default runs/<case>-<time>)")
     simulate.add_argument("--threads", type=at_least_one, default=None, metavar="N",
-                          help="CPU threads, forced (default: every core, stepping on one or on all of them, "
-                          "whichever measures faster)")
+                          help="CPU threads, forced (default: the CPUs this process may use, stepping on one or "
+                          "on all of them, whichever measures faster)")
     simulate.add_argument("--arch", choices=("cpu", "gpu"), default="cpu", help="Taichi backend")
     simulate.add_argument("--quiet", action="store_true", help="no progress lines")
     simulate.add_argument("--no-analysis", action="store_true",
