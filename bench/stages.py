@@ -37,7 +37,7 @@ def main():
     init_taichi(threads=1)
     import compare_liggghts
 
-    from tdem.engine.neighbors import NeighborArrays
+    from tdem.engine.neighbors import neighbor_arrays
     from tdem.simulation import Simulation
     from tdem.taichi_api import ti
 
@@ -52,9 +52,7 @@ def main():
     def force_stage(n: ti.i32, repeats: ti.i32, stage: ti.template(), pairs: ti.template(),
                     triangle_index: ti.template()):
         state, rows, scalars = ti.static(engine.state, engine.rows, engine.scalars)
-        arrays = ti.static(NeighborArrays(rows.start, rows.count, rows.lower, rows.owned_start, pairs.index,
-                                          pairs.history, pairs.mirror, pairs.result, rows.plane_mask,
-                                          rows.triangle_start, rows.triangle_count, triangle_index))
+        arrays = ti.static(neighbor_arrays(rows, pairs, triangle_index))
         ti.loop_config(serialize=True)
         for _ in range(repeats):
             for p in range(n):
@@ -81,7 +79,8 @@ def main():
             if name == "whole step"}
     start = neighbors.start.to_numpy()[: n + 1]
     owned = int(start[n] - neighbors.lower.to_numpy()[:n].sum())
-    touching = int((neighbors.pairs.result.to_numpy()[:owned, -1] > 0).sum())
+    live = neighbors.pairs.live.to_numpy()[:owned] > 0  # the other pairs' results are stale
+    touching = int((live & (neighbors.pairs.result.to_numpy()[:owned, -1] > 0)).sum())
     for _ in range(args.rounds):
         for name, action in stages.items():
             if name != "whole step":

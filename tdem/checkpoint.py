@@ -109,6 +109,7 @@ def restore(sim, snapshot: dict):
         saved_history = _saved_history(sim, snapshot, "contact")[by_key][found]
         history[position[owned]] = np.where(match[owned, None], saved_history[owned], 0.0)
         sim.neighbors.pairs.history.from_numpy(history)
+        sim.neighbors.pairs.live.fill(1)  # histories written: the next force pass clears what is apart
     for stream, saved in zip(sim.inserter.streams if sim.inserter else [], resume["streams"]):
         stream.inserted, stream.deficit, stream.skipped = saved["inserted"], saved["deficit"], saved.get("skipped", 0)
         stream.retry_after, stream.failed_attempts = saved["retry_after"], saved["failed_attempts"]

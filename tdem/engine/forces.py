@@ -159,7 +159,6 @@ class ForceFunctions:
             separation = position_i - state.position[j]
             radius_sum = radius_i + radius_j
             distance_squared = separation.norm_sqr()
-            new_history = ti.Vector([0.0] * self.history_size, dt=f64)
             interacting = radius_sum
             if ti.static(self.cohesive):  # cohesion reaches beyond contact
                 interacting = radius_sum + scalars.reach
@@ -180,6 +179,8 @@ class ForceFunctions:
                     angular_velocity_i - angular_velocity_j,
                     self.parameters(tables.type, type_i, state.particle_type[j]),
                     neighbors.pair_history[owned + entry], time_step)
+                neighbors.pair_history[owned + entry] = new_history
+                neighbors.pair_live[owned + entry] = ti.u8(1)
                 lever_cross_force = normal.cross(tangential_force)
                 force += force_on_i
                 torque -= lever_i * lever_cross_force
@@ -190,12 +191,9 @@ class ForceFunctions:
                     other_torque -= rolling_torque
                 neighbors.pair_result[owned + entry] = ti.Vector([force_on_i[0], force_on_i[1], force_on_i[2],
                                                 other_torque[0], other_torque[1], other_torque[2], overlap])
-            else:
-                if ti.static(self.cohesive):  # pass two adds every entry
-                    neighbors.pair_result[owned + entry] = ti.Vector([0.0] * PAIR_RESULT_SIZE, dt=f64)
-                else:  # apart: only the overlap is read
-                    neighbors.pair_result[owned + entry][PAIR_RESULT_SIZE - 1] = 0.0
-            neighbors.pair_history[owned + entry] = new_history
+            elif neighbors.pair_live[owned + entry]:  # apart since the last pass: its spring goes
+                neighbors.pair_history[owned + entry] = ti.Vector([0.0] * self.history_size, dt=f64)
+                neighbors.pair_live[owned + entry] = ti.u8(0)
         state.force[i] = force
         state.torque[i] = torque
         state.overlap_ratio[i] = worst_overlap
@@ -217,16 +215,14 @@ class ForceFunctions:
         first = neighbors.start[p]
         owned_start = neighbors.owned_start[p]
         for entry in range(first, first + neighbors.lower[p]):
-            result = neighbors.pair_result[neighbors.pair_mirror[entry - owned_start]]
-            overlap = result[PAIR_RESULT_SIZE - 1]
-            if ti.static(self.cohesive):  # cohesion: a pair apart may pull (its entry holds 0 if not)
-                force -= ti.Vector([result[0], result[1], result[2]])
-                torque += ti.Vector([result[3], result[4], result[5]])
-                worst_overlap = ti.max(worst_overlap, overlap)
-            elif overlap > 0.0:
-                force -= ti.Vector([result[0], result[1], result[2]])
-                torque += ti.Vector([result[3], result[4], result[5]])
-                worst_overlap = ti.max(worst_overlap, overlap)
+            owned_position = neighbors.pair_mirror[entry - owned_start]
+            if neighbors.pair_live[owned_position]:  # pass one wrote a result (else the pair is apart)
+                result = neighbors.pair_result[owned_position]
+                overlap = result[PAIR_RESULT_SIZE - 1]
+                if ti.static(self.cohesive) or overlap > 0.0:  # cohesion: a pair apart within reach pulls
+                    force -= ti.Vector([result[0], result[1], result[2]])
+                    torque += ti.Vector([result[3], result[4], result[5]])
+                    worst_overlap = ti.max(worst_overlap, overlap)
         reach = scalars.reach
         near = neighbors.plane_mask[p]  # the planes within reach until the next rebuild
         for wall in range(scalars.n_planes):

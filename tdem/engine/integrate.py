@@ -30,7 +30,7 @@ from collections import namedtuple
 from ..taichi_api import ti
 
 from .forces import MOVED_TOO_FAR
-from .neighbors import NeighborArrays
+from .neighbors import neighbor_arrays
 from .views import new_field
 
 f64 = ti.f64
@@ -151,10 +151,7 @@ class StepKernels:
           the module's docstring).
         """
         state, rows, scalars = ti.static(self.engine.state, self.engine.rows, self.engine.scalars)
-        neighbors = ti.static(NeighborArrays(rows.start, rows.count, rows.lower, rows.owned_start, pairs.index,
-                                             pairs.history, pairs.mirror, pairs.result, rows.plane_mask,
-                                             rows.triangle_start,
-                                             rows.triangle_count, triangle_index))
+        neighbors = ti.static(neighbor_arrays(rows, pairs, triangle_index))
         planes, triangles = ti.static(self.engine.planes, self.engine.triangles)
         tables, flags = ti.static(self.engine.tables, self.engine.flags)
         result = 0

@@ -40,7 +40,17 @@ PLANE_MASK_LAST_BIT = 30
 # What the force pass reads of the list.
 NeighborArrays = namedtuple("NeighborArrays", (
     "start", "count", "lower", "owned_start", "pair_index", "pair_history", "pair_mirror", "pair_result",
-    "plane_mask", "triangle_start", "triangle_count", "triangle_index"))
+    "pair_live", "plane_mask", "triangle_start", "triangle_count", "triangle_index"))
+
+
+def neighbor_arrays(rows, pairs, triangle_index) -> NeighborArrays:
+    """What the force pass reads, from an engine's ``rows``, a :class:`PairList` and the
+    candidate triangles' entries (call inside ``ti.static`` in a kernel)."""
+    return NeighborArrays(rows.start, rows.count, rows.lower, rows.owned_start, pairs.index, pairs.history,
+                          pairs.mirror, pairs.result, pairs.live, rows.plane_mask, rows.triangle_start,
+                          rows.triangle_count, triangle_index)
+
+
 # The list's per-particle rows and the rebuild's own fields (an engine's ``rows``).
 RowFields = namedtuple("RowFields", (
     "start", "count", "lower", "owned_count", "owned_start", "old_start", "old_count", "old_lower", "old_owned_start",
@@ -68,8 +78,11 @@ class PairList:
     each entry; for the owned part of each row (the neighbours with larger ids), at its owned
     position ``owned_start[p] + k``, the pair's tangential history (m) and, after pass one of a
     force pass, what the other particle takes from it: ``result`` = (force on the owner, N;
-    contact torque on the other particle, N·m; overlap, m, 0 when apart), one 7-vector so that
-    one memory access brings it; for the other part (neighbours with smaller ids), at
+    contact torque on the other particle, N·m; overlap, m), one 7-vector so that one memory
+    access brings it, and ``live``: 1 where pass one wrote a result (the pair interacts), 0 where
+    the pair was apart at the last force pass, its history cleared then and its result not to be
+    read (a settled bed's list holds three or four times more pairs than contacts: those cost a
+    one-byte read, no write); a rebuild sets every pair live; for the other part (neighbours with smaller ids), at
     ``start[p] − owned_start[p] + k``, ``mirror``: the owned position of the same pair in the
     owner's row. A new, larger PairList replaces a full one (kernels recompile)."""
 
@@ -82,6 +95,7 @@ class PairList:
         buffer_size = pairs if force_buffers else 1
         self.mirror = new_field(ti.i32, buffer_size)
         self.result = new_field(f64, buffer_size, PAIR_RESULT_SIZE)
+        self.live = new_field(ti.u8, buffer_size)
 
 
 def cell_grid(domain_min, domain_max, max_radius: float, skin: float):
@@ -301,6 +315,7 @@ class NeighborKernels:
                             carried = old_history[old_owned + m]
                             break
                     history[owned + k] = carried
+                    pairs.live[owned + k] = ti.u8(1)  # the next force pass clears what is apart
             else:
                 rows.count[s] = found
                 rows.lower[s] = below
