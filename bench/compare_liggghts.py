@@ -26,7 +26,10 @@ only sags elastically by ~1e-7 m in the warm-up; no dumps in any code):
      3.7 contacts a sphere among spheres (a frictional random packing, its surface included; the
      fcc bed has 12), 12.6 neighbour-list entries; every code starts from the same centres at rest.
      The only scene run in LAMMPS too: ``pair_style gran/hertz/history`` with ``fix wall/gran
-     hertz/history`` (Kn, Kt from the same E and nu, see lammps_coefficients)
+     hertz/history`` (Kn, Kt from the same E and nu, see lammps_coefficients), and in the pair
+     floor (``--peers pair-floor``, one thread): bench/pair_floor.c, tdem's contact arithmetic
+     over the same half neighbour list in plain C, one pass, each pair's force added to both
+     particles as LAMMPS does, no walls and no integration: the least a step's pairs cost here
   d  the first 0.5 s of Model F (cases/model_F.toml, shipped settings: insertion, ramp,
      disruptors, container); --sizes does not apply; run 1 step as warm-up, then the rest;
      ns per particle-step uses the particle count at the end of the run (each code's own)
@@ -34,6 +37,7 @@ only sags elastically by ~1e-7 m in the warm-up; no dumps in any code):
     python bench/compare_liggghts.py                                   # defaults (~15 min)
     python bench/compare_liggghts.py --scenes a --sizes 10000 --threads 1 2 --repeats 3
     python bench/compare_liggghts.py --scenes e --steps 5000 --repeats 5          # against LAMMPS
+    python bench/compare_liggghts.py --scenes e --peers lammps pair-floor --threads 1 --repeats 5
     python bench/compare_liggghts.py --scenes a b c d --sizes 2000 --steps 200 --repeats 1  # smoke
 
 LIGGGHTS and LAMMPS are installed with apt-get (packages ``liggghts``, ``lammps``) when missing.
@@ -65,8 +69,13 @@ MODEL_F_DURATION = 0.5  # s
 DIAMETER = 0.01  # m, the small / monosized spheres
 SIZE_RATIO = 4
 LARGE_SPACING = 1.25  # binary bed: large centres every LARGE_SPACING * D in x, y and z
-PEER_COMMANDS = {"liggghts": "liggghts", "lammps": "lmp"}  # Debian's packages liggghts and lammps
-PEER_NAMES = {"liggghts": "LIGGGHTS 3.8", "lammps": "LAMMPS gran/hertz/history"}
+# Debian's packages liggghts, lammps and gcc (the last compiles the pair floor)
+PEER_COMMANDS = {"liggghts": "liggghts", "lammps": "lmp", "pair-floor": "gcc"}
+PEER_PACKAGES = {"liggghts": "liggghts", "lammps": "lammps", "pair-floor": "gcc"}
+PEER_NAMES = {"liggghts": "LIGGGHTS 3.8", "lammps": "LAMMPS gran/hertz/history",
+              "pair-floor": "the pairs alone in C (one pass, gcc -O2)"}
+PAIR_FLOOR_SOURCE = ROOT / "bench" / "pair_floor.c"
+PAIR_FLOOR_RE = re.compile(r"(\d+) particles, .* (\d+) steps: ([0-9.]+) s")
 LOOP_RE = re.compile(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms")
 
 
@@ -368,6 +377,57 @@ def run_peer(peer: str, deck: Path, ranks: int) -> dict:
             "wall_s": wall}
 
 
+def write_pair_floor(scene: str, case, steps: int, folder: Path) -> Path:
+    """The pair floor of scene e in ``folder``: pair_floor.c compiled, and ``bed.bin`` as it
+    reads it — n, pairs (i32); R* (m), 4/3 E* (Pa), 8 G* (Pa), the normal and tangential damping
+    factors, friction, time step (s), radius (m) (f64); centres (n x 3 f64, m); the half list
+    within d + skin (row starts, n + 1 i32; neighbours with larger index, i32, each row sorted).
+    ``steps``: the timed steps (the program's own timer)."""
+    from scipy.spatial import cKDTree
+
+    from tdem.scene import build_scene
+
+    if scene != "e":
+        raise ValueError("the pair floor runs scene e only")
+    folder.mkdir(parents=True, exist_ok=True)
+    program = folder / "pair_floor"
+    subprocess.run(["gcc", "-O2", "-o", str(program), str(PAIR_FLOOR_SOURCE), "-lm"], check=True)
+    coefficients = lammps_coefficients(case)
+    reach = DIAMETER + coefficients["skin"]  # m: the list's cut-off
+    positions = np.asarray(case.particles[0].positions, dtype=float)
+    cells = np.floor((positions - positions.min(axis=0)) / reach).astype(int)
+    positions = positions[np.lexsort((cells[:, 0], cells[:, 1], cells[:, 2]))]  # cell order, as tdem and LAMMPS keep
+    radius = 0.5 * DIAMETER
+    pairs = cKDTree(positions).query_pairs(reach, output_type="ndarray")
+    pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+    first = np.searchsorted(pairs[:, 0], np.arange(len(positions) + 1)).astype(np.int32)
+    grain, _ = _materials()
+    mass = grain.density * math.pi / 6 * DIAMETER ** 3
+    # tdem's damping factors: F_n = k_n(δ) δ − c_n (R* δ)^¼ v_n, c_n = −2 √(5/6) β √(2 E* m*) (c_t: 8 G*)
+    beta = coefficients["beta"]
+    damping = lambda modulus: -2 * math.sqrt(5 / 6) * beta * math.sqrt(modulus * mass / 2)  # noqa: E731
+    header = np.array([radius / 2, coefficients["Kn"], coefficients["Kt"], damping(1.5 * coefficients["Kn"]),
+                       damping(coefficients["Kt"]), coefficients["friction"], coefficients["time_step"], radius])
+    with open(folder / "bed.bin", "wb") as out:
+        np.array([len(positions), len(pairs)], np.int32).tofile(out)
+        header.tofile(out)
+        np.ascontiguousarray(positions).tofile(out)
+        first.tofile(out)
+        np.ascontiguousarray(pairs[:, 1], np.int32).tofile(out)
+    (folder / "steps").write_text(str(steps))
+    return program
+
+
+def run_pair_floor(program: Path) -> dict:
+    """The pair floor's timed steps (its own timer) and the process's wall time."""
+    start = time.perf_counter()
+    done = subprocess.run([str(program), "bed.bin", (program.parent / "steps").read_text()], cwd=program.parent,
+                          capture_output=True, text=True, check=True)
+    wall = time.perf_counter() - start
+    particles, steps, seconds = PAIR_FLOOR_RE.search(done.stdout).groups()
+    return {"loop_s": float(seconds), "steps": int(steps), "particles": int(particles), "procs": 1, "wall_s": wall}
+
+
 # ----------------------------------------------------------------------------- LAMMPS side
 def lammps_coefficients(case) -> dict:
     """LAMMPS' ``gran/hertz/history`` coefficients for the case's one material and pair law
@@ -397,7 +457,7 @@ def lammps_coefficients(case) -> dict:
     damping = -2 * math.sqrt(5 / 6) * beta * math.sqrt(stiffness_n * m_eff)  # Hertz-Mindlin's, N s/m
     gamma_n = damping / (m_eff * math.sqrt(r_eff * overlap))
     return {"Kn": 4 / 3 * effective_modulus, "Kt": 8 * effective_shear, "gamma_n": gamma_n,
-            "gamma_t": 0.5 * gamma_n, "friction": pair.friction, "time_step": float(scene.step.time_step),
+            "gamma_t": 0.5 * gamma_n, "friction": pair.friction, "beta": beta, "time_step": float(scene.step.time_step),
             "skin": float(scene.skin)}
 
 
@@ -480,7 +540,8 @@ def main():
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2],
                         help="tdem threads = the peers' MPI ranks (1 = one process, N = mpirun -np N)")
     parser.add_argument("--peers", nargs="+", default=["liggghts", "lammps"], choices=list(PEER_COMMANDS),
-                        help="the codes to compare with (LAMMPS on scene e only)")
+                        help="the codes to compare with (LAMMPS and the pair floor on scene e only, the pair "
+                        "floor on one thread)")
     parser.add_argument("--repeats", type=int, default=3, help="alternating rounds per configuration (median)")
     parser.add_argument("--steps", type=int, default=STEPS, help=f"timed steps after {WARMUP_STEPS} warm-up "
                         "steps (scenes a-c, e; scene d runs its 0.5 s)")
@@ -493,7 +554,7 @@ def main():
         return
 
     for peer in args.peers:
-        ensure_peer(PEER_COMMANDS[peer], peer, need_mpirun=max(args.threads) > 1)
+        ensure_peer(PEER_COMMANDS[peer], PEER_PACKAGES[peer], need_mpirun=max(args.threads) > 1 and peer != "pair-floor")
     work = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="tdem_vs_peers_"))
     load = os.getloadavg()[0]
     print(f"# tdem vs {', '.join(PEER_NAMES[peer] for peer in args.peers)}: {os.cpu_count()} cores, load average "
@@ -505,7 +566,7 @@ def main():
     rows = []
     names = {"a": "a: fcc bed, plane walls", "b": "b: fcc bed, mesh box", "c": "c: binary bed 1:4",
              "d": "d: Model F, first 0.5 s", "e": "e: settled random bed, plane walls"}
-    writers = {"liggghts": write_liggghts, "lammps": write_lammps}
+    writers = {"liggghts": write_liggghts, "lammps": write_lammps, "pair-floor": write_pair_floor}
     for scene, size in configs:
         if scene == "e":  # the bed is poured once (cached), before any timing
             settle_random_bed(size)
@@ -513,11 +574,13 @@ def main():
         peers = [peer for peer in args.peers if peer == "liggghts" or scene == "e"]
         decks = {peer: writers[peer](scene, case, args.steps, work / f"{scene}_{size}_{peer}") for peer in peers}
         for threads in args.threads:
-            runs = {code: [] for code in ["tdem", *peers]}
+            peers_here = [peer for peer in peers if peer != "pair-floor" or threads == 1]
+            runs = {code: [] for code in ["tdem", *peers_here]}
             for repeat in range(args.repeats):  # tdem, then each peer, round after round
                 runs["tdem"].append(run_tdem(scene, size, threads, args.steps))
-                for peer in peers:
-                    runs[peer].append(run_peer(peer, decks[peer], threads))
+                for peer in peers_here:
+                    runs[peer].append(run_pair_floor(decks[peer]) if peer == "pair-floor"
+                                      else run_peer(peer, decks[peer], threads))
                 print(f"  {scene} n={runs['tdem'][-1]['particles']} threads/ranks={threads} #{repeat + 1}: "
                       + ", ".join(f"{code} loop {runs[code][-1]['loop_s']:.3f} s (wall {runs[code][-1]['wall_s']:.1f} s)"
                                   for code in runs) + f", load {os.getloadavg()[0]:.2f}", flush=True)
@@ -525,7 +588,7 @@ def main():
             steps, total = tdem_runs[0]["steps"], tdem_runs[0]["steps"] + tdem_runs[0]["warmup"]
             t_n, t_loop, t_wall = (_median(tdem_runs, key) for key in ("particles", "loop_s", "wall_s"))
             label = f"{threads} (tdem serial path)" if any(run["serial"] for run in tdem_runs) else threads
-            for peer in peers:
+            for peer in peers_here:
                 p_n, p_loop, p_wall = (_median(runs[peer], key) for key in ("particles", "loop_s", "wall_s"))
                 assert runs[peer][0]["steps"] == steps, (peer, runs[peer][0]["steps"], steps)
                 t_ns, p_ns = _ns(t_loop, t_n, steps), _ns(p_loop, p_n, steps)

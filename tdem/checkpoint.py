@@ -13,15 +13,14 @@ def snapshot_data(sim) -> dict:
     histories (for resuming) as extra datasets."""
     data = sim.state.to_numpy()
     order = np.argsort(data["particle_id"], kind="stable")
-    owner, neighbour, history = sim.neighbors.pairs_numpy(sim.state.count)
+    owner, neighbour, history = sim.neighbors.owned_pairs_numpy(sim.state.count)  # each pair once
     ids = data["particle_id"]
-    keep = ids[owner] < ids[neighbour]  # each pair once
-    in_contact = np.any(history[keep] != 0.0, axis=1)
-    pair_ids = np.stack([ids[owner][keep], ids[neighbour][keep]], axis=1)[in_contact]
+    in_contact = np.any(history != 0.0, axis=1)
+    pair_ids = np.stack([ids[owner], ids[neighbour]], axis=1)[in_contact]
     wall_history = sim.state.wall_history.to_numpy()[: sim.state.count, : sim.scene.n_plane_walls]
     extra = {
         "contact_pair_id": pair_ids.astype(np.int64).reshape(-1, 2),
-        **_history_datasets(sim, "contact", history[keep][in_contact].reshape(-1, sim.slots.history_size)),
+        **_history_datasets(sim, "contact", history[in_contact].reshape(-1, sim.slots.history_size)),
         **_history_datasets(sim, "wall", wall_history[order]),
         "force": data["force"][order],
         "torque": data["torque"][order],
@@ -150,7 +149,7 @@ class KeptState:
                        "particle_id", "overlap_ratio", "wall_history")
     MESH_FIELDS = ("mesh_triangle", "mesh_point", "mesh_history")  # with a mesh only
     # what changes only when the neighbour list is rebuilt
-    LIST_PLACES = ("neighbors.start", "neighbors.lower", "rows.owned_start", "pairs.index", "pairs.mirror")
+    LIST_PLACES = ("neighbors.start", "neighbors.lower", "rows.owned_start", "pairs.index")
 
     @classmethod
     def _fields(cls, sim) -> dict:
@@ -160,7 +159,7 @@ class KeptState:
         fields = {f"state.{name}": getattr(sim.state, name) for name in names}
         fields.update({"neighbors.start": neighbors.start, "neighbors.lower": neighbors.lower,
                        "rows.owned_start": neighbors.rows.owned_start, "pairs.index": neighbors.pairs.index,
-                       "pairs.history": neighbors.pairs.history, "pairs.mirror": neighbors.pairs.mirror})
+                       "pairs.history": neighbors.pairs.history})
         return fields
 
     def keep(self, sim):
@@ -171,8 +170,8 @@ class KeptState:
         entries = int(neighbors.start[count])  # the list's entries, and the pairs' owned histories
         owned = int(neighbors.rows.owned_start[count])
         used = {"neighbors.start": count + 1, "rows.owned_start": count + 1, "pairs.index": entries,
-                "pairs.mirror": entries, "pairs.history": owned}
-        group = {"pairs.index": 1, "pairs.mirror": 1, "pairs.history": 2}  # else 0: a row a particle
+                "pairs.history": owned}
+        group = {"pairs.index": 1, "pairs.history": 2}  # else 0: a row a particle
         twins = twins_of(sim.engine, tuple(fields.values()),  # another set when the pairs have grown
                          tuple(group.get(place, 0) for place in fields))
         list_kept = twins is self.twins and self.rebuilds == neighbors.rebuilds

@@ -594,21 +594,35 @@ class NeighborList:
             engine.triangle_index = new_field(ti.i32, int(triangle_entries * GROWTH_FACTOR))
             self.grown += 1
 
-    def owned_positions(self, n: int):
-        """For every entry of the current list (memory order): the row's particle, and the
-        position of the pair's history (the owned part's own, the other part's through its
-        mirror), as NumPy arrays."""
+    def _entries(self, n: int):
+        """For every entry of the current list (memory order): the row's particle, its place in
+        the row, the row's owned start, whether it is in the row's lower part, and (for the
+        owned part) the pair's owned position, as NumPy arrays."""
         start = self.start.to_numpy()[: n + 1]
         total = int(start[-1])
         row = np.repeat(np.arange(n), np.diff(start))
         within = np.arange(total) - start[row]  # the entry's place in its row
         lower = self.lower.to_numpy()[:n][row]
         owned_start = self.rows.owned_start.to_numpy()[:n][row]
-        in_lower_part = within < lower
-        position = owned_start + within - lower
+        return row, within, owned_start, within < lower, owned_start + within - lower
+
+    def owned_positions(self, n: int):
+        """For every entry of the current list (memory order): the row's particle, and the
+        position of the pair's history (the owned part's own, the other part's through its
+        mirror), as NumPy arrays."""
+        row, within, owned_start, in_lower_part, position = self._entries(n)
+        start = self.start.to_numpy()[row]
         mirror = self.pairs.mirror.to_numpy()
-        position[in_lower_part] = mirror[(start[row] - owned_start + within)[in_lower_part]]
+        position[in_lower_part] = mirror[(start - owned_start + within)[in_lower_part]]
         return row, position, ~in_lower_part
+
+    def owned_pairs_numpy(self, n: int):
+        """(owner, neighbour, the pair's tangential history) of every pair once, from its
+        owner's row (the neighbours with larger ids), in memory order; reads no mirror."""
+        row, _, _, in_lower_part, position = self._entries(n)
+        owned = ~in_lower_part
+        return (row[owned], self.pairs.index.to_numpy()[: len(row)][owned],
+                self.pairs.history.to_numpy()[position[owned]])
 
     def pairs_numpy(self, n: int):
         """(row's particle, neighbour, the pair's tangential history) for every entry of the

@@ -2,10 +2,10 @@
  * (Hertz-Mindlin, tangential history rotated onto the tangent plane with its length kept,
  * Coulomb cap, LIGGGHTS' damping) over a half neighbour list, one pass, each pair's force added
  * to both particles at once (Newton's third law, as LAMMPS' gran/hertz/history does), in plain C.
- * Not tdem: bench/pair_floor.py writes the bed and the list, compiles this with gcc -O2 and
- * reads the timing it prints.
+ * Not tdem: bench/compare_liggghts.py (--peers pair-floor) writes the bed and the list, compiles this
+ * with gcc -O2 and reads the timing it prints.
  *
- * usage: pair_loop BED_FILE STEPS   (BED_FILE: see pair_floor.py's write_bed)
+ * usage: pair_floor BED_FILE STEPS   (BED_FILE: see compare_liggghts.py: write_pair_floor)
  */
 #include <math.h>
 #include <stdint.h>
