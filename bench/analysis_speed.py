@@ -27,7 +27,7 @@ def time_stages(run_dir: Path) -> dict[str, float]:
     from tdem.analysis.analyze import default_tessellation_domain
     from tdem.analysis.rdf import type_rdfs
     from tdem.analysis.regions import default_control_region
-    from tdem.analysis.runfile import read_run
+    from tdem.io.packing import read_run
     from tdem.analysis.voronoi import local_packing_density
 
     seconds = {}
@@ -67,7 +67,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as scratch:
         run_dir = write_bed_run(Path(args.out or scratch) / "bed", args.particles)
-        from tdem.analysis.runfile import read_run
+        from tdem.io.packing import read_run
         print(f"{read_run(run_dir).packing.n} spheres in {run_dir}")
         if args.stages:
             for stage, value in time_stages(run_dir).items():

@@ -81,9 +81,9 @@ LOOP_RE = re.compile(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps
 
 # ----------------------------------------------------------------------------- scenes
 def _materials():
-    from tdem.verification import Material
+    from tdem.study.verification import ElasticMaterial
 
-    grain = Material(6e10, 0.25, 2500.0)
+    grain = ElasticMaterial(6e10, 0.25, 2500.0)
     return grain, grain
 
 
@@ -109,7 +109,7 @@ def _fcc_shape(size: int) -> tuple[int, int]:
 def _binary_case(size: int):
     """The fcc bed of small spheres with large (SIZE_RATIO x) spheres embedded (see the docstring)."""
     from tdem.case import parse_case
-    from tdem.verification import case_dict, material_entry
+    from tdem.study.verification import case_dict, material_entry
 
     grain, wall = _materials()
     d, big = DIAMETER, SIZE_RATIO * DIAMETER
@@ -197,7 +197,7 @@ def _random_bed_box(size: int) -> tuple[int, float]:
 def _box_case(positions, width: float, stiffness_scale: float = 1.0, name: str = "random_bed"):
     """Spheres of DIAMETER at ``positions`` in a box of five plane walls, ``width`` wide (m)."""
     from tdem.case import parse_case
-    from tdem.verification import case_dict, material_entry
+    from tdem.study.verification import case_dict, material_entry
 
     grain, wall = _materials()
     d = DIAMETER
@@ -225,7 +225,7 @@ def settle_random_bed(size: int) -> np.ndarray:
     cached = RANDOM_BED_CACHE / f"random_bed_{size}.npy"
     if cached.exists():
         return np.load(cached)
-    from tdem.simulation import Simulation
+    from tdem.run.simulation import Simulation
 
     columns, width = _random_bed_box(size)
     spacing = RANDOM_BED_SPACING * DIAMETER
@@ -278,10 +278,10 @@ def schedule(scene: str, case, steps: int) -> tuple[int, int]:
 
 # ----------------------------------------------------------------------------- tdem side
 def tdem_child(scene: str, size: int, threads: int, steps: int) -> dict:
-    from tdem.runtime import init_taichi
+    from tdem.backend.runtime import init_taichi
 
     init_taichi(threads=threads)
-    from tdem.simulation import Simulation
+    from tdem.run.simulation import Simulation
 
     case = build_case(scene, size)
     warmup, timed = schedule(scene, case, steps)

@@ -35,11 +35,11 @@ def _state(sim) -> dict:
 
 
 def _bed(walls: str, columns: int = 7):
-    from tdem.verification import Material
+    from tdem.study.verification import ElasticMaterial
     from scenes import lattice_bed_case
 
-    return lattice_bed_case("fcc", columns=columns, layers=12, diameter=0.01, particle=Material(6e10, 0.25, 2500.0),
-                            wall=Material(6e10, 0.25, 2500.0), restitution=0.3, friction=0.5,
+    return lattice_bed_case("fcc", columns=columns, layers=12, diameter=0.01, particle=ElasticMaterial(6e10, 0.25, 2500.0),
+                            wall=ElasticMaterial(6e10, 0.25, 2500.0), restitution=0.3, friction=0.5,
                             rayleigh_fraction=0.2, walls=walls)
 
 
@@ -63,7 +63,7 @@ def scenes():
 
 
 def run_all(only=None) -> dict[str, dict]:
-    from tdem.simulation import Simulation
+    from tdem.run.simulation import Simulation
 
     results = {}
     for name, build, steps in scenes():
@@ -99,7 +99,7 @@ def main():
     parser.add_argument("--threads", type=int, default=None,
                         help="CPU threads (1: every scene on the single-thread path; default all cores)")
     args = parser.parse_args()
-    from tdem.runtime import init_taichi
+    from tdem.backend.runtime import init_taichi
 
     init_taichi(threads=args.threads)
     results = run_all(args.scenes)

@@ -61,7 +61,7 @@ def states(count: int):
 
 
 def child(precision: str, contacts: int, repeats: int, steps: int, out: Path) -> dict:
-    from tdem.taichi_api import ti  # started here, not by tdem.runtime: default_fp is this bench's choice
+    from tdem.backend.taichi_api import ti  # started here, not by tdem.backend.runtime: default_fp is this bench's choice
 
     real = {"f32": ti.f32, "f64": ti.f64}[precision]
     ti.init(arch=ti.cpu, default_fp=real, cpu_max_num_threads=1, advanced_optimization=False, fast_math=False,

@@ -54,7 +54,7 @@ def main():
                                          "--format=csv,noheader"], 20)
     print(output.strip())
     results["device"] = passed
-    probe = ("from tdem.runtime import init_taichi; init_taichi(arch='gpu'); from tdem.taichi_api import ti; "
+    probe = ("from tdem.backend.runtime import init_taichi; init_taichi(arch='gpu'); from tdem.backend.taichi_api import ti; "
              "print('taichi arch:', ti.lang.impl.current_cfg().arch)")
     passed, output, _ = stage("taichi on the GPU", [sys.executable, "-c", probe], 60)
     print(output.strip().splitlines()[-1] if output.strip() else "")

@@ -9,8 +9,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/test_impact.py
 
-from tdem.simulation import Simulation  # noqa: E402
-from tdem.verification import impact_case, measure_impact  # noqa: E402
+from tdem.run.simulation import Simulation  # noqa: E402
+from tdem.study.verification import impact_case, measure_impact  # noqa: E402
 import test_impact as tests  # noqa: E402
 
 

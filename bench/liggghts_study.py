@@ -78,7 +78,7 @@ def published_run(published: Path, model: str, seed: int, quick: bool, overrides
 
 def quantities(analysis: dict) -> dict:
     """What is compared: the quantities every study reports (with the small spheres' Lacey index)."""
-    from tdem.study import reported_quantities
+    from tdem.study.rows import reported_quantities
 
     return reported_quantities(analysis)
 

@@ -25,7 +25,7 @@ WARMUP_STEPS = 300
 
 
 def median_ms(action, repeats: int) -> float:
-    from tdem.taichi_api import ti
+    from tdem.backend.taichi_api import ti
 
     times = []
     for _ in range(repeats):
@@ -44,13 +44,13 @@ def main():
     parser.add_argument("--repeats", type=int, default=51)
     args = parser.parse_args()
 
-    from tdem.runtime import init_taichi
+    from tdem.backend.runtime import init_taichi
 
     init_taichi(threads=args.threads)
     from throughput import BEDS, bed_case
 
-    from tdem.checkpoint import KeptState
-    from tdem.simulation import Simulation
+    from tdem.run.checkpoint import KeptState
+    from tdem.run.simulation import Simulation
 
     sim = Simulation(bed_case(*BEDS[args.size]))
     sim.advance(WARMUP_STEPS)

@@ -16,7 +16,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from tdem.case import load_case, parse_override  # noqa: E402
 from tdem.case import case_path_for_model  # noqa: E402
-from tdem.runtime import init_taichi  # noqa: E402
+from tdem.backend.runtime import init_taichi  # noqa: E402
 
 
 def main():
@@ -34,9 +34,9 @@ def main():
     args = parser.parse_args()
 
     init_taichi(threads=args.threads, kernel_profiler=True)
-    from tdem.taichi_api import ti
+    from tdem.backend.taichi_api import ti
 
-    from tdem.simulation import Simulation, read_snapshot
+    from tdem.run.simulation import Simulation, read_snapshot
 
     path = Path(args.case) if args.case else case_path_for_model(args.model)
     case = load_case(path, overrides=dict(parse_override(text) for text in args.set))

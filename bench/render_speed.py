@@ -63,18 +63,18 @@ def main(argv=None) -> int:
     parser.add_argument("--views", default="iso,side,top,ramp,section")
     args = parser.parse_args(argv)
 
-    from tdem.runtime import init_taichi
+    from tdem.backend.runtime import init_taichi
 
     init_taichi(arch="cpu", threads=args.threads)
     from PIL import Image
     from tdem.geometry.registry import build_scene_meshes
     from tdem.render.camera import parse_size
     from tdem.render.frames import FrameRenderer
-    from tdem.render.scene import ParticleFrame, TypeTable, WallMesh
+    from tdem.render.scene import DrawnMesh, ParticleFrame, TypeTable
 
     width, height = parse_size(args.size)
     meshes = build_scene_meshes("model_F")
-    walls = [WallMesh(name, np.asarray(mesh.vertices), np.asarray(mesh.faces)) for name, mesh in meshes.items()]
+    walls = [DrawnMesh(name, np.asarray(mesh.vertices), np.asarray(mesh.faces)) for name, mesh in meshes.items()]
     position, radius, type_id, _ = lattice_bed(args.spheres)
     frame = ParticleFrame(position=position, radius=radius, type=type_id, id=np.arange(len(radius)),
                           velocity=np.zeros_like(position), time=1.0)

@@ -19,7 +19,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from tdem.io.run_folder import read_json  # noqa: E402
-from tdem.study import reported_quantities  # noqa: E402
+from tdem.study.rows import reported_quantities  # noqa: E402
 
 
 def main():

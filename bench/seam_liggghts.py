@@ -25,8 +25,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # tests/
 
 from tdem.io.liggghts_dump import read_dump_frames  # noqa: E402
 from tdem.io.liggghts_export import DECK_NAME, write_deck  # noqa: E402
-from tdem.runtime import init_taichi  # noqa: E402
-from tdem.simulation import Simulation  # noqa: E402
+from tdem.backend.runtime import init_taichi  # noqa: E402
+from tdem.run.simulation import Simulation  # noqa: E402
 from scenes import exit_errors, ridge_bounce_case  # noqa: E402
 
 

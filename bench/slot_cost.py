@@ -47,20 +47,20 @@ CHILD = """
 import json, sys, time
 sys.path.insert(0, {tree!r})
 sys.path.insert(0, {tree!r} + '/tests')
-from tdem.taichi_api import ti
+from tdem.backend.taichi_api import ti
 ti.init(arch=ti.cpu, default_fp=ti.f64, default_ip=ti.i32, cpu_max_num_threads={threads}, offline_cache=True,
         advanced_optimization=False, fast_math=False, log_level=ti.WARN, kernel_profiler=True)
-import tdem.runtime
-tdem.runtime._started = {{"arch": "cpu", "threads": {threads}, "debug": False, "kernel_profiler": True}}
+import tdem.backend.runtime
+tdem.backend.runtime._started = {{"arch": "cpu", "threads": {threads}, "debug": False, "kernel_profiler": True}}
 from tdem.case import parse_case
-from tdem.simulation import Simulation
-from tdem.verification import Material
+from tdem.run.simulation import Simulation
+from tdem.study.verification import ElasticMaterial
 try:
     from scenes import lattice_bed_case
 except ImportError:  # a tree from before tests/scenes.py
-    from tdem.verification import lattice_bed_case
+    from tdem.study.verification import lattice_bed_case
 case = lattice_bed_case("fcc", columns={columns}, layers={layers}, diameter=0.01,
-                        particle=Material(6e10, 0.25, 2500.0), wall=Material(6e10, 0.25, 2500.0),
+                        particle=ElasticMaterial(6e10, 0.25, 2500.0), wall=ElasticMaterial(6e10, 0.25, 2500.0),
                         restitution=0.3, friction=0.5, rayleigh_fraction=0.2)
 contact, interaction = {contact!r}, {interaction!r}
 if contact or interaction:

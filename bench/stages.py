@@ -32,14 +32,14 @@ def main():
     parser.add_argument("--rounds", type=int, default=12)
     args = parser.parse_args()
 
-    from tdem.runtime import init_taichi
+    from tdem.backend.runtime import init_taichi
 
     init_taichi(threads=1)
     import compare_liggghts
 
     from tdem.engine.neighbors import neighbor_arrays
-    from tdem.simulation import Simulation
-    from tdem.taichi_api import ti
+    from tdem.run.simulation import Simulation
+    from tdem.backend.taichi_api import ti
 
     sim = Simulation(compare_liggghts.build_case(args.scene, args.size), stepping="one thread")
     sim.advance(WARMUP_STEPS)

@@ -29,7 +29,7 @@ def main():
     import tdem
     from tdem.case import load_case
     from tdem.io.run_folder import read_snapshot
-    from tdem.simulation import Simulation
+    from tdem.run.simulation import Simulation
 
     case = load_case(args.run_dir / "case.toml")
     snapshot = read_snapshot(args.run_dir, args.snapshot)

@@ -1,6 +1,6 @@
 """Upstream Taichi against its maintained forks on tdem's own work (a benchmark, not a test).
 
-Each flavour (``tdem/taichi_api.py``: ``TDEM_TAICHI=taichi | quadrants | taichi-forge``) runs
+Each flavour (``tdem/backend/taichi_api.py``: ``TDEM_TAICHI=taichi | quadrants | taichi-forge``) runs
 in its own process with its own Python (a virtual environment where it and tdem are
 installed: ``--flavour quadrants=/path/venv/bin/python``); the flavours and thread counts
 alternate, ``--repeats`` rounds, medians. Per flavour:
@@ -34,13 +34,13 @@ EMPTY_LAUNCHES = 2000
 
 
 def child(threads: int, steps: int) -> dict:
-    from tdem.runtime import init_taichi
+    from tdem.backend.runtime import init_taichi
 
     init_taichi(threads=threads)
     from throughput import BEDS, bed_case
 
-    from tdem.simulation import Simulation
-    from tdem.taichi_api import FLAVOUR, ti
+    from tdem.run.simulation import Simulation
+    from tdem.backend.taichi_api import FLAVOUR, ti
 
     sim = Simulation(bed_case(*BEDS[BED_SIZE]), stepping="all threads" if threads > 1 else "one thread")
     sim.advance(1)

@@ -1,5 +1,5 @@
 """One thread, every thread, and the default's choice between them, on the same work (a
-benchmark, not a test): the way of stepping (:mod:`tdem.stepping_path`) should never be slower
+benchmark, not a test): the way of stepping (:mod:`tdem.run.stepping_path`) should never be slower
 than the better of the two forced ones.
 
 Scenes (each run is its own process, since Taichi starts once per process; the three ways
@@ -43,7 +43,7 @@ BED_SIZE = 10000
 def _stepping_seconds(sim, steps: int) -> float:
     start = time.perf_counter()
     sim.advance(steps)
-    from tdem.taichi_api import ti
+    from tdem.backend.taichi_api import ti
 
     ti.sync()
     return time.perf_counter() - start
@@ -51,10 +51,10 @@ def _stepping_seconds(sim, steps: int) -> float:
 
 def measure(scene: str, threads: int | None, steps: int, run_dir: str | None, snapshot: str | None,
             bed_size: int = BED_SIZE) -> dict:
-    from tdem.runtime import init_taichi
+    from tdem.backend.runtime import init_taichi
 
     init_taichi(threads=threads)
-    from tdem.simulation import Simulation, read_snapshot
+    from tdem.run.simulation import Simulation, read_snapshot
 
     if scene == "pour":
         from tdem.case import case_path_for_model, load_case

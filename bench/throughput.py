@@ -27,19 +27,19 @@ BEDS = {2000: (10, 20), 5000: (16, 20), 10000: (23, 20), 50000: (40, 32), 200000
 
 def bed_case(columns: int, layers: int, walls: str = "plane"):
     """The benchmark's fcc bed of ``columns``² × ``layers`` spheres (the module docstring)."""
-    from tdem.verification import Material
+    from tdem.study.verification import ElasticMaterial
     from scenes import lattice_bed_case
 
     return lattice_bed_case("fcc", columns=columns, layers=layers, diameter=0.01,
-                            particle=Material(6e10, 0.25, 2500.0), wall=Material(6e10, 0.25, 2500.0),
+                            particle=ElasticMaterial(6e10, 0.25, 2500.0), wall=ElasticMaterial(6e10, 0.25, 2500.0),
                             restitution=0.3, friction=0.5, rayleigh_fraction=0.2, walls=walls)
 
 
 def measure(size: int, threads: int, steps: int, walls: str, arch: str = "cpu") -> dict:
-    from tdem.runtime import init_taichi
+    from tdem.backend.runtime import init_taichi
 
     init_taichi(arch=arch, threads=threads if arch == "cpu" else None)
-    from tdem.simulation import Simulation
+    from tdem.run.simulation import Simulation
 
     case = bed_case(*BEDS[size], walls=walls)
     start = time.perf_counter()

@@ -1,6 +1,6 @@
 """What makes a triangle mesh fit to be a wall, in one place: welding (vertices closer than
 :data:`WELD_TOLERANCE_M` are one vertex), degenerate triangles, and the list of a built mesh's
-problems. The builders here and the simulator's wall loader (``tdem.mesh.wall_mesh``) both use
+problems. The builders here and the simulator's wall loader (``tdem.case.wall_mesh.wall_mesh``) both use
 it, so a mesh the builders call sound is one the simulator takes."""
 
 from __future__ import annotations

@@ -9,7 +9,7 @@
 - :mod:`.frames` :class:`~.frames.FrameRenderer` and :func:`~.frames.render_snapshot`;
 - :mod:`.video` ``tdem render``: PNGs and an MP4 per view;
 - :mod:`.vtk` ``tdem export vtk``: .vtu/.vtp/.stl/.pvd;
-- :mod:`.cli` :func:`~.cli.add_render_command`, :func:`~.cli.add_export_target` for the ``tdem`` parser.
 
-Nothing here starts Taichi at import; the kernels run after :func:`tdem.runtime.ensure_taichi`.
+The ``tdem render`` and ``tdem export vtk`` commands are :mod:`tdem.cli.render`'s. Nothing here
+starts Taichi at import; the kernels run after :func:`tdem.backend.runtime.ensure_taichi`.
 """

@@ -15,7 +15,7 @@ from .camera import DEFAULT_IMAGE_SIZE
 from .colors import particle_colours
 from .overlay import draw_overlays
 from .raster import Rasterizer, ShadingStyle, WallLayer, clip_parameters
-from .scene import ParticleFrame, TypeTable, WallMesh, scene_bounds
+from .scene import DrawnMesh, ParticleFrame, TypeTable, scene_bounds
 from .views import view_setup
 
 #: Walls: a light steel blue, this opaque per layer (particles behind two layers keep ~75 %).
@@ -31,12 +31,12 @@ DEFAULT_SIZE = DEFAULT_IMAGE_SIZE
 
 
 def _walls_from(walls) -> list:
-    """Walls as a list of :class:`WallMesh`, from such a list or a {name: (vertices, faces)}
+    """Walls as a list of :class:`DrawnMesh`, from such a list or a {name: (vertices, faces)}
     dict (the form :class:`tdem.io.run_folder.RunWriter` takes)."""
     if walls is None:
         return []
     if isinstance(walls, dict):
-        return [WallMesh(name, np.asarray(v, float), np.asarray(f, np.int64)) for name, (v, f) in walls.items()]
+        return [DrawnMesh(name, np.asarray(v, float), np.asarray(f, np.int64)) for name, (v, f) in walls.items()]
     return list(walls)
 
 
@@ -54,7 +54,7 @@ def wall_layer(walls, rgb=WALL_RGB, alpha: float = WALL_ALPHA) -> WallLayer:
 class FrameRenderer:
     """Renders snapshots of one scene in one view at one size.
 
-    ``walls``: :class:`WallMesh` list or {name: (vertices, faces)}; ``particle_bounds``: (lo,
+    ``walls``: :class:`DrawnMesh` list or {name: (vertices, faces)}; ``particle_bounds``: (lo,
     hi) in m of the particles over the whole run (framing); ``types``: a :class:`TypeTable`;
     ``color_by``: ``type``, ``speed``, ``height`` or ``cn``; ``value_range``: fixed (low, high)
     of the colour bar; ``overlays``: legend, time stamp and scale bar."""
@@ -111,7 +111,7 @@ def render_snapshot(data, walls, view: str = "iso", size=DEFAULT_SIZE, color_by:
                     types: TypeTable | None = None, overlays: bool = True, particle_bounds=None) -> np.ndarray:
     """One frame (H, W, 3) uint8 of a snapshot dict ``data`` (``position``, ``radius``, and
     ``type``, ``velocity``, ``time`` where known: what :func:`tdem.read_snapshot` returns) with
-    ``walls`` ({name: (vertices, faces)} or :class:`WallMesh` list). ``size`` is (width, height)
+    ``walls`` ({name: (vertices, faces)} or :class:`DrawnMesh` list). ``size`` is (width, height)
     in px. The frame shows the walls and ``particle_bounds`` ((lo, hi) in m; default: these
     particles' bounds). For the frames of a run (``output.frame_interval``) pass the simulation
     domain as ``particle_bounds`` so that every frame has the same framing, or keep one

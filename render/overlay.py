@@ -9,6 +9,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from tdem.render.colors import colormap_table
+
 #: Text height as a fraction of the image height.
 FONT_FRACTION = 0.024
 #: Smallest text height, px.
@@ -112,8 +114,6 @@ def draw_overlays(image: np.ndarray, legend=None, time_s: float | None = None,
 def _draw_legend(draw, legend, width, height, font, font_px, border):
     line = round(font_px * 1.35)
     if legend.is_colorbar:
-        from .colors import colormap_table
-
         unit = f" ({legend.unit})" if legend.unit else ""
         title = legend.title + unit
         length = round(height * COLORBAR_LENGTH_FRACTION)

@@ -26,7 +26,9 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from tdem.taichi_api import ti
+
+from tdem.backend.runtime import ensure_taichi
+from tdem.backend.taichi_api import ti
 
 from . import camera as cam_layout
 
@@ -590,11 +592,9 @@ NEAR_PLANE_M = 1.0e-4
 
 class Rasterizer:
     """Renders spheres and walls into an (H, W, 3) uint8 image; keeps its buffers between frames
-    of one size. Call :func:`tdem.runtime.ensure_taichi` before the first frame (done here)."""
+    of one size. Call :func:`tdem.backend.runtime.ensure_taichi` before the first frame (done here)."""
 
     def __init__(self, width: int, height: int):
-        from tdem.runtime import ensure_taichi
-
         ensure_taichi()
         self.width = int(width)
         self.height = int(height)

@@ -18,7 +18,7 @@ FEATURE_EDGE_ANGLE_RAD = math.radians(20.0)
 
 
 @dataclass(frozen=True)
-class WallMesh:
+class DrawnMesh:
     """A triangle mesh wall: ``vertices`` (V, 3) in m, ``faces`` (F, 3) vertex indices."""
 
     name: str
@@ -54,7 +54,7 @@ class WallMesh:
         return vertices[unique[drawn]]
 
 
-def plane_in_box(point, normal, box_min, box_max) -> WallMesh | None:
+def plane_in_box(point, normal, box_min, box_max) -> DrawnMesh | None:
     """The convex polygon where a plane cuts an axis-aligned box, as a triangle fan (None if the
     plane misses the box)."""
     point, normal = np.asarray(point, float), np.asarray(normal, float)
@@ -84,7 +84,7 @@ def plane_in_box(point, normal, box_min, box_max) -> WallMesh | None:
     angle = np.arctan2((polygon - centre) @ v, (polygon - centre) @ u)
     polygon = polygon[np.argsort(angle)]
     faces = np.array([[0, i, i + 1] for i in range(1, len(polygon) - 1)], dtype=np.int64)
-    return WallMesh("plane", polygon, faces)
+    return DrawnMesh("plane", polygon, faces)
 
 
 @dataclass(frozen=True)
@@ -148,7 +148,7 @@ class RunScene:
 
     @classmethod
     def open(cls, run_dir) -> RunScene:
-        from tdem.analysis.runfile import read_case
+        from tdem.io.packing import read_case
         from tdem.io.run_folder import RunFile
 
         run_dir = Path(run_dir)
@@ -157,7 +157,7 @@ class RunScene:
         with RunFile(run_dir) as run:
             names = run.type_names()
             types = TypeTable(tuple(names), tuple(float(d) for d in run.type_diameters())) if names else TypeTable()
-            walls = [WallMesh(name, vertices, faces) for name, (vertices, faces) in run.walls().items()]
+            walls = [DrawnMesh(name, vertices, faces) for name, (vertices, faces) in run.walls().items()]
             names = run.snapshot_names()
             case_name = run.case_name(run_dir.name)
         walls.extend(_plane_walls(read_case(run_dir)))
@@ -207,9 +207,9 @@ class RunScene:
 
 
 def _plane_walls(case: dict) -> list:
-    """The plane walls of a run folder's case (as :func:`tdem.analysis.runfile.read_case` reads
+    """The plane walls of a run folder's case (as :func:`tdem.io.packing.read_case` reads
     it), cut to its simulation domain."""
-    from tdem.analysis.runfile import plane_walls_from_case
+    from tdem.io.packing import plane_walls_from_case
 
     simulation = case.get("simulation", {})
     if "domain_min" not in simulation or "domain_max" not in simulation:
@@ -218,7 +218,7 @@ def _plane_walls(case: dict) -> list:
     for wall in plane_walls_from_case(case):
         polygon = plane_in_box(wall.point, wall.normal, simulation["domain_min"], simulation["domain_max"])
         if polygon is not None:
-            walls.append(WallMesh(wall.name, polygon.vertices, polygon.faces))
+            walls.append(DrawnMesh(wall.name, polygon.vertices, polygon.faces))
     return walls
 
 

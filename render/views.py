@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tdem.render.scene import scene_bounds
+
 from .camera import ORTHOGRAPHIC, PERSPECTIVE, Camera
 
 VIEW_NAMES = ("iso", "side", "container", "top", "ramp", "section")
@@ -145,10 +147,8 @@ def _ramp_camera(ramp, width: int, height: int) -> Camera:
 
 def view_setup(name: str, walls, particle_bounds, width: int, height: int) -> ViewSetup:
     """The camera (and clip plane) of view ``name`` for a scene of ``walls``
-    (:class:`~tdem.render.scene.WallMesh` list) and particles within ``particle_bounds``
+    (:class:`~tdem.render.scene.DrawnMesh` list) and particles within ``particle_bounds``
     ((lo, hi) in m, or None)."""
-    from .scene import scene_bounds
-
     if name not in VIEW_NAMES:
         raise ValueError(f"unknown view {name!r}; known: {', '.join(VIEW_NAMES)}")
     lo, hi = scene_bounds(walls, particle_bounds)

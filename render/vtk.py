@@ -110,6 +110,7 @@ def export_run_vtk(run_dir, out_dir=None, contact_tolerance: float = 0.0, progre
     """Write the VTK files of every complete snapshot (``/final`` when there are none) and of the
     walls of ``run_dir`` into ``out_dir`` (default ``RUN_DIR/vtk``)."""
     import trimesh
+
     from tdem.geometry.stl import write_stl
 
     run = RunScene.open(run_dir)

@@ -7,8 +7,6 @@ A notebook uses the same API as the ``tdem`` command::
     run_dir = tdem.simulate(case, out_dir="runs/drop")
     final = tdem.read_snapshot(run_dir)          # dict of NumPy arrays, SI units
 """
-__version__ = "0.1.0"
-
 from pathlib import Path as _Path
 
 # An installed tdem has geometry/ and render/ inside it (tdem.geometry, tdem.render: see
@@ -18,7 +16,8 @@ _checkout = _Path(__file__).resolve().parent.parent
 if (_checkout / "pyproject.toml").is_file() and (_checkout / "geometry" / "__init__.py").is_file():
     __path__.append(str(_checkout))  # noqa: F821 (a package's __path__)
 
-from .case import CaseError, load_case, parse_case  # noqa: E402
+from tdem.case import CaseError, load_case, parse_case  # noqa: E402
+from tdem.version import __version__  # noqa: E402
 
 __all__ = ["__version__", "CaseError", "load_case", "parse_case", "Simulation", "simulate", "read_snapshot"]
 
@@ -26,6 +25,6 @@ __all__ = ["__version__", "CaseError", "load_case", "parse_case", "Simulation", 
 def __getattr__(name):
     # Taichi is imported only when a simulation is asked for
     if name in ("Simulation", "simulate", "read_snapshot"):
-        from . import simulation
+        from tdem.run import simulation
         return getattr(simulation, name)
     raise AttributeError(name)

@@ -3,7 +3,7 @@ the GPU when ``TDEM_TEST_ARCH=gpu`` (``bench/gpu_check.py``). The engine's kerne
 per choice of physics and serve every scene of the session.
 
 The suite runs one pytest worker per core, so each worker's scenes step on one thread: the
-default's trial of both ways (tdem.stepping_path) would time the other worker, not the code, and
+default's trial of both ways (tdem.run.stepping_path) would time the other worker, not the code, and
 compile the parallel kernel in every worker. Tests of the parallel kernel force it
 (``Simulation(case, stepping="all threads")``); tests/test_stepping_path.py tests the choice."""
 import os
@@ -15,7 +15,7 @@ import pytest
 def one_thread_beside_the_other_workers():
     import sys
 
-    import tdem.stepping_path as stepping_path
+    import tdem.run.stepping_path as stepping_path
 
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(stepping_path, "MIN_PARTICLES_FOR_THREADS", sys.maxsize)
@@ -24,7 +24,7 @@ def one_thread_beside_the_other_workers():
 
 @pytest.fixture(scope="session", autouse=True)
 def taichi_cpu():
-    from tdem.runtime import init_taichi
+    from tdem.backend.runtime import init_taichi
 
     arch = os.environ.get("TDEM_TEST_ARCH", "cpu")
     return init_taichi(arch=arch)

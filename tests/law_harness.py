@@ -8,7 +8,7 @@ against its closed form over thousands of states without building a scene.
 import functools
 
 import numpy as np
-from tdem.taichi_api import ti
+from tdem.backend.taichi_api import ti
 
 from tdem.contact import ContactSlots
 from tdem.contact.laws import make_contact_law

@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from tdem.case import CaseSpec, parse_case
-from tdem.verification import Material, case_dict, material_entry
+from tdem.study.verification import ElasticMaterial, case_dict, material_entry
 
 
 def lattice_positions(kind: str, columns: int, layers: int, diameter: float) -> np.ndarray:
@@ -40,7 +40,7 @@ def lattice_positions(kind: str, columns: int, layers: int, diameter: float) -> 
 
 
 def lattice_bed_case(kind: str = "fcc", columns: int = 7, layers: int = 12, diameter: float = 0.01,
-                     particle: Material = Material(), wall: Material = Material(),
+                     particle: ElasticMaterial = ElasticMaterial(), wall: ElasticMaterial = ElasticMaterial(),
                      restitution: float = 0.3, friction: float = 0.5,
                      rayleigh_fraction: float = 0.2, duration: float = 1.0,
                      walls: str = "plane") -> CaseSpec:
@@ -86,7 +86,7 @@ def fine_powder_pour_case(diameter: float, hamaker_constant: float, columns: int
     positions = np.asarray(positions) + rng.uniform(-0.2, 0.2, size=(len(positions), 3)) * diameter
     fall_speed = math.sqrt(2.0 * 9.81 * spacing * layers)
     velocities = rng.normal(0.0, 0.05 * fall_speed, size=positions.shape)
-    grain = Material(youngs_modulus, 0.3, 2500.0)
+    grain = ElasticMaterial(youngs_modulus, 0.3, 2500.0)
     interaction = {"restitution": 0.3, "friction": 0.3}
     if hamaker_constant > 0.0:
         interaction["hamaker_constant"] = hamaker_constant

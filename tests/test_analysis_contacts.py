@@ -6,7 +6,7 @@ from lattices import box_mesh, cscl, fcc, simple_cubic
 from lattices import rock_salt_bed
 from tdem.analysis.contacts import (contact_pairs, contact_pairs_brute_force, contacts_per_particle,
                                     coordination_numbers, wall_contacts)
-from tdem.analysis.runfile import MeshWall, Packing, PlaneWall
+from tdem.io.packing import StoredMesh, Packing, StoredPlane
 from tolerances import ROUND_OFF, COORDINATE_ROUND_OFF_M
 
 D = 0.01  # m
@@ -102,12 +102,12 @@ def test_wall_contacts_are_counted_apart_from_the_coordination_number():
     pos = simple_cubic(D, (n, n, 2), origin=(D / 2, D / 2, D / 2))
     packing = one_type(pos)
     v, f = box_mesh((0, 0, 0), (n * D, n * D, 0.1))
-    walls = wall_contacts(pos, packing.radius, mesh_walls=[MeshWall("box", v, f)])
+    walls = wall_contacts(pos, packing.radius, mesh_walls=[StoredMesh("box", v, f)])
     bottom = pos[:, 2] < D
     on_side = (np.isclose(pos[:, 0], D / 2, rtol=0, atol=COORDINATE_ROUND_OFF_M) | np.isclose(pos[:, 0], (n - 0.5) * D, rtol=0, atol=COORDINATE_ROUND_OFF_M)).astype(int) + \
               (np.isclose(pos[:, 1], D / 2, rtol=0, atol=COORDINATE_ROUND_OFF_M) | np.isclose(pos[:, 1], (n - 0.5) * D, rtol=0, atol=COORDINATE_ROUND_OFF_M)).astype(int)
     assert np.array_equal(walls.per_particle, bottom.astype(int) + on_side)
-    floor = wall_contacts(pos, packing.radius, plane_walls=[PlaneWall("floor", np.zeros(3), np.array([0, 0, 1.0]))])
+    floor = wall_contacts(pos, packing.radius, plane_walls=[StoredPlane("floor", np.zeros(3), np.array([0, 0, 1.0]))])
     assert floor.per_wall["floor"] == n * n
     pairs = contact_pairs(pos, packing.radius)
     without = coordination_numbers(packing, pairs, walls.per_particle)

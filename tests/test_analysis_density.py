@@ -8,7 +8,7 @@ from tdem.analysis.intersections import (disc_rectangle_area, spherical_cap_volu
                                          sphere_cylinder_volume, surface_fraction_in_box,
                                          surface_fraction_in_cylinder)
 from tdem.analysis.regions import BoxRegion, CylinderRegion, bed_surface_height
-from tdem.analysis.runfile import Packing
+from tdem.io.packing import Packing
 from tolerances import ROUND_OFF
 
 R = 0.01  # m

@@ -5,7 +5,7 @@ import pytest
 from lattices import fcc
 from tdem.analysis.rdf import radial_distribution, rdf_peaks, type_rdfs
 from tdem.analysis.regions import BoxRegion, CylinderRegion
-from tdem.analysis.runfile import Packing
+from tdem.io.packing import Packing
 from tolerances import COORDINATE_ROUND_OFF_M, ROUND_OFF
 
 D = 0.01  # m

@@ -5,7 +5,7 @@ import pytest
 from lattices import simple_cubic
 from tdem.analysis.density import vertical_profiles
 from tdem.analysis.regions import BoxRegion
-from tdem.analysis.runfile import Packing
+from tdem.io.packing import Packing
 from tdem.analysis.segregation import lacey_index, mean_vertical_position
 from tolerances import ROUND_OFF
 

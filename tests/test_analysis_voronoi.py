@@ -7,7 +7,7 @@ from scipy.spatial import ConvexHull
 
 from lattices import cscl, fcc
 from tdem.analysis.regions import BoxRegion, CylinderRegion
-from tdem.analysis.runfile import Packing
+from tdem.io.packing import Packing
 from tdem.analysis.voronoi import cell_volume_histogram, local_packing_density, radical_cells
 from tolerances import ROUND_OFF
 

@@ -197,7 +197,7 @@ def test_the_version_is_printed():
 
 def test_the_explicit_particle_overlap_search_finds_every_close_pair_brute_force_does():
     """The NumPy cell search behind the overlap refusal against all N² distances."""
-    from tdem.case import _pairs_within
+    from tdem.case.checks import _pairs_within
 
     rng = np.random.default_rng(7)
     for n, reach in [(400, 0.08), (300, 0.3), (2, 2.0), (1, 0.1)]:

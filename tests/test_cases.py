@@ -12,7 +12,7 @@ import pytest
 from tdem.analysis import compute_analysis, read_run
 from tdem.analysis.regions import scene_container
 from tdem.case import CaseError, load_case, parse_case, tomllib
-from tdem.simulation import Simulation
+from tdem.run.simulation import Simulation
 from tolerances import ROUND_OFF
 
 CASES = sorted(Path("cases").rglob("*.toml"))

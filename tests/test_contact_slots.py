@@ -14,14 +14,14 @@ import pytest
 
 from tdem.case import CaseError, parse_case
 from tdem.contact import VACUUM_PERMITTIVITY, ContactSlots, pair_parameters
-from tdem.simulation import Simulation
-from tdem.verification import Material, impact_case, incline_case, measure_impact
+from tdem.run.simulation import Simulation
+from tdem.study.verification import ElasticMaterial, impact_case, incline_case, measure_impact
 from scenes import fine_powder_pour_case
 
 GRAVITY = 9.81  # m/s², incline_case's
 HAMAKER = 1e-19  # J
 # a soft grain (700 MPa) keeps the rolling runs short; overlaps stay below 1e-4 of the radius
-SOFT_GRAIN = Material(7e8, 0.3, 2700.0)
+SOFT_GRAIN = ElasticMaterial(7e8, 0.3, 2700.0)
 
 
 def relative_error(measured, expected):
@@ -48,9 +48,9 @@ def test_hooke_impact_lasts_pi_over_omega_and_rebounds_at_the_restitution(target
     aluminium sphere on a steel wall or on an equal-sized steel sphere."""
     (youngs, poisson, density), (other_youngs, other_poisson, other_density) = (7e10, 0.3, 2700.0), (2.1e11, 0.29, 7850.0)
     diameter, characteristic_speed = 0.01, 1.0  # m, m/s
-    steel = Material(other_youngs, other_poisson, other_density)
+    steel = ElasticMaterial(other_youngs, other_poisson, other_density)
     sim = Simulation(impact_case(target, speed=1.0, restitution=restitution, rayleigh_fraction=0.02,
-                                 particle=Material(youngs, poisson, density), wall=steel, other=steel,
+                                 particle=ElasticMaterial(youngs, poisson, density), wall=steel, other=steel,
                                  contact={"model": "hooke", "characteristic_velocity": characteristic_speed}))
     assert sim.slots.compiled[0] == "normal:hooke"
     mass, other_mass = (rho * math.pi * diameter ** 3 / 6.0 for rho in (density, other_density))
@@ -94,7 +94,7 @@ def test_hooke_spring_matches_hertz_overlap_at_the_characteristic_speed():
     characteristic speed reaches Hertz's maximum overlap δ_H = (15 m* v² / (16 Y* sqrt R*))^⅖:
     the linear spring's v sqrt(m*/k_n) = δ_H exactly."""
     speed, diameter = 0.7, 0.01  # m/s, m
-    aluminium, steel = Material(7e10, 0.3, 2700.0), Material(2.1e11, 0.29, 7850.0)
+    aluminium, steel = ElasticMaterial(7e10, 0.3, 2700.0), ElasticMaterial(2.1e11, 0.29, 7850.0)
     sim = Simulation(impact_case("wall", speed=1.0, diameter=diameter, particle=aluminium, wall=steel,
                                  contact={"model": "hooke", "characteristic_velocity": speed}))
     # a sphere on a wall: R* = r, m* = m; Y* from both materials, by hand
@@ -196,7 +196,7 @@ def test_van_der_waals_is_cut_off_beyond_its_range():
 
 
 CHARGED_DIAMETER = 0.01  # m
-CHARGED_DENSITY = 2700.0  # kg/m³ (Material()'s)
+CHARGED_DENSITY = 2700.0  # kg/m³ (ElasticMaterial()'s)
 
 
 def charged_pair_case(charges, separation, walls=(), position=None, contact=None):
@@ -263,7 +263,7 @@ def test_a_charged_pair_falling_together_runs_to_its_end_under_the_speed_guard(t
     to the one actually released."""
     import h5py
 
-    from tdem.scene import RESTING_SCENE_IMPACT_SPEED, fastest_possible_speed
+    from tdem.scene.bounds import RESTING_SCENE_IMPACT_SPEED, fastest_possible_speed
 
     charges, separation, closest = (1e-9, -1e-9), 0.03, CHARGED_DIAMETER + 0.0005
     strength = charges[0] * charges[1] / (4.0 * math.pi * VACUUM_PERMITTIVITY)
@@ -381,7 +381,7 @@ def test_capillary_bridge_holds_two_spheres_unless_they_carry_more_than_its_ener
     diameter = 0.002
     rupture = (1.0 + 0.5 * math.radians(CAPILLARY["contact_angle"])) * CAPILLARY["liquid_bridge_volume"] ** (1 / 3)
     work, _ = quad(willett_force, 0.0, rupture, args=(diameter,), epsabs=0.0, epsrel=1e-12)  # J
-    mass = 0.5 * Material().density * math.pi / 6.0 * diameter ** 3  # m* of two equal spheres, kg
+    mass = 0.5 * ElasticMaterial().density * math.pi / 6.0 * diameter ** 3  # m* of two equal spheres, kg
     speed = math.sqrt(2.0 * energy_ratio * work / mass)
     sim = Simulation(impact_case("sphere", speed=-speed, gap=TOUCHING_GAP, diameter=diameter, restitution=0.5,
                                  rayleigh_fraction=0.2, contact={"cohesion": "capillary"},
@@ -470,7 +470,7 @@ def test_every_registered_choice_is_complete():
     """The contact registry's entries are the whole story of a slot choice: the case accepts
     exactly its case values, every case key it names exists in its table, every parameter it
     reads is computed, and its history parts sit after the tangential spring in slot order."""
-    from tdem import case as case_module
+    from tdem.case import schema as case_module
     from tdem.contact import registry
     from tdem.scene import build_scene
 
@@ -548,7 +548,7 @@ def spring_after_rigid_rotation(history_rotation: str, steps: int, start) -> tup
     a fixed one: the contact point does not slide, only the contact plane turns), the normal
     starting along x and the spring at ``start`` (m; tangent to it). Returns the spring after
     each step (N, 3) and the normals (N, 3)."""
-    from tdem.taichi_api import ti
+    from tdem.backend.taichi_api import ti
 
     from tdem.contact.laws import make_contact_law
 
@@ -624,7 +624,7 @@ def test_the_set_up_force_pass_does_not_advance_the_springs():
     """At t = 0 the force pass only evaluates (LIGGGHTS' set-up runs with shearupdate = 0): a
     sphere pressed 1 µm into a plane and sliding along it at 0.1 m/s starts with the dashpot's
     tangential force −γ_t v_t alone, and an unstretched spring."""
-    aluminium, steel = Material(7e10, 0.3, 2700.0), Material(2.1e11, 0.29, 7850.0)
+    aluminium, steel = ElasticMaterial(7e10, 0.3, 2700.0), ElasticMaterial(2.1e11, 0.29, 7850.0)
     diameter, overlap, restitution = 0.01, 1e-6, 0.5  # m, m, 1
     sim = Simulation(impact_case("wall", speed=0.1, angle_deg=90.0, gap=-overlap, restitution=restitution,
                                  friction=0.5, diameter=diameter, particle=aluminium, wall=steel))

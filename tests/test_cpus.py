@@ -6,8 +6,8 @@ import sys
 
 import pytest
 
-from tdem.distribute import ClusterSpec
-from tdem.runtime import cgroup_cpu_limit, oversubscription_note, usable_cpus
+from tdem.study.cluster import ClusterSpec
+from tdem.backend.runtime import cgroup_cpu_limit, oversubscription_note, usable_cpus
 
 ONE_CPU = {min(os.sched_getaffinity(0))}
 
@@ -48,11 +48,11 @@ def test_under_one_cpu_of_affinity_taichi_and_the_lanes_take_one_and_threads_bey
     program = f"""
 import os, sys
 os.sched_setaffinity(0, {ONE_CPU!r})
-from tdem.runtime import init_taichi, cpu_threads, stepping_lanes, usable_cpus
+from tdem.backend.runtime import init_taichi, cpu_threads, stepping_lanes, usable_cpus
 threads = None if sys.argv[1] == "default" else int(sys.argv[1])
 init_taichi(threads=threads)
-from tdem.simulation import Simulation
-from tdem.verification import impact_case
+from tdem.run.simulation import Simulation
+from tdem.study.verification import impact_case
 sim = Simulation(impact_case("sphere"))
 print(usable_cpus(), cpu_threads(), stepping_lanes(), sim.stepping.forced.replace(" ", "_"))
 """
@@ -70,7 +70,8 @@ print(usable_cpus(), cpu_threads(), stepping_lanes(), sim.stepping.forced.replac
 
 
 def test_local_workers_and_their_note_count_the_usable_cpus(monkeypatch):
-    monkeypatch.setattr("tdem.runtime.usable_cpus", lambda *args: 1)
+    monkeypatch.setattr("tdem.study.cluster.usable_cpus", lambda *args: 1)
+    monkeypatch.setattr("tdem.backend.runtime.usable_cpus", lambda *args: 1)
     assert ClusterSpec().local_workers == 1  # one run at a time, in this process
     assert ClusterSpec(threads_per_run=1).in_process
     assert oversubscription_note(1, runs_at_once=1) is None

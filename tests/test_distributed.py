@@ -17,8 +17,8 @@ import h5py
 import numpy as np
 import pytest
 
-from tdem.distribute import ClusterConfigError, ClusterSpec, read_cluster_config
-from tdem.io.run_folder import LOCK_FILE, RunLock
+from tdem.study.cluster import ClusterConfigError, ClusterSpec, read_cluster_config
+from tdem.io.run_lock import LOCK_FILE, RunLock
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = ["--quick", "--set", "simulation.stop_when_settled=false", "--quiet"]
@@ -168,7 +168,7 @@ def test_cluster_settings_are_checked_before_anything_starts(tmp_path):
 
 def test_a_slurm_cluster_asks_for_what_the_config_says(tmp_path):
     """The batch script dask-jobqueue would submit (nothing is submitted)."""
-    from tdem.distribute import jobqueue_cluster
+    from tdem.study.cluster import jobqueue_cluster
 
     settings = {"jobs": 3, "walltime": "01:30:00", "memory": "6GB", "queue": "normal", "account": "granular"}
     cluster = jobqueue_cluster("slurm", settings, threads_per_run=2)

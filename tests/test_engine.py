@@ -9,8 +9,8 @@ says (a free fall under its gravity, exact to round-off, from a state left by ot
 import numpy as np
 
 from tdem.engine import pool
-from tdem.simulation import Simulation
-from tdem.verification import Material
+from tdem.run.simulation import Simulation
+from tdem.study.verification import ElasticMaterial
 from scenes import lattice_bed_case
 
 SCENES = 1000
@@ -30,7 +30,7 @@ def test_a_thousand_scenes_in_one_process_reuse_a_few_engines_and_their_compiled
         diameter = float(rng.uniform(0.002, 0.02))
         case = lattice_bed_case("fcc", columns=int(rng.integers(2, 5)), layers=int(rng.integers(1, 4)),
                                 diameter=diameter,
-                                particle=Material(float(rng.uniform(1e7, 1e10)), 0.3, float(rng.uniform(1000, 8000))),
+                                particle=ElasticMaterial(float(rng.uniform(1e7, 1e10)), 0.3, float(rng.uniform(1000, 8000))),
                                 rayleigh_fraction=float(rng.uniform(0.05, 0.3)),
                                 walls="mesh" if scene % 10 == 0 else "plane")
         sim = Simulation(case)
@@ -78,7 +78,7 @@ def test_a_cache_lock_left_by_a_killed_process_no_longer_costs_every_later_run_i
     import sys
     import time
 
-    from tdem.runtime import STALE_TAICHI_CACHE_LOCK_S, TAICHI_CACHE_LOCK_NAME, clear_stale_cache_lock
+    from tdem.backend.runtime import STALE_TAICHI_CACHE_LOCK_S, TAICHI_CACHE_LOCK_NAME, clear_stale_cache_lock
 
     fresh = tmp_path / "fresh"
     fresh.mkdir()
@@ -90,7 +90,7 @@ def test_a_cache_lock_left_by_a_killed_process_no_longer_costs_every_later_run_i
     left.touch()
     killed_at = time.time() - 2 * STALE_TAICHI_CACHE_LOCK_S
     os.utime(left, (killed_at, killed_at))
-    probe = ("from tdem.taichi_api import ti\nfrom tdem.runtime import init_taichi\ninit_taichi()\n"
+    probe = ("from tdem.backend.taichi_api import ti\nfrom tdem.backend.runtime import init_taichi\ninit_taichi()\n"
              "x = ti.field(ti.f64, shape=4)\n@ti.kernel\ndef fill():\n    for i in x:\n        x[i] = i\n"
              "fill()\nassert x.to_numpy().sum() == 6.0\n")
     (tmp_path / "probe.py").write_text(probe)  # Taichi reads a kernel's source from its file

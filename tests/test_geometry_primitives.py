@@ -80,9 +80,9 @@ def test_welded_mesh_merges_coincident_vertices_and_rejects_degenerate_triangles
 def test_welding_joins_close_vertices_across_any_grid_and_in_chains():
     """Vertices 0.4 nm apart weld wherever they sit (a rounding grid would split a pair that
     straddles one of its lines), and a chain of such pairs becomes one vertex; 2 nm stays two.
-    The simulator's walls (tdem.mesh) and a case's default tolerance use this same rule."""
+    The simulator's walls (tdem.case.wall_mesh) and a case's default tolerance use this same rule."""
     from tdem.case import WALL_KEYS
-    from tdem.mesh import wall_mesh
+    from tdem.case.wall_mesh import wall_mesh
 
     gap = 0.4 * WELD_TOLERANCE_M
     straddling = [(0.5 * WELD_TOLERANCE_M - 0.5 * gap, 0, 0), (0.5 * WELD_TOLERANCE_M + 0.5 * gap, 0, 0)]

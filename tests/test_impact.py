@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from tdem.simulation import Simulation
-from tdem.verification import Material, hertz_impact_theory, impact_case, measure_impact
+from tdem.run.simulation import Simulation
+from tdem.study.verification import ElasticMaterial, hertz_impact_theory, impact_case, measure_impact
 
 RESOLVING_FRACTION = 0.02
 DEFAULT_FRACTION = 0.2
-ALUMINIUM = Material(youngs_modulus=7.0e10, poisson_ratio=0.3, density=2700.0)  # the sphere (first sphere)
-STEEL = Material(youngs_modulus=2.1e11, poisson_ratio=0.29, density=7850.0)  # the wall, or the second sphere
+ALUMINIUM = ElasticMaterial(youngs_modulus=7.0e10, poisson_ratio=0.3, density=2700.0)  # the sphere (first sphere)
+STEEL = ElasticMaterial(youngs_modulus=2.1e11, poisson_ratio=0.29, density=7850.0)  # the wall, or the second sphere
 ELASTIC_DIAMETER, ELASTIC_SPEED = 0.01, 1.0  # m, m/s
 
 
@@ -72,7 +72,7 @@ def elastic_impact(target, fraction):
 def test_the_hertz_time_constant_is_the_quadrature_of_its_integral():
     """tdem's t_c = HERTZ_TIME_FACTOR (m*² / (R* Y*² v))^(1/5): the factor is
     2 (15/16)^(2/5) ∫₀¹ dx / √(1 − x^(5/2)) = 2.8683 (not the rounded 2.87)."""
-    from tdem.scene import HERTZ_TIME_FACTOR
+    from tdem.contact.mechanics import HERTZ_TIME_FACTOR
 
     expected = 2.0 * (15.0 / 16.0) ** 0.4 * hertz_time_integral()
     print(f"\nHertz time factor {HERTZ_TIME_FACTOR!r}, quadrature {expected!r}")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from tdem.case import parse_case
-from tdem.simulation import Simulation
+from tdem.run.simulation import Simulation
 from tolerances import ROUND_OFF
 
 DIAMETER = 0.01
@@ -148,7 +148,7 @@ def test_a_resumed_run_repeats_the_uninterrupted_one_bit_for_bit(tmp_path):
     intervals and resumed (particles, forces, every contact history, the insertion streams and
     their random state) ends exactly where the uninterrupted run ends."""
     from tdem.io.run_folder import read_log
-    from tdem.simulation import read_snapshot, resume
+    from tdem.run.simulation import read_snapshot, resume
 
     raw = {
         "simulation": {"duration": 0.1, "gravity": [0, 0, -9.81], "seed": 3,

@@ -31,8 +31,9 @@ from tdem.io.liggghts_dump import DumpError, read_dump_frames
 from tdem.io.liggghts_export import (DECK_NAME, DUMP_COLUMNS, LiggghtsExportError, LiggghtsExportWarning,
                                   export_liggghts, liggghts_deck, write_deck)
 from tdem.io.liggghts_import import LiggghtsImportError, import_liggghts
-from tdem.scene import build_scene, hertz_contact_time, steps_for_duration
-from tdem.verification import impact_case, incline_case
+from tdem.contact.mechanics import hertz_contact_time
+from tdem.scene import build_scene, steps_for_duration
+from tdem.study.verification import impact_case, incline_case
 from tolerances import ROUND_OFF
 
 CASES = Path(__file__).resolve().parent.parent / "cases"
@@ -351,7 +352,7 @@ MESH_RELATIVE_TOLERANCE = 1e-11
 def compare_trajectories(case, deck_dir, extra_columns=()):
     """Run tdem and LIGGGHTS on ``case``; the largest differences of position, velocity, spin
     (and force, with ``extra_columns``) over all dumped steps, with the states compared."""
-    from tdem.simulation import Simulation
+    from tdem.run.simulation import Simulation
 
     write_deck(case, deck_dir, extra_dump_columns=extra_columns)
     run_liggghts(deck_dir)
@@ -565,7 +566,7 @@ def pour_case(seed):
 @needs_liggghts
 def test_a_small_pour_gives_the_same_bed_as_liggghts(tmp_path):
     from tdem.analysis import analyze_run
-    from tdem.simulation import Simulation
+    from tdem.run.simulation import Simulation
 
     beds = {"tdem": [], "liggghts": []}
     for seed in POUR_SEEDS:
@@ -622,7 +623,7 @@ def test_a_crowded_stream_skipping_like_liggghts_delivers_as_liggghts_does(tmp_p
     """The shortfall rule against LIGGGHTS' fix insert/rate/region: with "skip" tdem's crowded
     stream has as many spheres in at every snapshot as LIGGGHTS' (three seeds); with "make_up"
     it has more, which is why its large spheres arrive sooner in the thesis' scenes."""
-    from tdem.simulation import Simulation
+    from tdem.run.simulation import Simulation
 
     def in_scene(run_dir):
         with h5py.File(run_dir / "run.h5") as h5:
@@ -684,7 +685,7 @@ def test_a_bed_settled_in_liggghts_starts_a_tdem_run_and_stays_at_rest(tmp_path)
         moved = np.linalg.norm(final["position"][...][np.argsort(final["id"][...])] - positions, axis=1)
     # at rest as a settled bed is (tdem's settling criterion, which the LIGGGHTS deck applies):
     # nearly every sphere moved less than a hundredth of a diameter, none faster than the cap
-    from tdem.simulation import SETTLED_FRACTION, SETTLED_MAX_SPEED
+    from tdem.scene.settling import SETTLED_FRACTION, SETTLED_MAX_SPEED
 
     assert np.mean(moved < 0.01 * 0.008) >= SETTLED_FRACTION
     assert moved.max() < SETTLED_MAX_SPEED * 0.02

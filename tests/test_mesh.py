@@ -7,7 +7,7 @@ import pytest
 import trimesh
 
 from tdem.case import CaseError, parse_case
-from tdem.simulation import Simulation
+from tdem.run.simulation import Simulation
 from tolerances import COORDINATE_ROUND_OFF_M, ROUND_OFF
 
 DIAMETER, RADIUS = 0.01, 0.005

@@ -1,5 +1,5 @@
 """A sphere's contacts with a mesh are the local minima of the distance from its centre to the
-surface (tdem.mesh): one contact over a convex seam, edge or vertex, moving continuously from a
+surface (tdem.case.wall_mesh): one contact over a convex seam, edge or vertex, moving continuously from a
 face to the edge to the next face with its tangential spring; one per face in an inner corner.
 
 The seam test of the issue: a sphere (d = 20 mm, E = 700 MPa on a 7 GPa wall, e = 1, μ = 0, no
@@ -13,8 +13,8 @@ import pytest
 import trimesh
 
 from tdem.case import parse_case
-from tdem.mesh import mesh_contacts
-from tdem.simulation import Simulation
+from tdem.case.wall_mesh import mesh_contacts
+from tdem.run.simulation import Simulation
 from scenes import RIDGE_ANGLES, exit_errors, ridge_bounce_case, ridge_mesh
 from tolerances import ROUND_OFF
 
@@ -283,7 +283,7 @@ def test_a_sphere_resting_in_an_inner_corner_feels_both_faces(tmp_path):
 
 
 def test_the_numpy_rule_finds_one_contact_beside_a_convex_ridge_and_at_a_shared_vertex():
-    """tdem.mesh.mesh_contacts (insertion, analysis) applies the kernels' rule: one contact over
+    """tdem.case.wall_mesh.mesh_contacts (insertion, analysis) applies the kernels' rule: one contact over
     a convex ridge on either side and on it, one at a vertex shared by 24 triangles."""
     for angle in RIDGE_ANGLES:
         vertices, faces, (down_a, normal_a), (down_b, normal_b) = ridge_mesh(angle, (0, 0, 0))

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from tdem.case import parse_case
-from tdem.simulation import Simulation
-from tdem.verification import Material, incline_case
+from tdem.run.simulation import Simulation
+from tdem.study.verification import ElasticMaterial, incline_case
 from scenes import lattice_bed_case
 from tolerances import COORDINATE_ROUND_OFF_M
 
@@ -136,8 +136,8 @@ def test_a_stiff_bed_at_the_automatic_step_stays_at_rest():
     to the next (the contacts hand elastic energy back: 23 of 100 samples do, by up to 6.7×)
     but never above an earlier sample's level: the step adds no energy."""
     sim = Simulation(lattice_bed_case("fcc", columns=7, layers=12,
-                                      particle=Material(7e11, 0.3, 2700.0),
-                                      wall=Material(7e12, 0.3, 7800.0),
+                                      particle=ElasticMaterial(7e11, 0.3, 2700.0),
+                                      wall=ElasticMaterial(7e12, 0.3, 7800.0),
                                       restitution=0.15, friction=0.2))
     assert sim.n_particles >= 500
     assert sim.scene.step.rayleigh_fraction == 0.2

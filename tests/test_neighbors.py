@@ -6,8 +6,8 @@ import pytest
 
 from tdem.case import parse_case
 from tdem.engine.neighbors import INITIAL_PAIRS_PER_PARTICLE
-from tdem.simulation import Simulation
-from tdem.stepping_path import ALL_THREADS, ONE_THREAD
+from tdem.run.simulation import Simulation
+from tdem.run.stepping_path import ALL_THREADS, ONE_THREAD
 from scenes import lattice_bed_case, random_binary_gas
 
 
@@ -95,8 +95,8 @@ def test_the_gpu_path_steps_one_launch_a_step_and_never_compiles_the_lanes(monke
     CPU's multi-step lane kernel is neither compiled nor launched, no trial of CPU ways is made,
     and the numbers are one CPU thread's bit for bit. Run here with tdem told it is on a GPU,
     the same kernels on Taichi's CPU backend (bench/gpu_check.py runs them on a real one)."""
-    import tdem.simulation as simulation
-    import tdem.stepping_path as stepping_path
+    import tdem.run.simulation as simulation
+    import tdem.run.stepping_path as stepping_path
     from tdem.engine.integrate import Stepper
 
     one = Simulation(random_binary_gas(skin=2e-4), stepping=ONE_THREAD)

@@ -16,7 +16,7 @@ form written here from first principles (SI units throughout: m, kg, s, N, J, C)
   starts from none.
 
 Signs as the guide's: n points from j to i, δ is the overlap; in the two-sphere scenes of
-:func:`tdem.verification.impact_case` particle 0 sits at −x and particle 1 at +x, so n = −x̂ for
+:func:`tdem.study.verification.impact_case` particle 0 sits at −x and particle 1 at +x, so n = −x̂ for
 particle 0 and a force pulling it toward particle 1 is along +x.
 """
 import copy
@@ -29,13 +29,13 @@ from scipy.optimize import brentq
 from tdem.case import parse_case
 from tdem.contact import ContactSlots
 from tdem.scene import build_scene
-from tdem.simulation import Simulation
-from tdem.verification import Material, case_dict, impact_case, material_entry
+from tdem.run.simulation import Simulation
+from tdem.study.verification import ElasticMaterial, case_dict, impact_case, material_entry
 from law_harness import evaluate_law
 
 # a glass-like grain: Young's modulus (Pa), Poisson's ratio, density (kg/m³)
 YOUNGS, POISSON, DENSITY = 7e10, 0.3, 2700.0
-GRAIN = Material(YOUNGS, POISSON, DENSITY)
+GRAIN = ElasticMaterial(YOUNGS, POISSON, DENSITY)
 VACUUM_PERMITTIVITY = 8.8541878128e-12  # ε₀, F/m (CODATA 2018)
 HAMAKER = 1e-19  # A, J
 MINIMUM_SEPARATION = 4e-10  # h₀, m: the documented default of [[interaction]] minimum_separation
@@ -132,7 +132,7 @@ def test_a_liquid_bridge_in_contact_is_willetts_force_at_zero_gap_with_twice_the
 
 # Coulomb's force must be comparable with Hertz's at an overlap large enough that the centre
 # distance differs from the contact distance by 1 %: a soft grain (10 MPa) and 0.1 µC.
-SOFT_GRAIN = Material(1e7, POISSON, DENSITY)
+SOFT_GRAIN = ElasticMaterial(1e7, POISSON, DENSITY)
 LARGE_CHARGE = 1e-7  # C
 
 
@@ -236,7 +236,7 @@ def two_type_case(rayleigh_fraction):
     """A 4 mm glass sphere and a 1 mm rubber-like one (E = 10 MPa, ν = 0.45, ρ = 1100 kg/m³),
     apart: the larger glass sphere has the smaller T_R (2.2 µs against 29 µs), so the step is
     set by the material, not by the smallest size. Returns the case and each type's (r, material)."""
-    rubber = Material(1e7, 0.45, 1100.0)
+    rubber = ElasticMaterial(1e7, 0.45, 1100.0)
     raw = case_dict(1.0, rayleigh_fraction, (0.0, 0.0, 0.0), ([-0.1] * 3, [0.1] * 3),
                     [material_entry("glass", GRAIN), material_entry("rubber", rubber)],
                     [{"materials": ["glass", "glass"], "restitution": 0.5, "friction": 0.3},
@@ -497,7 +497,7 @@ def test_epsd_rolling_spring_between_unequal_spheres_grows_by_kr_and_is_capped_a
 
 
 # ------------------------------------------------------------------ 7. springs end with their contacts
-SPRING_GRAIN = Material(7e8, POISSON, DENSITY)  # soft: ~20 steps a contact at 0.2 T_R
+SPRING_GRAIN = ElasticMaterial(7e8, POISSON, DENSITY)  # soft: ~20 steps a contact at 0.2 T_R
 SPRING_RADIUS = 0.005  # m
 SPRING_GAP = 1e-4  # m, between the spheres and between each sphere and its wall at the start
 SPRING_SPEED = 0.25  # m/s, each sphere toward the other

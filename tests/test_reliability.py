@@ -20,9 +20,9 @@ import trimesh
 from tdem.case import parse_case
 from tdem.cli import main
 from tdem.io.run_folder import SNAPSHOT_FIELDS, RunFile, RunWriter, latest_state, needs_rebuild, read_log, read_removed
-from tdem.simulation import Simulation
-from tdem.stepping_path import ALL_THREADS, ONE_THREAD
-from tdem.verification import impact_case, incline_case, measure_impact
+from tdem.run.simulation import Simulation
+from tdem.run.stepping_path import ALL_THREADS, ONE_THREAD
+from tdem.study.verification import impact_case, incline_case, measure_impact
 from tolerances import ROUND_OFF
 
 GRAVITY = 9.81  # m/s²

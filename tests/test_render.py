@@ -16,7 +16,7 @@ from tdem.render.raster import (
     ShadingStyle,
     WallLayer,
 )
-from tdem.render.scene import ParticleFrame, TypeTable, WallMesh, plane_in_box
+from tdem.render.scene import DrawnMesh, ParticleFrame, TypeTable, plane_in_box
 from tolerances import COORDINATE_ROUND_OFF_M, ROUND_OFF
 
 #: Unlit shading: every covered pixel shows its base colour exactly (no light, AO or fog).
@@ -309,7 +309,7 @@ def test_plane_cut_of_a_box_and_feature_edges():
     from tdem.geometry.primitives import closed_box
 
     box = closed_box((0, 0, 0), (1, 1, 1))
-    assert len(WallMesh("box", box.vertices, box.faces).feature_edges()) == 12   # no face diagonals
+    assert len(DrawnMesh("box", box.vertices, box.faces).feature_edges()) == 12   # no face diagonals
 
 
 def test_scale_bar_length_is_a_round_number():
@@ -355,7 +355,7 @@ def test_each_view_of_a_thesis_scene_frames_what_its_name_says(model):
     from tdem.render.views import FRAME_MARGIN, PART_VIEWS, VIEW_NAMES, view_setup
 
     case = load_case(case_path_for_model(model))
-    walls = [WallMesh(mesh.name, mesh.vertices, mesh.faces) for mesh in case.mesh_walls]
+    walls = [DrawnMesh(mesh.name, mesh.vertices, mesh.faces) for mesh in case.mesh_walls]
     width, height = 320, 180
     margin_px = 0.5 * FRAME_MARGIN * height  # at least half the margin on the tighter side
 

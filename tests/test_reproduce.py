@@ -10,8 +10,8 @@ import h5py
 import numpy as np
 import pytest
 
-from tdem.reproduce import parse_models
-from tdem.study_runs import RunOutcome, parse_seeds, run_state
+from tdem.study.reproduce import parse_models
+from tdem.study.runs import RunOutcome, parse_seeds, run_state
 from tolerances import COORDINATE_ROUND_OFF_M
 
 COMPLEXITY_ROUND_OFF_MM = 1e3 * COORDINATE_ROUND_OFF_M  # a length in mm from the meshes' coordinates
@@ -57,7 +57,7 @@ def test_a_grown_study_compares_each_finished_run_once_however_its_folder_is_nam
     the runs found there are the finished, analysed ones, and this call's own run among them is
     compared once."""
     from tdem.analysis.compare import group_runs
-    from tdem.reproduce import _finished_runs_of_models
+    from tdem.study.reproduce import _finished_runs_of_models
 
     monkeypatch.chdir(tmp_path)
     for seed, status in ((1, "completed"), (2, "settled"), (3, "interrupted")):
@@ -119,10 +119,11 @@ def test_reproduce_runs_skips_resumes_and_compares(tmp_path):
     assert runs["A"].joinpath("run.h5").stat().st_mtime_ns == untouched
     assert final_status(runs["B"]) == "completed"
 
-    # the published copy holds no run.h5, and `tdem compare` rebuilds the same comparison from it
+    # the published copy: no run.h5, its log for the cost; `tdem compare` rebuilds the same comparison from it
     for model, run_dir in runs.items():
         copy = published / run_dir.name
-        assert sorted(p.name for p in copy.iterdir()) == ["analysis.json", "case.toml", "final.npz", "report.md"]
+        assert sorted(p.name for p in copy.iterdir()) == ["analysis.json", "case.toml", "final.npz", "log.jsonl",
+                                                           "report.md"]
         state = np.load(copy / "final.npz")
         with h5py.File(run_dir / "run.h5", "r") as h5:
             assert np.array_equal(state["position"], h5["final/position"][...])
@@ -139,7 +140,7 @@ def test_reproduce_runs_skips_resumes_and_compares(tmp_path):
     assert "| A (0.0) | 1 |" in (published / "summary.md").read_text()  # the README's short form
 
     # a study published in parts: B alone published again keeps A's earlier copy in the comparison
-    from tdem.reproduce import publish
+    from tdem.study.reproduce import publish
     publish({"runs": [RunOutcome("model B", 1, runs["B"], "skipped")]}, published)
     assert json.loads((published / "compare.json").read_text())["quantities"] == study["quantities"]
 
@@ -186,7 +187,7 @@ def test_a_study_runs_from_the_cases_it_read_at_its_start_and_one_failed_run_sto
     edited under a running study) the runs still go. A run that fails (here: its folder holds a
     run of another configuration) is reported in the comparison; the other runs finish."""
     import tdem.case
-    from tdem.study_runs import STUDY_CASE_NAME, Job, resolve_cases, run_one
+    from tdem.study.runs import STUDY_CASE_NAME, Job, resolve_cases, run_one
 
     out = tmp_path / "study"
     overrides = {"simulation.duration": 0.01, "simulation.stop_when_settled": False}

@@ -129,7 +129,8 @@ def test_ctrl_c_or_sigterm_ends_the_run_with_its_final_state_written(tmp_path, s
 def test_the_settling_criterion_ignores_a_few_rattlers_but_waits_for_a_straggler():
     """A bed at rest is settled; two slow rattlers (0.4 % of 510 spheres at 0.05 m/s) do not
     keep it going; one sphere still falling at 1 m/s does."""
-    from tdem.simulation import SETTLED_FRACTION, SETTLED_MAX_SPEED, SETTLED_SPEED, Simulation
+    from tdem.run.simulation import Simulation
+    from tdem.scene.settling import SETTLED_FRACTION, SETTLED_MAX_SPEED, SETTLED_SPEED
     from scenes import lattice_bed_case
 
     sim = Simulation(lattice_bed_case("fcc", columns=7, layers=12))
@@ -154,7 +155,7 @@ def test_frame_interval_writes_frames_during_the_run(tmp_path):
     renderer's default in-run size, not blank."""
     import imageio.v3 as imageio
 
-    from tdem.run_loop import IN_RUN_FRAME_SIZE
+    from tdem.run.loop import IN_RUN_FRAME_SIZE
 
     out = tmp_path / "run"
     result = simulate("--case", CASE, "--out", str(out), "--set", "simulation.duration=0.02",
@@ -173,11 +174,11 @@ def test_a_runaway_overlap_stops_the_run_with_a_diagnosis_and_the_last_good_stat
     unstable at the first log line where an overlap exceeds simulation.max_overlap_ratio,
     names the particle and what to change, and keeps the last good state in /final."""
     from tdem.case import parse_case
-    from tdem.simulation import Simulation
-    from tdem.verification import Material
+    from tdem.run.simulation import Simulation
+    from tdem.study.verification import ElasticMaterial
     from scenes import lattice_bed_case
 
-    soft = Material(youngs_modulus=2.0e3)
+    soft = ElasticMaterial(youngs_modulus=2.0e3)
     bed = lattice_bed_case("fcc", columns=3, layers=4, particle=soft, wall=soft, duration=0.5)
     raw = dict(bed.resolved)
     raw["simulation"] = dict(raw["simulation"], max_overlap_ratio=0.05, time_step=1e-4)
@@ -209,13 +210,13 @@ def same_snapshot(first: dict, second: dict) -> bool:
 
 @pytest.mark.parametrize("scene", ["a colliding gas", "a bed in a mesh box"])
 def test_the_state_kept_on_the_device_gives_the_snapshot_of_its_time(scene):
-    """What an unstable run ends with (tdem.checkpoint.KeptState): kept, then stepped on (the
+    """What an unstable run ends with (tdem.run.checkpoint.KeptState): kept, then stepped on (the
     gas through neighbour rebuilds, its spheres touching), it gives bit for bit the snapshot
     taken when it was kept, and the simulation's own state is untouched by reading it. Kept
     again (after rebuilds: the list's twins rewritten; the bed with no rebuild in between: they
     are not), likewise; with a mesh, its contacts too."""
-    from tdem.checkpoint import KeptState
-    from tdem.simulation import Simulation
+    from tdem.run.checkpoint import KeptState
+    from tdem.run.simulation import Simulation
     from scenes import lattice_bed_case, random_binary_gas
 
     gas = scene.endswith("gas")
@@ -258,7 +259,7 @@ def test_the_time_left_of_a_pour_follows_its_cost_per_step_and_per_particle_step
     300 ns per particle-step: three log intervals of the filling give both costs, and so the rest
     of the run's wall time, exactly (noise-free intervals; a cost per particle-step alone, as
     measured while the bed is small, would be off several-fold)."""
-    from tdem.run_loop import RunCost
+    from tdem.run.loop import RunCost
 
     per_step, per_particle_step = 1e-4, 3e-7
     total_steps, interval, fill_steps, final_count = 1_000_000, 10_000, 200_000, 5000

@@ -1,11 +1,11 @@
-"""The way of stepping (tdem.stepping_path): forced, or chosen by timing both ways on the run's
+"""The way of stepping (tdem.run.stepping_path): forced, or chosen by timing both ways on the run's
 own steps. A fake clock and made-up timings: the choice is the faster way, a trial comes again
 when the particle count has changed by the size class or after its time, and small scenes take
 one thread without a trial."""
 import pytest
 
-import tdem.stepping_path as stepping_path
-from tdem.stepping_path import (ALL_THREADS, ONE_THREAD, RETRIAL_FACTOR, RETRIAL_SECONDS, RUNNING_SECONDS,
+import tdem.run.stepping_path as stepping_path
+from tdem.run.stepping_path import (ALL_THREADS, ONE_THREAD, RETRIAL_FACTOR, RETRIAL_SECONDS, RUNNING_SECONDS,
                                  SHARED_CHECK_SECONDS, SHARED_CPU_FRACTION, SIZE_CLASS_FACTOR, TRIAL_PARTICLE_STEPS_PER_LAUNCH,
                                  TRIAL_ROUNDS, TRIAL_SECONDS, SteppingPath)
 

@@ -3,14 +3,15 @@ shrinking with the step; the stiffness sweep must run end to end and write its t
 import json
 from pathlib import Path
 
-from tdem import study
+from tdem.study import stiffness
+from tdem.study.timestep import timestep_study
 from tdem.cli import main
 
 BOX_DROP = Path(__file__).resolve().parents[1] / "cases" / "examples" / "box_drop.toml"
 
 
 def test_a_smaller_time_step_gives_a_smaller_error_against_theory():
-    rows = study.timestep_study((0.05, 0.2, 0.5))["rows"]
+    rows = timestep_study((0.05, 0.2, 0.5))["rows"]
     assert [row["rayleigh_fraction"] for row in rows] == [0.05, 0.2, 0.5]
     for quantity in ("max_overlap", "restitution"):
         errors = [row[quantity] for row in rows]
@@ -72,13 +73,13 @@ def test_the_recommended_stiffness_is_the_fastest_within_the_seed_spread_or_the_
             # CN 5 % off: beyond both its 1 % spread and the 3 % tolerance
             row(0.01, 100.0, {"CN.all": 0.05, "packing density.global": 0.001, "mean height.small": 0.01},
                 {"CN.all": 0.01, "packing density.global": 0.002, "mean height.small": 0.03})]
-    choice = study.recommend({"quantities": quantities, "rows": rows})
+    choice = stiffness.recommend({"quantities": quantities, "rows": rows})
     assert choice["stiffness_scale"] == 0.1
     assert choice["verdicts"][2]["beyond"] == ["CN.all"]
     # one seed everywhere: the height has neither spread nor tolerance, so it is not judged
     for one in rows:
         one["seed_spread"] = dict.fromkeys(quantities)
-    choice = study.recommend({"quantities": quantities, "rows": rows})
+    choice = stiffness.recommend({"quantities": quantities, "rows": rows})
     assert choice["stiffness_scale"] == 0.1 and choice["verdicts"][1]["not_judged"] == ["mean height.small"]
 
 

@@ -17,7 +17,7 @@ import pytest
 from test_analysis_compare import SEED_OFFSETS, write_synthetic_run
 from tdem.case import tomllib
 from tdem.cli import main
-from tdem.study_runs import STUDY_CASE_NAME, RunOutcome
+from tdem.study.runs import STUDY_CASE_NAME, RunOutcome
 from tolerances import ROUND_OFF
 
 BOX_POUR = Path(__file__).resolve().parents[1] / "cases" / "examples" / "box_pour.toml"
@@ -73,7 +73,8 @@ def test_a_key_the_case_does_not_have_is_refused_in_one_line_before_any_run(tmp_
 
 
 def test_a_conclusion_whose_verdict_turns_along_the_values_is_marked_not_stable(tmp_path):
-    from tdem.sweep import markdown, summarise
+    from tdem.study.report import markdown
+    from tdem.study.sweep import summarise
 
     outcomes = []
     for value, f_shift in ((1.0, 0.0), (2.0, -0.6)):  # at the second value F's CN drops below A's

@@ -1,4 +1,4 @@
-"""tdem imports Taichi in one place (tdem/taichi_api.py); TDEM_TAICHI picks a fork with the same
+"""tdem imports Taichi in one place (tdem/backend/taichi_api.py); TDEM_TAICHI picks a fork with the same
 API, and a name it does not know is refused in one line naming the ones there are."""
 import os
 import subprocess
@@ -7,7 +7,7 @@ import sys
 
 def _import_with(flavour: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "TDEM_TAICHI": flavour}
-    return subprocess.run([sys.executable, "-c", "import tdem.taichi_api as api; print(api.FLAVOUR, api.ti.__name__)"],
+    return subprocess.run([sys.executable, "-c", "import tdem.backend.taichi_api as api; print(api.FLAVOUR, api.ti.__name__)"],
                           env=env, capture_output=True, text=True)
 
 

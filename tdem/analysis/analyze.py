@@ -2,24 +2,23 @@
 plots/*.png in the run folder (layout: shared/spec/interfaces.md)."""
 from __future__ import annotations
 
-import json
-import math
 from pathlib import Path
 
-import numpy as np
-
-from . import contacts as cn
-from .density import packing_density, vertical_profiles
-from .rdf import RDF_RANGE_DIAMETERS, THESIS_BIN_WIDTH_DIAMETERS, type_rdfs
-from .regions import Region, bed_surface_height, default_control_region, particle_extent_box, scene_container
-from .runfile import Run, read_run
-from .segregation import lacey_index, mean_vertical_position
-from .voronoi import local_packing_density
+from tdem.analysis import contacts as cn
+from tdem.analysis.density import packing_density, vertical_profiles
+from tdem.analysis.rdf import RDF_RANGE_DIAMETERS, THESIS_BIN_WIDTH_DIAMETERS, type_rdfs
+from tdem.analysis.regions import (Region, bed_surface_height, default_control_region, particle_extent_box,
+                                   scene_container)
+from tdem.analysis.report import write_report
+from tdem.analysis.segregation import lacey_index, mean_vertical_position
+from tdem.analysis.voronoi import local_packing_density
+from tdem.io.packing import StoredRun, read_run
+from tdem.io.run_folder import RunFile, finite_json, read_removed, write_json
 
 PROFILE_SLAB_DIAMETERS = 1.0  # vertical profile slab thickness, in largest diameters
 
 
-def default_tessellation_domain(case_name: str, run: Run, boundary: str = "exclude",
+def default_tessellation_domain(case_name: str, run: StoredRun, boundary: str = "exclude",
                                 container: Region | None = None) -> Region:
     """Container of the radical tessellation: the container interior of the thesis scenes (else the
     box spanned by the particles), from the floor up to the bed surface ("exclude") or up to the
@@ -40,20 +39,7 @@ def default_tessellation_domain(case_name: str, run: Run, boundary: str = "exclu
     return extent.with_z(extent.lo[2], top)
 
 
-def _finite(value):
-    """JSON has no NaN or infinity: write them as null."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite(v) for v in value]
-    if isinstance(value, np.generic):
-        return _finite(value.item())
-    return value
-
-
-def compute_analysis(run: Run, contact_tolerance: float = 0.0, include_wall_contacts: bool = False,
+def compute_analysis(run: StoredRun, contact_tolerance: float = 0.0, include_wall_contacts: bool = False,
                      control_region: Region | None = None, tessellation_domain: Region | None = None,
                      voronoi_boundary: str = "exclude", rdf_edge_correction: str = "shell",
                      rdf_bin_width_diameters: float = THESIS_BIN_WIDTH_DIAMETERS,
@@ -105,7 +91,7 @@ def compute_analysis(run: Run, contact_tolerance: float = 0.0, include_wall_cont
     result["rdf_pairs"] = {k: v for k, v in rdfs.items() if k not in names}
     result["rdf_settings"] = {"bin_width_diameters": rdf_bin_width_diameters, "range_diameters": rdf_range_diameters,
                               "edge_correction": rdf_edge_correction, "region": control_region.describe()}
-    return _finite(result)
+    return finite_json(result)
 
 
 def _left_domain(run_dir: Path) -> dict:
@@ -113,8 +99,6 @@ def _left_domain(run_dir: Path) -> dict:
     settled, completed, interrupted, ...) and the particles that left the simulation domain during the run —
     for a tdem run each one's time (s) and position (m) from its log; for a LIGGGHTS run imported
     (tdem.io.liggghts_import) how many vanished between its dumps; nothing when not known."""
-    from ..io.run_folder import RunFile, read_removed
-
     with RunFile(run_dir) as run:
         final = run.read("final", datasets=()) if run.has_final() else {}
         status = {"run_status": run.final_status()} if run.final_status() else {}
@@ -151,8 +135,6 @@ def analyze_run(run_dir: str | Path, contact_tolerance: float = 0.0, *, include_
                                 voronoi_boundary, rdf_edge_correction, rdf_bin_width_diameters, rdf_range_diameters)
     analysis.update(_left_domain(run_dir))
     if write:
-        with open(run_dir / "analysis.json", "w", encoding="utf-8") as f:
-            json.dump(analysis, f, indent=1, allow_nan=False)
-        from .report import write_report
+        write_json(run_dir / "analysis.json", analysis)
         write_report(run_dir, analysis, thesis_tables=thesis_tables, plots=plots)
     return analysis

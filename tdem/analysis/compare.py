@@ -25,10 +25,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .report import fmt, markdown_table
-from ..io.run_folder import read_json
-from .runfile import read_case_resolved
-from .thesis import MODEL_QUANTITIES, load_thesis_tables, lookup, size_aliases, thesis_model_key
+from tdem.analysis.analyze import analyze_run
+from tdem.analysis.plots import plot_comparison
+from tdem.analysis.report import fmt, markdown_table
+from tdem.analysis.thesis import MODEL_QUANTITIES, load_thesis_tables, lookup, size_aliases, thesis_model_key
+from tdem.io.packing import read_case_resolved
+from tdem.io.run_folder import read_json, write_json
 
 REAL_STANDARD_ERRORS = 2.0  # a trend or difference is real beyond this many standard errors (≈ 95 %)
 CORRELATION_SIGNIFICANCE = 0.05  # p-value below which a linear relation between two quantities is real
@@ -93,7 +95,6 @@ class RunGroup:
 def load_analysis(run_dir: Path, recompute: bool = False) -> dict:
     path = Path(run_dir) / "analysis.json"
     if recompute or not path.exists():
-        from .analyze import analyze_run
         return analyze_run(run_dir)
     return read_json(path)
 
@@ -472,15 +473,10 @@ def compare_runs(run_dirs, thesis_tables: str | Path | None = None, recompute: b
     if out_dir is not None:
         out_dir = Path(out_dir)
         (out_dir / "plots").mkdir(parents=True, exist_ok=True)
-        from .plots import plot_comparison
-
         plot_names = [p.name for p in plot_comparison(comparison, out_dir / "plots")]
     markdown = render_markdown(comparison, plot_names)
     if out_dir is not None:
         (out_dir / "compare.md").write_text(markdown, encoding="utf-8")
         (out_dir / "summary.md").write_text(render_summary(comparison), encoding="utf-8")
-        from .analyze import _finite
-
-        (out_dir / "compare.json").write_text(json.dumps(_finite(comparison), indent=1, allow_nan=False),
-                                             encoding="utf-8")
+        write_json(out_dir / "compare.json", comparison)
     return markdown

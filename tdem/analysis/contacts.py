@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..mesh import mesh_contacts
-from .runfile import Packing
+from tdem.case.wall_mesh import mesh_contacts
+from tdem.io.packing import Packing
 
 THESIS_CONTACT_TOLERANCE = 0.0  # eq. 21: contact at d = r1 + r2 (LIGGGHTS cannot change it)
 ZHANG2001_CONTACT_TOLERANCE = 0.01  # Zhang et al. (2001): contact distance 1.01 d
@@ -63,7 +63,7 @@ def wall_contacts(position: np.ndarray, radius: np.ndarray, plane_walls=(), mesh
     """Sphere–wall contacts: centre within r (1 + tolerance) of a plane or of a mesh triangle.
 
     Mesh contacts are the local minima of the distance to the surface, the rule the solver
-    applies (:func:`tdem.mesh.mesh_contacts`): one at a shared edge or vertex, one over a convex
+    applies (:func:`tdem.case.wall_mesh.mesh_contacts`): one at a shared edge or vertex, one over a convex
     seam, and one per face in an inner corner (two or three in a box corner).
     """
     n = len(radius)

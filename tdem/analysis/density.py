@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .regions import Region
-from .runfile import Packing
+from tdem.analysis.regions import Region
+from tdem.io.packing import Packing
 
 
 def solid_volume_inside(packing: Packing, region: Region) -> np.ndarray:

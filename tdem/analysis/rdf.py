@@ -19,8 +19,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .regions import Region
-from .runfile import Packing
+from tdem.analysis.regions import Region
+from tdem.io.packing import Packing
 
 THESIS_BIN_WIDTH_DIAMETERS = 0.02  # thesis 3.2.1: "Δr was set to 0.02" (of a diameter)
 RDF_RANGE_DIAMETERS = 5.0

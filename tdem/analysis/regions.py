@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import intersections as cut
-from .runfile import Packing
+from tdem.analysis import intersections as cut
+from tdem.io.packing import Packing
 
 # The thesis scenes' containers as shipped, for a run folder that holds no container wall (a run
 # holding one is measured on it: see scene_container). Binary Models A–F (shared/spec/models.md,
@@ -147,7 +147,7 @@ def scene_container(case_name: str, mesh_walls=()) -> Region | None:
     """The container interior (floor to rim) of a thesis scene: measured on the run's container
     mesh when it holds one (so that a quick variant's smaller container is the one measured),
     else the shipped container; None for any other case. ``mesh_walls``: the run's
-    :class:`~tdem.analysis.runfile.MeshWall` s."""
+    :class:`~tdem.io.packing.StoredMesh` s."""
     scene = _thesis_scene(case_name)
     if scene is None:
         return None

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .plots import write_plots
-from .thesis import load_thesis_tables, thesis_rows
+from tdem.analysis.plots import write_plots
+from tdem.analysis.thesis import load_thesis_tables, thesis_rows
 
 
 def fmt(value, digits: int = 4) -> str:

@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .regions import Region
-from .runfile import Packing
+from tdem.analysis.regions import Region
+from tdem.io.packing import Packing
 
 LACEY_CELL_DIAMETERS = 2.0  # sample cell edge in largest diameters (our choice, documented)
 LACEY_MIN_PARTICLES = 5  # cells with fewer particles are too noisy to sample

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ..case import QUICK_NAME_SUFFIX
+from tdem.case import QUICK_NAME_SUFFIX
 
 PACKAGED_THESIS_TABLES = Path(__file__).with_name("thesis_tables.json")
 

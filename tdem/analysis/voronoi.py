@@ -25,8 +25,8 @@ from itertools import chain
 import numpy as np
 import pyvoro2
 
-from .regions import BoxRegion, Region
-from .runfile import Packing
+from tdem.analysis.regions import BoxRegion, Region
+from tdem.io.packing import Packing
 
 BOUNDARY_MODES = ("exclude", "clip")
 # "exclude": the container's top is raised to this many largest diameters above the highest centre,

@@ -1,14 +1,20 @@
 """The ``tdem`` command line: one module per command, each adding its parser and its handler.
 It parses arguments and calls the same Python API a notebook uses; every failure ends with a
-one-line reason and a non-zero exit status."""
+one-line reason and a non-zero exit status.
+
+Modules: :mod:`~tdem.cli.simulate`, :mod:`~tdem.cli.check`, :mod:`~tdem.cli.analyze` (``analyze``,
+``compare``), :mod:`~tdem.cli.reproduce`, :mod:`~tdem.cli.study` (``timestep``, ``stiffness``,
+``sweep``), :mod:`~tdem.cli.render` (``render``, ``export vtk``), :mod:`~tdem.cli.liggghts`
+(``export liggghts``, ``import liggghts``); :mod:`~tdem.cli.common` the arguments they share. A
+handler imports its layer when it runs, so that building the parser loads none of them."""
 from __future__ import annotations
 
 import argparse
 import sys
 
-from .. import __version__
-from ..case import CaseError
-from . import analyze, check, reproduce, simulate, study
+from tdem.case import CaseError
+from tdem.cli import analyze, check, liggghts, render, reproduce, simulate, study
+from tdem.version import __version__
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -21,18 +27,12 @@ def build_parser() -> argparse.ArgumentParser:
     for command in (simulate, analyze, reproduce, check, study):
         command.add_command(commands)
 
-    from ..render.cli import add_export_target as add_vtk_export
-    from ..render.cli import add_render_command
-
-    from .liggghts import add_export_target as add_liggghts_export
-    from .liggghts import add_import_command
-
-    add_render_command(commands)
+    render.add_render_command(commands)
     export = commands.add_parser("export", help="write a run or a case in another program's format")
     export_targets = export.add_subparsers(dest="export_format", metavar="FORMAT", required=True)
-    add_vtk_export(export_targets)
-    add_liggghts_export(export_targets)
-    add_import_command(commands)
+    render.add_export_target(export_targets)
+    liggghts.add_export_target(export_targets)
+    liggghts.add_import_command(commands)
     return parser
 
 

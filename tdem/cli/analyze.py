@@ -20,7 +20,7 @@ def add_command(commands):
 
 
 def run_analyze(args) -> int:
-    from ..analysis import analyze_run
+    from tdem.analysis import analyze_run
 
     result = analyze_run(args.run_dir, contact_tolerance=args.contact_tolerance)
     coordination = result["coordination"]
@@ -35,7 +35,7 @@ def run_analyze(args) -> int:
 
 
 def run_compare(args) -> int:
-    from ..analysis import compare_runs
+    from tdem.analysis import compare_runs
 
     print(compare_runs(args.run_dirs, recompute=args.recompute, out_dir=args.out))
     return 0

@@ -1,7 +1,7 @@
 """``tdem check``: validate a case and print its time step, cost and compiled physics (no Taichi)."""
 from __future__ import annotations
 
-from .common import case_arguments, load_from_args
+from tdem.cli.common import case_arguments, load_from_args
 
 
 def add_command(commands):
@@ -11,7 +11,7 @@ def add_command(commands):
 
 
 def run(args) -> int:
-    from ..scene import build_scene, steps_for_duration
+    from tdem.scene import build_scene, steps_for_duration
 
     case = load_from_args(args)
     scene = build_scene(case)
@@ -44,7 +44,7 @@ def run(args) -> int:
         print(f"stiffness_scale: Young's moduli multiplied by {case.simulation['stiffness_scale']}")
     print(f"plane walls: {len(case.plane_walls)}; neighbour skin {scene.skin:.4g} m")
     if len(scene.initial_position):
-        from ..case import initial_overlaps
+        from tdem.case import initial_overlaps
 
         overlaps = initial_overlaps(scene.initial_position, scene.type_radius[scene.initial_type], case.plane_walls,
                                     case.mesh_walls)
@@ -57,7 +57,7 @@ def run(args) -> int:
         print("mesh walls: " + ", ".join(f"{mesh.name} ({mesh.n_faces} triangles, {mesh.open_edges} open edges)"
                                          for mesh in case.mesh_walls))
     for wall in case.resolved["wall"]:
-        from ..geometry.models import builder_wall_complexity_mm
+        from tdem.geometry.models import builder_wall_complexity_mm
 
         complexity = builder_wall_complexity_mm(wall.get("builder") or "", wall.get("builder_params"))
         if complexity is not None:

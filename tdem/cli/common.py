@@ -4,7 +4,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..case import case_path_for_model, load_case, parse_override
+from tdem.case import case_path_for_model, load_case, parse_override
 
 
 def at_least_one(text: str) -> int:
@@ -54,7 +54,7 @@ def case_arguments(sub, allow_model=True, positional=False):
 
 
 def cluster_arguments(sub):
-    """Where a study's runs go (tdem.distribute): local Dask workers, a running scheduler, or a
+    """Where a study's runs go (tdem.study.cluster): local Dask workers, a running scheduler, or a
     batch cluster."""
     group = sub.add_argument_group("where the runs go (Dask; see docs/guide/beyond-one-machine.md)")
     group.add_argument("--workers", type=at_least_one, default=None, metavar="N",
@@ -69,17 +69,17 @@ def cluster_arguments(sub):
 
 
 def cluster_spec(args):
-    """The :class:`tdem.distribute.ClusterSpec` of :func:`cluster_arguments`' options."""
+    """The :class:`tdem.study.cluster.ClusterSpec` of :func:`cluster_arguments`' options."""
     from pathlib import Path
 
-    from ..distribute import ClusterSpec, read_cluster_config
+    from tdem.study.cluster import ClusterSpec, read_cluster_config
 
     if args.cluster_config:
         read_cluster_config(args.cluster_config)  # refused before anything starts
     spec = ClusterSpec(workers=args.workers, threads_per_run=args.threads_per_run, scheduler=args.scheduler,
                        cluster=args.cluster, cluster_config=Path(args.cluster_config) if args.cluster_config else None)
     if spec.scheduler is None and spec.cluster is None and not spec.in_process:  # local workers: this machine's CPUs
-        from ..runtime import oversubscription_note
+        from tdem.backend.runtime import oversubscription_note
 
         note = oversubscription_note(spec.run_threads or 1, spec.local_workers)
         if note:
@@ -92,7 +92,7 @@ SEEDS_HELP = ("seeds: a count N (seeds 1..N), a range (2-4) or a list (1,3,5), t
 
 
 def seeds_argument(sub, default: str):
-    """``--seeds`` as every study command takes it (:func:`tdem.study_runs.parse_seeds`); the old
+    """``--seeds`` as every study command takes it (:func:`tdem.study.runs.parse_seeds`); the old
     form of ``tdem study``, several numbers (``--seeds 1 2 3``), is still taken, with a note."""
     sub.add_argument("--seeds", nargs="+", default=[default], metavar="N|RANGE|LIST",
                      help=f"{SEEDS_HELP} (default {default})")
@@ -102,7 +102,7 @@ def seeds_from_args(args) -> list[int]:
     """The seeds of :func:`seeds_argument`."""
     import sys
 
-    from ..study_runs import parse_seeds
+    from tdem.study.runs import parse_seeds
 
     given = args.seeds
     if len(given) > 1:

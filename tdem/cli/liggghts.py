@@ -11,14 +11,14 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import case_arguments, load_from_args
+from tdem.cli.common import case_arguments, load_from_args
 
 __all__ = ["add_export_target", "add_import_command", "command_export_liggghts", "command_import_liggghts"]
 
 
 def command_export_liggghts(args) -> int:
     """``tdem export liggghts CASE|--model NAME --out DIR``: the LIGGGHTS deck and its meshes."""
-    from ..io.liggghts_export import write_deck
+    from tdem.io.liggghts_export import write_deck
 
     case = load_from_args(args)
     deck_path, deck = write_deck(case, args.out)
@@ -33,7 +33,7 @@ def command_export_liggghts(args) -> int:
 
 def command_import_liggghts(args) -> int:
     """``tdem import liggghts DUMP_FILES... --case CASE --out RUN_DIR``: a run folder."""
-    from ..io.liggghts_import import import_liggghts
+    from tdem.io.liggghts_import import import_liggghts
 
     case = load_from_args(args)
     run_dir = import_liggghts(args.dump_files, case, args.out, progress=None if args.quiet else sys.stderr)

@@ -1,8 +1,8 @@
 """``tdem reproduce``: every thesis model and seed, then the comparison with the thesis."""
 from __future__ import annotations
 
-from ..case import parse_override
-from .common import cluster_arguments, cluster_spec, seeds_argument, seeds_from_args
+from tdem.case import parse_override
+from tdem.cli.common import cluster_arguments, cluster_spec, seeds_argument, seeds_from_args
 
 
 def add_command(commands):
@@ -24,7 +24,7 @@ def add_command(commands):
 
 
 def run(args) -> int:
-    from ..reproduce import parse_models, reproduce
+    from tdem.study.reproduce import parse_models, reproduce
 
     models, seeds = parse_models(args.models), seeds_from_args(args)
     overrides = dict(parse_override(text) for text in (args.set or []))
@@ -36,7 +36,7 @@ def run(args) -> int:
     if result["comparison"] is not None:
         print(f"comparison: {result['comparison']}")
     if args.publish:
-        from ..reproduce import publish
+        from tdem.study.reproduce import publish
 
         print(f"published: {publish(result, args.publish)}")
     return 0 if all(outcome.usable for outcome in result["runs"]) else 1

@@ -4,8 +4,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..case import parse_override
-from .common import at_least_one, case_arguments, load_from_args
+from tdem.case import parse_override
+from tdem.cli.common import at_least_one, case_arguments, load_from_args
 
 
 def add_command(commands):
@@ -28,13 +28,13 @@ def add_command(commands):
 
 
 def run(args) -> int:
-    from ..runtime import init_taichi
-    from ..simulation import Simulation
+    from tdem.backend.runtime import init_taichi
+    from tdem.run.simulation import Simulation
 
     if args.resume and args.start_from:
         raise ValueError("--start-from does not combine with --resume: a resumed run goes on from its own state")
     if args.resume:
-        from ..simulation import resume
+        from tdem.run.simulation import resume
 
         if args.quick:
             raise ValueError("--quick does not combine with --resume: a run resumes with the case it "
@@ -46,7 +46,7 @@ def run(args) -> int:
         return _after_run(run_dir, args)
     case = load_from_args(args)
     if args.start_from:
-        from ..io.run_folder import case_from_final
+        from tdem.io.run_folder import case_from_final
 
         case = case_from_final(case, args.start_from)
     init_taichi(arch=args.arch, threads=args.threads)
@@ -63,7 +63,7 @@ def _after_run(run_dir: Path, args) -> int:
     (130, 143), so that a script or a batch system can tell it from a finished run."""
     import signal
 
-    from ..io.run_folder import RunFile
+    from tdem.io.run_folder import RunFile
 
     with RunFile(run_dir) as run:
         stopped_by, time_s = run.stopped_by(), float(run.group("final").attrs["time"])
@@ -80,7 +80,7 @@ def _after_run(run_dir: Path, args) -> int:
 def _analyze_after_run(run_dir, quiet: bool):
     """analysis.json, report.md and plots of the final state; a failure here keeps the run."""
     try:
-        from ..analysis import analyze_run
+        from tdem.analysis import analyze_run
 
         analyze_run(run_dir)
     except Exception as error:  # the run folder is complete already; say what to do next

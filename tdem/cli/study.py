@@ -3,8 +3,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..case import case_path_for_model, parse_override
-from .common import case_arguments, cluster_arguments, cluster_spec, load_from_args, seeds_argument, seeds_from_args
+from tdem.case import case_path_for_model, parse_override
+from tdem.cli.common import (case_arguments, cluster_arguments, cluster_spec, load_from_args, seeds_argument,
+                             seeds_from_args)
 
 
 def add_command(commands):
@@ -61,13 +62,14 @@ def add_command(commands):
 
 
 def run(args) -> int:
-    from .. import study
+    from tdem.study import report, stiffness
 
     if args.study_kind == "timestep":
-        from ..runtime import ensure_taichi
+        from tdem.backend.runtime import ensure_taichi
+        from tdem.study.timestep import DEFAULT_FRACTIONS, timestep_study
 
         ensure_taichi()  # the running Taichi when called from Python, else the CPU with defaults
-        result = study.timestep_study(args.fractions or study.DEFAULT_FRACTIONS)
+        result = timestep_study(args.fractions or DEFAULT_FRACTIONS)
         out = Path(args.out)
     elif args.study_kind == "sweep":
         return run_sweep(args)
@@ -78,18 +80,20 @@ def run(args) -> int:
         path = Path(args.case) if args.case else case_path_for_model(args.model)
         out = Path(args.out or f"runs/study-{case.name}")
         cluster = cluster_spec(args)
-        result = study.stiffness_study((args.model and f"model {args.model}" or path.stem, path), case.name,
-                                       args.scales or study.DEFAULT_SCALES, seeds_from_args(args), out, args.quick,
+        result = stiffness.stiffness_study((args.model and f"model {args.model}" or path.stem, path), case.name,
+                                       args.scales or stiffness.DEFAULT_SCALES, seeds_from_args(args), out, args.quick,
                                        dict(parse_override(text) for text in args.set or []), args.collect,
                                        cluster, seeded_studies=args.seeded_study, arch=args.arch)
-    study.write(result, out)
-    print(study.markdown(result))
+    report.write(result, out)
+    print(report.markdown(result))
     print(f"study: {out}/study.md, study.json, study.png")
     return 0
 
 
 def run_sweep(args) -> int:
-    from ..sweep import collect, markdown, publish, summarise, sweep, write
+    from tdem.study.report import markdown, write
+    from tdem.study.rows import collect
+    from tdem.study.sweep import publish, summarise, sweep
 
     key = args.key.strip()
     out = Path(args.out or f"runs/sweep-{key}")

@@ -48,11 +48,21 @@ The slots, with their equations (all SI):
   While in contact the cohesive force is its value at h_0 (van der Waals) or at 0 (capillary);
   Coulomb's at the centre distance. The Coulomb limit of the tangential spring uses the contact
   normal force alone.
+
+Modules:
+
+- :mod:`~tdem.contact.registry` — every choice of every slot, registered once (its case keys, its
+  parameters, its history, its LIGGGHTS keyword);
+- :mod:`~tdem.contact.slots` — the slots a scene compiles and its pair parameters, in NumPy (no
+  Taichi); the Hooke spring, dashpot and contact time;
+- :mod:`~tdem.contact.laws` — the law itself, one pure Taichi function composed with ``ti.static``;
+- :mod:`~tdem.contact.mechanics` — effective moduli, the damping ratio, the Rayleigh time, the
+  Hertz impact's duration and depth.
 """
+from tdem.contact.mechanics import hooke_contact_time, hooke_damping, hooke_stiffness  # noqa: F401
 # The slots and their parameters in NumPy (no Taichi: `tdem check` and `tdem export` load none);
 # the Taichi law itself is tdem.contact.laws.make_contact_law.
-from .slots import (COHESION_MODELS, EPSD_STIFFNESS_FACTOR, HISTORY_ROTATIONS,  # noqa: F401
-                    NORMAL_MODELS, ROLLING_INERTIA_FACTOR, ROLLING_MODELS, SQRT_FIVE_SIXTHS,
-                    TANGENTIAL_HISTORY, TANGENTIAL_MODELS, VACUUM_PERMITTIVITY, WILLETT_LINEAR, WILLETT_QUADRATIC,
-                    ContactSlots, capillary_rupture_distance, cohesion_force_numpy, damping_per_root,
-                    hooke_contact_time, hooke_damping, hooke_stiffness, pair_parameters)
+from tdem.contact.slots import (COHESION_MODELS, EPSD_STIFFNESS_FACTOR, HISTORY_ROTATIONS, NORMAL_MODELS,  # noqa: F401
+                                ROLLING_INERTIA_FACTOR, ROLLING_MODELS, SQRT_FIVE_SIXTHS, TANGENTIAL_HISTORY,
+                                TANGENTIAL_MODELS, VACUUM_PERMITTIVITY, WILLETT_LINEAR, WILLETT_QUADRATIC, ContactSlots,
+                                capillary_rupture_distance, cohesion_force_numpy, damping_per_root, pair_parameters)

@@ -1,8 +1,7 @@
 """The contact law as one pure Taichi function, composed from a scene's slots with ``ti.static``
 (the equations are in :mod:`tdem.contact`)."""
-from ..taichi_api import ti
-
-from .slots import EPSD_STIFFNESS_FACTOR, WILLETT_LINEAR, WILLETT_QUADRATIC, ContactSlots
+from tdem.backend.taichi_api import ti
+from tdem.contact.slots import EPSD_STIFFNESS_FACTOR, WILLETT_LINEAR, WILLETT_QUADRATIC, ContactSlots
 
 
 def make_contact_law(slots: ContactSlots, real=ti.f64):

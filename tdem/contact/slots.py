@@ -6,7 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import registry
+from tdem.contact import registry
+from tdem.contact.mechanics import hooke_damping
 
 # γ = −2 sqrt(5/6) β sqrt(S m*): the factor of LIGGGHTS' Hertz damping (Tsuji et al. 1992 form).
 SQRT_FIVE_SIXTHS = math.sqrt(5.0 / 6.0)
@@ -116,24 +117,6 @@ def damping_per_root(stiffness_per_root, damping_ratio, effective_mass):
     · sqrt(R* δ) (S_n = 2 Y* sqrt(R* δ), S_t = 8 G* sqrt(R* δ)). N·s/m / m^½. Floats or
     NumPy arrays."""
     return -2.0 * SQRT_FIVE_SIXTHS * damping_ratio * (stiffness_per_root * effective_mass) ** 0.5
-
-
-def hooke_stiffness(effective_radius, effective_youngs, effective_mass, characteristic_speed):
-    """LIGGGHTS' Hooke spring k_n = 16/15 sqrt(R*) Y* (15 m* v_c² / (16 sqrt(R*) Y*))^⅕, N/m."""
-    root_radius = np.sqrt(effective_radius)
-    return (16.0 / 15.0 * root_radius * effective_youngs
-            * (15.0 * effective_mass * characteristic_speed ** 2 / (16.0 * root_radius * effective_youngs)) ** 0.2)
-
-
-def hooke_damping(stiffness, damping_ratio, effective_mass):
-    """LIGGGHTS' Hooke dashpot γ_n = sqrt(4 m* k_n / (1 + (π / ln e)²)) = −2 β sqrt(m* k_n),
-    N·s/m, with the damping ratio β = ln e / sqrt(ln² e + π²) (0 for e = 1)."""
-    return -2.0 * damping_ratio * np.sqrt(effective_mass * stiffness)
-
-
-def hooke_contact_time(stiffness, damping, effective_mass):
-    """Duration of a Hooke contact π/ω, ω = sqrt(k_n/m* − γ_n²/(4 m*²)), s."""
-    return math.pi / math.sqrt(stiffness / effective_mass - damping ** 2 / (4.0 * effective_mass ** 2))
 
 
 def pair_parameters(slots: ContactSlots, table) -> dict[str, np.ndarray]:

@@ -1,14 +1,14 @@
 """An engine: every field a scene needs, sized by a :class:`tdem.engine.pool.Capacity`, and the
 kernels compiled for them (see :mod:`tdem.engine.pool` for why and how engines are shared)."""
-from ..taichi_api import ti
-
-from .forces import MESH_CONTACTS_PER_PARTICLE, N_FLAGS, force_functions
-from .integrate import StepKernels, Tables
-from .neighbors import INITIAL_PAIRS_PER_PARTICLE, NeighborKernels, PairList, row_fields
-from .scene_data import SCENE_INT, SCENE_REAL, SceneScalars
-from .state import StateKernels, particle_fields
-from .views import new_field
-from .walls import plane_fields, triangle_fields
+from tdem.backend.taichi_api import ti
+from tdem.engine.forces import MESH_CONTACTS_PER_PARTICLE, N_FLAGS, force_functions
+from tdem.engine.integrate import StepKernels, Tables
+from tdem.engine.neighbor_kernels import NeighborKernels
+from tdem.engine.neighbors import INITIAL_PAIRS_PER_PARTICLE, PairList, row_fields
+from tdem.engine.scene_data import SCENE_INT, SCENE_REAL, SceneScalars
+from tdem.engine.state import StateKernels, particle_fields
+from tdem.engine.views import new_field
+from tdem.engine.walls import plane_fields, triangle_fields
 
 # Room in the triangle candidate list per particle at first (it grows when needed).
 INITIAL_TRIANGLES_PER_PARTICLE = 4

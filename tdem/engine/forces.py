@@ -16,14 +16,14 @@ import functools
 from collections import namedtuple
 
 import numpy as np
-from ..taichi_api import ti
 
-from ..contact import ContactSlots, pair_parameters
-from ..contact.laws import make_contact_law
-from ..mesh import FACE, SAME_POINT_FRACTION
-from .neighbors import PAIR_RESULT_SIZE, plane_bit
-from .views import TableRow, write_rows
-from .walls import PlaneWalls, TriangleWalls, closest_on, contains, feature_vertices, owns, signed_distance
+from tdem.backend.taichi_api import ti
+from tdem.case.wall_mesh import FACE, SAME_POINT_FRACTION
+from tdem.contact import ContactSlots, pair_parameters
+from tdem.contact.laws import make_contact_law
+from tdem.engine.neighbors import PAIR_RESULT_SIZE, plane_bit
+from tdem.engine.views import TableRow, write_rows
+from tdem.engine.walls import PlaneWalls, TriangleWalls, closest_on, contains, feature_vertices, owns, signed_distance
 
 f64 = ti.f64
 # One particle's values, read from the state once by the force pass and handed to the wall laws.
@@ -255,7 +255,7 @@ class ForceFunctions:
                          distance_squared):
         """Whether triangle t's closest point, on its edge or vertex ``feature``, is a local
         minimum of the distance to the mesh: no candidate triangle that contains that edge or
-        vertex has a strictly closer point on another feature (tdem.mesh's rule)."""
+        vertex has a strictly closer point on another feature (tdem.case.wall_mesh's rule)."""
         low, high = feature_vertices(triangles, t, feature)
         minimum = True
         for entry in range(first, end):
@@ -273,7 +273,7 @@ class ForceFunctions:
                       tables: ti.template(), scalars: ti.template(), flags: ti.template(), p, particle: ti.template(),
                       time_step):
         """Contacts of particle p (``particle``: its values) with its candidate triangles: one per local minimum of the
-        distance from its centre to the surface (tdem.mesh's module docstring).
+        distance from its centre to the surface (tdem.case.wall_mesh's module docstring).
 
         A face point counts; an edge or vertex point counts once (its owner reports it) and only
         if no triangle containing it is strictly closer. Points closer than SAME_POINT_FRACTION of

@@ -27,11 +27,10 @@ and fed each scene's scalars as data.
 
 from collections import namedtuple
 
-from ..taichi_api import ti
-
-from .forces import MOVED_TOO_FAR
-from .neighbors import neighbor_arrays
-from .views import new_field
+from tdem.backend.taichi_api import ti
+from tdem.engine.forces import MOVED_TOO_FAR
+from tdem.engine.neighbors import neighbor_arrays
+from tdem.engine.views import new_field
 
 f64 = ti.f64
 # an engine's two contact parameter tables: particle pairs and (wall, particle type)

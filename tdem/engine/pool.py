@@ -73,7 +73,7 @@ _made = weakref.WeakSet()  # every engine of this process still alive (in use or
 def acquire(key: tuple, need: Capacity):
     """A free :class:`tdem.engine.engine.Engine` for physics ``key`` that holds ``need``, or a new
     one (compiling its kernels at their first launch)."""
-    from .engine import Engine
+    from tdem.engine.engine import Engine
 
     with _lock:
         candidates = [engine for engine in _free.get(key, []) if engine.capacity.holds(need)]

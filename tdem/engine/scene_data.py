@@ -6,10 +6,9 @@ Kernels read them through the engine's :class:`SceneScalars` (``scalars.time_ste
 from __future__ import annotations
 
 import numpy as np
-from ..taichi_api import ti
-from ..taichi_api import impl
 
-from .views import Columns
+from tdem.backend.taichi_api import impl, ti
+from tdem.engine.views import Columns
 
 # time step s; gravity m/s²; (half the motion skin)² m²; reach of the cohesion beyond contact m;
 # the cell grid's lowest corner m, its cell edge m; the domain's highest corner m; the whole

@@ -8,10 +8,10 @@ hold the particles in the domain, kept in cell order by the neighbour list's reb
 from collections import namedtuple
 
 import numpy as np
-from ..taichi_api import ti
 
-from .views import new_field
-from .walls import signed_distance
+from tdem.backend.taichi_api import ti
+from tdem.engine.views import new_field
+from tdem.engine.walls import signed_distance
 
 # Solid sphere moment of inertia I = 2/5 m r².
 SPHERE_INERTIA_FACTOR = 0.4
@@ -231,7 +231,7 @@ class ParticleState:
 @ti.data_oriented
 class FieldTwins:
     """A twin of each of ``fields`` (same type and shape) and one kernel that copies them all
-    into their twins in one launch: a state kept on the device (tdem.checkpoint.KeptState).
+    into their twins in one launch: a state kept on the device (tdem.run.checkpoint.KeptState).
     ``groups[k]`` numbers the fields copied over the same rows (the particles; the neighbour
     list's entries; the pairs' histories): one loop, one launched task, per group. The kernel is
     compiled for these fields once; :func:`twins_of` keeps one per set of fields on the engine,

@@ -9,8 +9,8 @@ grid) and :class:`TableRow` those of a contact parameter table's row, so that a 
 from __future__ import annotations
 
 import numpy as np
-from ..taichi_api import ti
-from ..taichi_api import impl
+
+from tdem.backend.taichi_api import impl, ti
 
 NUMPY_TYPES = {ti.f64: np.float64, ti.i32: np.int32, ti.i64: np.int64}
 

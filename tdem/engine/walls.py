@@ -3,18 +3,17 @@
 The Taichi functions take the fields' named tuple (``PlaneArrays``, ``TriangleArrays``, an
 engine's), so the kernels that use them serve any number of walls and triangles up to the
 engine's capacity. The closest
-point on a triangle here is the kernels'; :mod:`tdem.mesh` holds its NumPy twin and the rule
+point on a triangle here is the kernels'; :mod:`tdem.case.wall_mesh` holds its NumPy twin and the rule
 that turns closest points into contacts.
 """
 
 from collections import namedtuple
 
 import numpy as np
-from ..taichi_api import ti
 
-from .views import new_field, write_rows
-
-from ..mesh import EDGE_AB, EDGE_BC, EDGE_CA, FACE, FEATURE_CORNERS, VERTEX_A, VERTEX_B, VERTEX_C
+from tdem.backend.taichi_api import ti
+from tdem.case.wall_mesh import EDGE_AB, EDGE_BC, EDGE_CA, FACE, FEATURE_CORNERS, VERTEX_A, VERTEX_B, VERTEX_C
+from tdem.engine.views import new_field, write_rows
 
 f64 = ti.f64
 
@@ -143,7 +142,7 @@ def feature_vertices(triangles: ti.template(), t, feature):
     """The feature's vertex ids, smaller first: an edge (i, j), a vertex (i, i), the face (−1, −1)."""
     ids = triangles.vertex_id[t]
     first, second = -1, -1
-    for candidate in ti.static(range(EDGE_AB, len(FEATURE_CORNERS))):  # tdem.mesh's table
+    for candidate in ti.static(range(EDGE_AB, len(FEATURE_CORNERS))):  # tdem.case.wall_mesh's table
         if feature == candidate:
             first, second = ids[FEATURE_CORNERS[candidate][0]], ids[FEATURE_CORNERS[candidate][1]]
     return ti.min(first, second), ti.max(first, second)

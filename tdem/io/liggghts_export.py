@@ -25,14 +25,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
-from ..case import CaseError, CaseSpec
-from ..contact import registry
-from ..geometry.stl import stl_text
-from ..insertion import MAX_ATTEMPTS_PER_PARTICLE  # fix insert `maxattempt`: the same tries as tdem
-from ..scene import build_scene, steps_for_duration, steps_to_reach
-from ..run_loop import DEFAULT_LOG_LINES
-from ..simulation import SETTLED_FRACTION, SETTLED_MAX_SPEED, SETTLED_SPEED
+from tdem.case import CaseError, CaseSpec
+from tdem.contact import registry
+from tdem.geometry.stl import stl_text
+from tdem.scene import build_scene, expected_impact_speed, steps_to_reach
+from tdem.scene.insertion import MAX_ATTEMPTS_PER_PARTICLE  # fix insert `maxattempt`: the same tries as tdem
+from tdem.scene.schedule import OutputSchedule
+from tdem.scene.settling import SETTLED_FRACTION, SETTLED_MAX_SPEED, SETTLED_SPEED
+from tdem.version import __version__
 
 __all__ = ["DUMP_COLUMNS", "DECK_NAME", "LiggghtsDeck", "LiggghtsExportError", "LiggghtsExportWarning",
            "export_liggghts", "liggghts_deck", "write_deck"]
@@ -237,7 +237,9 @@ class _UniqueIds:
 
 @dataclass(frozen=True)
 class _Schedule:
-    """Steps of the run: time step (s), total steps, steps between dumps and between log lines."""
+    """Steps of the run: time step (s), total steps, steps between dumps and between log lines
+    (the run's own :class:`tdem.scene.schedule.OutputSchedule`, a dump at the end when it takes
+    no snapshot)."""
 
     time_step: float
     n_steps: int
@@ -246,14 +248,9 @@ class _Schedule:
 
     @classmethod
     def of(cls, case: CaseSpec, time_step: float) -> "_Schedule":
-        n_steps = steps_for_duration(case.simulation["duration"], time_step)
-        interval = case.output["snapshot_interval"]
-        dump_every = max(1, int(round(interval / time_step))) if interval > 0 else n_steps
-        if case.output["log_interval"] == "auto":
-            log_every = max(1, n_steps // DEFAULT_LOG_LINES)
-        else:
-            log_every = max(1, int(round(case.output["log_interval"] / time_step)))
-        return cls(time_step, n_steps, dump_every, min(log_every, n_steps))
+        run = OutputSchedule.of(case, time_step)
+        return cls(time_step, run.total_steps, run.snapshot_every or run.total_steps,
+                   min(run.log_every, run.total_steps))
 
 
 def _setup_lines(case: CaseSpec, scene, n_types: int, youngs: list[float]) -> list[str]:
@@ -296,7 +293,6 @@ def _material_lines(case: CaseSpec, materials: list[str], youngs: list[float], t
     if case.contact["model"] == "hooke":
         speed = case.contact["characteristic_velocity"]
         if speed == "auto":
-            from ..scene import expected_impact_speed
             speed = expected_impact_speed(case)
         lines.append(f"fix             m5 all property/global characteristicVelocity scalar {_number(speed)}")
     if case.contact["rolling"] != "none":

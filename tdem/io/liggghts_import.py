@@ -19,11 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..case import CaseSpec, resolved_toml
-from .liggghts_dump import DumpError, DumpFrame, read_dump_frames
-from .liggghts_export import DUMP_COLUMNS
-from ..scene import build_scene, steps_for_duration
-from .run_folder import RunWriter
+from tdem.case import CaseSpec, resolved_toml
+from tdem.io.liggghts_dump import DumpError, DumpFrame, read_dump_frames
+from tdem.io.liggghts_export import DUMP_COLUMNS
+from tdem.io.run_folder import RunWriter
+from tdem.scene import build_scene, steps_for_duration
 
 __all__ = ["LiggghtsImportError", "import_liggghts", "frame_snapshot"]
 

@@ -1,6 +1,8 @@
-"""The run folder's one owner: ``run.h5`` (snapshots, types, walls, the resolved case) and
-``log.jsonl``, in the layout of ``shared/spec/interfaces.md`` — the writer (:class:`RunWriter`)
-and every reader (:class:`RunFile`, :func:`read_snapshot`, :func:`latest_state`).
+"""The run folder's one owner: ``run.h5`` (snapshots, types, walls, the resolved case), in the
+layout of ``shared/spec/interfaces.md`` — the writer (:class:`RunWriter`)
+and every reader (:class:`RunFile`, :func:`read_snapshot`, :func:`latest_state`); beside it
+:mod:`tdem.io.records` (``log.jsonl``, the JSON and TOML files) and :mod:`tdem.io.run_lock` (who
+runs a folder), whose names this module also gives.
 
 Each snapshot is written into a group, flushed, and only then marked complete (attribute
 ``complete = True``), so the complete snapshots of a run killed mid-write can be trusted.
@@ -19,9 +21,14 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from .. import __version__
+from tdem.case import CaseError, parse_case, tomllib
+from tdem.io.records import finite_json, read_json, read_log, read_removed, read_toml, write_json  # noqa: F401
+from tdem.io.run_lock import RunLock  # noqa: F401
+from tdem.version import __version__
 
 SNAPSHOT_FIELDS = ("id", "type", "radius", "position", "velocity", "angular_velocity")
+
+
 # What h5py raises for metadata a killed writer left half-written, depending on which part it
 # meets first (a link to nowhere: KeyError; a truncated header: OSError, RuntimeError, ValueError).
 DAMAGED = (KeyError, OSError, RuntimeError, ValueError)
@@ -61,8 +68,6 @@ class RunWriter:
         with overrides, e.g. a longer duration) it becomes the folder's case (``case.toml`` and
         ``/case``), the case the run started with is kept in ``/case`` as ``toml_at_start``, and
         the log says so."""
-        from ..case import tomllib  # tomli before Python 3.11
-
         writer = cls.__new__(cls)
         writer.run_dir = Path(run_dir)
         dropped = rebuild_run_file(writer.run_dir / "run.h5") if needs_rebuild(writer.run_dir / "run.h5") else None
@@ -361,52 +366,6 @@ def read_compact_final(path: str | Path) -> dict:
         return {name: data[name] for name in data.files}
 
 
-def read_log(run_dir: str | Path) -> list[dict]:
-    """``log.jsonl``'s progress records (time, step, kinetic energy, overlap, wall time, ...), in
-    order; the other lines (removed particles) are left out. A line that is not JSON is a
-    ValueError naming the file and line."""
-    return [record for record in _log_lines(run_dir) if "time" in record and "step" in record]
-
-
-def read_removed(run_dir: str | Path) -> list[dict]:
-    """The particles that left the simulation domain, from ``log.jsonl`` (every part of a resumed
-    run): one dict each with ``id``, ``time`` (s), ``position`` (m) and ``velocity`` (m/s) as
-    they left."""
-    return [particle for record in _log_lines(run_dir) for particle in record.get("removed_particles", [])]
-
-
-def _log_lines(run_dir: str | Path) -> list[dict]:
-    path = Path(run_dir) / "log.jsonl"
-    records = []
-    for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
-        try:
-            records.append(json.loads(line))
-        except ValueError as error:
-            raise ValueError(f"{path}, line {number}: not a JSON record ({error})") from None
-    return records
-
-
-def read_json(path: str | Path) -> dict:
-    """A JSON file of a run or a study (``analysis.json``, ``compare.json``, ...) as a dict; one
-    that is not JSON is a ValueError naming it."""
-    try:
-        return json.loads(Path(path).read_text(encoding="utf-8"))
-    except ValueError as error:
-        raise ValueError(f"{path}: not valid JSON ({error}); write it again (e.g. `tdem analyze` for "
-                         "analysis.json)") from None
-
-
-def read_toml(path: str | Path) -> dict:
-    """A run folder's ``case.toml`` (or another TOML file) as a dict; one that is not TOML is a
-    ValueError naming it."""
-    from ..case import tomllib  # tomli before Python 3.11
-
-    try:
-        return tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as error:
-        raise ValueError(f"{path}: not valid TOML ({error})") from None
-
-
 def read_snapshot(run_dir: str | Path, which: str = "final") -> dict:
     """Read ``/final`` or ``/snapshots/<index>`` of a run folder into NumPy arrays (SI), with
     ``time`` and ``step``."""
@@ -426,153 +385,12 @@ def latest_state(run_dir: str | Path) -> dict:
     return data
 
 
-# ------------------------------------------------------------------ who runs a run folder
-# The holder refreshes its lock this often (s); a lock not refreshed for STALE_AFTER_SECONDS is
-# stale (its holder died on another machine); on the holder's own machine a lock whose process
-# is gone is stale at once.
-HEARTBEAT_SECONDS = 15.0
-STALE_AFTER_SECONDS = 120.0
-LOCK_FILE = "lock.json"
-
-
-class RunLock:
-    """``lock.json`` in a run folder while a process runs it (a context manager): its host, pid
-    and start time, refreshed every :data:`HEARTBEAT_SECONDS` by a thread, removed on exit. A
-    second taker waits until the holder is done or the lock is stale (the holder crashed, or its
-    machine went away), then takes it over — so a study on many workers never runs one folder
-    twice at once, and a run whose worker was killed goes on elsewhere."""
-
-    def __init__(self, run_dir: str | Path, poll_seconds: float = 2.0, say=None):
-        self.run_dir = Path(run_dir)
-        self.path = self.run_dir / LOCK_FILE
-        self.poll_seconds = poll_seconds
-        self.say = say or (lambda line: None)
-        self.token = None
-        self._stop = None
-
-    def __enter__(self) -> "RunLock":
-        import os
-        import socket
-        import threading
-        import time
-        import uuid
-
-        self.run_dir.mkdir(parents=True, exist_ok=True)
-        self.token = uuid.uuid4().hex
-        record = json.dumps({"host": socket.gethostname(), "pid": os.getpid(), "token": self.token,
-                             "started": _datetime.datetime.now().astimezone().isoformat(timespec="seconds")})
-        waiting_said = False
-        while True:
-            try:
-                descriptor = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-            except FileExistsError:
-                holder = self.holder()
-                if holder is None or self.is_stale(holder):
-                    self._break(holder)
-                    continue
-                if not waiting_said:
-                    self.say(f"{self.run_dir} is being run by {holder.get('host')} pid {holder.get('pid')}; "
-                             "waiting for it")
-                    waiting_said = True
-                time.sleep(self.poll_seconds)
-                continue
-            with os.fdopen(descriptor, "w") as file:
-                file.write(record)
-            break
-        self._stop = threading.Event()
-        threading.Thread(target=self._beat, daemon=True, name=f"lock {self.run_dir.name}").start()
-        return self
-
-    def __exit__(self, *exc):
-        self._stop.set()
-        holder = self.holder()
-        if holder is not None and holder.get("token") == self.token:
-            self.path.unlink(missing_ok=True)
-
-    def _beat(self):
-        import os
-
-        while not self._stop.wait(HEARTBEAT_SECONDS):
-            try:
-                os.utime(self.path)
-            except OSError:
-                return
-
-    def holder(self) -> dict | None:
-        """The lock's record, None when there is none (or it is being written or is unreadable)."""
-        try:
-            return json.loads(self.path.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            return None
-
-    def is_stale(self, holder: dict) -> bool:
-        import socket
-        import time
-
-        try:
-            age = time.time() - self.path.stat().st_mtime
-        except OSError:
-            return True
-        if age > STALE_AFTER_SECONDS:
-            return True
-        if holder.get("host") == socket.gethostname():
-            try:
-                return _process_is_gone(int(holder["pid"]))
-            except (KeyError, ValueError, TypeError):
-                return False
-        return False
-
-    def _break(self, holder: dict | None):
-        """Remove a stale (or unreadable) lock; if another taker was quicker, the next
-        exclusive create tells."""
-        import os
-        import time
-
-        if holder is None:  # being written right now, or garbage: garbage only if it stays so
-            time.sleep(0.2)
-            if self.holder() is not None:
-                return
-        if holder is not None:
-            current = self.holder()
-            if current is not None and current.get("token") != holder.get("token"):
-                return  # another taker replaced it meanwhile: look again
-            self.say(f"{self.run_dir}: taking over the lock of {holder.get('host')} pid {holder.get('pid')} "
-                     "(gone)")
-        stale = self.path.with_name(f"{LOCK_FILE}.stale-{os.getpid()}-{time.monotonic_ns()}")
-        try:
-            os.replace(self.path, stale)
-            stale.unlink(missing_ok=True)
-        except FileNotFoundError:
-            pass
-
-
-def _process_is_gone(pid: int) -> bool:
-    """Whether process ``pid`` of this machine has ended: it does not exist, or it is a zombie
-    (killed, and not yet reaped by its parent: a test's ``Popen``, a batch system's shell) and so
-    runs nothing. Unknown (another user's process) counts as running."""
-    import os
-
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return True
-    except PermissionError:
-        return False
-    try:  # Linux: the state after the command's closing parenthesis in /proc/PID/stat
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except (OSError, IndexError):
-        return False
-    return state in ("Z", "X")
-
-
 def case_from_final(case, run_dir: str | Path):
     """``case`` (a :class:`tdem.case.CaseSpec`) with its ``[[particles]]`` and ``[[insertion]]``
     replaced by ``run_dir``'s final particles — positions (m), velocities (m/s), angular
     velocities (rad/s), types matched by name and diameter: a run that starts from a bed
     settled before, by tdem or by LIGGGHTS (``tdem import liggghts``)."""
     import copy
-
-    from ..case import CaseError, parse_case
 
     with RunFile(run_dir) as run:
         names, diameters = run.type_names(), run.type_diameters()

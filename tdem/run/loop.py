@@ -1,4 +1,4 @@
-"""The outer loop of a run (:meth:`tdem.simulation.Simulation.run`): operations scheduled every
+"""The outer loop of a run (:meth:`tdem.run.simulation.Simulation.run`): operations scheduled every
 so many steps (a log line with progress, the guard against instability and leaks and the
 settling check; a snapshot; a frame; a look at Ctrl-C and SIGTERM) between chunks of stepping,
 and the run folder's writer. Insertion is the stepping's own (:meth:`Simulation.advance` stops at
@@ -13,19 +13,22 @@ import threading
 import time as _time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
-from .checkpoint import KeptState
-from .case import resolved_toml
-from .diagnostics import instability
-from .runtime import usable_cpus
-from .scene import fastest_possible_speed, steps_for_duration
-from .simulation import Simulation, settled
+from tdem.backend.runtime import usable_cpus
+from tdem.case import resolved_toml
+from tdem.render.scene import DrawnMesh, ParticleFrame, TypeTable, plane_in_box
+from tdem.run.checkpoint import KeptState
+from tdem.run.diagnostics import instability
+from tdem.scene import fastest_possible_speed
+from tdem.scene.schedule import OutputSchedule
+from tdem.scene.settling import settled
 
-# Log lines per run when output.log_interval = "auto".
-DEFAULT_LOG_LINES = 100
+if TYPE_CHECKING:
+    from tdem.run.simulation import Simulation
+
 # Size (width, height in px) of the frames written during a run (output.frame_interval).
 IN_RUN_FRAME_SIZE = (1280, 720)
 # Points at which the particle count still to come is sampled for the time-left estimate.
@@ -117,11 +120,11 @@ class RunCost:
         return per_step * steps + per_particle_step * particle_steps
 
 
-class Run:
+class RunLoop:
     """The outer loop of :meth:`Simulation.run`: schedule, writers, signals, guard."""
 
-    def __init__(self, sim: Simulation, out_dir, progress: bool, resuming: bool = False):
-        from .io.run_folder import RunWriter
+    def __init__(self, sim: "Simulation", out_dir, progress: bool, resuming: bool = False):
+        from tdem.io.run_folder import RunWriter
 
         self.sim = sim
         case = sim.case
@@ -131,10 +134,10 @@ class Run:
         self.out_dir = Path(out_dir)
         scene = sim.scene
         self.resuming = resuming
-        dt = sim.time_step
-        self.total_steps = steps_for_duration(case.simulation["duration"], dt)
-        snapshot_interval = case.output["snapshot_interval"]
-        self.snapshot_every = max(1, int(round(snapshot_interval / dt))) if snapshot_interval > 0 else 0
+        schedule = OutputSchedule.of(case, sim.time_step)
+        self.total_steps = schedule.total_steps
+        self.snapshot_every, self.frame_every, self.log_every = (schedule.snapshot_every, schedule.frame_every,
+                                                                 schedule.log_every)
         n_snapshots = (self.total_steps // self.snapshot_every if self.snapshot_every else 0) + 2  # + first, final
         _check_disk_space(self.out_dir, n_snapshots, sim.state.capacity)
         if resuming:
@@ -146,14 +149,7 @@ class Run:
             # what the kernels were compiled with, e.g. "normal:hertz, tangential:history:rescale"
             self.writer.h5.attrs["contact_slots"] = ", ".join(sim.slots.compiled)
             self.writer.h5.attrs["cohesion_reach_m"] = float(sim.slots.reach)
-        frame_interval = case.output["frame_interval"]
-        self.frame_every = max(1, int(round(frame_interval / dt))) if frame_interval > 0 else 0
         self.frames = None  # the in-run frame writer, made at the first frame
-        log_interval = case.output["log_interval"]
-        if log_interval == "auto":
-            self.log_every = max(1, self.total_steps // DEFAULT_LOG_LINES)
-        else:
-            self.log_every = max(1, int(round(log_interval / dt)))
         self.progress = progress
         self.last_logged_step = sim.step_count
         self.last_logged_wall = 0.0
@@ -404,14 +400,13 @@ class Run:
         named by step, rendered from the state in memory (no snapshot needed)."""
         import imageio.v3 as imageio
 
-        from .render.frames import FrameRenderer
-        from .render.scene import ParticleFrame, TypeTable, WallMesh, plane_in_box
+        from tdem.render.frames import FrameRenderer
 
         sim = self.sim
         if self.frames is None:
             case, scene = sim.case, sim.scene
             low, high = case.simulation["domain_min"], case.simulation["domain_max"]
-            walls = [WallMesh(mesh.name, mesh.vertices, mesh.faces) for mesh in case.mesh_walls]
+            walls = [DrawnMesh(mesh.name, mesh.vertices, mesh.faces) for mesh in case.mesh_walls]
             walls += [cut for cut in (plane_in_box(wall.point, wall.normal, low, high) for wall in case.plane_walls)
                       if cut is not None]
             renderer = FrameRenderer(walls, view="iso", size=IN_RUN_FRAME_SIZE,

@@ -4,9 +4,9 @@ walls, contact forces, integrator, insertion) and the stepping between insertion
 Every step: integrate (kick + drift) → neighbour rebuild when a particle moved more than half
 the skin (this also removes particles that left the domain and re-sorts the rest by cell) →
 contact forces. No Python runs per particle; per step the host launches one kernel and reads one
-flag. The rest of a run lives beside it: the outer loop and its schedule (:mod:`tdem.run_loop`),
-checkpointing (:mod:`tdem.checkpoint`) and the diagnoses of what went wrong
-(:mod:`tdem.diagnostics`).
+flag. The rest of a run lives beside it: the outer loop and its schedule (:mod:`tdem.run.loop`),
+checkpointing (:mod:`tdem.run.checkpoint`) and the diagnoses of what went wrong
+(:mod:`tdem.run.diagnostics`).
 """
 from __future__ import annotations
 
@@ -17,21 +17,18 @@ from pathlib import Path
 
 import numpy as np
 
-from .case import CaseSpec
-from .scene import Scene, build_scene, steps_to_reach
-from .io.run_folder import latest_state, read_snapshot  # noqa: F401  (part of the API here)
-from .runtime import cpu_threads, ensure_taichi, forced_threads, on_gpu, stepping_lanes
-from .stepping_path import ALL_THREADS, ONE_THREAD, SteppingPath
+from tdem.backend.runtime import cpu_threads, ensure_taichi, forced_threads, on_gpu, stepping_lanes
+from tdem.case import CaseSpec, load_case
+from tdem.engine import pool
+from tdem.io.run_folder import latest_state, read_snapshot  # noqa: F401  (part of the API here)
+from tdem.run.checkpoint import restore, snapshot_data
+from tdem.run.diagnostics import deepest_contact, describe_leak
+from tdem.run.loop import RunLoop
+from tdem.run.stepping_path import ALL_THREADS, ONE_THREAD, SteppingPath
+from tdem.scene import Scene, build_scene, steps_to_reach
+from tdem.scene.insertion import Inserter
+from tdem.scene.settling import SETTLED_SPEED, settled
 
-# Settling criterion (stop_when_settled): the bed counts as settled when at least
-# SETTLED_FRACTION of the particles move slower than SETTLED_SPEED and none faster than
-# SETTLED_MAX_SPEED. A fraction, not "all", so that a few rattlers cannot keep a run going
-# (models.md); the cap, so that a straggler still rolling down a ramp or falling into the bed
-# (seen in Model F: a large sphere held behind the semicircle reached the container 0.7 s after
-# the rest had come to rest) is waited for.
-SETTLED_SPEED = 0.01  # m/s
-SETTLED_FRACTION = 0.995
-SETTLED_MAX_SPEED = 0.1  # m/s
 # At most this many particle-steps per launch of the multi-step kernels (about a second on one
 # thread): Ctrl-C and SIGTERM are handled between launches.
 PARTICLE_STEPS_PER_LAUNCH = 2_000_000
@@ -54,16 +51,15 @@ class Simulation:
     def __init__(self, case: CaseSpec, stepping: str | None = None):
         """``stepping``: ``"one thread"`` or ``"all threads"`` forces that way of stepping on the
         CPU; None (the default) takes what ``--threads`` forces, else the faster as measured
-        (:mod:`tdem.stepping_path`)."""
+        (:mod:`tdem.run.stepping_path`)."""
         setup_start = _time.perf_counter()
         ensure_taichi()
-        from .engine import pool
-        from .engine.forces import ContactForces, compile_key
-        from .engine.integrate import Stepper
-        from .engine.neighbors import NeighborList, bin_triangles, cell_grid
-        from .engine.scene_data import scene_values
-        from .engine.state import ParticleState
-        from .engine.walls import PlaneWalls, TriangleWalls
+        from tdem.engine.forces import ContactForces, compile_key
+        from tdem.engine.integrate import Stepper
+        from tdem.engine.neighbors import NeighborList, bin_triangles, cell_grid
+        from tdem.engine.scene_data import scene_values
+        from tdem.engine.state import ParticleState
+        from tdem.engine.walls import PlaneWalls, TriangleWalls
 
         self.case = case
         self.scene: Scene = build_scene(case)
@@ -94,28 +90,17 @@ class Simulation:
         engine.scene_int.from_numpy(integer)
         self.state = ParticleState(engine, capacity, scene.n_plane_walls)
         if n_initial:
-            radius = scene.type_radius[scene.initial_type]
-            mass = scene.type_mass[scene.initial_type]
             self.state.add(scene.initial_type, scene.initial_position, scene.initial_velocity,
-                           scene.initial_angular_velocity, radius, mass)
+                           scene.initial_angular_velocity, scene.type_radius[scene.initial_type],
+                           scene.type_mass[scene.initial_type])
         self.neighbors = NeighborList(engine, capacity, scene.domain_min, scene.domain_max, cell_size, dims, skin, bins,
                                       self.triangles.n)
         self.forces = ContactForces(self.slots, scene.type_pairs, scene.wall_pairs, self.walls, self.triangles, engine)
         self.stepper = Stepper(engine, self.neighbors)
         self.inserter = None
         if case.insertions:
-            from .insertion import Inserter
-
             self.inserter = Inserter(scene, self.triangles.corners if self.triangles.n else None)
-        if on_gpu():  # one parallel step per launch (tiny scenes the serial kernel): no lanes, no trial
-            stepping = ONE_THREAD
-        elif stepping is None:
-            threads = forced_threads()
-            if cpu_threads() == 1 or threads == 1:
-                stepping = ONE_THREAD
-            elif threads is not None:
-                stepping = ALL_THREADS
-        self.stepping = SteppingPath(stepping)
+        self.stepping = SteppingPath(_forced_stepping(stepping))
         self._path = self.stepping.forced or ONE_THREAD  # the way the current stretch steps
         self._compiled_paths: set[str] = set()  # whose multi-step kernel is compiled
         self._warm_paths: set[str] = set()  # whose rebuild kernels are compiled too
@@ -162,7 +147,7 @@ class Simulation:
 
     @property
     def serial(self) -> bool:
-        """Whether the current stretch of steps runs on one thread (:mod:`tdem.stepping_path`;
+        """Whether the current stretch of steps runs on one thread (:mod:`tdem.run.stepping_path`;
         on a GPU: tiny scenes)."""
         if on_gpu():
             return self.state.count < SERIAL_BELOW_PARTICLES_GPU
@@ -331,15 +316,11 @@ class Simulation:
         return np.any(self.scene.plane_distances(self.state.position.to_numpy()[:count]) < 0.0, axis=1)
 
     def describe_leak(self) -> str:
-        """Where the latest leaked particle went and the likely cause (:mod:`tdem.diagnostics`)."""
-        from .diagnostics import describe_leak
-
+        """Where the latest leaked particle went and the likely cause (:mod:`tdem.run.diagnostics`)."""
         return describe_leak(self)
 
     def deepest_contact(self, index: int) -> str:
         """What particle ``index`` (memory order) overlaps most, with the overlap (m)."""
-        from .diagnostics import deepest_contact
-
         return deepest_contact(self, index)
 
     def is_settled(self) -> bool:
@@ -347,29 +328,32 @@ class Simulation:
         return settled(*self.settling())
 
     def snapshot_data(self) -> dict:
-        """The state in the run.h5 snapshot layout with every contact history (:mod:`tdem.checkpoint`)."""
-        from .checkpoint import snapshot_data
-
+        """The state in the run.h5 snapshot layout with every contact history (:mod:`tdem.run.checkpoint`)."""
         return snapshot_data(self)
 
     def restore(self, snapshot: dict):
-        """Continue from a snapshot of :meth:`snapshot_data` (:func:`tdem.checkpoint.restore`)."""
-        from .checkpoint import restore
-
+        """Continue from a snapshot of :meth:`snapshot_data` (:func:`tdem.run.checkpoint.restore`)."""
         restore(self, snapshot)
 
     # ------------------------------------------------------------------ a whole run
     def run(self, out_dir: str | Path | None = None, progress: bool = True) -> Path:
         """Run to ``simulation.duration`` (or until settled), writing the run folder."""
-        from .run_loop import Run
-
-        return Run(self, out_dir, progress).execute()
+        return RunLoop(self, out_dir, progress).execute()
 
 
-def settled(slow_fraction: float, fastest: float) -> bool:
-    """At least :data:`SETTLED_FRACTION` of the particles slower than :data:`SETTLED_SPEED`
-    (``slow_fraction``) and none faster than :data:`SETTLED_MAX_SPEED` (``fastest``, m/s)."""
-    return slow_fraction >= SETTLED_FRACTION and fastest < SETTLED_MAX_SPEED
+def _forced_stepping(stepping: str | None) -> str | None:
+    """The way of stepping forced on a new simulation: ``stepping`` when given; one thread on a
+    GPU (one parallel step per launch, tiny scenes the serial kernel: no lanes, no trial), with one
+    CPU, or under ``--threads 1``; all threads under ``--threads N``; else None (measured)."""
+    if on_gpu():
+        return ONE_THREAD
+    if stepping is None:
+        threads = forced_threads()
+        if cpu_threads() == 1 or threads == 1:
+            return ONE_THREAD
+        if threads is not None:
+            return ALL_THREADS
+    return stepping
 
 
 def resume(run_dir: str | Path, overrides: dict | None = None, progress: bool = True) -> Path:
@@ -377,15 +361,11 @@ def resume(run_dir: str | Path, overrides: dict | None = None, progress: bool = 
     latest complete snapshot), with ``overrides`` (e.g. a longer ``simulation.duration``)
     applied to its resolved ``case.toml``, which then holds them; snapshots and log lines are
     appended."""
-    from .case import load_case
-
     run_dir = Path(run_dir)
     case = load_case(run_dir / "case.toml", overrides=overrides)
     sim = Simulation(case)
     sim.restore(latest_state(run_dir))
-    from .run_loop import Run
-
-    return Run(sim, run_dir, progress, resuming=True).execute()
+    return RunLoop(sim, run_dir, progress, resuming=True).execute()
 
 
 def simulate(case: CaseSpec, out_dir=None, progress: bool = True) -> Path:

@@ -67,7 +67,7 @@ class WallMesh:
 def check_triangles(name: str, vertices: np.ndarray, faces: np.ndarray):
     """Raise :class:`MeshError` for an empty mesh or degenerate faces (the rule of
     ``geometry.mesh_checks``, which the builders follow too)."""
-    from .geometry.mesh_checks import degenerate_faces  # loads trimesh: not at start-up
+    from tdem.geometry.mesh_checks import degenerate_faces  # loads trimesh: not at start-up
 
     if len(faces) == 0:
         raise MeshError(f"mesh {name!r} has no triangles")
@@ -83,7 +83,7 @@ def wall_mesh(name: str, material: str, vertices, faces,
     """Weld (vertices closer than ``weld_tolerance`` m are one; default
     ``geometry.mesh_checks.WELD_TOLERANCE_M``), check and build the contact topology of one wall
     mesh."""
-    from .geometry.mesh_checks import WELD_TOLERANCE_M, weld  # loads trimesh: not at start-up
+    from tdem.geometry.mesh_checks import WELD_TOLERANCE_M, weld  # loads trimesh: not at start-up
 
     finite = np.all(np.isfinite(np.asarray(vertices, dtype=np.float64)), axis=1)
     if not np.all(finite):

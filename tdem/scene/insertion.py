@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .mesh import closest_points_on_triangles
+from tdem.case.wall_mesh import closest_points_on_triangles
 
 # Random positions tried for one particle; if none fits, the rest of the stream's due particles
 # wait for the next insertion (the region is crowded).
@@ -99,7 +99,7 @@ def closest_points_on_triangles_grid(points, corners):
 
 
 class Inserter:
-    """All insertion streams of a scene; places particles for :class:`tdem.simulation.Simulation`."""
+    """All insertion streams of a scene; places particles for :class:`tdem.run.simulation.Simulation`."""
 
     def __init__(self, scene, triangle_corners: np.ndarray | None):
         case = scene.case
@@ -143,7 +143,7 @@ class Inserter:
             clear &= np.all(self.scene.plane_distances(centres) >= radius, axis=1)
         if len(nearby_triangles):
             # a sphere touches the mesh iff its closest surface point (always one of its mesh
-            # contacts, tdem.mesh.mesh_contacts) is nearer than its radius
+            # contacts, tdem.case.wall_mesh.mesh_contacts) is nearer than its radius
             offsets = closest_points_on_triangles_grid(centres, nearby_triangles) - centres[:, None, :]
             clear &= np.all(np.sum(offsets * offsets, axis=-1) >= radius * radius, axis=1)
         return clear

@@ -163,7 +163,7 @@ class KeptState:
         return fields
 
     def keep(self, sim):
-        from .engine.state import twins_of
+        from tdem.engine.state import twins_of
 
         fields = self._fields(sim)
         count, neighbors = sim.state.count, sim.neighbors

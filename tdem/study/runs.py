@@ -6,7 +6,7 @@ A study is a list of :class:`Job` (a scene, the swept key's value, a seed). Befo
 study in one line, before a worker starts) and writes the resolved case into the job's run folder
 as :data:`STUDY_CASE_NAME`; the run is made from that copy, so editing cases/ under a running
 study changes nothing. :func:`run_jobs` runs them one after another in this process or as tasks on
-a Dask cluster (:mod:`tdem.distribute`). Each run (:func:`run_one`) is idempotent: a folder whose
+a Dask cluster (:mod:`tdem.study.cluster`). Each run (:func:`run_one`) is idempotent: a folder whose
 ``/final`` says ``settled`` or ``completed`` is skipped, an interrupted one (a complete snapshot
 present) is resumed bit for bit, one that went ``unstable`` is reported and left out, a folder
 holding a run of another configuration is refused rather than overwritten, and a folder another
@@ -24,6 +24,10 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+from tdem.backend.runtime import ensure_taichi, init_taichi
+from tdem.case import load_case, parse_case, resolved_toml, tomllib
+from tdem.study.cluster import dask_client, run_all
 
 FINISHED_STATUSES = ("settled", "completed")
 UNSTABLE_STATUS = "unstable"
@@ -119,7 +123,7 @@ def value_folder(out_dir: Path, key: str | None, value) -> Path:
 
 def run_state(run_dir: Path) -> str:
     """"new" (nothing to resume from), "finished", "unstable" or "interrupted" (resumable)."""
-    from .io.run_folder import RunFile
+    from tdem.io.run_folder import RunFile
 
     if not (Path(run_dir) / "run.h5").is_file():
         return "new"
@@ -138,8 +142,6 @@ def run_state(run_dir: Path) -> str:
 
 def case_name(case_text: str) -> str:
     """The name a resolved case gives itself."""
-    from .case import tomllib
-
     return tomllib.loads(case_text)["simulation"]["name"]
 
 
@@ -148,8 +150,6 @@ def resolve_cases(jobs: list[Job], quick: bool, overrides: dict, out_dir: Path) 
     override or case file stops the study with its one-line :class:`tdem.case.CaseError` here.
     Each resolved case is written into its run folder as :data:`STUDY_CASE_NAME`, the copy the
     run uses."""
-    from .case import load_case, resolved_toml
-
     resolved = []
     for job in jobs:
         swept = {job.key: job.value} if job.key is not None else {}
@@ -165,16 +165,15 @@ def resolve_cases(jobs: list[Job], quick: bool, overrides: dict, out_dir: Path) 
 
 def _same_configuration(case, run_dir: Path) -> bool:
     """Whether the run folder's resolved case is the one this study would run (read through
-    today's schema: :func:`tdem.analysis.runfile.read_case_resolved`)."""
-    from .analysis.runfile import read_case_resolved
-    from .case import resolved_toml, tomllib
+    today's schema: :func:`tdem.io.packing.read_case_resolved`)."""
+    from tdem.io.packing import read_case_resolved
 
     return read_case_resolved(run_dir) == tomllib.loads(resolved_toml(case))
 
 
 def _analyse(run_dir: Path) -> None:
     """analysis.json etc. of a run, unless present and newer than its run.h5."""
-    from .analysis import analyze_run
+    from tdem.analysis import analyze_run
 
     analysis = run_dir / "analysis.json"
     if not analysis.is_file() or analysis.stat().st_mtime < (run_dir / "run.h5").stat().st_mtime:
@@ -186,8 +185,7 @@ def run_one(model: str, seed: int, out_dir: Path, case_text: str, progress: bool
     """Run (or skip, or resume) one scene with one seed from ``case_text`` (its resolved case as
     the study read it when it started) in ``out_dir/<case name>-seed<seed>``; analyse it. The
     run folder's lock is held meanwhile. Any failure is this run's outcome ("failed")."""
-    from .case import parse_case, tomllib
-    from .io.run_folder import RunLock
+    from tdem.io.run_folder import RunLock
 
     run_dir = Path(out_dir) / f"{case_name(case_text)}-seed{seed}"
     try:
@@ -201,7 +199,7 @@ def run_one(model: str, seed: int, out_dir: Path, case_text: str, progress: bool
 
 
 def _finish(model: str, seed: int, run_dir: Path, case, state: str, progress: bool, value) -> RunOutcome:
-    from .simulation import Simulation, resume
+    from tdem.run.simulation import Simulation, resume
 
     if state != "new" and not _same_configuration(case, run_dir):
         return RunOutcome(model, seed, run_dir, "failed",
@@ -234,8 +232,6 @@ def run_on_worker(model: str, seed: int, out_dir: str, case_text: str, threads: 
     whether it ran or resumed a run)."""
     import time
 
-    from .runtime import init_taichi
-
     init_taichi(arch=arch, threads=threads)
     start = time.perf_counter()
     outcome = run_one(model, seed, Path(out_dir), case_text, progress=False, value=value)
@@ -247,11 +243,9 @@ def run_jobs(jobs: list[Job], resolved: list[tuple[Path, str]], cluster=None, pr
              arch: str = "cpu") -> list[RunOutcome]:
     """Run every job from its resolved case (:func:`resolve_cases`): one after another in this
     process (``cluster`` None or one local worker; its Taichi started here unless it runs
-    already; an interrupted run stops the rest), else as Dask tasks (:func:`tdem.distribute.run_all`). The
+    already; an interrupted run stops the rest), else as Dask tasks (:func:`tdem.study.cluster.run_all`). The
     runs that are not usable are named on stderr."""
     if cluster is None or cluster.in_process:
-        from .runtime import ensure_taichi
-
         ensure_taichi(arch=arch, threads=cluster.run_threads if cluster else None)  # the cases are read by now
         outcomes = []
         for job, (folder, text) in zip(jobs, resolved):
@@ -259,8 +253,6 @@ def run_jobs(jobs: list[Job], resolved: list[tuple[Path, str]], cluster=None, pr
             if outcomes[-1].action == "interrupted":
                 break
     else:
-        from .distribute import dask_client, run_all
-
         say = lambda line: _say(progress, line)  # noqa: E731
         with dask_client(cluster, say) as client:
             outcomes = run_all(client, run_on_worker,
@@ -271,6 +263,21 @@ def run_jobs(jobs: list[Job], resolved: list[tuple[Path, str]], cluster=None, pr
         if not outcome.usable:
             _say(progress, f"{outcome.model}, seed {outcome.seed}: {outcome.action}: {outcome.message}")
     return outcomes
+
+
+def scene_jobs(key: str | None, values: list, scenes: list[tuple[str, Path]], seeds: list[int]) -> list[Job]:
+    """Scenes × values × seeds, the cheapest-first order of the values kept as given."""
+    return [Job(label, path, seed, key, value) for value in values for label, path in scenes for seed in seeds]
+
+
+def sweep_runs(key: str, values: list, scenes: list[tuple[str, Path]], seeds: list[int], quick: bool = False,
+               overrides: dict | None = None, out_dir: str | Path = "runs/sweep", cluster=None,
+               progress: bool = True, arch: str = "cpu") -> list[RunOutcome]:
+    """Run (or reuse, or resume) every scene (``scenes``: (label, case file) pairs) at every value
+    of ``key`` with every seed under ``out_dir`` (``<key>=<value>/<case name>-seed<k>``); their
+    outcomes."""
+    jobs = scene_jobs(key, values, scenes, seeds)
+    return run_jobs(jobs, resolve_cases(jobs, quick, dict(overrides or {}), Path(out_dir)), cluster, progress, arch)
 
 
 def left_out_text(outcomes: list[RunOutcome], key: str | None = None) -> str:

@@ -5,6 +5,8 @@ import math
 
 import numpy as np
 
+from tdem.scene.insertion import closest_points_on_triangles_grid
+
 # A leaked particle that moved more than this fraction of its radius per step may have jumped a
 # wall between two steps (the diagnosis then blames the step).
 TUNNELLING_TRAVEL_RATIO = 0.5
@@ -48,8 +50,6 @@ def describe_leak(sim) -> str:
 def deepest_contact(sim, index: int) -> str:
     """What particle ``index`` (memory order) overlaps most: another particle, a plane wall
     or a mesh wall, with the overlap (m)."""
-    from .insertion import closest_points_on_triangles_grid
-
     scene, count = sim.scene, sim.state.count
     position = sim.state.position.to_numpy()[:count]
     radius = sim.state.radius.to_numpy()[:count]

@@ -8,17 +8,16 @@ from __future__ import annotations
 
 import sys
 
-# light imports only: the parser is built for every tdem command, Taichi loads in the handlers
-from ..cli.common import at_least_one
-from .camera import DEFAULT_IMAGE_SIZE, parse_size
-from .colors import COLOR_KEYS
-from .video import DEFAULT_FPS
-from .views import VIEW_NAMES
+from tdem.backend.runtime import ensure_taichi, init_taichi
+from tdem.cli.common import at_least_one
+# light imports only: the parser is built for every tdem command; the renderer loads in the handlers
+from tdem.render.camera import DEFAULT_IMAGE_SIZE, parse_size
+from tdem.render.colors import COLOR_KEYS
+from tdem.render.video import DEFAULT_FPS
+from tdem.render.views import VIEW_NAMES
 
 
 def _start_taichi(args) -> None:
-    from tdem.runtime import ensure_taichi, init_taichi
-
     if getattr(args, "threads", None):
         init_taichi(arch="cpu", threads=args.threads)
     else:
@@ -27,7 +26,7 @@ def _start_taichi(args) -> None:
 
 def command_render(args) -> int:
     """``tdem render RUN_DIR``: one PNG per snapshot (and an MP4 with ``--video``) per view."""
-    from .video import render_run
+    from tdem.render.video import render_run
 
     size = parse_size(args.size)
     _start_taichi(args)
@@ -44,7 +43,7 @@ def command_render(args) -> int:
 
 def command_export_vtk(args) -> int:
     """``tdem export vtk RUN_DIR``: .vtu per snapshot, walls as .vtp/.stl, a .pvd time series."""
-    from .vtk import export_run_vtk
+    from tdem.render.vtk import export_run_vtk
 
     result = export_run_vtk(args.run_dir, out_dir=args.out, contact_tolerance=args.contact_tolerance,
                             progress=None if args.quiet else sys.stderr)

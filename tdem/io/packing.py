@@ -1,4 +1,5 @@
-"""Read a run folder's ``run.h5`` (layout: shared/spec/interfaces.md) into plain NumPy objects.
+"""The final packing of a run folder as analysis and rendering read it: ``run.h5``'s ``/final`` (or a
+snapshot), its types, walls and case (layout: shared/spec/interfaces.md), as plain NumPy objects.
 
 Everything is in SI units: positions and radii in m, densities in kg/m³.
 """
@@ -11,7 +12,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from ..io.run_folder import RunFile, read_toml
+from tdem.case import CaseError, load_case, resolved_toml
+from tdem.io.run_folder import RunFile, read_toml
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -43,7 +45,7 @@ class Packing:
 
 
 @dataclass(frozen=True)
-class PlaneWall:
+class StoredPlane:
     """An infinite plane wall through ``point`` (m) with unit ``normal``."""
 
     name: str
@@ -52,7 +54,7 @@ class PlaneWall:
 
 
 @dataclass(frozen=True)
-class MeshWall:
+class StoredMesh:
     """A triangle-mesh wall: vertices (V, 3) in m, faces (F, 3) vertex indices."""
 
     name: str
@@ -61,15 +63,15 @@ class MeshWall:
 
 
 @dataclass(frozen=True)
-class Run:
+class StoredRun:
     """What analysis needs from a run folder: the final packing, the case and its walls."""
 
     run_dir: Path
     case_name: str
     case: dict
     packing: Packing
-    plane_walls: tuple[PlaneWall, ...] = ()
-    mesh_walls: tuple[MeshWall, ...] = ()
+    plane_walls: tuple[StoredPlane, ...] = ()
+    mesh_walls: tuple[StoredMesh, ...] = ()
     time_s: float | None = None
     type_density: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
@@ -85,7 +87,7 @@ def read_packing(group: h5py.Group, type_names, type_diameter) -> Packing:
     )
 
 
-def plane_walls_from_case(case: dict) -> tuple[PlaneWall, ...]:
+def plane_walls_from_case(case: dict) -> tuple[StoredPlane, ...]:
     """The ``[[wall]] plane = {point, normal}`` entries of a case, normals made unit."""
     walls = []
     for i, wall in enumerate(case.get("wall", []) or []):
@@ -93,7 +95,7 @@ def plane_walls_from_case(case: dict) -> tuple[PlaneWall, ...]:
         if not plane:
             continue
         normal = np.asarray(plane["normal"], dtype=float)
-        walls.append(PlaneWall(name=str(wall.get("name", f"plane{i}")),
+        walls.append(StoredPlane(name=str(wall.get("name", f"plane{i}")),
                                point=np.asarray(plane["point"], dtype=float),
                                normal=normal / np.linalg.norm(normal)))
     return tuple(walls)
@@ -114,8 +116,6 @@ def read_case_resolved(run_dir: str | Path) -> dict:
     """The run folder's case read through today's schema and resolved (keys added since the run
     was written take their defaults, so runs of one case made by different tdem versions compare
     equal), as a dict; the case as stored when today's tdem does not take it."""
-    from ..case import CaseError, load_case, resolved_toml
-
     stored = Path(run_dir) / "case.toml"
     if stored.is_file():
         try:
@@ -125,7 +125,7 @@ def read_case_resolved(run_dir: str | Path) -> dict:
     return read_case(run_dir)
 
 
-def read_run(run_dir: str | Path, snapshot: str = "final") -> Run:
+def read_run(run_dir: str | Path, snapshot: str = "final") -> StoredRun:
     """Read ``RUN_DIR/run.h5``: the ``/final`` group (or ``/snapshots/<snapshot>``), types, walls, case."""
     with RunFile(run_dir) as run:
         type_names, type_diameter = run.type_names(), run.type_diameters()
@@ -136,7 +136,7 @@ def read_run(run_dir: str | Path, snapshot: str = "final") -> Run:
         case_text = run.case_toml()
         case = tomllib.loads(case_text) if case_text.strip() else {}
         case_name = run.case_name(case.get("name", run.run_dir.name))
-        meshes = [MeshWall(name=name, vertices=vertices, faces=faces) for name, (vertices, faces) in run.walls().items()]
-    return Run(run_dir=run.run_dir, case_name=case_name, case=case, packing=packing,
+        meshes = [StoredMesh(name=name, vertices=vertices, faces=faces) for name, (vertices, faces) in run.walls().items()]
+    return StoredRun(run_dir=run.run_dir, case_name=case_name, case=case, packing=packing,
                plane_walls=plane_walls_from_case(case), mesh_walls=tuple(meshes),
                time_s=time_s, type_density=type_density)

@@ -11,15 +11,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .case import STANDARD_GRAVITY, CaseSpec, parse_case
-from .scene import rayleigh_time
+from tdem.case import STANDARD_GRAVITY, CaseSpec, parse_case
+from tdem.contact.mechanics import hertz_contact_time, hertz_max_overlap, rayleigh_time
 
 # Impacts start this many steps before the first touch.
 APPROACH_STEPS = 3
 
 
 @dataclass(frozen=True)
-class Material:
+class ElasticMaterial:
+    """The elastic constants of a verification scene's sphere or wall (SI)."""
+
     youngs_modulus: float = 7.0e10  # Pa
     poisson_ratio: float = 0.3
     density: float = 2700.0  # kg/m³
@@ -38,18 +40,18 @@ def case_dict(duration, rayleigh_fraction, gravity, domain, materials, pairs, ty
     }
 
 
-def material_entry(name, material: Material):
+def material_entry(name, material: ElasticMaterial):
     return {"name": name, "youngs_modulus": material.youngs_modulus,
             "poisson_ratio": material.poisson_ratio, "density": material.density}
 
 
 def impact_case(target: str = "sphere", diameter: float = 0.01, speed: float = 1.0,
                 restitution: float = 1.0, friction: float = 0.0, angle_deg: float = 0.0,
-                rayleigh_fraction: float = 0.02, particle: Material = Material(),
-                wall: Material = Material(), other_diameter: float | None = None,
+                rayleigh_fraction: float = 0.02, particle: ElasticMaterial = ElasticMaterial(),
+                wall: ElasticMaterial = ElasticMaterial(), other_diameter: float | None = None,
                 contact: dict | None = None, interaction: dict | None = None,
                 charge: float = 0.0, gap: float | None = None,
-                other: Material | None = None) -> CaseSpec:
+                other: ElasticMaterial | None = None) -> CaseSpec:
     """A head-on or oblique impact at ``speed`` (m/s), no gravity.
 
     ``target = "sphere"``: two spheres (diameters ``diameter`` and ``other_diameter``) approach
@@ -110,7 +112,7 @@ def impact_case(target: str = "sphere", diameter: float = 0.01, speed: float = 1
 
 def incline_case(angle_deg: float, friction: float, diameter: float = 0.01,
                  restitution: float = 0.3, rayleigh_fraction: float = 0.2,
-                 particle: Material = Material(), contact: dict | None = None,
+                 particle: ElasticMaterial = ElasticMaterial(), contact: dict | None = None,
                  interaction: dict | None = None, velocity=(0.0, 0.0, 0.0),
                  angular_velocity=(0.0, 0.0, 0.0)) -> CaseSpec:
     """A sphere resting on the plane z = 0 with gravity tilted by ``angle_deg``: the same as an
@@ -198,8 +200,6 @@ def hertz_impact_theory(sim) -> dict:
     speed: contact duration (s), maximum overlap (m), maximum force (N). It reads Y*, R* and m*
     from the scene's own pair tables; tests/test_impact.py holds it to a reference written from
     the case's inputs."""
-    from .scene import hertz_contact_time, hertz_max_overlap
-
     scene = sim.scene
     radii = scene.type_radius[scene.initial_type]
     masses = scene.type_mass[scene.initial_type]

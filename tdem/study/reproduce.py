@@ -7,15 +7,20 @@ seeds of these models already in ``out_dir``) are compared with the thesis (``co
 ``compare.json``, ``plots/`` in ``out_dir``, see :mod:`tdem.analysis.compare`): the thesis'
 Tables 2, 3, 4, 13 and 14 regenerated, with our verdict on each of its conclusions.
 
-Run again, it picks up where it stopped: the runs are a study's (:mod:`tdem.study_runs`: a
+Run again, it picks up where it stopped: the runs are a study's (:mod:`tdem.study.runs`: a
 finished run is skipped, an interrupted one resumed, an unstable or failed one reported and left
-out of the comparison); it is the sweep of no key (:mod:`tdem.sweep`).
+out of the comparison); it is the sweep of no key (:mod:`tdem.study.sweep`).
 """
 from __future__ import annotations
 
+import glob
 from pathlib import Path
 
-from .study_runs import Job, left_out_text, parse_seeds, resolve_cases, run_jobs, run_state
+from tdem.analysis import compare_runs
+from tdem.case import case_path_for_model
+from tdem.study.publish import copy_run
+from tdem.study.rows import finished_runs, scene_of
+from tdem.study.runs import Job, left_out_text, parse_seeds, resolve_cases, run_jobs
 
 THESIS_MODELS = "ABCDEF"
 DEFAULT_OUT = Path("runs") / "reproduce"
@@ -47,12 +52,9 @@ def reproduce(models=THESIS_MODELS, seeds: int | str | list[int] = 1, quick: boo
               cluster=None, arch: str = "cpu") -> dict:
     """Run every model for seeds 1..``seeds`` (or the seeds listed: :func:`parse_seeds`) under
     ``out_dir``, then compare them with the thesis, beside the finished runs of other seeds of
-    the same models already there. ``cluster``: a :class:`tdem.distribute.ClusterSpec` (None or
+    the same models already there. ``cluster``: a :class:`tdem.study.cluster.ClusterSpec` (None or
     one local worker: the runs one after another in this process). Returns {"runs":
     [RunOutcome], "comparison": path of compare.md or None, "markdown": its text}."""
-    from .analysis import compare_runs
-    from .case import case_path_for_model
-
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     jobs = [Job(f"model {model}", case_path_for_model(model), seed) for model in models for seed in parse_seeds(seeds)]
@@ -72,42 +74,23 @@ def _finished_runs_of_models(outcomes, out_dir: Path) -> list[Path]:
     """The finished, analysed runs in ``out_dir`` of the models of ``outcomes``, including those
     of seeds this call did not ask for (a study grown in parts: ``--seeds 3-3`` beside seeds 1
     and 2); this call's own runs among them are counted once by :func:`tdem.analysis.compare.group_runs`."""
-    prefixes = sorted({outcome.run_dir.name.rsplit("-seed", 1)[0] for outcome in outcomes})
-    return [folder for prefix in prefixes for folder in out_dir.glob(f"{prefix}-seed*")
-            if (folder / "analysis.json").is_file() and run_state(folder) == "finished"]
-
-
-# What a published study keeps of each run folder: enough for `tdem compare` to rebuild the
-# comparison (the resolved case and the analysis) and for a reader to look at the bed.
-PUBLISHED_FILES = ("case.toml", "analysis.json", "report.md")
+    prefixes = sorted({scene_of(outcome.run_dir) for outcome in outcomes})
+    return [folder for prefix in prefixes for folder in finished_runs(out_dir, f"{glob.escape(prefix)}-seed*")]
 
 
 def publish(result: dict, target: str | Path) -> Path:
     """A compact copy of a study (:func:`reproduce`'s ``result``) in ``target``: per usable run
-    ``<run folder name>/`` with :data:`PUBLISHED_FILES` and ``final.npz``
-    (:func:`tdem.io.run_folder.write_compact_final`), and the comparison rebuilt from the copies
-    alone (``compare.md``, ``compare.json``, ``summary.md``, ``plots/``), as ``tdem compare
-    TARGET/*/`` rebuilds it. Copies already in ``target`` (a study published in parts, by several
-    sessions or machines) stay and join the comparison; a run of the same folder name replaces
-    its copy. Runs of another configuration of a model form a group of their own there, and the
-    verdicts then say "undetermined" rather than mix them."""
-    import shutil
-
-    from .analysis import compare_runs
-    from .io.run_folder import write_compact_final
-
+    ``<run folder name>/`` (:func:`tdem.study.publish.copy_run`), and the comparison rebuilt from
+    the copies alone (``compare.md``, ``compare.json``, ``summary.md``, ``plots/``), as ``tdem
+    compare TARGET/*/`` rebuilds it. Copies already in ``target`` (a study published in parts, by
+    several sessions or machines) stay and join the comparison; a run of the same folder name
+    replaces its copy. Runs of another configuration of a model form a group of their own there,
+    and the verdicts then say "undetermined" rather than mix them."""
     target = Path(target)
     for outcome in result["runs"]:
-        if not outcome.usable:
-            continue
-        copy = target / outcome.run_dir.name
-        copy.mkdir(parents=True, exist_ok=True)
-        for name in PUBLISHED_FILES:
-            if (outcome.run_dir / name).is_file():
-                shutil.copy2(outcome.run_dir / name, copy / name)
-        write_compact_final(outcome.run_dir, copy / "final.npz")
-    published = [folder for folder in target.glob("*-seed*")  # this call's copies and earlier ones
-                 if all((folder / name).is_file() for name in ("case.toml", "analysis.json"))]
+        if outcome.usable:
+            copy_run(outcome.run_dir, target / outcome.run_dir.name)
+    published = finished_runs(target)  # this call's copies and earlier ones
     if published:
         compare_runs(published, out_dir=target)
     return target

@@ -1,5 +1,5 @@
 """Studies on a Dask cluster (``dask.distributed``): the runs of ``tdem reproduce``, ``tdem study
-sweep`` and ``tdem study stiffness`` (:mod:`tdem.study_runs`) as tasks, one run per worker process
+sweep`` and ``tdem study stiffness`` (:mod:`tdem.study.runs`) as tasks, one run per worker process
 at a time.
 
 Three ways, one code path (:func:`dask_client`):
@@ -12,7 +12,7 @@ Three ways, one code path (:func:`dask_client`):
   jobs with the settings of FILE's ``[cluster]`` table (:data:`JOBQUEUE_KEYS`).
 
 Dask does the scheduling, and when a worker dies it hands that worker's run to another; the run
-folders make the rest idempotent (:mod:`tdem.study_runs`): a finished run is skipped, an
+folders make the rest idempotent (:mod:`tdem.study.runs`): a finished run is skipped, an
 interrupted one resumed bit for bit, a folder held by a live process waited for
 (:class:`tdem.io.run_folder.RunLock`). Why Dask: a well-kept engine that runs the same tasks on a
 laptop, a workstation and a batch cluster, with a dashboard, instead of a home-made job system.
@@ -28,6 +28,10 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+
+from tdem.backend.runtime import usable_cpus
+from tdem.case import tomllib
+from tdem.run.loop import format_seconds
 
 # The [cluster] keys of a --cluster-config file: their type, and whether they must be given.
 # They are dask-jobqueue's own (SLURMCluster / PBSCluster), except ``jobs``: how many batch jobs
@@ -72,8 +76,6 @@ class ClusterSpec:
 
     @property
     def local_workers(self) -> int:
-        from .runtime import usable_cpus
-
         return self.workers or max(1, usable_cpus() // (self.threads_per_run or 1))
 
     @property
@@ -91,8 +93,6 @@ class ClusterSpec:
 
 def read_cluster_config(path: str | Path) -> dict:
     """The ``[cluster]`` table of a TOML file, checked against :data:`JOBQUEUE_KEYS`."""
-    from .case import tomllib
-
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
@@ -206,8 +206,6 @@ def run_all(client, task, argument_lists, labels, say) -> list:
 
 
 def _gather(client, futures, results, walls, labels, say, as_completed):
-    from .run_loop import format_seconds
-
     for done, future in enumerate(as_completed(futures), start=1):
         index = futures[future]
         result, wall_seconds, summary, computed = future.result()

@@ -79,7 +79,7 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = Fal
                 kernel_profiler: bool = False) -> dict:
     """Start Taichi with 64-bit floats on ``arch`` ("cpu" or "gpu": CUDA) and ``threads`` CPU
     threads (None: the CPUs this process may use, :func:`usable_cpus`; a number also forces the scenes' way of stepping,
-    :mod:`tdem.stepping_path`). Calling it again with the same settings (the same number of
+    :mod:`tdem.run.stepping_path`). Calling it again with the same settings (the same number of
     threads, given or not) does nothing; with other settings it raises (Taichi cannot restart
     safely while fields exist). ``kernel_profiler`` records the time of every kernel
     (bench/profile.py)."""
@@ -91,7 +91,7 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = Fal
         if not _same_start(_started, wanted):
             raise RuntimeError(f"Taichi is already running with {_started}; cannot switch to {wanted}")
         return _started
-    from .taichi_api import ti
+    from tdem.backend.taichi_api import ti
 
     if arch == "gpu":
         _check_cuda_driver()
@@ -116,7 +116,7 @@ def init_taichi(arch: str = "cpu", threads: int | None = None, debug: bool = Fal
     options["cpu_max_num_threads"] = int(threads) if threads else usable_cpus()
     if not debug:
         _lighter_source_positions()
-    from .taichi_api import impl
+    from tdem.backend.taichi_api import impl
 
     clear_stale_cache_lock(Path(os.environ.get("TI_OFFLINE_CACHE_FILE_PATH")
                                 or impl.default_cfg().offline_cache_file_path))
@@ -170,7 +170,7 @@ def _lighter_source_positions():
     then comes from the offline cache, formats a source excerpt with a marker line (TextWrapper)
     for every statement it translates: 0.66 s of a 10k-sphere bed's 4.3 s start-up. Keep the
     file and line of Taichi's messages, drop the excerpt (``debug=True`` keeps Taichi's own)."""
-    from .taichi_api import flavour_module
+    from tdem.backend.taichi_api import flavour_module
 
     ast_transformer_utils = flavour_module("lang.ast.ast_transformer_utils")
 
@@ -208,7 +208,7 @@ def forced_threads() -> int | None:
 
 def cpu_threads() -> int:
     """Taichi's CPU threads (``--threads``; by default the CPUs this process may use)."""
-    from .taichi_api import ti
+    from tdem.backend.taichi_api import ti
 
     return int(ti.lang.impl.current_cfg().cpu_max_num_threads)
 

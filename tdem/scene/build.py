@@ -2,9 +2,9 @@
 
 CaseSpec (E, ν, e, μ per material, SI) → :class:`Scene` with dense pair tables
 (effective Young's and shear moduli Y*, G*, damping ratio β, friction μ) per pair of particle
-types and per (wall, particle type), the time step from the Rayleigh and Hertz times, and the
-initial particles. Formulas are those of LIGGGHTS ``pair_style gran model hertz tangential
-history`` (see ``shared/spec/contact-model.md``).
+types and per (wall, particle type), the time step (:mod:`tdem.scene.timestep`) and the initial
+particles. Formulas are those of LIGGGHTS ``pair_style gran model hertz tangential history``
+(see ``shared/spec/contact-model.md``).
 """
 from __future__ import annotations
 
@@ -13,90 +13,28 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .case import CaseError, CaseSpec
-from .contact import registry
-from .contact import (ContactSlots, ROLLING_INERTIA_FACTOR, VACUUM_PERMITTIVITY, cohesion_force_numpy, hooke_contact_time,
-                      hooke_damping, hooke_stiffness, pair_parameters)
+from tdem.case import CaseError, CaseSpec
+from tdem.contact import registry
+from tdem.contact.mechanics import damping_ratio, effective_shear_modulus, effective_youngs_modulus, hooke_stiffness
+from tdem.contact.slots import (ROLLING_INERTIA_FACTOR, VACUUM_PERMITTIVITY, ContactSlots, cohesion_force_numpy,
+                                pair_parameters)
+from tdem.scene.bounds import expected_impact_speed
+from tdem.scene.timestep import TimeStep, choose_time_step
 
-# Rayleigh-wave speed approximation c_R ≈ (0.1631 ν + 0.8766) c_S (Ning & Ghadiri 1994 /
-# Thornton 1991; as in LIGGGHTS fix check/timestep/gran and EDEM's Rayleigh time).
-RAYLEIGH_SLOPE = 0.1631
-RAYLEIGH_INTERCEPT = 0.8766
-# Hertz elastic contact duration t_c = HERTZ_TIME_FACTOR (m*² / (R* Y*² v))^(1/5): from
-# m* δ'' = −4/3 Y* √R* δ^(3/2), t_c = 2 (δ_max / v) ∫₀¹ dx / √(1 − x^(5/2)) with
-# δ_max = (15 m* v² / (16 Y* √R*))^(2/5) (Johnson, Contact Mechanics 1985, §11.4), and the
-# integral is a Beta function, (2/5) B(2/5, 1/2) = √π Γ(7/5) / Γ(9/10) = 1.47164: the factor is
-# 2 (15/16)^(2/5) √π Γ(7/5) / Γ(9/10) = 2.868266 (it was rounded to 2.87 before, 6e-4 high).
-HERTZ_TIME_FACTOR = 2.0 * (15.0 / 16.0) ** 0.4 * math.sqrt(math.pi) * math.gamma(1.4) / math.gamma(0.9)
-# Steps that a contact must last at least for the step to count as safe.
-MIN_STEPS_PER_CONTACT = 10
-# Largest step as a fraction of the Rayleigh time that counts as safe (LIGGGHTS' documentation
-# recommends 0.2–0.3 of the Rayleigh time for dense systems).
-MAX_SAFE_RAYLEIGH_FRACTION = 0.3
 # Default neighbour skin as a fraction of the smallest particle diameter (0.25 → 0.5 cut the
 # Model F pour from 390 to 309 ns per particle-step mid-pour and 351 → 309 late: fewer rebuilds;
 # bench/profile.py).
 DEFAULT_SKIN_FRACTION = 0.5
+
+
 # cohesion_range = "auto": the gap where the cohesive force has fallen to this fraction of its
 # value at contact (van der Waals: 31.6 minimum separations).
 COHESION_CUTOFF_FRACTION = 1e-3
+
+
 # Log-scale bisections of that reach: 60 halve the ratio high/low to within 1 + 1e-18 of 1, below
 # double precision.
 COHESION_REACH_BISECTIONS = 60
-# A scene where nothing moves (no gravity, every particle at rest) still needs an impact speed
-# for its Hertz contact time: this one, m/s.
-RESTING_SCENE_IMPACT_SPEED = 1e-3
-
-# A time that a whole number of steps reaches up to floating-point rounding (0.3 s at dt 0.1 s is
-# 2.9999999999999996 steps) is reached by that step, not by the next.
-STEP_ROUNDING = 1e-9  # steps
-
-
-def steps_to_reach(time_s: float, time_step_s: float) -> int:
-    """The number of steps of ``time_step_s`` (s) after which ``time_s`` (s) is reached: the
-    first whole number of steps at or past it, up to rounding (``STEP_ROUNDING``)."""
-    return math.ceil(time_s / time_step_s - STEP_ROUNDING)
-
-
-def steps_for_duration(duration_s: float, time_step_s: float) -> int:
-    """The steps of a run of ``duration_s`` (s): at least one."""
-    return max(1, steps_to_reach(duration_s, time_step_s))
-
-
-def effective_youngs_modulus(youngs_a, poisson_a, youngs_b, poisson_b):
-    """Y* = 1 / ((1 − νa²)/Ya + (1 − νb²)/Yb), Pa."""
-    return 1.0 / ((1.0 - poisson_a ** 2) / youngs_a + (1.0 - poisson_b ** 2) / youngs_b)
-
-
-def effective_shear_modulus(youngs_a, poisson_a, youngs_b, poisson_b):
-    """G* = 1 / (2(2 − νa)(1 + νa)/Ya + 2(2 − νb)(1 + νb)/Yb), Pa (LIGGGHTS' definition)."""
-    return 1.0 / (2.0 * (2.0 - poisson_a) * (1.0 + poisson_a) / youngs_a
-                  + 2.0 * (2.0 - poisson_b) * (1.0 + poisson_b) / youngs_b)
-
-
-def damping_ratio(restitution):
-    """β = ln e / sqrt(ln² e + π²) (≤ 0; 0 for e = 1)."""
-    log_e = math.log(restitution)
-    return log_e / math.sqrt(log_e ** 2 + math.pi ** 2)
-
-
-def rayleigh_time(radius, density, youngs_modulus, poisson_ratio):
-    """T_R = π R sqrt(ρ/G) / (0.1631 ν + 0.8766), s, with G = Y / (2(1 + ν))."""
-    shear_modulus = youngs_modulus / (2.0 * (1.0 + poisson_ratio))
-    return (math.pi * radius * math.sqrt(density / shear_modulus)
-            / (RAYLEIGH_SLOPE * poisson_ratio + RAYLEIGH_INTERCEPT))
-
-
-def hertz_contact_time(effective_mass, effective_radius, effective_youngs, impact_speed):
-    """Elastic Hertz contact duration t_c = 2.8683 (m*² / (R* Y*² v))^(1/5), s (HERTZ_TIME_FACTOR)."""
-    return HERTZ_TIME_FACTOR * (effective_mass ** 2
-                                / (effective_radius * effective_youngs ** 2 * impact_speed)) ** 0.2
-
-
-def hertz_max_overlap(effective_mass, effective_radius, effective_youngs, impact_speed):
-    """Maximum overlap of an elastic head-on Hertz impact δ = (15 m* v² / (16 Y* √R*))^(2/5), m."""
-    return (15.0 * effective_mass * impact_speed ** 2
-            / (16.0 * effective_youngs * math.sqrt(effective_radius))) ** 0.4
 
 
 @dataclass(frozen=True)
@@ -124,39 +62,6 @@ class PairTable:
     surface_tension: np.ndarray  # γ, N/m
     contact_angle: np.ndarray  # θ, degrees
     liquid_bridge_volume: np.ndarray  # V, m³
-
-
-@dataclass(frozen=True)
-class TimeStep:
-    """The chosen step and the physical times it is measured against (all s)."""
-
-    time_step: float
-    rayleigh_times: dict  # type name → T_R
-    rayleigh_time_min: float
-    hertz_time_min: float  # shortest contact over all pairs: Hertz at max_impact_speed, or Hooke's π/ω
-    hertz_pair: str  # which pair gives it
-    max_impact_speed: float  # m/s
-    automatic: bool
-
-    @property
-    def rayleigh_fraction(self) -> float:
-        return self.time_step / self.rayleigh_time_min
-
-    @property
-    def steps_per_contact(self) -> float:
-        return self.hertz_time_min / self.time_step
-
-    def warnings(self) -> list[str]:
-        found = []
-        if self.rayleigh_fraction > MAX_SAFE_RAYLEIGH_FRACTION:
-            found.append(f"unsafe time step: dt = {self.rayleigh_fraction:.3g} T_R exceeds "
-                         f"{MAX_SAFE_RAYLEIGH_FRACTION} T_R; lower simulation.rayleigh_fraction "
-                         "or simulation.time_step")
-        if self.steps_per_contact < MIN_STEPS_PER_CONTACT:
-            found.append(f"unsafe time step: a contact at {self.max_impact_speed:.3g} m/s "
-                         f"({self.hertz_pair}) lasts only {self.steps_per_contact:.1f} steps "
-                         f"(< {MIN_STEPS_PER_CONTACT}); lower the time step")
-        return found
 
 
 @dataclass(frozen=True)
@@ -199,7 +104,6 @@ class Scene:
     def type_mass(self) -> np.ndarray:
         """kg, per type."""
         return 4.0 / 3.0 * math.pi * self.type_radius ** 3 * self.type_density
-
 
 
 def _pair_table(case: CaseSpec, materials_a, materials_b, scale, characteristic_speed, radius_b, mass_b,
@@ -296,68 +200,6 @@ def cohesion_reach(slots: ContactSlots, table: PairTable) -> float:
     return reach
 
 
-def expected_impact_speed(case: CaseSpec) -> float:
-    """Largest impact speed to expect, m/s: ``simulation.max_impact_speed``, or when "auto"
-    :func:`fastest_possible_speed`."""
-    if case.simulation["max_impact_speed"] != "auto":
-        return case.simulation["max_impact_speed"]
-    return fastest_possible_speed(case)
-
-
-def fastest_possible_speed(case: CaseSpec, scene: "Scene | None" = None) -> float:
-    """The fastest a particle of the scene can move, m/s, when no energy is created: the
-    fastest initial or inserted particle plus free fall across the domain's height along
-    gravity (the walls do not move, contacts only dissipate) and, given the built ``scene``,
-    the energy its non-contact forces can supply (:func:`non_contact_energy_bound`), all of it
-    given to the lightest particle."""
-    simulation = case.simulation
-    speeds = [0.0]
-    for block in case.particles:
-        speeds.extend(float(np.linalg.norm(velocity)) for velocity in block.velocities)
-    speeds.extend(float(np.linalg.norm(insertion.velocity)) for insertion in case.insertions)
-    gravity = np.asarray(simulation["gravity"])
-    g = float(np.linalg.norm(gravity))
-    squared = max(speeds) ** 2
-    if g > 0:
-        extent = np.asarray(simulation["domain_max"]) - np.asarray(simulation["domain_min"])
-        squared += 2.0 * g * float(abs(extent @ gravity) / g)
-    else:
-        squared = max(squared, RESTING_SCENE_IMPACT_SPEED ** 2)
-    if scene is not None and scene.slots.cohesion != "none":
-        squared += 2.0 * non_contact_energy_bound(scene) / float(scene.type_mass.min())
-    return math.sqrt(squared)
-
-
-def non_contact_energy_bound(scene: "Scene") -> float:
-    """The most kinetic energy the scene's compiled-in non-contact force (van der Waals,
-    Coulomb's, a liquid bridge; also toward a wall) can supply, J: every pair that can interact
-    at once doing the most work its law can (:func:`tdem.contact.slots.cohesion_work_bound`),
-    counted per pair of types — all pairs of a long-range force, at most as many neighbours as fit
-    around a sphere within the reach for a short one — and every particle against every wall."""
-    from .contact.slots import cohesion_work_bound, pair_parameters
-
-    case, slots = scene.case, scene.slots
-    overlap = case.simulation["max_overlap_ratio"] * 2.0 * float(scene.type_radius.max())
-    counts = np.bincount(scene.initial_type, minlength=len(scene.type_names)).astype(float)
-    for insertion in case.insertions:
-        counts[scene.type_names.index(insertion.particle_type)] += insertion.count
-    pair_work = cohesion_work_bound(slots, pair_parameters(slots, scene.type_pairs), overlap)
-    wall_work = cohesion_work_bound(slots, pair_parameters(slots, scene.wall_pairs), overlap)
-    radius = scene.type_radius
-    energy = 0.0
-    for a in range(len(counts)):
-        for b in range(a, len(counts)):
-            pairs = counts[a] * (counts[a] - 1.0) / 2.0 if a == b else counts[a] * counts[b]
-            # spheres b whose centres fit in the shell around a within the reach (volume bound)
-            outer = radius[a] + 2.0 * radius[b] + slots.reach
-            fit = (outer ** 3 - max(radius[a] - overlap, 0.0) ** 3) / radius[b] ** 3
-            pairs = min(pairs, counts[a] * fit, counts[b] * fit)
-            energy += pairs * float(pair_work[a, b])
-    if wall_work.size:
-        energy += float((wall_work * counts[None, :]).sum())
-    return energy
-
-
 def _refuse_overflowing_values(case: CaseSpec, type_radius, type_mass, scale: float):
     """Refuse, naming the key, values so large that a quantity derived from them (a mass, the
     products m_a·m_b and I_a·I_b of the effective mass and rolling inertia, E*² in the Hertz
@@ -404,56 +246,13 @@ def build_scene(case: CaseSpec) -> Scene:
                              type_radius, type_mass, type_charge, conducting_a=wall_conducting)
     slots = contact_slots(case, type_pairs, wall_pairs)
 
-    rayleigh = {}
-    for index, kind in enumerate(case.particle_types):
-        material = case.material(kind.material)
-        rayleigh[kind.name] = rayleigh_time(type_radius[index], material.density,
-                                            material.youngs_modulus * scale, material.poisson_ratio)
-    rayleigh_min = min(rayleigh.values())
-
-    def contact_time(table, a, b):
-        if slots.normal == "hooke":
-            stiffness, mass = table.hooke_stiffness[a, b], table.effective_mass[a, b]
-            return hooke_contact_time(stiffness, hooke_damping(stiffness, table.damping_ratio[a, b], mass), mass)
-        return hertz_contact_time(table.effective_mass[a, b], table.effective_radius[a, b],
-                                  table.effective_youngs[a, b], speed)
-
-    contact_candidates = []
-    wall_names = [wall.name for wall in case.plane_walls] + [mesh.name for mesh in case.mesh_walls]
-    for a in range(len(type_names)):
-        for b in range(a, len(type_names)):
-            contact_candidates.append((contact_time(type_pairs, a, b), f"{type_names[a]}-{type_names[b]}"))
-        for w, wall_name in enumerate(wall_names):
-            contact_candidates.append((contact_time(wall_pairs, w, a), f"{type_names[a]}-wall {wall_name}"))
-    hertz_min, hertz_pair = min(contact_candidates)
-    if case.simulation["time_step"] == "auto":
-        time_step = case.simulation["rayleigh_fraction"] * rayleigh_min
-    else:
-        time_step = case.simulation["time_step"]
-    step = TimeStep(time_step, rayleigh, rayleigh_min, hertz_min, hertz_pair, speed,
-                    case.simulation["time_step"] == "auto")
-    if step.rayleigh_fraction > 1.0 and not case.simulation["accept_time_step_beyond_rayleigh_time"]:
-        raise CaseError(case.source, "[simulation].time_step",
-                        f"{time_step:.6g} s is {step.rayleigh_fraction:.3g} Rayleigh times (T_R = {rayleigh_min:.3g} s): "
-                        "a run at this step is unstable. Use at most "
-                        f"{MAX_SAFE_RAYLEIGH_FRACTION} T_R ({MAX_SAFE_RAYLEIGH_FRACTION * rayleigh_min:.3g} s), or "
-                        "time_step = \"auto\"; set [simulation].accept_time_step_beyond_rayleigh_time = true "
-                        "if it is meant (e.g. to see an instability)")
+    step = choose_time_step(case, slots, type_pairs, wall_pairs, type_radius, speed)
 
     skin = case.simulation["neighbor_skin"]
     if skin == "auto":
         skin = DEFAULT_SKIN_FRACTION * 2.0 * type_radius.min()
 
-    types, positions, velocities, spins = [], [], [], []
-    for block in case.particles:
-        type_index = type_names.index(block.particle_type)
-        types.extend([type_index] * len(block.positions))
-        positions.extend(block.positions)
-        velocities.extend(block.velocities)
-        spins.extend(block.angular_velocities)
-
-    def as_vectors(values):
-        return np.asarray(values, dtype=np.float64).reshape(-1, 3)
+    types, positions, velocities, spins = _initial_particles(case, type_names)
 
     return Scene(
         case=case,
@@ -462,8 +261,8 @@ def build_scene(case: CaseSpec) -> Scene:
         type_density=type_density,
         type_pairs=type_pairs,
         wall_pairs=wall_pairs,
-        wall_points=as_vectors([wall.point for wall in case.plane_walls]),
-        wall_normals=as_vectors([wall.normal for wall in case.plane_walls]),
+        wall_points=_vectors([wall.point for wall in case.plane_walls]),
+        wall_normals=_vectors([wall.normal for wall in case.plane_walls]),
         wall_names=tuple(wall.name for wall in case.plane_walls),
         gravity=np.asarray(case.simulation["gravity"], dtype=np.float64),
         domain_min=np.asarray(case.simulation["domain_min"], dtype=np.float64),
@@ -471,8 +270,26 @@ def build_scene(case: CaseSpec) -> Scene:
         skin=float(skin),
         step=step,
         slots=slots,
-        initial_type=np.asarray(types, dtype=np.int32),
-        initial_position=as_vectors(positions),
-        initial_velocity=as_vectors(velocities),
-        initial_angular_velocity=as_vectors(spins),
+        initial_type=types,
+        initial_position=positions,
+        initial_velocity=velocities,
+        initial_angular_velocity=spins,
     )
+
+
+def _vectors(values) -> np.ndarray:
+    """(N, 3) float64 from a list of 3-vectors (an empty list too)."""
+    return np.asarray(values, dtype=np.float64).reshape(-1, 3)
+
+
+def _initial_particles(case: CaseSpec, type_names) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The explicit particles of ``[[particles]]``: type index (N,), position (N, 3) m,
+    velocity (N, 3) m/s and angular velocity (N, 3) rad/s."""
+    types, positions, velocities, spins = [], [], [], []
+    for block in case.particles:
+        type_index = type_names.index(block.particle_type)
+        types.extend([type_index] * len(block.positions))
+        positions.extend(block.positions)
+        velocities.extend(block.velocities)
+        spins.extend(block.angular_velocities)
+    return np.asarray(types, dtype=np.int32), _vectors(positions), _vectors(velocities), _vectors(spins)

@@ -1,0 +1,298 @@
+"""The neighbour list's rebuild kernels (:class:`NeighborKernels`): bin the particles into the
+cell grid, sort them into cell order, walk each cell's neighbourhood for pairs, plane walls and
+triangle candidates, and carry the tangential histories over to the new list. The list they
+fill and its host side are :mod:`tdem.engine.neighbors`."""
+from tdem.backend.taichi_api import ti
+from tdem.engine.neighbors import cell_coordinates, f64, in_grid, inside_domain, linear_cell, plane_bit
+from tdem.engine.walls import closest_on, signed_distance
+
+
+@ti.func
+def _forget_old_row(rows: ti.template(), s):
+    """Particle s had no row in the previous list (nothing to carry over)."""
+    rows.old_start[s] = 0
+    rows.old_count[s] = 0
+    rows.old_lower[s] = 0
+    rows.old_owned_start[s] = 0
+
+
+@ti.data_oriented
+class NeighborKernels:
+    """The rebuild's kernels for an engine's rows (``engine.rows``) and scene scalars; the pair
+    buffers and the triangle candidates come as arguments (they grow)."""
+
+    def __init__(self, engine):
+        self.engine = engine
+        self.history_size = engine.history_size
+
+    # A rebuild on one thread in three launches (a dozen launches' Python cost, ~1 ms, was most
+    # of a small scene's rebuild): sort; permute and count; write. The host reads the particles
+    # that left between the first two and grows the buffers between the last two.
+    @ti.kernel
+    def sort_on_one_thread(self, n: ti.i32, listed: ti.i32, total: ti.i32, pairs: ti.template(),
+                           old_pairs: ti.template()) -> ti.i32:
+        """Keep the old list (``listed`` rows, ``total`` entries; 0 and 0 forgets it), bin
+        particles [0, n) into cells and sort them by cell; returns those inside the domain."""
+        self._save_old(n, listed, total, pairs, old_pairs, True)
+        self._bin(n, True)
+        return self._place(n)
+
+    @ti.kernel
+    def count_on_one_thread(self, n: ti.i32, n_inside: ti.i32, n_planes: ti.i32, pairs: ti.template(),
+                            old_pairs: ti.template(), with_triangles: ti.template()) -> ti.types.vector(2, ti.i32):
+        """Reorder the particles into cell order, count every row (and the triangle
+        candidates) and place the rows; returns (list entries, triangle entries)."""
+        rows = ti.static(self.engine.rows)
+        self.engine.state_kernels.permute_rows(n, n_planes, True)
+        self._walk_pairs(n_inside, pairs, old_pairs, False, True)
+        total = self._prefix_sum(rows.count, rows.start, n_inside)
+        self._prefix_sum(rows.owned_count, rows.owned_start, n_inside)
+        entries = 0
+        if ti.static(with_triangles):
+            self._walk_triangles(n_inside, self.engine.triangle_index, False, True)
+            entries = self._prefix_sum(rows.triangle_count, rows.triangle_start, n_inside)
+        return ti.Vector([total, entries])
+
+    @ti.kernel
+    def write_on_one_thread(self, n_inside: ti.i32, pairs: ti.template(), old_pairs: ti.template(),
+                            triangle_index: ti.template(), with_triangles: ti.template()):
+        """Fill the rows (histories carried over), link the mirrors, list the triangle
+        candidates, remember where the particles were."""
+        self._walk_pairs(n_inside, pairs, old_pairs, True, True)
+        self._link_mirrors(n_inside, pairs, True)
+        if ti.static(with_triangles):
+            self._walk_triangles(n_inside, triangle_index, True, True)
+        self._remember_positions(n_inside, True)
+
+    @ti.kernel
+    def bin(self, n: ti.i32, serial: ti.template()):
+        self._bin(n, serial)
+
+    @ti.func
+    def _bin(self, n: ti.i32, serial: ti.template()):
+        rows, scalars, state = ti.static(self.engine.rows, self.engine.scalars, self.engine.state)
+        n_cells = scalars.n_cells
+        ti.loop_config(serialize=serial)
+        for c in range(n_cells + 1):
+            rows.cell_count[c] = 0
+        ti.loop_config(serialize=serial)
+        for i in range(n):
+            cell = n_cells
+            if inside_domain(scalars, state.position[i]):
+                cell = linear_cell(scalars, cell_coordinates(scalars, state.position[i]))
+            rows.cell_of[i] = cell
+            ti.atomic_add(rows.cell_count[cell], 1)
+
+    @ti.kernel
+    def place(self, n: ti.i32) -> ti.i32:
+        return self._place(n)
+
+    @ti.func
+    def _place(self, n: ti.i32):
+        """Counting sort by cell, serial so that the order is the same for any thread count."""
+        rows, scalars = ti.static(self.engine.rows, self.engine.scalars)
+        n_cells = scalars.n_cells
+        running = 0
+        ti.loop_config(serialize=True)
+        for c in range(n_cells + 1):
+            rows.cell_start[c] = running
+            running += rows.cell_count[c]
+            rows.cell_fill[c] = 0
+        rows.cell_start[n_cells + 1] = running
+        ti.loop_config(serialize=True)
+        for i in range(n):
+            cell = rows.cell_of[i]
+            rows.order[rows.cell_start[cell] + rows.cell_fill[cell]] = i
+            rows.cell_fill[cell] += 1
+        return rows.cell_start[n_cells]
+
+    @ti.kernel
+    def walk_pairs(self, n: ti.i32, pairs: ti.template(), old_pairs: ti.template(), write: ti.template(),
+                   serial: ti.template()):
+        self._walk_pairs(n, pairs, old_pairs, write, serial)
+
+    @ti.func
+    def _walk_pairs(self, n: ti.i32, pairs: ti.template(), old_pairs: ti.template(), write: ti.template(),
+                   serial: ti.template()):
+        """Visit every pair within r_i + r_j + skin: count them per particle (all, and those
+        with smaller ids), or (``write``) store them from ``start[s]`` on, sort each row by
+        particle id, so that a particle sums its contact forces in the same order whatever the
+        memory order and whenever the list was rebuilt (a resumed run repeats the original bit
+        for bit), and carry each owned pair's history over from the old list (found through the
+        reordering ``order``, in the old row's owned part)."""
+        rows, scalars, state = ti.static(self.engine.rows, self.engine.scalars, self.engine.state)
+        position, radius, particle_id = ti.static(state.position, state.radius, state.particle_id)
+        index, history = ti.static(pairs.index, pairs.history)
+        old_index, old_history = ti.static(old_pairs.index, old_pairs.history)
+        start, order = ti.static(rows.start, rows.order)
+        skin = scalars.skin
+        ti.loop_config(serialize=serial)
+        for s in range(n):
+            home = cell_coordinates(scalars, position[s])
+            found = 0
+            below = 0
+            entry = start[s]
+            own_id = particle_id[s]
+            for offset in ti.grouped(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
+                cell = home + offset
+                if in_grid(scalars, cell):
+                    c = linear_cell(scalars, cell)
+                    for t in range(rows.cell_start[c], rows.cell_start[c + 1]):
+                        cutoff = radius[s] + radius[t] + skin
+                        if t != s and (position[t] - position[s]).norm_sqr() < cutoff * cutoff:
+                            found += 1
+                            if particle_id[t] < own_id:
+                                below += 1
+                            if ti.static(write):
+                                index[entry] = t
+                                entry += 1
+            if ti.static(write):
+                first = start[s]
+                for k in range(first + 1, entry):  # insertion sort: rows are short
+                    moving_index = index[k]
+                    moving_id = particle_id[moving_index]
+                    m = k - 1
+                    while m >= first:  # (Taichi's `and` does not short-circuit: no index[first − 1])
+                        if particle_id[index[m]] <= moving_id:
+                            break
+                        index[m + 1] = index[m]
+                        m -= 1
+                    index[m + 1] = moving_index
+                # the owned part (ids above s's): each pair's history from the old list
+                old_row = order[s]
+                old_first = rows.old_start[old_row] + rows.old_lower[old_row]
+                old_last = rows.old_start[old_row] + rows.old_count[old_row]
+                old_owned = rows.old_owned_start[old_row] - old_first
+                owned = rows.owned_start[s] - (first + below)
+                for k in range(first + below, entry):
+                    carried = ti.Vector([0.0] * self.history_size, dt=f64)
+                    for m in range(old_first, old_last):
+                        if old_index[m] == order[index[k]]:
+                            carried = old_history[old_owned + m]
+                            break
+                    history[owned + k] = carried
+                    pairs.live[owned + k] = ti.u8(1)  # the next force pass clears what is apart
+            else:
+                rows.count[s] = found
+                rows.lower[s] = below
+                rows.owned_count[s] = found - below
+                self.near_planes(s)
+
+    @ti.func
+    def near_planes(self, s):
+        """Mark in ``plane_mask[s]`` the plane walls within r + skin of particle s: until the
+        next rebuild it moves less than half the skin, so the others cannot touch it (their
+        contact histories are zero; zeroed here too, so that a far wall never keeps one)."""
+        rows, scalars, state = ti.static(self.engine.rows, self.engine.scalars, self.engine.state)
+        planes = ti.static(self.engine.planes)
+        mask = 0
+        for wall in range(scalars.n_planes):
+            if signed_distance(planes, wall, state.position[s]) < state.radius[s] + scalars.skin:
+                mask |= plane_bit(wall)
+        for wall in range(scalars.n_planes):
+            if mask & plane_bit(wall) == 0:
+                state.wall_history[s, wall] = ti.Vector([0.0] * self.history_size, dt=f64)
+        rows.plane_mask[s] = mask
+
+    @ti.kernel
+    def link_mirrors(self, n: ti.i32, pairs: ti.template(), serial: ti.template()):
+        self._link_mirrors(n, pairs, serial)
+
+    @ti.func
+    def _link_mirrors(self, n: ti.i32, pairs: ti.template(), serial: ti.template()):
+        """For the neighbours q of p that own the pair (the first ``lower[p]`` entries of p's
+        row), the owned position of the pair in q's row (p sits in the owned part of q's row;
+        rows are short: a linear search)."""
+        rows = ti.static(self.engine.rows)
+        start, count, lower, owned_start = ti.static(rows.start, rows.count, rows.lower, rows.owned_start)
+        ti.loop_config(serialize=serial)
+        for p in range(n):
+            for entry in range(start[p], start[p] + lower[p]):
+                q = pairs.index[entry]
+                first_owned = start[q] + lower[q]
+                for other in range(first_owned, start[q] + count[q]):
+                    if pairs.index[other] == p:
+                        # p's lower entries are mirrors start[p] − owned_start[p] + k = entry − owned_start[p]
+                        pairs.mirror[entry - owned_start[p]] = owned_start[q] + (other - first_owned)
+                        break
+
+    @ti.kernel
+    def walk_triangles(self, n: ti.i32, triangle_index: ti.template(), write: ti.template(), serial: ti.template()):
+        self._walk_triangles(n, triangle_index, write, serial)
+
+    @ti.func
+    def _walk_triangles(self, n: ti.i32, triangle_index: ti.template(), write: ti.template(), serial: ti.template()):
+        """Visit the triangles within r + skin of each particle (among those binned into its
+        cell): count them, or (``write``) store them from ``triangle_start[s]`` on."""
+        rows, scalars, state = ti.static(self.engine.rows, self.engine.scalars, self.engine.state)
+        triangles = ti.static(self.engine.triangles)
+        position, radius = ti.static(state.position, state.radius)
+        skin = scalars.skin
+        ti.loop_config(serialize=serial)
+        for s in range(n):
+            c = linear_cell(scalars, cell_coordinates(scalars, position[s]))
+            found = 0
+            for entry in range(rows.cell_triangle_start[c], rows.cell_triangle_start[c + 1]):
+                t = rows.cell_triangle_index[entry]
+                point, _ = closest_on(triangles, t, position[s])
+                cutoff = radius[s] + skin
+                if (position[s] - point).norm_sqr() < cutoff * cutoff:
+                    if ti.static(write):
+                        triangle_index[rows.triangle_start[s] + found] = t
+                    found += 1
+            if ti.static(not write):
+                rows.triangle_count[s] = found
+
+    @ti.kernel
+    def prefix_sum(self, count: ti.template(), start: ti.template(), n: ti.i32) -> ti.i32:
+        return self._prefix_sum(count, start, n)
+
+    @ti.func
+    def _prefix_sum(self, count: ti.template(), start: ti.template(), n: ti.i32):
+        """start[s] = count[0] + … + count[s − 1], serially (deterministic); returns the total."""
+        running = 0
+        ti.loop_config(serialize=True)
+        for s in range(n):
+            start[s] = running
+            running += count[s]
+        start[n] = running
+        return running
+
+    @ti.kernel
+    def save_old(self, n: ti.i32, listed: ti.i32, total: ti.i32, pairs: ti.template(), old_pairs: ti.template(),
+                 serial: ti.template()):
+        self._save_old(n, listed, total, pairs, old_pairs, serial)
+
+    @ti.func
+    def _save_old(self, n: ti.i32, listed: ti.i32, total: ti.i32, pairs: ti.template(), old_pairs: ti.template(),
+                 serial: ti.template()):
+        """Keep the list for the next rebuild's history carry-over: the rows of the ``listed``
+        particles of the last rebuild (``total`` entries, half as many pairs), and empty rows for
+        particles inserted since (their entries hold stale rows of particles that have left)."""
+        rows = ti.static(self.engine.rows)
+        ti.loop_config(serialize=serial)
+        for s in range(n):
+            if s < listed:
+                rows.old_start[s] = rows.start[s]
+                rows.old_count[s] = rows.count[s]
+                rows.old_lower[s] = rows.lower[s]
+                rows.old_owned_start[s] = rows.owned_start[s]
+            else:
+                _forget_old_row(rows, s)
+        ti.loop_config(serialize=serial)
+        for k in range(total):
+            old_pairs.index[k] = pairs.index[k]
+        ti.loop_config(serialize=serial)
+        for k in range(total // 2):
+            old_pairs.history[k] = pairs.history[k]
+
+    @ti.kernel
+    def remember_positions(self, n: ti.i32, serial: ti.template()):
+        self._remember_positions(n, serial)
+
+    @ti.func
+    def _remember_positions(self, n: ti.i32, serial: ti.template()):
+        state = ti.static(self.engine.state)
+        ti.loop_config(serialize=serial)
+        for s in range(n):
+            state.position_at_rebuild[s] = state.position[s]
