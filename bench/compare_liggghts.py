@@ -316,7 +316,7 @@ def write_liggghts(scene: str, case, steps: int, folder: Path) -> Path:
     from tdem.io import liggghts_export as lx
     from tdem.scene import build_scene
 
-    lx._check_supported(case)
+    lx.check_supported(case)
     tables = build_scene(case)
     warmup, timed = schedule(scene, case, steps)
     materials, _, particle_type_of, wall_type_of = lx._atom_types(case)
@@ -330,12 +330,12 @@ def write_liggghts(scene: str, case, steps: int, folder: Path) -> Path:
             kind = next(k for k in case.particle_types if k.name == block.particle_type)
             density = case.material(kind.material).density
             for position in block.positions:
-                rows.append(f"{len(rows) + 1} {particle_type_of[kind.name]} {lx._number(kind.diameter)} "
-                            f"{lx._number(density)} " + " ".join(map(lx._number, position)))
+                rows.append(f"{len(rows) + 1} {particle_type_of[kind.name]} {lx.deck_number(kind.diameter)} "
+                            f"{lx.deck_number(density)} " + " ".join(map(lx.deck_number, position)))
         (folder / "data.bench").write_text(
             "LIGGGHTS data file written by bench/compare_liggghts.py\n\n"
             f"{len(rows)} atoms\n{len(materials)} atom types\n\n"
-            + "".join(f"{lx._number(low[i])} {lx._number(high[i])} {'xyz'[i]}lo {'xyz'[i]}hi\n" for i in range(3))
+            + "".join(f"{lx.deck_number(low[i])} {lx.deck_number(high[i])} {'xyz'[i]}lo {'xyz'[i]}hi\n" for i in range(3))
             + "\nAtoms\n\n" + "\n".join(rows) + "\n", encoding="ascii")
         setup = [line for line in setup if not line.startswith("region          domain")]
         setup = ["read_data       data.bench" if line.startswith("create_box") else line for line in setup]

@@ -4,7 +4,8 @@
 - :mod:`.views` the view presets ``iso``, ``side``, ``top``, ``ramp``, ``section``;
 - :mod:`.scene` run folders, particle snapshots and walls as the renderer reads them;
 - :mod:`.colors` colour by type, speed, height or coordination number, and the legend;
-- :mod:`.raster` the Taichi kernels (sphere z-buffer, shading, translucent walls, edges);
+- :mod:`.raster` the rasterizer (buffers, walls' triangle forms, a frame's phases) and
+  :mod:`.raster_kernels` its Taichi kernels (sphere z-buffer, shading, translucent walls, edges);
 - :mod:`.overlay` legend, time stamp and scale bar (Pillow);
 - :mod:`.frames` :class:`~.frames.FrameRenderer` and :func:`~.frames.render_snapshot`;
 - :mod:`.video` ``tdem render``: PNGs and an MP4 per view;

@@ -196,7 +196,7 @@ def test_zhang_deck_inserts_into_a_cylinder_and_shares_the_glass_type(tmp_path):
     assert "zhang_container.stl" in keyword_value(mesh_fix[0], "file")
     # the shipped Zhang spheres are 6 GPa: above LIGGGHTS' default 1 GPa limit, so hard_particles
     youngs = case.material("glass").youngs_modulus * case.simulation["stiffness_scale"]
-    from tdem.io.liggghts_export import LIGGGHTS_HARD_YOUNGS_LIMIT
+    from tdem.io.liggghts_dialect import LIGGGHTS_HARD_YOUNGS_LIMIT
 
     assert bool(command(text, "hard_particles")) == (youngs > LIGGGHTS_HARD_YOUNGS_LIMIT)
 

@@ -46,7 +46,6 @@ def _check_contact_slots(file, contact, interactions, types, walls):
 # mirror and result, and the previous list's copy: ~1 kB), rounded up.
 MEMORY_PER_PARTICLE_BYTES = 2048
 
-
 # Taichi indexes fields with 32-bit integers; a pair list of 16 slots per particle must fit.
 MAX_PARTICLES_BY_INDEX = (2**31 - 1) // 16
 

@@ -169,15 +169,12 @@ WALL_KEYS = {
 
 PLANE_KEYS = {"point": Key("vec3"), "normal": Key("vec3", _REQUIRED, _nonzero_vector)}
 
-
 # What a stream does with a particle that finds no room in its crowded region
 # (tdem.scene.insertion): "make_up" places it as soon as there is room, so the stream keeps its rate
 # as far as the region allows; "skip" leaves it out and goes on at the stated rate until `count`
 # are in, so the stream lasts longer (LIGGGHTS' fix insert: each event's particles that fail
 # are not inserted later).
 INSERTION_SHORTFALL_RULES = ("make_up", "skip")
-
-
 INSERTION_KEYS = {
     "particle_type": Key("str"),
     "region": Key("table"),
@@ -190,8 +187,6 @@ INSERTION_KEYS = {
 
 
 BOX_REGION_KEYS = {"box_min": Key("vec3"), "box_max": Key("vec3")}
-
-
 CYLINDER_REGION_KEYS = {"axis_point": Key("vec3"), "radius": Key("float", _REQUIRED, _positive),
                         "height": Key("float", _REQUIRED, _positive)}
 
@@ -205,8 +200,6 @@ PARTICLES_KEYS = {
 
 
 TOP_LEVEL_TABLES = {"simulation": SIMULATION_KEYS, "output": OUTPUT_KEYS, "contact": CONTACT_KEYS}
-
-
 TOP_LEVEL_ARRAYS = {
     "material": MATERIAL_KEYS,
     "interaction": INTERACTION_KEYS,

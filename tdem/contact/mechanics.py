@@ -11,10 +11,7 @@ import numpy as np
 # Rayleigh-wave speed approximation c_R ≈ (0.1631 ν + 0.8766) c_S (Ning & Ghadiri 1994 /
 # Thornton 1991; as in LIGGGHTS fix check/timestep/gran and EDEM's Rayleigh time).
 RAYLEIGH_SLOPE = 0.1631
-
-
 RAYLEIGH_INTERCEPT = 0.8766
-
 
 # Hertz elastic contact duration t_c = HERTZ_TIME_FACTOR (m*² / (R* Y*² v))^(1/5): from
 # m* δ'' = −4/3 Y* √R* δ^(3/2), t_c = 2 (δ_max / v) ∫₀¹ dx / √(1 − x^(5/2)) with

@@ -18,16 +18,18 @@ the deck's header and returned.
 from __future__ import annotations
 
 import math
-import re
 import warnings as _warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from tdem.case import CaseError, CaseSpec
-from tdem.contact import registry
+from tdem.case import CaseSpec
 from tdem.geometry.stl import stl_text
+from tdem.io.liggghts_dialect import (LIGGGHTS_HARD_YOUNGS_LIMIT,  # the errors: this module's API too
+                                      LIGGGHTS_SOFT_YOUNGS_LIMIT, UNUSED_PAIR_FRICTION, UNUSED_PAIR_RESTITUTION,
+                                      LiggghtsExportError, LiggghtsExportWarning, check_supported, deck_number,
+                                      identifier, insertion_seeds, mesh_precision, model_keywords, plane_axis)
 from tdem.scene import build_scene, expected_impact_speed, steps_to_reach
 from tdem.scene.insertion import MAX_ATTEMPTS_PER_PARTICLE  # fix insert `maxattempt`: the same tries as tdem
 from tdem.scene.schedule import OutputSchedule
@@ -37,6 +39,7 @@ from tdem.version import __version__
 __all__ = ["DUMP_COLUMNS", "DECK_NAME", "LiggghtsDeck", "LiggghtsExportError", "LiggghtsExportWarning",
            "export_liggghts", "liggghts_deck", "write_deck"]
 
+
 # The deck's file name inside the export folder, and where its dumps go (relative to the folder
 # LIGGGHTS runs in, which must be the export folder: mesh paths are relative to it too).
 DECK_NAME = "in.tdem"
@@ -44,38 +47,13 @@ MESH_FOLDER = "meshes"
 DUMP_FOLDER = "post"
 DUMP_PATTERN = "particles_*.dump"  # LIGGGHTS replaces * by the time step: one file per snapshot
 FINAL_DUMP = "final.dump"  # the state at the end of the run (also when it stops settled)
+
 # Per-atom columns of the dump (what tdem.io.liggghts_import needs; LIGGGHTS names).
 DUMP_COLUMNS = ("id", "type", "radius", "x", "y", "z", "vx", "vy", "vz", "omegax", "omegay", "omegaz")
+
 # "%.17g" writes a double so that it reads back bit for bit (LIGGGHTS' default %g keeps 6 digits).
 DUMP_FLOAT_FORMAT = "%.17g"
 INTEGER_DUMP_COLUMNS = frozenset({"id", "type"})
-
-# LIGGGHTS' sanity checks (src/global_properties.cpp, SI units): Young's moduli outside
-# [5e6, 1e9] Pa need `soft_particles yes` / `hard_particles yes`; restitution must lie in
-# (0.05, 1].
-LIGGGHTS_SOFT_YOUNGS_LIMIT = 5e6  # Pa
-LIGGGHTS_HARD_YOUNGS_LIMIT = 1e9  # Pa
-LIGGGHTS_MIN_RESTITUTION = 0.05  # exclusive
-# Coefficients LIGGGHTS requires for every pair of atom types, also for pairs that never touch
-# (wall material against wall material); they are never used. 0.5 passes the restitution check.
-UNUSED_PAIR_RESTITUTION = 0.5
-UNUSED_PAIR_FRICTION = 0.0
-# fix mesh/surface `precision` default (m): mesh nodes closer than this count as one node.
-LIGGGHTS_MESH_PRECISION = 1e-8
-# A plane normal counts as axis-aligned when its largest component is within this of 1.
-AXIS_TOLERANCE = 1e-12
-# LIGGGHTS seeds must be primes > 10000 and all different (fix insert checks); they are drawn
-# from the primes above this base plus SEED_STRIDE · simulation.seed.
-SEED_BASE = 15485863  # the first seed of LIGGGHTS' own examples
-SEED_STRIDE = 1000
-
-
-class LiggghtsExportError(CaseError):
-    """The case holds something LIGGGHTS cannot express as tdem means it (key and reason)."""
-
-
-class LiggghtsExportWarning(UserWarning):
-    """The deck runs, but LIGGGHTS will not give exactly tdem's numbers (the message says why)."""
 
 
 @dataclass(frozen=True)
@@ -92,73 +70,6 @@ class LiggghtsDeck:
     atom_types: dict  # LIGGGHTS atom type → what it is ("particle type large", "wall material steel")
     dump_pattern: str = f"{DUMP_FOLDER}/{DUMP_PATTERN}"
     final_dump: str = f"{DUMP_FOLDER}/{FINAL_DUMP}"
-
-
-def _fail(case: CaseSpec, key: str, reason: str):
-    raise LiggghtsExportError(case.source, key, reason)
-
-
-def _number(value: float) -> str:
-    """A float as LIGGGHTS reads it back exactly (shortest round-trip repr)."""
-    return repr(float(value))
-
-
-def _identifier(text: str) -> str:
-    """A LIGGGHTS fix/region id (letters, digits, underscores) made from a name."""
-    return re.sub(r"[^A-Za-z0-9_]", "_", text)
-
-
-def _is_prime(number: int) -> bool:
-    if number < 2:
-        return False
-    for divisor in range(2, int(math.isqrt(number)) + 1):
-        if number % divisor == 0:
-            return False
-    return True
-
-
-def _seeds(case_seed: int, count: int) -> list[int]:
-    """``count`` different primes > 10000, reproducible from the case's seed."""
-    seeds, candidate = [], SEED_BASE + SEED_STRIDE * max(int(case_seed), 0)
-    while len(seeds) < count:
-        if _is_prime(candidate):
-            seeds.append(candidate)
-        candidate += 1
-    return seeds
-
-
-def _check_supported(case: CaseSpec) -> list[str]:
-    """Refuse what LIGGGHTS cannot express as tdem does; return the warnings for the rest."""
-    found = []
-    contact = case.contact
-    if contact["cohesion"] != "none":
-        _fail(case, "[contact].cohesion",
-              f"cohesion {contact['cohesion']!r} has no LIGGGHTS 3.8 counterpart (its cohesion sjkr is "
-              'a different law); set [contact].cohesion = "none" for the side-by-side deck')
-    for index, interaction in enumerate(case.interactions):
-        where = f"[[interaction]] #{index + 1} ({'-'.join(interaction.materials)})"
-        if interaction.restitution <= LIGGGHTS_MIN_RESTITUTION:
-            _fail(case, f"{where}.restitution",
-                  f"restitution {interaction.restitution} is below LIGGGHTS' limit: it requires "
-                  f"{LIGGGHTS_MIN_RESTITUTION} < coefficientRestitution <= 1")
-    if contact["tangential"] == "history" and contact["history_rotation"] == "rescale":
-        found.append('contact.history_rotation = "rescale" (tdem\'s default) rotates the tangential spring '
-                     "onto the new tangent plane keeping its length; LIGGGHTS 3.8 only removes its normal "
-                     'part (tdem\'s "project"), so trajectories differ slightly while contacts roll or '
-                     'turn; set contact.history_rotation = "project" for the same numbers')
-    for index, wall in enumerate(case.plane_walls):
-        _plane_axis(case, index, wall)
-    return found
-
-
-def _plane_axis(case: CaseSpec, index: int, wall) -> int:
-    normal = np.asarray(wall.normal)
-    axis = int(np.argmax(np.abs(normal)))
-    if abs(abs(normal[axis]) - 1.0) > AXIS_TOLERANCE:
-        _fail(case, f"[[wall]] ({wall.name!r}).plane.normal",
-              f"normal {list(wall.normal)} is not along x, y or z: LIGGGHTS primitive walls are "
-              "xplane/yplane/zplane only; give this wall as a mesh (e.g. builder = \"plate\")")
-    return axis
 
 
 def _atom_types(case: CaseSpec):
@@ -192,33 +103,6 @@ def _pair_values(case: CaseSpec, materials: list[str], attribute: str, unused: f
     return values
 
 
-def _mesh_precision(mesh) -> float | None:
-    """A `precision` for fix mesh/surface when the mesh has distinct nodes closer than LIGGGHTS'
-    default (they would be merged); None when the default is fine."""
-    from scipy.spatial import cKDTree
-
-    pairs = cKDTree(mesh.vertices).query_pairs(LIGGGHTS_MESH_PRECISION, output_type="ndarray")
-    if not len(pairs):
-        return None
-    closest = float(np.min(np.linalg.norm(mesh.vertices[pairs[:, 0]] - mesh.vertices[pairs[:, 1]], axis=1)))
-    return 0.5 * closest
-
-
-def _model_keywords(case: CaseSpec) -> tuple[str, str]:
-    """(`model hertz|hooke tangential ... [rolling_friction cdt|epsd]`, the model options) shared
-    by pair_style and wall/gran."""
-    contact = case.contact
-    normal, tangential, rolling = (registry.from_case_value(slot, contact[registry.CASE_KEY[slot]]).liggghts
-                                   for slot in ("normal", "tangential", "rolling"))
-    rolling = f" rolling_friction {rolling}" if rolling is not None else ""
-    options = []
-    if contact["limit_force"]:
-        options.append("limitForce on")
-    if not contact["tangential_damping"]:
-        options.append("tangential_damping off")
-    return f"model {normal} tangential {tangential}{rolling}", " ".join(options)
-
-
 class _UniqueIds:
     """LIGGGHTS ids made from names, never the same twice (``a.b`` and ``a_b`` would be)."""
 
@@ -226,7 +110,7 @@ class _UniqueIds:
         self.used = set()
 
     def __call__(self, prefix: str, name: str) -> str:
-        base = f"{prefix}{_identifier(name)}"
+        base = f"{prefix}{identifier(name)}"
         candidate, suffix = base, 1
         while candidate in self.used:
             suffix += 1
@@ -269,10 +153,10 @@ def _setup_lines(case: CaseSpec, scene, n_types: int, youngs: list[float]) -> li
         lines.append(f"soft_particles  yes            # a Young's modulus below {LIGGGHTS_SOFT_YOUNGS_LIMIT:g} Pa")
     return lines + [
         "",
-        f"region          domain block {_number(low[0])} {_number(high[0])} {_number(low[1])} "
-        f"{_number(high[1])} {_number(low[2])} {_number(high[2])} units box",
+        f"region          domain block {deck_number(low[0])} {deck_number(high[0])} {deck_number(low[1])} "
+        f"{deck_number(high[1])} {deck_number(low[2])} {deck_number(high[2])} units box",
         f"create_box      {n_types} domain",
-        f"neighbor        {_number(scene.skin)} bin     # tdem's neighbour skin, m",
+        f"neighbor        {deck_number(scene.skin)} bin     # tdem's neighbour skin, m",
         "neigh_modify    delay 0",
     ]
 
@@ -280,60 +164,60 @@ def _setup_lines(case: CaseSpec, scene, n_types: int, youngs: list[float]) -> li
 def _material_lines(case: CaseSpec, materials: list[str], youngs: list[float], time_step: float) -> list[str]:
     n_types = len(materials)
     poisson = [case.material(name).poisson_ratio for name in materials]
-    model_words, model_options = _model_keywords(case)
+    model_words, model_options = model_keywords(case)
     lines = [
         "",
-        "fix             m1 all property/global youngsModulus peratomtype " + " ".join(map(_number, youngs)),
-        "fix             m2 all property/global poissonsRatio peratomtype " + " ".join(map(_number, poisson)),
+        "fix             m1 all property/global youngsModulus peratomtype " + " ".join(map(deck_number, youngs)),
+        "fix             m2 all property/global poissonsRatio peratomtype " + " ".join(map(deck_number, poisson)),
         f"fix             m3 all property/global coefficientRestitution peratomtypepair {n_types} "
-        + " ".join(map(_number, _pair_values(case, materials, "restitution", UNUSED_PAIR_RESTITUTION))),
+        + " ".join(map(deck_number, _pair_values(case, materials, "restitution", UNUSED_PAIR_RESTITUTION))),
         f"fix             m4 all property/global coefficientFriction peratomtypepair {n_types} "
-        + " ".join(map(_number, _pair_values(case, materials, "friction", UNUSED_PAIR_FRICTION))),
+        + " ".join(map(deck_number, _pair_values(case, materials, "friction", UNUSED_PAIR_FRICTION))),
     ]
     if case.contact["model"] == "hooke":
         speed = case.contact["characteristic_velocity"]
         if speed == "auto":
             speed = expected_impact_speed(case)
-        lines.append(f"fix             m5 all property/global characteristicVelocity scalar {_number(speed)}")
+        lines.append(f"fix             m5 all property/global characteristicVelocity scalar {deck_number(speed)}")
     if case.contact["rolling"] != "none":
         lines.append(f"fix             m6 all property/global coefficientRollingFriction peratomtypepair {n_types} "
-                     + " ".join(map(_number, _pair_values(case, materials, "rolling_friction", 0.0))))
+                     + " ".join(map(deck_number, _pair_values(case, materials, "rolling_friction", 0.0))))
     if case.contact["rolling"] == "epsd":
         lines.append(f"fix             m7 all property/global coefficientRollingViscousDamping peratomtypepair "
-                     f"{n_types} " + " ".join(map(_number, _pair_values(case, materials, "rolling_viscous_damping",
+                     f"{n_types} " + " ".join(map(deck_number, _pair_values(case, materials, "rolling_viscous_damping",
                                                                         0.0))))
     lines += [
         "",
         f"pair_style      gran {model_words} {model_options}".rstrip(),
         "pair_coeff      * *",
-        f"timestep        {_number(time_step)}",
+        f"timestep        {deck_number(time_step)}",
     ]
     gravity = np.asarray(case.simulation["gravity"], dtype=float)
     g = float(np.linalg.norm(gravity))
     if g > 0:
-        lines.append(f"fix             gravity all gravity {_number(g)} vector "
-                     + " ".join(_number(component / g) for component in gravity))
+        lines.append(f"fix             gravity all gravity {deck_number(g)} vector "
+                     + " ".join(deck_number(component / g) for component in gravity))
     return lines
 
 
 def _wall_lines(case: CaseSpec, wall_type_of: dict, ids: _UniqueIds) -> tuple[list[str], dict]:
     """Plane walls as primitive walls, mesh walls as STL + mesh/surface + one wall/gran."""
-    model_words, model_options = _model_keywords(case)
+    model_words, model_options = model_keywords(case)
     lines, meshes = ([""] if case.plane_walls or case.mesh_walls else []), {}
     for index, wall in enumerate(case.plane_walls):
-        axis = _plane_axis(case, index, wall)
+        axis = plane_axis(case, index, wall)
         lines.append(f"fix             {ids('wall_', wall.name)} all wall/gran {model_words} primitive "
-                     f"type {wall_type_of[wall.material]} {'xyz'[axis]}plane {_number(wall.point[axis])} "
+                     f"type {wall_type_of[wall.material]} {'xyz'[axis]}plane {deck_number(wall.point[axis])} "
                      f"{model_options}".rstrip() + f"   # plane wall {wall.name!r}")
     mesh_ids = []
     for mesh in case.mesh_walls:
         mesh_id = ids("mesh_", mesh.name)
         file_name = f"{MESH_FOLDER}/{mesh_id[len('mesh_'):]}.stl"
         meshes[file_name] = stl_text(mesh.vertices, mesh.faces)  # LIGGGHTS reads ASCII STL only
-        precision = _mesh_precision(mesh)
-        extra = f" precision {_number(precision)}" if precision is not None else ""
+        precision = mesh_precision(mesh)
+        extra = f" precision {deck_number(precision)}" if precision is not None else ""
         lines.append(f"fix             {mesh_id} all mesh/surface file {file_name} type "
-                     f"{wall_type_of[mesh.material]} curvature {_number(mesh.curvature_deg)}{extra}"
+                     f"{wall_type_of[mesh.material]} curvature {deck_number(mesh.curvature_deg)}{extra}"
                      f"   # mesh wall {mesh.name!r}, {mesh.n_faces} triangles")
         mesh_ids.append(mesh_id)
     if mesh_ids:
@@ -352,10 +236,10 @@ def _particle_lines(case: CaseSpec, particle_type_of: dict) -> list[str]:
         for position, velocity, spin in zip(block.positions, block.velocities, block.angular_velocities):
             atom_id += 1
             lines.append(f"create_atoms    {particle_type_of[kind.name]} single "
-                         + " ".join(map(_number, position)) + " units box")
-            lines.append(f"set             atom {atom_id} diameter {_number(kind.diameter)} density {_number(density)} "
-                         f"vx {_number(velocity[0])} vy {_number(velocity[1])} vz {_number(velocity[2])} "
-                         f"omegax {_number(spin[0])} omegay {_number(spin[1])} omegaz {_number(spin[2])}")
+                         + " ".join(map(deck_number, position)) + " units box")
+            lines.append(f"set             atom {atom_id} diameter {deck_number(kind.diameter)} density {deck_number(density)} "
+                         f"vx {deck_number(velocity[0])} vy {deck_number(velocity[1])} vz {deck_number(velocity[2])} "
+                         f"omegax {deck_number(spin[0])} omegay {deck_number(spin[1])} omegaz {deck_number(spin[2])}")
     return lines
 
 
@@ -363,12 +247,12 @@ def _region_line(region_id: str, region: dict) -> tuple[str, float]:
     """The `region` command of an insertion region and its thinnest extent (m)."""
     if "box_min" in region:
         low, high = region["box_min"], region["box_max"]
-        line = (f"region          {region_id} block {_number(low[0])} {_number(high[0])} {_number(low[1])} "
-                f"{_number(high[1])} {_number(low[2])} {_number(high[2])} units box")
+        line = (f"region          {region_id} block {deck_number(low[0])} {deck_number(high[0])} {deck_number(low[1])} "
+                f"{deck_number(high[1])} {deck_number(low[2])} {deck_number(high[2])} units box")
         return line, min(b - a for a, b in zip(low, high))
     centre = region["axis_point"]
-    line = (f"region          {region_id} cylinder z {_number(centre[0])} {_number(centre[1])} "
-            f"{_number(region['radius'])} {_number(centre[2])} {_number(centre[2] + region['height'])} units box")
+    line = (f"region          {region_id} cylinder z {deck_number(centre[0])} {deck_number(centre[1])} "
+            f"{deck_number(region['radius'])} {deck_number(centre[2])} {deck_number(centre[2] + region['height'])} units box")
     return line, min(2.0 * region["radius"], region["height"])
 
 
@@ -376,7 +260,7 @@ def _insertion_lines(case: CaseSpec, particle_type_of: dict, time_step: float):
     """Each stream as template + distribution + insert/rate/region. Returns (lines, warnings,
     the step at which the last stream has finished)."""
     lines, found = [], []
-    seeds = iter(_seeds(case.simulation["seed"], 3 * len(case.insertions)))
+    seeds = iter(insertion_seeds(case.simulation["seed"], 3 * len(case.insertions)))
     end_step = 0
     for index, insertion in enumerate(case.insertions):
         stream = index + 1
@@ -401,15 +285,15 @@ def _insertion_lines(case: CaseSpec, particle_type_of: dict, time_step: float):
             f"one event every {insert_every} steps ({per_event:.3g} particles each)",
             region_line,
             f"fix             template_{stream} all particletemplate/sphere {template} atom_type "
-            f"{particle_type_of[kind.name]} density constant {_number(density)} "
-            f"radius constant {_number(0.5 * kind.diameter)}",
+            f"{particle_type_of[kind.name]} density constant {deck_number(density)} "
+            f"radius constant {deck_number(0.5 * kind.diameter)}",
             f"fix             distribution_{stream} all particledistribution/discrete {distribution} 1 "
             f"template_{stream} 1.0",
             f"fix             insertion_{stream} all insert/rate/region seed {inserter} distributiontemplate "
-            f"distribution_{stream} nparticles {insertion.count} particlerate {_number(insertion.rate)} "
+            f"distribution_{stream} nparticles {insertion.count} particlerate {deck_number(insertion.rate)} "
             f"insert_every {insert_every} start {start_step} overlapcheck yes all_in {all_in} "
             f"maxattempt {MAX_ATTEMPTS_PER_PARTICLE} verbose no vel constant "
-            + " ".join(map(_number, insertion.velocity)) + f" region insertion_{stream}",
+            + " ".join(map(deck_number, insertion.velocity)) + f" region insertion_{stream}",
         ]
     if any(insertion.shortfall == "make_up" for insertion in case.insertions):
         found.append("LIGGGHTS skips a particle it cannot place in its region within maxattempt tries and "
@@ -427,7 +311,7 @@ def _run_lines(case: CaseSpec, schedule: _Schedule, columns: tuple[str, ...], in
         "fix             integrate all nve/sphere",
         "compute         rotational_energy all erotate/sphere",
         "variable        speed_squared atom \"vx*vx+vy*vy+vz*vz\"",
-        f"variable        slow atom \"v_speed_squared < {_number(SETTLED_SPEED ** 2)}\"",
+        f"variable        slow atom \"v_speed_squared < {deck_number(SETTLED_SPEED ** 2)}\"",
         "compute         n_slow all reduce sum v_slow",
         "compute         max_speed_squared all reduce max v_speed_squared",
         "thermo_style    custom step atoms ke c_rotational_energy c_n_slow c_max_speed_squared",
@@ -457,7 +341,7 @@ def _run_lines(case: CaseSpec, schedule: _Schedule, columns: tuple[str, ...], in
             "label           settle_loop",
             f"run             {schedule.log_every} pre no post no",
             f"if              \"${{insertion_done}} && ${{slow_fraction}} >= {SETTLED_FRACTION} && "
-            f"${{max_speed_squared}} < {_number(SETTLED_MAX_SPEED ** 2)}\" then \"jump SELF settled\"",
+            f"${{max_speed_squared}} < {deck_number(SETTLED_MAX_SPEED ** 2)}\" then \"jump SELF settled\"",
             "next            chunk",
             "jump            SELF settle_loop",
         ]
@@ -481,7 +365,7 @@ def _header(case: CaseSpec, scene, schedule: _Schedule, found: list[str], descri
         f"# Dumps: {DUMP_FOLDER}/{DUMP_PATTERN} every {schedule.dump_every} steps and {DUMP_FOLDER}/{FINAL_DUMP}; "
         "read them back with",
         f"#   tdem import liggghts {DUMP_FOLDER}/*.dump --case CASE.toml --out RUN_DIR",
-        f"# Time step {_number(schedule.time_step)} s ({scene.step.rayleigh_fraction:.3g} T_R; `tdem check` prints "
+        f"# Time step {deck_number(schedule.time_step)} s ({scene.step.rayleigh_fraction:.3g} T_R; `tdem check` prints "
         f"the Rayleigh and Hertz times), {schedule.n_steps} steps ({simulation['duration']} s{until}).",
     ]
     if simulation["stiffness_scale"] != 1.0:
@@ -497,7 +381,7 @@ def liggghts_deck(case: CaseSpec, extra_dump_columns: tuple[str, ...] = ()) -> L
     ``extra_dump_columns``: more per-atom LIGGGHTS dump keywords (e.g. ``("fx", "fy", "fz")``)
     after :data:`DUMP_COLUMNS`. Raises :class:`LiggghtsExportError` for what cannot be
     expressed."""
-    found = _check_supported(case)
+    found = check_supported(case)
     scene = build_scene(case)
     schedule = _Schedule.of(case, scene.step.time_step)
     materials, described, particle_type_of, wall_type_of = _atom_types(case)

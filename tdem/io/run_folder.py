@@ -28,7 +28,6 @@ from tdem.version import __version__
 
 SNAPSHOT_FIELDS = ("id", "type", "radius", "position", "velocity", "angular_velocity")
 
-
 # What h5py raises for metadata a killed writer left half-written, depending on which part it
 # meets first (a link to nowhere: KeyError; a truncated header: OSError, RuntimeError, ValueError).
 DAMAGED = (KeyError, OSError, RuntimeError, ValueError)

@@ -11,11 +11,7 @@ from pathlib import Path
 # stale (its holder died on another machine); on the holder's own machine a lock whose process
 # is gone is stale at once.
 HEARTBEAT_SECONDS = 15.0
-
-
 STALE_AFTER_SECONDS = 120.0
-
-
 LOCK_FILE = "lock.json"
 
 

@@ -26,11 +26,9 @@ from tdem.scene.timestep import TimeStep, choose_time_step
 # bench/profile.py).
 DEFAULT_SKIN_FRACTION = 0.5
 
-
 # cohesion_range = "auto": the gap where the cohesive force has fallen to this fraction of its
 # value at contact (van der Waals: 31.6 minimum separations).
 COHESION_CUTOFF_FRACTION = 1e-3
-
 
 # Log-scale bisections of that reach: 60 halve the ratio high/low to within 1 + 1e-18 of 1, below
 # double precision.

@@ -15,12 +15,9 @@ from tdem.contact.mechanics import hertz_contact_time, hooke_contact_time, hooke
 # Steps that a contact must last at least for the step to count as safe.
 MIN_STEPS_PER_CONTACT = 10
 
-
 # Largest step as a fraction of the Rayleigh time that counts as safe (LIGGGHTS' documentation
 # recommends 0.2–0.3 of the Rayleigh time for dense systems).
 MAX_SAFE_RAYLEIGH_FRACTION = 0.3
-
-
 
 # A time that a whole number of steps reaches up to floating-point rounding (0.3 s at dt 0.1 s is
 # 2.9999999999999996 steps) is reached by that step, not by the next.
