@@ -1,6 +1,6 @@
 """How kernels see the scene's data: groups of fields by name, and named columns of small fields.
 
-The engine's fields live in an :class:`tdem.engine.pool.Engine` and reach the Taichi functions
+The engine's fields live in an :class:`tdem.engine.engine.Engine` and reach the Taichi functions
 as named tuples (``state.position[i]``), built inside each kernel with ``ti.static``.
 :class:`Columns` names the entries of a short field (the scene's scalars: time step, gravity,
 grid) and :class:`TableRow` those of a contact parameter table's row, so that a kernel reads
