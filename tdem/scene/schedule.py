@@ -33,6 +33,6 @@ class OutputSchedule:
         total_steps = steps_for_duration(case.simulation["duration"], time_step)
         log_interval = case.output["log_interval"]
         log_every = (max(1, total_steps // DEFAULT_LOG_LINES) if log_interval == "auto"
-                     else max(1, int(round(log_interval / time_step))))
+                     else _every(log_interval, time_step))  # log_interval > 0 (the schema)
         return cls(time_step, total_steps, _every(case.output["snapshot_interval"], time_step),
                    _every(case.output["frame_interval"], time_step), log_every)

@@ -75,7 +75,6 @@ def choose_time_step(case: CaseSpec, slots, type_pairs, wall_pairs, type_radius:
     ``impact_speed`` (m/s): Hertz's, or Hooke's π/ω; a step beyond the Rayleigh time is refused
     unless the case accepts it. ``type_pairs``/``wall_pairs``: :class:`tdem.scene.build.PairTable`."""
     scale = case.simulation["stiffness_scale"]
-    speed = impact_speed
     type_names = [kind.name for kind in case.particle_types]
     rayleigh = {}
     for index, kind in enumerate(case.particle_types):
@@ -89,7 +88,7 @@ def choose_time_step(case: CaseSpec, slots, type_pairs, wall_pairs, type_radius:
             stiffness, mass = table.hooke_stiffness[a, b], table.effective_mass[a, b]
             return hooke_contact_time(stiffness, hooke_damping(stiffness, table.damping_ratio[a, b], mass), mass)
         return hertz_contact_time(table.effective_mass[a, b], table.effective_radius[a, b],
-                                  table.effective_youngs[a, b], speed)
+                                  table.effective_youngs[a, b], impact_speed)
 
     contact_candidates = []
     wall_names = [wall.name for wall in case.plane_walls] + [mesh.name for mesh in case.mesh_walls]
@@ -103,7 +102,7 @@ def choose_time_step(case: CaseSpec, slots, type_pairs, wall_pairs, type_radius:
         time_step = case.simulation["rayleigh_fraction"] * rayleigh_min
     else:
         time_step = case.simulation["time_step"]
-    step = TimeStep(time_step, rayleigh, rayleigh_min, hertz_min, hertz_pair, speed,
+    step = TimeStep(time_step, rayleigh, rayleigh_min, hertz_min, hertz_pair, impact_speed,
                     case.simulation["time_step"] == "auto")
     if step.rayleigh_fraction > 1.0 and not case.simulation["accept_time_step_beyond_rayleigh_time"]:
         raise CaseError(case.source, "[simulation].time_step",
