@@ -89,16 +89,15 @@ class InitialOverlaps:
         return len(self.depth)
 
 
-def explicit_particles(blocks, diameters):
+def explicit_particles(blocks, block_diameters):
     """(positions (N, 3) m, radii (N,) m, label of particle k) of ``[[particles]]`` blocks
-    ((where, entry) pairs)."""
+    ((where, entry) pairs) and their diameters (m, a list per block)."""
 
+    radii = 0.5 * np.concatenate([np.zeros(0)] + [np.asarray(d, dtype=float) for d in block_diameters])
     blocks = [(where, entry) for where, entry in blocks if len(entry["positions"])]
     if not blocks:
         return np.zeros((0, 3)), np.zeros(0), lambda index: ""
     positions = np.concatenate([np.asarray(entry["positions"], dtype=float).reshape(-1, 3) for _, entry in blocks])
-    radii = np.concatenate([np.full(len(entry["positions"]), 0.5 * diameters[entry["particle_type"]])
-                            for _, entry in blocks])
     block_start = np.cumsum([0] + [len(entry["positions"]) for _, entry in blocks])
 
     def label(index):
@@ -144,11 +143,11 @@ def initial_overlaps(positions, radii, plane_walls, mesh_walls) -> InitialOverla
                            second[order].astype(int))
 
 
-def _check_explicit_particles(file, blocks, diameters, simulation, plane_walls=(), mesh_walls=()):
+def _check_explicit_particles(file, blocks, block_diameters, simulation, plane_walls=(), mesh_walls=()):
     """Explicit particles must lie inside the domain, and overlap each other and the walls by at
     most ``[simulation].max_initial_overlap_ratio`` of the smaller diameter."""
 
-    positions, radii, label = explicit_particles(blocks, diameters)
+    positions, radii, label = explicit_particles(blocks, block_diameters)
     if not len(positions):
         return
     low, high = np.asarray(simulation["domain_min"]), np.asarray(simulation["domain_max"])
@@ -202,3 +201,31 @@ def _pairs_within(positions, reach: float):
     first, second = np.concatenate(firsts), np.concatenate(seconds)
     sorted_pairs = np.lexsort((second, first))
     return first[sorted_pairs], second[sorted_pairs]
+
+
+def _check_periodic_sides(file, simulation, walls, plane_walls, mesh_walls, largest_diameter: float):
+    """Along a periodic axis the domain has no faces: a plane wall must be parallel to it (a
+    floor normal to z in an x–y periodic box), and a mesh must stay a largest diameter off the
+    periodic faces (its contacts are not imaged across them). ``walls``: the (where, entry)
+    pairs of [[wall]], in the order of plane walls then mesh walls' sources."""
+    axes = [("xyz".index(axis), axis) for axis in simulation["periodic"]]
+    if not axes:
+        return
+    where_of = {entry["name"]: where for where, entry in walls}
+    for plane in plane_walls:
+        for axis, name in axes:
+            if plane.normal[axis] != 0.0:
+                raise CaseError(file, f"{where_of[plane.name]}.plane.normal",
+                                f"has an {name} component ({plane.normal[axis]:g}), so the plane crosses the periodic "
+                                f"faces along {name} ([simulation].periodic): a plane wall of a periodic box must be "
+                                "normal to an axis that is not periodic")
+    low, high = np.asarray(simulation["domain_min"]), np.asarray(simulation["domain_max"])
+    for mesh in mesh_walls:
+        wall_name = mesh.name.split(".")[0]
+        for axis, name in axes:
+            nearest = min(mesh.vertices[:, axis].min() - low[axis], high[axis] - mesh.vertices[:, axis].max())
+            if nearest < largest_diameter:
+                raise CaseError(file, where_of.get(wall_name, f"[[wall]] {mesh.name!r}"),
+                                f"mesh {mesh.name!r} comes within {nearest:.6g} m of a periodic face along {name} "
+                                f"(less than the largest diameter, {largest_diameter:g} m): a mesh may not cross or "
+                                "touch the periodic sides of [simulation].periodic")

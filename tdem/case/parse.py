@@ -9,12 +9,14 @@ from typing import Any
 
 import numpy as np
 
-from tdem.case.checks import _check_contact_slots, _check_explicit_particles, _check_particle_memory
+from tdem.case.checks import (_check_contact_slots, _check_explicit_particles, _check_particle_memory,
+                              _check_periodic_sides)
 from tdem.case.overrides import _apply_override, _deep_copy
 from tdem.case.schema import (BOX_REGION_KEYS, CONTACT_KEYS, CYLINDER_REGION_KEYS, INSERTION_KEYS, INTERACTION_KEYS,
                               MATERIAL_KEYS, OUTPUT_KEYS, PARTICLE_TYPE_KEYS, PARTICLES_KEYS, PLANE_KEYS,
                               SIMULATION_KEYS, TOP_LEVEL_ARRAYS, TOP_LEVEL_TABLES, WALL_KEYS, CaseError, Key, _array,
                               _in_interval, _table, _unique_names)
+from tdem.case.sizes import size_distribution
 from tdem.case.spec import CaseSpec, ExplicitParticles, Insertion, Interaction, Material, ParticleType, PlaneWall
 from tdem.case.wall_mesh import MeshError, read_mesh_file, transformed, wall_mesh
 
@@ -68,19 +70,23 @@ def parse_case(raw: dict, source: str = "<case>", overrides: dict[str, Any] | No
     if not types:
         raise CaseError(file, "[[particle_type]]", "at least one particle type is required")
     type_names = _unique_names(file, types, "particle type")
+    sizes = {}
     for where, entry in types:
         _known(file, where, "material", entry["material"], material_names, "[[material]]")
+        sizes[entry["name"]] = size_distribution(file, f"{where}.diameter", entry["diameter"])
+        entry["diameter"] = sizes[entry["name"]].as_case_value()
     walls, plane_walls, mesh_walls = _walls(file, raw, material_names)
+    _check_periodic_sides(file, simulation, walls, plane_walls, mesh_walls,
+                          max(distribution.largest for distribution in sizes.values()))
     interactions = _interactions(file, raw, material_names, types, walls)
     insertions = _array(file, raw, "insertion", INSERTION_KEYS)
     for where, entry in insertions:
         _known(file, where, "particle_type", entry["particle_type"], type_names, "[[particle_type]]")
         entry["region"] = _region(file, f"{where}.region", entry["region"], simulation)
-    particle_blocks = _particle_blocks(file, raw, type_names)
+    particle_blocks, block_diameters = _particle_blocks(file, raw, sizes)
 
     _check_contact_slots(file, contact, interactions, types, walls)
-    diameters = {entry["name"]: entry["diameter"] for _, entry in types}
-    _check_explicit_particles(file, particle_blocks, diameters, simulation, plane_walls, mesh_walls)
+    _check_explicit_particles(file, particle_blocks, block_diameters, simulation, plane_walls, mesh_walls)
     _check_particle_memory(file, insertions, sum(len(entry["positions"]) for _, entry in particle_blocks))
 
     simulation["name"] = simulation["name"] or Path(source).stem
@@ -96,7 +102,8 @@ def parse_case(raw: dict, source: str = "<case>", overrides: dict[str, Any] | No
         contact=contact,
         materials=tuple(Material(**entry) for _, entry in materials),
         interactions=tuple(Interaction(**{**e, "materials": tuple(e["materials"])}) for _, e in interactions),
-        particle_types=tuple(ParticleType(**entry) for _, entry in types),
+        particle_types=tuple(ParticleType(entry["name"], sizes[entry["name"]], entry["material"], entry["charge"])
+                             for _, entry in types),
         plane_walls=tuple(plane_walls),
         mesh_walls=tuple(mesh_walls),
         insertions=tuple(Insertion(e["particle_type"], e["region"], e["rate"], e["count"],
@@ -104,8 +111,8 @@ def parse_case(raw: dict, source: str = "<case>", overrides: dict[str, Any] | No
                          for _, e in insertions),
         particles=tuple(ExplicitParticles(e["particle_type"], tuple(map(tuple, e["positions"])),
                                           tuple(map(tuple, e["velocities"])),
-                                          tuple(map(tuple, e["angular_velocities"])))
-                        for _, e in particle_blocks),
+                                          tuple(map(tuple, e["angular_velocities"])), tuple(diameters))
+                        for (_, e), diameters in zip(particle_blocks, block_diameters)),
         resolved=resolved,
     )
 
@@ -219,24 +226,50 @@ def _interactions(file: str, raw: dict, material_names, types: list, walls: list
     return interactions
 
 
-def _particle_blocks(file: str, raw: dict, type_names) -> list:
-    """The [[particles]] blocks, their velocities and angular velocities zero where not given."""
+def _particle_blocks(file: str, raw: dict, sizes: dict) -> tuple[list, list]:
+    """The [[particles]] blocks, their velocities and angular velocities zero where not given,
+    and each block's diameters, m (``sizes``: type name → SizeDistribution)."""
     particle_blocks = _array(file, raw, "particles", PARTICLES_KEYS)
+    block_diameters = []
     for where, entry in particle_blocks:
-        _known(file, where, "particle_type", entry["particle_type"], type_names, "[[particle_type]]")
+        _known(file, where, "particle_type", entry["particle_type"], sizes, "[[particle_type]]")
         count = len(entry["positions"])
+        block_diameters.append(_explicit_diameters(file, where, entry, sizes[entry["particle_type"]], count))
         for key in ("velocities", "angular_velocities"):
             if entry[key] is None:
                 entry[key] = [[0.0, 0.0, 0.0] for _ in range(count)]
             elif len(entry[key]) != count:
                 raise CaseError(file, f"{where}.{key}",
                                 f"has {len(entry[key])} vectors but positions has {count}")
-    return particle_blocks
+    return particle_blocks, block_diameters
+
+
+def _explicit_diameters(file, where, entry, distribution, count):
+    """The block's diameters (m): the type's one diameter, or (a size distribution) the block's
+    own ``diameters``, each within the distribution's bounds."""
+    given = entry["diameters"]
+    if given is None:
+        if not distribution.is_fixed:
+            raise CaseError(file, f"{where}.diameters", f"particle type {entry['particle_type']!r} has a size "
+                            "distribution: give each particle's diameter (m), one per position")
+        entry.pop("diameters")  # the resolved case, as before sizes could vary
+        return [distribution.smallest] * count
+    if len(given) != count:
+        raise CaseError(file, f"{where}.diameters", f"has {len(given)} values but positions has {count}")
+    for index, diameter in enumerate(given):
+        # a relative rounding of the bounds is the same diameter (a bed written in decimal)
+        slack = 1e-12 * distribution.largest
+        if not distribution.smallest - slack <= diameter <= distribution.largest + slack:
+            raise CaseError(file, f"{where}.diameters[{index}]",
+                            f"{diameter!r} m lies outside particle type {entry['particle_type']!r}'s sizes "
+                            f"([{distribution.smallest:g}, {distribution.largest:g}] m)")
+    return given
 
 
 def _region(file, where, raw, simulation):
     """An insertion region: an axis-aligned box {box_min, box_max} or a vertical cylinder
-    (disc-shaped slab) {axis_point (centre of its bottom), radius, height}; inside the domain."""
+    (disc-shaped slab) {axis_point (centre of its bottom), radius, height}; inside the domain
+    (along a periodic axis: at most a period long, wrapped into it)."""
     if "box_min" in raw or "box_max" in raw:
         region = _table(file, where, raw, BOX_REGION_KEYS)
         low, high = region["box_min"], region["box_max"]
@@ -251,6 +284,12 @@ def _region(file, where, raw, simulation):
     for axis in range(3):
         if high[axis] <= low[axis]:
             raise CaseError(file, where, f"is empty along {'xyz'[axis]} ({low[axis]} to {high[axis]})")
+        if "xyz"[axis] in simulation["periodic"]:  # the region wraps round the period
+            period = simulation["domain_max"][axis] - simulation["domain_min"][axis]
+            if high[axis] - low[axis] > period:
+                raise CaseError(file, where, f"is longer along periodic {'xyz'[axis]} ({high[axis] - low[axis]:g} m) "
+                                f"than the period ({period:g} m)")
+            continue
         if low[axis] < simulation["domain_min"][axis] or high[axis] > simulation["domain_max"][axis]:
             raise CaseError(file, where, f"reaches outside the domain along {'xyz'[axis]} ({low[axis]:g} to "
                             f"{high[axis]:g} m; [simulation].domain_min to domain_max: "

@@ -27,7 +27,7 @@ class Key:
     """One entry of a table: its type, default (``_REQUIRED`` if it must be given) and check.
 
     ``kind`` is one of ``float``, ``int``, ``bool``, ``str``, ``vec3``, ``vec3_list``,
-    ``str_pair``, ``table`` or a tuple of allowed strings; ``check`` returns an error reason or
+    ``float_list``, ``size`` (a number or a size distribution's table), ``str_pair``, ``table`` or a tuple of allowed strings; ``check`` returns an error reason or
     ``None``.
     """
 
@@ -79,6 +79,8 @@ SIMULATION_KEYS = {
     "seed": Key("int", 1, _non_negative),  # numpy.random.default_rng takes no negative seed
     "domain_min": Key("vec3"),
     "domain_max": Key("vec3"),
+    # axes along which the domain repeats (its extent there is the period): any of "x", "y", "z"
+    "periodic": Key("axes", []),
     "stop_when_settled": Key("bool", False),
     "neighbor_skin": Key("float", "auto", _positive, also_str=("auto",)),
     "max_impact_speed": Key("float", "auto", _positive, also_str=("auto",)),
@@ -141,7 +143,8 @@ INTERACTION_KEYS = {
 
 PARTICLE_TYPE_KEYS = {
     "name": Key("str"),
-    "diameter": Key("float", _REQUIRED, _positive),
+    # m: a number, or a size distribution's table (tdem.case.sizes), drawn with simulation.seed
+    "diameter": Key("size", _REQUIRED, _positive),
     "material": Key("str"),
     "charge": Key("float", 0.0),  # C per particle (cohesion = "electrostatic": Coulomb's law)
 }
@@ -196,6 +199,8 @@ PARTICLES_KEYS = {
     "positions": Key("vec3_list"),
     "velocities": Key("vec3_list", None),
     "angular_velocities": Key("vec3_list", None),
+    # m, one per position: required where the type has a size distribution (a bed's own sizes)
+    "diameters": Key("float_list", None),
 }
 
 
@@ -243,6 +248,22 @@ def _coerce(file: str, key: str, spec: Key, value: Any) -> Any:
     elif kind == "str":
         if not isinstance(value, str) or not value:
             fail(f"must be a non-empty string, got {type(value).__name__} {value!r}")
+    elif kind == "axes":
+        if (not isinstance(value, list) or not all(item in ("x", "y", "z") for item in value)
+                or len(set(value)) != len(value)):
+            fail(f'must be a list of distinct axes among "x", "y", "z", got {value!r}')
+        value = sorted(value)
+    elif kind == "float_list":
+        if (not isinstance(value, list) or not value
+                or not all(_is_number(item) and math.isfinite(item) for item in value)):
+            fail(f"must be a non-empty list of finite numbers, got {value!r}")
+        value = [float(item) for item in value]
+    elif kind == "size":  # a number (m), or a size distribution's table (tdem.case.sizes)
+        if isinstance(value, dict):
+            return value
+        if not _is_number(value) or not math.isfinite(value):
+            fail(f"must be a number (m) or a size distribution {{ distribution = ..., ... }}, got {value!r}")
+        value = float(value)
     elif kind == "vec3":
         value = _vector(file, key, value)
     elif kind == "vec3_list":

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from tdem.case.sizes import SizeDistribution
+
 
 @dataclass(frozen=True)
 class Material:
@@ -29,9 +31,17 @@ class Interaction:
 @dataclass(frozen=True)
 class ParticleType:
     name: str
-    diameter: float  # m
+    sizes: SizeDistribution  # the diameters (m) its particles draw: one, or a distribution
     material: str
     charge: float = 0.0  # C
+
+    @property
+    def diameter(self) -> float:
+        """The type's one diameter, m (a type with a size distribution has none: read ``sizes``)."""
+        if not self.sizes.is_fixed:
+            raise ValueError(f"particle type {self.name!r} draws its diameters from a {self.sizes.kind} distribution: "
+                             "read .sizes (smallest, largest, draw)")
+        return self.sizes.smallest
 
 
 @dataclass(frozen=True)
@@ -60,6 +70,7 @@ class ExplicitParticles:
     positions: tuple  # ((x, y, z), ...) m
     velocities: tuple  # m/s
     angular_velocities: tuple  # rad/s
+    diameters: tuple  # m, one per position
 
 
 @dataclass(frozen=True)
@@ -86,6 +97,11 @@ class CaseSpec:
     def interaction(self, material_a: str, material_b: str) -> Interaction:
         wanted = {material_a, material_b}
         return next(item for item in self.interactions if set(item.materials) == wanted)
+
+    @property
+    def periodic_axes(self) -> tuple[int, ...]:
+        """The axes (0, 1, 2 for x, y, z) along which the domain is periodic."""
+        return tuple("xyz".index(axis) for axis in self.simulation["periodic"])
 
     @property
     def n_explicit_particles(self) -> int:

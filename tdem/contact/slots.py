@@ -153,6 +153,28 @@ def pair_parameters(slots: ContactSlots, table) -> dict[str, np.ndarray]:
     return {name: np.ascontiguousarray(values[name], dtype=np.float64) for name in slots.parameter_names}
 
 
+# How each of the law's parameters follows the sizes of the two spheres in contact, for scenes
+# whose particles draw their sizes (tdem.case.sizes): (exponent of R*, of m*, of the rolling
+# inertia I_r), so that the value for a contact is the table's (computed at R* = 1 m, m* = 1 kg,
+# I_r = 1 kg·m²) times R*^a m*^b I_r^c. Hertz: k_n = 4/3 Y* sqrt(R* δ) needs none, the dashpots
+# sqrt(m*); Hooke's spring at its characteristic speed k ∝ R*^⅖ m*^⅕, its dashpot
+# sqrt(m* k) ∝ R*^⅕ m*^⅗; EPSD's dashpot sqrt(I_r); Willett's bridge 2πR γ cos θ and its
+# scale sqrt(2R*/V). contact_distance (r_a + r_b) is not a product: the kernel sums the radii.
+UNSCALED = (0.0, 0.0, 0.0)
+SIZE_SCALING = {"effective_radius": (1.0, 0.0, 0.0), "rolling_damping": (0.0, 0.0, 0.5),
+                "capillary_force": (1.0, 0.0, 0.0), "bridge_scale": (0.5, 0.0, 0.0)}
+HERTZ_SIZE_SCALING = {"normal_damping": (0.0, 0.5, 0.0), "tangential_damping": (0.0, 0.5, 0.0)}
+HOOKE_SIZE_SCALING = {"normal_stiffness": (0.4, 0.2, 0.0), "tangential_stiffness": (0.4, 0.2, 0.0),
+                      "normal_damping": (0.2, 0.6, 0.0), "tangential_damping": (0.2, 0.6, 0.0)}
+CONTACT_DISTANCE = "contact_distance"
+
+
+def size_scaling(slots: ContactSlots) -> tuple[tuple[float, float, float], ...]:
+    """Per parameter of ``slots.parameter_names``, its exponents (R*, m*, I_r): see SIZE_SCALING."""
+    by_law = HERTZ_SIZE_SCALING if slots.normal == "hertz" else HOOKE_SIZE_SCALING
+    return tuple({**SIZE_SCALING, **by_law}.get(name, UNSCALED) for name in slots.parameter_names)
+
+
 def capillary_rupture_distance(contact_angle_deg, liquid_volume):
     """Rupture distance of a liquid bridge h_c = (1 + θ/2) V^⅓ (Lian et al. 1993), m."""
     return (1.0 + 0.5 * np.radians(contact_angle_deg)) * np.cbrt(liquid_volume)

@@ -12,6 +12,7 @@ scene-dependent number (parameters per pair of kinds, walls, the cohesion's reac
 the engine's fields.
 """
 
+import dataclasses
 import functools
 from collections import namedtuple
 
@@ -21,13 +22,20 @@ from tdem.backend.taichi_api import ti
 from tdem.case.wall_mesh import FACE, SAME_POINT_FRACTION
 from tdem.contact import ContactSlots, pair_parameters
 from tdem.contact.laws import make_contact_law
-from tdem.engine.neighbors import PAIR_RESULT_SIZE, plane_bit
+from tdem.contact.mechanics import hooke_stiffness
+from tdem.contact.slots import CONTACT_DISTANCE, ROLLING_INERTIA_FACTOR, UNSCALED, size_scaling
+from tdem.engine.neighbors import PAIR_RESULT_SIZE, minimum_image, plane_bit
+from tdem.engine.state import SPHERE_INERTIA_FACTOR
 from tdem.engine.views import TableRow, write_rows
 from tdem.engine.walls import PlaneWalls, TriangleWalls, closest_on, contains, feature_vertices, owns, signed_distance
 
 f64 = ti.f64
-# One particle's values, read from the state once by the force pass and handed to the wall laws.
-Particle = namedtuple("Particle", "position velocity angular_velocity radius particle_type")
+# One particle's values, read from the state once by the force pass and handed to the wall laws
+# (its inverse mass and inertia only where sizes are drawn per particle, else 0).
+Particle = namedtuple("Particle", "position velocity angular_velocity radius particle_type inverse_mass "
+                                  "inverse_inertia")
+# The rolling inertia about the contact point, 7/5 m r², over the sphere's own 2/5 m r².
+ROLLING_OVER_SPHERE_INERTIA = ROLLING_INERTIA_FACTOR / SPHERE_INERTIA_FACTOR
 
 # Mesh contacts one particle can hold at once (a sphere in a concave corner of a box has 3).
 MESH_CONTACTS_PER_PARTICLE = 6
@@ -42,13 +50,23 @@ MESH_OVERFLOW = 1
 N_FLAGS = 2
 
 
-def parameter_table(slots: ContactSlots, table) -> np.ndarray:
-    """A dense [a, b, k] table of what the compiled contact law reads (every particle of a type
-    has the type's radius and mass, so R* and m* are per pair of kinds): k runs over
+def parameter_table(slots: ContactSlots, table, sized: bool = False,
+                    characteristic_speed: float = 0.0) -> np.ndarray:
+    """A dense [a, b, k] table of what the compiled contact law reads: k runs over
     ``slots.parameter_names`` (:func:`tdem.contact.pair_parameters`); an engine holds it as one
-    vector per entry, one load."""
+    vector per entry, one load. Where every particle of a type has the type's radius and mass,
+    R* and m* are per pair of kinds and in the table; where sizes are drawn per particle
+    (``sized``) the table holds each parameter at R* = 1 m, m* = 1 kg, I_r = 1 kg·m² (Hooke's
+    spring at ``characteristic_speed``, m/s), and the kernel scales it for each contact
+    (:data:`tdem.contact.slots.SIZE_SCALING`)."""
     shape = table.effective_radius.shape
     values = np.zeros((shape[0], shape[1], len(slots.parameter_names)))
+    if sized:
+        unit, nothing = np.ones(shape), np.zeros(shape)
+        table = dataclasses.replace(table, effective_radius=unit, effective_mass=unit, rolling_inertia=unit,
+                                    contact_distance=nothing,
+                                    hooke_stiffness=hooke_stiffness(unit, table.effective_youngs, unit,
+                                                                    characteristic_speed))
     if shape[0] and shape[1]:
         parameters = pair_parameters(slots, table)
         for column, name in enumerate(slots.parameter_names):
@@ -62,11 +80,12 @@ class ContactForces:
     ``state.torque`` (gravity is added by the integrator)."""
 
     def __init__(self, slots: ContactSlots, type_pairs, wall_pairs, walls: PlaneWalls, triangles: TriangleWalls,
-                 engine):
+                 engine, characteristic_speed: float = 0.0):
         self.slots = slots
         self.engine = engine
-        self.type_table = parameter_table(slots, type_pairs)
-        self.wall_table = parameter_table(slots, wall_pairs)
+        sized = engine.forces.sized
+        self.type_table = parameter_table(slots, type_pairs, sized, characteristic_speed)
+        self.wall_table = parameter_table(slots, wall_pairs, sized, characteristic_speed)
         self.names = slots.parameter_names
         write_rows(engine.tables.type, self.type_table)
         write_rows(engine.tables.wall, self.wall_table)
@@ -80,44 +99,75 @@ class ContactForces:
         return int(self.engine.flags.to_numpy()[MESH_OVERFLOW])
 
 
-def compile_key(slots: ContactSlots, has_mesh: bool) -> tuple:
-    """What the compiled force pass depends on: the slot choices (not the reach's value) and
-    whether there are mesh walls."""
+def compile_key(slots: ContactSlots, has_mesh: bool, sized: bool = False, periodic: bool = False) -> tuple:
+    """What the compiled kernels depend on: the slot choices (not the reach's value), whether
+    sizes are drawn per particle, whether the domain has periodic axes (not which: run-time
+    data) and, last, whether there are mesh walls."""
     return (slots.normal, slots.tangential, slots.rolling, slots.cohesion, slots.limit_force,
-            slots.tangential_damping, slots.history_rotation, has_mesh)
+            slots.tangential_damping, slots.history_rotation, sized, periodic, has_mesh)
 
 
 @functools.lru_cache(maxsize=None)
 def force_functions(key: tuple) -> "ForceFunctions":
     """The one :class:`ForceFunctions` of this process for a :func:`compile_key`."""
-    normal, tangential, rolling, cohesion, limit_force, tangential_damping, history_rotation, has_mesh = key
+    (normal, tangential, rolling, cohesion, limit_force, tangential_damping, history_rotation, sized, periodic,
+     has_mesh) = key
     # a stand-in reach: the slots' validation wants one with cohesion; its value is run-time data
     slots = ContactSlots(normal=normal, tangential=tangential, rolling=rolling, cohesion=cohesion,
                          limit_force=limit_force, tangential_damping=tangential_damping,
                          history_rotation=history_rotation, reach=1.0 if cohesion != "none" else 0.0)
-    return ForceFunctions(slots, has_mesh)
+    return ForceFunctions(slots, has_mesh, sized, periodic)
+
+
+@ti.func
+def _power(value, exponent: ti.template()):
+    """value^exponent for a compile-time exponent (1 for 0, the value for 1, a root for ½)."""
+    result = 1.0
+    if ti.static(exponent == 1.0):
+        result = value
+    elif ti.static(exponent == 0.5):
+        result = ti.sqrt(value)
+    elif ti.static(exponent != 0.0):
+        result = ti.pow(value, exponent)
+    return result
 
 
 @ti.data_oriented
 class ForceFunctions:
     """The force pass' Taichi functions for one choice of physics: ``slots`` (the law, what
-    the histories hold) and ``has_mesh``. They read the scene through the named tuples the
-    kernels build (state, neighbours, walls, triangles, tables, scene scalars)."""
+    the histories hold), ``has_mesh``, ``sized`` (sizes drawn per particle: R*, m* and I_r
+    from the two particles) and ``periodic`` (contacts by the minimum image, positions wrapped).
+    They read the scene through the named tuples the kernels build (state, neighbours, walls,
+    triangles, tables, scene scalars)."""
 
-    def __init__(self, slots: ContactSlots, has_mesh: bool):
+    def __init__(self, slots: ContactSlots, has_mesh: bool, sized: bool = False, periodic: bool = False):
         self.slots = slots
         self.law = make_contact_law(slots)
         self.names = slots.parameter_names
+        self.sized, self.periodic = sized, periodic
+        self.scaling = size_scaling(slots)
         self.cohesive = slots.cohesion != "none"  # pairs interact beyond contact: compile that test
         self.rolls = slots.rolling != "none"  # compile the rolling torques at all
         self.history_size = slots.history_size
         self.has_mesh = has_mesh
 
     @ti.func
-    def parameters(self, table: ti.template(), a, b):
+    def parameters(self, table: ti.template(), a, b, effective_radius, effective_mass, rolling_inertia,
+                   contact_distance):
         """The law's parameters for the pair of kinds [a, b] of ``table``, loaded once into
-        registers (a local vector) and read by name."""
+        registers (a local vector) and read by name. Where sizes are drawn per particle the
+        entry (per unit R*, m*, I_r) is scaled for this contact by R* (m), m* (kg) and I_r
+        (kg·m²), and its contact distance is r_a + r_b (m); elsewhere those are not read."""
         row = table[a, b]
+        if ti.static(self.sized):
+            for column in ti.static(range(len(self.names))):
+                radius_exponent, mass_exponent, inertia_exponent = ti.static(self.scaling[column])
+                if ti.static(self.names[column] == CONTACT_DISTANCE):
+                    row[column] = contact_distance
+                elif ti.static(self.scaling[column] != UNSCALED):
+                    row[column] *= (_power(effective_radius, radius_exponent)
+                                    * _power(effective_mass, mass_exponent)
+                                    * _power(rolling_inertia, inertia_exponent))
         return ti.static(TableRow((self.names, row)))
 
     @ti.func
@@ -131,9 +181,13 @@ class ForceFunctions:
         spin = particle.angular_velocity
         normal_speed = velocity.dot(normal)
         tangential_velocity = velocity - normal_speed * normal + normal.cross(lever * spin)
+        mass, rolling_inertia = 1.0, 1.0  # against a fixed wall: the particle's own R, m and I_r
+        if ti.static(self.sized):
+            mass, rolling_inertia = 1.0 / particle.inverse_mass, ROLLING_OVER_SPHERE_INERTIA / particle.inverse_inertia
         force, tangential_force, rolling_torque, new_history = self.law(
             overlap, normal, normal_speed, tangential_velocity, spin,
-            self.parameters(tables.wall, wall, particle.particle_type), history, time_step)
+            self.parameters(tables.wall, wall, particle.particle_type, particle.radius, mass, rolling_inertia,
+                            particle.radius), history, time_step)
         torque = -lever * normal.cross(tangential_force)
         if ti.static(self.rolls):
             torque += rolling_torque
@@ -157,6 +211,8 @@ class ForceFunctions:
             j = neighbors.pair_index[entry]
             radius_j = state.radius[j]
             separation = position_i - state.position[j]
+            if ti.static(self.periodic):
+                separation = minimum_image(scalars, separation)
             radius_sum = radius_i + radius_j
             distance_squared = separation.norm_sqr()
             interacting = radius_sum
@@ -174,10 +230,16 @@ class ForceFunctions:
                 tangential_velocity = (relative_velocity - normal_speed * normal
                                        + normal.cross(lever_i * angular_velocity_i
                                                       + lever_j * angular_velocity_j))
+                effective_radius, effective_mass, rolling_inertia = 1.0, 1.0, 1.0  # read only when sized
+                if ti.static(self.sized):
+                    effective_radius = radius_i * radius_j / radius_sum
+                    effective_mass = 1.0 / (state.inverse_mass[i] + state.inverse_mass[j])
+                    rolling_inertia = ROLLING_OVER_SPHERE_INERTIA / (state.inverse_inertia[i] + state.inverse_inertia[j])
                 force_on_i, tangential_force, rolling_torque, new_history = self.law(
                     overlap, normal, normal_speed, tangential_velocity,
                     angular_velocity_i - angular_velocity_j,
-                    self.parameters(tables.type, type_i, state.particle_type[j]),
+                    self.parameters(tables.type, type_i, state.particle_type[j], effective_radius, effective_mass,
+                                    rolling_inertia, radius_sum),
                     neighbors.pair_history[owned + entry], time_step)
                 neighbors.pair_history[owned + entry] = new_history
                 neighbors.pair_live[owned + entry] = ti.u8(1)
@@ -210,7 +272,10 @@ class ForceFunctions:
         # read once into registers (in a parallel loop the compiler may not reuse a field's value)
         position, velocity, spin = state.position[p], state.velocity[p], state.angular_velocity[p]
         own_radius, own_type = state.radius[p], state.particle_type[p]
-        particle = ti.static(Particle(position, velocity, spin, own_radius, own_type))
+        inverse_mass, inverse_inertia = 0.0, 0.0
+        if ti.static(self.sized):
+            inverse_mass, inverse_inertia = state.inverse_mass[p], state.inverse_inertia[p]
+        particle = ti.static(Particle(position, velocity, spin, own_radius, own_type, inverse_mass, inverse_inertia))
         worst_overlap = state.overlap_ratio[p]  # pass one left the overlap itself there
         first = neighbors.start[p]
         owned_start = neighbors.owned_start[p]

@@ -29,7 +29,7 @@ from collections import namedtuple
 
 from tdem.backend.taichi_api import ti
 from tdem.engine.forces import MOVED_TOO_FAR
-from tdem.engine.neighbors import neighbor_arrays
+from tdem.engine.neighbors import minimum_image, neighbor_arrays, wrapped_position
 from tdem.engine.views import new_field
 
 f64 = ti.f64
@@ -82,13 +82,18 @@ def kick_particle(state: ti.template(), scalars: ti.template(), i, fraction):
 
 
 @ti.func
-def kick_drift_particle(state: ti.template(), scalars: ti.template(), i, fraction):
-    """Kick, then x += dt·v; returns 1 if the particle moved more than half the skin."""
+def kick_drift_particle(state: ti.template(), scalars: ti.template(), i, fraction, periodic: ti.template()):
+    """Kick, then x += dt·v (``periodic``: wrapped back into the domain); returns 1 if the
+    particle moved more than half the skin."""
     velocity = kick_particle(state, scalars, i, fraction)
     position = state.position[i] + scalars.time_step * velocity
+    moved_by = position - state.position_at_rebuild[i]
+    if ti.static(periodic):
+        position = wrapped_position(scalars, position)
+        moved_by = minimum_image(scalars, moved_by)
     state.position[i] = position
     moved = 0
-    if (position - state.position_at_rebuild[i]).norm_sqr() > scalars.half_skin_squared:
+    if moved_by.norm_sqr() > scalars.half_skin_squared:
         moved = 1
     return moved
 
@@ -122,7 +127,7 @@ class StepKernels:
                     if ti.static(phase_kind != KICK_DRIFT):
                         self.forces.gather(state, neighbors, planes, triangles, tables, scalars, flags, p, time_step)
                     if ti.static(phase_kind != GATHER):
-                        if kick_drift_particle(state, scalars, p, fraction):
+                        if kick_drift_particle(state, scalars, p, fraction, self.forces.periodic):
                             barrier[MOVED_AT_STEP] = step
             done += 1
             claim = ti.atomic_add(barrier[CHUNKS_TAKEN], 1)
@@ -165,7 +170,7 @@ class StepKernels:
             time_step = scalars.time_step
             flags[MOVED_TOO_FAR] = 0
             for i in range(n):
-                if kick_drift_particle(state, scalars, i, first_fraction):
+                if kick_drift_particle(state, scalars, i, first_fraction, self.forces.periodic):
                     flags[MOVED_TOO_FAR] = 1
             for p in range(n):
                 if flags[MOVED_TOO_FAR] == 0:
@@ -219,7 +224,7 @@ class StepKernels:
             for _ in range(1):  # one serial loop holding the launch's steps
                 if n_steps > 0:
                     for i in range(n):
-                        moved |= kick_drift_particle(state, scalars, i, first_fraction)
+                        moved |= kick_drift_particle(state, scalars, i, first_fraction, self.forces.periodic)
                     done = 1
                     while moved == 0:
                         for p in range(n):
@@ -232,7 +237,7 @@ class StepKernels:
                         for p in range(n):  # the gather, then the next step's kick + drift
                             self.forces.gather(state, neighbors, planes, triangles, tables, scalars, flags, p,
                                                time_step)
-                            moved |= kick_drift_particle(state, scalars, p, 1.0)
+                            moved |= kick_drift_particle(state, scalars, p, 1.0, self.forces.periodic)
                         done += 1
             result = done
             if moved:

@@ -3,7 +3,8 @@ cell grid, sort them into cell order, walk each cell's neighbourhood for pairs, 
 triangle candidates, and carry the tangential histories over to the new list. The list they
 fill and its host side are :mod:`tdem.engine.neighbors`."""
 from tdem.backend.taichi_api import ti
-from tdem.engine.neighbors import cell_coordinates, f64, in_grid, inside_domain, linear_cell, plane_bit
+from tdem.engine.neighbors import (cell_coordinates, f64, in_grid, inside_domain, linear_cell, minimum_image, plane_bit,
+                                   wrapped_cell)
 from tdem.engine.walls import closest_on, signed_distance
 
 
@@ -24,6 +25,7 @@ class NeighborKernels:
     def __init__(self, engine):
         self.engine = engine
         self.history_size = engine.history_size
+        self.periodic = engine.forces.periodic  # compile the periodic images in
 
     # A rebuild on one thread in three launches (a dozen launches' Python cost, ~1 ms, was most
     # of a small scene's rebuild): sort; permute and count; write. The host reads the particles
@@ -78,7 +80,7 @@ class NeighborKernels:
         ti.loop_config(serialize=serial)
         for i in range(n):
             cell = n_cells
-            if inside_domain(scalars, state.position[i]):
+            if inside_domain(scalars, state.position[i], self.periodic):
                 cell = linear_cell(scalars, cell_coordinates(scalars, state.position[i]))
             rows.cell_of[i] = cell
             ti.atomic_add(rows.cell_count[cell], 1)
@@ -135,11 +137,16 @@ class NeighborKernels:
             own_id = particle_id[s]
             for offset in ti.grouped(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
                 cell = home + offset
+                if ti.static(self.periodic):
+                    cell = wrapped_cell(scalars, cell)
                 if in_grid(scalars, cell):
                     c = linear_cell(scalars, cell)
                     for t in range(rows.cell_start[c], rows.cell_start[c + 1]):
                         cutoff = radius[s] + radius[t] + skin
-                        if t != s and (position[t] - position[s]).norm_sqr() < cutoff * cutoff:
+                        separation = position[t] - position[s]
+                        if ti.static(self.periodic):
+                            separation = minimum_image(scalars, separation)
+                        if t != s and separation.norm_sqr() < cutoff * cutoff:
                             found += 1
                             if particle_id[t] < own_id:
                                 below += 1

@@ -19,6 +19,7 @@ from collections import namedtuple
 import numpy as np
 
 from tdem.backend.taichi_api import ti
+from tdem.scene.build import MIN_PERIODIC_CELLS
 from tdem.engine.views import new_field, write_rows
 
 f64 = ti.f64
@@ -95,9 +96,10 @@ class PairList:
         self.live = new_field(ti.u8, buffer_size)
 
 
-def cell_grid(domain_min, domain_max, max_radius: float, skin: float):
-    """The cell grid over the domain: (cell edge m, cells along x, y, z), cells of edge
-    2 r_max + skin, larger when there would be more than MAX_GRID_CELLS."""
+def cell_grid(domain_min, domain_max, max_radius: float, skin: float, periodic_axes=()):
+    """The cell grid over the domain: (cell edges along x, y, z m, cells along x, y, z), cells
+    of edge 2 r_max + skin, larger when there would be more than MAX_GRID_CELLS; along a
+    periodic axis a whole number of cells fills the period (each at least that edge)."""
     extent = np.asarray(domain_max, float) - np.asarray(domain_min, float)
     cell_size = 2.0 * max_radius + skin
     # counted in floats: a domain of any size must not overflow an integer cast
@@ -105,7 +107,14 @@ def cell_grid(domain_min, domain_max, max_radius: float, skin: float):
     while float(np.prod(np.maximum(np.ceil(extent / cell_size), 1.0))) > MAX_GRID_CELLS:
         cell_size *= CELL_GROWTH_FACTOR
     dims = np.maximum(np.ceil(extent / cell_size), 1.0).astype(int)
-    return float(cell_size), tuple(int(d) for d in dims)
+    edges = [cell_size] * 3
+    for axis in periodic_axes:
+        dims[axis] = int(math.floor(extent[axis] / cell_size))
+        if dims[axis] < MIN_PERIODIC_CELLS:
+            raise ValueError(f"the period along {'xyz'[axis]} ({extent[axis]:g} m) is shorter than "
+                             f"{MIN_PERIODIC_CELLS} neighbour cells of {cell_size:g} m (the largest diameter + skin)")
+        edges[axis] = float(extent[axis] / dims[axis])
+    return tuple(float(edge) for edge in edges), tuple(int(d) for d in dims)
 
 
 @ti.func
@@ -114,6 +123,41 @@ def cell_coordinates(scalars: ti.template(), position):
     dims = scalars.dims
     return ti.Vector([ti.min(ti.max(ti.cast(ti.floor(relative[axis]), ti.i32), 0), dims[axis] - 1)
                       for axis in ti.static(range(3))])
+
+
+@ti.func
+def minimum_image(scalars: ti.template(), separation):
+    """``separation`` (m) made the shortest of its periodic images (periodic axes only)."""
+    return separation - scalars.periodic * scalars.period * ti.round(separation * scalars.inverse_period)
+
+
+@ti.func
+def wrapped_position(scalars: ti.template(), position):
+    """``position`` (m) brought back into the domain along its periodic axes, one period at a
+    time (a particle moves far less than a period in a step); unchanged where it is inside."""
+    result = position
+    low, high, period = scalars.origin, scalars.domain_max, scalars.period
+    for axis in ti.static(range(3)):
+        if scalars.periodic[axis] > 0.0:
+            if result[axis] < low[axis]:
+                result[axis] += period[axis]
+            elif result[axis] >= high[axis]:
+                result[axis] -= period[axis]
+    return result
+
+
+@ti.func
+def wrapped_cell(scalars: ti.template(), cell):
+    """Cell coordinates one step beyond the grid along a periodic axis, wrapped to its other end."""
+    dims = scalars.dims
+    result = cell
+    for axis in ti.static(range(3)):
+        if scalars.periodic[axis] > 0.0:
+            if result[axis] < 0:
+                result[axis] += dims[axis]
+            elif result[axis] >= dims[axis]:
+                result[axis] -= dims[axis]
+    return result
 
 
 @ti.func
@@ -133,12 +177,16 @@ def in_grid(scalars: ti.template(), cell):
 
 
 @ti.func
-def inside_domain(scalars: ti.template(), position):
+def inside_domain(scalars: ti.template(), position, periodic: ti.template()):
+    """Whether ``position`` lies in the domain (along a periodic axis, always: it wraps)."""
     inside = True
     low, high = scalars.origin, scalars.domain_max
     for axis in ti.static(range(3)):
         if position[axis] < low[axis] or position[axis] > high[axis]:
-            inside = False
+            if ti.static(not periodic):
+                inside = False
+            elif scalars.periodic[axis] == 0.0:
+                inside = False
     return inside
 
 
@@ -148,14 +196,16 @@ def plane_bit(wall):
     return 1 << ti.min(wall, PLANE_MASK_LAST_BIT)
 
 
-def bin_triangles(corners: np.ndarray, origin, dims, cell_size: float, margin: float):
+def bin_triangles(corners: np.ndarray, origin, dims, cell_size, margin: float):
     """The triangles (T, 3, 3) binned into every cell whose particles may come within
-    ``margin`` (r_max + skin, m) of them: cells overlapping the expanded bounding box and near
-    the plane. Returns the CSR rows (start per cell, then one past the last; triangle indices)."""
+    ``margin`` (r_max + skin, m) of them: cells (edges ``cell_size``, m) overlapping the expanded
+    bounding box and near the plane. Returns the CSR rows (start per cell, then one past the last;
+    triangle indices)."""
     origin = np.asarray(origin, dtype=float)
     dims = np.asarray(dims)
     n_cells = int(np.prod(dims))
-    half_diagonal = 0.5 * math.sqrt(3.0) * cell_size
+    half_diagonal = 0.5 * math.sqrt(3.0) * float(np.max(cell_size))  # at least the cell's
+    cell_size = np.asarray(cell_size, dtype=float)
     cell_lists = [[] for _ in range(n_cells)]
     for t, triangle in enumerate(corners):
         low = np.floor((triangle.min(axis=0) - margin - origin) / cell_size).astype(int)
@@ -182,14 +232,14 @@ class NeighborList:
     engine's scene scalars; the fields are the engine's (``engine.rows``, ``engine.pairs``, …).
     ``triangle_bins``: :func:`bin_triangles`' rows for a scene with mesh walls."""
 
-    def __init__(self, engine, capacity: int, domain_min, domain_max, cell_size: float, dims, skin: float,
+    def __init__(self, engine, capacity: int, domain_min, domain_max, cell_size, dims, skin: float,
                  triangle_bins=None, n_triangles: int = 0):
         self.engine = engine
         self.kernels = engine.neighbor_kernels
         self.capacity = capacity
         self.skin = float(skin)
         self.history_size = engine.history_size
-        self.cell_size, self.dims = float(cell_size), tuple(int(d) for d in dims)
+        self.cell_size, self.dims = tuple(float(edge) for edge in cell_size), tuple(int(d) for d in dims)
         self.n_cells = int(np.prod(self.dims))
         self.origin = tuple(float(v) for v in domain_min)
         self.domain_max = tuple(float(v) for v in domain_max)

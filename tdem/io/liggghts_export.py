@@ -81,7 +81,9 @@ def _atom_types(case: CaseSpec):
     for kind in case.particle_types:
         materials.append(kind.material)
         particle_type[kind.name] = len(materials)
-        described[len(materials)] = f"particle type {kind.name!r} (material {kind.material!r}, d = {kind.diameter} m)"
+        sizes = (f"d = {kind.sizes.smallest} m" if kind.sizes.is_fixed
+                 else f"{kind.sizes.kind} d in [{kind.sizes.smallest}, {kind.sizes.largest}] m by {kind.sizes.by}")
+        described[len(materials)] = f"particle type {kind.name!r} (material {kind.material!r}, {sizes})"
     wall_type = {}
     wall_materials = [wall.material for wall in case.plane_walls] + [mesh.material for mesh in case.mesh_walls]
     for material in wall_materials:
@@ -142,7 +144,8 @@ def _setup_lines(case: CaseSpec, scene, n_types: int, youngs: list[float]) -> li
     lines = [
         "atom_style      granular",
         "atom_modify     map array",
-        "boundary        f f f          # particles leaving the domain are deleted (tdem removes them too)",
+        "boundary        " + " ".join("p" if axis in case.simulation["periodic"] else "f" for axis in "xyz")
+        + "          # f: particles leaving the domain are deleted (tdem removes them too); p: periodic",
         "newton          off",
         "communicate     single vel yes",
         "units           si",
@@ -233,14 +236,46 @@ def _particle_lines(case: CaseSpec, particle_type_of: dict) -> list[str]:
     for block in case.particles:
         kind = next(k for k in case.particle_types if k.name == block.particle_type)
         density = case.material(kind.material).density
-        for position, velocity, spin in zip(block.positions, block.velocities, block.angular_velocities):
+        for position, velocity, spin, diameter in zip(block.positions, block.velocities, block.angular_velocities,
+                                                      block.diameters):
             atom_id += 1
             lines.append(f"create_atoms    {particle_type_of[kind.name]} single "
                          + " ".join(map(deck_number, position)) + " units box")
-            lines.append(f"set             atom {atom_id} diameter {deck_number(kind.diameter)} density {deck_number(density)} "
+            lines.append(f"set             atom {atom_id} diameter {deck_number(diameter)} density {deck_number(density)} "
                          f"vx {deck_number(velocity[0])} vy {deck_number(velocity[1])} vz {deck_number(velocity[2])} "
                          f"omegax {deck_number(spin[0])} omegay {deck_number(spin[1])} omegaz {deck_number(spin[2])}")
     return lines
+
+
+# A continuous size distribution goes to LIGGGHTS-PUBLIC 3.8 (whose particletemplate/sphere has
+# only `radius constant`) as this many templates, one per equal share of the number distribution,
+# each at the median of its share: the deck's sizes are the distribution's quantiles, not draws.
+LIGGGHTS_SIZE_CLASSES = 20
+# Draws of the continuous distribution whose quantiles make those classes (seeded: the deck is
+# the same each time it is written).
+LIGGGHTS_SIZE_SAMPLE = 200_000
+LIGGGHTS_SIZE_SAMPLE_SEED = 20011
+
+
+def liggghts_size_classes(sizes) -> tuple[list[float], list[float], str, str | None]:
+    """A type's sizes as LIGGGHTS templates: (diameters m, weights, the particledistribution
+    style, a warning or None). One diameter: itself. Discrete: its diameters and fractions, by
+    LIGGGHTS' ``discrete/numberbased`` or ``discrete/massbased`` as the case says. Continuous:
+    LIGGGHTS_SIZE_CLASSES number quantiles (classes of equal number share)."""
+    import numpy as np
+
+    if sizes.is_fixed:
+        return [sizes.smallest], [1.0], "discrete/numberbased", None
+    if sizes.kind == "discrete":
+        style = "discrete/massbased" if sizes.by == "mass" else "discrete/numberbased"
+        return list(sizes["diameters"]), list(sizes["fractions"]), style, None
+    drawn = np.sort(sizes.draw(np.random.default_rng(LIGGGHTS_SIZE_SAMPLE_SEED), LIGGGHTS_SIZE_SAMPLE))
+    middles = (np.arange(LIGGGHTS_SIZE_CLASSES) + 0.5) / LIGGGHTS_SIZE_CLASSES
+    diameters = [float(d) for d in np.quantile(drawn, middles)]
+    fractions = [1.0 / LIGGGHTS_SIZE_CLASSES] * LIGGGHTS_SIZE_CLASSES
+    return (diameters, fractions, "discrete/numberbased",
+            f"the {sizes.kind} distribution is written as {LIGGGHTS_SIZE_CLASSES} sizes of equal number share (its "
+            "quantiles; LIGGGHTS-PUBLIC 3.8 templates have one radius each)")
 
 
 def _region_line(region_id: str, region: dict) -> tuple[str, float]:
@@ -260,7 +295,12 @@ def _insertion_lines(case: CaseSpec, particle_type_of: dict, time_step: float):
     """Each stream as template + distribution + insert/rate/region. Returns (lines, warnings,
     the step at which the last stream has finished)."""
     lines, found = [], []
-    seeds = iter(insertion_seeds(case.simulation["seed"], 3 * len(case.insertions)))
+    classes = [liggghts_size_classes(next(k for k in case.particle_types if k.name == insertion.particle_type).sizes)
+               for insertion in case.insertions]
+    extra_templates = sum(len(diameters) - 1 for diameters, _, _, _ in classes)
+    all_seeds = insertion_seeds(case.simulation["seed"], 3 * len(case.insertions) + extra_templates)
+    # three per stream (a one-size stream's deck as before sizes could vary), then the further templates'
+    seeds, template_seeds = iter(all_seeds[:3 * len(case.insertions)]), iter(all_seeds[3 * len(case.insertions):])
     end_step = 0
     for index, insertion in enumerate(case.insertions):
         stream = index + 1
@@ -269,26 +309,34 @@ def _insertion_lines(case: CaseSpec, particle_type_of: dict, time_step: float):
         density = case.material(kind.material).density
         region_line, thinnest = _region_line(f"insertion_{stream}", insertion.region)
         all_in = "yes"
-        if thinnest < kind.diameter:
+        if thinnest < kind.sizes.largest:
             all_in = "no"
-            found.append(f"{where}.region is thinner than a particle ({thinnest} m < d = {kind.diameter} m): tdem "
+            found.append(f"{where}.region is thinner than a particle ({thinnest} m < d = {kind.sizes.largest} m): tdem "
                          "puts the centres on its mid-plane, LIGGGHTS (all_in no) anywhere in it")
+        diameters, fractions, style, size_warning = classes[index]
+        if size_warning:
+            found.append(f"[[particle_type]] {kind.name!r}.diameter: {size_warning}")
         # one particle per insertion event, as tdem inserts each particle when it falls due
         insert_every = max(1, int(math.floor(1.0 / (insertion.rate * time_step))))
         start_step = max(1, steps_to_reach(insertion.start, time_step))
         per_event = insertion.rate * insert_every * time_step
         end_step = max(end_step, start_step + int(insertion.count / per_event) * insert_every)  # fix_insert.cpp
         template, distribution, inserter = next(seeds), next(seeds), next(seeds)
+        templates = [f"template_{stream}" + (f"_{k + 1}" if len(diameters) > 1 else "") for k in range(len(diameters))]
         lines += [
             "",
             f"# {where}: {insertion.count} x {kind.name!r} at {insertion.rate} /s from t = {insertion.start} s; "
             f"one event every {insert_every} steps ({per_event:.3g} particles each)",
             region_line,
-            f"fix             template_{stream} all particletemplate/sphere {template} atom_type "
-            f"{particle_type_of[kind.name]} density constant {deck_number(density)} "
-            f"radius constant {deck_number(0.5 * kind.diameter)}",
-            f"fix             distribution_{stream} all particledistribution/discrete {distribution} 1 "
-            f"template_{stream} 1.0",
+        ]
+        for k, (name, diameter) in enumerate(zip(templates, diameters)):
+            seed = template if k == 0 else next(template_seeds)  # LIGGGHTS: a prime above 10 000 each
+            lines.append(f"fix             {name} all particletemplate/sphere {seed} atom_type "
+                         f"{particle_type_of[kind.name]} density constant {deck_number(density)} "
+                         f"radius constant {deck_number(0.5 * diameter)}")
+        lines += [
+            f"fix             distribution_{stream} all particledistribution/{style} {distribution} {len(templates)} "
+            + " ".join(f"{name} {deck_number(fraction)}" for name, fraction in zip(templates, fractions)),
             f"fix             insertion_{stream} all insert/rate/region seed {inserter} distributiontemplate "
             f"distribution_{stream} nparticles {insertion.count} particlerate {deck_number(insertion.rate)} "
             f"insert_every {insert_every} start {start_step} overlapcheck yes all_in {all_in} "

@@ -51,8 +51,10 @@ def _expand(dump_files) -> list[Path]:
     return paths
 
 
-def frame_snapshot(frame: DumpFrame, case: CaseSpec, type_radius: np.ndarray) -> dict:
-    """One dump frame in the run.h5 snapshot layout (tdem ids and types, sorted by id)."""
+def frame_snapshot(frame: DumpFrame, case: CaseSpec, type_radius: np.ndarray,
+                   type_radius_max: np.ndarray | None = None) -> dict:
+    """One dump frame in the run.h5 snapshot layout (tdem ids and types, sorted by id); each
+    radius (m) must be its type's, or within its size distribution's [smallest, largest]."""
     missing = [name for name in DUMP_COLUMNS if name not in frame.columns]
     if missing:
         raise LiggghtsImportError(f"{frame.source}: the dump lacks the columns {' '.join(missing)} "
@@ -66,13 +68,15 @@ def frame_snapshot(frame: DumpFrame, case: CaseSpec, type_radius: np.ndarray) ->
                            f"case has {n_types} particle types (LIGGGHTS types 1..{n_types})")
     types = (liggghts_type - 1).astype(np.int32)
     radius = frame.columns["radius"]
-    expected = type_radius[types]
-    off = np.nonzero(np.abs(radius - expected) > RADIUS_TOLERANCE * expected)[0]
+    smallest = type_radius[types]
+    largest = smallest if type_radius_max is None else type_radius_max[types]
+    off = np.nonzero((radius < smallest * (1.0 - RADIUS_TOLERANCE)) | (radius > largest * (1.0 + RADIUS_TOLERANCE)))[0]
     if off.size:
         k = off[0]
+        sizes = f"{smallest[k]!r} m" if smallest[k] == largest[k] else f"[{smallest[k]!r}, {largest[k]!r}] m"
         raise LiggghtsImportError(f"{frame.source}: atom {ids[k] + 1} (type {types[k] + 1}, "
                            f"{case.particle_types[types[k]].name!r}) has radius {radius[k]!r} m, the case's "
-                           f"type has {expected[k]!r} m: the dumps are not of this case")
+                           f"type has {sizes}: the dumps are not of this case")
     order = np.argsort(ids, kind="stable")
     return {
         "id": ids[order],
@@ -116,9 +120,9 @@ def import_liggghts(dump_files, case: CaseSpec, out_dir, progress=None) -> Path:
     scene = build_scene(case)
     dt = scene.step.time_step
     n_steps = steps_for_duration(case.simulation["duration"], dt)
-    snapshots = [frame_snapshot(frame, case, scene.type_radius) for frame in frames]
+    snapshots = [frame_snapshot(frame, case, scene.type_radius, scene.type_radius_max) for frame in frames]
     out_dir = Path(out_dir)
-    writer = RunWriter(out_dir, case.name, resolved_toml(case), scene.type_names, 2.0 * scene.type_radius,
+    writer = RunWriter(out_dir, case.name, resolved_toml(case), scene.type_names, 2.0 * scene.type_radius_max,
                        scene.type_density, {mesh.name: (mesh.vertices, mesh.faces) for mesh in case.mesh_walls})
     try:
         seen_ids: set = set()

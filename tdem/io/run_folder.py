@@ -387,16 +387,18 @@ def latest_state(run_dir: str | Path) -> dict:
 def case_from_final(case, run_dir: str | Path):
     """``case`` (a :class:`tdem.case.CaseSpec`) with its ``[[particles]]`` and ``[[insertion]]``
     replaced by ``run_dir``'s final particles — positions (m), velocities (m/s), angular
-    velocities (rad/s), types matched by name and diameter: a run that starts from a bed
+    velocities (rad/s), types matched by name and (largest) diameter, each particle's own diameter
+    where its type has a size distribution: a run that starts from a bed
     settled before, by tdem or by LIGGGHTS (``tdem import liggghts``)."""
     import copy
 
     with RunFile(run_dir) as run:
         names, diameters = run.type_names(), run.type_diameters()
-        final = run.read("final", datasets=("type", "position", "velocity", "angular_velocity"))
+        final = run.read("final", datasets=("type", "position", "velocity", "angular_velocity", "radius"))
     raw = copy.deepcopy(case.resolved)
     raw.pop("insertion", None)
-    case_diameters = {entry["name"]: entry["diameter"] for entry in raw["particle_type"]}
+    sizes = {kind.name: kind.sizes for kind in case.particle_types}
+    case_diameters = {name: distribution.largest for name, distribution in sizes.items()}
     blocks = []
     for index, name in enumerate(names):
         chosen = final["type"] == index
@@ -408,8 +410,11 @@ def case_from_final(case, run_dir: str | Path):
         if not np.isclose(case_diameters[name], diameters[index], rtol=1e-9, atol=0.0):
             raise CaseError(case.source, "--start-from", f"type {name!r} has diameter {diameters[index]:g} m in "
                             f"{run_dir} and {case_diameters[name]:g} m in the case")
-        blocks.append({"particle_type": name, "positions": final["position"][chosen].tolist(),
-                       "velocities": final["velocity"][chosen].tolist(),
-                       "angular_velocities": final["angular_velocity"][chosen].tolist()})
+        block = {"particle_type": name, "positions": final["position"][chosen].tolist(),
+                 "velocities": final["velocity"][chosen].tolist(),
+                 "angular_velocities": final["angular_velocity"][chosen].tolist()}
+        if not sizes[name].is_fixed:
+            block["diameters"] = (2.0 * final["radius"][chosen]).tolist()
+        blocks.append(block)
     raw["particles"] = blocks
     return parse_case(raw, source=case.source)

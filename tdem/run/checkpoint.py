@@ -72,8 +72,9 @@ def restore(sim, snapshot: dict):
     types = np.asarray(snapshot["type"], dtype=np.int32)
     resume = json.loads(snapshot["resume_state"])
     state.count = 0
-    state.add(types, snapshot["position"], snapshot["velocity"], snapshot["angular_velocity"],
-              scene.type_radius[types], scene.type_mass[types])
+    radii = np.asarray(snapshot["radius"], dtype=np.float64)
+    state.add(types, snapshot["position"], snapshot["velocity"], snapshot["angular_velocity"], radii,
+              scene.particle_mass(types, radii))
     state.set_numpy("particle_id", ids)
     state.next_id = resume["next_id"]
     sim._rebuild(first=True)
@@ -114,6 +115,9 @@ def restore(sim, snapshot: dict):
         stream.retry_after, stream.failed_attempts = saved["retry_after"], saved["failed_attempts"]
         stream.completed_at = saved.get("completed_at")
         stream.rng.bit_generator.state = saved["rng"]
+        if stream.sizes is not None:
+            stream.size_rng.bit_generator.state = saved["size_rng"]
+            stream.radius = saved["radius"]
     sim.step_count = int(snapshot["step"])
 
 
@@ -122,7 +126,11 @@ def resume_state(sim) -> dict:
     counts and random state."""
     resume = {"next_id": int(sim.state.next_id), "streams": []}
     for stream in (sim.inserter.streams if sim.inserter else []):
-        resume["streams"].append({"inserted": stream.inserted, "deficit": stream.deficit, "skipped": stream.skipped,
+        if stream.sizes is not None:
+            sizes = {"size_rng": stream.size_rng.bit_generator.state, "radius": stream.radius}
+        else:
+            sizes = {}
+        resume["streams"].append({**sizes, "inserted": stream.inserted, "deficit": stream.deficit, "skipped": stream.skipped,
                                   "retry_after": stream.retry_after,
                                   "completed_at": stream.completed_at,
                                   "failed_attempts": stream.failed_attempts,

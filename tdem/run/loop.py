@@ -144,7 +144,7 @@ class RunLoop:
             self.writer = RunWriter.append(self.out_dir, resolved_toml(case))
         else:
             self.writer = RunWriter(self.out_dir, case.name, resolved_toml(case), scene.type_names,
-                                    2.0 * scene.type_radius, scene.type_density,
+                                    2.0 * scene.type_radius_max, scene.type_density,
                                     {mesh.name: (mesh.vertices, mesh.faces) for mesh in case.mesh_walls})
             # what the kernels were compiled with, e.g. "normal:hertz, tangential:history:rescale"
             self.writer.h5.attrs["contact_slots"] = ", ".join(sim.slots.compiled)
@@ -410,7 +410,7 @@ class RunLoop:
             walls += [cut for cut in (plane_in_box(wall.point, wall.normal, low, high) for wall in case.plane_walls)
                       if cut is not None]
             renderer = FrameRenderer(walls, view="iso", size=IN_RUN_FRAME_SIZE,
-                                     types=TypeTable(tuple(scene.type_names), tuple(2.0 * scene.type_radius)),
+                                     types=TypeTable(tuple(scene.type_names), tuple(2.0 * scene.type_radius_max)),
                                      particle_bounds=(np.asarray(low), np.asarray(high)), title=case.name)
             folder = self.out_dir / "frames" / "iso"
             folder.mkdir(parents=True, exist_ok=True)

@@ -70,8 +70,8 @@ class Simulation:
         capacity = max(n_initial + sum(insertion.count for insertion in case.insertions), 1)
         # pairs are listed out to the reach of any cohesion plus the motion skin
         skin = scene.skin + self.slots.reach
-        max_radius = float(scene.type_radius.max())
-        cell_size, dims = cell_grid(scene.domain_min, scene.domain_max, max_radius, skin)
+        max_radius = float(scene.type_radius_max.max())
+        cell_size, dims = cell_grid(scene.domain_min, scene.domain_max, max_radius, skin, scene.periodic_axes)
         self.walls = PlaneWalls(scene.wall_points, scene.wall_normals)
         self.triangles = TriangleWalls(case.mesh_walls, first_wall_index=scene.n_plane_walls)
         bins = (bin_triangles(self.triangles.corners, scene.domain_min, dims, cell_size, max_radius + skin)
@@ -82,20 +82,22 @@ class Simulation:
                              wall_kinds=max(scene.wall_pairs.effective_radius.shape[0], 1),
                              particle_kinds=max(len(scene.type_radius), 1))
         # the fields and compiled kernels of an earlier scene of the same physics, if one is free
-        self.engine = engine = pool.acquire(compile_key(self.slots, self.triangles.n > 0), need)
+        key = compile_key(self.slots, self.triangles.n > 0, scene.sized_per_particle, bool(scene.periodic_axes))
+        self.engine = engine = pool.acquire(key, need)
         weakref.finalize(self, pool.release, engine)
         real, integer = scene_values(self.time_step, scene.gravity, scene.skin, self.slots.reach, scene.domain_min,
-                                     cell_size, scene.domain_max, dims, scene.n_plane_walls)
+                                     cell_size, scene.domain_max, dims, scene.n_plane_walls, scene.periodic_axes)
         engine.scene_real.from_numpy(real)
         engine.scene_int.from_numpy(integer)
         self.state = ParticleState(engine, capacity, scene.n_plane_walls)
         if n_initial:
             self.state.add(scene.initial_type, scene.initial_position, scene.initial_velocity,
-                           scene.initial_angular_velocity, scene.type_radius[scene.initial_type],
-                           scene.type_mass[scene.initial_type])
+                           scene.initial_angular_velocity, scene.initial_radius,
+                           scene.particle_mass(scene.initial_type, scene.initial_radius))
         self.neighbors = NeighborList(engine, capacity, scene.domain_min, scene.domain_max, cell_size, dims, skin, bins,
                                       self.triangles.n)
-        self.forces = ContactForces(self.slots, scene.type_pairs, scene.wall_pairs, self.walls, self.triangles, engine)
+        self.forces = ContactForces(self.slots, scene.type_pairs, scene.wall_pairs, self.walls, self.triangles, engine,
+                                    scene.characteristic_speed)
         self.stepper = Stepper(engine, self.neighbors)
         self.inserter = None
         if case.insertions:
@@ -193,11 +195,10 @@ class Simulation:
         """Place the particles now due. They touch nothing, so no force changes: the neighbour
         list is rebuilt (carrying forces and histories) and stepping goes on."""
         data = self.state.to_numpy(["position", "radius"])
-        types, positions, velocities = self.inserter.place(self.time, data["position"], data["radius"])
+        types, positions, velocities, radii = self.inserter.place(self.time, data["position"], data["radius"])
         if len(types):
-            scene = self.scene
-            self.state.add(types, positions, velocities, np.zeros_like(positions),
-                           scene.type_radius[types], scene.type_mass[types])
+            self.state.add(types, positions, velocities, np.zeros_like(positions), radii,
+                           self.scene.particle_mass(types, radii))
             self._rebuild()
 
     def _advance_steps(self, n_steps: int):

@@ -58,20 +58,21 @@ def non_contact_energy_bound(scene: "Scene") -> float:
     counted per pair of types — all pairs of a long-range force, at most as many neighbours as fit
     around a sphere within the reach for a short one — and every particle against every wall."""
     case, slots = scene.case, scene.slots
-    overlap = case.simulation["max_overlap_ratio"] * 2.0 * float(scene.type_radius.max())
+    overlap = case.simulation["max_overlap_ratio"] * 2.0 * float(scene.type_radius_max.max())
     counts = np.bincount(scene.initial_type, minlength=len(scene.type_names)).astype(float)
     for insertion in case.insertions:
         counts[scene.type_names.index(insertion.particle_type)] += insertion.count
-    pair_work = cohesion_work_bound(slots, pair_parameters(slots, scene.type_pairs), overlap)
-    wall_work = cohesion_work_bound(slots, pair_parameters(slots, scene.wall_pairs), overlap)
-    radius = scene.type_radius
+    # the largest sizes do the most work; the smallest fit the most neighbours in a shell
+    pair_work = cohesion_work_bound(slots, pair_parameters(slots, scene.type_pairs_largest), overlap)
+    wall_work = cohesion_work_bound(slots, pair_parameters(slots, scene.wall_pairs_largest), overlap)
+    radius, smallest = scene.type_radius_max, scene.type_radius
     energy = 0.0
     for a in range(len(counts)):
         for b in range(a, len(counts)):
             pairs = counts[a] * (counts[a] - 1.0) / 2.0 if a == b else counts[a] * counts[b]
             # spheres b whose centres fit in the shell around a within the reach (volume bound)
             outer = radius[a] + 2.0 * radius[b] + slots.reach
-            fit = (outer ** 3 - max(radius[a] - overlap, 0.0) ** 3) / radius[b] ** 3
+            fit = (outer ** 3 - max(smallest[a] - overlap, 0.0) ** 3) / smallest[b] ** 3
             pairs = min(pairs, counts[a] * fit, counts[b] * fit)
             energy += pairs * float(pair_work[a, b])
     if wall_work.size:

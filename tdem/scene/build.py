@@ -26,6 +26,11 @@ from tdem.scene.timestep import TimeStep, choose_time_step
 # bench/profile.py).
 DEFAULT_SKIN_FRACTION = 0.5
 
+# Neighbour cells a periodic axis needs at least (each the largest diameter + skin long): the
+# neighbour walk's three cells (−1, 0, +1) must be three different ones, or a pair would be
+# listed twice.
+MIN_PERIODIC_CELLS = 3
+
 # cohesion_range = "auto": the gap where the cohesive force has fallen to this fraction of its
 # value at contact (van der Waals: 31.6 minimum separations).
 COHESION_CUTOFF_FRACTION = 1e-3
@@ -68,9 +73,12 @@ class Scene:
 
     case: CaseSpec
     type_names: tuple[str, ...]
-    type_radius: np.ndarray  # m, per type
+    # m, per type: its one radius, or the smallest its size distribution draws (the time step's)
+    type_radius: np.ndarray
+    type_radius_max: np.ndarray  # m, per type: the largest radius it draws (= type_radius if one size)
+    type_sizes: tuple  # per type, its tdem.case.sizes.SizeDistribution
     type_density: np.ndarray  # kg/m³
-    type_pairs: PairTable  # [type, type]
+    type_pairs: PairTable  # [type, type], at the types' smallest sizes (their one size if fixed)
     wall_pairs: PairTable  # [wall, type]: plane walls, then mesh walls
     wall_points: np.ndarray  # (W, 3) m
     wall_normals: np.ndarray  # (W, 3)
@@ -85,6 +93,27 @@ class Scene:
     initial_position: np.ndarray  # (N, 3) m
     initial_velocity: np.ndarray  # (N, 3) m/s
     initial_angular_velocity: np.ndarray  # (N, 3) rad/s
+    initial_radius: np.ndarray  # (N,) m
+    # the pair tables at the types' largest sizes: what a cohesion's reach and work are bounded by
+    type_pairs_largest: PairTable | None = None
+    wall_pairs_largest: PairTable | None = None
+    characteristic_speed: float = 0.0  # m/s: the impact speed that sets Hooke's spring
+    periodic_axes: tuple[int, ...] = ()  # axes (0 x, 1 y, 2 z) along which the domain repeats
+
+    @property
+    def sized_per_particle(self) -> bool:
+        """Whether a type draws its sizes from a distribution: contacts then take R*, m* and
+        what follows from them from the two particles, not from a table per pair of types."""
+        return not all(sizes.is_fixed for sizes in self.type_sizes)
+
+    @property
+    def period(self) -> np.ndarray:
+        """The domain's extent along each axis, m (the period along a periodic one)."""
+        return self.domain_max - self.domain_min
+
+    def particle_mass(self, types: np.ndarray, radii: np.ndarray) -> np.ndarray:
+        """kg of spheres of ``types`` and ``radii`` (m)."""
+        return 4.0 / 3.0 * math.pi * np.asarray(radii, dtype=np.float64) ** 3 * self.type_density[types]
 
     @property
     def n_types(self) -> int:
@@ -208,7 +237,7 @@ def _refuse_overflowing_values(case: CaseSpec, type_radius, type_mass, scale: fl
         if not all(math.isfinite(value) for value in (mass, mass * mass, inertia * inertia)):
             density = case.material(kind.material).density
             raise CaseError(case.source, f"[[particle_type]] {kind.name!r}.diameter",
-                            f"{kind.diameter:.6g} m with the density {density:.6g} kg/m³ of material "
+                            f"{kind.sizes.largest:.6g} m with the density {density:.6g} kg/m³ of material "
                             f"{kind.material!r} gives a mass (or its square) beyond 64-bit floats; give SI units "
                             "(m, kg/m³)")
     for material in case.materials:
@@ -227,22 +256,31 @@ def build_scene(case: CaseSpec) -> Scene:
     # walls in one table: plane walls first, then mesh walls
     wall_materials = ([wall.material for wall in case.plane_walls]
                       + [mesh.material for mesh in case.mesh_walls])
-    type_radius = np.array([0.5 * kind.diameter for kind in case.particle_types])
+    type_radius = np.array([0.5 * kind.sizes.smallest for kind in case.particle_types])
     type_density = np.array([case.material(name).density for name in type_materials])
     with np.errstate(over="ignore", invalid="ignore"):  # refused just below, naming the key
         type_mass = 4.0 / 3.0 * math.pi * type_radius ** 3 * type_density
-    _refuse_overflowing_values(case, type_radius, type_mass, scale)
+    largest_radius = np.array([0.5 * kind.sizes.largest for kind in case.particle_types])
+    with np.errstate(over="ignore", invalid="ignore"):
+        largest_mass = 4.0 / 3.0 * math.pi * largest_radius ** 3 * type_density
+    _refuse_overflowing_values(case, largest_radius, largest_mass, scale)
     type_charge = np.array([kind.charge for kind in case.particle_types])
     speed = expected_impact_speed(case)
     characteristic_speed = (speed if case.contact["characteristic_velocity"] == "auto"
                             else case.contact["characteristic_velocity"])
-    type_pairs = _pair_table(case, type_materials, type_materials, scale, characteristic_speed,
-                             type_radius, type_mass, type_charge, type_radius, type_mass, type_charge)
     wall_conducting = ([wall.conducting for wall in case.plane_walls]
                        + [mesh.conducting for mesh in case.mesh_walls])
-    wall_pairs = _pair_table(case, wall_materials, type_materials, scale, characteristic_speed,
-                             type_radius, type_mass, type_charge, conducting_a=wall_conducting)
-    slots = contact_slots(case, type_pairs, wall_pairs)
+
+    def tables(radius, mass):
+        return (_pair_table(case, type_materials, type_materials, scale, characteristic_speed,
+                            radius, mass, type_charge, radius, mass, type_charge),
+                _pair_table(case, wall_materials, type_materials, scale, characteristic_speed,
+                            radius, mass, type_charge, conducting_a=wall_conducting))
+
+    type_pairs, wall_pairs = tables(type_radius, type_mass)
+    sized = not all(kind.sizes.is_fixed for kind in case.particle_types)
+    type_pairs_largest, wall_pairs_largest = tables(largest_radius, largest_mass) if sized else (type_pairs, wall_pairs)
+    slots = contact_slots(case, type_pairs_largest, wall_pairs_largest)
 
     step = choose_time_step(case, slots, type_pairs, wall_pairs, type_radius, speed)
 
@@ -250,15 +288,20 @@ def build_scene(case: CaseSpec) -> Scene:
     if skin == "auto":
         skin = DEFAULT_SKIN_FRACTION * 2.0 * type_radius.min()
 
-    types, positions, velocities, spins = _initial_particles(case, type_names)
+    _refuse_short_periods(case, 2.0 * float(largest_radius.max()) + float(skin) + slots.reach)
+    types, positions, velocities, spins, diameters = _initial_particles(case, type_names)
 
     return Scene(
         case=case,
         type_names=type_names,
         type_radius=type_radius,
+        type_radius_max=largest_radius,
+        type_sizes=tuple(kind.sizes for kind in case.particle_types),
         type_density=type_density,
         type_pairs=type_pairs,
         wall_pairs=wall_pairs,
+        type_pairs_largest=type_pairs_largest,
+        wall_pairs_largest=wall_pairs_largest,
         wall_points=_vectors([wall.point for wall in case.plane_walls]),
         wall_normals=_vectors([wall.normal for wall in case.plane_walls]),
         wall_names=tuple(wall.name for wall in case.plane_walls),
@@ -272,7 +315,21 @@ def build_scene(case: CaseSpec) -> Scene:
         initial_position=positions,
         initial_velocity=velocities,
         initial_angular_velocity=spins,
+        initial_radius=0.5 * diameters,
+        characteristic_speed=float(characteristic_speed),
+        periodic_axes=case.periodic_axes,
     )
+
+
+def _refuse_short_periods(case: CaseSpec, cell_edge: float):
+    """A period must hold MIN_PERIODIC_CELLS neighbour cells of ``cell_edge`` (m)."""
+    for axis in case.periodic_axes:
+        period = case.simulation["domain_max"][axis] - case.simulation["domain_min"][axis]
+        if period < MIN_PERIODIC_CELLS * cell_edge:
+            raise CaseError(case.source, "[simulation].periodic",
+                            f"the period along {'xyz'[axis]} ({period:g} m, the domain's extent) must be at least "
+                            f"{MIN_PERIODIC_CELLS} × (largest diameter + neighbour skin) = "
+                            f"{MIN_PERIODIC_CELLS * cell_edge:g} m: widen the domain along {'xyz'[axis]}")
 
 
 def _vectors(values) -> np.ndarray:
@@ -280,14 +337,16 @@ def _vectors(values) -> np.ndarray:
     return np.asarray(values, dtype=np.float64).reshape(-1, 3)
 
 
-def _initial_particles(case: CaseSpec, type_names) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _initial_particles(case: CaseSpec, type_names):
     """The explicit particles of ``[[particles]]``: type index (N,), position (N, 3) m,
-    velocity (N, 3) m/s and angular velocity (N, 3) rad/s."""
-    types, positions, velocities, spins = [], [], [], []
+    velocity (N, 3) m/s, angular velocity (N, 3) rad/s and diameter (N,) m."""
+    types, positions, velocities, spins, diameters = [], [], [], [], []
     for block in case.particles:
         type_index = type_names.index(block.particle_type)
         types.extend([type_index] * len(block.positions))
         positions.extend(block.positions)
         velocities.extend(block.velocities)
         spins.extend(block.angular_velocities)
-    return np.asarray(types, dtype=np.int32), _vectors(positions), _vectors(velocities), _vectors(spins)
+        diameters.extend(block.diameters)
+    return (np.asarray(types, dtype=np.int32), _vectors(positions), _vectors(velocities), _vectors(spins),
+            np.asarray(diameters, dtype=np.float64))

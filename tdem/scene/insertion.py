@@ -28,6 +28,9 @@ from tdem.case.wall_mesh import closest_points_on_triangles
 MAX_ATTEMPTS_PER_PARTICLE = 50
 # Random positions drawn and tested at once.
 CANDIDATE_BATCH = 64
+# The random stream of a size distribution's draws is seeded [seed, stream index, this]: apart
+# from the positions' stream [seed, stream index], so that sizes drawn change no position.
+SIZE_STREAM = 1
 
 
 @dataclass
@@ -35,7 +38,7 @@ class Stream:
     """One [[insertion]] block and how far it has got."""
 
     type_index: int
-    radius: float  # m
+    radius: float  # m: the particle to be placed next (with a size distribution, drawn once per particle)
     region: dict
     rate: float  # particles/s
     count: int
@@ -49,6 +52,17 @@ class Stream:
     failed_attempts: int = field(default=0)
     retry_after: float = 0.0  # s: after a deficit, the next attempt waits one period 1/rate
     completed_at: float | None = None  # s: when the last particle was placed
+    sizes: object = None  # the type's tdem.case.sizes.SizeDistribution when it is not one diameter
+    size_rng: np.random.Generator | None = None
+    largest_radius: float = 0.0  # m: the largest this stream can draw
+
+    def __post_init__(self):
+        self.largest_radius = max(self.largest_radius, self.radius)
+
+    def next_size(self):
+        """The particle just placed is in: draw the next one's radius (a size distribution)."""
+        if self.sizes is not None:
+            self.radius = 0.5 * float(self.sizes.draw(self.size_rng, 1)[0])
 
     def delivered_rate(self) -> float | None:
         """Particles/s the stream delivered from its start to its last particle (None until it
@@ -98,6 +112,39 @@ def closest_points_on_triangles_grid(points, corners):
     return closest_points_on_triangles(points, corners[None, :, 0], corners[None, :, 1], corners[None, :, 2])[0]
 
 
+class PeriodicImages:
+    """The domain's periodic axes on the host: positions wrapped into the domain, separations
+    by the minimum image, and the box a periodic k-d tree needs (SciPy's ``boxsize``)."""
+
+    def __init__(self, domain_min, domain_max, periodic_axes):
+        self.low = np.asarray(domain_min, dtype=np.float64)
+        self.period = np.asarray(domain_max, dtype=np.float64) - self.low
+        self.mask = np.zeros(3, dtype=bool)
+        self.mask[list(periodic_axes)] = True
+
+    def wrap(self, points: np.ndarray) -> np.ndarray:
+        """``points`` (m) brought into the domain along the periodic axes."""
+        wrapped = self.low + np.mod(points - self.low, self.period)
+        return np.where(self.mask, wrapped, points)
+
+    def separation(self, offsets: np.ndarray) -> np.ndarray:
+        """``offsets`` (m) as their shortest periodic images."""
+        return offsets - np.where(self.mask, self.period * np.round(offsets / self.period), 0.0)
+
+    def tree(self, points: np.ndarray):
+        """A k-d tree of ``points`` (in the domain) that measures by the minimum image; its
+        queries take :meth:`shifted` points. Along a non-periodic axis the box is three times
+        the domain, so no image there is ever the nearest."""
+        from scipy.spatial import cKDTree
+
+        return cKDTree(self.shifted(points), boxsize=np.where(self.mask, self.period, 3.0 * self.period))
+
+    def shifted(self, points: np.ndarray) -> np.ndarray:
+        """Points relative to the domain's lowest corner, in [0, box) of :meth:`tree`."""
+        shifted = np.asarray(points, dtype=np.float64) - self.low
+        return np.where(self.mask, np.mod(shifted, self.period), np.clip(shifted, 0.0, None))
+
+
 class Inserter:
     """All insertion streams of a scene; places particles for :class:`tdem.run.simulation.Simulation`."""
 
@@ -107,12 +154,19 @@ class Inserter:
         self.streams = []
         for index, insertion in enumerate(case.insertions):
             type_index = scene.type_names.index(insertion.particle_type)
-            self.streams.append(Stream(type_index, float(scene.type_radius[type_index]), insertion.region,
-                                       insertion.rate, insertion.count, np.asarray(insertion.velocity, float),
-                                       insertion.start, np.random.default_rng([seed, index]),
-                                       make_up=insertion.shortfall == "make_up"))
+            sizes = scene.type_sizes[type_index]
+            stream = Stream(type_index, float(scene.type_radius[type_index]), insertion.region, insertion.rate,
+                            insertion.count, np.asarray(insertion.velocity, float), insertion.start,
+                            np.random.default_rng([seed, index]), make_up=insertion.shortfall == "make_up",
+                            largest_radius=0.5 * sizes.largest)
+            if not sizes.is_fixed:
+                stream.sizes, stream.size_rng = sizes, np.random.default_rng([seed, index, SIZE_STREAM])
+                stream.next_size()
+            self.streams.append(stream)
         self.scene = scene
         self.triangle_corners = triangle_corners if triangle_corners is not None else np.zeros((0, 3, 3))
+        self.images = (PeriodicImages(scene.domain_min, scene.domain_max, scene.periodic_axes)
+                       if scene.periodic_axes else None)
 
     @property
     def total(self) -> int:
@@ -136,7 +190,11 @@ class Inserter:
 
         clear = np.ones(len(centres), dtype=bool)
         if tree is not None:
-            pairs = cKDTree(centres).sparse_distance_matrix(tree, radius + tree_radii.max(), output_type="ndarray")
+            if self.images is not None:
+                query = self.images.tree(centres)
+            else:
+                query = cKDTree(centres)
+            pairs = query.sparse_distance_matrix(tree, radius + tree_radii.max(), output_type="ndarray")
             touching = pairs["v"] < radius + tree_radii[pairs["j"]]
             clear[pairs["i"][touching]] = False
         if self.scene.n_plane_walls:
@@ -149,7 +207,7 @@ class Inserter:
         return clear
 
     def place(self, time: float, positions: np.ndarray, radii: np.ndarray):
-        """Particles due by ``time`` (s) that fit: returns (type, position, velocity) arrays.
+        """Particles due by ``time`` (s) that fit: returns (type, position, velocity, radius) arrays.
         Candidates are tested in batches against the scene and the walls at once; the ones that
         pass are then accepted in order unless they touch one accepted before them."""
         from scipy.spatial import cKDTree  # here: SciPy takes 0.6 s to import, and scenes without insertion need none
@@ -159,23 +217,32 @@ class Inserter:
             wanted = stream.owed(time) - stream.inserted
             if wanted <= 0:
                 continue
-            radius = stream.radius
+            largest = stream.largest_radius
             low, high = self._region_bounds(stream)
-            reach = radius + (radii.max() if len(radii) else radius)
-            near = np.all((positions >= low - reach) & (positions <= high + reach), axis=1) if len(positions) else []
-            tree = cKDTree(positions[near]) if np.any(near) else None
+            reach = largest + (radii.max() if len(radii) else largest)
+            if self.images is not None:  # a region may wrap round a periodic axis: every particle is near
+                near = np.ones(len(positions), dtype=bool)
+                tree = self.images.tree(positions) if len(positions) else None
+            else:
+                near = np.all((positions >= low - reach) & (positions <= high + reach), axis=1) if len(positions) else []
+                tree = cKDTree(positions[near]) if np.any(near) else None
             near_radii = radii[near] if np.any(near) else None
-            nearby_triangles = self._triangles_near(low - radius, high + radius)
+            nearby_triangles = self._triangles_near(low - largest, high + largest)
             placed_now = 0
             attempts = 0
             misses = 0  # candidates rejected since the last one placed
             while placed_now < wanted and misses < MAX_ATTEMPTS_PER_PARTICLE:
+                radius = stream.radius
                 batch = stream.candidates(min(CANDIDATE_BATCH, MAX_ATTEMPTS_PER_PARTICLE - misses))
+                if self.images is not None:
+                    batch = self.images.wrap(batch)
                 clear = self._clear(batch, radius, tree, near_radii, nearby_triangles)
                 for centre, fits in zip(batch, clear):
                     attempts += 1
                     if fits and placed_positions:
                         offsets = np.asarray(placed_positions) - centre
+                        if self.images is not None:
+                            offsets = self.images.separation(offsets)
                         fits = not np.any(np.sum(offsets * offsets, axis=1)
                                           < (radius + np.asarray(placed_radii)) ** 2)
                     if not fits:
@@ -187,8 +254,9 @@ class Inserter:
                     placed_velocities.append(stream.velocity)
                     placed_radii.append(radius)
                     placed_now += 1
-                    if placed_now == wanted:
-                        break
+                    stream.next_size()
+                    if placed_now == wanted or stream.radius != radius:
+                        break  # (a new size: the batch was drawn and tested for the last one)
             stream.inserted += placed_now
             if stream.inserted >= stream.count and placed_now:
                 stream.completed_at = time
@@ -201,7 +269,7 @@ class Inserter:
             stream.failed_attempts += attempts - placed_now
         as_array = lambda values, shape: np.asarray(values, dtype=np.float64).reshape(shape)
         return (np.asarray(placed_types, dtype=np.int32), as_array(placed_positions, (-1, 3)),
-                as_array(placed_velocities, (-1, 3)))
+                as_array(placed_velocities, (-1, 3)), as_array(placed_radii, (-1,)))
 
     @staticmethod
     def _region_bounds(stream):
