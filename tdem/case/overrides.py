@@ -36,6 +36,17 @@ def parse_override(text: str) -> tuple[str, Any]:
     return key, value
 
 
+def _set_nested(file, where, entry: dict, keys: list, value):
+    """``entry[k0][k1]… = value``: a key of a table-valued key (``diameter.sigma`` of a size
+    distribution) reached through the tables it names."""
+    for depth, key in enumerate(keys[:-1]):
+        inner = entry.get(key)
+        if not isinstance(inner, dict):
+            raise CaseError(file, where, f"{'.'.join(keys[:depth + 1])} is not a table here (it is {inner!r})")
+        entry = inner
+    entry[keys[-1]] = value
+
+
 def _apply_override(file, raw, dotted, value, where=None):
     parts = dotted.split(".")
     head, rest = parts[0], parts[1:]
@@ -54,15 +65,15 @@ def _apply_override(file, raw, dotted, value, where=None):
     if head in TOP_LEVEL_ARRAYS:
         entries = raw.get(head, [])
         if index is None:
-            if len(rest) != 2:
+            if len(rest) < 2:
                 raise CaseError(file, where, f"expected {head}.<name>.<key> or {head}[<index>].<key>")
             matches = [entry for entry in entries if entry.get("name") == rest[0]]
             if not matches:
                 raise CaseError(file, where, f"no [[{head}]] named {rest[0]!r}")
-            matches[0][rest[1]] = value
+            _set_nested(file, where, matches[0], rest[1:], value)
             return
-        if len(rest) != 1 or not 0 <= index < len(entries):
+        if not rest or not 0 <= index < len(entries):
             raise CaseError(file, where, f"expected {head}[<index>].<key> with 0 <= index < {len(entries)}")
-        entries[index][rest[0]] = value
+        _set_nested(file, where, entries[index], rest, value)
         return
     raise CaseError(file, where, f"unknown table {head!r}")
