@@ -594,6 +594,49 @@ def test_a_small_pour_gives_the_same_bed_as_liggghts(tmp_path):
     assert abs(coordination["tdem"] / coordination["liggghts"] - 1.0) < POUR_COORDINATION_TOLERANCE
 
 
+SAND_CASE = Path(__file__).resolve().parents[1] / "cases" / "examples" / "sand_periodic.toml"
+SAND_SEEDS = (1, 2, 3)
+# |difference of the codes' means| within this many standard errors of it (each code's seed
+# spread over its seeds): tdem compare's rule for a change beyond the spread
+SAND_STANDARD_ERRORS = 2.0
+
+
+def sand_case(seed):
+    """The guide's lognormal sand (median 5 mm, sigma 0.3, 3–9 mm) poured into an x–y periodic
+    box, as LIGGGHTS runs it (its history rotation; 20 quantile sizes in the deck)."""
+    return load_case(SAND_CASE, overrides={"simulation.seed": seed, "contact.history_rotation": "project"})
+
+
+@needs_liggghts
+def test_a_polydisperse_pour_into_a_periodic_box_packs_as_in_liggghts(tmp_path):
+    """Three seeds each: the packing density and the mean CN of the two codes' beds (by the
+    minimum image across the periodic sides) differ by less than their seed spreads allow."""
+    from tdem.analysis import analyze_run
+    from tdem.run.simulation import Simulation
+
+    beds = {"tdem": [], "liggghts": []}
+    for seed in SAND_SEEDS:
+        case = sand_case(seed)
+        ours = Simulation(case).run(tmp_path / f"tdem_{seed}", progress=False)
+        deck_dir = tmp_path / f"deck_{seed}"
+        deck = write_deck(case, deck_dir)[1]
+        assert "boundary        p p f" in deck.text
+        run_liggghts(deck_dir)
+        theirs = import_liggghts([deck_dir / "post" / "*.dump"], case, tmp_path / f"liggghts_{seed}")
+        for code, run_dir in (("tdem", ours), ("liggghts", theirs)):
+            analysis = analyze_run(run_dir, plots=False, write=False)
+            assert analysis["n_particles"]["all"] == 300
+            beds[code].append((analysis["packing_density"]["global"], analysis["coordination"]["all"]))
+    print("\nperiodic sand (packing density, mean CN) per seed:", beds)
+    for column, name in ((0, "packing density"), (1, "mean CN")):
+        values = {code: np.array([row[column] for row in rows]) for code, rows in beds.items()}
+        error = math.sqrt(sum(v.var(ddof=1) / len(v) for v in values.values()))
+        difference = values["tdem"].mean() - values["liggghts"].mean()
+        print(f"  {name}: tdem {values['tdem'].mean():.4f}, LIGGGHTS {values['liggghts'].mean():.4f}, "
+              f"difference {difference:+.4f}, its standard error {error:.4f}")
+        assert abs(difference) < SAND_STANDARD_ERRORS * error
+
+
 def crowded_opening_case(seed, shortfall):
     """20 mm spheres falling at 1 m/s out of the thesis' large-sphere opening (69 x 55 x 30 mm)
     at its 350 /s: a stream too dense to place every sphere as it falls due."""
