@@ -4,7 +4,8 @@ Two spheres i, j are in contact when their centre distance ≤ (r_i + r_j)(1 + t
 tolerance = 0 is the thesis' (and LIGGGHTS') criterion, eq. 21; Zhang et al. (2001) used a contact
 distance of 1.01 d, i.e. tolerance = 0.01. A sphere touches a wall when its centre lies within
 r (1 + tolerance) of the wall surface. Wall contacts are counted separately and are *not* part of
-the coordination number unless asked for.
+the coordination number unless asked for. Along a periodic side of the domain the centre distance is
+that of the nearest images (:mod:`.periodic`), as the solver's contacts act.
 """
 from __future__ import annotations
 
@@ -13,8 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from tdem.analysis.periodic import tree_frame
 from tdem.case.wall_mesh import mesh_contacts
-from tdem.io.packing import Packing
+from tdem.io.packing import Packing, PeriodicBox
 
 THESIS_CONTACT_TOLERANCE = 0.0  # eq. 21: contact at d = r1 + r2 (LIGGGHTS cannot change it)
 ZHANG2001_CONTACT_TOLERANCE = 0.01  # Zhang et al. (2001): contact distance 1.01 d
@@ -23,28 +25,38 @@ ZHANG2001_CONTACT_TOLERANCE = 0.01  # Zhang et al. (2001): contact distance 1.01
 ROUND_OFF_SLACK = 1e-9
 
 
-def contact_pairs(position: np.ndarray, radius: np.ndarray, tolerance: float = 0.0) -> np.ndarray:
-    """All sphere pairs (i < j) with |x_i − x_j| ≤ (r_i + r_j)(1 + tolerance), as a (P, 2) array.
+def _separation(periodic: PeriodicBox | None, separation: np.ndarray) -> np.ndarray:
+    """Centre separations (m), by the minimum image along the periodic axes."""
+    return separation if periodic is None else periodic.minimum_image(separation)
+
+
+def contact_pairs(position: np.ndarray, radius: np.ndarray, tolerance: float = 0.0,
+                  periodic: PeriodicBox | None = None) -> np.ndarray:
+    """All sphere pairs (i < j) with |x_i − x_j| ≤ (r_i + r_j)(1 + tolerance), as a (P, 2) array;
+    along ``periodic``'s axes |x_i − x_j| is the nearest images' distance (a period must exceed
+    twice the widest contact distance, as in the solver).
 
     Uses a k-d tree with the largest possible contact distance, then the exact per-pair criterion.
     """
     n = len(radius)
     if n < 2:
         return np.zeros((0, 2), dtype=np.int64)
-    tree = cKDTree(position)
     # Per-particle search radius: the widest a contact with i can be, (r_i + r_max)(1 + tol).
     search = 2.0 * float(radius.max()) * (1.0 + tolerance + 2 * ROUND_OFF_SLACK)
+    frame = tree_frame(position, periodic, search)
+    tree = cKDTree(frame.coordinates(position), boxsize=frame.boxsize)
     pairs = tree.query_pairs(search, output_type="ndarray")
     if pairs.size == 0:
         return np.zeros((0, 2), dtype=np.int64)
-    gap = np.linalg.norm(position[pairs[:, 0]] - position[pairs[:, 1]], axis=1)
+    gap = np.linalg.norm(_separation(periodic, position[pairs[:, 0]] - position[pairs[:, 1]]), axis=1)
     touching = gap <= (radius[pairs[:, 0]] + radius[pairs[:, 1]]) * (1.0 + tolerance + ROUND_OFF_SLACK)
     return pairs[touching].astype(np.int64)
 
 
-def contact_pairs_brute_force(position, radius, tolerance: float = 0.0) -> np.ndarray:
+def contact_pairs_brute_force(position, radius, tolerance: float = 0.0,
+                              periodic: PeriodicBox | None = None) -> np.ndarray:
     """O(N²) reference for :func:`contact_pairs` (tests only)."""
-    gap = np.linalg.norm(position[:, None, :] - position[None, :, :], axis=-1)
+    gap = np.linalg.norm(_separation(periodic, position[:, None, :] - position[None, :, :]), axis=-1)
     touching = gap <= (radius[:, None] + radius[None, :]) * (1.0 + tolerance + ROUND_OFF_SLACK)
     i, j = np.nonzero(np.triu(touching, k=1))
     return np.stack([i, j], axis=1)

@@ -1,25 +1,43 @@
 """Global packing density (thesis eq. 17) in a control region, counting the exact part of each sphere
-the region cuts, and vertical profiles of packing density and number fraction.
+the region cuts (along a periodic side of the domain, the parts reaching across a periodic face
+too), and vertical profiles of packing density and number fraction.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from tdem.analysis.regions import Region
+from tdem.analysis.periodic import periodic_images
+from tdem.analysis.regions import Region, period_spanned_axes, without_faces_along
 from tdem.io.packing import Packing
 
 
-def solid_volume_inside(packing: Packing, region: Region) -> np.ndarray:
+def _sphere_volume_inside(position: np.ndarray, radius: np.ndarray, region: Region) -> np.ndarray:
     """Volume (m³) of each sphere inside the region; spheres far from the boundary count whole."""
-    whole = 4.0 / 3.0 * np.pi * packing.radius**3
-    depth = region.distance_to_boundary(packing.position)
-    inside = depth >= packing.radius
-    outside = depth <= -packing.radius  # conservative: the centre is ≥ r outside every face
+    whole = 4.0 / 3.0 * np.pi * radius**3
+    depth = region.distance_to_boundary(position)
+    inside = depth >= radius
+    outside = depth <= -radius  # conservative: the centre is ≥ r outside every face
     volume = np.where(inside, whole, 0.0)
     cut = ~inside & ~outside
     if cut.any():
-        volume[cut] = region.sphere_volume_inside(packing.position[cut], packing.radius[cut])
+        volume[cut] = region.sphere_volume_inside(position[cut], radius[cut])
     return volume
+
+
+def solid_volume_inside(packing: Packing, region: Region) -> np.ndarray:
+    """Volume (m³) of each sphere inside the region; spheres far from the boundary count whole.
+
+    In a periodic domain a sphere's part reaching across a periodic face counts where it lies, at
+    the far side of the period. Along a periodic axis the region covers whole it has no faces,
+    and every sphere is whole along it; along one it covers in part, a sphere's image's part
+    inside the region is added to its own."""
+    if packing.periodic is None:
+        return _sphere_volume_inside(packing.position, packing.radius, region)
+    spanned = period_spanned_axes(region, packing.periodic)
+    faced = without_faces_along(region, spanned, 2.0 * float(packing.radius.max(initial=0.0)))
+    cut_axes = tuple(axis for axis in packing.periodic.axes if axis not in spanned)
+    position, radius, original = periodic_images(packing.position, packing.radius, packing.periodic, cut_axes)
+    return np.bincount(original, weights=_sphere_volume_inside(position, radius, faced), minlength=packing.n)
 
 
 def packing_density(packing: Packing, region: Region) -> float:

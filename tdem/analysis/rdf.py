@@ -13,14 +13,23 @@ formula falls below 1 as r grows. ``edge_correction``:
 - ``"guard"``: only references farther than r_max from every face of the region (f_i = 1).
 - ``"none"``: the thesis formula as printed, every reference, no correction.
 Only centres inside the region count, as references and as neighbours.
+
+In a periodic domain, along each periodic axis the region covers whole (the default control
+region does), distances are those of the nearest images and the region has no faces there: a
+shell leaving through one face re-enters through the other, so it needs no correction along that
+axis (with all three axes periodic none at all: the normalisation is the whole box's volume).
+There the range is at most half the shortest such period, beyond which the nearest image no
+longer holds every neighbour within r. Along a periodic axis the region does not cover, it is a
+bounded region like any other.
 """
 from __future__ import annotations
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from tdem.analysis.regions import Region
-from tdem.io.packing import Packing
+from tdem.analysis.periodic import tree_frame
+from tdem.analysis.regions import Region, period_spanned_axes, without_faces_along
+from tdem.io.packing import Packing, PeriodicBox
 
 THESIS_BIN_WIDTH_DIAMETERS = 0.02  # thesis 3.2.1: "Δr was set to 0.02" (of a diameter)
 RDF_RANGE_DIAMETERS = 5.0
@@ -51,8 +60,10 @@ def _summed_shell_fraction(region: Region, refs: np.ndarray, radii: np.ndarray) 
 
 def radial_distribution(ref_positions: np.ndarray, nbr_positions: np.ndarray, region: Region,
                         bin_width_m: float, r_max_m: float, edge_correction: str = "shell",
-                        same_set: bool = False) -> dict:
-    """g(r) of neighbours around references, both given as centres (m) and filtered to the region.
+                        same_set: bool = False, periodic: PeriodicBox | None = None) -> dict:
+    """g(r) of neighbours around references, both given as centres (m) and filtered to the region;
+    ``periodic``: the domain's periodic sides (the region open along those it covers whole, the
+    range cut to half the shortest of their periods).
 
     Returns {"r_m": bin centres, "g": values, "n_references": ..., "edge_correction": ...}.
     """
@@ -60,8 +71,12 @@ def radial_distribution(ref_positions: np.ndarray, nbr_positions: np.ndarray, re
         raise ValueError(f"edge_correction must be one of {EDGE_CORRECTIONS}, got {edge_correction!r}")
     refs = ref_positions[region.contains(ref_positions)]
     nbrs = nbr_positions[region.contains(nbr_positions)]
+    open_axes = period_spanned_axes(region, periodic)
+    if open_axes:
+        r_max_m = min(r_max_m, 0.5 * float(min(periodic.period[axis] for axis in open_axes)))
+    boundary = without_faces_along(region, open_axes, r_max_m)  # its faces: the ones a shell can meet
     if edge_correction == "guard":
-        refs = refs[region.distance_to_boundary(refs) >= r_max_m]
+        refs = refs[boundary.distance_to_boundary(refs) >= r_max_m]
     n_bins = int(round(r_max_m / bin_width_m))
     edges = bin_width_m * np.arange(n_bins + 1)
     centres = 0.5 * (edges[:-1] + edges[1:])
@@ -71,13 +86,16 @@ def radial_distribution(ref_positions: np.ndarray, nbr_positions: np.ndarray, re
     if len(refs) == 0 or len(nbrs) == 0:
         return result
     # pairs per bin (edges[k-1], edges[k]]; entry 0 (distance 0: a particle with itself) is dropped
-    dn = cKDTree(refs).count_neighbors(cKDTree(nbrs), edges, cumulative=False)[1:].astype(float)
+    frame = tree_frame(np.concatenate([refs, nbrs]), periodic, r_max_m, open_axes)
+    dn = (cKDTree(frame.coordinates(refs), boxsize=frame.boxsize)
+          .count_neighbors(cKDTree(frame.coordinates(nbrs), boxsize=frame.boxsize), edges, cumulative=False)[1:]
+          .astype(float))
     shell_volume = 4.0 / 3.0 * np.pi * (edges[1:] ** 3 - edges[:-1] ** 3)
     n_nbr = len(nbrs) - (1 if same_set else 0)  # a reference is not its own neighbour
     density = n_nbr / region.volume
     if edge_correction == "shell":
         coarse = np.linspace(0.0, r_max_m, _COARSE_RADII + 1)[1:]
-        summed = _summed_shell_fraction(region, refs, coarse)
+        summed = _summed_shell_fraction(boundary, refs, coarse)
         reference_weight = np.interp(centres, np.concatenate([[0.0], coarse]),
                                      np.concatenate([[len(refs)], summed]))
     else:
@@ -126,7 +144,8 @@ def rdf_peaks(r_m, g, diameter_m: float) -> dict:
 def type_rdfs(packing: Packing, region: Region, bin_width_diameters: float = THESIS_BIN_WIDTH_DIAMETERS,
               range_diameters: float = RDF_RANGE_DIAMETERS, edge_correction: str = "shell",
               pairs: bool = True) -> dict:
-    """g(r) for each type ("large") and each ordered type pair ("large-small"), with peaks.
+    """g(r) for each type ("large") and each ordered type pair ("large-small"), with peaks; in the
+    packing's periodic domain, if it has one.
 
     Lengths scale with d: the type's mean diameter, or the contact distance r_A + r_B for a pair.
     """
@@ -138,7 +157,7 @@ def type_rdfs(packing: Packing, region: Region, bin_width_diameters: float = THE
         d = mean_radius[a] + mean_radius[b]
         res = radial_distribution(packing.position[packing.mask_of(a)], packing.position[packing.mask_of(b)],
                                   region, bin_width_diameters * d, range_diameters * d, edge_correction,
-                                  same_set=(a == b))
+                                  same_set=(a == b), periodic=packing.periodic)
         res["diameter_m"] = d
         res["peaks"] = rdf_peaks(res["r_m"], res["g"], d)
         out[a if a == b else f"{a}-{b}"] = res

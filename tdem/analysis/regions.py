@@ -1,5 +1,5 @@
 """Control regions (an axis-aligned box or a vertical cylinder), the bed surface, and the default
-region of each thesis scene. Lengths in m, volumes in m³.
+region of each thesis scene; regions along the periodic sides of a domain. Lengths in m, volumes in m³.
 """
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tdem.analysis import intersections as cut
-from tdem.io.packing import Packing
+from tdem.io.packing import AXIS_NAMES, Packing, PeriodicBox
 
 # The thesis scenes' containers as shipped, for a run folder that holds no container wall (a run
 # holding one is measured on it: see scene_container). Binary Models A–F (shared/spec/models.md,
@@ -31,6 +31,9 @@ SURFACE_COLUMN_DIAMETERS = 2.0
 # edge or corner of the region: its fraction inside to 2e-4 (8 nodes: 4e-4, 24: 4e-5; largest
 # error over 2000 shells at a box corner against 64 nodes).
 SHELL_FRACTION_NODES = 12
+# A region covers a whole period along an axis when its faces lie within this fraction of the
+# period of the domain's periodic faces (round-off of lengths read from decimal files).
+PERIOD_SPAN_TOLERANCE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -113,6 +116,53 @@ class CylinderRegion:
 Region = BoxRegion | CylinderRegion
 
 
+def period_spanned_axes(region: Region, periodic: PeriodicBox | None) -> tuple[int, ...]:
+    """The periodic axes along which ``region`` covers the whole period: there it has no faces, for
+    what leaves through one face re-enters through the other (a box along x, y or z; a cylinder
+    along z)."""
+    if periodic is None:
+        return ()
+    if isinstance(region, BoxRegion):
+        lo, hi = np.asarray(region.lo, float), np.asarray(region.hi, float)
+    else:
+        lo, hi = np.array([np.inf, np.inf, region.z0]), np.array([-np.inf, -np.inf, region.z1])
+    slack = PERIOD_SPAN_TOLERANCE * periodic.period
+    return tuple(axis for axis in periodic.axes
+                 if lo[axis] <= periodic.lo[axis] + slack[axis] and hi[axis] >= periodic.hi[axis] - slack[axis])
+
+
+def without_faces_along(region: Region, axes: tuple[int, ...], margin_m: float) -> Region:
+    """``region`` with its faces along ``axes`` moved ``margin_m`` (m) outwards: out of reach of
+    anything within ``margin_m`` of the region, so that shells and cells there meet no face (its
+    volume is no longer the region's: use it for boundary distances, not for densities)."""
+    if not axes:
+        return region
+    if isinstance(region, CylinderRegion):
+        if set(axes) - {2}:
+            raise ValueError(f"a cylinder region has no faces along {', '.join(AXIS_NAMES[a] for a in axes if a != 2)}"
+                             " to open: it cannot cover a period across its axis")
+        return region.with_z(region.z0 - margin_m, region.z1 + margin_m)
+    lo, hi = np.array(region.lo, float), np.array(region.hi, float)
+    for axis in axes:
+        lo[axis] -= margin_m
+        hi[axis] += margin_m
+    return BoxRegion(tuple(map(float, lo)), tuple(map(float, hi)))
+
+
+def clipped_to_period(region: Region, periodic: PeriodicBox | None) -> Region:
+    """``region`` spanning exactly one period along each periodic axis of the domain (a box along
+    x, y, z; a cylinder along z; a cylinder is left as it is across its axis, where no wall of a
+    periodic domain can cross a face): the region a packing's whole periodic extent fills."""
+    if periodic is None:
+        return region
+    if isinstance(region, CylinderRegion):
+        return region.with_z(float(periodic.lo[2]), float(periodic.hi[2])) if 2 in periodic.axes else region
+    lo, hi = np.array(region.lo, float), np.array(region.hi, float)
+    for axis in periodic.axes:
+        lo[axis], hi[axis] = periodic.lo[axis], periodic.hi[axis]
+    return BoxRegion(tuple(map(float, lo)), tuple(map(float, hi)))
+
+
 def bed_surface_height(packing: Packing, column_m: float | None = None) -> float:
     """Height (m) of the bed surface: the median, over square xy columns of side ``column_m``
     (default 2 × the largest diameter), of the highest particle top (z + r) in each column.
@@ -178,7 +228,8 @@ def default_control_region(case_name: str, packing: Packing,
       the bed surface less 2 largest diameters.
 
     ``container``: the thesis scene's container interior (:func:`scene_container`; the shipped
-    one if not given).
+    one if not given). Along a periodic side of the domain the region spans the whole period
+    (:func:`clipped_to_period`).
     """
     d_max = 2.0 * float(packing.radius.max())
     surface = bed_surface_height(packing)
@@ -200,4 +251,7 @@ def default_control_region(case_name: str, packing: Packing,
         region = extent.with_z(extent.lo[2], top)
         why = (f"box spanned by the particles, from the lowest particle bottom to the bed surface "
                f"({surface:.4g} m) less {BED_SURFACE_MARGIN_DIAMETERS:g} largest diameters")
+    if packing.periodic is not None:
+        region = clipped_to_period(region, packing.periodic)
+        why += f"; along the periodic {', '.join(packing.periodic.axis_names)}: the whole period"
     return region, why

@@ -16,6 +16,12 @@ hold every centre; centres outside the domain's walls or below its floor (partic
 ramp, say) get no cell and count as excluded.
 boundary = "clip" (box domains holding every centre): every cell is clipped to the box and used, so
 the cells fill the box exactly.
+
+In a periodic domain the container is periodic along the domain's periodic axes (Voro++'s
+periodic container, pyvoro2's ``OrthorhombicCell``), one period long there whatever the
+tessellation domain's extent: the cells fill the period, a cell reaching across a periodic face
+is closed by its neighbours' images, and neither the faces nor the vertices beyond them make a
+cell a boundary cell. Along the other axes the container is the domain's, as above.
 """
 from __future__ import annotations
 
@@ -25,8 +31,8 @@ from itertools import chain
 import numpy as np
 import pyvoro2
 
-from tdem.analysis.regions import BoxRegion, Region
-from tdem.io.packing import Packing
+from tdem.analysis.regions import BoxRegion, Region, without_faces_along
+from tdem.io.packing import Packing, PeriodicBox
 
 BOUNDARY_MODES = ("exclude", "clip")
 # "exclude": the container's top is raised to this many largest diameters above the highest centre,
@@ -59,27 +65,38 @@ def _domain_bounds(domain: Region) -> tuple[np.ndarray, np.ndarray]:
             np.array([ax + domain.radius, ay + domain.radius, domain.z1]))
 
 
-def _container(position: np.ndarray, radius: np.ndarray, domain: Region, boundary: str):
-    """Voro++'s box container (lo, hi in m) and the mask of centres inside it (the generators)."""
+def _container(position: np.ndarray, radius: np.ndarray, domain: Region, boundary: str,
+               periodic: PeriodicBox | None = None):
+    """Voro++'s box container (lo, hi in m; one period along each periodic axis), the container's
+    periodic flags per axis and the mask of centres inside it (the generators; along a periodic
+    axis every centre is, Voro++ wrapping it into the period)."""
     lo, hi = _domain_bounds(domain)
+    flags = np.zeros(3, dtype=bool)
+    if periodic is not None:
+        flags[list(periodic.axes)] = True
+        lo, hi = np.where(flags, periodic.lo, lo), np.where(flags, periodic.hi, hi)
+
+    def inside_container(lo, hi):
+        return np.all(((position >= lo) & (position < hi)) | flags, axis=1)
+
     if boundary == "clip":
-        inside = np.all((position >= lo) & (position < hi), axis=1)
+        inside = inside_container(lo, hi)
         if not inside.all():
             raise ValueError(f"boundary='clip': {int((~inside).sum())} sphere centres lie outside the "
                              f"tessellation domain ({domain.describe()}); give a domain holding every "
                              "particle or use boundary='exclude'")
-        return lo, hi, inside
+        return lo, hi, flags, inside
     hi = hi.copy()
-    if len(position):
+    if len(position) and not flags[2]:
         headroom = CONTAINER_HEADROOM_DIAMETERS * 2.0 * float(radius.max())
         hi[2] = max(hi[2], float(position[:, 2].max()) + headroom)
-    inside = np.all((position >= lo) & (position < hi), axis=1)
-    return lo, hi, inside
+    return lo, hi, flags, inside_container(lo, hi)
 
 
 def radical_cells(position: np.ndarray, radius: np.ndarray, domain: Region,
-                  boundary: str = "exclude") -> RadicalCells:
-    """Radical cell volumes (m³) of spheres (centres (N,3), radii (N,), m) in ``domain``."""
+                  boundary: str = "exclude", periodic: PeriodicBox | None = None) -> RadicalCells:
+    """Radical cell volumes (m³) of spheres (centres (N,3), radii (N,), m) in ``domain``, periodic
+    along ``periodic``'s axes (a period must exceed the cells' reach, a few diameters)."""
     if boundary not in BOUNDARY_MODES:
         raise ValueError(f"boundary must be one of {BOUNDARY_MODES}, got {boundary!r}")
     if boundary == "clip" and not isinstance(domain, BoxRegion):
@@ -89,12 +106,15 @@ def radical_cells(position: np.ndarray, radius: np.ndarray, domain: Region,
     n = len(radius)
     volume = np.full(n, np.nan)
     interior = np.zeros(n, dtype=bool)
-    lo, hi, generator = _container(position, radius, domain, boundary)
+    lo, hi, flags, generator = _container(position, radius, domain, boundary, periodic)
     index = np.nonzero(generator)[0]
     if len(index) == 0:
         return RadicalCells(volume, interior, interior.copy(), boundary)
     unit = 2.0 * float(radius.max()) if radius.max() > 0 else float(np.max(hi - lo))
-    cells = pyvoro2.compute((position[index] - lo) / unit, domain=pyvoro2.Box(tuple(zip(np.zeros(3), (hi - lo) / unit))),
+    bounds = tuple(zip(np.zeros(3), (hi - lo) / unit))
+    container = (pyvoro2.OrthorhombicCell(bounds, periodic=tuple(map(bool, flags))) if flags.any()
+                 else pyvoro2.Box(bounds))
+    cells = pyvoro2.compute((position[index] - lo) / unit, domain=container,
                             mode="power", radii=radius[index] / unit, return_vertices=True,
                             return_faces=True, return_adjacency=False, include_empty=True, output="cells")
     local = index[np.array([cell["id"] for cell in cells], dtype=np.int64)]
@@ -104,7 +124,9 @@ def radical_cells(position: np.ndarray, radius: np.ndarray, domain: Region,
     flat = list(chain.from_iterable(cell["vertices"] for cell in cells))
     vertices = np.asarray(flat, float).reshape(-1, 3) * unit + lo
     tolerance = VERTEX_TOLERANCE_FRACTION * float(np.max(hi - lo))
-    outside = domain.distance_to_boundary(vertices) < -tolerance
+    # along a periodic axis a cell reaching past the period is no boundary cell: no face there
+    faced = without_faces_along(domain, tuple(np.nonzero(flags)[0]), float(np.max(hi - lo)))
+    outside = faced.distance_to_boundary(vertices) < -tolerance
     vertices_inside = np.bincount(np.repeat(np.arange(len(cells)), n_vertices), weights=outside,
                                   minlength=len(cells)) == 0
     interior[local] = off_container & vertices_inside & (n_vertices > 0)
@@ -126,12 +148,13 @@ def cell_volume_histogram(volume: np.ndarray, bins: int = CELL_VOLUME_BINS) -> d
 
 
 def local_packing_density(packing: Packing, domain: Region, boundary: str = "exclude") -> dict:
-    """Per particle φ_i = V_sphere,i / V_cell,i; means over included cells, per type and for all.
+    """Per particle φ_i = V_sphere,i / V_cell,i; means over included cells, per type and for all
+    (in the packing's periodic domain, if it has one).
 
     Also the aggregate Σ V_sphere / Σ V_cell per type, the mean cell volume (m³) and each type's
     cell-volume histogram.
     """
-    cells = radical_cells(packing.position, packing.radius, domain, boundary)
+    cells = radical_cells(packing.position, packing.radius, domain, boundary, packing.periodic)
     sphere_volume = 4.0 / 3.0 * np.pi * packing.radius**3
     with np.errstate(invalid="ignore", divide="ignore"):
         phi = sphere_volume / cells.volume

@@ -1,5 +1,6 @@
 """The final packing of a run folder as analysis and rendering read it: ``run.h5``'s ``/final`` (or a
-snapshot), its types, walls and case (layout: shared/spec/interfaces.md), as plain NumPy objects.
+snapshot), its types, walls and case (layout: shared/spec/interfaces.md), as plain NumPy objects,
+with the case's periodic sides (``[simulation] periodic``) and each type's size distribution.
 
 Everything is in SI units: positions and radii in m, densities in kg/m³.
 """
@@ -13,27 +14,71 @@ import h5py
 import numpy as np
 
 from tdem.case import CaseError, load_case, resolved_toml
+from tdem.case.sizes import SizeDistribution, size_distribution
 from tdem.io.run_folder import RunFile, read_toml
+from tdem.scene.insertion import PeriodicImages
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
 
+AXIS_NAMES = "xyz"
+
+
+@dataclass(frozen=True)
+class PeriodicBox:
+    """The periodic sides of a run's domain: the box ``lo``–``hi`` (m, the case's
+    ``[simulation].domain_min``/``domain_max``) repeats along ``axes`` (0, 1, 2 for x, y, z), with
+    period hi − lo (m) along each; along the other axes it is an ordinary bounded box. Positions
+    along a periodic axis are stored wrapped into [lo, hi], and two spheres interact through
+    their nearest images (the minimum image, exact while every period exceeds twice the widest
+    contact distance)."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    axes: tuple[int, ...]
+
+    @property
+    def period(self) -> np.ndarray:
+        """The box's extent hi − lo along x, y, z (m): the period along each periodic axis."""
+        return np.subtract(self.hi, self.lo)
+
+    @property
+    def axis_names(self) -> tuple[str, ...]:
+        return tuple(AXIS_NAMES[axis] for axis in self.axes)
+
+    def minimum_image(self, separation: np.ndarray) -> np.ndarray:
+        """Separations (…, 3) in m, each periodic component moved by whole periods into
+        [−L/2, L/2]: the separation of the nearest images (the insertion's rule,
+        :class:`tdem.scene.insertion.PeriodicImages`)."""
+        return PeriodicImages(self.lo, self.hi, self.axes).separation(np.asarray(separation, dtype=float))
+
+    def describe(self) -> str:
+        return ", ".join(f"{AXIS_NAMES[axis]} (period {self.period[axis]:.4g} m from {self.lo[axis]:.4g} m)"
+                         for axis in self.axes)
+
 
 @dataclass(frozen=True)
 class Packing:
-    """The state of a packing: sphere centres (N, 3) in m, radii (N,) in m, type ids (N,)."""
+    """The state of a packing: sphere centres (N, 3) in m, radii (N,) in m, type ids (N,), and the
+    periodic sides of its domain (``None``: none, the packing is bounded every way)."""
 
     position: np.ndarray
     radius: np.ndarray
     type_id: np.ndarray
     type_names: tuple[str, ...]
     type_diameter: np.ndarray  # (T,) nominal diameter of each type, m
+    periodic: PeriodicBox | None = None
 
     @property
     def n(self) -> int:
         return int(self.radius.shape[0])
+
+    @property
+    def periodic_axes(self) -> tuple[int, ...]:
+        """The axes (0, 1, 2 for x, y, z) along which the packing repeats; () when bounded."""
+        return self.periodic.axes if self.periodic is not None else ()
 
     def mask_of(self, type_name: str) -> np.ndarray:
         return self.type_id == self.type_names.index(type_name)
@@ -64,7 +109,8 @@ class StoredMesh:
 
 @dataclass(frozen=True)
 class StoredRun:
-    """What analysis needs from a run folder: the final packing, the case and its walls."""
+    """What analysis needs from a run folder: the final packing, the case and its walls, and each
+    particle type's size distribution by type name (``type_sizes``; empty when the case names none)."""
 
     run_dir: Path
     case_name: str
@@ -74,17 +120,43 @@ class StoredRun:
     mesh_walls: tuple[StoredMesh, ...] = ()
     time_s: float | None = None
     type_density: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    type_sizes: dict[str, SizeDistribution] = field(default_factory=dict)
 
 
-def read_packing(group: h5py.Group, type_names, type_diameter) -> Packing:
-    """Read one snapshot-like group (``/final`` or ``/snapshots/NNNNNN``)."""
+def read_packing(group: h5py.Group, type_names, type_diameter, periodic: PeriodicBox | None = None) -> Packing:
+    """Read one snapshot-like group (``/final`` or ``/snapshots/NNNNNN``); ``periodic``: the
+    domain's periodic sides (:func:`periodic_box_from_case`)."""
     return Packing(
         position=np.asarray(group["position"][...], dtype=float).reshape(-1, 3),
         radius=np.asarray(group["radius"][...], dtype=float).reshape(-1),
         type_id=np.asarray(group["type"][...], dtype=np.int64).reshape(-1),
         type_names=tuple(type_names),
         type_diameter=np.asarray(type_diameter, dtype=float),
+        periodic=periodic,
     )
+
+
+def periodic_box_from_case(case: dict) -> PeriodicBox | None:
+    """The periodic sides of a resolved case (``[simulation] periodic``, the axes' names, and the
+    domain box ``domain_min``–``domain_max`` in m); ``None`` when it has none (a case written
+    before periodic sides existed has none)."""
+    simulation = case.get("simulation", {}) or {}
+    names = simulation.get("periodic") or []
+    if not names:
+        return None
+    return PeriodicBox(lo=np.asarray(simulation["domain_min"], dtype=float),
+                       hi=np.asarray(simulation["domain_max"], dtype=float),
+                       axes=tuple(sorted(AXIS_NAMES.index(name) for name in names)))
+
+
+def type_sizes_from_case(case: dict) -> dict[str, SizeDistribution]:
+    """Each ``[[particle_type]]``'s diameters (one, or a distribution) by type name, read from the
+    resolved case's ``diameter`` (a number in m, or the distribution's table)."""
+    sizes = {}
+    for index, entry in enumerate(case.get("particle_type", []) or []):
+        if "name" in entry and "diameter" in entry:
+            sizes[entry["name"]] = size_distribution("case", f"particle_type[{index}].diameter", entry["diameter"])
+    return sizes
 
 
 def plane_walls_from_case(case: dict) -> tuple[StoredPlane, ...]:
@@ -126,17 +198,18 @@ def read_case_resolved(run_dir: str | Path) -> dict:
 
 
 def read_run(run_dir: str | Path, snapshot: str = "final") -> StoredRun:
-    """Read ``RUN_DIR/run.h5``: the ``/final`` group (or ``/snapshots/<snapshot>``), types, walls, case."""
+    """Read ``RUN_DIR/run.h5``: the ``/final`` group (or ``/snapshots/<snapshot>``), types, walls, case,
+    the domain's periodic sides and the types' size distributions."""
     with RunFile(run_dir) as run:
         type_names, type_diameter = run.type_names(), run.type_diameters()
         type_density = run.type_densities()
         group = run.group(snapshot)
-        packing = read_packing(group, type_names, type_diameter)
         time_s = float(group.attrs["time"]) if "time" in group.attrs else None
         case_text = run.case_toml()
         case = tomllib.loads(case_text) if case_text.strip() else {}
         case_name = run.case_name(case.get("name", run.run_dir.name))
+        packing = read_packing(group, type_names, type_diameter, periodic_box_from_case(case))
         meshes = [StoredMesh(name=name, vertices=vertices, faces=faces) for name, (vertices, faces) in run.walls().items()]
     return StoredRun(run_dir=run.run_dir, case_name=case_name, case=case, packing=packing,
                plane_walls=plane_walls_from_case(case), mesh_walls=tuple(meshes),
-               time_s=time_s, type_density=type_density)
+               time_s=time_s, type_density=type_density, type_sizes=type_sizes_from_case(case))
