@@ -6,6 +6,8 @@ from pathlib import Path
 import matplotlib
 import matplotlib.pyplot as plt  # noqa: E402
 
+from tdem.analysis.size_classes import MM_PER_M
+
 matplotlib.use("Agg")
 
 
@@ -88,6 +90,30 @@ def plot_cell_volume_histograms(analysis: dict, out_dir: Path) -> Path | None:
     return _save(fig, out_dir / "cell_volume_histogram.png")
 
 
+def plot_size_distribution(analysis: dict, out_dir: Path) -> Path | None:
+    """One panel per type with a size distribution: its sieve curve (% passing by mass against
+    diameter, mm) as settled beside the one its distribution asks for."""
+    curves = analysis.get("size_distribution") or {}
+    if not curves:
+        return None
+    fig, axes = plt.subplots(1, len(curves), figsize=(4.5 * len(curves) + 1, 3.6), squeeze=False)
+    for ax, (name, curve) in zip(axes[0], curves.items()):
+        # from 0 % at the smallest diameter, so that the first step shows
+        d_mm = [curve["diameter_m"][0] * MM_PER_M, *[d * MM_PER_M for d in curve["diameter_m"]]]
+        steps = "steps-post" if curve["distribution"]["distribution"] == "discrete" else "default"
+        ax.plot(d_mm, [0.0, *[100.0 * f for f in curve["passing_by_mass"]["asked"]]], ds=steps, color="0.3",
+                ls="--", label=f"asked ({curve['distribution']['distribution']}, by {curve['distribution']['by']})")
+        ax.plot(d_mm, [0.0, *[100.0 * f for f in curve["passing_by_mass"]["settled"]]], ds="steps-post",
+                color="C0", label=f"settled ({curve['n_particles']} particles)")
+        ax.set_xlabel("diameter (mm)")
+        ax.set_title(f"{name}: largest difference {100.0 * curve['max_passing_difference']:.2g} %")
+        ax.set_ylim(0.0, 100.0)
+        ax.legend(fontsize=8)
+    axes[0][0].set_ylabel("passing by mass (%)")
+    fig.suptitle("Size distribution (sieve curve)")
+    return _save(fig, out_dir / "size_distribution.png")
+
+
 def plot_comparison(comparison: dict, out_dir: Path) -> list[Path]:
     """One figure per quantity of a :func:`.compare.build_comparison`: our mean ± standard deviation
     of each group against its disruptor complexity (mm), the least-squares line through the runs,
@@ -138,5 +164,6 @@ def write_plots(analysis: dict, run_dir: Path) -> list[Path]:
     out_dir = Path(run_dir) / "plots"
     out_dir.mkdir(exist_ok=True)
     paths = [*plot_rdfs(analysis, out_dir), plot_cn_histograms(analysis, out_dir),
-             plot_vertical_profiles(analysis, out_dir), plot_cell_volume_histograms(analysis, out_dir)]
+             plot_vertical_profiles(analysis, out_dir), plot_cell_volume_histograms(analysis, out_dir),
+             plot_size_distribution(analysis, out_dir)]
     return [p for p in paths if p is not None]

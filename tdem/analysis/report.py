@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from tdem.analysis.plots import write_plots
+from tdem.analysis.size_classes import MM_PER_M
 from tdem.analysis.thesis import load_thesis_tables, thesis_rows
 
 
@@ -26,6 +27,11 @@ def markdown_table(header: list[str], rows: list[list]) -> str:
     return "\n".join(lines)
 
 
+def partial_cn_table(coord: dict, names: list[str]) -> str:
+    """The partial CN "A-B" of ``coord`` (a coordination dict) as a table, A down and B across."""
+    return markdown_table(["A \\ B", *names], [[a, *[coord.get(f"{a}-{b}") for b in names]] for a in names])
+
+
 def render_report(analysis: dict, plot_names: list[str], thesis_tables: dict | None) -> str:
     names = [k for k in analysis["n_particles"] if k != "all"]
     coord = analysis["coordination"]
@@ -41,6 +47,11 @@ def render_report(analysis: dict, plot_names: list[str], thesis_tables: dict | N
                    "rotation)." if analysis["history_rotation"] == "rescale" else
                    "(the spring is only projected onto the contact plane, as in LIGGGHTS 3.8: it "
                    "shrinks as the plane turns)."), ""]
+    periodic = analysis.get("periodic")
+    if periodic:
+        out += [f"Periodic along {', '.join(periodic['axes'])} (periods "
+                f"{', '.join(f'{length:.4g}' for length in periodic['period_m'])} m): contacts and the RDF by the "
+                "nearest images, densities and radical cells across the periodic faces.", ""]
     out += ["## Particles", markdown_table(["type", "count", "diameter (m)", "mean z (m)"],
             [[n, analysis["n_particles"][n], analysis["type_diameter_m"].get(n),
               analysis["mean_vertical_position_m"].get(n)] for n in names]
@@ -56,7 +67,7 @@ def render_report(analysis: dict, plot_names: list[str], thesis_tables: dict | N
             f"Contact when centre distance ≤ (r_i + r_j)(1 + {coord['contact_tolerance']:g}); wall contacts {walls}.",
             "", markdown_table(["", "mean CN"], [[k, coord[k]] for k in ["all", *names]]), "",
             "Partial CN `A-B` = mean number of B-contacts per A-particle:", "",
-            markdown_table(["A \\ B", *names], [[a, *[coord.get(f"{a}-{b}") for b in names]] for a in names]), "",
+            partial_cn_table(coord, names), "",
             f"Wall contacts: {analysis['wall_contacts']['total']} in all "
             f"({', '.join(f'{k}: {v}' for k, v in analysis['wall_contacts']['per_wall'].items()) or 'no walls'}).", ""]
     pd = analysis["packing_density"]
@@ -84,6 +95,7 @@ def render_report(analysis: dict, plot_names: list[str], thesis_tables: dict | N
                            [[k, v["peaks"]["first_peak_m"], v["peaks"]["split_second_peak"],
                              v["peaks"]["sqrt3_peak_m"], v["peaks"]["two_d_peak_m"]]
                             for k, v in {**analysis["rdf"], **analysis.get("rdf_pairs", {})}.items()]), ""]
+    out += size_class_sections(analysis)
     if thesis_tables is not None:
         rows = thesis_rows(analysis["case_name"], analysis, thesis_tables)
         if rows:
@@ -91,6 +103,35 @@ def render_report(analysis: dict, plot_names: list[str], thesis_tables: dict | N
                                                            [list(r) for r in rows]), ""]
     out += ["## Plots", *[f"![{p}](plots/{p})" for p in plot_names], ""]
     return "\n".join(out)
+
+
+def size_class_sections(analysis: dict) -> list[str]:
+    """The report's sections on size classes and on the size distribution settled against the one
+    asked (none for a run whose types have one diameter each)."""
+    classes = analysis.get("size_classes")
+    if not classes:
+        return []
+    coord = classes["coordination"]
+    names = [c["name"] for c in classes["classes"] if c["count"]]
+    out = ["## Size classes",
+           f"Particles grouped by diameter ({classes['method']}); each class's quantities as a type's above.", "",
+           markdown_table(["class", "count", "mean CN", "mean z (m)", "Lacey index", "RDF first peak (m)"],
+                          [[n, next(c["count"] for c in classes["classes"] if c["name"] == n), coord.get(n),
+                            classes["mean_vertical_position_m"].get(n), classes["lacey"][n]["index"],
+                            classes["rdf"][n]["peaks"]["first_peak_m"]] for n in names]), "",
+           "Partial CN between size classes (mean number of B-class contacts per A-class particle):", "",
+           partial_cn_table(coord, names), ""]
+    curves = analysis.get("size_distribution") or {}
+    if curves:
+        out += ["## Size distribution",
+                "Settled against asked, by mass (sieve curve: plots/size_distribution.png):", "",
+                markdown_table(["type", "distribution", "d10 settled / asked (mm)", "d50 settled / asked (mm)",
+                                "d90 settled / asked (mm)", "largest passing difference"],
+                               [[name, f"{c['distribution']['distribution']} by {c['distribution']['by']}",
+                                 *[f"{c[key]['settled'] * MM_PER_M:.3f} / {c[key]['asked'] * MM_PER_M:.3f}"
+                                   for key in ("d10_m", "d50_m", "d90_m")], c["max_passing_difference"]]
+                                for name, c in curves.items()]), ""]
+    return out
 
 
 def write_report(run_dir: Path, analysis: dict, thesis_tables=None, plots: bool = True) -> Path:
