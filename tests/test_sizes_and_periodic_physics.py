@@ -225,3 +225,40 @@ def test_what_would_cross_a_periodic_face_is_refused_naming_it(change, key, reas
         Simulation(parse_case(raw, source="periodic.toml"))
     assert str(error.value).startswith(f"periodic.toml: {key}")
     assert reason in str(error.value)
+
+
+def _brute_force_pairs(position, radius, skin, period=None):
+    """Every ordered pair within r_i + r_j + skin (m), by the minimum image along the axes where
+    ``period`` (m) is given (nan elsewhere)."""
+    offsets = position[:, None, :] - position[None, :, :]
+    if period is not None:
+        periodic = ~np.isnan(period)
+        offsets[..., periodic] -= period[periodic] * np.round(offsets[..., periodic] / period[periodic])
+    separation = np.linalg.norm(offsets, axis=2)
+    i, j = np.nonzero((separation < radius[:, None] + radius[None, :] + skin) & ~np.eye(len(position), dtype=bool))
+    return set(zip(i.tolist(), j.tolist()))
+
+
+@pytest.mark.parametrize("periodic", [[], ["x", "y"]], ids=["walls", "periodic x-y"])
+def test_the_size_level_grids_list_exactly_the_pairs_brute_force_finds(periodic):
+    """Binary spheres of size ratio 10 (1 and 10 mm, half the mass each), binned into size
+    levels of their own (a small sphere looks through cells of its size): the list holds exactly
+    the pairs within r_i + r_j + skin, also across periodic faces, while the gas moves."""
+    raw = _base([0.06, 0.06, 0.06], gravity=[0.0, 0.0, 0.0], periodic=periodic, seed=2)
+    raw["particle_type"] = [{"name": "grain", "material": "glass", "diameter": {
+        "distribution": "discrete", "diameters": [0.001, 0.01], "fractions": [0.5, 0.5], "by": "mass"}}]
+    raw["insertion"] = [{"particle_type": "grain", "region": {"box_min": [0.0, 0.0, 0.0], "box_max": [0.06, 0.06, 0.06]},
+                         "rate": 1e9, "count": 1500, "velocity": [0.3, -0.2, 0.1]}]
+    sim = Simulation(parse_case(raw, source="<size levels>"))
+    sim.advance(1)
+    levels = sim.size_levels
+    assert len(levels) >= 3 and levels[0].cell_size[0] < 0.25 * levels[-1].cell_size[0]
+    period = np.array([0.06 if axis in periodic else np.nan for axis in "xyz"])
+    for _ in range(3):
+        data = sim.particles(["position", "radius"])
+        n = sim.n_particles
+        owner, neighbour, _ = sim.neighbors.pairs_numpy(n)
+        assert set(zip(owner.tolist(), neighbour.tolist())) == _brute_force_pairs(
+            data["position"][:n], data["radius"][:n], sim.neighbors.skin, period if periodic else None)
+        sim.advance(400)
+        sim.rebuild_neighbors()

@@ -3,8 +3,9 @@ cell grid, sort them into cell order, walk each cell's neighbourhood for pairs, 
 triangle candidates, and carry the tangential histories over to the new list. The list they
 fill and its host side are :mod:`tdem.engine.neighbors`."""
 from tdem.backend.taichi_api import ti
-from tdem.engine.neighbors import (cell_coordinates, f64, in_grid, inside_domain, linear_cell, minimum_image, plane_bit,
-                                   wrapped_cell)
+from tdem.engine.scene_data import LEVEL_CELL_SIZE, LEVEL_DIMS, LEVEL_FIRST_CELL, LEVEL_RADIUS
+from tdem.engine.neighbors import (cell_coordinates, f64, home_cell, in_grid, inside_domain, level_cell_coordinates,
+                                   linear_cell, minimum_image, plane_bit, wrapped_cell)
 from tdem.engine.walls import closest_on, signed_distance
 
 
@@ -26,6 +27,7 @@ class NeighborKernels:
         self.engine = engine
         self.history_size = engine.history_size
         self.periodic = engine.forces.periodic  # compile the periodic images in
+        self.levels = engine.forces.sized  # sizes drawn per particle: a grid per size level
 
     # A rebuild on one thread in three launches (a dozen launches' Python cost, ~1 ms, was most
     # of a small scene's rebuild): sort; permute and count; write. The host reads the particles
@@ -81,7 +83,7 @@ class NeighborKernels:
         for i in range(n):
             cell = n_cells
             if inside_domain(scalars, state.position[i], self.periodic):
-                cell = linear_cell(scalars, cell_coordinates(scalars, state.position[i]))
+                cell = home_cell(scalars, state.position[i], state.radius[i], self.levels)
             rows.cell_of[i] = cell
             ti.atomic_add(rows.cell_count[cell], 1)
 
@@ -130,29 +132,29 @@ class NeighborKernels:
         skin = scalars.skin
         ti.loop_config(serialize=serial)
         for s in range(n):
-            home = cell_coordinates(scalars, position[s])
             found = 0
             below = 0
             entry = start[s]
             own_id = particle_id[s]
-            for offset in ti.grouped(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
-                cell = home + offset
-                if ti.static(self.periodic):
-                    cell = wrapped_cell(scalars, cell)
-                if in_grid(scalars, cell):
-                    c = linear_cell(scalars, cell)
-                    for t in range(rows.cell_start[c], rows.cell_start[c + 1]):
-                        cutoff = radius[s] + radius[t] + skin
-                        separation = position[t] - position[s]
-                        if ti.static(self.periodic):
-                            separation = minimum_image(scalars, separation)
-                        if t != s and separation.norm_sqr() < cutoff * cutoff:
-                            found += 1
-                            if particle_id[t] < own_id:
-                                below += 1
-                            if ti.static(write):
-                                index[entry] = t
-                                entry += 1
+            if ti.static(self.levels):
+                for level in range(scalars.n_levels):
+                    first_cell, cell_span = self._level_cells(s, level)
+                    for step in range(cell_span[0] * cell_span[1] * cell_span[2]):
+                        cell = first_cell + ti.Vector([step % cell_span[0], (step // cell_span[0]) % cell_span[1],
+                                                       step // (cell_span[0] * cell_span[1])])
+                        c = self._level_cell_number(cell, level)
+                        for t in range(rows.cell_start[c], rows.cell_start[c + 1]):
+                            found, below, entry = self._visit(s, t, own_id, found, below, entry, index, write)
+            else:
+                home = cell_coordinates(scalars, position[s])
+                for offset in ti.grouped(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
+                    cell = home + offset
+                    if ti.static(self.periodic):
+                        cell = wrapped_cell(scalars, cell)
+                    if in_grid(scalars, cell):
+                        c = linear_cell(scalars, cell)
+                        for t in range(rows.cell_start[c], rows.cell_start[c + 1]):
+                            found, below, entry = self._visit(s, t, own_id, found, below, entry, index, write)
             if ti.static(write):
                 first = start[s]
                 for k in range(first + 1, entry):  # insertion sort: rows are short
@@ -184,6 +186,67 @@ class NeighborKernels:
                 rows.lower[s] = below
                 rows.owned_count[s] = found - below
                 self.near_planes(s)
+
+    @ti.func
+    def _visit(self, s, t, own_id, found, below, entry, index: ti.template(), write: ti.template()):
+        """Count (and ``write``: list) particle t as s's neighbour if it is within
+        r_s + r_t + skin (by the minimum image in a periodic scene)."""
+        scalars, state = ti.static(self.engine.scalars, self.engine.state)
+        cutoff = state.radius[s] + state.radius[t] + scalars.skin
+        separation = state.position[t] - state.position[s]
+        if ti.static(self.periodic):
+            separation = minimum_image(scalars, separation)
+        if t != s and separation.norm_sqr() < cutoff * cutoff:
+            found += 1
+            if state.particle_id[t] < own_id:
+                below += 1
+            if ti.static(write):
+                index[entry] = t
+                entry += 1
+        return found, below, entry
+
+    @ti.func
+    def _level_cells(self, s, level):
+        """The block of size level ``level``'s cells that can hold a neighbour of particle s:
+        its first cell's coordinates (possibly off the grid along a periodic axis, where
+        :meth:`_level_cell_number` wraps them) and its extent along x, y, z, in cells. The
+        block reaches r_s + the level's largest radius + skin from s's cell (one cell in a level
+        of spheres as large as s or larger; more in a level of smaller ones)."""
+        scalars, state = ti.static(self.engine.scalars, self.engine.state)
+        home = level_cell_coordinates(scalars, state.position[s], level)
+        reach = state.radius[s] + scalars.real[LEVEL_RADIUS + level] + scalars.skin
+        first_cell = ti.Vector([0, 0, 0])
+        cell_span = ti.Vector([0, 0, 0])
+        for axis in ti.static(range(3)):
+            dims = scalars.integer[LEVEL_DIMS + 3 * level + axis]
+            cells = ti.cast(ti.ceil(reach / scalars.real[LEVEL_CELL_SIZE + 3 * level + axis]), ti.i32)
+            low, high = home[axis] - cells, home[axis] + cells
+            wraps = 0
+            if ti.static(self.periodic):
+                if scalars.periodic[axis] > 0.0:
+                    wraps = 1
+            if wraps:
+                if high - low + 1 >= dims:  # the block wraps onto itself: every cell once
+                    low, high = 0, dims - 1
+            else:
+                low, high = ti.max(low, 0), ti.min(high, dims - 1)
+            first_cell[axis] = low
+            cell_span[axis] = high - low + 1
+        return first_cell, cell_span
+
+    @ti.func
+    def _level_cell_number(self, cell, level):
+        """The cell number of coordinates ``cell`` of level ``level``, wrapped along periodic axes."""
+        scalars = ti.static(self.engine.scalars)
+        wrapped = cell
+        if ti.static(self.periodic):
+            for axis in ti.static(range(3)):
+                dims = scalars.integer[LEVEL_DIMS + 3 * level + axis]
+                if scalars.periodic[axis] > 0.0:
+                    wrapped[axis] = (wrapped[axis] % dims + dims) % dims
+        return (scalars.integer[LEVEL_FIRST_CELL + level]
+                + (wrapped[2] * scalars.integer[LEVEL_DIMS + 3 * level + 1] + wrapped[1])
+                * scalars.integer[LEVEL_DIMS + 3 * level] + wrapped[0])
 
     @ti.func
     def near_planes(self, s):
@@ -237,7 +300,7 @@ class NeighborKernels:
         skin = scalars.skin
         ti.loop_config(serialize=serial)
         for s in range(n):
-            c = linear_cell(scalars, cell_coordinates(scalars, position[s]))
+            c = home_cell(scalars, position[s], radius[s], self.levels)
             found = 0
             for entry in range(rows.cell_triangle_start[c], rows.cell_triangle_start[c + 1]):
                 t = rows.cell_triangle_index[entry]

@@ -15,10 +15,12 @@ are an engine's (:mod:`tdem.engine.pool`) and read the grid from the scene's run
 """
 import math
 from collections import namedtuple
+from dataclasses import dataclass
 
 import numpy as np
 
 from tdem.backend.taichi_api import ti
+from tdem.engine.scene_data import LEVEL_CELL_SIZE, LEVEL_DIMS, LEVEL_FIRST_CELL, LEVEL_RADIUS, MAX_SIZE_LEVELS
 from tdem.scene.build import MIN_PERIODIC_CELLS
 from tdem.engine.views import new_field, write_rows
 
@@ -115,6 +117,91 @@ def cell_grid(domain_min, domain_max, max_radius: float, skin: float, periodic_a
                              f"{MIN_PERIODIC_CELLS} neighbour cells of {cell_size:g} m (the largest diameter + skin)")
         edges[axis] = float(extent[axis] / dims[axis])
     return tuple(float(edge) for edge in edges), tuple(int(d) for d in dims)
+
+
+# Where sizes are drawn per particle, the radii are split into size levels, each this many times
+# the last one's largest radius (Ogarko & Luding 2012's hierarchical grid, LAMMPS' `neighbor
+# multi`): a level's cells are sized by its own largest sphere, so a small sphere looks through
+# cells of its own size instead of the largest sphere's.
+SIZE_LEVEL_RATIO = 2.0
+
+
+@dataclass(frozen=True)
+class SizeLevel:
+    """One grid of a hierarchical cell grid: the spheres of radius up to ``radius`` (m, and
+    above the level before's) in cells of edges ``cell_size`` (m) along x, y, z, ``dims`` cells."""
+
+    radius: float
+    cell_size: tuple
+    dims: tuple
+
+    @property
+    def n_cells(self) -> int:
+        return int(np.prod(self.dims))
+
+
+def size_levels(domain_min, domain_max, min_radius: float, max_radius: float, skin: float,
+                periodic_axes=()) -> list[SizeLevel]:
+    """The size levels for radii in [min_radius, max_radius] (m): geometric by SIZE_LEVEL_RATIO,
+    at most MAX_SIZE_LEVELS (the last takes the largest spheres), the finest dropped while the
+    grids would hold more than MAX_GRID_CELLS cells in all (their spheres go to the next level)."""
+    radii = []
+    radius = min_radius * SIZE_LEVEL_RATIO
+    while radius < max_radius and len(radii) < MAX_SIZE_LEVELS - 1:
+        radii.append(radius)
+        radius *= SIZE_LEVEL_RATIO
+    radii.append(max_radius)
+    while True:
+        levels = []
+        for radius in radii:
+            cell_size, dims = cell_grid(domain_min, domain_max, radius, skin, periodic_axes)
+            levels.append(SizeLevel(float(radius), cell_size, dims))
+        if len(radii) == 1 or sum(level.n_cells for level in levels) <= MAX_GRID_CELLS:
+            return levels
+        radii = radii[1:]
+
+
+@ti.func
+def particle_level(scalars: ti.template(), radius):
+    """The size level of a sphere of ``radius`` (m): the number of levels whose largest radius it exceeds."""
+    level = 0
+    for k in ti.static(range(MAX_SIZE_LEVELS - 1)):
+        if k < scalars.n_levels - 1 and radius > scalars.real[LEVEL_RADIUS + k]:
+            level = k + 1
+    return level
+
+
+@ti.func
+def level_cell_coordinates(scalars: ti.template(), position, level):
+    """The cell of ``position`` (m) in size level ``level``'s grid (clamped into it)."""
+    relative = position - scalars.origin
+    coordinates = ti.Vector([0, 0, 0])
+    for axis in ti.static(range(3)):
+        edge = scalars.real[LEVEL_CELL_SIZE + 3 * level + axis]
+        dims = scalars.integer[LEVEL_DIMS + 3 * level + axis]
+        coordinates[axis] = ti.min(ti.max(ti.cast(ti.floor(relative[axis] / edge), ti.i32), 0), dims - 1)
+    return coordinates
+
+
+@ti.func
+def level_linear_cell(scalars: ti.template(), coordinates, level):
+    """The cell number (over every level's grid) of ``coordinates`` in level ``level``."""
+    nx = scalars.integer[LEVEL_DIMS + 3 * level]
+    ny = scalars.integer[LEVEL_DIMS + 3 * level + 1]
+    return scalars.integer[LEVEL_FIRST_CELL + level] + (coordinates[2] * ny + coordinates[1]) * nx + coordinates[0]
+
+
+@ti.func
+def home_cell(scalars: ti.template(), position, radius, levels: ti.template()):
+    """The cell number a sphere at ``position`` of ``radius`` (m) is binned into: of the one
+    grid, or (``levels``) of its size level's grid."""
+    cell = 0
+    if ti.static(levels):
+        level = particle_level(scalars, radius)
+        cell = level_linear_cell(scalars, level_cell_coordinates(scalars, position, level), level)
+    else:
+        cell = linear_cell(scalars, cell_coordinates(scalars, position))
+    return cell
 
 
 @ti.func
@@ -223,6 +310,18 @@ def bin_triangles(corners: np.ndarray, origin, dims, cell_size, margin: float):
     start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
     index = np.array([t for cell in cell_lists for t in cell] or [0], dtype=np.int32)
     return start, index
+
+
+def bin_triangles_by_level(corners: np.ndarray, origin, levels: list[SizeLevel], skin: float):
+    """:func:`bin_triangles` into every size level's grid (margin: the level's largest radius +
+    ``skin``, m), the levels' cells one after another (as the kernels number them)."""
+    starts, indices, entries = [np.zeros(1, dtype=np.int32)], [], 0
+    for level in levels:
+        start, index = bin_triangles(corners, origin, level.dims, level.cell_size, level.radius + skin)
+        indices.append(index[: start[-1]])
+        starts.append(start[1:] + entries)
+        entries += int(start[-1])
+    return np.concatenate(starts).astype(np.int32), np.concatenate(indices + [np.zeros(1, np.int32)]).astype(np.int32)
 
 
 class NeighborList:

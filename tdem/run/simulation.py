@@ -56,7 +56,7 @@ class Simulation:
         ensure_taichi()
         from tdem.engine.forces import ContactForces, compile_key
         from tdem.engine.integrate import Stepper
-        from tdem.engine.neighbors import NeighborList, bin_triangles, cell_grid
+        from tdem.engine.neighbors import NeighborList, bin_triangles, bin_triangles_by_level, cell_grid, size_levels
         from tdem.engine.scene_data import scene_values
         from tdem.engine.state import ParticleState
         from tdem.engine.walls import PlaneWalls, TriangleWalls
@@ -74,9 +74,17 @@ class Simulation:
         cell_size, dims = cell_grid(scene.domain_min, scene.domain_max, max_radius, skin, scene.periodic_axes)
         self.walls = PlaneWalls(scene.wall_points, scene.wall_normals)
         self.triangles = TriangleWalls(case.mesh_walls, first_wall_index=scene.n_plane_walls)
-        bins = (bin_triangles(self.triangles.corners, scene.domain_min, dims, cell_size, max_radius + skin)
-                if self.triangles.n else None)
-        need = pool.Capacity(particles=capacity, cells=int(np.prod(dims)), triangles=max(self.triangles.n, 1),
+        # sizes drawn per particle: a grid per size level (tdem.engine.neighbors.size_levels)
+        self.size_levels = (size_levels(scene.domain_min, scene.domain_max, float(scene.type_radius.min()), max_radius,
+                                        skin, scene.periodic_axes) if scene.sized_per_particle else [])
+        n_cells = sum(level.n_cells for level in self.size_levels) or int(np.prod(dims))
+        if not self.triangles.n:
+            bins = None
+        elif self.size_levels:
+            bins = bin_triangles_by_level(self.triangles.corners, scene.domain_min, self.size_levels, skin)
+        else:
+            bins = bin_triangles(self.triangles.corners, scene.domain_min, dims, cell_size, max_radius + skin)
+        need = pool.Capacity(particles=capacity, cells=n_cells, triangles=max(self.triangles.n, 1),
                              cell_triangle_entries=len(bins[1]) if bins else 1,
                              planes=max(scene.n_plane_walls, 1),
                              wall_kinds=max(scene.wall_pairs.effective_radius.shape[0], 1),
@@ -86,7 +94,8 @@ class Simulation:
         self.engine = engine = pool.acquire(key, need)
         weakref.finalize(self, pool.release, engine)
         real, integer = scene_values(self.time_step, scene.gravity, scene.skin, self.slots.reach, scene.domain_min,
-                                     cell_size, scene.domain_max, dims, scene.n_plane_walls, scene.periodic_axes)
+                                     cell_size, scene.domain_max, dims, scene.n_plane_walls, scene.periodic_axes,
+                                     self.size_levels)
         engine.scene_real.from_numpy(real)
         engine.scene_int.from_numpy(integer)
         self.state = ParticleState(engine, capacity, scene.n_plane_walls)
