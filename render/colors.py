@@ -1,5 +1,5 @@
 """Particle colours: by type (a fixed palette) or by a quantity on a colour map (speed in m/s,
-height in m, coordination number CN), with the legend that explains them.
+height in m, diameter in m, coordination number CN), with the legend that explains them.
 
 Colours are RGB in [0, 1] as they appear in the image (sRGB, no gamma conversion).
 """
@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-COLOR_KEYS = ("type", "speed", "height", "cn")
+COLOR_KEYS = ("type", "speed", "height", "diameter", "cn")
 
 #: Per-type colours (Okabe & Ito 2008, a palette that colour-blind readers can tell apart):
 #: blue, vermilion, bluish green, yellow, sky blue, reddish purple, orange, black.
@@ -68,16 +68,21 @@ def map_values(values: np.ndarray, low: float, high: float, name: str = CONTINUO
     return table[np.rint(index).astype(np.int64)]
 
 
-def coordination_numbers(position: np.ndarray, radius: np.ndarray, tolerance: float = 0.0) -> np.ndarray:
-    """Number of spheres each sphere touches (|x_i − x_j| ≤ (r_i + r_j)(1 + tolerance)), with
-    :mod:`tdem.analysis` where it is installed, else a SciPy k-d tree."""
+def coordination_numbers(position: np.ndarray, radius: np.ndarray, tolerance: float = 0.0,
+                         periodic=None) -> np.ndarray:
+    """Number of spheres each sphere touches (|x_i − x_j| ≤ (r_i + r_j)(1 + tolerance); along
+    the periodic axes of ``periodic``, a :class:`tdem.io.packing.PeriodicBox`, |x_i − x_j| is
+    the nearest images' distance), with :mod:`tdem.analysis` where it is installed, else (no
+    periodic sides) a SciPy k-d tree."""
     position = np.asarray(position, dtype=np.float64).reshape(-1, 3)
     radius = np.asarray(radius, dtype=np.float64).reshape(-1)
     try:
         from tdem.analysis.contacts import contact_pairs, contacts_per_particle
 
-        return contacts_per_particle(len(radius), contact_pairs(position, radius, tolerance))
+        return contacts_per_particle(len(radius), contact_pairs(position, radius, tolerance, periodic=periodic))
     except ImportError:
+        if periodic is not None:
+            raise
         from scipy.spatial import cKDTree
 
         if len(radius) < 2:
@@ -88,23 +93,27 @@ def coordination_numbers(position: np.ndarray, radius: np.ndarray, tolerance: fl
         return np.bincount(pairs.reshape(-1), minlength=len(radius))
 
 
-def particle_values(frame, key: str) -> np.ndarray:
-    """The quantity ``key`` per particle: speed (m/s), height z (m) or CN."""
+def particle_values(frame, key: str, periodic=None) -> np.ndarray:
+    """The quantity ``key`` per particle: speed (m/s), height z (m), diameter (m) or CN (with
+    the contacts across the periodic faces of ``periodic``, a :class:`tdem.io.packing.PeriodicBox`)."""
     if key == "speed":
         return np.linalg.norm(frame.velocity, axis=1)
     if key == "height":
         return frame.position[:, 2].copy()
+    if key == "diameter":
+        return 2.0 * frame.radius
     if key == "cn":
-        return coordination_numbers(frame.position, frame.radius).astype(np.float64)
+        return coordination_numbers(frame.position, frame.radius, periodic=periodic).astype(np.float64)
     raise ValueError(f"unknown colour key {key!r}; known: {', '.join(COLOR_KEYS)}")
 
 
-def particle_colours(frame, key: str, types, value_range: tuple | None = None):
+def particle_colours(frame, key: str, types, value_range: tuple | None = None, periodic=None):
     """Colours (N, 3) float32 of the particles of ``frame`` and their :class:`Legend`.
 
     ``types`` is a :class:`tdem.render.scene.TypeTable`; ``value_range`` (low, high) fixes the
     colour bar of a quantity (so the frames of a video agree); by default it is the frame's own
-    range (CN: 0–12)."""
+    range (CN: 0–12). ``periodic`` (a :class:`tdem.io.packing.PeriodicBox`, or None) is the
+    scene's periodic sides, across which CN counts contacts."""
     if key not in COLOR_KEYS:
         raise ValueError(f"unknown colour key {key!r}; known: {', '.join(COLOR_KEYS)}")
     if key == "type":
@@ -113,7 +122,7 @@ def particle_colours(frame, key: str, types, value_range: tuple | None = None):
         present = sorted({int(t) for t in np.unique(frame.type)} | set(range(len(types.names))))
         entries = tuple((_type_label(types, t), tuple(type_colour(t))) for t in present)
         return colours.astype(np.float32), Legend("particle type", entries=entries)
-    values = particle_values(frame, key)
+    values = particle_values(frame, key, periodic)
     if value_range is None:
         if key == "cn":
             value_range = CN_RANGE
@@ -122,14 +131,23 @@ def particle_colours(frame, key: str, types, value_range: tuple | None = None):
         else:
             value_range = (0.0, 1.0)
     low, high = value_range
-    titles = {"speed": ("speed", "m/s"), "height": ("height z", "m"), "cn": ("coordination number", "")}
+    titles = {"speed": ("speed", "m/s"), "height": ("height z", "m"), "diameter": ("diameter", "m"),
+              "cn": ("coordination number", "")}
     title, unit = titles[key]
     legend = Legend(title, colormap=CONTINUOUS_COLORMAP, low=float(low), high=float(high), unit=unit)
     return map_values(values, low, high).astype(np.float32), legend
 
 
+#: Millimetres per metre (the legend gives diameters in mm).
+MM_PER_M = 1e3
+
+
 def _type_label(types, type_id: int) -> str:
+    """A type's name and its diameter, or the range of its diameters, in mm."""
     name = types.name(type_id)
     if 0 <= type_id < len(types.diameters):
-        return f"{name} (d = {types.diameters[type_id] * 1e3:g} mm)"
+        smallest, largest = types.sizes(type_id)
+        if smallest < largest:
+            return f"{name} (d = {smallest * MM_PER_M:g}–{largest * MM_PER_M:g} mm)"
+        return f"{name} (d = {largest * MM_PER_M:g} mm)"
     return name

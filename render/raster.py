@@ -17,7 +17,10 @@ scene (every buffer is a NumPy array handed to the kernel as an external array):
    anti-aliased lines (fainter where particles hide them), into an 8-bit RGB image.
 
 A clip plane (the ``section`` view) removes everything on the negative side of a plane: spheres
-cut by it show their flat cut face, walls and edges there are not drawn.
+cut by it show their flat cut face, walls and edges there are not drawn. In a periodic scene the
+faces of the periodic box cut the spheres too (walls and edges are not cut by them), so that no
+sphere sticks out of the box: what a sphere loses there its periodic image on the far side shows
+(:func:`tdem.render.frames.drawn_spheres` adds the images).
 
 The kernels and the constants they are compiled with are :mod:`tdem.render.raster_kernels`'.
 """
@@ -28,12 +31,12 @@ import numpy as np
 
 from tdem.backend.runtime import ensure_taichi
 
-from .raster_kernels import (CLIP_COUNT, CLIP_NORMAL, CLIP_POINT, EMPTY_KEY, MAX_WALL_OPACITY, STYLE_AMBIENT,
-                             STYLE_AO_RADIUS, STYLE_AO_STRENGTH, STYLE_BACKGROUND, STYLE_CAP_SHADE, STYLE_COUNT,
-                             STYLE_DIFFUSE, STYLE_EDGE_ALPHA, STYLE_EDGE_COLOUR, STYLE_EDGE_HALF_WIDTH,
-                             STYLE_EDGE_HIDDEN_ALPHA, STYLE_FOG_FAR, STYLE_FOG_NEAR, STYLE_FOG_STRENGTH, STYLE_LIGHT,
-                             STYLE_SHININESS, STYLE_SPECULAR, STYLE_WALL_AMBIENT, _composite, _shade_spheres,
-                             _splat_spheres, _tile_lists)
+from .raster_kernels import (CLIP_BOX_AXES, CLIP_BOX_HIGH, CLIP_BOX_LOW, CLIP_COUNT, CLIP_NORMAL, CLIP_POINT,
+                             EMPTY_KEY, MAX_WALL_OPACITY, STYLE_AMBIENT, STYLE_AO_RADIUS, STYLE_AO_STRENGTH,
+                             STYLE_BACKGROUND, STYLE_CAP_SHADE, STYLE_COUNT, STYLE_DIFFUSE, STYLE_EDGE_ALPHA,
+                             STYLE_EDGE_COLOUR, STYLE_EDGE_HALF_WIDTH, STYLE_EDGE_HIDDEN_ALPHA, STYLE_FOG_FAR,
+                             STYLE_FOG_NEAR, STYLE_FOG_STRENGTH, STYLE_LIGHT, STYLE_SHININESS, STYLE_SPECULAR,
+                             STYLE_WALL_AMBIENT, _composite, _shade_spheres, _splat_spheres, _tile_lists)
 
 
 @dataclass(frozen=True)
@@ -81,14 +84,20 @@ class ShadingStyle:
         return params
 
 
-def clip_parameters(point=None, normal=None) -> np.ndarray:
-    """The clip vector: keep the side of the plane through ``point`` that ``normal`` points to;
-    no clipping when ``normal`` is None."""
+def clip_parameters(point=None, normal=None, periodic=None) -> np.ndarray:
+    """The clip vector: keep the side of the plane through ``point`` that ``normal`` points to
+    (no clip plane when ``normal`` is None) and, with ``periodic`` (a
+    :class:`tdem.io.packing.PeriodicBox`), cut the spheres at the box's faces along its
+    periodic axes (the box from ``lo`` to ``hi``, m)."""
     params = np.zeros(CLIP_COUNT, dtype=np.float64)
     if normal is not None:
         normal = np.asarray(normal, dtype=np.float64)
         params[CLIP_POINT:CLIP_POINT + 3] = point
         params[CLIP_NORMAL:CLIP_NORMAL + 3] = normal / np.linalg.norm(normal)
+    if periodic is not None:
+        params[CLIP_BOX_LOW:CLIP_BOX_LOW + 3] = periodic.lo
+        params[CLIP_BOX_HIGH:CLIP_BOX_HIGH + 3] = periodic.hi
+        params[CLIP_BOX_AXES + np.asarray(periodic.axes, dtype=np.int64)] = 1.0
     return params
 
 

@@ -1,7 +1,13 @@
 """The rasterizer's Taichi kernels and the constants they are compiled with (:mod:`tdem.render.raster`
 drives them): :func:`_splat_spheres`, :func:`_shade_spheres`, :func:`_composite` and the
 tiles' triangle lists :func:`_tile_lists`, with their ``ti.func`` helpers (the pixel's ray, the
-exact ray–sphere depth, a sphere's outline margin)."""
+exact ray–sphere depth, a sphere's outline margin).
+
+Spheres are cut by up to :data:`CUT_PLANES` half-spaces, all read from the clip vector: the
+view's clip plane (cut 0: the ``section`` view) and the two faces of each periodic axis of the
+scene's periodic box (cuts 1–6: low x, high x, low y, high y, low z, high z), so that a sphere
+reaching across a periodic face is drawn up to the face and its image beyond the other face
+fills the rest. Walls and their edges are cut by the view's clip plane only."""
 import math
 
 import numpy as np
@@ -44,9 +50,24 @@ STYLE_EDGE_COLOUR = 20     # 3
 STYLE_COUNT = 23
 
 # Offsets in the clip vector.
-CLIP_POINT = 0             # 3: a point of the plane, m
+CLIP_POINT = 0             # 3: a point of the view's clip plane, m
 CLIP_NORMAL = 3            # 3: unit normal towards the kept side; zero vector = no clipping
-CLIP_COUNT = 6
+CLIP_BOX_LOW = 6           # 3: the periodic box's low corner, m
+CLIP_BOX_HIGH = 9          # 3: the periodic box's high corner, m
+CLIP_BOX_AXES = 12         # 3: 1 where the box's two faces normal to that axis cut the spheres, else 0
+CLIP_COUNT = 15
+
+#: Half-spaces that cut the spheres: the view's clip plane and the periodic box's six faces.
+CUT_PLANES = 7
+#: Ray–sphere hit kinds: a miss, the sphere's surface, and the flat face where cut k cuts it
+#: (kind CUT_FACE_KIND + k).
+MISS_KIND = 0
+SURFACE_KIND = 1
+CUT_FACE_KIND = 2
+#: Outline margin (m) of a sphere no periodic box face cuts: larger than any scene.
+NO_CUT_MARGIN_M = 1.0e30
+#: Floor of the part of a face's normal across a ray (a face seen straight on has no trace).
+MIN_ACROSS = 1.0e-12
 
 #: Opacity of a wall layer is capped below 1 so that log(1 - opacity) stays finite.
 MAX_WALL_OPACITY = 0.999
@@ -98,44 +119,112 @@ def _px_per_m(cam: ti.template(), view_depth: float) -> float:
 
 
 @ti.func
-def _ray_sphere(origin, direction, centre, radius: float, clip: ti.template()):
-    """First visible hit of a ray on a sphere cut by the clip plane.
+def _cut_plane(clip: ti.template(), cut: ti.template()):
+    """Cut ``cut`` (static: 0 the view's clip plane, 1 + 2 axis + side a face of the periodic
+    box, side 0 low, 1 high): a point of its plane (m), its unit normal towards the kept side,
+    and whether it cuts at all."""
+    point = ti.Vector([0.0, 0.0, 0.0])
+    normal = ti.Vector([0.0, 0.0, 0.0])
+    active = False
+    if ti.static(cut == 0):
+        point = _vec3(clip, CLIP_POINT)
+        normal = _vec3(clip, CLIP_NORMAL)
+        active = normal.norm() > 0.5
+    else:
+        axis = ti.static((cut - 1) // 2)
+        if ti.static((cut - 1) % 2 == 1):                 # the high face: kept below it
+            point[axis] = clip[CLIP_BOX_HIGH + axis]
+            normal[axis] = -1.0
+        else:                                             # the low face: kept above it
+            point[axis] = clip[CLIP_BOX_LOW + axis]
+            normal[axis] = 1.0
+        active = clip[CLIP_BOX_AXES + axis] > 0.5
+    return point, normal, active
 
-    Returns (t, kind): t the distance along the ray (m), kind 0 = miss, 1 = sphere surface,
-    2 = the flat cut face (the ray enters the kept side inside the sphere)."""
-    clip_point = _vec3(clip, CLIP_POINT)
-    clip_normal = _vec3(clip, CLIP_NORMAL)
+
+@ti.func
+def _kept_by_view_plane(point, clip: ti.template()) -> bool:
+    """Whether ``point`` lies on the kept side of the view's clip plane (cut 0; True without one)."""
+    plane_point, normal, active = _cut_plane(clip, 0)
+    return not (active and (point - plane_point).dot(normal) < 0.0)
+
+
+@ti.func
+def _box_cut_margin_m(point, direction, clip: ti.template(), skipped: ti.template()) -> float:
+    """Signed distance (m, positive inside) across the image from the ray through ``point`` to
+    the nearest trace of a periodic box face (cuts 1–6 but cut ``skipped``, static): each face's
+    height of ``point`` over it over the part of its normal across the ray; NO_CUT_MARGIN_M
+    when no face cuts."""
+    margin = NO_CUT_MARGIN_M
+    for cut in ti.static(range(1, CUT_PLANES)):
+        if ti.static(cut != skipped):
+            plane_point, normal, active = _cut_plane(clip, cut)
+            if active:
+                across = (normal - normal.dot(direction) * direction).norm()
+                margin = ti.min(margin, (point - plane_point).dot(normal) / ti.max(across, MIN_ACROSS))
+    return margin
+
+
+@ti.func
+def _ray_sphere(origin, direction, centre, radius: float, clip: ti.template()):
+    """First visible hit of a ray on a sphere cut by the cuts of ``clip``.
+
+    Returns (t, kind): t the distance along the ray (m), kind MISS_KIND, SURFACE_KIND, or
+    CUT_FACE_KIND + k for the flat face of cut k (the ray enters the kept side inside the
+    sphere). The ray's stretch inside the sphere is shortened by each cut's half-space."""
     to_origin = origin - centre
     along = to_origin.dot(direction)
     miss_sq = to_origin.dot(to_origin) - along * along
     t = -1.0
-    kind = 0
+    kind = MISS_KIND
     if miss_sq < radius * radius:
         half_chord = ti.sqrt(radius * radius - miss_sq)
-        t_enter = -along - half_chord
-        t_exit = -along + half_chord
-        if (origin + t_enter * direction - clip_point).dot(clip_normal) >= 0.0:
-            t = t_enter
-            kind = 1
+        t_first = -along - half_chord
+        t_last = -along + half_chord
+        kind = SURFACE_KIND
+        for cut in ti.static(range(CUT_PLANES)):
+            plane_point, normal, active = _cut_plane(clip, cut)
+            if active:
+                approach = direction.dot(normal)
+                if approach != 0.0:
+                    t_plane = (plane_point - origin).dot(normal) / approach
+                    if approach > 0.0 and t_plane > t_first:     # enters the kept side inside the sphere
+                        t_first = t_plane
+                        kind = CUT_FACE_KIND + cut
+                    if approach < 0.0:                           # leaves the kept side
+                        t_last = ti.min(t_last, t_plane)
+                elif (origin - plane_point).dot(normal) < 0.0:   # runs along the cut, on its far side
+                    t_last = -1.0e30
+        if t_first <= t_last:
+            t = t_first
         else:
-            approach = direction.dot(clip_normal)
-            if approach > 0.0:
-                t_plane = (clip_point - origin).dot(clip_normal) / approach
-                if t_plane > t_enter and t_plane <= t_exit:
-                    t = t_plane
-                    kind = 2
+            kind = MISS_KIND
     if t <= 0.0:
-        kind = 0
+        kind = MISS_KIND
     return t, kind
+
+
+@ti.func
+def _cut_face_normal(kind: int, clip: ti.template()):
+    """The outward normal of the flat face of hit ``kind`` (>= CUT_FACE_KIND): against its cut's
+    kept side."""
+    face_normal = ti.Vector([0.0, 0.0, 0.0])
+    for cut in ti.static(range(CUT_PLANES)):
+        if kind == CUT_FACE_KIND + cut:
+            _, normal, _ = _cut_plane(clip, cut)
+            face_normal = -normal
+    return face_normal
 
 
 @ti.func
 def _outline_margin_m(origin, direction, centre, radius: float, clip: ti.template()) -> float:
     """Signed distance (m, positive inside) from a ray to the visible outline of a sphere cut by
-    the clip plane: the larger of the silhouette margin (where the silhouette point nearest the
-    ray lies on the kept side) and the margin of the cut face's disc."""
-    clip_point = _vec3(clip, CLIP_POINT)
-    clip_normal = _vec3(clip, CLIP_NORMAL)
+    the cuts of ``clip``: the larger of the margin of its surface (the silhouette margin where
+    the silhouette point nearest the ray lies on the kept side of the view's clip plane, less
+    where a periodic box face's trace is nearer: taken at the ray's entry into the sphere, or at
+    that silhouette point for a ray that misses it) and the margins of the cut faces' discs that
+    face the ray (each where the ray meets the disc's plane on the kept side of the view's clip
+    plane, less where another box face's trace is nearer)."""
     to_centre = centre - origin
     along = to_centre.dot(direction)
     perpendicular = to_centre - along * direction        # from the ray's closest point to the centre
@@ -144,17 +233,24 @@ def _outline_margin_m(origin, direction, centre, radius: float, clip: ti.templat
     silhouette_point = centre
     if miss > 0.0:
         silhouette_point = centre - perpendicular / miss * radius
-    if (silhouette_point - clip_point).dot(clip_normal) >= 0.0:
-        margin = radius - miss
-    height = (centre - clip_point).dot(clip_normal)    # signed distance of the centre to the plane
-    approach = direction.dot(clip_normal)
-    if clip_normal.norm() > 0.5 and ti.abs(height) < radius and approach > 0.0:
-        t_plane = (clip_point - origin).dot(clip_normal) / approach
-        on_plane = origin + t_plane * direction
-        disc_centre = centre - height * clip_normal
-        disc_radius = ti.sqrt(radius * radius - height * height)
-        # in-plane distance, times the plane's foreshortening, approximates the image distance
-        margin = ti.max(margin, (disc_radius - (on_plane - disc_centre).norm()) * approach)
+    if _kept_by_view_plane(silhouette_point, clip):
+        surface_point = silhouette_point
+        if miss < radius:
+            surface_point = origin + (along - ti.sqrt(radius * radius - miss * miss)) * direction
+        margin = ti.min(radius - miss, _box_cut_margin_m(surface_point, direction, clip, -1))
+    for cut in ti.static(range(CUT_PLANES)):
+        plane_point, normal, active = _cut_plane(clip, cut)
+        height = (centre - plane_point).dot(normal)    # signed distance of the centre to the plane
+        approach = direction.dot(normal)
+        if active and ti.abs(height) < radius and approach > 0.0:
+            t_plane = (plane_point - origin).dot(normal) / approach
+            on_plane = origin + t_plane * direction
+            if ti.static(cut == 0) or _kept_by_view_plane(on_plane, clip):
+                disc_centre = centre - height * normal
+                disc_radius = ti.sqrt(radius * radius - height * height)
+                # in-plane distance, times the plane's foreshortening, approximates the image distance
+                disc_margin = (disc_radius - (on_plane - disc_centre).norm()) * approach
+                margin = ti.max(margin, ti.min(disc_margin, _box_cut_margin_m(on_plane, direction, clip, cut)))
     return margin
 
 
@@ -178,8 +274,6 @@ def _splat_spheres(cam: ti.types.ndarray(dtype=ti.f64, ndim=1),
     right = _vec3(cam, cam_layout.PARAM_RIGHT)
     up = _vec3(cam, cam_layout.PARAM_UP)
     forward = _vec3(cam, cam_layout.PARAM_FORWARD)
-    clip_point = _vec3(clip, CLIP_POINT)
-    clip_normal = _vec3(clip, CLIP_NORMAL)
     is_ortho = cam[cam_layout.PARAM_IS_ORTHO] > 0.5
     focal = cam[cam_layout.PARAM_FOCAL_PX]
     pixel_m = cam[cam_layout.PARAM_PIXEL_M]
@@ -191,7 +285,11 @@ def _splat_spheres(cam: ti.types.ndarray(dtype=ti.f64, ndim=1),
         vx = offset.dot(right)
         vy = offset.dot(up)
         vz = offset.dot(forward)
-        visible = (centre - clip_point).dot(clip_normal) >= -radius and radius > 0.0
+        visible = radius > 0.0
+        for cut in ti.static(range(CUT_PLANES)):      # not wholly on the far side of a cut
+            plane_point, normal, active = _cut_plane(clip, cut)
+            if active and (centre - plane_point).dot(normal) < -radius:
+                visible = False
         x_lo = 0.0
         x_hi = 0.0
         y_lo = 0.0
@@ -231,7 +329,7 @@ def _splat_spheres(cam: ti.types.ndarray(dtype=ti.f64, ndim=1),
                     if keys[row, column] > nearest_bits:
                         origin, direction = _pixel_ray(cam, column + 0.5, row + 0.5)
                         t, kind = _ray_sphere(origin, direction, centre, radius, clip)
-                        if kind > 0:
+                        if kind != MISS_KIND:
                             depth_bits = ti.cast(ti.bit_cast(ti.cast(t, ti.f32), ti.i32), ti.i64)
                             key = (depth_bits << 32) | ti.cast(i, ti.i64)
                             if key < keys[row, column]:
@@ -253,7 +351,6 @@ def _shade_spheres(cam: ti.types.ndarray(dtype=ti.f64, ndim=1),
     height = keys.shape[0]
     light = _vec3(style, STYLE_LIGHT)
     forward = _vec3(cam, cam_layout.PARAM_FORWARD)
-    clip_normal = _vec3(clip, CLIP_NORMAL)
     background = _vec3(style, STYLE_BACKGROUND)
     fog_near = style[STYLE_FOG_NEAR]
     fog_far = style[STYLE_FOG_FAR]
@@ -273,8 +370,8 @@ def _shade_spheres(cam: ti.types.ndarray(dtype=ti.f64, ndim=1),
             hit = origin + t * direction
             normal = (hit - centre) / radius
             base = ti.Vector([colours[index, 0], colours[index, 1], colours[index, 2]], dt=ti.f64)
-            if kind == 2:
-                normal = -clip_normal
+            if kind >= CUT_FACE_KIND:
+                normal = _cut_face_normal(kind, clip)
                 base *= style[STYLE_CAP_SHADE]
             view_depth = t * direction.dot(forward)
             scale = _px_per_m(cam, view_depth)

@@ -3,15 +3,21 @@
 :class:`RunScene` opens ``RUN_DIR/run.h5`` (layout: ``shared/spec/interfaces.md``) read-only and
 hands out :class:`ParticleFrame` s one snapshot at a time, so a long video never holds more than
 one in memory. Mesh walls come from ``/walls``; plane walls (only in the case text, ``/case``)
-are drawn as the polygon where the plane cuts the simulation domain. Lengths in m, times in s.
+are drawn as the polygon where the plane cuts the simulation domain. The case's periodic sides
+(``[simulation] periodic``) and its types' size distributions come from the case text too.
+Lengths in m, times in s.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from tdem.io.packing import PeriodicBox
 
 #: Two triangles whose normals differ by more than this meet at a drawn (feature) edge (rad).
 FEATURE_EDGE_ANGLE_RAD = math.radians(20.0)
@@ -127,41 +133,63 @@ class ParticleFrame:
 
 @dataclass(frozen=True)
 class TypeTable:
-    """Particle types by id: names and diameters (m)."""
+    """Particle types by id: names, each type's largest diameter (m; its one diameter when its size
+    is fixed, as run.h5's ``/types/diameter``) and its smallest (m; ``smallest_diameters`` empty:
+    every type has one size)."""
 
     names: tuple = ()
     diameters: tuple = ()
+    smallest_diameters: tuple = ()
 
     def name(self, type_id: int) -> str:
         return self.names[type_id] if 0 <= type_id < len(self.names) else f"type {type_id}"
 
+    def sizes(self, type_id: int) -> tuple[float, float]:
+        """(smallest, largest) diameter of type ``type_id``, m (the type must be in the table)."""
+        largest = self.diameters[type_id]
+        return (self.smallest_diameters[type_id] if self.smallest_diameters else largest), largest
+
+    def diameter_range(self) -> tuple[float, float] | None:
+        """The smallest and the largest diameter of any type (m); None for a table without diameters."""
+        if not self.diameters:
+            return None
+        sizes = [self.sizes(type_id) for type_id in range(len(self.diameters))]
+        return min(low for low, _ in sizes), max(high for _, high in sizes)
+
 
 @dataclass
 class RunScene:
-    """A run folder opened for rendering: types, walls, snapshot names and bounds."""
+    """A run folder opened for rendering: types, walls, snapshot names, and the periodic sides of
+    its domain (``periodic`` None: none)."""
 
     run_dir: Path
     types: TypeTable
     walls: list = field(default_factory=list)
     snapshot_names: list = field(default_factory=list)
     case_name: str = ""
+    periodic: PeriodicBox | None = None
 
     @classmethod
     def open(cls, run_dir) -> RunScene:
-        from tdem.io.packing import read_case
+        from tdem.io.packing import periodic_box_from_case, read_case, type_sizes_from_case
         from tdem.io.run_folder import RunFile
 
         run_dir = Path(run_dir)
         if not (run_dir / "run.h5").is_file():
             raise FileNotFoundError(f"{run_dir}: no run.h5 (not a run folder)")
+        case = read_case(run_dir)
         with RunFile(run_dir) as run:
-            names = run.type_names()
-            types = TypeTable(tuple(names), tuple(float(d) for d in run.type_diameters())) if names else TypeTable()
+            type_names = run.type_names()
+            largest = tuple(float(d) for d in run.type_diameters())
             walls = [DrawnMesh(name, vertices, faces) for name, (vertices, faces) in run.walls().items()]
             names = run.snapshot_names()
             case_name = run.case_name(run_dir.name)
-        walls.extend(_plane_walls(read_case(run_dir)))
-        return cls(run_dir=run_dir, types=types, walls=walls, snapshot_names=names, case_name=case_name)
+        sizes = type_sizes_from_case(case)
+        smallest = tuple(sizes[name].smallest if name in sizes else d for name, d in zip(type_names, largest))
+        types = TypeTable(tuple(type_names), largest, smallest) if type_names else TypeTable()
+        walls.extend(_plane_walls(case))
+        return cls(run_dir=run_dir, types=types, walls=walls, snapshot_names=names, case_name=case_name,
+                   periodic=periodic_box_from_case(case))
 
     def read(self, name: str) -> ParticleFrame:
         """Snapshot ``name`` (a 6-digit index, or ``"final"``)."""
@@ -186,8 +214,10 @@ class RunScene:
             return run.has_final()
 
     def survey(self) -> tuple[tuple[np.ndarray, np.ndarray] | None, float]:
-        """Bounds (m) of every particle over every snapshot (positions ± radii) and the largest
-        speed (m/s), read one snapshot at a time."""
+        """Bounds (m) of every particle as drawn over every snapshot (positions ± radii; along a
+        periodic axis that a sphere reaches across, the periodic box: the sphere is cut at the
+        face and its image reaches the opposite one) and the largest speed (m/s), read one
+        snapshot at a time."""
         from tdem.io.run_folder import RunFile
 
         lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
@@ -203,7 +233,15 @@ class RunScene:
                     hi = np.maximum(hi, (position + radius[:, None]).max(axis=0))
                     if "velocity" in group:
                         speed_max = max(speed_max, float(np.linalg.norm(group["velocity"][()], axis=1).max()))
-        return ((lo, hi) if np.all(np.isfinite(lo)) else None), speed_max
+        if not np.all(np.isfinite(lo)):
+            return None, speed_max
+        if self.periodic is not None:
+            box_lo, box_hi = np.asarray(self.periodic.lo, float), np.asarray(self.periodic.hi, float)
+            across = np.zeros(3, dtype=bool)
+            across[list(self.periodic.axes)] = True
+            across &= (lo < box_lo) | (hi > box_hi)
+            lo, hi = np.where(across, box_lo, lo), np.where(across, box_hi, hi)
+        return (lo, hi), speed_max
 
 
 def _plane_walls(case: dict) -> list:

@@ -37,6 +37,8 @@ def value_range_for(run: RunScene, color_by: str, particle_bounds, speed_max: fl
         return (0.0, speed_max if speed_max > 0.0 else 1.0)
     if color_by == "height" and particle_bounds is not None:
         return (float(particle_bounds[0][2]), float(particle_bounds[1][2]))
+    if color_by == "diameter":
+        return run.types.diameter_range()
     return None
 
 
@@ -69,7 +71,7 @@ def render_run(run_dir, view: str = "iso", color_by: str = "type", size=DEFAULT_
     renderer = FrameRenderer(run.walls, view=view, size=size, types=run.types, color_by=color_by,
                              particle_bounds=particle_bounds,
                              value_range=value_range_for(run, color_by, particle_bounds, speed_max),
-                             title=run.case_name)
+                             title=run.case_name, periodic=run.periodic)
     out_dir = Path(out_dir) if out_dir is not None else Path(run_dir) / "frames"
     frames_dir = out_dir / view if write_png else None
     if frames_dir is not None:

@@ -4,7 +4,8 @@
 
 - ``particles_<snapshot>.vtu``: one unstructured grid of vertex cells per snapshot, with point
   data ``radius`` (m), ``type`` (type id), ``id``, ``velocity`` (m/s), ``angular_velocity``
-  (rad/s), ``speed`` (m/s) and ``cn`` (coordination number: spheres touched);
+  (rad/s), ``speed`` (m/s) and ``cn`` (coordination number: spheres touched, across the periodic
+  faces too in a periodic run);
 - ``wall_<name>.vtp`` (polygons) and ``wall_<name>.stl`` for every wall;
 - ``run.pvd``: the time series (``timestep`` in s), particles as part 0 and each wall as a
   further part at every time, so that opening this one file in ParaView shows the whole run.
@@ -136,7 +137,7 @@ def export_run_vtk(run_dir, out_dir=None, contact_tolerance: float = 0.0, progre
             "velocity": frame.velocity.astype(np.float64),
             "angular_velocity": angular.astype(np.float64),
             "speed": np.linalg.norm(frame.velocity, axis=1),
-            "cn": coordination_numbers(frame.position, frame.radius, contact_tolerance).astype(np.int32),
+            "cn": coordination_numbers(frame.position, frame.radius, contact_tolerance, run.periodic).astype(np.int32),
         }
         path = write_vtu_points(out_dir / f"particles_{name}.vtu", frame.position, point_data)
         result.particle_files.append(path)

@@ -61,7 +61,8 @@ def add_render_command(subparsers) -> None:
                              "container alone from the side), top, ramp (looking down the ramp), section (the "
                              "bed cut at the container's middle), or all of them (default iso)")
     render.add_argument("--color-by", default="type", choices=COLOR_KEYS,
-                        help="particle colours: type, speed (m/s), height (m) or cn (contacts); default type")
+                        help="particle colours: type, speed (m/s), height (m), diameter (m) or cn (contacts); "
+                             "default type")
     render.add_argument("--video", action="store_true", help="also encode the frames as an H.264 MP4")
     render.add_argument("--size", default=f"{width}x{height}", metavar="WxH", help=f"image size in pixels (default {width}x{height})")
     render.add_argument("--out", metavar="DIR", help="output folder (default RUN_DIR/frames): DIR/<view>/*.png, DIR/<view>.mp4")
