@@ -8,8 +8,17 @@ resolved case. ``tdem analyze``, ``render`` and ``compare`` then read it as a td
 
 Mapping: LIGGGHTS atom type t is the case's t-th ``[[particle_type]]`` (the export's order);
 atom id k becomes tdem id k − 1 (explicit particles then carry the ids tdem gives them). Time is
-step × the case's time step. The contact histories are not in the dumps, so an imported run can
-be analysed and rendered but not resumed.
+step × the case's time step. Each dumped radius must lie within its type's sizes (its one
+diameter, or its size distribution's smallest to largest). The contact histories are not in the
+dumps, so an imported run can be analysed and rendered but not resumed.
+
+Periodic sides (``[simulation] periodic``; the export writes ``boundary p`` along them): the
+dumped box along a periodic axis must be the case's domain there (the period). LIGGGHTS maps
+atoms back into a periodic box only when it rebuilds its neighbour lists, so a dumped position
+may lie a little beyond a periodic face; it is wrapped into the domain, as tdem stores
+positions. Image flags (``ix iy iz``), where a dump holds them, are not kept (run.h5 holds the
+wrapped positions only). The overlap diagnostic of the log measures pairs by the minimum image
+along the periodic axes, so a contact through a periodic face counts.
 """
 from __future__ import annotations
 
@@ -24,11 +33,14 @@ from tdem.io.liggghts_dump import DumpError, DumpFrame, read_dump_frames
 from tdem.io.liggghts_export import DUMP_COLUMNS
 from tdem.io.run_folder import RunWriter
 from tdem.scene import build_scene, steps_for_duration
+from tdem.scene.insertion import PeriodicImages
 
 __all__ = ["LiggghtsImportError", "import_liggghts", "frame_snapshot"]
 
 # A dumped radius may differ from the case's by this much (relative) and still be its type's.
 RADIUS_TOLERANCE = 1e-9
+# The dumped box along a periodic axis may differ from the case's domain by this share of the period.
+PERIOD_TOLERANCE = 1e-9
 # Solid sphere moment of inertia I = 2/5 m r² (kinetic energy of the log lines).
 SPHERE_INERTIA_FACTOR = 0.4
 # Value of /final's "source" attribute and of each snapshot's.
@@ -51,10 +63,39 @@ def _expand(dump_files) -> list[Path]:
     return paths
 
 
+def _periodic_sides(scene) -> PeriodicImages | None:
+    """The periodic sides of a built scene's domain (None: it has none)."""
+    if not scene.periodic_axes:
+        return None
+    return PeriodicImages(scene.domain_min, scene.domain_max, scene.periodic_axes)
+
+
+def _check_periodic_box(frame: DumpFrame, images: PeriodicImages) -> None:
+    """The dumped box along each periodic axis must be the case's domain there."""
+    for axis in np.flatnonzero(images.mask):
+        low, high = float(images.low[axis]), float(images.low[axis] + images.period[axis])
+        dumped = [float(bound) for bound in frame.box_bounds[axis]]
+        if max(abs(dumped[0] - low), abs(dumped[1] - high)) > PERIOD_TOLERANCE * images.period[axis]:
+            raise LiggghtsImportError(f"{frame.source}: the dump's box along periodic {'xyz'[axis]} is "
+                                      f"[{dumped[0]!r}, {dumped[1]!r}] m, the case's domain (the period) "
+                                      f"[{low!r}, {high!r}] m: the dumps are not of this case")
+
+
+def _wrapped(position: np.ndarray, images: PeriodicImages | None) -> np.ndarray:
+    """Positions (N, 3) in m with those beyond a periodic face brought into the domain (the others
+    as they are, bit for bit)."""
+    if images is None:
+        return position
+    outside = images.mask & ((position < images.low) | (position >= images.low + images.period))
+    return np.where(outside, images.wrap(position), position)
+
+
 def frame_snapshot(frame: DumpFrame, case: CaseSpec, type_radius: np.ndarray,
-                   type_radius_max: np.ndarray | None = None) -> dict:
+                   type_radius_max: np.ndarray | None = None, images: PeriodicImages | None = None) -> dict:
     """One dump frame in the run.h5 snapshot layout (tdem ids and types, sorted by id); each
-    radius (m) must be its type's, or within its size distribution's [smallest, largest]."""
+    radius (m) must be its type's, or within its size distribution's [smallest, largest]. With
+    ``images`` (the case's periodic sides, :func:`_periodic_sides`) the dumped box must span the
+    domain along the periodic axes, and positions are wrapped into it."""
     missing = [name for name in DUMP_COLUMNS if name not in frame.columns]
     if missing:
         raise LiggghtsImportError(f"{frame.source}: the dump lacks the columns {' '.join(missing)} "
@@ -77,12 +118,14 @@ def frame_snapshot(frame: DumpFrame, case: CaseSpec, type_radius: np.ndarray,
         raise LiggghtsImportError(f"{frame.source}: atom {ids[k] + 1} (type {types[k] + 1}, "
                            f"{case.particle_types[types[k]].name!r}) has radius {radius[k]!r} m, the case's "
                            f"type has {sizes}: the dumps are not of this case")
+    if images is not None:
+        _check_periodic_box(frame, images)
     order = np.argsort(ids, kind="stable")
     return {
         "id": ids[order],
         "type": types[order],
         "radius": radius[order],
-        "position": frame.vectors("x", "y", "z")[order],
+        "position": _wrapped(frame.vectors("x", "y", "z"), images)[order],
         "velocity": frame.vectors("vx", "vy", "vz")[order],
         "angular_velocity": frame.vectors("omegax", "omegay", "omegaz")[order],
         "attrs": {"source": SOURCE, "dump": frame.source},
@@ -97,18 +140,24 @@ def _kinetic_energy(data: dict, type_density: np.ndarray) -> float:
                  + 0.5 * np.sum(inertia * np.sum(data["angular_velocity"] ** 2, axis=1)))
 
 
-def _max_overlap_ratio(data: dict) -> float:
-    """Largest particle-particle overlap / diameter (walls are not in the dumps)."""
+def _max_overlap_ratio(data: dict, images: PeriodicImages | None = None) -> float:
+    """Largest particle-particle overlap / the smaller diameter (walls are not in the dumps); with
+    ``images`` (the periodic sides) pairs are measured by the minimum image, positions in the
+    domain."""
     from scipy.spatial import cKDTree
 
     if len(data["radius"]) < 2:
         return 0.0
-    radius = data["radius"]
-    pairs = cKDTree(data["position"]).query_pairs(2.0 * float(radius.max()), output_type="ndarray")
+    radius, position = data["radius"], data["position"]
+    tree = cKDTree(position) if images is None else images.tree(position)
+    pairs = tree.query_pairs(2.0 * float(radius.max()), output_type="ndarray")
     if not len(pairs):
         return 0.0
     i, j = pairs[:, 0], pairs[:, 1]
-    overlap = radius[i] + radius[j] - np.linalg.norm(data["position"][i] - data["position"][j], axis=1)
+    separation = position[i] - position[j]
+    if images is not None:
+        separation = images.separation(separation)
+    overlap = radius[i] + radius[j] - np.linalg.norm(separation, axis=1)
     return float(max(0.0, np.max(overlap / (2.0 * np.minimum(radius[i], radius[j])))))
 
 
@@ -120,7 +169,8 @@ def import_liggghts(dump_files, case: CaseSpec, out_dir, progress=None) -> Path:
     scene = build_scene(case)
     dt = scene.step.time_step
     n_steps = steps_for_duration(case.simulation["duration"], dt)
-    snapshots = [frame_snapshot(frame, case, scene.type_radius, scene.type_radius_max) for frame in frames]
+    images = _periodic_sides(scene)
+    snapshots = [frame_snapshot(frame, case, scene.type_radius, scene.type_radius_max, images) for frame in frames]
     out_dir = Path(out_dir)
     writer = RunWriter(out_dir, case.name, resolved_toml(case), scene.type_names, 2.0 * scene.type_radius_max,
                        scene.type_density, {mesh.name: (mesh.vertices, mesh.faces) for mesh in case.mesh_walls})
@@ -135,7 +185,7 @@ def import_liggghts(dump_files, case: CaseSpec, out_dir, progress=None) -> Path:
             seen_ids = ids
             writer.log_line({"time": time, "step": frame.step, "particles": len(data["id"]),
                              "kinetic_energy": _kinetic_energy(data, scene.type_density),
-                             "max_overlap_ratio": _max_overlap_ratio(data), "removed": removed,
+                             "max_overlap_ratio": _max_overlap_ratio(data, images), "removed": removed,
                              "wall_seconds": None, "source": SOURCE, "dump": frame.source})
             if progress is not None:
                 print(f"step {frame.step} (t = {time:.6g} s): {len(data['id'])} particles", file=progress)
