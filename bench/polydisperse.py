@@ -9,12 +9,15 @@ MEDIAN_DIAMETER, truncated to [median / √ratio, median · √ratio] (sigma = l
 bounds at ±2 sigma), so the largest sphere is ``ratio`` times the smallest; the monodisperse bed
 has the median diameter. ``--shape binary``: two sizes instead, the median diameter and
 ``ratio`` times it, half the mass each (by number the large ones are 1 in 1 + ratio³): the case
-where a neighbour grid sized by the large spheres costs the small ones most. Each bed runs in
-its own process (Taichi starts once per process).
+where a neighbour grid sized by the large spheres costs the small ones most. ``--shape thesis``:
+the thesis' mixture, the median diameter and ``ratio`` times it, three small to one large by
+number (4200 and 1400 in Models A–F, where the ratio is 4). Each bed runs in its own process
+(Taichi starts once per process).
 
     python bench/polydisperse.py                      # ratios 1 (monodisperse), 4 and 10, 1 thread
     python bench/polydisperse.py --ratios 1 4 --threads 2 --particles 8000
     python bench/polydisperse.py --shape binary --ratios 1 10
+    python bench/polydisperse.py --shape thesis --ratios 1 4
 """
 import argparse
 import json
@@ -35,20 +38,26 @@ def bed_case(ratio: float, particles: int, shape: str = "lognormal"):
     """The bed of the module docstring, as a case."""
     from tdem.case import parse_case
 
-    side = BOX_SIDE_DIAMETERS * MEDIAN_DIAMETER
-    largest = MEDIAN_DIAMETER * (ratio if shape == "binary" else math.sqrt(ratio))
-    side = max(side, 3.5 * largest)  # a period of at least three cells
-    # the loose region the stream fills at once: about a fifth solid, spheres wholly inside
+    largest = MEDIAN_DIAMETER * (math.sqrt(ratio) if shape == "lognormal" else ratio)
     if shape == "binary":
         mean_volume = math.pi / 6.0 * MEDIAN_DIAMETER ** 3 * 2.0 / (1.0 + ratio ** -3)  # half the mass large
+    elif shape == "thesis":
+        mean_volume = math.pi / 6.0 * MEDIAN_DIAMETER ** 3 * (0.75 + 0.25 * ratio ** 3)
     else:
         mean_volume = math.pi / 6.0 * MEDIAN_DIAMETER ** 3 * math.exp(4.5 * (math.log(ratio) / 4.0) ** 2)
+    # the box's side in median diameters (the thesis' mixture: in diameters of its mean volume, whose
+    # spheres are mostly the large ones), and at least three cells of the largest (a period's minimum)
+    typical = (6.0 * mean_volume / math.pi) ** (1.0 / 3.0) if shape == "thesis" else MEDIAN_DIAMETER
+    side = max(BOX_SIDE_DIAMETERS * typical, 3.5 * largest)
+    # the loose region the stream fills at once: about a fifth solid, spheres wholly inside
     height = particles * mean_volume / (0.2 * side * side) + 2.0 * largest
     if ratio == 1.0:
         diameter = MEDIAN_DIAMETER
     elif shape == "binary":
         diameter = {"distribution": "discrete", "diameters": [MEDIAN_DIAMETER, largest], "fractions": [0.5, 0.5],
                     "by": "mass"}
+    elif shape == "thesis":
+        diameter = {"distribution": "discrete", "diameters": [MEDIAN_DIAMETER, largest], "fractions": [0.75, 0.25]}
     else:
         diameter = {"distribution": "lognormal", "median": MEDIAN_DIAMETER, "sigma": math.log(ratio) / 4.0,
                     "min": MEDIAN_DIAMETER / math.sqrt(ratio), "max": largest}
@@ -97,7 +106,7 @@ def main():
     parser.add_argument("--particles", type=int, default=PARTICLES)
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--steps", type=int, default=STEPS)
-    parser.add_argument("--shape", default="lognormal", choices=["lognormal", "binary"])
+    parser.add_argument("--shape", default="lognormal", choices=["lognormal", "binary", "thesis"])
     parser.add_argument("--child", nargs=5, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:

@@ -6,6 +6,7 @@
 - :mod:`.colors` colour by type, speed, height, diameter or coordination number, and the legend;
 - :mod:`.raster` the rasterizer (buffers, walls' triangle forms, a frame's phases) and
   :mod:`.raster_kernels` its Taichi kernels (sphere z-buffer, shading, translucent walls, edges);
+  :mod:`.sphere_cuts` how a sphere is cut (the section plane, the faces of a periodic box);
 - :mod:`.overlay` legend, time stamp and scale bar (Pillow);
 - :mod:`.frames` :class:`~.frames.FrameRenderer` and :func:`~.frames.render_snapshot` (in a periodic
   scene, spheres cut at the periodic faces and their periodic images);

@@ -31,12 +31,12 @@ import numpy as np
 
 from tdem.backend.runtime import ensure_taichi
 
-from .raster_kernels import (CLIP_BOX_AXES, CLIP_BOX_HIGH, CLIP_BOX_LOW, CLIP_COUNT, CLIP_NORMAL, CLIP_POINT,
-                             EMPTY_KEY, MAX_WALL_OPACITY, STYLE_AMBIENT, STYLE_AO_RADIUS, STYLE_AO_STRENGTH,
+from .raster_kernels import (EMPTY_KEY, MAX_WALL_OPACITY, STYLE_AMBIENT, STYLE_AO_RADIUS, STYLE_AO_STRENGTH,
                              STYLE_BACKGROUND, STYLE_CAP_SHADE, STYLE_COUNT, STYLE_DIFFUSE, STYLE_EDGE_ALPHA,
                              STYLE_EDGE_COLOUR, STYLE_EDGE_HALF_WIDTH, STYLE_EDGE_HIDDEN_ALPHA, STYLE_FOG_FAR,
                              STYLE_FOG_NEAR, STYLE_FOG_STRENGTH, STYLE_LIGHT, STYLE_SHININESS, STYLE_SPECULAR,
                              STYLE_WALL_AMBIENT, _composite, _shade_spheres, _splat_spheres, _tile_lists)
+from .sphere_cuts import CLIP_BOX_AXES, CLIP_BOX_HIGH, CLIP_BOX_LOW, CLIP_COUNT, CLIP_NORMAL, CLIP_POINT
 
 
 @dataclass(frozen=True)

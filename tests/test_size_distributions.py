@@ -143,3 +143,14 @@ def test_explicit_particles_of_a_distribution_give_their_diameters_within_its_bo
         parse_case(raw, source="sizes.toml")
     raw["particles"][0]["diameters"] = [0.003]
     assert parse_case(raw).particles[0].diameters == (0.003,)
+
+
+def test_explicit_particles_overlapping_across_a_periodic_face_are_refused():
+    """Two spheres at either end of an x-periodic box overlap through the face (by the minimum
+    image): refused, as the same pair in the middle would be; without periodic sides they are apart."""
+    raw = _case(0.004, periodic=["x"])
+    raw["particles"] = [{"particle_type": "grain", "positions": [[0.0015, 0.05, 0.05], [0.0985, 0.05, 0.05]]}]
+    with pytest.raises(CaseError, match=r"positions\[1\]: overlaps .*positions\[0\] by 0.001 m"):
+        parse_case(raw, source="sizes.toml")
+    raw["simulation"]["periodic"] = []
+    assert len(parse_case(raw).particles[0].positions) == 2

@@ -241,8 +241,8 @@ def _brute_force_pairs(position, radius, skin, period=None):
 
 @pytest.mark.parametrize("periodic", [[], ["x", "y"]], ids=["walls", "periodic x-y"])
 def test_the_size_level_grids_list_exactly_the_pairs_brute_force_finds(periodic):
-    """Binary spheres of size ratio 10 (1 and 10 mm, half the mass each), binned into size
-    levels of their own (a small sphere looks through cells of its size): the list holds exactly
+    """Binary spheres of size ratio 10 (1 and 10 mm, half the mass each), binned into a size
+    level each (a small sphere looks through cells of its size): the list holds exactly
     the pairs within r_i + r_j + skin, also across periodic faces, while the gas moves."""
     raw = _base([0.06, 0.06, 0.06], gravity=[0.0, 0.0, 0.0], periodic=periodic, seed=2)
     raw["particle_type"] = [{"name": "grain", "material": "glass", "diameter": {
@@ -251,8 +251,8 @@ def test_the_size_level_grids_list_exactly_the_pairs_brute_force_finds(periodic)
                          "rate": 1e9, "count": 1500, "velocity": [0.3, -0.2, 0.1]}]
     sim = Simulation(parse_case(raw, source="<size levels>"))
     sim.advance(1)
-    levels = sim.size_levels
-    assert len(levels) >= 3 and levels[0].cell_size[0] < 0.25 * levels[-1].cell_size[0]
+    # the cost model (tdem.engine.neighbors.size_levels) gives each size a level of its own
+    assert [level.radius for level in sim.size_levels] == [0.0005, 0.005]
     period = np.array([0.06 if axis in periodic else np.nan for axis in "xyz"])
     for _ in range(3):
         data = sim.particles(["position", "radius"])
@@ -262,3 +262,19 @@ def test_the_size_level_grids_list_exactly_the_pairs_brute_force_finds(periodic)
             data["position"][:n], data["radius"][:n], sim.neighbors.skin, period if periodic else None)
         sim.advance(400)
         sim.rebuild_neighbors()
+
+
+def test_a_narrow_distribution_keeps_one_grid_and_a_binary_one_gets_a_level_per_size():
+    """The levels' cost model: levels cost a walk through each level's cells, so a lognormal of
+    size ratio 3 is cheapest in one grid, while 1 and 10 mm spheres are cheapest in two grids,
+    one per size (where one grid would have each small sphere test ~300 times more candidates)."""
+    from tdem.engine.neighbors import neighbour_walk_cost, size_levels
+
+    rng = np.random.default_rng(0)
+    narrow = 0.5 * np.clip(np.exp(rng.normal(np.log(0.004), 0.27, 2000)), 0.004 / math.sqrt(3), 0.004 * math.sqrt(3))
+    assert len(size_levels([0, 0, 0], [0.1] * 3, narrow, np.ones(2000), 0.001)) == 1
+    binary, shares = np.array([0.0005, 0.005]), np.array([1000.0, 1.0])  # half the mass each
+    levels = size_levels([0, 0, 0], [0.1] * 3, binary, shares, 0.0005)
+    assert [level.radius for level in levels] == [0.0005, 0.005]
+    assert neighbour_walk_cost([0.005], binary, shares, 0.0005) > 20 * neighbour_walk_cost([0.0005, 0.005], binary,
+                                                                                          shares, 0.0005)

@@ -2,6 +2,7 @@
 memory its particles need, explicit particles inside the domain and not overlapping too deep."""
 from __future__ import annotations
 
+import itertools
 import os
 from dataclasses import dataclass
 from typing import Any
@@ -107,14 +108,16 @@ def explicit_particles(blocks, block_diameters):
     return positions, radii, label
 
 
-def initial_overlaps(positions, radii, plane_walls, mesh_walls) -> InitialOverlaps:
+def initial_overlaps(positions, radii, plane_walls, mesh_walls, periodic=None) -> InitialOverlaps:
     """Every overlap of the spheres (``positions`` m, ``radii`` m) with each other and with the
-    walls (:class:`PlaneWall`, :class:`tdem.case.wall_mesh.WallMesh`)."""
+    walls (:class:`PlaneWall`, :class:`tdem.case.wall_mesh.WallMesh`); ``periodic``: (domain_min,
+    domain_max, periodic axes) of a case with periodic sides, whose pairs touch by the minimum
+    image."""
 
     depth, first, second, smaller = [], [], [], []
     if len(positions) > 1:
-        a, b = _pairs_within(positions, 2.0 * radii.max())
-        pair_depth = radii[a] + radii[b] - np.linalg.norm(positions[a] - positions[b], axis=1)
+        a, b, separation = _pairs_by_image(positions, 2.0 * radii.max(), periodic)
+        pair_depth = radii[a] + radii[b] - np.linalg.norm(separation, axis=1)
         touching = pair_depth > 0.0
         depth.append(pair_depth[touching])
         first.append(a[touching])
@@ -157,7 +160,9 @@ def _check_explicit_particles(file, blocks, block_diameters, simulation, plane_w
         raise CaseError(file, label(index),
                         f"particle at {positions[index].tolist()} lies outside the domain "
                         f"([simulation].domain_min {low.tolist()} to domain_max {high.tolist()})")
-    overlaps = initial_overlaps(positions, radii, plane_walls, mesh_walls)
+    periodic = (simulation["domain_min"], simulation["domain_max"],
+                ["xyz".index(axis) for axis in simulation["periodic"]])
+    overlaps = initial_overlaps(positions, radii, plane_walls, mesh_walls, periodic)
     limit = simulation["max_initial_overlap_ratio"]
     # the round-off of positions written in decimal is no overlap
     too_deep = np.nonzero((overlaps.ratio > limit) & (overlaps.depth > 1e-12 * radii.max()))[0]
@@ -172,6 +177,34 @@ def _check_explicit_particles(file, blocks, block_diameters, simulation, plane_w
                         f"of the smaller diameter: more than [simulation].max_initial_overlap_ratio = {limit:g} "
                         "allows (a settled bed's overlaps are taken up to it); explicit particles must not "
                         "overlap more")
+
+
+def _pairs_by_image(positions, reach: float, periodic):
+    """The candidate pairs of :func:`_pairs_within` (i < j) and their separations (m), by the
+    minimum image where ``periodic`` = (domain_min, domain_max, axes) is given: the spheres'
+    images within ``reach`` (m) of the domain beyond its periodic faces join the search."""
+    if not periodic or not periodic[2]:
+        a, b = _pairs_within(positions, reach)
+        return a, b, positions[a] - positions[b]
+    low, high, axes = np.asarray(periodic[0], float), np.asarray(periodic[1], float), list(periodic[2])
+    period = high - low
+    points, owners = [positions], [np.arange(len(positions))]
+    for shift in itertools.product((-1.0, 0.0, 1.0), repeat=len(axes)):
+        if any(shift):
+            offset = np.zeros(3)
+            offset[axes] = np.asarray(shift) * period[axes]
+            moved = positions + offset
+            near = np.all((moved[:, axes] >= low[axes] - reach) & (moved[:, axes] <= high[axes] + reach), axis=1)
+            points.append(moved[near])
+            owners.append(np.nonzero(near)[0])
+    points, owners = np.concatenate(points), np.concatenate(owners)
+    a, b = _pairs_within(points, reach)
+    a, b = owners[a], owners[b]
+    pairs = np.unique(np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1)[a != b], axis=0)
+    a, b = pairs[:, 0], pairs[:, 1]
+    separation = positions[a] - positions[b]
+    separation[:, axes] -= period[axes] * np.round(separation[:, axes] / period[axes])
+    return a, b, separation
 
 
 def _pairs_within(positions, reach: float):

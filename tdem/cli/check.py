@@ -24,6 +24,13 @@ def run(args) -> int:
         counts[insertion.particle_type] += insertion.count
     print("particles: " + ", ".join(f"{name} {count}" for name, count in counts.items())
           + f" (total {sum(counts.values())})")
+    for kind in case.particle_types:
+        if not kind.sizes.is_fixed:
+            print(f"sizes: {kind.name} {kind.sizes.kind} by {kind.sizes.by}, d {1e3 * kind.sizes.smallest:.4g}–"
+                  f"{1e3 * kind.sizes.largest:.4g} mm (the time step and the skin from the smallest)")
+    if scene.periodic_axes:
+        print("periodic: " + ", ".join(f"{'xyz'[axis]} (period {scene.period[axis]:.4g} m)"
+                                       for axis in scene.periodic_axes))
     for name, rayleigh in step.rayleigh_times.items():
         print(f"Rayleigh time T_R[{name}]: {rayleigh:.4g} s")
     law = "Hertz" if scene.slots.normal == "hertz" else "Hooke"
@@ -46,8 +53,8 @@ def run(args) -> int:
     if len(scene.initial_position):
         from tdem.case import initial_overlaps
 
-        overlaps = initial_overlaps(scene.initial_position, scene.type_radius[scene.initial_type], case.plane_walls,
-                                    case.mesh_walls)
+        overlaps = initial_overlaps(scene.initial_position, scene.initial_radius, case.plane_walls, case.mesh_walls,
+                                    (scene.domain_min, scene.domain_max, scene.periodic_axes))
         largest = (f"; the largest {overlaps.depth[0]:.3g} m, {100 * overlaps.ratio[0]:.3g} % of the smaller "
                    "diameter" if len(overlaps) else "")
         walls = int((overlaps.second < 0).sum())

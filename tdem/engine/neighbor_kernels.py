@@ -125,11 +125,10 @@ class NeighborKernels:
         for bit), and carry each owned pair's history over from the old list (found through the
         reordering ``order``, in the old row's owned part)."""
         rows, scalars, state = ti.static(self.engine.rows, self.engine.scalars, self.engine.state)
-        position, radius, particle_id = ti.static(state.position, state.radius, state.particle_id)
+        position, particle_id = ti.static(state.position, state.particle_id)
         index, history = ti.static(pairs.index, pairs.history)
         old_index, old_history = ti.static(old_pairs.index, old_pairs.history)
         start, order = ti.static(rows.start, rows.order)
-        skin = scalars.skin
         ti.loop_config(serialize=serial)
         for s in range(n):
             found = 0
@@ -139,12 +138,13 @@ class NeighborKernels:
             if ti.static(self.levels):
                 for level in range(scalars.n_levels):
                     first_cell, cell_span = self._level_cells(s, level)
-                    for step in range(cell_span[0] * cell_span[1] * cell_span[2]):
-                        cell = first_cell + ti.Vector([step % cell_span[0], (step // cell_span[0]) % cell_span[1],
-                                                       step // (cell_span[0] * cell_span[1])])
-                        c = self._level_cell_number(cell, level)
-                        for t in range(rows.cell_start[c], rows.cell_start[c + 1]):
-                            found, below, entry = self._visit(s, t, own_id, found, below, entry, index, write)
+                    for cz in range(cell_span[2]):
+                        for cy in range(cell_span[1]):
+                            for cx in range(cell_span[0]):
+                                c = self._level_cell_number(first_cell + ti.Vector([cx, cy, cz]), level)
+                                for t in range(rows.cell_start[c], rows.cell_start[c + 1]):
+                                    found, below, entry = self._visit(s, t, own_id, found, below, entry, index,
+                                                                      write)
             else:
                 home = cell_coordinates(scalars, position[s])
                 for offset in ti.grouped(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):

@@ -119,11 +119,21 @@ def cell_grid(domain_min, domain_max, max_radius: float, skin: float, periodic_a
     return tuple(float(edge) for edge in edges), tuple(int(d) for d in dims)
 
 
-# Where sizes are drawn per particle, the radii are split into size levels, each this many times
-# the last one's largest radius (Ogarko & Luding 2012's hierarchical grid, LAMMPS' `neighbor
-# multi`): a level's cells are sized by its own largest sphere, so a small sphere looks through
-# cells of its own size instead of the largest sphere's.
-SIZE_LEVEL_RATIO = 2.0
+# Where sizes are drawn per particle, the radii may be split into size levels (Ogarko & Luding
+# 2012's hierarchical grid, LAMMPS' `neighbor multi`): a level's cells are sized by its own
+# largest sphere, so a small sphere looks through cells of its size instead of the largest
+# sphere's. Levels also cost: each sphere walks every level's block of cells. So the levels are
+# chosen by the cost they predict for the scene's sizes (size_levels): among one grid and
+# geometric levels of these ratios, starting at the smallest radius or one ratio above it.
+SIZE_LEVEL_RATIOS = (2.0, 3.0, 4.0, 6.0, 10.0)
+# The cost model's bed: its solid fraction (a settled random packing), and what visiting one
+# cell costs against testing one candidate pair (measured on bench/polydisperse.py's beds: an
+# empty cell's bounds and loop ~ two distance tests).
+DENSE_SOLID_FRACTION = 0.6
+CELL_VISIT_COST = 2.0
+# Radii drawn from each type's distribution for the estimate (seeded: the same choice every run).
+SIZE_SAMPLE = 2000
+SIZE_SAMPLE_SEED = 0
 
 
 @dataclass(frozen=True)
@@ -140,25 +150,55 @@ class SizeLevel:
         return int(np.prod(self.dims))
 
 
-def size_levels(domain_min, domain_max, min_radius: float, max_radius: float, skin: float,
+def level_radii_candidates(min_radius: float, max_radius: float) -> list[list[float]]:
+    """The level sets size_levels chooses among: the largest radius of each level (m)."""
+    candidates = [[max_radius]]
+    for ratio in SIZE_LEVEL_RATIOS:
+        for first in (min_radius, min_radius * ratio):
+            radii, radius = [], first
+            while radius < max_radius and len(radii) < MAX_SIZE_LEVELS - 1:
+                radii.append(radius)
+                radius *= ratio
+            candidates.append(radii + [max_radius])
+    return candidates
+
+
+def neighbour_walk_cost(level_radii, radii: np.ndarray, weights: np.ndarray, skin: float) -> float:
+    """The cost model of a rebuild's pair walk with levels of largest radii ``level_radii`` (m),
+    per sphere of a bed of the sizes ``radii`` (m) drawn with ``weights`` (number shares): for
+    each sphere and level, the cells of its block (CELL_VISIT_COST each) and the spheres of
+    that level in them (one each) at the bed's number density (DENSE_SOLID_FRACTION)."""
+    weights = weights / weights.sum()
+    density = DENSE_SOLID_FRACTION / float(np.sum(weights * 4.0 / 3.0 * math.pi * radii ** 3))  # 1/m³
+    level = np.searchsorted(np.asarray(level_radii), radii)
+    cost = 0.0
+    for index, level_radius in enumerate(level_radii):
+        edge = 2.0 * level_radius + skin
+        cells = (2.0 * np.ceil((radii + level_radius + skin) / edge) + 1.0) ** 3
+        share = float(weights[level == index].sum())
+        cost += float(np.sum(weights * cells * (CELL_VISIT_COST + density * share * edge ** 3)))
+    return cost
+
+
+def size_levels(domain_min, domain_max, radii: np.ndarray, weights: np.ndarray, skin: float,
                 periodic_axes=()) -> list[SizeLevel]:
-    """The size levels for radii in [min_radius, max_radius] (m): geometric by SIZE_LEVEL_RATIO,
-    at most MAX_SIZE_LEVELS (the last takes the largest spheres), the finest dropped while the
-    grids would hold more than MAX_GRID_CELLS cells in all (their spheres go to the next level)."""
-    radii = []
-    radius = min_radius * SIZE_LEVEL_RATIO
-    while radius < max_radius and len(radii) < MAX_SIZE_LEVELS - 1:
-        radii.append(radius)
-        radius *= SIZE_LEVEL_RATIO
-    radii.append(max_radius)
-    while True:
+    """The size levels of a bed of the sizes ``radii`` (m, a sample) in number shares
+    ``weights``: of :func:`level_radii_candidates`, the one :func:`neighbour_walk_cost` finds
+    cheapest whose grids hold at most MAX_GRID_CELLS cells in all."""
+    radii = np.asarray(radii, dtype=float)
+    weights = np.asarray(weights, dtype=float)
+    best = None
+    for level_radii in level_radii_candidates(float(radii.min()), float(radii.max())):
         levels = []
-        for radius in radii:
+        for radius in level_radii:
             cell_size, dims = cell_grid(domain_min, domain_max, radius, skin, periodic_axes)
             levels.append(SizeLevel(float(radius), cell_size, dims))
-        if len(radii) == 1 or sum(level.n_cells for level in levels) <= MAX_GRID_CELLS:
-            return levels
-        radii = radii[1:]
+        if len(levels) > 1 and sum(level.n_cells for level in levels) > MAX_GRID_CELLS:
+            continue
+        cost = neighbour_walk_cost(level_radii, radii, weights, skin)
+        if best is None or cost < best[0]:
+            best = (cost, levels)
+    return best[1]
 
 
 @ti.func

@@ -400,6 +400,7 @@ class RunLoop:
         named by step, rendered from the state in memory (no snapshot needed)."""
         import imageio.v3 as imageio
 
+        from tdem.io.packing import periodic_box_from_case  # here: h5py is not needed to step
         from tdem.render.frames import FrameRenderer
 
         sim = self.sim
@@ -409,9 +410,10 @@ class RunLoop:
             walls = [DrawnMesh(mesh.name, mesh.vertices, mesh.faces) for mesh in case.mesh_walls]
             walls += [cut for cut in (plane_in_box(wall.point, wall.normal, low, high) for wall in case.plane_walls)
                       if cut is not None]
-            renderer = FrameRenderer(walls, view="iso", size=IN_RUN_FRAME_SIZE,
-                                     types=TypeTable(tuple(scene.type_names), tuple(2.0 * scene.type_radius_max)),
-                                     particle_bounds=(np.asarray(low), np.asarray(high)), title=case.name)
+            types = TypeTable(tuple(scene.type_names), tuple(2.0 * scene.type_radius_max), tuple(2.0 * scene.type_radius))
+            renderer = FrameRenderer(walls, view="iso", size=IN_RUN_FRAME_SIZE, types=types,
+                                     particle_bounds=(np.asarray(low), np.asarray(high)), title=case.name,
+                                     periodic=periodic_box_from_case(case.resolved))
             folder = self.out_dir / "frames" / "iso"
             folder.mkdir(parents=True, exist_ok=True)
             self.frames = (renderer, folder)

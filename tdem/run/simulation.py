@@ -56,7 +56,8 @@ class Simulation:
         ensure_taichi()
         from tdem.engine.forces import ContactForces, compile_key
         from tdem.engine.integrate import Stepper
-        from tdem.engine.neighbors import NeighborList, bin_triangles, bin_triangles_by_level, cell_grid, size_levels
+        from tdem.engine.neighbors import (SIZE_SAMPLE, SIZE_SAMPLE_SEED, NeighborList, bin_triangles,
+                                           bin_triangles_by_level, cell_grid, size_levels)
         from tdem.engine.scene_data import scene_values
         from tdem.engine.state import ParticleState
         from tdem.engine.walls import PlaneWalls, TriangleWalls
@@ -74,8 +75,8 @@ class Simulation:
         cell_size, dims = cell_grid(scene.domain_min, scene.domain_max, max_radius, skin, scene.periodic_axes)
         self.walls = PlaneWalls(scene.wall_points, scene.wall_normals)
         self.triangles = TriangleWalls(case.mesh_walls, first_wall_index=scene.n_plane_walls)
-        # sizes drawn per particle: a grid per size level (tdem.engine.neighbors.size_levels)
-        self.size_levels = (size_levels(scene.domain_min, scene.domain_max, float(scene.type_radius.min()), max_radius,
+        # sizes drawn per particle: a grid per size level where levels pay (tdem.engine.neighbors.size_levels)
+        self.size_levels = (size_levels(scene.domain_min, scene.domain_max, *scene.size_sample(SIZE_SAMPLE, SIZE_SAMPLE_SEED),
                                         skin, scene.periodic_axes) if scene.sized_per_particle else [])
         n_cells = sum(level.n_cells for level in self.size_levels) or int(np.prod(dims))
         if not self.triangles.n:

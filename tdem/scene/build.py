@@ -111,6 +111,21 @@ class Scene:
         """The domain's extent along each axis, m (the period along a periodic one)."""
         return self.domain_max - self.domain_min
 
+    def size_sample(self, draws: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+        """Radii (m) drawn from each type's sizes (``draws`` per type of drawn sizes, seeded)
+        and their number shares in the scene (its explicit and inserted particles)."""
+        counts = np.bincount(self.initial_type, minlength=self.n_types).astype(float)
+        for insertion in self.case.insertions:
+            counts[self.type_names.index(insertion.particle_type)] += insertion.count
+        rng = np.random.default_rng(seed)
+        radii, weights = [], []
+        for sizes, count in zip(self.type_sizes, counts):
+            if count:
+                drawn = 0.5 * sizes.draw(rng, 1 if sizes.is_fixed else draws)
+                radii.append(drawn)
+                weights.append(np.full(len(drawn), count / len(drawn)))
+        return np.concatenate(radii), np.concatenate(weights)
+
     def particle_mass(self, types: np.ndarray, radii: np.ndarray) -> np.ndarray:
         """kg of spheres of ``types`` and ``radii`` (m)."""
         return 4.0 / 3.0 * math.pi * np.asarray(radii, dtype=np.float64) ** 3 * self.type_density[types]

@@ -142,7 +142,9 @@ class PeriodicImages:
     def shifted(self, points: np.ndarray) -> np.ndarray:
         """Points relative to the domain's lowest corner, in [0, box) of :meth:`tree`."""
         shifted = np.asarray(points, dtype=np.float64) - self.low
-        return np.where(self.mask, np.mod(shifted, self.period), np.clip(shifted, 0.0, None))
+        wrapped = np.mod(shifted, self.period)
+        wrapped = np.where(wrapped >= self.period, 0.0, wrapped)  # mod of −1e-18 rounds to the period itself
+        return np.where(self.mask, wrapped, np.clip(shifted, 0.0, None))
 
 
 class Inserter:
