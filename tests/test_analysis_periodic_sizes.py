@@ -40,9 +40,9 @@ LATTICE_SHIFT = np.array([0.3, 0.6, 0.9])
 TOUCH_TOLERANCE = 1e-9
 # relative: the radical cells of the periodic lattice differ by 3.6e-15 of a³/4 (measured) and its
 # φ by 6e-16, round-off of Voro++'s vertices and of summing 256 sphere volumes
-LATTICE_ROUND_OFF = 1e-12
+LATTICE_ROUND_OFF = 3e-14
 # the Gauss–Legendre sieve curve of a law against its closed form: 1.3e-15 measured
-LAW_QUADRATURE = 1e-12
+LAW_QUADRATURE = 1e-14
 # Kolmogorov–Smirnov critical value at the 0.1 % level: sup |F_n − F| < 1.95 / √n_eff
 KS_CRITICAL = 1.95
 # the ideal gases: this many of this many centres, g pooled in this many shells
