@@ -278,3 +278,31 @@ def test_a_narrow_distribution_keeps_one_grid_and_a_binary_one_gets_a_level_per_
     assert [level.radius for level in levels] == [0.0005, 0.005]
     assert neighbour_walk_cost([0.005], binary, shares, 0.0005) > 20 * neighbour_walk_cost([0.0005, 0.005], binary,
                                                                                           shares, 0.0005)
+
+
+def test_a_resumed_periodic_pour_of_drawn_sizes_repeats_the_uninterrupted_one_bit_for_bit(tmp_path):
+    """A lognormal stream poured into an x–y periodic box, stopped after three snapshot
+    intervals and resumed (the size stream's random state and the size drawn for the next
+    particle included) ends exactly where the uninterrupted run ends."""
+    from tdem.run.simulation import read_snapshot, resume
+
+    raw = _base([0.04, 0.04, 0.1], gravity=[0.0, 0.0, -9.81], periodic=["x", "y"], seed=5, duration=0.1)
+    raw["output"] = {"snapshot_interval": 0.02, "log_interval": 0.01}  # outputs where the whole run has them
+    raw["material"].append({**GLASS, "name": "wall"})
+    raw["interaction"].append({**raw["interaction"][0], "materials": ["glass", "wall"]})
+    raw["wall"] = [{"name": "floor", "material": "wall", "plane": {"point": [0, 0, 0], "normal": [0, 0, 1]}}]
+    raw["particle_type"] = [{"name": "grain", "material": "glass", "diameter": {
+        "distribution": "lognormal", "median": 0.005, "sigma": 0.3, "min": 0.003, "max": 0.009}}]
+    # 100 grains at 1500 /s: the stream runs to 0.067 s, past the stop at 0.06 s
+    raw["insertion"] = [{"particle_type": "grain", "rate": 1500.0, "count": 100,
+                         "region": {"box_min": [0.0, 0.0, 0.03], "box_max": [0.04, 0.04, 0.08]}}]
+    Simulation(parse_case(raw)).run(tmp_path / "whole", progress=False)
+    time_step = Simulation(parse_case(raw)).time_step
+    raw["simulation"]["duration"] = 3 * round(0.02 / time_step) * time_step  # stop at a snapshot, mid-stream
+    Simulation(parse_case(raw)).run(tmp_path / "parts", progress=False)
+    resume(tmp_path / "parts", {"simulation.duration": 0.1}, progress=False)
+    whole, parts = read_snapshot(tmp_path / "whole"), read_snapshot(tmp_path / "parts")
+    assert whole["step"] == parts["step"] and len(whole["id"]) == 100
+    for name in ("id", "radius", "position", "velocity", "angular_velocity"):
+        assert np.array_equal(whole[name], parts[name]), name
+    assert np.unique(whole["radius"]).size == 100  # every grain its own size
