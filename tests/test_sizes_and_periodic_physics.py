@@ -272,9 +272,9 @@ def test_a_narrow_distribution_keeps_one_grid_and_a_binary_one_gets_a_level_per_
 
     rng = np.random.default_rng(0)
     narrow = 0.5 * np.clip(np.exp(rng.normal(np.log(0.004), 0.27, 2000)), 0.004 / math.sqrt(3), 0.004 * math.sqrt(3))
-    assert len(size_levels([0, 0, 0], [0.1] * 3, narrow, np.ones(2000), 0.001)) == 1
+    assert len(size_levels([0, 0, 0], [0.1] * 3, narrow.min(), narrow.max(), narrow, np.ones(2000), 0.001)) == 1
     binary, shares = np.array([0.0005, 0.005]), np.array([1000.0, 1.0])  # half the mass each
-    levels = size_levels([0, 0, 0], [0.1] * 3, binary, shares, 0.0005)
+    levels = size_levels([0, 0, 0], [0.1] * 3, 0.0005, 0.005, binary, shares, 0.0005)
     assert [level.radius for level in levels] == [0.0005, 0.005]
     assert neighbour_walk_cost([0.005], binary, shares, 0.0005) > 20 * neighbour_walk_cost([0.0005, 0.005], binary,
                                                                                           shares, 0.0005)

@@ -28,9 +28,14 @@ FRACTION_SUM_TOLERANCE = 1e-9
 # A truncated continuous law whose [min, max] holds less than this share of its probability is
 # refused: its draws would come from a tail the law hardly describes (and rejection would crawl).
 SMALLEST_KEPT_PROBABILITY = 1e-6
-# Draws per batch of the truncation's rejection loop: the batch is this many times the draws still
-# wanted over the kept share (a retry is rare).
+# Draws per batch of the truncation's (and, by mass, the weighting's) rejection loop: this many
+# times the draws still wanted over the share a draw is kept with (a retry is rare), at least
+# REJECTION_BATCH_MIN and at most REJECTION_BATCH_MAX (a law that keeps few draws loops instead).
 REJECTION_BATCH_MARGIN = 1.2
+REJECTION_BATCH_MIN = 16
+REJECTION_BATCH_MAX = 1 << 16
+# Points of the log-spaced grid on which a by-mass law's acceptance E[(min/d)³] is integrated.
+ACCEPTANCE_GRID_POINTS = 2049
 
 _COMMON = {"distribution": Key(SIZE_DISTRIBUTIONS), "by": Key(SIZE_WEIGHTS, "number")}
 DISTRIBUTION_KEYS = {
@@ -99,7 +104,8 @@ class SizeDistribution:
         drawn = np.empty(0)
         while drawn.size < count:
             wanted = count - drawn.size
-            batch = self._law_draws(rng, max(16, int(REJECTION_BATCH_MARGIN * wanted / self._kept_share()) + 1))
+            batch_size = int(REJECTION_BATCH_MARGIN * wanted / (self._law_share() * self._acceptance())) + 1
+            batch = self._law_draws(rng, min(REJECTION_BATCH_MAX, max(REJECTION_BATCH_MIN, batch_size)))
             batch = batch[(batch >= self["min"]) & (batch <= self["max"])]
             if self.by == "mass":
                 batch = batch[rng.random(batch.size) < (self["min"] / batch) ** 3]
@@ -113,19 +119,31 @@ class SizeDistribution:
             return rng.normal(self["mean"], self["sd"], count)
         return np.exp(rng.normal(math.log(self["median"]), self["sigma"], count))
 
-    def _kept_share(self) -> float:
-        """The law's probability inside [min, max], times (by mass) the acceptance's lower bound."""
+    def _law_share(self) -> float:
+        """The law's probability inside [min, max]."""
         low, high = self["min"], self["max"]
         if self.kind == "uniform":
-            share = 1.0
+            return 1.0
+        if self.kind == "normal":
+            return _normal_cdf((high - self["mean"]) / self["sd"]) - _normal_cdf((low - self["mean"]) / self["sd"])
+        centre, sigma = math.log(self["median"]), self["sigma"]
+        return _normal_cdf((math.log(high) - centre) / sigma) - _normal_cdf((math.log(low) - centre) / sigma)
+
+    def _acceptance(self) -> float:
+        """The share of the truncated law's draws that the by-mass weighting keeps, E[(min/d)³]
+        (1 by number), integrated on a log grid of [min, max]."""
+        if self.by != "mass":
+            return 1.0
+        diameters = np.geomspace(self["min"], self["max"], ACCEPTANCE_GRID_POINTS)
+        if self.kind == "uniform":
+            density = np.ones_like(diameters)
         elif self.kind == "normal":
-            share = _normal_cdf((high - self["mean"]) / self["sd"]) - _normal_cdf((low - self["mean"]) / self["sd"])
+            density = np.exp(-0.5 * ((diameters - self["mean"]) / self["sd"]) ** 2)
         else:
-            centre, sigma = math.log(self["median"]), self["sigma"]
-            share = _normal_cdf((math.log(high) - centre) / sigma) - _normal_cdf((math.log(low) - centre) / sigma)
-        if self.by == "mass":
-            share *= (low / high) ** 3
-        return share
+            density = np.exp(-0.5 * (np.log(diameters / self["median"]) / self["sigma"]) ** 2) / diameters
+        kept = density * (self["min"] / diameters) ** 3
+        widths = np.diff(diameters)  # the trapezoid rule, written out (numpy < 2 names it trapz)
+        return float(np.sum(widths * (kept[1:] + kept[:-1])) / np.sum(widths * (density[1:] + density[:-1])))
 
     def as_case_value(self):
         """The ``diameter`` value a resolved case writes back: the number, or the table."""
@@ -178,7 +196,7 @@ def _check_bounds(file, where, distribution):
     low, high = distribution["min"], distribution["max"]
     if low >= high:
         raise CaseError(file, f"{where}.min", f"must be below max ({low!r} m >= {high!r} m)")
-    share = distribution._kept_share() / ((low / high) ** 3 if distribution.by == "mass" else 1.0)
+    share = distribution._law_share()
     if share < SMALLEST_KEPT_PROBABILITY:
         raise CaseError(file, where, f"[min, max] = [{low:g}, {high:g}] m keeps only {share:.3g} of the "
                         f"{distribution.kind} law's draws (< {SMALLEST_KEPT_PROBABILITY:g}): the truncation leaves the "

@@ -3,9 +3,9 @@ cell grid, sort them into cell order, walk each cell's neighbourhood for pairs, 
 triangle candidates, and carry the tangential histories over to the new list. The list they
 fill and its host side are :mod:`tdem.engine.neighbors`."""
 from tdem.backend.taichi_api import ti
-from tdem.engine.scene_data import LEVEL_CELL_SIZE, LEVEL_DIMS, LEVEL_FIRST_CELL, LEVEL_RADIUS
 from tdem.engine.neighbors import (cell_coordinates, f64, home_cell, in_grid, inside_domain, level_cell_coordinates,
-                                   linear_cell, minimum_image, plane_bit, wrapped_cell)
+                                   level_linear_cell, linear_cell, minimum_image, plane_bit, wrapped_cell)
+from tdem.engine.scene_data import LEVEL_CELL_SIZE, LEVEL_DIMS, LEVEL_RADIUS
 from tdem.engine.walls import closest_on, signed_distance
 
 
@@ -244,9 +244,7 @@ class NeighborKernels:
                 dims = scalars.integer[LEVEL_DIMS + 3 * level + axis]
                 if scalars.periodic[axis] > 0.0:
                     wrapped[axis] = (wrapped[axis] % dims + dims) % dims
-        return (scalars.integer[LEVEL_FIRST_CELL + level]
-                + (wrapped[2] * scalars.integer[LEVEL_DIMS + 3 * level + 1] + wrapped[1])
-                * scalars.integer[LEVEL_DIMS + 3 * level] + wrapped[0])
+        return level_linear_cell(scalars, wrapped, level)
 
     @ti.func
     def near_planes(self, s):

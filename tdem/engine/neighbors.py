@@ -21,8 +21,8 @@ import numpy as np
 
 from tdem.backend.taichi_api import ti
 from tdem.engine.scene_data import LEVEL_CELL_SIZE, LEVEL_DIMS, LEVEL_FIRST_CELL, LEVEL_RADIUS, MAX_SIZE_LEVELS
-from tdem.scene.build import MIN_PERIODIC_CELLS
 from tdem.engine.views import new_field, write_rows
+from tdem.scene.build import MIN_PERIODIC_CELLS
 
 f64 = ti.f64
 # Upper bound on the number of grid cells; beyond it the cells are made larger (memory bound).
@@ -111,10 +111,9 @@ def cell_grid(domain_min, domain_max, max_radius: float, skin: float, periodic_a
     dims = np.maximum(np.ceil(extent / cell_size), 1.0).astype(int)
     edges = [cell_size] * 3
     for axis in periodic_axes:
-        dims[axis] = int(math.floor(extent[axis] / cell_size))
-        if dims[axis] < MIN_PERIODIC_CELLS:
-            raise ValueError(f"the period along {'xyz'[axis]} ({extent[axis]:g} m) is shorter than "
-                             f"{MIN_PERIODIC_CELLS} neighbour cells of {cell_size:g} m (the largest diameter + skin)")
+        # at least MIN_PERIODIC_CELLS: the case's period holds that many of 2 r_max + skin
+        # (tdem.scene.build refuses a shorter one), also where the cells grew for MAX_GRID_CELLS
+        dims[axis] = max(int(math.floor(extent[axis] / cell_size)), MIN_PERIODIC_CELLS)
         edges[axis] = float(extent[axis] / dims[axis])
     return tuple(float(edge) for edge in edges), tuple(int(d) for d in dims)
 
@@ -180,15 +179,16 @@ def neighbour_walk_cost(level_radii, radii: np.ndarray, weights: np.ndarray, ski
     return cost
 
 
-def size_levels(domain_min, domain_max, radii: np.ndarray, weights: np.ndarray, skin: float,
-                periodic_axes=()) -> list[SizeLevel]:
-    """The size levels of a bed of the sizes ``radii`` (m, a sample) in number shares
-    ``weights``: of :func:`level_radii_candidates`, the one :func:`neighbour_walk_cost` finds
-    cheapest whose grids hold at most MAX_GRID_CELLS cells in all."""
-    radii = np.asarray(radii, dtype=float)
+def size_levels(domain_min, domain_max, min_radius: float, max_radius: float, radii: np.ndarray,
+                weights: np.ndarray, skin: float, periodic_axes=()) -> list[SizeLevel]:
+    """The size levels of a bed whose radii lie in [min_radius, max_radius] (m: the bounds of its
+    types' sizes, so that the last level holds the largest sphere any draw can give), drawn as
+    the sample ``radii`` (m) in number shares ``weights``: of :func:`level_radii_candidates`, the
+    one :func:`neighbour_walk_cost` finds cheapest whose grids hold at most MAX_GRID_CELLS cells."""
+    radii = np.clip(np.asarray(radii, dtype=float), min_radius, max_radius)
     weights = np.asarray(weights, dtype=float)
     best = None
-    for level_radii in level_radii_candidates(float(radii.min()), float(radii.max())):
+    for level_radii in level_radii_candidates(float(min_radius), float(max_radius)):
         levels = []
         for radius in level_radii:
             cell_size, dims = cell_grid(domain_min, domain_max, radius, skin, periodic_axes)

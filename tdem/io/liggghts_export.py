@@ -264,8 +264,8 @@ def liggghts_size_classes(sizes) -> tuple[list[float], list[float], str, str | N
     LIGGGHTS_SIZE_CLASSES number quantiles (classes of equal number share)."""
     import numpy as np
 
-    if sizes.is_fixed:
-        return [sizes.smallest], [1.0], "discrete/numberbased", None
+    if sizes.is_fixed:  # one template: LIGGGHTS' plain style, the deck as before sizes could vary
+        return [sizes.smallest], [1.0], "discrete", None
     if sizes.kind == "discrete":
         style = "discrete/massbased" if sizes.by == "mass" else "discrete/numberbased"
         return list(sizes["diameters"]), list(sizes["fractions"]), style, None

@@ -76,8 +76,9 @@ class Simulation:
         self.walls = PlaneWalls(scene.wall_points, scene.wall_normals)
         self.triangles = TriangleWalls(case.mesh_walls, first_wall_index=scene.n_plane_walls)
         # sizes drawn per particle: a grid per size level where levels pay (tdem.engine.neighbors.size_levels)
-        self.size_levels = (size_levels(scene.domain_min, scene.domain_max, *scene.size_sample(SIZE_SAMPLE, SIZE_SAMPLE_SEED),
-                                        skin, scene.periodic_axes) if scene.sized_per_particle else [])
+        self.size_levels = (size_levels(scene.domain_min, scene.domain_max, float(scene.type_radius.min()), max_radius,
+                                        *scene.size_sample(SIZE_SAMPLE, SIZE_SAMPLE_SEED), skin, scene.periodic_axes)
+                            if scene.sized_per_particle else [])
         n_cells = sum(level.n_cells for level in self.size_levels) or int(np.prod(dims))
         if not self.triangles.n:
             bins = None

@@ -117,6 +117,8 @@ class Scene:
         counts = np.bincount(self.initial_type, minlength=self.n_types).astype(float)
         for insertion in self.case.insertions:
             counts[self.type_names.index(insertion.particle_type)] += insertion.count
+        if not counts.any():  # a scene with no particle yet: every type alike
+            counts[:] = 1.0
         rng = np.random.default_rng(seed)
         radii, weights = [], []
         for sizes, count in zip(self.type_sizes, counts):

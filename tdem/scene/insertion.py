@@ -29,8 +29,11 @@ MAX_ATTEMPTS_PER_PARTICLE = 50
 # Random positions drawn and tested at once.
 CANDIDATE_BATCH = 64
 # The random stream of a size distribution's draws is seeded [seed, stream index, this]: apart
-# from the positions' stream [seed, stream index], so that sizes drawn change no position.
+# from the positions' stream [seed, stream index]: a one-size stream draws the positions it drew before.
 SIZE_STREAM = 1
+# A periodic k-d tree's box along a bounded axis, in domain extents: wide enough that no image is
+# ever nearer than the point itself (every point lies in the domain).
+BOUNDED_BOX_PERIODS = 3.0
 
 
 @dataclass
@@ -55,6 +58,7 @@ class Stream:
     sizes: object = None  # the type's tdem.case.sizes.SizeDistribution when it is not one diameter
     size_rng: np.random.Generator | None = None
     largest_radius: float = 0.0  # m: the largest this stream can draw
+    periodic: np.ndarray | None = None  # (3,) bool: the domain's periodic axes, along which the region wraps
 
     def __post_init__(self):
         self.largest_radius = max(self.largest_radius, self.radius)
@@ -86,11 +90,14 @@ class Stream:
 
     def candidates(self, number: int) -> np.ndarray:
         """Random centres that keep the whole sphere inside the region where it is wide enough
-        (otherwise on the region's mid-plane along that axis)."""
+        (otherwise on the region's mid-plane along that axis); along a periodic axis anywhere in
+        a box region (its positions wrap)."""
         region, radius = self.region, self.radius
         if "box_min" in region:
             low, high = np.asarray(region["box_min"]), np.asarray(region["box_max"])
             low_inner, high_inner = low + radius, high - radius
+            if self.periodic is not None:  # a periodic face is no wall: centres anywhere along it
+                low_inner, high_inner = np.where(self.periodic, low, low_inner), np.where(self.periodic, high, high_inner)
             middle = 0.5 * (low + high)
             low_inner = np.where(low_inner <= high_inner, low_inner, middle)
             high_inner = np.where(low_inner <= high_inner, high_inner, middle)
@@ -137,7 +144,7 @@ class PeriodicImages:
         the domain, so no image there is ever the nearest."""
         from scipy.spatial import cKDTree
 
-        return cKDTree(self.shifted(points), boxsize=np.where(self.mask, self.period, 3.0 * self.period))
+        return cKDTree(self.shifted(points), boxsize=np.where(self.mask, self.period, BOUNDED_BOX_PERIODS * self.period))
 
     def shifted(self, points: np.ndarray) -> np.ndarray:
         """Points relative to the domain's lowest corner, in [0, box) of :meth:`tree`."""
@@ -169,6 +176,8 @@ class Inserter:
         self.triangle_corners = triangle_corners if triangle_corners is not None else np.zeros((0, 3, 3))
         self.images = (PeriodicImages(scene.domain_min, scene.domain_max, scene.periodic_axes)
                        if scene.periodic_axes else None)
+        for stream in self.streams:
+            stream.periodic = self.images.mask if self.images is not None else None
 
     @property
     def total(self) -> int:
