@@ -17,6 +17,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from tdem.case.periodic import periodic_images
+
 from .camera import DEFAULT_IMAGE_SIZE
 from .colors import particle_colours
 from .overlay import draw_overlays
@@ -25,7 +27,7 @@ from .scene import DrawnMesh, ParticleFrame, TypeTable, scene_bounds
 from .views import view_setup
 
 if TYPE_CHECKING:
-    from tdem.io.packing import PeriodicBox
+    from tdem.case.periodic import PeriodicBox
 
 #: Walls: a light steel blue, this opaque per layer (particles behind two layers keep ~75 %).
 WALL_RGB = (0.62, 0.70, 0.82)
@@ -76,8 +78,6 @@ def drawn_spheres(frame: ParticleFrame, periodic: PeriodicBox | None = None) -> 
     combination of the faces it reaches across)."""
     if periodic is None:
         return DrawnSpheres(frame.position, frame.radius, np.arange(frame.count))
-    from tdem.analysis.periodic import periodic_images
-
     return DrawnSpheres(*periodic_images(frame.position, frame.radius, periodic))
 
 

@@ -9,7 +9,7 @@ distribution), :mod:`~tdem.analysis.density` (packing density, vertical profiles
 :mod:`~tdem.analysis.voronoi` (radical Voronoi cells, local packing density),
 :mod:`~tdem.analysis.segregation` (Lacey index, mean heights), :mod:`~tdem.analysis.regions` and
 :mod:`~tdem.analysis.intersections` (control regions, exact sphere–region volumes),
-:mod:`~tdem.analysis.periodic` (periodic images), :mod:`~tdem.analysis.size_classes` (the
+:mod:`~tdem.analysis.size_classes` (the
 per-type quantities by size class), :mod:`~tdem.analysis.size_distribution` (sieve curves, settled
 against asked), :mod:`~tdem.analysis.compare` (runs beside the thesis, verdicts),
 :mod:`~tdem.analysis.thesis` (the thesis' tables), :mod:`~tdem.analysis.report` and

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from tdem.analysis.periodic import tree_frame
+from tdem.case.periodic import tree_frame
 from tdem.case.wall_mesh import mesh_contacts
 from tdem.io.packing import Packing, PeriodicBox
 

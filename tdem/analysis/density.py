@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from tdem.analysis.periodic import periodic_images
 from tdem.analysis.regions import Region, period_spanned_axes, without_faces_along
+from tdem.case.periodic import periodic_images
 from tdem.io.packing import Packing
 
 

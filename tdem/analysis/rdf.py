@@ -27,8 +27,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from tdem.analysis.periodic import tree_frame
 from tdem.analysis.regions import Region, period_spanned_axes, without_faces_along
+from tdem.case.periodic import tree_frame
 from tdem.io.packing import Packing, PeriodicBox
 
 THESIS_BIN_WIDTH_DIAMETERS = 0.02  # thesis 3.2.1: "Δr was set to 0.02" (of a diameter)

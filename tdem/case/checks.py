@@ -2,13 +2,13 @@
 memory its particles need, explicit particles inside the domain and not overlapping too deep."""
 from __future__ import annotations
 
-import itertools
 import os
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from tdem.case.periodic import PeriodicBox, periodic_images
 from tdem.case.schema import CaseError
 from tdem.case.wall_mesh import mesh_contacts
 from tdem.contact import registry
@@ -181,30 +181,18 @@ def _check_explicit_particles(file, blocks, block_diameters, simulation, plane_w
 
 def _pairs_by_image(positions, reach: float, periodic):
     """The candidate pairs of :func:`_pairs_within` (i < j) and their separations (m), by the
-    minimum image where ``periodic`` = (domain_min, domain_max, axes) is given: the spheres'
-    images within ``reach`` (m) of the domain beyond its periodic faces join the search."""
+    minimum image where ``periodic`` = (domain_min, domain_max, axes) is given: the images of
+    the centres within ``reach`` (m) of a periodic face join the search."""
     if not periodic or not periodic[2]:
         a, b = _pairs_within(positions, reach)
         return a, b, positions[a] - positions[b]
-    low, high, axes = np.asarray(periodic[0], float), np.asarray(periodic[1], float), list(periodic[2])
-    period = high - low
-    points, owners = [positions], [np.arange(len(positions))]
-    for shift in itertools.product((-1.0, 0.0, 1.0), repeat=len(axes)):
-        if any(shift):
-            offset = np.zeros(3)
-            offset[axes] = np.asarray(shift) * period[axes]
-            moved = positions + offset
-            near = np.all((moved[:, axes] >= low[axes] - reach) & (moved[:, axes] <= high[axes] + reach), axis=1)
-            points.append(moved[near])
-            owners.append(np.nonzero(near)[0])
-    points, owners = np.concatenate(points), np.concatenate(owners)
+    box = PeriodicBox(np.asarray(periodic[0], float), np.asarray(periodic[1], float), tuple(periodic[2]))
+    points, _, owners = periodic_images(positions, np.full(len(positions), reach), box)
     a, b = _pairs_within(points, reach)
     a, b = owners[a], owners[b]
-    pairs = np.unique(np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1)[a != b], axis=0)
+    pairs = np.unique(np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1)[a != b], axis=0).reshape(-1, 2)
     a, b = pairs[:, 0], pairs[:, 1]
-    separation = positions[a] - positions[b]
-    separation[:, axes] -= period[axes] * np.round(separation[:, axes] / period[axes])
-    return a, b, separation
+    return a, b, box.minimum_image(positions[a] - positions[b])
 
 
 def _pairs_within(positions, reach: float):

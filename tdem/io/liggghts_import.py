@@ -29,11 +29,11 @@ from pathlib import Path
 import numpy as np
 
 from tdem.case import CaseSpec, resolved_toml
+from tdem.case.periodic import PeriodicBox, tree_frame
 from tdem.io.liggghts_dump import DumpError, DumpFrame, read_dump_frames
 from tdem.io.liggghts_export import DUMP_COLUMNS
 from tdem.io.run_folder import RunWriter
 from tdem.scene import build_scene, steps_for_duration
-from tdem.scene.insertion import PeriodicImages
 
 __all__ = ["LiggghtsImportError", "import_liggghts", "frame_snapshot"]
 
@@ -63,17 +63,17 @@ def _expand(dump_files) -> list[Path]:
     return paths
 
 
-def _periodic_sides(scene) -> PeriodicImages | None:
+def _periodic_sides(scene) -> PeriodicBox | None:
     """The periodic sides of a built scene's domain (None: it has none)."""
     if not scene.periodic_axes:
         return None
-    return PeriodicImages(scene.domain_min, scene.domain_max, scene.periodic_axes)
+    return PeriodicBox(scene.domain_min, scene.domain_max, scene.periodic_axes)
 
 
-def _check_periodic_box(frame: DumpFrame, images: PeriodicImages) -> None:
+def _check_periodic_box(frame: DumpFrame, images: PeriodicBox) -> None:
     """The dumped box along each periodic axis must be the case's domain there."""
-    for axis in np.flatnonzero(images.mask):
-        low, high = float(images.low[axis]), float(images.low[axis] + images.period[axis])
+    for axis in images.axes:
+        low, high = float(images.lo[axis]), float(images.hi[axis])
         dumped = [float(bound) for bound in frame.box_bounds[axis]]
         if max(abs(dumped[0] - low), abs(dumped[1] - high)) > PERIOD_TOLERANCE * images.period[axis]:
             raise LiggghtsImportError(f"{frame.source}: the dump's box along periodic {'xyz'[axis]} is "
@@ -81,17 +81,17 @@ def _check_periodic_box(frame: DumpFrame, images: PeriodicImages) -> None:
                                       f"[{low!r}, {high!r}] m: the dumps are not of this case")
 
 
-def _wrapped(position: np.ndarray, images: PeriodicImages | None) -> np.ndarray:
+def _wrapped(position: np.ndarray, images: PeriodicBox | None) -> np.ndarray:
     """Positions (N, 3) in m with those beyond a periodic face brought into the domain (the others
     as they are, bit for bit)."""
     if images is None:
         return position
-    outside = images.mask & ((position < images.low) | (position >= images.low + images.period))
+    outside = images.mask & ((position < images.lo) | (position >= images.hi))
     return np.where(outside, images.wrap(position), position)
 
 
 def frame_snapshot(frame: DumpFrame, case: CaseSpec, type_radius: np.ndarray,
-                   type_radius_max: np.ndarray | None = None, images: PeriodicImages | None = None) -> dict:
+                   type_radius_max: np.ndarray | None = None, images: PeriodicBox | None = None) -> dict:
     """One dump frame in the run.h5 snapshot layout (tdem ids and types, sorted by id); each
     radius (m) must be its type's, or within its size distribution's [smallest, largest]. With
     ``images`` (the case's periodic sides, :func:`_periodic_sides`) the dumped box must span the
@@ -140,7 +140,7 @@ def _kinetic_energy(data: dict, type_density: np.ndarray) -> float:
                  + 0.5 * np.sum(inertia * np.sum(data["angular_velocity"] ** 2, axis=1)))
 
 
-def _max_overlap_ratio(data: dict, images: PeriodicImages | None = None) -> float:
+def _max_overlap_ratio(data: dict, images: PeriodicBox | None = None) -> float:
     """Largest particle-particle overlap / the smaller diameter (walls are not in the dumps); with
     ``images`` (the periodic sides) pairs are measured by the minimum image, positions in the
     domain."""
@@ -149,14 +149,16 @@ def _max_overlap_ratio(data: dict, images: PeriodicImages | None = None) -> floa
     if len(data["radius"]) < 2:
         return 0.0
     radius, position = data["radius"], data["position"]
-    tree = cKDTree(position) if images is None else images.tree(position)
-    pairs = tree.query_pairs(2.0 * float(radius.max()), output_type="ndarray")
+    reach = 2.0 * float(radius.max())
+    frame = tree_frame(position, images, reach)
+    tree = cKDTree(frame.coordinates(position), boxsize=frame.boxsize)
+    pairs = tree.query_pairs(reach, output_type="ndarray")
     if not len(pairs):
         return 0.0
     i, j = pairs[:, 0], pairs[:, 1]
     separation = position[i] - position[j]
     if images is not None:
-        separation = images.separation(separation)
+        separation = images.minimum_image(separation)
     overlap = radius[i] + radius[j] - np.linalg.norm(separation, axis=1)
     return float(max(0.0, np.max(overlap / (2.0 * np.minimum(radius[i], radius[j])))))
 

@@ -14,49 +14,15 @@ import h5py
 import numpy as np
 
 from tdem.case import CaseError, load_case, resolved_toml
+from tdem.case.periodic import AXIS_NAMES, PeriodicBox
 from tdem.case.sizes import SizeDistribution, size_distribution
 from tdem.io.run_folder import RunFile, read_toml
-from tdem.scene.insertion import PeriodicImages
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
 
-AXIS_NAMES = "xyz"
-
-
-@dataclass(frozen=True)
-class PeriodicBox:
-    """The periodic sides of a run's domain: the box ``lo``–``hi`` (m, the case's
-    ``[simulation].domain_min``/``domain_max``) repeats along ``axes`` (0, 1, 2 for x, y, z), with
-    period hi − lo (m) along each; along the other axes it is an ordinary bounded box. Positions
-    along a periodic axis are stored wrapped into [lo, hi], and two spheres interact through
-    their nearest images (the minimum image, exact while every period exceeds twice the widest
-    contact distance)."""
-
-    lo: np.ndarray
-    hi: np.ndarray
-    axes: tuple[int, ...]
-
-    @property
-    def period(self) -> np.ndarray:
-        """The box's extent hi − lo along x, y, z (m): the period along each periodic axis."""
-        return np.subtract(self.hi, self.lo)
-
-    @property
-    def axis_names(self) -> tuple[str, ...]:
-        return tuple(AXIS_NAMES[axis] for axis in self.axes)
-
-    def minimum_image(self, separation: np.ndarray) -> np.ndarray:
-        """Separations (…, 3) in m, each periodic component moved by whole periods into
-        [−L/2, L/2]: the separation of the nearest images (the insertion's rule,
-        :class:`tdem.scene.insertion.PeriodicImages`)."""
-        return PeriodicImages(self.lo, self.hi, self.axes).separation(np.asarray(separation, dtype=float))
-
-    def describe(self) -> str:
-        return ", ".join(f"{AXIS_NAMES[axis]} (period {self.period[axis]:.4g} m from {self.lo[axis]:.4g} m)"
-                         for axis in self.axes)
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tdem.case.periodic import PeriodicBox, tree_frame
 from tdem.case.wall_mesh import closest_points_on_triangles
 
 # Random positions tried for one particle; if none fits, the rest of the stream's due particles
@@ -31,9 +32,6 @@ CANDIDATE_BATCH = 64
 # The random stream of a size distribution's draws is seeded [seed, stream index, this]: apart
 # from the positions' stream [seed, stream index]: a one-size stream draws the positions it drew before.
 SIZE_STREAM = 1
-# A periodic k-d tree's box along a bounded axis, in domain extents: wide enough that no image is
-# ever nearer than the point itself (every point lies in the domain).
-BOUNDED_BOX_PERIODS = 3.0
 
 
 @dataclass
@@ -119,41 +117,6 @@ def closest_points_on_triangles_grid(points, corners):
     return closest_points_on_triangles(points, corners[None, :, 0], corners[None, :, 1], corners[None, :, 2])[0]
 
 
-class PeriodicImages:
-    """The domain's periodic axes on the host: positions wrapped into the domain, separations
-    by the minimum image, and the box a periodic k-d tree needs (SciPy's ``boxsize``)."""
-
-    def __init__(self, domain_min, domain_max, periodic_axes):
-        self.low = np.asarray(domain_min, dtype=np.float64)
-        self.period = np.asarray(domain_max, dtype=np.float64) - self.low
-        self.mask = np.zeros(3, dtype=bool)
-        self.mask[list(periodic_axes)] = True
-
-    def wrap(self, points: np.ndarray) -> np.ndarray:
-        """``points`` (m) brought into the domain along the periodic axes."""
-        wrapped = self.low + np.mod(points - self.low, self.period)
-        return np.where(self.mask, wrapped, points)
-
-    def separation(self, offsets: np.ndarray) -> np.ndarray:
-        """``offsets`` (m) as their shortest periodic images."""
-        return offsets - np.where(self.mask, self.period * np.round(offsets / self.period), 0.0)
-
-    def tree(self, points: np.ndarray):
-        """A k-d tree of ``points`` (in the domain) that measures by the minimum image; its
-        queries take :meth:`shifted` points. Along a non-periodic axis the box is three times
-        the domain, so no image there is ever the nearest."""
-        from scipy.spatial import cKDTree
-
-        return cKDTree(self.shifted(points), boxsize=np.where(self.mask, self.period, BOUNDED_BOX_PERIODS * self.period))
-
-    def shifted(self, points: np.ndarray) -> np.ndarray:
-        """Points relative to the domain's lowest corner, in [0, box) of :meth:`tree`."""
-        shifted = np.asarray(points, dtype=np.float64) - self.low
-        wrapped = np.mod(shifted, self.period)
-        wrapped = np.where(wrapped >= self.period, 0.0, wrapped)  # mod of −1e-18 rounds to the period itself
-        return np.where(self.mask, wrapped, np.clip(shifted, 0.0, None))
-
-
 class Inserter:
     """All insertion streams of a scene; places particles for :class:`tdem.run.simulation.Simulation`."""
 
@@ -174,8 +137,10 @@ class Inserter:
             self.streams.append(stream)
         self.scene = scene
         self.triangle_corners = triangle_corners if triangle_corners is not None else np.zeros((0, 3, 3))
-        self.images = (PeriodicImages(scene.domain_min, scene.domain_max, scene.periodic_axes)
-                       if scene.periodic_axes else None)
+        self.images = PeriodicBox(scene.domain_min, scene.domain_max, scene.periodic_axes) if scene.periodic_axes else None
+        # one frame for the periodic k-d trees of the scene and of the candidates (both in the domain)
+        self.tree_frame = (tree_frame(np.stack([scene.domain_min, scene.domain_max]), self.images,
+                                      float(np.max(scene.period))) if self.images is not None else None)
         for stream in self.streams:
             stream.periodic = self.images.mask if self.images is not None else None
 
@@ -197,14 +162,9 @@ class Inserter:
     def _clear(self, centres, radius, tree, tree_radii, nearby_triangles) -> np.ndarray:
         """Which candidate centres (C, 3) keep a sphere of ``radius`` (m) off the particles
         already in the scene and off every wall."""
-        from scipy.spatial import cKDTree
-
         clear = np.ones(len(centres), dtype=bool)
         if tree is not None:
-            if self.images is not None:
-                query = self.images.tree(centres)
-            else:
-                query = cKDTree(centres)
+            query = self._tree(centres)
             pairs = query.sparse_distance_matrix(tree, radius + tree_radii.max(), output_type="ndarray")
             touching = pairs["v"] < radius + tree_radii[pairs["j"]]
             clear[pairs["i"][touching]] = False
@@ -233,7 +193,7 @@ class Inserter:
             reach = largest + (radii.max() if len(radii) else largest)
             if self.images is not None:  # a region may wrap round a periodic axis: every particle is near
                 near = np.ones(len(positions), dtype=bool)
-                tree = self.images.tree(positions) if len(positions) else None
+                tree = self._tree(positions) if len(positions) else None
             else:
                 near = np.all((positions >= low - reach) & (positions <= high + reach), axis=1) if len(positions) else []
                 tree = cKDTree(positions[near]) if np.any(near) else None
@@ -253,7 +213,7 @@ class Inserter:
                     if fits and placed_positions:
                         offsets = np.asarray(placed_positions) - centre
                         if self.images is not None:
-                            offsets = self.images.separation(offsets)
+                            offsets = self.images.minimum_image(offsets)
                         fits = not np.any(np.sum(offsets * offsets, axis=1)
                                           < (radius + np.asarray(placed_radii)) ** 2)
                     if not fits:
@@ -281,6 +241,14 @@ class Inserter:
         as_array = lambda values, shape: np.asarray(values, dtype=np.float64).reshape(shape)
         return (np.asarray(placed_types, dtype=np.int32), as_array(placed_positions, (-1, 3)),
                 as_array(placed_velocities, (-1, 3)), as_array(placed_radii, (-1,)))
+
+    def _tree(self, points):
+        """A k-d tree of ``points`` (m): by the minimum image in a periodic scene."""
+        from scipy.spatial import cKDTree
+
+        if self.tree_frame is None:
+            return cKDTree(points)
+        return cKDTree(self.tree_frame.coordinates(points), boxsize=self.tree_frame.boxsize)
 
     @staticmethod
     def _region_bounds(stream):

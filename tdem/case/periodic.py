@@ -1,13 +1,13 @@
-"""Periodic sides in the analysis: coordinates for SciPy's periodic k-d tree, and the image spheres
-that hold the parts of spheres reaching across a periodic face. Lengths in m.
+"""A domain's periodic sides (NumPy; SciPy only in the callers' k-d trees): the box, the minimum
+image, wrapping, the frame for SciPy's periodic k-d tree and the image spheres that hold the
+parts of spheres reaching across a periodic face. One owner for the insertion, the case's
+checks, the LIGGGHTS import, the analysis and the renderer. Lengths in m.
 
-Along a periodic axis of a :class:`~tdem.io.packing.PeriodicBox` two points are as far apart as
-their nearest images (the minimum image). SciPy's ``cKDTree(boxsize=...)`` measures distances so
-along every axis; along an axis that is not periodic the tree is given a box wider than the points'
-span by twice the largest distance asked for, so that no image is ever within reach there and the
-distances are the direct ones. (The insertion's :class:`tdem.scene.insertion.PeriodicImages` tree
-takes three domains there instead, and so needs every point inside the domain; and its shifted
-coordinate can round to the period itself, which SciPy refuses: here both are taken care of.)
+Along a periodic axis of a :class:`PeriodicBox` two points are as far apart as their nearest
+images (the minimum image). SciPy's ``cKDTree(boxsize=...)`` measures distances so along every
+axis; along an axis that is not periodic the tree is given a box wider than the points' span by
+twice the largest distance asked for, so that no image is ever within reach there and the
+distances are the direct ones.
 """
 from __future__ import annotations
 
@@ -16,7 +16,52 @@ from itertools import product
 
 import numpy as np
 
-from tdem.io.packing import PeriodicBox
+AXIS_NAMES = "xyz"
+
+
+@dataclass(frozen=True)
+class PeriodicBox:
+    """The periodic sides of a run's domain: the box ``lo``–``hi`` (m, the case's
+    ``[simulation].domain_min``/``domain_max``) repeats along ``axes`` (0, 1, 2 for x, y, z), with
+    period hi − lo (m) along each; along the other axes it is an ordinary bounded box. Positions
+    along a periodic axis are stored wrapped into [lo, hi], and two spheres interact through
+    their nearest images (the minimum image, exact while every period exceeds twice the widest
+    contact distance)."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    axes: tuple[int, ...]
+
+    @property
+    def period(self) -> np.ndarray:
+        """The box's extent hi − lo along x, y, z (m): the period along each periodic axis."""
+        return np.subtract(self.hi, self.lo)
+
+    @property
+    def axis_names(self) -> tuple[str, ...]:
+        return tuple(AXIS_NAMES[axis] for axis in self.axes)
+
+    @property
+    def mask(self) -> np.ndarray:
+        """(3,) bool: True along the periodic axes."""
+        mask = np.zeros(3, dtype=bool)
+        mask[list(self.axes)] = True
+        return mask
+
+    def minimum_image(self, separation: np.ndarray) -> np.ndarray:
+        """Separations (…, 3) in m, each periodic component moved by whole periods into
+        [−L/2, L/2]: the separation of the nearest images."""
+        separation = np.asarray(separation, dtype=float)
+        return separation - np.where(self.mask, self.period * np.round(separation / self.period), 0.0)
+
+    def wrap(self, points: np.ndarray) -> np.ndarray:
+        """``points`` (m) brought into the box along the periodic axes (the others as they are)."""
+        points = np.asarray(points, dtype=float)
+        return np.where(self.mask, self.lo + np.mod(points - self.lo, self.period), points)
+
+    def describe(self) -> str:
+        return ", ".join(f"{AXIS_NAMES[axis]} (period {self.period[axis]:.4g} m from {self.lo[axis]:.4g} m)"
+                         for axis in self.axes)
 
 
 @dataclass(frozen=True)
