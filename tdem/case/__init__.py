@@ -8,6 +8,9 @@ Modules:
 - :mod:`~tdem.case.schema` — every key of every table (:class:`~tdem.case.schema.Key`: kind,
   default, check), declared once; :class:`CaseError`;
 - :mod:`~tdem.case.spec` — the validated case, frozen dataclasses (:class:`CaseSpec`);
+- :mod:`~tdem.case.sizes` — a particle type's sizes: one diameter or a size distribution, drawn;
+- :mod:`~tdem.case.periodic` — a domain's periodic sides: the minimum image, wrapping, periodic
+  k-d tree frames and image spheres (one owner for insertion, checks, import, analysis, render);
 - :mod:`~tdem.case.parse` — :func:`parse_case`: the quick preset, the overrides, one function per
   table;
 - :mod:`~tdem.case.checks` — refusals across tables (slot parameters, memory, explicit particles);
