@@ -194,7 +194,8 @@ def _bed_case(periodic):
         "interaction": [{"materials": ["glass", "glass"], "restitution": 0.5, "friction": 0.4}],
         "particle_type": [{"name": "grain", "material": "glass", "diameter": {
             "distribution": "discrete", "diameters": [SMALL, LARGE], "fractions": [0.5, 0.5]}}],
-        "particles": [{"particle_type": "grain", "positions": [[0.01, 0.01, 0.01], [0.02, 0.01, 0.01], [0.03, 0.01, 0.01]],
+        "particles": [{"particle_type": "grain",
+                       "positions": [[0.01, 0.01, 0.01], [0.02, 0.01, 0.01], [0.03, 0.01, 0.01]],
                        "diameters": [SMALL, LARGE, SMALL]}],
     }, source="<periodic bed>")
 

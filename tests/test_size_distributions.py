@@ -45,7 +45,8 @@ def _number_cdf_of_mass_law(mass_pdf, low, high):
 
 
 CONTINUOUS = [
-    ({"distribution": "uniform", "min": 1e-3, "max": 4e-3}, _truncated(lambda d: _uniform_cdf(d, 1e-3, 4e-3), 1e-3, 4e-3)),
+    ({"distribution": "uniform", "min": 1e-3, "max": 4e-3},
+     _truncated(lambda d: _uniform_cdf(d, 1e-3, 4e-3), 1e-3, 4e-3)),
     ({"distribution": "normal", "mean": 2e-3, "sd": 0.5e-3, "min": 1.2e-3, "max": 3.5e-3},
      _truncated(_normal_cdf(2e-3, 0.5e-3), 1.2e-3, 3.5e-3)),
     ({"distribution": "lognormal", "median": 2e-3, "sigma": 0.4, "min": 1e-3, "max": 6e-3},

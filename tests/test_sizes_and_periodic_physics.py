@@ -162,7 +162,8 @@ def test_a_fully_periodic_gas_of_drawn_sizes_keeps_its_momentum():
     raw = _base([0.08, 0.08, 0.08], gravity=[0.0, 0.0, 0.0], periodic=["x", "y", "z"], seed=3)
     raw["particle_type"] = [{"name": "grain", "material": "glass", "diameter": {
         "distribution": "lognormal", "median": 0.004, "sigma": 0.3, "min": 0.002, "max": 0.008}}]
-    raw["insertion"] = [{"particle_type": "grain", "region": {"box_min": [0.0, 0.0, 0.0], "box_max": [0.08, 0.08, 0.08]},
+    raw["insertion"] = [{"particle_type": "grain",
+                         "region": {"box_min": [0.0, 0.0, 0.0], "box_max": [0.08, 0.08, 0.08]},
                          "rate": 1e9, "count": 400}]
     sim = Simulation(parse_case(raw, source="<periodic gas>"))
     sim.advance(1)
@@ -191,7 +192,8 @@ def test_a_stream_inserted_across_a_periodic_face_overlaps_nothing_by_the_minimu
     raw["particle_type"] = [{"name": "grain", "material": "glass", "diameter": {
         "distribution": "uniform", "min": 0.003, "max": 0.006}}]
     # the region reaches past x = 0.05 and below y = 0: it wraps
-    raw["insertion"] = [{"particle_type": "grain", "region": {"box_min": [0.03, -0.02, 0.0], "box_max": [0.07, 0.02, 0.03]},
+    raw["insertion"] = [{"particle_type": "grain",
+                         "region": {"box_min": [0.03, -0.02, 0.0], "box_max": [0.07, 0.02, 0.03]},
                          "rate": 1e9, "count": 120}]
     sim = Simulation(parse_case(raw, source="<periodic insertion>"))
     sim.advance(1)
@@ -247,7 +249,8 @@ def test_the_size_level_grids_list_exactly_the_pairs_brute_force_finds(periodic)
     raw = _base([0.06, 0.06, 0.06], gravity=[0.0, 0.0, 0.0], periodic=periodic, seed=2)
     raw["particle_type"] = [{"name": "grain", "material": "glass", "diameter": {
         "distribution": "discrete", "diameters": [0.001, 0.01], "fractions": [0.5, 0.5], "by": "mass"}}]
-    raw["insertion"] = [{"particle_type": "grain", "region": {"box_min": [0.0, 0.0, 0.0], "box_max": [0.06, 0.06, 0.06]},
+    raw["insertion"] = [{"particle_type": "grain",
+                         "region": {"box_min": [0.0, 0.0, 0.0], "box_max": [0.06, 0.06, 0.06]},
                          "rate": 1e9, "count": 1500, "velocity": [0.3, -0.2, 0.1]}]
     sim = Simulation(parse_case(raw, source="<size levels>"))
     sim.advance(1)

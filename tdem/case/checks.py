@@ -227,16 +227,17 @@ def _pairs_within(positions, reach: float):
 def _check_periodic_sides(file, simulation, walls, plane_walls, mesh_walls, largest_diameter: float):
     """Along a periodic axis the domain has no faces: gravity must have no component along it, a
     plane wall must be parallel to it (a floor normal to z in an x–y periodic box), and a mesh
-    must stay a largest diameter off the periodic faces (its contacts are not imaged across them). ``walls``: the (where, entry)
-    pairs of [[wall]], in the order of plane walls then mesh walls' sources."""
+    must stay a largest diameter off the periodic faces (its contacts are not imaged across
+    them). ``walls``: the (where, entry) pairs of [[wall]]."""
     axes = [("xyz".index(axis), axis) for axis in simulation["periodic"]]
     if not axes:
         return
     for axis, name in axes:
         if simulation["gravity"][axis] != 0.0:
-            raise CaseError(file, "[simulation].gravity", f"has a {name} component ({simulation['gravity'][axis]:g} m/s²) "
-                            f"along the periodic {name}: a sphere would fall through the period for ever; make "
-                            f"{name} not periodic or give gravity no {name} component")
+            raise CaseError(file, "[simulation].gravity",
+                            f"has a {name} component ({simulation['gravity'][axis]:g} m/s²) along the periodic "
+                            f"{name}: a sphere would fall through the period for ever; make {name} not periodic "
+                            f"or give gravity no {name} component")
     where_of = {entry["name"]: where for where, entry in walls}
     for plane in plane_walls:
         for axis, name in axes:

@@ -27,8 +27,8 @@ class Key:
     """One entry of a table: its type, default (``_REQUIRED`` if it must be given) and check.
 
     ``kind`` is one of ``float``, ``int``, ``bool``, ``str``, ``vec3``, ``vec3_list``,
-    ``float_list``, ``size`` (a number or a size distribution's table), ``str_pair``, ``table`` or a tuple of allowed strings; ``check`` returns an error reason or
-    ``None``.
+    ``float_list``, ``size`` (a number or a size distribution's table), ``str_pair``, ``table``
+    or a tuple of allowed strings; ``check`` returns an error reason or ``None``.
     """
 
     kind: Any

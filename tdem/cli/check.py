@@ -17,11 +17,7 @@ def run(args) -> int:
     scene = build_scene(case)
     step = scene.step
     print(f"case: {case.name} ({case.source})")
-    counts = {name: 0 for name in scene.type_names}
-    for type_index in scene.initial_type:
-        counts[scene.type_names[type_index]] += 1
-    for insertion in case.insertions:
-        counts[insertion.particle_type] += insertion.count
+    counts = dict(zip(scene.type_names, scene.type_counts.astype(int).tolist()))
     print("particles: " + ", ".join(f"{name} {count}" for name, count in counts.items())
           + f" (total {sum(counts.values())})")
     for kind in case.particle_types:

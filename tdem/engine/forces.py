@@ -234,7 +234,8 @@ class ForceFunctions:
                 if ti.static(self.sized):
                     effective_radius = radius_i * radius_j / radius_sum
                     effective_mass = 1.0 / (state.inverse_mass[i] + state.inverse_mass[j])
-                    rolling_inertia = ROLLING_OVER_SPHERE_INERTIA / (state.inverse_inertia[i] + state.inverse_inertia[j])
+                    rolling_inertia = (ROLLING_OVER_SPHERE_INERTIA
+                                       / (state.inverse_inertia[i] + state.inverse_inertia[j]))
                 force_on_i, tangential_force, rolling_torque, new_history = self.law(
                     overlap, normal, normal_speed, tangential_velocity,
                     angular_velocity_i - angular_velocity_j,

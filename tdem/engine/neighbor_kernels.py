@@ -135,6 +135,7 @@ class NeighborKernels:
             below = 0
             entry = start[s]
             own_id = particle_id[s]
+            position_s, radius_s, skin = position[s], state.radius[s], scalars.skin  # read once for every candidate
             if ti.static(self.levels):
                 for level in range(scalars.n_levels):
                     first_cell, cell_span = self._level_cells(s, level)
@@ -143,8 +144,8 @@ class NeighborKernels:
                             for cx in range(cell_span[0]):
                                 c = self._level_cell_number(first_cell + ti.Vector([cx, cy, cz]), level)
                                 for t in range(rows.cell_start[c], rows.cell_start[c + 1]):
-                                    found, below, entry = self._visit(s, t, own_id, found, below, entry, index,
-                                                                      write)
+                                    found, below, entry = self._visit(s, t, position_s, radius_s, skin, own_id,
+                                                                      found, below, entry, index, write)
             else:
                 home = cell_coordinates(scalars, position[s])
                 for offset in ti.grouped(ti.ndrange((-1, 2), (-1, 2), (-1, 2))):
@@ -154,7 +155,8 @@ class NeighborKernels:
                     if in_grid(scalars, cell):
                         c = linear_cell(scalars, cell)
                         for t in range(rows.cell_start[c], rows.cell_start[c + 1]):
-                            found, below, entry = self._visit(s, t, own_id, found, below, entry, index, write)
+                            found, below, entry = self._visit(s, t, position_s, radius_s, skin, own_id, found, below,
+                                                              entry, index, write)
             if ti.static(write):
                 first = start[s]
                 for k in range(first + 1, entry):  # insertion sort: rows are short
@@ -188,12 +190,14 @@ class NeighborKernels:
                 self.near_planes(s)
 
     @ti.func
-    def _visit(self, s, t, own_id, found, below, entry, index: ti.template(), write: ti.template()):
-        """Count (and ``write``: list) particle t as s's neighbour if it is within
-        r_s + r_t + skin (by the minimum image in a periodic scene)."""
+    def _visit(self, s, t, position_s, radius_s, skin, own_id, found, below, entry, index: ti.template(),
+               write: ti.template()):
+        """Count (and ``write``: list) particle t as s's neighbour (at ``position_s`` with
+        ``radius_s``, m) if it is within r_s + r_t + skin (m; by the minimum image in a periodic
+        scene)."""
         scalars, state = ti.static(self.engine.scalars, self.engine.state)
-        cutoff = state.radius[s] + state.radius[t] + scalars.skin
-        separation = state.position[t] - state.position[s]
+        cutoff = radius_s + state.radius[t] + skin
+        separation = state.position[t] - position_s
         if ti.static(self.periodic):
             separation = minimum_image(scalars, separation)
         if t != s and separation.norm_sqr() < cutoff * cutoff:

@@ -10,14 +10,14 @@ import numpy as np
 from tdem.backend.taichi_api import impl, ti
 from tdem.engine.views import Columns
 
+# Grids of a scene whose sizes are drawn per particle, one per size level (read only by kernels
+# compiled for such scenes): at most this many.
+MAX_SIZE_LEVELS = 4
 # time step s; gravity m/s²; (half the motion skin)² m²; reach of the cohesion beyond contact m;
 # the cell grid's lowest corner m, its cell edges along x, y, z m; the domain's highest corner m;
 # the whole margin of the neighbour list beyond contact (motion skin + reach) m; per axis 1 where
 # the domain is periodic (else 0), its extent m and 1 / extent 1/m (read only by kernels compiled
 # for periodic scenes)
-# Grids of a scene whose sizes are drawn per particle, one per size level (read only by kernels
-# compiled for such scenes): at most this many.
-MAX_SIZE_LEVELS = 4
 SCENE_REAL = Columns(time_step=1, gravity=3, half_skin_squared=1, reach=1, origin=3, cell_size=3,
                      domain_max=3, skin=1, periodic=3, period=3, inverse_period=3,
                      # per size level: the largest radius it holds m, its cell edges along x, y, z m

@@ -241,7 +241,8 @@ def _particle_lines(case: CaseSpec, particle_type_of: dict) -> list[str]:
             atom_id += 1
             lines.append(f"create_atoms    {particle_type_of[kind.name]} single "
                          + " ".join(map(deck_number, position)) + " units box")
-            lines.append(f"set             atom {atom_id} diameter {deck_number(diameter)} density {deck_number(density)} "
+            lines.append(f"set             atom {atom_id} diameter {deck_number(diameter)} "
+                         f"density {deck_number(density)} "
                          f"vx {deck_number(velocity[0])} vy {deck_number(velocity[1])} vz {deck_number(velocity[2])} "
                          f"omegax {deck_number(spin[0])} omegay {deck_number(spin[1])} omegaz {deck_number(spin[2])}")
     return lines

@@ -126,11 +126,10 @@ def resume_state(sim) -> dict:
     counts and random state."""
     resume = {"next_id": int(sim.state.next_id), "streams": []}
     for stream in (sim.inserter.streams if sim.inserter else []):
-        if stream.sizes is not None:
-            sizes = {"size_rng": stream.size_rng.bit_generator.state, "radius": stream.radius}
-        else:
-            sizes = {}
-        resume["streams"].append({**sizes, "inserted": stream.inserted, "deficit": stream.deficit, "skipped": stream.skipped,
+        sizes = ({"size_rng": stream.size_rng.bit_generator.state, "radius": stream.radius}
+                 if stream.sizes is not None else {})
+        resume["streams"].append({**sizes, "inserted": stream.inserted, "deficit": stream.deficit,
+                                  "skipped": stream.skipped,
                                   "retry_after": stream.retry_after,
                                   "completed_at": stream.completed_at,
                                   "failed_attempts": stream.failed_attempts,

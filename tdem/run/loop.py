@@ -410,7 +410,8 @@ class RunLoop:
             walls = [DrawnMesh(mesh.name, mesh.vertices, mesh.faces) for mesh in case.mesh_walls]
             walls += [cut for cut in (plane_in_box(wall.point, wall.normal, low, high) for wall in case.plane_walls)
                       if cut is not None]
-            types = TypeTable(tuple(scene.type_names), tuple(2.0 * scene.type_radius_max), tuple(2.0 * scene.type_radius))
+            types = TypeTable(tuple(scene.type_names), tuple(2.0 * scene.type_radius_max),
+                              tuple(2.0 * scene.type_radius))
             renderer = FrameRenderer(walls, view="iso", size=IN_RUN_FRAME_SIZE, types=types,
                                      particle_bounds=(np.asarray(low), np.asarray(high)), title=case.name,
                                      periodic=periodic_box_from_case(case.resolved))

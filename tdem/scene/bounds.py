@@ -59,9 +59,7 @@ def non_contact_energy_bound(scene: "Scene") -> float:
     around a sphere within the reach for a short one — and every particle against every wall."""
     case, slots = scene.case, scene.slots
     overlap = case.simulation["max_overlap_ratio"] * 2.0 * float(scene.type_radius_max.max())
-    counts = np.bincount(scene.initial_type, minlength=len(scene.type_names)).astype(float)
-    for insertion in case.insertions:
-        counts[scene.type_names.index(insertion.particle_type)] += insertion.count
+    counts = scene.type_counts
     # the largest sizes do the most work; the smallest fit the most neighbours in a shell
     pair_work = cohesion_work_bound(slots, pair_parameters(slots, scene.type_pairs_largest), overlap)
     wall_work = cohesion_work_bound(slots, pair_parameters(slots, scene.wall_pairs_largest), overlap)

@@ -111,12 +111,18 @@ class Scene:
         """The domain's extent along each axis, m (the period along a periodic one)."""
         return self.domain_max - self.domain_min
 
-    def size_sample(self, draws: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
-        """Radii (m) drawn from each type's sizes (``draws`` per type of drawn sizes, seeded)
-        and their number shares in the scene (its explicit and inserted particles)."""
+    @property
+    def type_counts(self) -> np.ndarray:
+        """Particles of each type the scene will hold: its explicit ones and every stream's count."""
         counts = np.bincount(self.initial_type, minlength=self.n_types).astype(float)
         for insertion in self.case.insertions:
             counts[self.type_names.index(insertion.particle_type)] += insertion.count
+        return counts
+
+    def size_sample(self, draws: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+        """Radii (m) drawn from each type's sizes (``draws`` per type of drawn sizes, seeded)
+        and their number shares in the scene (its explicit and inserted particles)."""
+        counts = self.type_counts
         if not counts.any():  # a scene with no particle yet: every type alike
             counts[:] = 1.0
         rng = np.random.default_rng(seed)

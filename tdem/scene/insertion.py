@@ -95,7 +95,8 @@ class Stream:
             low, high = np.asarray(region["box_min"]), np.asarray(region["box_max"])
             low_inner, high_inner = low + radius, high - radius
             if self.periodic is not None:  # a periodic face is no wall: centres anywhere along it
-                low_inner, high_inner = np.where(self.periodic, low, low_inner), np.where(self.periodic, high, high_inner)
+                low_inner = np.where(self.periodic, low, low_inner)
+                high_inner = np.where(self.periodic, high, high_inner)
             middle = 0.5 * (low + high)
             low_inner = np.where(low_inner <= high_inner, low_inner, middle)
             high_inner = np.where(low_inner <= high_inner, high_inner, middle)
@@ -137,7 +138,8 @@ class Inserter:
             self.streams.append(stream)
         self.scene = scene
         self.triangle_corners = triangle_corners if triangle_corners is not None else np.zeros((0, 3, 3))
-        self.images = PeriodicBox(scene.domain_min, scene.domain_max, scene.periodic_axes) if scene.periodic_axes else None
+        self.images = (PeriodicBox(scene.domain_min, scene.domain_max, scene.periodic_axes)
+                       if scene.periodic_axes else None)
         # one frame for the periodic k-d trees of the scene and of the candidates (both in the domain)
         self.tree_frame = (tree_frame(np.stack([scene.domain_min, scene.domain_max]), self.images,
                                       float(np.max(scene.period))) if self.images is not None else None)
@@ -195,7 +197,8 @@ class Inserter:
                 near = np.ones(len(positions), dtype=bool)
                 tree = self._tree(positions) if len(positions) else None
             else:
-                near = np.all((positions >= low - reach) & (positions <= high + reach), axis=1) if len(positions) else []
+                near = (np.all((positions >= low - reach) & (positions <= high + reach), axis=1)
+                        if len(positions) else [])
                 tree = cKDTree(positions[near]) if np.any(near) else None
             near_radii = radii[near] if np.any(near) else None
             nearby_triangles = self._triangles_near(low - largest, high + largest)
